@@ -1,0 +1,145 @@
+"""Configuration: shipped YAML defaults, user overrides, and validation that names the bad key.
+
+A full configuration is the vehicle's YAML (``assets/vehicles/<vehicle>.yaml``) with the scene's
+YAML under the key ``scene``. Users override any subset with a dict or a YAML file; every key of an
+override must exist in the defaults and keep its kind (number, string, bool, list, mapping).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+from ipe_gym.asset_files import scene_file, vehicle_file
+
+ConfigSource = str | Path | Mapping[str, Any] | None
+
+
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    """Read a YAML mapping with ``yaml.safe_load``; clear errors for a missing file or a non-mapping."""
+    path = Path(path).expanduser()
+    if not path.is_file():
+        raise FileNotFoundError(f"config file {path} does not exist")
+    with path.open("r", encoding="utf-8") as stream:
+        try:
+            data = yaml.safe_load(stream)
+        except yaml.YAMLError as exc:
+            raise ValueError(f"{path} is not valid YAML: {exc}") from exc
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ValueError(f"{path} must hold a mapping at its top level, found {type(data).__name__}")
+    return data
+
+
+def as_mapping(source: ConfigSource) -> dict[str, Any]:
+    """A config given as None, a mapping, or a path to a YAML file, as a fresh dict."""
+    if source is None:
+        return {}
+    if isinstance(source, Mapping):
+        return copy.deepcopy(dict(source))
+    return load_yaml(source)
+
+
+def _kind(value: Any) -> str:
+    if isinstance(value, bool):
+        return "bool"
+    if isinstance(value, (int, float)):
+        return "number"
+    if isinstance(value, str):
+        return "string"
+    if isinstance(value, (list, tuple)):
+        return "list"
+    if isinstance(value, Mapping):
+        return "mapping"
+    if value is None:
+        return "null"
+    return type(value).__name__
+
+
+def check_finite(value: Any, key: str) -> None:
+    """ValueError naming ``key`` if ``value`` (a number or a nested list of numbers) is NaN or infinite."""
+    if isinstance(value, bool):
+        return
+    if isinstance(value, (int, float)):
+        if not math.isfinite(value):
+            raise ValueError(f"config key '{key}' must be finite, got {value}")
+    elif isinstance(value, (list, tuple)):
+        for i, item in enumerate(value):
+            check_finite(item, f"{key}[{i}]")
+    elif isinstance(value, Mapping):
+        for sub, item in value.items():
+            check_finite(item, f"{key}.{sub}")
+
+
+def merge(defaults: Mapping[str, Any], override: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Deep-merge ``override`` into a copy of ``defaults``.
+
+    Raises ValueError naming the dotted key when a key is unknown, when a value changes kind, when a
+    list of numbers changes length, or when a number is NaN or infinite. Lists replace lists whole.
+    """
+    merged = copy.deepcopy(dict(defaults))
+    for key, value in override.items():
+        dotted = f"{prefix}{key}"
+        if key not in merged:
+            known = ", ".join(sorted(str(k) for k in merged)) or "none"
+            raise ValueError(f"unknown config key '{dotted}' (known keys here: {known})")
+        base = merged[key]
+        base_kind, kind = _kind(base), _kind(value)
+        if base_kind == "mapping":
+            if kind != "mapping":
+                raise ValueError(f"config key '{dotted}' must be a mapping, got {value!r}")
+            merged[key] = merge(base, value, prefix=f"{dotted}.")
+            continue
+        if base_kind != kind and base_kind != "null":
+            raise ValueError(f"config key '{dotted}' must be a {base_kind}, got {value!r}")
+        if base_kind == "list" and base and all(_kind(v) == "number" for v in base) and len(value) != len(base):
+            raise ValueError(f"config key '{dotted}' must have {len(base)} numbers, got {len(value)}")
+        check_finite(value, dotted)
+        merged[key] = copy.deepcopy(value)
+    return merged
+
+
+def build_config(scene: ConfigSource, config: ConfigSource = None) -> dict[str, Any]:
+    """The full configuration of an env: vehicle defaults, the scene, then the user's overrides.
+
+    Args:
+        scene: a shipped scene name (``"ceiling"``), a path to a scene YAML, or a scene mapping.
+        config: overrides as a mapping or a YAML path. ``{"vehicle": "quad1250"}`` swaps the vehicle
+            (and with it every vehicle default); ``{"scene": {...}}`` overrides scene keys.
+    """
+    scene_cfg = as_mapping(scene if isinstance(scene, Mapping) else scene_file(scene))
+    overrides = as_mapping(config)
+    vehicle = overrides.pop("vehicle", None) or scene_cfg.get("vehicle")
+    if not isinstance(vehicle, str):
+        raise ValueError("config key 'vehicle' must name a vehicle (the scene YAML or the override sets it)")
+    defaults = load_yaml(vehicle_file(vehicle, ".yaml"))
+    scene_cfg["vehicle"] = vehicle
+    for required in ("arena", "start", "obstacles"):
+        if required not in scene_cfg:
+            raise ValueError(f"scene is missing the key 'scene.{required}'")
+    scene_cfg.setdefault("goals", [])
+    defaults["vehicle"] = vehicle
+    defaults["scene"] = {k: v for k, v in scene_cfg.items() if k != "vehicle"}
+    check_finite(defaults, "defaults")
+    return merge(defaults, overrides)
+
+
+def positive(value: Any, key: str, allow_zero: bool = False) -> float:
+    """The number ``value`` as a float, or ValueError naming ``key`` if it is not (strictly) positive."""
+    number = float(value)
+    if not math.isfinite(number) or number < 0 or (number == 0 and not allow_zero):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"config key '{key}' must be {bound}, got {value!r}")
+    return number
+
+
+def choice(value: Any, key: str, options: Mapping[str, Any] | list[str]) -> str:
+    """``value`` if it is one of ``options``, else ValueError naming ``key`` and the options."""
+    if value not in options:
+        raise ValueError(f"config key '{key}' must be one of {', '.join(sorted(options))}, got {value!r}")
+    return value

@@ -1,0 +1,9 @@
+"""IPECourse: the quadrotor near the ramp, platform, wall and ceiling-feature course of Fig. 1(b) (cf134). Scene: ``assets/scenes/course.yaml``."""
+
+from ipe_gym.envs.base import IPEEnv
+
+
+class IPECourseEnv(IPEEnv):
+    """Near the ramp, platform, wall and ceiling-feature course of Fig. 1(b) (cf134); constructor arguments as :class:`ipe_gym.envs.base.IPEEnv`."""
+
+    default_scene = "course"

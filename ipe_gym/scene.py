@@ -1,0 +1,200 @@
+"""Build one MuJoCo model from a vehicle MJCF, the vehicle's motor parameters and a scene's obstacles.
+
+Obstacles (``scene.obstacles`` in YAML, each a mapping with ``type``):
+
+- ``ground``: floor plane at ``height`` (m).
+- ``ceiling`` / ``ceiling_feature``: horizontal plate, lower face at ``height``, centred at
+  ``center`` [x, y], half-extents ``size`` [x, y], ``thickness`` (m).
+- ``wall``: vertical plate standing on z = 0, centred at ``center`` [x, y], half-extents ``size``
+  [thickness/2, length/2], ``height`` (m), turned by ``yaw`` (rad) about z.
+- ``ramp``: a slope that rises ``rise`` over ``length`` along its own +x from ``start`` [x, y],
+  ``width`` wide, then a level platform ``platform_length`` long at the top; turned by ``yaw``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping
+
+import mujoco
+import numpy as np
+
+from ipe_gym.asset_files import vehicle_file
+from ipe_gym.config import positive
+from ipe_gym.physics.rays import RayLayout
+
+VEHICLE_BODY = "vehicle"
+N_ROTORS = 4
+_ACRYLIC = (0.62, 0.82, 0.95, 0.45)  # the paper's obstacles are acrylic sheets
+_OBSTACLE_KEYS = {
+    "ground": {"height": 0.0},
+    "ceiling": {"center": None, "height": None, "size": None, "thickness": 0.006},
+    "ceiling_feature": {"center": None, "height": None, "size": None, "thickness": 0.006},
+    "wall": {"center": None, "size": None, "height": None, "yaw": 0.0},
+    "ramp": {"start": None, "length": None, "width": None, "rise": None, "platform_length": 0.0, "yaw": 0.0},
+}
+
+
+@dataclass(frozen=True)
+class BuiltScene:
+    """A compiled model and what the simulator needs to know about it."""
+
+    model: mujoco.MjModel
+    layout: RayLayout
+    ray_sensor_offset: int  # index of the first ray value in ``data.sensordata``
+    body_id: int
+    rotor_gear_yaw: np.ndarray  # (4,) yaw torque per newton of thrust, signed
+
+
+def _quat_yaw(yaw: float) -> list[float]:
+    return [float(np.cos(yaw / 2)), 0.0, 0.0, float(np.sin(yaw / 2))]
+
+
+def _rotate(xy: np.ndarray, yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([c * xy[0] - s * xy[1], s * xy[0] + c * xy[1]])
+
+
+def _obstacle_params(obstacle: Any, index: int) -> tuple[str, dict[str, Any]]:
+    key = f"scene.obstacles[{index}]"
+    if not isinstance(obstacle, Mapping) or "type" not in obstacle:
+        raise ValueError(f"{key} must be a mapping with a 'type' ({', '.join(_OBSTACLE_KEYS)})")
+    kind = obstacle["type"]
+    if kind not in _OBSTACLE_KEYS:
+        raise ValueError(f"config key '{key}.type' must be one of {', '.join(_OBSTACLE_KEYS)}, got {kind!r}")
+    spec = _OBSTACLE_KEYS[kind]
+    params = {}
+    for name, value in obstacle.items():
+        if name == "type":
+            continue
+        if name not in spec:
+            raise ValueError(f"unknown config key '{key}.{name}' for a {kind} (known: {', '.join(spec)})")
+        params[name] = value
+    for name, default in spec.items():
+        if name not in params:
+            if default is None:
+                raise ValueError(f"config key '{key}.{name}' is required for a {kind}")
+            params[name] = default
+        value = np.asarray(params[name], dtype=float)
+        if not np.all(np.isfinite(value)):
+            raise ValueError(f"config key '{key}.{name}' must be finite, got {params[name]!r}")
+        params[name] = value
+    for name in ("size", "center", "start"):
+        if name in params and params[name].shape != (2,):
+            raise ValueError(f"config key '{key}.{name}' must be a list of 2 numbers")
+    for name in ("size", "thickness", "length", "width", "rise"):
+        if name in params:
+            for v in np.atleast_1d(params[name]):
+                positive(v, f"{key}.{name}")
+    if kind == "wall":
+        positive(params["height"], f"{key}.height")
+    return kind, params
+
+
+def _add_ground(world: Any, p: dict[str, Any], name: str) -> None:
+    world.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
+                   pos=[0, 0, float(p["height"])], material="floor")
+
+
+def _add_plate(world: Any, p: dict[str, Any], name: str) -> None:
+    half_t = float(p["thickness"]) / 2
+    world.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=[*p["size"], half_t],
+                   pos=[*p["center"], float(p["height"]) + half_t], rgba=_ACRYLIC)
+
+
+def _add_wall(world: Any, p: dict[str, Any], name: str) -> None:
+    half_h = float(p["height"]) / 2
+    world.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=[*p["size"], half_h],
+                   pos=[*p["center"], half_h], quat=_quat_yaw(float(p["yaw"])), rgba=_ACRYLIC)
+
+
+def _add_ramp(world: Any, p: dict[str, Any], name: str) -> None:
+    yaw, length, rise, width = float(p["yaw"]), float(p["length"]), float(p["rise"]), float(p["width"])
+    slope = float(np.arctan2(rise, length))
+    half_len, half_t = float(np.hypot(length, rise)) / 2, 0.005
+    # slope: a thin box whose top face runs from (start, 0) to (start + length, rise)
+    mid = np.array(p["start"]) + _rotate(np.array([length / 2, 0.0]), yaw)
+    drop = half_t / np.cos(slope)
+    pitch_quat = np.array([np.cos(-slope / 2), 0.0, np.sin(-slope / 2), 0.0])
+    quat = np.empty(4)
+    mujoco.mju_mulQuat(quat, np.array(_quat_yaw(yaw)), pitch_quat)
+    world.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=[half_len, width / 2, half_t],
+                   pos=[*mid, rise / 2 - drop], quat=quat.tolist(), rgba=_ACRYLIC)
+    platform = float(p["platform_length"])
+    if platform > 0:
+        centre = np.array(p["start"]) + _rotate(np.array([length + platform / 2, 0.0]), yaw)
+        world.add_geom(name=f"{name}_platform", type=mujoco.mjtGeom.mjGEOM_BOX,
+                       size=[platform / 2, width / 2, rise / 2], pos=[*centre, rise / 2],
+                       quat=_quat_yaw(yaw), rgba=_ACRYLIC)
+
+
+_BUILDERS: dict[str, Callable[[Any, dict[str, Any], str], None]] = {
+    "ground": _add_ground,
+    "ceiling": _add_plate,
+    "ceiling_feature": _add_plate,
+    "wall": _add_wall,
+    "ramp": _add_ramp,
+}
+
+
+def _add_visuals(spec: mujoco.MjSpec) -> None:
+    spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+                     rgb1=[0.55, 0.65, 0.8], rgb2=[0.1, 0.12, 0.16], width=256, height=256)
+    spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+                     rgb1=[0.32, 0.34, 0.36], rgb2=[0.24, 0.26, 0.28], width=300, height=300)
+    floor = spec.add_material(name="floor", texrepeat=[8, 8], reflectance=0.1)
+    floor.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
+    spec.worldbody.add_light(pos=[0, 0, 4], dir=[0, 0, -1], diffuse=[0.8, 0.8, 0.8], castshadow=True)
+    spec.worldbody.add_light(pos=[2, -2, 3], dir=[-0.5, 0.5, -0.7], diffuse=[0.35, 0.35, 0.35], castshadow=False)
+    spec.worldbody.add_camera(name="overview", pos=[2.6, -2.6, 2.0], xyaxes=[0.707, 0.707, 0, -0.33, 0.33, 0.88])
+
+
+def build_scene(config: Mapping[str, Any]) -> BuiltScene:
+    """Compile the model of a full configuration (see :func:`ipe_gym.config.build_config`)."""
+    spec = mujoco.MjSpec.from_file(str(vehicle_file(config["vehicle"], ".xml")))
+    motor = config["motor"]
+    tau = positive(motor["time_constant"], "motor.time_constant")
+    max_thrust = positive(motor["max_thrust"], "motor.max_thrust")
+    yaw_ratio = positive(motor["yaw_torque_ratio"], "motor.yaw_torque_ratio")
+    gear_yaw = np.empty(N_ROTORS)
+    for i in range(N_ROTORS):
+        act = spec.actuator(f"motor{i + 1}")
+        act.dynprm[0] = tau
+        act.gainprm[0] = max_thrust
+        act.gear[5] = float(np.sign(act.gear[5])) * yaw_ratio
+        gear_yaw[i] = act.gear[5]
+
+    _add_visuals(spec)
+    obstacles = config["scene"]["obstacles"]
+    if not isinstance(obstacles, list):
+        raise ValueError("config key 'scene.obstacles' must be a list")
+    for i, obstacle in enumerate(obstacles):
+        kind, params = _obstacle_params(obstacle, i)
+        _BUILDERS[kind](spec.worldbody, params, f"obstacle{i}_{kind}")
+
+    proximity = config["proximity"]
+    disk_rays = proximity["disk_rays"]
+    if isinstance(disk_rays, bool) or not isinstance(disk_rays, int) or disk_rays < 0:
+        raise ValueError(f"config key 'proximity.disk_rays' must be a whole number >= 0, got {disk_rays!r}")
+    ring = positive(proximity["ring_fraction"], "proximity.ring_fraction")
+    if ring > 1:
+        raise ValueError(f"config key 'proximity.ring_fraction' must be <= 1, got {ring}")
+    hubs = np.array([spec.site(f"rotor{i + 1}").pos for i in range(N_ROTORS)], dtype=float)
+    radius = float(spec.geom("rotor_disk1").size[0])
+    layout = RayLayout(hubs, radius, disk_rays, ring)
+    body = spec.body(VEHICLE_BODY)
+    dist = 1 << int(mujoco.mjtRayDataField.mjRAYDATA_DIST)
+    normal = 1 << int(mujoco.mjtRayDataField.mjRAYDATA_NORMAL)
+    for ray in layout.sites():
+        body.add_site(name=ray.name, pos=list(ray.position), quat=list(ray.quat), group=5)
+        sensor = spec.add_sensor(name=f"{ray.name}_range", type=mujoco.mjtSensor.mjSENS_RANGEFINDER,
+                                 objtype=mujoco.mjtObj.mjOBJ_SITE, objname=ray.name)
+        sensor.intprm[0] = dist | (normal if ray.with_normal else 0)
+
+    model = spec.compile()
+    first = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, f"{layout.sites()[0].name}_range")
+    offset = int(model.sensor_adr[first])
+    if int(model.nsensordata) - offset < layout.n_values:
+        raise RuntimeError("ray sensors were not laid out contiguously")
+    body_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, VEHICLE_BODY)
+    return BuiltScene(model, layout, offset, body_id, gear_yaw)
