@@ -138,6 +138,9 @@ _BUILDERS: dict[str, Callable[[Any, dict[str, Any], str], None]] = {
 
 
 def _add_visuals(spec: mujoco.MjSpec) -> None:
+    # a brighter headlight, so surfaces lit only from above (a ceiling's underside) stay visible
+    spec.visual.headlight.ambient = [0.3, 0.3, 0.3]
+    spec.visual.headlight.diffuse = [0.5, 0.5, 0.5]
     spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
                      rgb1=[0.55, 0.65, 0.8], rgb2=[0.1, 0.12, 0.16], width=256, height=256)
     spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
@@ -146,7 +149,7 @@ def _add_visuals(spec: mujoco.MjSpec) -> None:
     floor.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
     spec.worldbody.add_light(pos=[0, 0, 4], dir=[0, 0, -1], diffuse=[0.8, 0.8, 0.8], castshadow=True)
     spec.worldbody.add_light(pos=[2, -2, 3], dir=[-0.5, 0.5, -0.7], diffuse=[0.35, 0.35, 0.35], castshadow=False)
-    spec.worldbody.add_camera(name="overview", pos=[2.6, -2.6, 2.0], xyaxes=[0.707, 0.707, 0, -0.33, 0.33, 0.88])
+    spec.worldbody.add_camera(name="overview", pos=[1.7, -1.9, 1.25], xyaxes=[0.726, 0.688, -0.000, -0.245, 0.259, 0.934])
 
 
 def build_scene(config: Mapping[str, Any]) -> BuiltScene:
@@ -171,6 +174,13 @@ def build_scene(config: Mapping[str, Any]) -> BuiltScene:
     for i, obstacle in enumerate(obstacles):
         kind, params = _obstacle_params(obstacle, i)
         _BUILDERS[kind](spec.worldbody, params, f"obstacle{i}_{kind}")
+
+    for k, goal in enumerate(config["scene"]["goals"]):
+        goal = np.asarray(goal, dtype=float)
+        if goal.shape != (3,) or not np.all(np.isfinite(goal)):
+            raise ValueError(f"config key 'scene.goals[{k}]' must be 3 finite numbers")
+        # a marker only: sites never collide and rays ignore them
+        spec.worldbody.add_site(name=f"goal{k + 1}", pos=goal.tolist(), size=[0.02, 0, 0], rgba=[0.2, 0.9, 0.3, 0.8])
 
     proximity = config["proximity"]
     disk_rays = proximity["disk_rays"]

@@ -105,8 +105,21 @@ class FlightSimulator:
         self._draws = self.substeps * 7 + self._n_ekf * 3 + self._n_mocap * 6
         self._ray_slice = slice(self.scene.ray_sensor_offset, self.scene.ray_sensor_offset + layout.n_values)
         self._global_step = 0
-        self._pending: list[_PendingMocap] = []
         self._allocate(n)
+        self._pending = self._steady_pending()
+
+    def _steady_pending(self) -> list[_PendingMocap]:
+        """The measurements in flight at a control-step boundary once the schedule has run for a
+        while. Starting from this state (rather than an empty queue) makes every episode see the
+        same measurement timing, whenever it is reset; ``reset`` fills its rows with the start pose."""
+        s, pending = self.substeps, []
+        ticks = np.flatnonzero(self.mocap_ticks)
+        for back in range(self.latency_steps // s + 2, 0, -1):
+            for j in ticks:
+                deliver_at = self._global_step - back * s + j + 1 + self.latency_steps
+                if deliver_at > self._global_step:
+                    pending.append(_PendingMocap(deliver_at, np.zeros((self.n, 3)), np.tile([1.0, 0, 0, 0], (self.n, 1))))
+        return pending
 
     # ------------------------------------------------------------------ state
     def _allocate(self, n: int) -> None:

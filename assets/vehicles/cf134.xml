@@ -63,7 +63,7 @@
       <site name="rotor4" pos="0.0575 0.0575 0.02"/>
       <!-- IMU at the centre of mass, axes aligned with the body -->
       <site name="imu" pos="0 0 0"/>
-      <camera name="chase" mode="trackcom" pos="-0.6 -0.6 0.35" xyaxes="0.707 -0.707 0 0.25 0.25 0.94"/>
+      <camera name="chase" mode="trackcom" pos="-0.35 -0.35 0.08" xyaxes="0.707 -0.707 0.000 0.113 0.113 0.987"/>
     </body>
   </worldbody>
 

@@ -41,7 +41,7 @@ wake:
   # relative intensity base_intensity + proximity_gain * |T/T_inf - 1 + wall term|.
   enabled: true
   base_intensity: 0.01      # relative thrust std far from any surface
-  proximity_gain: 0.25      # extra relative std per unit of IPE intensity
+  proximity_gain: 0.15      # extra relative std per unit of IPE intensity
   correlation_time: 0.05    # s
 
 noise_scale: 1.0            # multiplies every sensor and wake standard deviation; 0 = noiseless
@@ -75,7 +75,7 @@ control:
     # 7.6 mm from a wall at d_w/R = 1.2).
     kp: [10.0, 10.0, 20.0]  # 1/s^2
     kd: [5.0, 5.0, 7.0]     # 1/s
-    ki: [5.0, 5.0, 5.0]     # 1/s^3
+    ki: [5.0, 5.0, 15.0]    # 1/s^3: z rejects IPE thrust changes within ~1.5 s
     integral_limit: 3.0     # m/s^2, bound on the integral term's acceleration
     max_tilt: 0.35          # rad
   attitude:                 # 500 Hz, angle error -> body-rate setpoint

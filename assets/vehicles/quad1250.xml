@@ -52,7 +52,7 @@
       <site name="rotor3" pos="-0.18738 0.18738 0.05"/>
       <site name="rotor4" pos="0.18738 0.18738 0.05"/>
       <site name="imu" pos="0 0 0"/>
-      <camera name="chase" mode="trackcom" pos="-2 -2 1.2" xyaxes="0.707 -0.707 0 0.25 0.25 0.94"/>
+      <camera name="chase" mode="trackcom" pos="-1.3 -1.3 0.3" xyaxes="0.707 -0.707 0.000 0.114 0.114 0.987"/>
     </body>
   </worldbody>
 

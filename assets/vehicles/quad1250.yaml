@@ -38,7 +38,7 @@ wake:
   # relative intensity base_intensity + proximity_gain * |T/T_inf - 1 + wall term|.
   enabled: true
   base_intensity: 0.01      # relative thrust std far from any surface
-  proximity_gain: 0.25      # extra relative std per unit of IPE intensity
+  proximity_gain: 0.15      # extra relative std per unit of IPE intensity
   correlation_time: 0.05    # s
 
 noise_scale: 1.0            # multiplies every sensor and wake standard deviation; 0 = noiseless

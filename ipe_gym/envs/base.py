@@ -114,6 +114,7 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
             height=height,
             camera_name=camera_name,
             default_camera_config=camera_config,
+            visual_options={mujoco.mjtVisFlag.mjVIS_RANGEFINDER: False},
         )
         self._reset_options: dict[str, Any] = {}
         self._time = 0.0

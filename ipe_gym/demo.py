@@ -1,0 +1,105 @@
+"""The Quick-start demo: fly IPECeiling-v0 along a slow sinusoid toward and away from the ceiling,
+then plot the mean motor command against the normalised ceiling distance and render a frame."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from tqdm import tqdm
+
+import ipe_gym  # noqa: F401  (registers the env ids)
+
+
+@dataclass(frozen=True)
+class SinusoidFlight:
+    time: np.ndarray  # s
+    distance_ratio: np.ndarray  # d_c / R
+    mean_command: np.ndarray  # mean of u1..u4
+    height: np.ndarray  # m, centre of mass
+
+
+def fly_ceiling_sinusoid(duration: float = 60.0, period: float = 20.0, seed: int = 0,
+                         near_ratio: float = 1.3, far_ratio: float = 6.3) -> SinusoidFlight:
+    """Flight whose rotor-to-ceiling distance setpoint follows a sinusoid between ``near_ratio``
+    and ``far_ratio`` rotor radii, as in the paper's training flights. Velocity mode, so the
+    setpoint's velocity is fed forward; the ceiling's pull still makes the vehicle overshoot a little."""
+    env = gym.make("IPECeiling-v0", action_mode="velocity", max_episode_steps=None)
+    sim = env.unwrapped.simulator
+    radius = env.unwrapped.rotor_radius
+    ceiling = env.unwrapped.config["scene"]["obstacles"][1]["height"]
+    rotor_height = float(sim.scene.layout.rotor_positions[:, 2].mean())
+    z_near = ceiling - rotor_height - near_ratio * radius
+    z_far = ceiling - rotor_height - far_ratio * radius
+    mid, amplitude = (z_near + z_far) / 2, (z_near - z_far) / 2
+    start = np.array([0.0, 0.0, mid])
+    env.reset(seed=seed, options={"position": tuple(start)})
+    steps = int(round(duration * env.unwrapped.control_frequency))
+    rows = []
+    dt, max_speed = sim.control_dt, env.unwrapped.max_speed
+    omega = 2 * np.pi / period
+    if amplitude * omega > max_speed:
+        raise ValueError(f"a {period} s period needs {amplitude * omega:.3f} m/s, above env.max_speed = {max_speed} m/s")
+    for k in tqdm(range(steps), desc="flying IPECeiling-v0", unit="step"):
+        # the setpoint moves by the sinusoid's exact increment over this step
+        dz = amplitude * (np.sin(omega * (k + 1) * dt) - np.sin(omega * k * dt))
+        action = np.array([0.0, 0.0, dz / dt / max_speed], dtype=np.float32)
+        obs, _, terminated, _, info = env.step(action)
+        if terminated:
+            raise RuntimeError(f"the demo flight ended early at t = {info['time']:.2f} s (collision: {info['collision']})")
+        rows.append((info["time"], info["d_ceiling"] / radius, float(obs["motor"].mean()), info["position"][2]))
+    env.close()
+    data = np.array(rows)
+    return SinusoidFlight(data[:, 0], data[:, 1], data[:, 2], data[:, 3])
+
+
+def plot_flight(flight: SinusoidFlight, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+    points = left.scatter(flight.distance_ratio, flight.mean_command, c=flight.time, s=6, cmap="viridis")
+    # the mean command per distance bin shows the trend through the wake noise
+    bins = np.linspace(flight.distance_ratio.min(), flight.distance_ratio.max(), 16)
+    which = np.digitize(flight.distance_ratio, bins)
+    centres = [flight.distance_ratio[which == k].mean() for k in np.unique(which)]
+    means = [flight.mean_command[which == k].mean() for k in np.unique(which)]
+    left.plot(centres, means, "k-", lw=2, label="bin mean")
+    left.set_xlabel("ceiling distance $d_c/R$")
+    left.set_ylabel("mean motor command $\\bar{u}$")
+    left.set_title("In-ceiling effect: less command near the ceiling")
+    left.legend()
+    fig.colorbar(points, ax=left, label="time (s)")
+    right.plot(flight.time, flight.distance_ratio, lw=1)
+    right.set_xlabel("time (s)")
+    right.set_ylabel("$d_c/R$")
+    right.set_title("Sinusoidal flight toward and away from the ceiling")
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def render_frame(env_id: str, path: Path, camera: str = "overview", width: int = 640, height: int = 480) -> None:
+    """Write one ``rgb_array`` frame of ``env_id`` after reset to a PNG."""
+    from PIL import Image
+
+    env = gym.make(env_id, render_mode="rgb_array", camera_name=camera, width=width, height=height)
+    env.reset(seed=0)
+    Image.fromarray(env.render()).save(path)
+    env.close()
+
+
+def run_demo(out: Path, duration: float = 60.0, seed: int = 0) -> dict[str, Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    flight = fly_ceiling_sinusoid(duration=duration, seed=seed)
+    paths = {"plot": out / "ceiling_motor_vs_distance.png", "frame": out / "ceiling_frame.png"}
+    plot_flight(flight, paths["plot"])
+    render_frame("IPECeiling-v0", paths["frame"], camera="chase")
+    near = flight.mean_command[flight.distance_ratio < 1.6].mean()
+    far = flight.mean_command[flight.distance_ratio > 5.5].mean()
+    print(f"mean motor command: {near:.4f} at d_c/R < 1.6, {far:.4f} at d_c/R > 5.5 "
+          f"({100 * (near / far - 1):+.1f} % near the ceiling)")
+    return paths
