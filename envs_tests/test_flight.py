@@ -19,18 +19,21 @@ def test_thirty_second_hover_holds_within_a_centimetre(env_id):
     assert 0 < max(att_err) < 0.02  # the EKF follows the motion capture closely, but not exactly
 
 
-def test_tracks_a_slow_sinusoid():
-    env = gym.make("IPEWall-v0")
-    _, info = env.reset(seed=0, options={"position": (-0.6, 0.0, 1.0)})
+@pytest.mark.parametrize("env_id, start", [("IPEWall-v0", (-0.6, 0.0, 1.0)), ("IPECeilingSim-v0", (0.0, 0.0, 1.0))])
+def test_tracks_a_slow_sinusoid(env_id, start):
+    env = gym.make(env_id)
+    _, info = env.reset(seed=0, options={"position": start})
     start, dt, max_speed = info["position"].copy(), env.unwrapped.simulator.control_dt, env.unwrapped.max_speed
-    amplitude, omega, errors = 0.2, 2 * np.pi / 10.0, []
+    # 20 s period, 6.3 cm/s peak: slow, like the paper's training flights
+    amplitude, omega, errors = 0.2, 2 * np.pi / 20.0, []
     for k in range(400):
         dx = amplitude * (np.sin(omega * (k + 1) * dt) - np.sin(omega * k * dt))
         _, _, terminated, _, info = env.step(np.array([dx / dt / max_speed, 0, 0], np.float32))
         assert not terminated
         target = start[0] + amplitude * np.sin(omega * (k + 1) * dt)
         errors.append(abs(info["position"][0] - target))
-    assert max(errors[40:]) < 0.02, f"max tracking error {max(errors[40:]):.4f} m"
+    # the first 5 s hold the start transient (the setpoint starts at its peak velocity)
+    assert max(errors[100:]) < 0.015, f"max tracking error {max(errors[100:]):.4f} m"
 
 
 def test_collision_is_detected_and_terminates():
@@ -74,3 +77,18 @@ def test_approaching_the_ceiling_lowers_the_command():
             obs, *_ = env.step(np.array([0, 0, z], np.float32))
         commands.append(obs["motor"].mean())
     assert commands[1] < 0.97 * commands[0]
+
+
+@pytest.mark.parametrize("ratio", [1.2, 6.3])
+def test_simulation_study_band_is_reachable(ratio):
+    """IPECeilingSim-v0 holds d_c/R at both ends of the paper's band [1.2, 6.3]."""
+    env = gym.make("IPECeilingSim-v0", action_mode="position")
+    radius = env.unwrapped.rotor_radius
+    z = 2.0 - 0.05 - ratio * radius  # ceiling at 2.0 m, rotor plane 5 cm above the centre of mass
+    env.reset(seed=0, options={"position": (0.0, 0.0, z)})
+    distances = []
+    for _ in range(200):
+        _, _, terminated, _, info = env.step(np.array([0.0, 0.0, z], np.float32))
+        assert not terminated
+        distances.append(info["d_ceiling"] / radius)
+    assert np.mean(distances[100:]) == pytest.approx(ratio, abs=0.1)
