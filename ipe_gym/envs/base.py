@@ -37,12 +37,11 @@ from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 
 from ipe_gym.asset_files import vehicle_file
 from ipe_gym.config import ConfigSource, build_config, positive
+from ipe_gym.envs import interface
+from ipe_gym.envs.interface import ACTION_MODES, OBSERVATION_KEYS  # noqa: F401  (re-exported)
 from ipe_gym.sim import FlightSimulator
 
-ACTION_MODES = ("velocity", "position", "motors")
-OBSERVATION_KEYS = ("motor", "motor_pairs", "acc", "gyro", "att_err")
-_ACC_LIMIT, _GYRO_LIMIT = 160.0, 35.0  # m/s^2 and rad/s: the IMU's full-scale ranges (16 g, 2000 deg/s)
-_RESET_OPTIONS = ("position", "yaw")
+RESET_OPTIONS = ("position", "yaw")
 
 
 class IPEEnv(MujocoEnv, utils.EzPickle):
@@ -75,33 +74,14 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
     ):
         scene = self.default_scene if scene is None else scene
         utils.EzPickle.__init__(self, scene, config, action_mode, terminate_on_collision, render_mode, width, height, camera_name)
-        if action_mode not in ACTION_MODES:
-            raise ValueError(f"action_mode must be one of {', '.join(ACTION_MODES)}, got {action_mode!r}")
-        self.action_mode = action_mode
-        self.config = build_config(scene, config)
-        env_cfg = self.config["env"]
-        self.max_speed = positive(env_cfg["max_speed"], "env.max_speed")
-        self.terminate_on_collision = (
-            bool(env_cfg["terminate_on_collision"]) if terminate_on_collision is None else bool(terminate_on_collision)
-        )
-        arena = self.config["scene"]["arena"]
-        self.arena_low = np.asarray(arena["low"], dtype=float)
-        self.arena_high = np.asarray(arena["high"], dtype=float)
-        if self.arena_low.shape != (3,) or self.arena_high.shape != (3,) or np.any(self.arena_low >= self.arena_high):
-            raise ValueError("config keys 'scene.arena.low' and 'scene.arena.high' must be 3 numbers each, low < high")
+        self.config, self.action_mode = build_config(scene, config), action_mode
+        settings = EnvSettings.from_config(self.config, action_mode, terminate_on_collision)
+        self.max_speed, self.terminate_on_collision = settings.max_speed, settings.terminate_on_collision
+        self.arena_low, self.arena_high = settings.arena_low, settings.arena_high
         self._sim = FlightSimulator(self.config, 1)
         control_hz = 1.0 / self._sim.control_dt
         self.metadata = {**type(self).metadata, "render_fps": int(round(control_hz))}
-
-        observation_space = spaces.Dict(
-            {
-                "motor": spaces.Box(0.0, 1.0, (4,), np.float32),
-                "motor_pairs": spaces.Box(0.0, 1.0, (4,), np.float32),
-                "acc": spaces.Box(-_ACC_LIMIT, _ACC_LIMIT, (3,), np.float32),
-                "gyro": spaces.Box(-_GYRO_LIMIT, _GYRO_LIMIT, (3,), np.float32),
-                "att_err": spaces.Box(-np.pi, np.pi, (3,), np.float32),
-            }
-        )
+        observation_space = interface.observation_space()
         camera_config = None if camera_name else {"trackbodyid": self._sim.body_id, "distance": 1.2,
                                                   "elevation": -20.0, "azimuth": 135.0}
         MujocoEnv.__init__(
@@ -127,12 +107,7 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         return model, self._sim.datas[0]
 
     def _set_action_space(self) -> spaces.Box:
-        if self.action_mode == "velocity":
-            self.action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
-        elif self.action_mode == "position":
-            self.action_space = spaces.Box(self.arena_low.astype(np.float32), self.arena_high.astype(np.float32), dtype=np.float32)
-        else:
-            self.action_space = spaces.Box(0.0, 1.0, (4,), np.float32)
+        self.action_space = interface.action_space(self.action_mode, self.arena_low, self.arena_high)
         return self.action_space
 
     # public properties ----------------------------------------------------------------
@@ -162,23 +137,12 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
 
     # Gymnasium API --------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: Mapping[str, Any] | None = None):
-        options = dict(options or {})
-        for key in options:
-            if key not in _RESET_OPTIONS:
-                raise ValueError(f"unknown reset option {key!r} (known: {', '.join(_RESET_OPTIONS)})")
-        self._reset_options = options
+        self._reset_options = dict(options or {})
+        start_pose(self.config, self._reset_options, self.arena_low, self.arena_high)  # validate before resetting
         return super().reset(seed=seed, options=options)
 
     def reset_model(self) -> dict[str, np.ndarray]:
-        start = self.config["scene"]["start"]
-        position = np.asarray(self._reset_options.get("position", start["position"]), dtype=float)
-        yaw = float(self._reset_options.get("yaw", start.get("yaw", 0.0)))
-        if position.shape != (3,) or not np.all(np.isfinite(position)):
-            raise ValueError(f"reset option 'position' must be 3 finite numbers, got {position.tolist()}")
-        if np.any(position < self.arena_low) or np.any(position > self.arena_high):
-            raise ValueError(f"reset position {position.tolist()} is outside the arena {self.arena_low.tolist()}..{self.arena_high.tolist()}")
-        if not np.isfinite(yaw):
-            raise ValueError("reset option 'yaw' must be finite")
+        position, yaw = start_pose(self.config, self._reset_options, self.arena_low, self.arena_high)
         self._time = 0.0
         self._sim.reset(0, position, yaw, self.np_random)
         return self._observation()
@@ -192,51 +156,62 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
             raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
         if not np.all(np.isfinite(action)):
             raise ValueError(f"action must be finite, got {action.tolist()}")
-        sim, dt = self._sim, self._sim.control_dt
-        motors = None
-        if self.action_mode == "velocity":
-            velocity = np.clip(action, -1.0, 1.0) * self.max_speed
-            target = np.clip(sim.position_sp[0] + velocity * dt, self.arena_low, self.arena_high)
-            sim.velocity_sp[0] = (target - sim.position_sp[0]) / dt
-            sim.position_sp[0] = target
-        elif self.action_mode == "position":
-            sim.position_sp[0] = np.clip(action, self.arena_low, self.arena_high)
-            sim.velocity_sp[0] = 0.0
-        else:
-            motors = np.clip(action, 0.0, 1.0)[None]
+        sim = self._sim
+        motors = interface.apply_actions(sim, self.action_mode, action[None], self.max_speed, self.arena_low, self.arena_high)
         sim.step([self.np_random], motors)
-        self._time += dt
-
+        self._time += sim.control_dt
         observation, info = self._observation(), self._info()
-        outside = bool(np.any(info["position"] < self.arena_low) or np.any(info["position"] > self.arena_high))
-        terminated = outside or (info["collision"] and self.terminate_on_collision)
-        info["out_of_arena"] = outside
+        terminated = info["out_of_arena"] or (info["collision"] and self.terminate_on_collision)
         if self.render_mode == "human":
             self.render()
         return observation, 0.0, terminated, False, info
 
     # readouts ---------------------------------------------------------------------------
     def _observation(self) -> dict[str, np.ndarray]:
-        sim = self._sim
-        u = sim.command[0]
-        pairs = np.array([u[0] + u[1], u[2] + u[3], u[0] + u[3], u[1] + u[2]]) / 2
-        return {
-            "motor": u.astype(np.float32),
-            "motor_pairs": pairs.astype(np.float32),
-            "acc": np.clip(sim.acc[0], -_ACC_LIMIT, _ACC_LIMIT).astype(np.float32),
-            "gyro": np.clip(sim.gyro[0], -_GYRO_LIMIT, _GYRO_LIMIT).astype(np.float32),
-            "att_err": sim.attitude_error[0].astype(np.float32),
-        }
+        return {key: value[0] for key, value in interface.observations(self._sim).items()}
 
     def _info(self) -> dict[str, Any]:
-        sim, effects = self._sim, self._sim.effects
-        info: dict[str, Any] = {
-            "d_ground": float(effects.d_ground[0]),
-            "d_ceiling": float(effects.d_ceiling[0]),
-            "d_wall": float(effects.d_wall[0]),
-            **sim.true_state(0),
-            "collision": bool(sim.collided[0]),
-            "thrust_ratio": effects.thrust_ratio[0].copy(),
-            "time": self._time,
-        }
+        batch = interface.infos(self._sim, np.array([self._time]), self.arena_low, self.arena_high)
+        info = {key: value[0] for key, value in batch.items()}
+        for key in ("d_ground", "d_ceiling", "d_wall", "time"):
+            info[key] = float(info[key])
+        info["collision"], info["out_of_arena"] = bool(info["collision"]), bool(info["out_of_arena"])
         return info
+
+
+class EnvSettings:
+    """The env-level settings of a config, validated (shared by the single and vector envs)."""
+
+    def __init__(self, max_speed: float, terminate_on_collision: bool, arena_low: np.ndarray, arena_high: np.ndarray):
+        self.max_speed, self.terminate_on_collision = max_speed, terminate_on_collision
+        self.arena_low, self.arena_high = arena_low, arena_high
+
+    @classmethod
+    def from_config(cls, config: Mapping[str, Any], action_mode: str, terminate_on_collision: bool | None) -> "EnvSettings":
+        if action_mode not in ACTION_MODES:
+            raise ValueError(f"action_mode must be one of {', '.join(ACTION_MODES)}, got {action_mode!r}")
+        env_cfg = config["env"]
+        arena = config["scene"]["arena"]
+        low, high = np.asarray(arena["low"], dtype=float), np.asarray(arena["high"], dtype=float)
+        if low.shape != (3,) or high.shape != (3,) or np.any(low >= high):
+            raise ValueError("config keys 'scene.arena.low' and 'scene.arena.high' must be 3 numbers each, low < high")
+        terminate = bool(env_cfg["terminate_on_collision"]) if terminate_on_collision is None else bool(terminate_on_collision)
+        return cls(positive(env_cfg["max_speed"], "env.max_speed"), terminate, low, high)
+
+
+def start_pose(config: Mapping[str, Any], options: Mapping[str, Any], arena_low: np.ndarray,
+               arena_high: np.ndarray) -> tuple[np.ndarray, float]:
+    """The reset position (m) and yaw (rad) from reset options or the scene's start; clear errors."""
+    for key in options:
+        if key not in RESET_OPTIONS:
+            raise ValueError(f"unknown reset option {key!r} (known: {', '.join(RESET_OPTIONS)})")
+    start = config["scene"]["start"]
+    position = np.asarray(options.get("position", start["position"]), dtype=float)
+    yaw = float(options.get("yaw", start.get("yaw", 0.0)))
+    if position.shape != (3,) or not np.all(np.isfinite(position)):
+        raise ValueError(f"reset option 'position' must be 3 finite numbers, got {position.tolist()}")
+    if np.any(position < arena_low) or np.any(position > arena_high):
+        raise ValueError(f"reset position {position.tolist()} is outside the arena {arena_low.tolist()}..{arena_high.tolist()}")
+    if not np.isfinite(yaw):
+        raise ValueError("reset option 'yaw' must be finite")
+    return position, yaw

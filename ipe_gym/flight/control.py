@@ -11,10 +11,11 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
+import numba
 import numpy as np
 
 from ipe_gym.config import positive
-from ipe_gym.flight.rotations import wrap_angle
+from ipe_gym.flight.rotations import wrap
 
 GRAVITY = 9.81
 
@@ -31,70 +32,112 @@ def _vector(section: Mapping[str, Any], key: str, prefix: str, allow_zero: bool 
     return np.array([positive(v, f"{prefix}.{key}", allow_zero=allow_zero) for v in values])
 
 
+@numba.njit(cache=True)
+def position_control(position, velocity, position_sp, velocity_sp, attitude, yaw_sp, gains,
+                     limits, integral, attitude_sp, thrust_sp):
+    """Outer loop for n vehicles: estimated position, velocity and attitude (roll, pitch, yaw)
+    -> [phi_d, theta_d, psi_d] (n, 3) and T_d (n,) in N.
+
+    gains rows: kp, kd, ki (each 3,); limits = [integral limit (m/s^2), max tilt (rad), mass (kg),
+    max total thrust (N), dt (s)]. ``integral`` (n, 3) is the integral term's acceleration.
+    """
+    limit, max_tilt, mass, max_total, dt = limits[0], limits[1], limits[2], limits[3], limits[4]
+    accel = np.empty(3)
+    for i in range(position.shape[0]):
+        for k in range(3):
+            error = position_sp[i, k] - position[i, k]
+            integral[i, k] = min(max(integral[i, k] + gains[2, k] * error * dt, -limit), limit)
+            accel[k] = gains[0, k] * error + gains[1, k] * (velocity_sp[i, k] - velocity[i, k]) + integral[i, k]
+        lift = max(GRAVITY + accel[2], 0.1 * GRAVITY)
+        tilt_cosine = np.cos(attitude[i, 0]) * np.cos(attitude[i, 1])
+        thrust_sp[i] = min(max(mass * lift / max(tilt_cosine, 0.5), 0.0), max_total)
+        c, s = np.cos(attitude[i, 2]), np.sin(attitude[i, 2])
+        forward = c * accel[0] + s * accel[1]
+        left = -s * accel[0] + c * accel[1]
+        attitude_sp[i, 1] = min(max(np.arctan2(forward, lift), -max_tilt), max_tilt)
+        attitude_sp[i, 0] = min(max(np.arctan2(-left, np.hypot(forward, lift)), -max_tilt), max_tilt)
+        attitude_sp[i, 2] = yaw_sp[i]
+
+
 class PositionController:
-    """Outer loop: position and velocity estimates -> [phi_d, theta_d, psi_d] and total thrust T_d (N)."""
+    """Outer loop at ``control.position.rate_hz``; state: ``integral`` (n, 3), m/s^2."""
 
     def __init__(self, cfg: Mapping[str, Any], mass: float, max_total_thrust: float, n: int):
-        self.kp = _vector(cfg, "kp", "control.position")
-        self.kd = _vector(cfg, "kd", "control.position")
-        self.ki = _vector(cfg, "ki", "control.position")
+        self.gains = np.vstack([_vector(cfg, "kp", "control.position"), _vector(cfg, "kd", "control.position"),
+                                _vector(cfg, "ki", "control.position")])
         self.integral_limit = positive(cfg["integral_limit"], "control.position.integral_limit", allow_zero=True)
         self.max_tilt = positive(cfg["max_tilt"], "control.position.max_tilt")
         self.dt = 1.0 / positive(cfg["rate_hz"], "control.position.rate_hz")
-        self.mass = mass
-        self.max_total_thrust = max_total_thrust
-        self.integral = np.zeros((n, 3))  # m/s^2, the integral term's acceleration
+        self.limits = np.array([self.integral_limit, self.max_tilt, mass, max_total_thrust, self.dt])
+        self.integral = np.zeros((n, 3))
 
-    def reset(self, index: np.ndarray | slice, trim_acceleration: np.ndarray | None = None) -> None:
-        """Zero the integrators of the given envs, or preload them with ``trim_acceleration`` (m/s^2)."""
+    def reset(self, index: int, trim_acceleration: np.ndarray | None = None) -> None:
+        """Zero the integrators of env ``index``, or preload them with ``trim_acceleration`` (m/s^2)."""
         self.integral[index] = 0.0 if trim_acceleration is None else _clip(
             trim_acceleration, -self.integral_limit, self.integral_limit)
 
     def __call__(self, position: np.ndarray, velocity: np.ndarray, position_sp: np.ndarray,
-                 velocity_sp: np.ndarray, yaw: np.ndarray, yaw_sp: np.ndarray, tilt_cosine: np.ndarray
-                 ) -> tuple[np.ndarray, np.ndarray]:
-        error = position_sp - position
-        self.integral = _clip(self.integral + self.ki * error * self.dt, -self.integral_limit, self.integral_limit)
-        accel = self.kp * error + self.kd * (velocity_sp - velocity) + self.integral
-        lift = np.maximum(GRAVITY + accel[:, 2], 0.1 * GRAVITY)
-        thrust = _clip(self.mass * lift / np.maximum(tilt_cosine, 0.5), 0.0, self.max_total_thrust)
-        c, s = np.cos(yaw), np.sin(yaw)
-        forward = c * accel[:, 0] + s * accel[:, 1]
-        left = -s * accel[:, 0] + c * accel[:, 1]
-        pitch = _clip(np.arctan2(forward, lift), -self.max_tilt, self.max_tilt)
-        roll = _clip(np.arctan2(-left, np.hypot(forward, lift)), -self.max_tilt, self.max_tilt)
-        attitude_sp = np.empty((roll.shape[0], 3))
-        attitude_sp[:, 0], attitude_sp[:, 1], attitude_sp[:, 2] = roll, pitch, yaw_sp
-        return attitude_sp, thrust
+                 velocity_sp: np.ndarray, attitude: np.ndarray, yaw_sp: np.ndarray,
+                 attitude_sp: np.ndarray, thrust_sp: np.ndarray) -> None:
+        """Write the attitude setpoint (n, 3) and total thrust (n,) into the given arrays."""
+        position_control(position, velocity, position_sp, velocity_sp, attitude, yaw_sp,
+                         self.gains, self.limits, self.integral, attitude_sp, thrust_sp)
+
+
+@numba.njit(cache=True)
+def attitude_rate_torque(attitude_sp, attitude, gyro, integral, gains, integral_limit, dt, torque):
+    """One vehicle, one physics step: Euler-angle error -> body-rate setpoint -> torque (N m).
+
+    gains rows: attitude kp, max rate, rate kp, rate ki, inertia (each 3,). ``integral`` is updated.
+    """
+    for k in range(3):
+        rate_sp = min(max(gains[0, k] * wrap(attitude_sp[k] - attitude[k]), -gains[1, k]), gains[1, k])
+        error = rate_sp - gyro[k]
+        integral[k] = min(max(integral[k] + error * dt, -integral_limit), integral_limit)
+        torque[k] = gains[4, k] * (gains[2, k] * error + gains[3, k] * integral[k])
+
+
+@numba.njit(cache=True)
+def mix(thrust, torque, inverse_t, max_thrust, rotor):
+    """Total thrust (N) and body torques (3,) -> rotor thrusts (4,) clipped to [0, max_thrust]."""
+    for r in range(4):
+        f = thrust * inverse_t[0, r] + torque[0] * inverse_t[1, r] + torque[1] * inverse_t[2, r] + torque[2] * inverse_t[3, r]
+        rotor[r] = min(max(f, 0.0), max_thrust)
 
 
 class AttitudeRateController:
-    """Inner loops at the physics rate: Euler-angle error -> body-rate setpoint -> torque (N m)."""
+    """Inner loops at the physics rate: Euler-angle error -> body-rate setpoint -> torque (N m).
+
+    ``gains`` (5, 3) and ``integral`` (n, 3) are what the compiled :func:`attitude_rate_torque` uses.
+    """
 
     def __init__(self, attitude: Mapping[str, Any], rate: Mapping[str, Any], inertia: np.ndarray, dt: float, n: int):
-        self.kp_attitude = _vector(attitude, "kp", "control.attitude")
-        self.max_rate = _vector(attitude, "max_rate", "control.attitude", allow_zero=False)
-        self.kp_rate = _vector(rate, "kp", "control.rate")
-        self.ki_rate = _vector(rate, "ki", "control.rate")
+        self.gains = np.vstack([
+            _vector(attitude, "kp", "control.attitude"),
+            _vector(attitude, "max_rate", "control.attitude", allow_zero=False),
+            _vector(rate, "kp", "control.rate"),
+            _vector(rate, "ki", "control.rate"),
+            np.asarray(inertia, dtype=float),
+        ])
         self.integral_limit = positive(rate["integral_limit"], "control.rate.integral_limit", allow_zero=True)
         self.inertia = np.asarray(inertia, dtype=float)
         self.dt = dt
         self.integral = np.zeros((n, 3))
 
-    def reset(self, index: np.ndarray | slice, trim_torque: np.ndarray | None = None) -> None:
+    def reset(self, index: int, trim_torque: np.ndarray | None = None) -> None:
         """Zero the rate integrators, or preload them to produce ``trim_torque`` (body frame, N m)."""
         self.integral[index] = 0.0
         if trim_torque is not None:
-            gain = self.inertia * self.ki_rate
+            gain = self.inertia * self.gains[3]
             preload = np.divide(trim_torque, gain, out=np.zeros(3), where=gain > 0)
             self.integral[index] = _clip(preload, -self.integral_limit, self.integral_limit)
 
     def __call__(self, attitude_sp: np.ndarray, attitude: np.ndarray, gyro: np.ndarray) -> np.ndarray:
-        error = wrap_angle(attitude_sp - attitude)
-        rate_sp = _clip(self.kp_attitude * error, -self.max_rate, self.max_rate)
-        rate_error = rate_sp - gyro
-        self.integral = _clip(self.integral + rate_error * self.dt, -self.integral_limit, self.integral_limit)
-        return self.inertia * (self.kp_rate * rate_error + self.ki_rate * self.integral)
+        torque = np.empty_like(gyro)
+        for i in range(gyro.shape[0]):
+            attitude_rate_torque(attitude_sp[i], attitude[i], gyro[i], self.integral[i], self.gains,
+                                 self.integral_limit, self.dt, torque[i])
+        return torque
 
 
 class Mixer:
@@ -106,9 +149,11 @@ class Mixer:
 
     def __init__(self, rotor_positions: np.ndarray, gear_yaw: np.ndarray, max_thrust: float):
         allocation = np.vstack([np.ones(len(gear_yaw)), rotor_positions[:, 1], -rotor_positions[:, 0], gear_yaw])
-        self.inverse_t = np.linalg.inv(allocation).T  # rows: [T, tau_x, tau_y, tau_z] -> f
+        self.inverse_t = np.ascontiguousarray(np.linalg.inv(allocation).T)  # rows: [T, tau_x, tau_y, tau_z] -> f
         self.max_thrust = max_thrust
 
     def __call__(self, thrust: np.ndarray, torque: np.ndarray) -> np.ndarray:
-        rotor = thrust[:, None] * self.inverse_t[0] + torque @ self.inverse_t[1:]
-        return _clip(rotor, 0.0, self.max_thrust)
+        rotor = np.empty((thrust.shape[0], 4))
+        for i in range(thrust.shape[0]):
+            mix(float(thrust[i]), np.ascontiguousarray(torque[i], dtype=float), self.inverse_t, self.max_thrust, rotor[i])
+        return rotor

@@ -1,4 +1,4 @@
-"""State estimation, batched over envs: an attitude EKF and a translational observer.
+"""State estimation: an attitude EKF and a translational observer, with compiled per-vehicle kernels.
 
 AttitudeEKF: multiplicative EKF (error state: small rotation dtheta and gyro bias, 6 states) that
 predicts with the gyro at ``estimator.rate_hz`` (the Crazyflie's filter predicts at 100 Hz) and
@@ -14,27 +14,81 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
+import numba
 import numpy as np
 
 from ipe_gym.config import positive
-from ipe_gym.flight.rotations import quat_conjugate, quat_from_rotvec, quat_multiply, rotation_from_quat
+from ipe_gym.flight.rotations import qexp, qmul
 
-_GRAVITY = np.array([0.0, 0.0, -9.81])
+GRAVITY_Z = -9.81
 
 
-def _transition(omega_dt: np.ndarray, dt: float) -> np.ndarray:
-    """Error-state transition F = [[I - [omega dt]x, -I dt], [0, I]] for each env, (n, 6, 6)."""
-    f = np.zeros((omega_dt.shape[0], 6, 6))
-    f[:, range(6), range(6)] = 1.0
-    f[:, 0, 1], f[:, 0, 2] = omega_dt[:, 2], -omega_dt[:, 1]
-    f[:, 1, 0], f[:, 1, 2] = -omega_dt[:, 2], omega_dt[:, 0]
-    f[:, 2, 0], f[:, 2, 1] = omega_dt[:, 1], -omega_dt[:, 0]
-    f[:, range(3), range(3, 6)] = -dt
-    return f
+@numba.njit(cache=True)
+def ekf_predict(quat, bias, cov, gyro_mean, dt, process):
+    """Propagate one vehicle's filter one step with its mean gyro reading (rad/s).
+
+    process (6,) is the diagonal of the process noise per step.
+    """
+    wx, wy, wz = (gyro_mean[0] - bias[0]) * dt, (gyro_mean[1] - bias[1]) * dt, (gyro_mean[2] - bias[2]) * dt
+    q = qmul(quat[0], quat[1], quat[2], quat[3], *qexp(wx, wy, wz))
+    norm = np.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
+    for k in range(4):
+        quat[k] = q[k] / norm
+    # F = [[I - [w dt]x, -I dt], [0, I]]
+    f = np.eye(6)
+    f[0, 1], f[0, 2], f[1, 0], f[1, 2], f[2, 0], f[2, 1] = wz, -wy, -wz, wx, wy, -wx
+    for k in range(3):
+        f[k, 3 + k] = -dt
+    new = f @ cov @ f.T
+    for k in range(6):
+        new[k, k] += process[k]
+    cov[:, :] = new
+
+
+@numba.njit(cache=True)
+def ekf_update(quat, bias, cov, measured, measurement_var):
+    """Correct one vehicle's filter with a measured attitude quaternion (w, x, y, z)."""
+    d = qmul(quat[0], -quat[1], -quat[2], -quat[3], measured[0], measured[1], measured[2], measured[3])
+    sign = 1.0 if d[0] >= 0 else -1.0
+    residual = np.array([2.0 * sign * d[1], 2.0 * sign * d[2], 2.0 * sign * d[3]])
+    s = cov[:3, :3].copy()
+    for k in range(3):
+        s[k, k] += measurement_var
+    gain = np.ascontiguousarray(cov[:, :3]) @ np.linalg.inv(s)  # (6, 3)
+    correction = gain @ residual
+    q = qmul(quat[0], quat[1], quat[2], quat[3], *qexp(correction[0], correction[1], correction[2]))
+    norm = np.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
+    for k in range(4):
+        quat[k] = q[k] / norm
+    for k in range(3):
+        bias[k] += correction[3 + k]
+    new = cov - gain @ np.ascontiguousarray(cov[:3, :])
+    cov[:, :] = 0.5 * (new + new.T)
+
+
+@numba.njit(cache=True)
+def observer_predict(position, velocity, specific_force, quat, dt):
+    """Integrate one vehicle's accelerometer specific force (body frame, m/s^2) over one step."""
+    w, x, y, z = quat[0], quat[1], quat[2], quat[3]
+    fx, fy, fz = specific_force[0], specific_force[1], specific_force[2]
+    ax = (1 - 2 * (y * y + z * z)) * fx + 2 * (x * y - w * z) * fy + 2 * (x * z + w * y) * fz
+    ay = 2 * (x * y + w * z) * fx + (1 - 2 * (x * x + z * z)) * fy + 2 * (y * z - w * x) * fz
+    az = 2 * (x * z - w * y) * fx + 2 * (y * z + w * x) * fy + (1 - 2 * (x * x + y * y)) * fz + GRAVITY_Z
+    for k, a in enumerate((ax, ay, az)):
+        position[k] += velocity[k] * dt + 0.5 * a * dt * dt
+        velocity[k] += a * dt
+
+
+@numba.njit(cache=True)
+def observer_update(position, velocity, measured, position_gain, velocity_gain):
+    for k in range(3):
+        error = measured[k] - position[k]
+        position[k] += position_gain * error
+        velocity[k] += velocity_gain * error
 
 
 class AttitudeEKF:
-    """Quaternion attitude and gyro bias for n envs."""
+    """Quaternion attitude (n, 4), gyro bias (n, 3) and covariance (n, 6, 6) for n envs."""
 
     def __init__(self, cfg: Mapping[str, Any], n: int):
         self.dt = 1.0 / positive(cfg["rate_hz"], "estimator.rate_hz")
@@ -46,43 +100,28 @@ class AttitudeEKF:
             [positive(cfg["initial_bias_std"], "estimator.initial_bias_std") ** 2] * 3,
         ]
         # gyro white noise integrated over one prediction step; bias random walk
-        self.process = np.diag(np.r_[[gyro**2 * self.dt] * 3, [walk**2 * self.dt] * 3])
-        self.measurement = np.eye(3) * meas**2
+        self.process = np.r_[[gyro**2 * self.dt] * 3, [walk**2 * self.dt] * 3]
+        self.measurement_var = meas**2
         self.quat = np.tile([1.0, 0, 0, 0], (n, 1))
         self.bias = np.zeros((n, 3))
         self.cov = np.tile(np.diag(self.initial_var), (n, 1, 1))
 
-    def reset(self, index: np.ndarray | slice, quat: np.ndarray) -> None:
+    def reset(self, index: int, quat: np.ndarray) -> None:
         self.quat[index] = quat
         self.bias[index] = 0.0
         self.cov[index] = np.diag(self.initial_var)
 
     def predict(self, gyro_mean: np.ndarray) -> None:
-        """Propagate one step with the mean gyro reading (n, 3) of the step (rad/s)."""
-        omega = gyro_mean - self.bias
-        self.quat = quat_multiply(self.quat, quat_from_rotvec(omega * self.dt))
-        self.quat /= np.linalg.norm(self.quat, axis=-1, keepdims=True)
-        f = _transition(omega * self.dt, self.dt)
-        self.cov = f @ self.cov @ np.swapaxes(f, -1, -2) + self.process
+        for i in range(self.quat.shape[0]):
+            ekf_predict(self.quat[i], self.bias[i], self.cov[i], np.ascontiguousarray(gyro_mean[i]), self.dt, self.process)
 
-    def update(self, measured_quat: np.ndarray, mask: np.ndarray | None = None) -> None:
-        """Correct with measured attitude quaternions (n, 4); ``mask`` (n,) picks the envs that have one."""
-        delta = quat_multiply(quat_conjugate(self.quat), measured_quat)
-        residual = 2.0 * delta[:, 1:] * np.sign(delta[:, :1] + 1e-12)
-        s = self.cov[:, :3, :3] + self.measurement
-        gain = self.cov[:, :, :3] @ np.linalg.inv(s)  # (n, 6, 3)
-        if mask is not None:
-            gain = gain * mask[:, None, None]
-        correction = np.einsum("nij,nj->ni", gain, residual)
-        self.quat = quat_multiply(self.quat, quat_from_rotvec(correction[:, :3]))
-        self.quat /= np.linalg.norm(self.quat, axis=-1, keepdims=True)
-        self.bias = self.bias + correction[:, 3:]
-        self.cov = self.cov - gain @ self.cov[:, :3, :]
-        self.cov = 0.5 * (self.cov + np.swapaxes(self.cov, -1, -2))
+    def update(self, measured_quat: np.ndarray) -> None:
+        for i in range(self.quat.shape[0]):
+            ekf_update(self.quat[i], self.bias[i], self.cov[i], np.ascontiguousarray(measured_quat[i]), self.measurement_var)
 
 
 class TranslationObserver:
-    """World-frame position (m) and velocity (m/s) for n envs."""
+    """World-frame position (n, 3) in m and velocity (n, 3) in m/s for n envs."""
 
     def __init__(self, cfg: Mapping[str, Any], mocap_period: float, n: int):
         self.dt = 1.0 / positive(cfg["rate_hz"], "estimator.rate_hz")
@@ -92,19 +131,6 @@ class TranslationObserver:
         self.position = np.zeros((n, 3))
         self.velocity = np.zeros((n, 3))
 
-    def reset(self, index: np.ndarray | slice, position: np.ndarray) -> None:
+    def reset(self, index: int, position: np.ndarray) -> None:
         self.position[index] = position
         self.velocity[index] = 0.0
-
-    def predict(self, specific_force: np.ndarray, quat: np.ndarray) -> None:
-        """Integrate the accelerometer's specific force (body frame, m/s^2) over one step."""
-        accel = np.einsum("nij,nj->ni", rotation_from_quat(quat), specific_force) + _GRAVITY
-        self.position = self.position + self.velocity * self.dt + 0.5 * accel * self.dt**2
-        self.velocity = self.velocity + accel * self.dt
-
-    def update(self, measured_position: np.ndarray, mask: np.ndarray | None = None) -> None:
-        error = measured_position - self.position
-        if mask is not None:
-            error = error * mask[:, None]
-        self.position = self.position + self.position_gain * error
-        self.velocity = self.velocity + self.velocity_gain * error

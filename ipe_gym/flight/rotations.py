@@ -80,3 +80,39 @@ def rotation_from_quat(q: np.ndarray) -> np.ndarray:
 def wrap_angle(a: np.ndarray) -> np.ndarray:
     """Angles wrapped to [-pi, pi)."""
     return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+# ---- compiled scalar versions for the simulator's loop (one quaternion at a time) ----
+import math  # noqa: E402
+
+import numba  # noqa: E402
+
+
+@numba.njit(cache=True)
+def qmul(aw, ax, ay, az, bw, bx, by, bz):
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+
+
+@numba.njit(cache=True)
+def qexp(vx, vy, vz):
+    """Unit quaternion of the rotation vector (vx, vy, vz)."""
+    angle = math.sqrt(vx * vx + vy * vy + vz * vz)
+    if angle > 1e-12:
+        s = math.sin(0.5 * angle) / angle
+    else:
+        s = 0.5
+    return math.cos(0.5 * angle), vx * s, vy * s, vz * s
+
+
+@numba.njit(cache=True)
+def qeuler(w, x, y, z):
+    """ZYX Euler angles (roll, pitch, yaw) of a unit quaternion."""
+    sp = min(max(2 * (w * y - z * x), -1.0), 1.0)
+    return (math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)), math.asin(sp),
+            math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+
+
+@numba.njit(cache=True)
+def wrap(a):
+    return (a + math.pi) % (2 * math.pi) - math.pi

@@ -1,24 +1,98 @@
-"""Per-rotor in-proximity effects of every surface, from the ray readings (batched over envs).
+"""Per-rotor in-proximity effects of every surface, from the ray readings.
 
 Composition (stated assumption): a rotor's thrust ratio is the product of its in-ground and
 in-ceiling ratios, each averaged over the rays across its disk, so a rotor half over an edge feels
 about half the effect; each rotor feels the in-wall force and torque of its nearest wall.
+
+The work is a compiled function of one vehicle, :func:`rotor_effects`, which takes the kinds of
+the three models the config selects; the simulator's compiled loop calls it at the ray rate, and
+:meth:`ProximityEffects.evaluate` calls it for a batch from Python.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
+import numba
 import numpy as np
 
 from ipe_gym.config import positive
-from ipe_gym.physics.proximity import make_thrust_ratio_model
-from ipe_gym.physics.rays import HORIZONTAL_DIRECTIONS, RayLayout
-from ipe_gym.physics.wall import make_wall_model
+from ipe_gym.physics.proximity import make_thrust_ratio_model, thrust_ratio
+from ipe_gym.physics.rays import HORIZONTAL_DIRECTIONS, HORIZONTAL_VALUES, RayLayout
+from ipe_gym.physics.wall import make_wall_model, wall_coefficients
 
 # a hit counts as a wall when its surface normal is within ~45 degrees of horizontal
-_WALL_NORMAL_MAX_Z = 0.7
+WALL_NORMAL_MAX_Z = 0.7
+
+
+@numba.njit(cache=True)
+def rotor_effects(ground, ceiling, wall, readings, rotation, thrust, geometry, ground_p, ceiling_p, wall_p,
+                  ratio_out, wrench_out, intensity_out, distance_out):
+    """Effects on one vehicle's four rotors.
+
+    ground, ceiling, wall: the model kinds; readings (n_values,) as laid out by
+    :class:`RayLayout`; rotation (9,) body to world, row-major; thrust (4,) N; geometry
+    (4 + 4*3 + 4*3,) = [radius, samples per disk, d_max, unused, hubs, side directions]; outputs:
+    ratio (4,), wrench (4, 6) world force and torque about the centre of mass, intensity (4,),
+    distance (3,) = d_ground, d_ceiling, d_wall.
+    """
+    radius, samples, d_max = geometry[0], int(geometry[1]), geometry[2]
+    n_rotors = 4
+    vertical = n_rotors * samples
+    d_ground, d_ceiling, d_wall = math.inf, math.inf, math.inf
+    for r in range(n_rotors):
+        ground_sum, ceiling_sum = 0.0, 0.0
+        for s in range(samples):
+            down = readings[r * samples + s]
+            up = readings[vertical + r * samples + s]
+            ground_sum += thrust_ratio(ground, down / radius if down >= 0 else math.inf, ground_p)
+            ceiling_sum += thrust_ratio(ceiling, up / radius if up >= 0 else math.inf, ceiling_p)
+        ratio = (ground_sum / samples) * (ceiling_sum / samples)
+        hub_down, hub_up = readings[r * samples], readings[vertical + r * samples]
+        if 0 <= hub_down < d_ground:
+            d_ground = hub_down
+        if 0 <= hub_up < d_ceiling:
+            d_ceiling = hub_up
+
+        # nearest wall: perpendicular distance = ray length * cos(ray, surface normal)
+        best, nx, ny = math.inf, 0.0, 0.0
+        for j in range(4):
+            base = 2 * vertical + (r * 4 + j) * 4
+            dist = readings[base]
+            n0, n1, n2 = readings[base + 1], readings[base + 2], readings[base + 3]
+            d0, d1, d2 = geometry[16 + 3 * j], geometry[17 + 3 * j], geometry[18 + 3 * j]
+            look0 = rotation[0] * d0 + rotation[1] * d1 + rotation[2] * d2
+            look1 = rotation[3] * d0 + rotation[4] * d1 + rotation[5] * d2
+            look2 = rotation[6] * d0 + rotation[7] * d1 + rotation[8] * d2
+            cosine = -(n0 * look0 + n1 * look1 + n2 * look2)
+            if dist >= 0 and abs(n2) < WALL_NORMAL_MAX_Z and cosine > 1e-3 and dist * cosine < best:
+                best, nx, ny = dist * cosine, n0, n1
+        force_coef, torque_coef = wall_coefficients(wall, best / radius, wall_p)
+        norm = math.sqrt(nx * nx + ny * ny)
+        tx, ty = (-nx / norm, -ny / norm) if norm > 1e-9 else (0.0, 0.0)
+        f = force_coef * thrust[r]
+        fx, fy = f * tx, f * ty
+        tau = torque_coef * thrust[r] * radius
+        h0, h1, h2 = geometry[4 + 3 * r], geometry[5 + 3 * r], geometry[6 + 3 * r]
+        lx = rotation[0] * h0 + rotation[1] * h1 + rotation[2] * h2
+        ly = rotation[3] * h0 + rotation[4] * h1 + rotation[5] * h2
+        lz = rotation[6] * h0 + rotation[7] * h1 + rotation[8] * h2
+        # torque about z x toward (tilts the thrust toward the wall) plus lever x force
+        wrench_out[r, 0], wrench_out[r, 1], wrench_out[r, 2] = fx, fy, 0.0
+        wrench_out[r, 3] = -tau * ty - lz * fy
+        wrench_out[r, 4] = tau * tx + lz * fx
+        wrench_out[r, 5] = lx * fy - ly * fx
+        ratio_out[r] = ratio
+        intensity_out[r] = abs(ratio - 1.0) + torque_coef
+        if best < d_wall:
+            d_wall = best
+    distance_out[0] = min(d_ground, d_max)
+    distance_out[1] = min(d_ceiling, d_max)
+    distance_out[2] = min(d_wall, d_max)
+
+
 
 
 @dataclass
@@ -28,22 +102,38 @@ class RotorEffects:
     thrust_ratio: (n, 4) T/T_inf applied to each rotor.
     wall_wrench: (n, 4, 6) per rotor, world-frame force (N) and torque about the centre of mass (N m).
     intensity: (n, 4) how strongly each rotor feels a surface (drives the wake noise).
-    d_ground, d_ceiling, d_wall: (n,) m, nearest rotor hub to the surface below, above and beside,
-        capped at d_max.
+    distance: (n, 3) m, d_ground, d_ceiling, d_wall: nearest rotor hub to the surface below, above
+        and beside, capped at d_max.
     """
 
     thrust_ratio: np.ndarray
     wall_wrench: np.ndarray
     intensity: np.ndarray
-    d_ground: np.ndarray
-    d_ceiling: np.ndarray
-    d_wall: np.ndarray
+    distance: np.ndarray
+
+    @classmethod
+    def empty(cls, n: int) -> "RotorEffects":
+        return cls(np.ones((n, 4)), np.zeros((n, 4, 6)), np.zeros((n, 4)), np.zeros((n, 3)))
+
+    @property
+    def d_ground(self) -> np.ndarray:
+        return self.distance[:, 0]
+
+    @property
+    def d_ceiling(self) -> np.ndarray:
+        return self.distance[:, 1]
+
+    @property
+    def d_wall(self) -> np.ndarray:
+        return self.distance[:, 2]
 
 
 class ProximityEffects:
-    """Turns ray readings into :class:`RotorEffects` with the models the ``proximity`` config selects."""
+    """The models the ``proximity`` config selects, and the geometry their kernel needs."""
 
     def __init__(self, proximity: Mapping[str, Any], layout: RayLayout):
+        if layout.n_rotors != 4 or HORIZONTAL_VALUES != 4:
+            raise ValueError("the effects kernel is written for four rotors")
         self.layout = layout
         self.radius = layout.rotor_radius
         self.d_max = positive(proximity.get("d_max"), "proximity.d_max")
@@ -51,47 +141,23 @@ class ProximityEffects:
         self.ground = make_thrust_ratio_model(proximity["ground"], "proximity.ground", floor)
         self.ceiling = make_thrust_ratio_model(proximity["ceiling"], "proximity.ceiling", floor)
         self.wall = make_wall_model(proximity["wall"], "proximity.wall", floor)
+        self.kinds = (self.ground.kind, self.ceiling.kind, self.wall.kind)
+        self.geometry = np.concatenate([
+            [self.radius, layout.samples_per_disk, self.d_max, 0.0],
+            layout.rotor_positions.ravel(),
+            HORIZONTAL_DIRECTIONS.ravel(),
+        ])
+        self.ground_params, self.ceiling_params, self.wall_params = (
+            self.ground.params, self.ceiling.params, self.wall.params)
 
     def evaluate(self, readings: np.ndarray, rotation: np.ndarray, rotor_thrust: np.ndarray) -> RotorEffects:
         """Effects for readings (n, layout.n_values), body-to-world rotations (n, 3, 3) and the
         rotors' current thrusts (n, 4) in N."""
-        down, up, side_dist, side_normal = self.layout.split(readings)
-        down = np.where(down < 0, np.inf, down)
-        up = np.where(up < 0, np.inf, up)
-        ground_ratio = self.ground(down / self.radius).mean(axis=-1)
-        ceiling_ratio = self.ceiling(up / self.radius).mean(axis=-1)
-
-        # perpendicular distance to a wall = ray length * cos(angle between ray and surface normal)
-        look = rotation @ HORIZONTAL_DIRECTIONS.T  # (n, 3, 4 dirs): world direction of each side ray
-        cosine = -(side_normal * np.swapaxes(look, 1, 2)[:, None]).sum(axis=-1)
-        is_wall = (side_dist >= 0) & (np.abs(side_normal[..., 2]) < _WALL_NORMAL_MAX_Z) & (cosine > 1e-3)
-        perpendicular = np.where(is_wall, side_dist * cosine, np.inf)
-        nearest = np.argmin(perpendicular, axis=-1)  # (n, rotors)
-        d_wall_rotor = np.take_along_axis(perpendicular, nearest[..., None], -1)[..., 0]
-        normal = np.take_along_axis(side_normal, nearest[..., None, None], 2)[:, :, 0]  # (n, rotors, 3)
-        toward = -normal * np.array([1.0, 1.0, 0.0])
-        toward /= np.maximum(np.linalg.norm(toward, axis=-1, keepdims=True), 1e-9)
-        force_coef, torque_coef = self.wall(d_wall_rotor / self.radius)
-
-        force = (force_coef * rotor_thrust)[..., None] * toward
-        # torque axis z x toward: tilts the thrust vector toward the wall
-        axis = np.zeros_like(toward)
-        axis[..., 0], axis[..., 1] = -toward[..., 1], toward[..., 0]
-        lever = np.swapaxes(rotation @ self.layout.rotor_positions.T, 1, 2)  # (n, rotors, 3)
-        wrench = np.empty(force.shape[:-1] + (6,))
-        wrench[..., :3] = force
-        wrench[..., 3:] = (torque_coef * rotor_thrust * self.radius)[..., None] * axis
-        # lever x force, written out: np.cross costs tens of microseconds on small batches
-        wrench[..., 3] += lever[..., 1] * force[..., 2] - lever[..., 2] * force[..., 1]
-        wrench[..., 4] += lever[..., 2] * force[..., 0] - lever[..., 0] * force[..., 2]
-        wrench[..., 5] += lever[..., 0] * force[..., 1] - lever[..., 1] * force[..., 0]
-
-        thrust_ratio = ground_ratio * ceiling_ratio
-        return RotorEffects(
-            thrust_ratio=thrust_ratio,
-            wall_wrench=wrench,
-            intensity=np.abs(thrust_ratio - 1.0) + torque_coef,
-            d_ground=np.minimum(down[..., 0].min(axis=-1), self.d_max),
-            d_ceiling=np.minimum(up[..., 0].min(axis=-1), self.d_max),
-            d_wall=np.minimum(d_wall_rotor.min(axis=-1), self.d_max),
-        )
+        n = readings.shape[0]
+        out = RotorEffects.empty(n)
+        for i in range(n):
+            rotor_effects(*self.kinds, np.ascontiguousarray(readings[i], dtype=float), np.ascontiguousarray(rotation[i], dtype=float).ravel(),
+                        np.ascontiguousarray(rotor_thrust[i], dtype=float), self.geometry, self.ground_params,
+                        self.ceiling_params, self.wall_params, out.thrust_ratio[i], out.wall_wrench[i],
+                        out.intensity[i], out.distance[i])
+        return out

@@ -1,71 +1,124 @@
 """Thrust ratio T/T_inf of a rotor near a surface below (ground) or above (ceiling).
 
-Every model is a small frozen dataclass called with the normalised distance ``d/R`` (any shape;
-``inf`` for no surface) and returning the ratio, which is 1 far away. Distances below
-``min_distance_ratio`` are evaluated at that value so the ratio stays bounded (eq. (1) diverges at
-d/R = 1/4).
+Every model is a small frozen dataclass. Its ``kernel`` is a compiled scalar function with the
+common signature ``kernel(d_over_r, params) -> ratio`` (``inf`` for no surface gives 1), and its
+``kind`` is the kernel's index in :func:`thrust_ratio`, through which the simulator's compiled loop
+calls it (an index rather than the function itself, so that compiled code can be cached to disk:
+numba keys a function argument by its address). Calling a model on an array applies its kernel
+elementwise. Distances below ``min_distance_ratio`` are evaluated at that value so the ratio stays
+bounded (eq. (1) diverges at d/R = 1/4).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
-from typing import Any, Mapping, Protocol
+from typing import Any, Callable, Mapping
 
+import numba
 import numpy as np
 
 from ipe_gym.config import choice, positive
 
 
-class ThrustRatioModel(Protocol):
-    min_distance_ratio: float
+@numba.njit(cache=True)
+def cheeseman_bennett_ratio(x, p):
+    """Eq. (1): 1 / (1 - (R / 4d)^2); p = [min_distance_ratio]."""
+    x = max(x, p[0])
+    return 1.0 / (1.0 - (0.25 / x) ** 2)
 
-    def __call__(self, distance_ratio: np.ndarray) -> np.ndarray: ...
+
+@numba.njit(cache=True)
+def exponential_ratio(x, p):
+    """Eq. (2): a exp(-b d/R) + 1; p = [a, b, min_distance_ratio]."""
+    return p[0] * math.exp(-p[1] * max(x, p[2])) + 1.0
 
 
-@dataclass(frozen=True)
-class CheesemanBennett:
-    """Eq. (1): T/T_inf = 1 / (1 - (R / 4d)^2) (Cheeseman and Bennett, 1955)."""
+@numba.njit(cache=True)
+def momentum_ceiling_ratio(x, p):
+    """Eq. (3): 1/2 + 1/2 sqrt(1 + f_t / (8 (d/R)^2)); p = [f_t, min_distance_ratio]."""
+    x = max(x, p[1])
+    return 0.5 + 0.5 * math.sqrt(1.0 + p[0] / (8.0 * x * x))
 
-    min_distance_ratio: float = 0.5
+
+@numba.njit(cache=True)
+def no_effect_ratio(x, p):
+    return 1.0
+
+
+@numba.njit(cache=True)
+def thrust_ratio(kind, x, p):
+    """The ratio of model ``kind`` (index into ``KERNELS``) at d/R = x with parameters p."""
+    if kind == 0:
+        return cheeseman_bennett_ratio(x, p)
+    if kind == 1:
+        return exponential_ratio(x, p)
+    if kind == 2:
+        return momentum_ceiling_ratio(x, p)
+    return no_effect_ratio(x, p)
+
+
+KERNELS = (cheeseman_bennett_ratio, exponential_ratio, momentum_ceiling_ratio, no_effect_ratio)
+
+
+@numba.njit(cache=True)
+def _apply(kind, params, values, out):
+    for i in range(values.size):
+        out.flat[i] = thrust_ratio(kind, values.flat[i], params)
+
+
+class _RatioModel:
+    kernel: Callable[[float, np.ndarray], float]
+
+    @property
+    def kind(self) -> int:
+        return KERNELS.index(self.kernel)
+
+    @property
+    def params(self) -> np.ndarray:
+        """The kernel's parameter vector (the dataclass fields in order)."""
+        return np.array([getattr(self, f.name) for f in fields(self)], dtype=float)
 
     def __call__(self, distance_ratio: np.ndarray) -> np.ndarray:
-        x = np.maximum(distance_ratio, self.min_distance_ratio)
-        return 1.0 / (1.0 - (0.25 / x) ** 2)
+        values = np.asarray(distance_ratio, dtype=float)
+        out = np.empty_like(values)
+        _apply(self.kind, self.params, values, out)
+        return out
 
 
 @dataclass(frozen=True)
-class Exponential:
-    """Eq. (2): T/T_inf = a exp(-b d/R) + 1 (empirical in-ground model of the paper's ref. [5])."""
+class CheesemanBennett(_RatioModel):
+    """Eq. (1) (Cheeseman and Bennett, 1955)."""
+
+    min_distance_ratio: float = 0.5
+    kernel = staticmethod(cheeseman_bennett_ratio)
+
+
+@dataclass(frozen=True)
+class Exponential(_RatioModel):
+    """Eq. (2) (empirical in-ground model of the paper's ref. [5])."""
 
     a: float = 0.379
     b: float = 0.4
     min_distance_ratio: float = 0.5
-
-    def __call__(self, distance_ratio: np.ndarray) -> np.ndarray:
-        x = np.maximum(distance_ratio, self.min_distance_ratio)
-        return self.a * np.exp(-self.b * x) + 1.0
+    kernel = staticmethod(exponential_ratio)
 
 
 @dataclass(frozen=True)
-class MomentumCeiling:
-    """Eq. (3): T/T_inf = 1/2 + 1/2 sqrt(1 + f_t / (8 (d/R)^2)) (in-ceiling model, paper's ref. [18])."""
+class MomentumCeiling(_RatioModel):
+    """Eq. (3) (in-ceiling model of the paper's ref. [18])."""
 
     f_t: float = 5.5
     min_distance_ratio: float = 0.5
-
-    def __call__(self, distance_ratio: np.ndarray) -> np.ndarray:
-        x = np.maximum(distance_ratio, self.min_distance_ratio)
-        return 0.5 + 0.5 * np.sqrt(1.0 + self.f_t / (8.0 * x * x))
+    kernel = staticmethod(momentum_ceiling_ratio)
 
 
 @dataclass(frozen=True)
-class NoEffect:
+class NoEffect(_RatioModel):
     """No in-proximity effect: the ratio is 1 everywhere."""
 
     min_distance_ratio: float = 0.5
-
-    def __call__(self, distance_ratio: np.ndarray) -> np.ndarray:
-        return np.ones_like(np.asarray(distance_ratio, dtype=float))
+    kernel = staticmethod(no_effect_ratio)
 
 
 THRUST_RATIO_MODELS: dict[str, type] = {
@@ -92,12 +145,12 @@ def model_from_section(
             raise ValueError(
                 f"unknown config key '{key}.{name}.{param}' (parameters of {name}: {', '.join(sorted(allowed)) or 'none'})"
             )
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ValueError(f"config key '{key}.{name}.{param}' must be a number, got {value!r}")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ValueError(f"config key '{key}.{name}.{param}' must be a finite number, got {value!r}")
     return cls(**params, **shared)
 
 
-def make_thrust_ratio_model(section: Mapping[str, Any], key: str, min_distance_ratio: float) -> ThrustRatioModel:
+def make_thrust_ratio_model(section: Mapping[str, Any], key: str, min_distance_ratio: float) -> Any:
     """The thrust-ratio model a config section (e.g. ``proximity.ground``) selects."""
     positive(min_distance_ratio, "proximity.min_distance_ratio")
     return model_from_section(section, key, THRUST_RATIO_MODELS, min_distance_ratio=float(min_distance_ratio))

@@ -13,9 +13,19 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Mapping
 
+import numba
 import numpy as np
 
 from ipe_gym.config import positive
+
+
+@numba.njit(cache=True)
+def wake_gust(state, drive, decay, sigma, gust):
+    """Advance one vehicle's four OU states by one step with the drives ``drive`` (already scaled)
+    and write the thrust multipliers 1 + sigma * state into ``gust``."""
+    for r in range(4):
+        state[r] = decay * state[r] + drive[r]
+        gust[r] = 1.0 + sigma[r] * state[r]
 
 
 @dataclass(frozen=True)

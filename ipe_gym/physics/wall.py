@@ -8,54 +8,90 @@ decay exponentially with the normalised wall distance x = d_w / R,
 
 so the vehicle is pulled into the wall and rolled toward it (paper, section II and Fig. 2(c)); the
 attitude loop must then command the rotors nearest the wall harder than the far ones, which is the
-motor-pair difference of Fig. 2(f). Called with x of any shape, returns the two coefficients
-(force per newton of thrust, torque per newton of thrust and metre of rotor radius).
+motor-pair difference of Fig. 2(f). A model's compiled ``kernel(x, params)`` returns the two
+coefficients (force per newton of thrust, torque per newton of thrust and metre of rotor radius);
+calling the model on an array returns both as arrays.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Mapping, Protocol
+import math
+from dataclasses import dataclass, fields
+from typing import Any, Mapping
 
+import numba
 import numpy as np
 
 from ipe_gym.physics.proximity import model_from_section
 
 
-class WallModel(Protocol):
-    min_distance_ratio: float
+@numba.njit(cache=True)
+def exponential_wall_coefficients(x, p):
+    """p = [force_ratio, torque_ratio, decay, min_distance_ratio]."""
+    shape = math.exp(-p[2] * max(x, p[3]))
+    return p[0] * shape, p[1] * shape
 
-    def __call__(self, distance_ratio: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+@numba.njit(cache=True)
+def no_wall_coefficients(x, p):
+    return 0.0, 0.0
+
+
+@numba.njit(cache=True)
+def wall_coefficients(kind, x, p):
+    """The coefficients of model ``kind`` (index into ``KERNELS``); see proximity.thrust_ratio."""
+    if kind == 0:
+        return exponential_wall_coefficients(x, p)
+    return no_wall_coefficients(x, p)
+
+
+KERNELS = (exponential_wall_coefficients, no_wall_coefficients)
+
+
+@numba.njit(cache=True)
+def _apply(kind, params, values, force, torque):
+    for i in range(values.size):
+        force.flat[i], torque.flat[i] = wall_coefficients(kind, values.flat[i], params)
+
+
+class _WallModel:
+    @property
+    def kind(self) -> int:
+        return KERNELS.index(self.kernel)
+
+    @property
+    def params(self) -> np.ndarray:
+        return np.array([getattr(self, f.name) for f in fields(self)], dtype=float)
+
+    def __call__(self, distance_ratio: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        values = np.asarray(distance_ratio, dtype=float)
+        force, torque = np.empty_like(values), np.empty_like(values)
+        _apply(self.kind, self.params, values, force, torque)
+        return force, torque
 
 
 @dataclass(frozen=True)
-class ExponentialWall:
+class ExponentialWall(_WallModel):
     """Exponentially decaying in-wall force and torque (module docstring)."""
 
     force_ratio: float = 0.03
     torque_ratio: float = 0.287
     decay: float = 0.5
     min_distance_ratio: float = 0.5
-
-    def __call__(self, distance_ratio: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        shape = np.exp(-self.decay * np.maximum(distance_ratio, self.min_distance_ratio))
-        return self.force_ratio * shape, self.torque_ratio * shape
+    kernel = staticmethod(exponential_wall_coefficients)
 
 
 @dataclass(frozen=True)
-class NoWallEffect:
+class NoWallEffect(_WallModel):
     """No in-wall effect."""
 
     min_distance_ratio: float = 0.5
-
-    def __call__(self, distance_ratio: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        zero = np.zeros_like(np.asarray(distance_ratio, dtype=float))
-        return zero, zero.copy()
+    kernel = staticmethod(no_wall_coefficients)
 
 
 WALL_MODELS: dict[str, type] = {"exponential_wall": ExponentialWall, "none": NoWallEffect}
 
 
-def make_wall_model(section: Mapping[str, Any], key: str, min_distance_ratio: float) -> WallModel:
+def make_wall_model(section: Mapping[str, Any], key: str, min_distance_ratio: float) -> Any:
     """The wall model a config section (``proximity.wall``) selects."""
     return model_from_section(section, key, WALL_MODELS, min_distance_ratio=float(min_distance_ratio))

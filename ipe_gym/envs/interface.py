@@ -1,0 +1,88 @@
+"""What every IPE env exposes, computed for n vehicles at once: the action modes, the observation
+and the info. The single env uses it with n = 1, the vector env with n = num_envs."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from ipe_gym.sim import FlightSimulator
+
+ACTION_MODES = ("velocity", "position", "motors")
+OBSERVATION_KEYS = ("motor", "motor_pairs", "acc", "gyro", "att_err")
+INFO_KEYS = ("d_ground", "d_ceiling", "d_wall", "position", "velocity", "attitude", "collision",
+             "thrust_ratio", "time", "out_of_arena")
+ACC_LIMIT, GYRO_LIMIT = 160.0, 35.0  # m/s^2 and rad/s: the IMU's full-scale ranges (16 g, 2000 deg/s)
+
+
+def observation_space() -> spaces.Dict:
+    return spaces.Dict(
+        {
+            "motor": spaces.Box(0.0, 1.0, (4,), np.float32),
+            "motor_pairs": spaces.Box(0.0, 1.0, (4,), np.float32),
+            "acc": spaces.Box(-ACC_LIMIT, ACC_LIMIT, (3,), np.float32),
+            "gyro": spaces.Box(-GYRO_LIMIT, GYRO_LIMIT, (3,), np.float32),
+            "att_err": spaces.Box(-np.pi, np.pi, (3,), np.float32),
+        }
+    )
+
+
+def action_space(mode: str, arena_low: np.ndarray, arena_high: np.ndarray) -> spaces.Box:
+    if mode not in ACTION_MODES:
+        raise ValueError(f"action_mode must be one of {', '.join(ACTION_MODES)}, got {mode!r}")
+    if mode == "velocity":
+        return spaces.Box(-1.0, 1.0, (3,), np.float32)
+    if mode == "position":
+        return spaces.Box(arena_low.astype(np.float32), arena_high.astype(np.float32), dtype=np.float32)
+    return spaces.Box(0.0, 1.0, (4,), np.float32)
+
+
+def apply_actions(sim: FlightSimulator, mode: str, actions: np.ndarray, max_speed: float,
+                  arena_low: np.ndarray, arena_high: np.ndarray) -> np.ndarray | None:
+    """Turn actions (n, k) into setpoints; returns the motor commands in ``motors`` mode, else None."""
+    dt = sim.control_dt
+    if mode == "velocity":
+        velocity = np.clip(actions, -1.0, 1.0) * max_speed
+        target = np.clip(sim.position_sp + velocity * dt, arena_low, arena_high)
+        sim.velocity_sp[:] = (target - sim.position_sp) / dt
+        sim.position_sp[:] = target
+        return None
+    if mode == "position":
+        sim.position_sp[:] = np.clip(actions, arena_low, arena_high)
+        sim.velocity_sp[:] = 0.0
+        return None
+    return np.clip(actions, 0.0, 1.0)
+
+
+def observations(sim: FlightSimulator) -> dict[str, np.ndarray]:
+    """(n, k) float32 observation arrays (see ``ipe_gym.envs.base``)."""
+    u = sim.command
+    pairs = np.stack([u[:, 0] + u[:, 1], u[:, 2] + u[:, 3], u[:, 0] + u[:, 3], u[:, 1] + u[:, 2]], axis=1) / 2
+    return {
+        "motor": u.astype(np.float32),
+        "motor_pairs": pairs.astype(np.float32),
+        "acc": np.clip(sim.acc, -ACC_LIMIT, ACC_LIMIT).astype(np.float32),
+        "gyro": np.clip(sim.gyro, -GYRO_LIMIT, GYRO_LIMIT).astype(np.float32),
+        "att_err": sim.attitude_error.astype(np.float32),
+    }
+
+
+def infos(sim: FlightSimulator, time: np.ndarray, arena_low: np.ndarray, arena_high: np.ndarray) -> dict[str, Any]:
+    """(n, ...) info arrays; ``out_of_arena`` tells whether the centre of mass left the arena."""
+    true = [sim.true_state(i) for i in range(sim.n)]
+    position = np.array([t["position"] for t in true])
+    distance = sim.effects.distance
+    return {
+        "d_ground": distance[:, 0].copy(),
+        "d_ceiling": distance[:, 1].copy(),
+        "d_wall": distance[:, 2].copy(),
+        "position": position,
+        "velocity": np.array([t["velocity"] for t in true]),
+        "attitude": np.array([t["attitude"] for t in true]),
+        "collision": sim.collided.copy(),
+        "thrust_ratio": sim.effects.thrust_ratio.copy(),
+        "time": np.asarray(time, dtype=float).copy(),
+        "out_of_arena": np.any((position < arena_low) | (position > arena_high), axis=1),
+    }

@@ -1,0 +1,125 @@
+"""The native vector env: n vehicles of one scene stepped together by one compiled call.
+
+``gym.make_vec(id, num_envs=n, vectorization_mode="vector_entry_point")`` builds it. Every vehicle
+has its own MjData and its own seeded generator, exactly like a single env, so vehicle i of a
+vector env reset with ``seed=s`` produces the same observations, rewards and infos as a single env
+reset with ``seed=s + i``. Autoreset follows Gymnasium's next-step mode: the step after a vehicle's
+episode ends resets it (ignoring its action) and returns its first observation, reward 0.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from ipe_gym.config import ConfigSource, build_config
+from ipe_gym.envs import interface
+from ipe_gym.envs.base import EnvSettings, start_pose
+from ipe_gym.sim import FlightSimulator
+
+
+class IPEVectorEnv(VectorEnv):
+    """``num_envs`` vehicles in ``scene``; the other arguments are those of
+    :class:`ipe_gym.envs.base.IPEEnv`, plus ``max_episode_steps`` (truncation; None for none)."""
+
+    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        scene: ConfigSource = "ceiling",
+        config: ConfigSource = None,
+        action_mode: str = "velocity",
+        terminate_on_collision: bool | None = None,
+        max_episode_steps: int | None = None,
+        render_mode: str | None = None,
+    ):
+        if not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be a whole number >= 1, got {num_envs!r}")
+        if render_mode is not None:
+            raise ValueError("the native vector env does not render; use vectorization_mode='sync' to render")
+        self.config = build_config(scene, config)
+        self.action_mode = action_mode
+        self.settings = EnvSettings.from_config(self.config, action_mode, terminate_on_collision)
+        self.max_episode_steps = max_episode_steps
+        self.num_envs = num_envs
+        self.render_mode = None
+        self._sim = FlightSimulator(self.config, num_envs)
+        self.single_observation_space = interface.observation_space()
+        self.single_action_space = interface.action_space(action_mode, self.settings.arena_low, self.settings.arena_high)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self._rngs: list[np.random.Generator | None] = [None] * num_envs
+        self._elapsed = np.zeros(num_envs, dtype=np.int64)
+        self._time = np.zeros(num_envs)
+        self._autoreset = np.zeros(num_envs, dtype=bool)
+
+    @property
+    def simulator(self) -> FlightSimulator:
+        return self._sim
+
+    def reset(self, *, seed: int | Sequence[int | None] | None = None, options: Mapping[str, Any] | None = None):
+        options = dict(options or {})
+        mask = np.asarray(options.pop("reset_mask", np.ones(self.num_envs, dtype=bool)), dtype=bool)
+        if mask.shape != (self.num_envs,):
+            raise ValueError(f"options['reset_mask'] must have shape ({self.num_envs},), got {mask.shape}")
+        if seed is None:
+            seeds: list[int | None] = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed must be an int or {self.num_envs} seeds, got {len(seeds)}")
+        start_pose(self.config, options, self.settings.arena_low, self.settings.arena_high)  # validate first
+        for i in np.flatnonzero(mask):
+            if seeds[i] is not None or self._rngs[i] is None:
+                self._rngs[i], _ = seeding.np_random(seeds[i])
+            self._reset_one(i, options)
+        return self._observations(), self._infos()
+
+    def _reset_one(self, i: int, options: Mapping[str, Any]) -> None:
+        """Reset vehicle i; an autoreset passes no options, as Gymnasium's vector envs do."""
+        position, yaw = start_pose(self.config, options, self.settings.arena_low, self.settings.arena_high)
+        self._sim.reset(i, position, yaw, self._rngs[i])
+        self._elapsed[i], self._time[i], self._autoreset[i] = 0, 0.0, False
+
+    def step(self, actions: np.ndarray):
+        if any(rng is None for rng in self._rngs):
+            raise RuntimeError("call reset() before step()")
+        actions = np.asarray(actions, dtype=np.float64)
+        if actions.shape != self.action_space.shape:
+            raise ValueError(f"actions must have shape {self.action_space.shape}, got {actions.shape}")
+        if not np.all(np.isfinite(actions)):
+            raise ValueError("actions must be finite")
+        stepping = ~self._autoreset
+        s = self.settings
+        motors = interface.apply_actions(self._sim, self.action_mode, actions, s.max_speed, s.arena_low, s.arena_high)
+        self._sim.step(self._rngs, motors, active=stepping)
+        restarted = np.flatnonzero(self._autoreset)
+        for i in restarted:
+            self._reset_one(i, {})
+        self._elapsed[stepping] += 1
+        self._time[stepping] += self._sim.control_dt
+        infos = self._infos()
+        terminated = stepping & (infos["out_of_arena"] | (infos["collision"] & s.terminate_on_collision))
+        truncated = stepping & ~terminated
+        truncated &= self._elapsed >= self.max_episode_steps if self.max_episode_steps is not None else False
+        self._autoreset = terminated | truncated
+        return self._observations(), np.zeros(self.num_envs), terminated, truncated, infos
+
+    def _observations(self) -> dict[str, np.ndarray]:
+        return interface.observations(self._sim)
+
+    def _infos(self) -> dict[str, Any]:
+        infos = interface.infos(self._sim, self._time, self.settings.arena_low, self.settings.arena_high)
+        present = np.ones(self.num_envs, dtype=bool)
+        infos.update({f"_{key}": present for key in list(infos)})
+        return infos
+
+    def close(self, **kwargs: Any) -> None:
+        self.closed = True
