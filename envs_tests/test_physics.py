@@ -159,3 +159,27 @@ def test_thrust_curve_round_trip():
     np.testing.assert_allclose(curve.command(curve.thrust_fraction(u)), u, atol=1e-12)
     assert curve.thrust_fraction(np.array([0.5]))[0] == pytest.approx(0.25)
     assert curve.thrust_fraction(np.array([1.7]))[0] == 1.0
+
+
+def test_rotation_helpers_agree_with_each_other_and_mujoco():
+    import mujoco
+
+    from ipe_gym.flight.rotations import qeuler, qexp, qmul, quat_from_euler
+
+    euler = np.array([0.3, -0.2, 2.5])
+    q = quat_from_euler(euler)
+    np.testing.assert_allclose(qeuler(*q), euler, atol=1e-12)
+    # qmul and qexp against MuJoCo's own quaternion functions
+    expected, rotvec = np.empty(4), np.array([0.1, -0.4, 0.25])
+    angle = np.linalg.norm(rotvec)
+    mujoco.mju_axisAngle2Quat(expected, rotvec / angle, angle)
+    np.testing.assert_allclose(qexp(*rotvec), expected, atol=1e-12)
+    product = np.empty(4)
+    mujoco.mju_mulQuat(product, q, expected)
+    np.testing.assert_allclose(qmul(*q, *expected), product, atol=1e-12)
+    # body x axis after the rotation, from MuJoCo, matches ZYX yaw and pitch
+    mat = np.empty(9)
+    mujoco.mju_quat2Mat(mat, q)
+    heading = mat.reshape(3, 3)[:, 0]
+    assert np.arctan2(heading[1], heading[0]) == pytest.approx(euler[2])
+    assert -np.arcsin(heading[2]) == pytest.approx(euler[1])

@@ -481,26 +481,6 @@ class FlightSimulator:
 
     # ------------------------------------------------------------------ readouts
     @property
-    def command(self) -> np.ndarray:
-        return self.state.command
-
-    @property
-    def gyro(self) -> np.ndarray:
-        return self.state.gyro
-
-    @property
-    def acc(self) -> np.ndarray:
-        return self.state.acc
-
-    @property
-    def collided(self) -> np.ndarray:
-        return self.state.collided
-
-    @property
-    def estimated_euler(self) -> np.ndarray:
-        return self.state.estimated_euler
-
-    @property
     def attitude_error(self) -> np.ndarray:
         """(n, 3) the paper's Theta_e: EKF roll, pitch, yaw minus the measured ones (rad)."""
         return wrap_angle(self.state.estimated_euler - self.state.measured_euler)

@@ -58,13 +58,13 @@ def apply_actions(sim: FlightSimulator, mode: str, actions: np.ndarray, max_spee
 
 def observations(sim: FlightSimulator) -> dict[str, np.ndarray]:
     """(n, k) float32 observation arrays (see ``ipe_gym.envs.base``)."""
-    u = sim.command
+    u = sim.state.command
     pairs = np.stack([u[:, 0] + u[:, 1], u[:, 2] + u[:, 3], u[:, 0] + u[:, 3], u[:, 1] + u[:, 2]], axis=1) / 2
     return {
         "motor": u.astype(np.float32),
         "motor_pairs": pairs.astype(np.float32),
-        "acc": np.clip(sim.acc, -ACC_LIMIT, ACC_LIMIT).astype(np.float32),
-        "gyro": np.clip(sim.gyro, -GYRO_LIMIT, GYRO_LIMIT).astype(np.float32),
+        "acc": np.clip(sim.state.acc, -ACC_LIMIT, ACC_LIMIT).astype(np.float32),
+        "gyro": np.clip(sim.state.gyro, -GYRO_LIMIT, GYRO_LIMIT).astype(np.float32),
         "att_err": sim.attitude_error.astype(np.float32),
     }
 
@@ -81,7 +81,7 @@ def infos(sim: FlightSimulator, time: np.ndarray, arena_low: np.ndarray, arena_h
         "position": position,
         "velocity": np.array([t["velocity"] for t in true]),
         "attitude": np.array([t["attitude"] for t in true]),
-        "collision": sim.collided.copy(),
+        "collision": sim.state.collided.copy(),
         "thrust_ratio": sim.effects.thrust_ratio.copy(),
         "time": np.asarray(time, dtype=float).copy(),
         "out_of_arena": np.any((position < arena_low) | (position > arena_high), axis=1),

@@ -1,8 +1,9 @@
-"""Flight stack, batched over envs: sensor models, the state estimator, the cascaded PID and mixer."""
+"""Flight stack: sensor noise models, the state estimator, the cascaded PID and mixer, and the
+rotation helpers they share. Each has a compiled per-vehicle kernel the simulator's loop calls."""
 
 from ipe_gym.flight.control import AttitudeRateController, Mixer, PositionController
 from ipe_gym.flight.estimator import AttitudeEKF, TranslationObserver
-from ipe_gym.flight.rotations import euler_from_quat, quat_multiply, rotation_from_quat
+from ipe_gym.flight.rotations import qeuler, qexp, qmul, quat_from_euler, wrap_angle
 
 __all__ = [
     "AttitudeEKF",
@@ -10,7 +11,9 @@ __all__ = [
     "Mixer",
     "PositionController",
     "TranslationObserver",
-    "euler_from_quat",
-    "quat_multiply",
-    "rotation_from_quat",
+    "qeuler",
+    "qexp",
+    "qmul",
+    "quat_from_euler",
+    "wrap_angle",
 ]

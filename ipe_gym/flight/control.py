@@ -132,13 +132,6 @@ class AttitudeRateController:
             preload = np.divide(trim_torque, gain, out=np.zeros(3), where=gain > 0)
             self.integral[index] = _clip(preload, -self.integral_limit, self.integral_limit)
 
-    def __call__(self, attitude_sp: np.ndarray, attitude: np.ndarray, gyro: np.ndarray) -> np.ndarray:
-        torque = np.empty_like(gyro)
-        for i in range(gyro.shape[0]):
-            attitude_rate_torque(attitude_sp[i], attitude[i], gyro[i], self.integral[i], self.gains,
-                                 self.integral_limit, self.dt, torque[i])
-        return torque
-
 
 class Mixer:
     """Total thrust and body torques -> per-rotor thrust (N), from the rotor geometry.

@@ -88,7 +88,8 @@ def observer_update(position, velocity, measured, position_gain, velocity_gain):
 
 
 class AttitudeEKF:
-    """Quaternion attitude (n, 4), gyro bias (n, 3) and covariance (n, 6, 6) for n envs."""
+    """Parameters, and the quaternion attitude (n, 4), gyro bias (n, 3) and covariance (n, 6, 6) of
+    n envs, that :func:`ekf_predict` and :func:`ekf_update` advance in place."""
 
     def __init__(self, cfg: Mapping[str, Any], n: int):
         self.dt = 1.0 / positive(cfg["rate_hz"], "estimator.rate_hz")
@@ -111,13 +112,6 @@ class AttitudeEKF:
         self.bias[index] = 0.0
         self.cov[index] = np.diag(self.initial_var)
 
-    def predict(self, gyro_mean: np.ndarray) -> None:
-        for i in range(self.quat.shape[0]):
-            ekf_predict(self.quat[i], self.bias[i], self.cov[i], np.ascontiguousarray(gyro_mean[i]), self.dt, self.process)
-
-    def update(self, measured_quat: np.ndarray) -> None:
-        for i in range(self.quat.shape[0]):
-            ekf_update(self.quat[i], self.bias[i], self.cov[i], np.ascontiguousarray(measured_quat[i]), self.measurement_var)
 
 
 class TranslationObserver:

@@ -67,17 +67,24 @@ def _apply(kind, params, values, out):
         out.flat[i] = thrust_ratio(kind, values.flat[i], params)
 
 
-class _RatioModel:
-    kernel: Callable[[float, np.ndarray], float]
+class KernelModel:
+    """A model dataclass with a compiled ``kernel(x, params)``: ``params`` is its fields in order,
+    ``kind`` the kernel's index in its family's table (what compiled code dispatches on)."""
+
+    family: tuple = ()
+    kernel: Callable
 
     @property
     def kind(self) -> int:
-        return KERNELS.index(self.kernel)
+        return type(self).family.index(self.kernel)
 
     @property
     def params(self) -> np.ndarray:
-        """The kernel's parameter vector (the dataclass fields in order)."""
         return np.array([getattr(self, f.name) for f in fields(self)], dtype=float)
+
+
+class _RatioModel(KernelModel):
+    family = KERNELS
 
     def __call__(self, distance_ratio: np.ndarray) -> np.ndarray:
         values = np.asarray(distance_ratio, dtype=float)

@@ -16,13 +16,13 @@ calling the model on an array returns both as arrays.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numba
 import numpy as np
 
-from ipe_gym.physics.proximity import model_from_section
+from ipe_gym.physics.proximity import KernelModel, model_from_section
 
 
 @numba.njit(cache=True)
@@ -54,14 +54,8 @@ def _apply(kind, params, values, force, torque):
         force.flat[i], torque.flat[i] = wall_coefficients(kind, values.flat[i], params)
 
 
-class _WallModel:
-    @property
-    def kind(self) -> int:
-        return KERNELS.index(self.kernel)
-
-    @property
-    def params(self) -> np.ndarray:
-        return np.array([getattr(self, f.name) for f in fields(self)], dtype=float)
+class _WallModel(KernelModel):
+    family = KERNELS
 
     def __call__(self, distance_ratio: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         values = np.asarray(distance_ratio, dtype=float)
