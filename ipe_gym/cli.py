@@ -41,6 +41,38 @@ def _render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _collect(args: argparse.Namespace) -> int:
+    import json
+
+    from ipe_gym.data.collect import collect
+
+    params = json.loads(args.params) if args.params else {}
+    config = args.config or None
+    out = collect(args.env, args.out, trajectory=args.trajectory, trials=args.trials, duration=args.duration,
+                  seed=args.seed, workers=args.workers, config=config, trajectory_params=params, surface=args.surface,
+                  scene=args.scene)
+    print(f"wrote {out}")
+    return 0
+
+
+def _baseline(args: argparse.Namespace) -> int:
+    from ipe_gym.data.baseline_flights import make_baseline
+
+    baseline = make_baseline(args.env, args.out, trials=args.trials, duration=args.duration, seed=args.seed,
+                             workers=args.workers, lowpass_hz=args.lowpass)
+    print(f"wrote {args.out}: {len(baseline.channels)} channels of {baseline.vehicle}, "
+          f"{baseline.provenance['samples']} samples")
+    return 0
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from ipe_gym.data.plots import plot_dataset
+
+    out = args.out or str(Path(args.path).with_suffix(".png"))
+    print(f"wrote {plot_dataset(args.path, out)}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ipe-gym", description="Quadrotors that feel ground, ceiling and wall.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -61,6 +93,34 @@ def build_parser() -> argparse.ArgumentParser:
     ren.add_argument("--width", type=int, default=800)
     ren.add_argument("--height", type=int, default=600)
     ren.set_defaults(func=_render)
+    col = sub.add_parser("collect", help="fly trials and write a labelled Parquet dataset")
+    col.add_argument("--env", default="IPECeiling-v0")
+    col.add_argument("--trajectory", default="sinusoid", help="sinusoid, hover, waypoints, free or route")
+    col.add_argument("--params", default="", help='trajectory parameters as JSON, e.g. \'{"near": 1.2, "far": 6.3}\'')
+    col.add_argument("--surface", default=None, help="surface the distances refer to (default: the env's)")
+    col.add_argument("--scene", default=None, help="scene name or YAML replacing the env's (e.g. ceiling_multi)")
+    col.add_argument("--trials", type=int, default=20)
+    col.add_argument("--duration", type=float, default=300.0, help="seconds per trial")
+    col.add_argument("--seed", type=int, default=0)
+    col.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    col.add_argument("--config", default="", help="YAML file of config overrides")
+    col.add_argument("--out", required=True)
+    col.set_defaults(func=_collect)
+    base = sub.add_parser("baseline", help="fit the obstacle-free Gaussian baseline of a vehicle")
+    base.add_argument("--env", default="IPECeiling-v0", help="env whose vehicle and config to use")
+    base.add_argument("--trials", type=int, default=4)
+    base.add_argument("--duration", type=float, default=60.0)
+    base.add_argument("--seed", type=int, default=0)
+    base.add_argument("--workers", type=int, default=None)
+    base.add_argument("--lowpass", type=float, default=None, help="zero-phase low-pass cutoff (Hz) before fitting")
+    base.add_argument("--out", required=True)
+    base.set_defaults(func=_baseline)
+    plot = sub.add_parser("plot", help="draw pictures of data")
+    plot_sub = plot.add_subparsers(dest="what", required=True)
+    pds = plot_sub.add_parser("dataset", help="motor command vs d/R with its spread (paper Fig. 2(d)-(f))")
+    pds.add_argument("path")
+    pds.add_argument("--out", default="", help="PNG path (default: beside the dataset)")
+    pds.set_defaults(func=_plot)
     return parser
 
 

@@ -123,6 +123,7 @@ def build_config(scene: ConfigSource, config: ConfigSource = None) -> dict[str, 
         if required not in scene_cfg:
             raise ValueError(f"scene is missing the key 'scene.{required}'")
     scene_cfg.setdefault("goals", [])
+    scene_cfg.setdefault("route", [])
     defaults["vehicle"] = vehicle
     defaults["scene"] = {k: v for k, v in scene_cfg.items() if k != "vehicle"}
     check_finite(defaults, "defaults")

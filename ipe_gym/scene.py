@@ -7,6 +7,7 @@ Obstacles (``scene.obstacles`` in YAML, each a mapping with ``type``):
   ``center`` [x, y], half-extents ``size`` [x, y], ``thickness`` (m).
 - ``wall``: vertical plate standing on z = 0, centred at ``center`` [x, y], half-extents ``size``
   [thickness/2, length/2], ``height`` (m), turned by ``yaw`` (rad) about z.
+- ``block``: a box standing on z = 0 (a raised floor), the same keys as a wall.
 - ``ramp``: a slope that rises ``rise`` over ``length`` along its own +x from ``start`` [x, y],
   ``width`` wide, then a level platform ``platform_length`` long at the top; turned by ``yaw``.
 """
@@ -31,6 +32,7 @@ _OBSTACLE_KEYS = {
     "ceiling": {"center": None, "height": None, "size": None, "thickness": 0.006},
     "ceiling_feature": {"center": None, "height": None, "size": None, "thickness": 0.006},
     "wall": {"center": None, "size": None, "height": None, "yaw": 0.0},
+    "block": {"center": None, "size": None, "height": None, "yaw": 0.0},
     "ramp": {"start": None, "length": None, "width": None, "rise": None, "platform_length": 0.0, "yaw": 0.0},
 }
 
@@ -86,7 +88,7 @@ def _obstacle_params(obstacle: Any, index: int) -> tuple[str, dict[str, Any]]:
         if name in params:
             for v in np.atleast_1d(params[name]):
                 positive(v, f"{key}.{name}")
-    if kind == "wall":
+    if kind in ("wall", "block"):
         positive(params["height"], f"{key}.height")
     return kind, params
 
@@ -133,6 +135,7 @@ _BUILDERS: dict[str, Callable[[Any, dict[str, Any], str], None]] = {
     "ceiling": _add_plate,
     "ceiling_feature": _add_plate,
     "wall": _add_wall,
+    "block": _add_wall,
     "ramp": _add_ramp,
 }
 

@@ -25,6 +25,10 @@ from ipe_gym.physics.wall import make_wall_model, wall_coefficients
 
 # a hit counts as a wall when its surface normal is within ~45 degrees of horizontal
 WALL_NORMAL_MAX_Z = 0.7
+# and when the ray meets it within 60 degrees of its normal: the four side rays always put one
+# within 45 degrees of any vertical wall's normal, while grazing hits (a ray skimming a thin wall's
+# side) would make ray length * cosine a spurious, tiny distance
+MIN_WALL_COSINE = 0.5
 
 
 @numba.njit(cache=True)
@@ -67,7 +71,7 @@ def rotor_effects(ground, ceiling, wall, readings, rotation, thrust, geometry, g
             look1 = rotation[3] * d0 + rotation[4] * d1 + rotation[5] * d2
             look2 = rotation[6] * d0 + rotation[7] * d1 + rotation[8] * d2
             cosine = -(n0 * look0 + n1 * look1 + n2 * look2)
-            if dist >= 0 and abs(n2) < WALL_NORMAL_MAX_Z and cosine > 1e-3 and dist * cosine < best:
+            if dist >= 0 and abs(n2) < WALL_NORMAL_MAX_Z and cosine >= MIN_WALL_COSINE and dist * cosine < best:
                 best, nx, ny = dist * cosine, n0, n1
         force_coef, torque_coef = wall_coefficients(wall, best / radius, wall_p)
         norm = math.sqrt(nx * nx + ny * ny)

@@ -1,0 +1,47 @@
+"""Low-pass filters of recorded and live signals.
+
+- Offline: zero-phase forward-backward filtering (paper section V, its ref. [24]) with a Butterworth
+  low-pass of ``order`` (SciPy ``butter`` + ``filtfilt``); the default is order 2 at 2 Hz for the
+  20 Hz control-rate data, which keeps the IPE trends (periods of seconds) and removes most of the
+  wake noise.
+- Online: the causal first-order IIR filter of eq. (13), y[k] = alpha u[k] + (1 - alpha) y[k-1],
+  whose alpha follows from the cutoff by eq. (14): f_c = alpha f_s / ((1 - alpha) 2 pi), i.e.
+  alpha = 2 pi f_c / (f_s + 2 pi f_c).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import signal
+
+
+def zero_phase_lowpass(values: np.ndarray, cutoff_hz: float = 2.0, sample_hz: float = 20.0, order: int = 2) -> np.ndarray:
+    """Zero-phase Butterworth low-pass of ``values`` along axis 0 (time)."""
+    if not 0 < cutoff_hz < sample_hz / 2:
+        raise ValueError(f"cutoff must be in (0, {sample_hz / 2}) Hz (the Nyquist rate), got {cutoff_hz}")
+    values = np.asarray(values, dtype=float)
+    b, a = signal.butter(order, cutoff_hz, fs=sample_hz)
+    pad = 3 * max(len(a), len(b))
+    if values.shape[0] <= pad:
+        raise ValueError(f"zero-phase filtering needs more than {pad} samples, got {values.shape[0]}")
+    return signal.filtfilt(b, a, values, axis=0)
+
+
+def iir_alpha(cutoff_hz: float, sample_hz: float = 20.0) -> float:
+    """alpha of eq. (13) for a cutoff, by eq. (14)."""
+    if cutoff_hz <= 0 or sample_hz <= 0:
+        raise ValueError("cutoff and sample rate must be > 0")
+    w = 2.0 * np.pi * cutoff_hz
+    return float(w / (sample_hz + w))
+
+
+def iir_lowpass(values: np.ndarray, alpha: float) -> np.ndarray:
+    """Eq. (13) along axis 0, starting as if y[-1] = u[0] (no start-up transient)."""
+    if not 0 < alpha <= 1:
+        raise ValueError(f"alpha must be in (0, 1], got {alpha}")
+    values = np.asarray(values, dtype=float)
+    if len(values) == 0:
+        return values.copy()
+    # lfilter's state for y[k] = alpha u[k] + (1 - alpha) y[k-1] is (1 - alpha) y[k-1]
+    out, _ = signal.lfilter([alpha], [1.0, alpha - 1.0], values, axis=0, zi=(1.0 - alpha) * values[:1])
+    return out
