@@ -44,7 +44,7 @@ def _render(args: argparse.Namespace) -> int:
 def _collect(args: argparse.Namespace) -> int:
     import json
 
-    from ipe_gym.data.collect import collect
+    from ipe_gym.data.collection import collect
 
     params = json.loads(args.params) if args.params else {}
     config = args.config or None

@@ -1,0 +1,55 @@
+"""Pictures of datasets: motor command against normalised distance, like the paper's Fig. 2(d)-(f)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ipe_gym.data.collection import read_dataset
+
+
+def plot_dataset(path: str | Path, out: str | Path, bins: int = 20) -> Path:
+    """For each surface the dataset's flights approach, the mean motor command (ground, ceiling)
+    or the front-minus-back pair difference in % of the mean (wall) against d/R: bin means with a
+    band of one standard deviation, over the raw samples."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    data = read_dataset(path)
+    c, radius, d_max = data.columns, float(data.metadata["rotor_radius"]), float(data.metadata["d_max"])
+    mean_u = np.mean([c[f"motor_{k}"] for k in range(1, 5)], axis=0)
+    panels = []
+    for surface in ("ground", "ceiling", "wall"):
+        d = c[f"d_{surface}"]
+        near = d < 0.999 * d_max
+        if near.sum() < 10:
+            continue
+        y = 100 * (c["pair_14"] - c["pair_23"]) / mean_u if surface == "wall" else mean_u
+        panels.append((surface, d[near] / radius, y[near]))
+    if not panels:
+        raise ValueError(f"{path}: no flight comes within d_max = {d_max} m of any surface")
+    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4), constrained_layout=True, squeeze=False)
+    for ax, (surface, x, y) in zip(axes[0], panels):
+        edges = np.linspace(x.min(), x.max(), bins + 1)
+        which = np.clip(np.digitize(x, edges) - 1, 0, bins - 1)
+        centres, means, stds = [], [], []
+        for b in range(bins):
+            sel = which == b
+            if sel.sum() >= 3:
+                centres.append(x[sel].mean()), means.append(y[sel].mean()), stds.append(y[sel].std())
+        centres, means, stds = map(np.array, (centres, means, stds))
+        ax.scatter(x, y, s=2, alpha=0.15, color="tab:blue", label="samples")
+        ax.fill_between(centres, means - stds, means + stds, alpha=0.3, color="tab:orange", label="mean +- 1 std")
+        ax.plot(centres, means, color="tab:red", lw=2, label="bin mean")
+        ax.set_xlabel(f"$d_{{{surface[0]}}}/R$")
+        ax.set_ylabel("front - back pair difference (% of mean)" if surface == "wall" else "mean motor command")
+        ax.set_title(f"in-{surface} effect ({data.metadata['env_id']}, {len(np.unique(c['trial']))} trials)")
+        ax.legend(loc="best", fontsize=8)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out

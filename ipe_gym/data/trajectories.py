@@ -1,0 +1,176 @@
+"""Setpoint paths for data-collection flights, in terms of the distance to one surface.
+
+A trajectory maps (surface geometry, trial generator, number of control steps, dt) to the centre of
+mass setpoints (steps + 1, 3) in metres; the flight starts at the first. Distances are given as
+d/R, the rotor-to-surface distance over the rotor radius, as in the paper:
+
+- ``sinusoid``: toward and away from the surface between ``near`` and ``far`` (the paper's training
+  flights; the simulation study flies d_c/R in [1.2, 6.3] over 5 minutes).
+- ``hover``: hold each distance of ``ratios`` for ``dwell`` seconds, moving between them slowly.
+- ``waypoints``: random distances in [near, far] with small random lateral offsets, flown at
+  ``speed``.
+- ``free``: obstacle-free flight for the baseline: hover, then slow random moves (<= 0.0175 m/s, the
+  paper's baseline speed) around the start, far from every surface.
+- ``route``: the scene's ``route``, a list of segments ``{zone: k, to: [x, y, z], speed: v}`` flown
+  one after another from the start, each sample labelled with its segment's zone (the
+  generalization flights of section VI-D and the zones of Fig. 7; see ``assets/scenes/*_multi.yaml``).
+
+Every trajectory returns (setpoints (steps + 1, 3), zones (steps + 1,) int); zone 0 is unlabelled.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Surface:
+    """Where the surface is: the centre-of-mass coordinate ``axis`` at which the rotors are at d/R.
+
+    position(d/R) = surface + direction * (d/R * R) - rotor_offset along ``axis``; ``home`` is the
+    start position (the other two coordinates are kept from it).
+    """
+
+    name: str
+    axis: int
+    surface: float
+    direction: float
+    rotor_offset: float
+    radius: float
+    home: np.ndarray
+    route: tuple = ()
+
+    def position(self, ratio: np.ndarray) -> np.ndarray:
+        ratio = np.asarray(ratio, dtype=float)
+        points = np.tile(self.home, ratio.shape + (1,)).astype(float)
+        points[..., self.axis] = self.surface + self.direction * (ratio * self.radius + self.rotor_offset)
+        return points
+
+    @classmethod
+    def from_config(cls, config: Mapping[str, Any], surface: str, radius: float, hubs: np.ndarray) -> "Surface":
+        """The first obstacle of type ``surface`` (ground, ceiling, wall) in the config's scene."""
+        home = np.asarray(config["scene"]["start"]["position"], dtype=float)
+        route = tuple(config["scene"].get("route") or ())
+        kinds = {"ground": ("ground",), "ceiling": ("ceiling", "ceiling_feature"), "wall": ("wall",)}
+        if surface not in kinds:
+            raise ValueError(f"surface must be ground, ceiling or wall, got {surface!r}")
+        for obstacle in config["scene"]["obstacles"]:
+            if obstacle["type"] not in kinds[surface]:
+                continue
+            rotor_z, hub_x = float(hubs[:, 2].mean()), float(np.abs(hubs[:, 0]).max())
+            if surface == "ground":
+                return cls(surface, 2, float(obstacle.get("height", 0.0)), 1.0, -rotor_z, radius, home, route)
+            if surface == "ceiling":
+                return cls(surface, 2, float(obstacle["height"]), -1.0, rotor_z, radius, home, route)
+            if abs(float(obstacle.get("yaw", 0.0))) > 1e-9:
+                raise ValueError("wall trajectories need a wall facing the x axis (yaw 0)")
+            face = float(obstacle["center"][0]) - float(obstacle["size"][0])
+            return cls(surface, 0, face, -1.0, hub_x, radius, home, route)
+        raise ValueError(f"the scene has no {surface} obstacle")
+
+
+Trajectory = Callable[[Surface, np.random.Generator, int, float], tuple[np.ndarray, np.ndarray]]
+
+
+def _unlabelled(path: Callable[[Surface, np.random.Generator, int, float], np.ndarray]) -> Trajectory:
+    def labelled(surface, rng, steps, dt):
+        points = path(surface, rng, steps, dt)
+        return points, np.zeros(len(points), dtype=np.int16)
+    return labelled
+
+
+def sinusoid(near: float = 1.3, far: float = 6.3, period: float = 60.0) -> Trajectory:
+    @_unlabelled
+    def path(surface, rng, steps, dt):
+        t = np.arange(steps + 1) * dt
+        mid, amp = (near + far) / 2, (far - near) / 2
+        return surface.position(mid + amp * np.sin(2 * np.pi * t / period))
+    return path
+
+
+def _move(points: list[np.ndarray], target: np.ndarray, speed: float, dt: float) -> None:
+    start = points[-1]
+    n = max(1, int(np.ceil(np.linalg.norm(target - start) / (speed * dt))))
+    points.extend(start + (target - start) * (k / n) for k in range(1, n + 1))
+
+
+def hover(ratios: tuple[float, ...] = (1.2, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0), dwell: float = 10.0,
+          speed: float = 0.05) -> Trajectory:
+    @_unlabelled
+    def path(surface, rng, steps, dt):
+        points = [surface.position(ratios[0])]
+        k = 0
+        while len(points) <= steps:
+            target = surface.position(ratios[k % len(ratios)])
+            _move(points, target, speed, dt)
+            points.extend([target] * int(round(dwell / dt)))
+            k += 1
+        return np.array(points[: steps + 1])
+    return path
+
+
+def waypoints(near: float = 1.3, far: float = 8.0, lateral: float = 0.1, speed: float = 0.05) -> Trajectory:
+    @_unlabelled
+    def path(surface, rng, steps, dt):
+        points = [surface.position(rng.uniform(near, far))]
+        while len(points) <= steps:
+            target = surface.position(rng.uniform(near, far))
+            offsets = [a for a in range(3) if a != surface.axis]
+            target[offsets] += rng.uniform(-lateral, lateral, 2)
+            _move(points, target, speed, dt)
+        return np.array(points[: steps + 1])
+    return path
+
+
+def free(speed: float = 0.0175, radius: float = 0.1, hold: float = 0.5) -> Trajectory:
+    """Obstacle-free baseline flight around the scene's start: ``hold`` of the time hovering."""
+    @_unlabelled
+    def path(surface, rng, steps, dt):
+        home = surface.home.astype(float)
+        points = [home]
+        hover_steps = int(round(hold * steps))
+        points.extend([home] * hover_steps)
+        while len(points) <= steps:
+            _move(points, home + rng.uniform(-radius, radius, 3), speed, dt)
+        return np.array(points[: steps + 1])
+    return path
+
+
+def route(speed: float = 0.05) -> Trajectory:
+    """The scene's labelled route; a segment without ``speed`` flies at ``speed``. After the last
+    segment the vehicle holds its position (zone of the last segment)."""
+    def path(surface, rng, steps, dt):
+        if not surface.route:
+            raise ValueError("the scene has no 'route' (a list of {zone, to, speed} segments)")
+        points, zones = [surface.home.astype(float)], [0]
+        for k, segment in enumerate(surface.route):
+            unknown = set(segment) - {"zone", "to", "speed"}
+            if unknown or "to" not in segment or "zone" not in segment:
+                raise ValueError(f"config key 'scene.route[{k}]' needs zone and to (and optionally speed), got {sorted(segment)}")
+            target = np.asarray(segment["to"], dtype=float)
+            if target.shape != (3,) or not np.all(np.isfinite(target)):
+                raise ValueError(f"config key 'scene.route[{k}].to' must be 3 finite numbers")
+            before = len(points)
+            _move(points, target, float(segment.get("speed", speed)), dt)
+            zones.extend([int(segment["zone"])] * (len(points) - before))
+        while len(points) <= steps:
+            points.append(points[-1])
+            zones.append(zones[-1])
+        return np.array(points[: steps + 1]), np.array(zones[: steps + 1], dtype=np.int16)
+    return path
+
+
+TRAJECTORIES: dict[str, Callable[..., Trajectory]] = {
+    "sinusoid": sinusoid, "hover": hover, "waypoints": waypoints, "free": free, "route": route}
+
+
+def make_trajectory(name: str, **params: Any) -> Trajectory:
+    if name not in TRAJECTORIES:
+        raise ValueError(f"unknown trajectory {name!r}; known: {', '.join(TRAJECTORIES)}")
+    try:
+        return TRAJECTORIES[name](**params)
+    except TypeError as exc:
+        raise ValueError(f"bad parameters for trajectory {name!r}: {exc}") from exc
