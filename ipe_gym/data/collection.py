@@ -201,7 +201,10 @@ def collect(env_id: str, out: str | Path, trajectory: str = "sinusoid", trials: 
                     _write_atomic(table, part_path(trial))
                 bar.update(len(result))
         else:
-            context = multiprocessing.get_context("spawn")
+            # fork where there is one: workers then start without re-importing the caller's script
+            # (spawn runs an unguarded script again in every worker)
+            method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+            context = multiprocessing.get_context(method)
             with concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
                 for future in concurrent.futures.as_completed([pool.submit(_fly, job) for job in jobs]):
                     result = future.result()
