@@ -1,0 +1,60 @@
+"""The ASO test against the reference implementation and its own properties."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from ipe_gym.stats import aso, aso_matrix, violation_ratio
+
+
+def test_agrees_with_deepsig_within_bootstrap_noise():
+    deepsig = pytest.importorskip("deepsig")
+    rng = np.random.default_rng(7)
+    for shift in (0.005, 0.012, -0.004):
+        a, b = rng.normal(0.8 + shift, 0.03, 120), rng.normal(0.8, 0.03, 120)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            reference = deepsig.aso(a, b, num_bootstrap_iterations=300, seed=3, show_progress=False)
+        ours = aso(a, b, num_bootstrap=1000, seed=3)
+        assert ours == pytest.approx(reference, abs=0.06), shift
+
+
+def test_domination_extremes_symmetry_and_bonferroni():
+    rng = np.random.default_rng(0)
+    b = rng.normal(0.75, 0.05, 200)
+    assert aso(b + 0.3, b, seed=1) == 0.0  # A is always better
+    # always worse: (T - 1) / T, as the reference leaves the first grid point out of the violation
+    assert aso(b - 0.3, b, seed=1) == pytest.approx(198 / 199, abs=1e-3)
+    a = rng.normal(0.76, 0.05, 200)
+    assert violation_ratio(a, b) + violation_ratio(b, a) == pytest.approx(1.0, abs=0.02)
+    assert aso(a, b, num_comparisons=15, seed=2) >= aso(a, b, num_comparisons=1, seed=2)
+    assert aso(a, b, seed=5) == aso(a, b, seed=5)
+
+
+def test_hand_computed_violation_ratio():
+    # A = {1, 2, 3}, B = {0, 4, 5} on the grid t = 0.005 .. 0.995 (199 points): for t <= 1/3
+    # (66 points) A is better by 1; for 1/3 < t <= 2/3 (67 points) and t > 2/3 (66 points) B is
+    # better by 2. W2^2 = (66 + 67 * 4 + 66 * 4) dt, the violation (67 + 66) * 4 dt: 532 / 598.
+    assert violation_ratio([1.0, 2.0, 3.0], [0.0, 4.0, 5.0]) == pytest.approx(532 / 598)
+
+
+def test_never_touches_numpys_global_random_state():
+    np.random.seed(123)
+    before = np.random.get_state()[1].copy()
+    aso(np.linspace(0, 1, 50), np.linspace(0.1, 1.1, 50), seed=None)
+    np.testing.assert_array_equal(np.random.get_state()[1], before)
+
+
+def test_matrix_and_errors():
+    rng = np.random.default_rng(4)
+    scores = {"I1": rng.normal(0.75, 0.05, 100), "I4": rng.normal(0.93, 0.01, 100), "I6": rng.normal(0.9, 0.02, 100)}
+    names, matrix = aso_matrix(scores, num_bootstrap=500, seed=0)
+    assert names == ["I1", "I4", "I6"] and np.isnan(np.diag(matrix)).all()
+    assert matrix[1, 0] < 0.2 and matrix[0, 1] > 0.8  # I4 dominates I1, not the other way round
+    with pytest.raises(ValueError, match="non-empty"):
+        aso([], [1.0])
+    with pytest.raises(ValueError, match="finite"):
+        aso([np.nan], [1.0])
+    with pytest.raises(ValueError, match="num_comparisons"):
+        aso([1.0], [1.0], num_comparisons=0)
