@@ -27,7 +27,12 @@ def test_domination_extremes_symmetry_and_bonferroni():
     # always worse: (T - 1) / T, as the reference leaves the first grid point out of the violation
     assert aso(b - 0.3, b, seed=1) == pytest.approx(198 / 199, abs=1e-3)
     a = rng.normal(0.76, 0.05, 200)
-    assert violation_ratio(a, b) + violation_ratio(b, a) == pytest.approx(1.0, abs=0.02)
+    # both directions together cover W2 except the first grid point, where both quantiles are
+    # the sets' minima: eps(A, B) + eps(B, A) = 1 - that point's share of W2^2
+    t = np.arange(0.005, 1, 0.005)
+    index = np.clip(np.ceil(200 * t).astype(int) - 1, 0, 199)
+    gap = np.sort(b)[index] - np.sort(a)[index]
+    assert violation_ratio(a, b) + violation_ratio(b, a) == pytest.approx(1 - gap[0] ** 2 / np.sum(gap**2))
     assert aso(a, b, num_comparisons=15, seed=2) >= aso(a, b, num_comparisons=1, seed=2)
     assert aso(a, b, seed=5) == aso(a, b, seed=5)
 
