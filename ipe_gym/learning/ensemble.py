@@ -1,0 +1,206 @@
+"""The paper's distance DNN (section III-A), trained as a batched ensemble.
+
+Each network is fully connected: ``hidden`` = (24, 24, 24) ReLU layers, dropout after each, one
+output (the distance), mean-squared-error loss. The protocol trains 200 independently initialised
+networks per input configuration. Here their weights are stacked, (members, in, out) per layer, and
+one forward pass (``torch.baddbmm``), one backward pass and one Adam step train them all; Adam is
+elementwise, so this is exactly one Adam step per network. Every member has its own generator (its
+seed), from which its initial weights and then its dropout masks are drawn, so a member trains
+like the same network trained alone on the same batches (a test checks it to float32 tolerance).
+All members see the same batches.
+
+Inputs and the target are standardised with the training split's mean and standard deviation,
+which travel with the weights. Training runs a fixed number of epochs (``TrainSettings.epochs``):
+the paper gives no stopping rule, and a fixed budget keeps 200 members comparable. Checkpoints are
+``torch.save`` of tensors and plain values only, loaded with ``weights_only=True``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+
+@dataclass(frozen=True)
+class TrainSettings:
+    hidden: tuple[int, ...] = (24, 24, 24)
+    dropout: float = 0.1
+    epochs: int = 30
+    batch_size: int = 64
+    learning_rate: float = 1e-3
+    shuffle_seed: int = 0  # batch order, shared by all members
+    mask_chunk: int = 32  # batches whose dropout masks are drawn at once
+
+
+def init_parameters(generator: torch.Generator, sizes: Sequence[int]) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """One network's (weight (in, out), bias (out,)) per layer, uniform in +-1/sqrt(fan_in) (the
+    range of torch.nn.Linear's default), drawn from ``generator`` layer by layer."""
+    layers = []
+    for fan_in, fan_out in zip(sizes[:-1], sizes[1:]):
+        bound = 1.0 / math.sqrt(fan_in)
+        weight = (torch.rand(fan_in, fan_out, generator=generator) * 2 - 1) * bound
+        bias = (torch.rand(fan_out, generator=generator) * 2 - 1) * bound
+        layers.append((weight, bias))
+    return layers
+
+
+def keep_threshold(dropout: float) -> tuple[int, float]:
+    """Masks come from 8-bit random chunks v in [-128, 127], kept where v >= the threshold; the
+    dropout rate is thereby rounded to a multiple of 1/256 (0.1 -> 26/256 = 0.1016; the paper gives
+    no rate). Returns (threshold, exact keep probability)."""
+    dropped = int(round(dropout * 256))
+    return dropped - 128, 1.0 - dropped / 256
+
+
+def draw_masks(generator: torch.Generator, hidden: Sequence[int], batches: int, batch_size: int,
+               dropout: float, out: torch.Tensor | None = None) -> torch.Tensor:
+    """One network's keep-masks for ``batches`` batches, boolean (batches, batch_size, sum(hidden)):
+    the hidden layers' units side by side. Random 64-bit words read as eight 8-bit chunks cost far
+    less than one random float per mask element, which matters: 200 networks need millions per step.
+    ``out`` (int64 words) lets an ensemble draw every member straight into one buffer."""
+    threshold, _ = keep_threshold(dropout)
+    total = batches * batch_size * sum(hidden)
+    words = (total + 7) // 8
+    if out is None:
+        out = torch.empty(words, dtype=torch.int64)
+    torch.randint(-(2**63), 2**63 - 1, (words,), dtype=torch.int64, generator=generator, out=out)
+    return (out.view(torch.int8)[:total] >= threshold).view(batches, batch_size, sum(hidden))
+
+
+def apply_dropout(h: torch.Tensor, mask: torch.Tensor, keep: float) -> torch.Tensor:
+    """Inverted dropout: zero the dropped units, scale the kept ones by 1 / keep."""
+    return h * mask * (1.0 / keep)
+
+
+class Ensemble:
+    """``len(seeds)`` networks of the same shape; ``predict`` returns every member's estimate."""
+
+    def __init__(self, n_inputs: int, seeds: Sequence[int], settings: TrainSettings = TrainSettings()):
+        if not 0 <= settings.dropout < 1:
+            raise ValueError(f"dropout must be in [0, 1), got {settings.dropout}")
+        self.settings, self.seeds, self.n_inputs = settings, [int(s) for s in seeds], n_inputs
+        self.sizes = (n_inputs, *settings.hidden, 1)
+        self.generators = [torch.Generator().manual_seed(s) for s in self.seeds]
+        members = [init_parameters(g, self.sizes) for g in self.generators]
+        self.weights = [torch.stack([m[k][0] for m in members]).requires_grad_() for k in range(len(self.sizes) - 1)]
+        self.biases = [torch.stack([m[k][1] for m in members])[:, None, :].requires_grad_()
+                       for k in range(len(self.sizes) - 1)]
+        self.x_mean = torch.zeros(n_inputs)
+        self.x_std = torch.ones(n_inputs)
+        self.y_mean, self.y_std = torch.zeros(()), torch.ones(())
+
+    @property
+    def members(self) -> int:
+        return len(self.seeds)
+
+    def parameters(self) -> list[torch.Tensor]:
+        return [*self.weights, *self.biases]
+
+    def forward(self, x: torch.Tensor, masks: torch.Tensor | None = None) -> torch.Tensor:
+        """Standardised inputs (batch, n_inputs) -> standardised estimates (members, batch).
+        ``masks`` (members, batch, sum(hidden)) boolean applies dropout."""
+        h = x.expand(self.members, *x.shape)
+        _, keep = keep_threshold(self.settings.dropout)
+        start = 0
+        for k, width in enumerate(self.settings.hidden):
+            h = torch.relu(torch.baddbmm(self.biases[k], h, self.weights[k]))
+            if masks is not None:
+                h = apply_dropout(h, masks[..., start : start + width], keep)
+            start += width
+        return torch.baddbmm(self.biases[-1], h, self.weights[-1])[..., 0]
+
+    def draw_masks(self, batches: int) -> torch.Tensor:
+        """Every member's masks for ``batches`` batches, (members, batches, batch, sum(hidden))."""
+        total = batches * self.settings.batch_size * sum(self.settings.hidden)
+        words = torch.empty((self.members, (total + 7) // 8), dtype=torch.int64)
+        for e, generator in enumerate(self.generators):
+            draw_masks(generator, self.settings.hidden, batches, self.settings.batch_size, self.settings.dropout, words[e])
+        threshold, _ = keep_threshold(self.settings.dropout)
+        return (words.view(torch.int8)[:, :total] >= threshold).view(
+            self.members, batches, self.settings.batch_size, sum(self.settings.hidden))
+
+    def predict(self, X: np.ndarray, chunk: int = 65536) -> np.ndarray:
+        """Distances (members, samples) in the target's units, without dropout."""
+        X = torch.as_tensor(np.asarray(X, dtype=np.float32))
+        if X.ndim != 2 or X.shape[1] != self.n_inputs:
+            raise ValueError(f"inputs must be (samples, {self.n_inputs}), got {tuple(X.shape)}")
+        out = []
+        with torch.no_grad():
+            for start in range(0, len(X), chunk):
+                z = (X[start : start + chunk] - self.x_mean) / self.x_std
+                out.append(self.forward(z) * self.y_std + self.y_mean)
+        return torch.cat(out, dim=1).numpy() if out else np.zeros((self.members, 0), np.float32)
+
+    def state(self) -> dict[str, Any]:
+        return {"weights": [w.detach().clone() for w in self.weights],
+                "biases": [b.detach().clone() for b in self.biases],
+                "x_mean": self.x_mean, "x_std": self.x_std, "y_mean": self.y_mean, "y_std": self.y_std,
+                "seeds": list(self.seeds), "n_inputs": self.n_inputs, "settings": asdict(self.settings)}
+
+    def save(self, path: str | Path, **meta: Any) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.tmp")
+        torch.save({**self.state(), "meta": meta}, tmp)
+        tmp.replace(path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> tuple["Ensemble", dict[str, Any]]:
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"checkpoint {path} does not exist")
+        saved = torch.load(path, weights_only=True)
+        settings = dict(saved["settings"])
+        settings["hidden"] = tuple(settings["hidden"])
+        ensemble = cls(saved["n_inputs"], saved["seeds"], TrainSettings(**settings))
+        with torch.no_grad():
+            for mine, theirs in zip(ensemble.parameters(), [*saved["weights"], *saved["biases"]]):
+                mine.copy_(theirs)
+        for key in ("x_mean", "x_std", "y_mean", "y_std"):
+            setattr(ensemble, key, saved[key])
+        return ensemble, saved.get("meta", {})
+
+
+def _batches(n: int, settings: TrainSettings, generator: torch.Generator):
+    """Per epoch, the chunks of batches: (chunk index range, list of sample-index tensors)."""
+    size = settings.batch_size
+    n_batches = math.ceil(n / size)
+    order = torch.randperm(n, generator=generator)
+    for start in range(0, n_batches, settings.mask_chunk):
+        stop = min(start + settings.mask_chunk, n_batches)
+        yield [order[b * size : (b + 1) * size] for b in range(start, stop)]
+
+
+def train_ensemble(X: np.ndarray, y: np.ndarray, seeds: Sequence[int], settings: TrainSettings = TrainSettings(),
+                   progress: bool = True) -> Ensemble:
+    """Train one network per seed on (X (samples, inputs), y (samples,)), all in one batched loop."""
+    X, y = np.asarray(X, dtype=np.float32), np.asarray(y, dtype=np.float32)
+    if X.ndim != 2 or y.shape != (X.shape[0],) or X.shape[0] == 0:
+        raise ValueError(f"need X (samples, inputs) and y (samples,), got {X.shape} and {y.shape}")
+    if not (np.all(np.isfinite(X)) and np.all(np.isfinite(y))):
+        raise ValueError("training data must be finite")
+    ensemble = Ensemble(X.shape[1], seeds, settings)
+    Xt, yt = torch.from_numpy(X), torch.from_numpy(y)
+    ensemble.x_mean, ensemble.x_std = Xt.mean(0), Xt.std(0).clamp_min(1e-8)
+    ensemble.y_mean, ensemble.y_std = yt.mean(), yt.std().clamp_min(1e-8)
+    Xs, ys = (Xt - ensemble.x_mean) / ensemble.x_std, (yt - ensemble.y_mean) / ensemble.y_std
+    optimizer = torch.optim.Adam(ensemble.parameters(), lr=settings.learning_rate)
+    shuffle = torch.Generator().manual_seed(settings.shuffle_seed)
+    for _ in tqdm(range(settings.epochs), desc=f"training {ensemble.members} networks", unit="epoch", disable=not progress):
+        for chunk in _batches(len(Xs), settings, shuffle):
+            masks = ensemble.draw_masks(len(chunk))
+            for c, index in enumerate(chunk):
+                prediction = ensemble.forward(Xs[index], masks[:, c, : len(index)])
+                # the sum over members of each member's mean loss: each gets its own gradient
+                loss = ((prediction - ys[index]) ** 2).mean(dim=1).sum()
+                optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                optimizer.step()
+    return ensemble

@@ -1,0 +1,44 @@
+"""The power model of Gao et al. (the paper's section VI-C): mean motor command
+a_bar = a (d/R)^b + c, fitted on the training split and inverted to estimate the distance."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import curve_fit
+
+
+def _power(x, a, b, c):
+    return a * np.power(x, b) + c
+
+
+@dataclass(frozen=True)
+class PowerModel:
+    a: float
+    b: float
+    c: float
+    radius: float  # m
+    d_min: float  # m, the fitted range: inverted estimates are clipped to it
+    d_max: float
+
+    @classmethod
+    def fit(cls, distance: np.ndarray, mean_command: np.ndarray, radius: float) -> "PowerModel":
+        """Least-squares fit to distances (m) and mean motor commands of the training samples."""
+        distance, mean_command = np.asarray(distance, float), np.asarray(mean_command, float)
+        if distance.size < 3:
+            raise ValueError("the power model needs at least 3 samples")
+        x = distance / radius
+        guess = (-(mean_command.max() - mean_command.min()), -1.0, float(mean_command.max()))
+        (a, b, c), _ = curve_fit(_power, x, mean_command, p0=guess, maxfev=20000)
+        return cls(float(a), float(b), float(c), radius, float(distance.min()), float(distance.max()))
+
+    def command(self, distance: np.ndarray) -> np.ndarray:
+        return _power(np.asarray(distance, float) / self.radius, self.a, self.b, self.c)
+
+    def distance(self, mean_command: np.ndarray) -> np.ndarray:
+        """The inverse: distances (m) whose modelled command is ``mean_command``, clipped to the fitted range."""
+        ratio = (np.asarray(mean_command, float) - self.c) / self.a
+        with np.errstate(invalid="ignore", divide="ignore"):
+            x = np.power(np.maximum(ratio, 1e-12), 1.0 / self.b)
+        return np.clip(x * self.radius, self.d_min, self.d_max)
