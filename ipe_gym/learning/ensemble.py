@@ -104,14 +104,14 @@ class Ensemble:
 
     def forward(self, x: torch.Tensor, masks: torch.Tensor | None = None) -> torch.Tensor:
         """Standardised inputs (batch, n_inputs) -> standardised estimates (members, batch).
-        ``masks`` (members, batch, sum(hidden)) boolean applies dropout."""
+        ``masks`` (members, batch, sum(hidden)) applies dropout: the keep-masks as floats already
+        scaled by 1 / keep (see :meth:`scaled_masks`; h * that equals :func:`apply_dropout` exactly)."""
         h = x.expand(self.members, *x.shape)
-        _, keep = keep_threshold(self.settings.dropout)
         start = 0
         for k, width in enumerate(self.settings.hidden):
             h = torch.relu(torch.baddbmm(self.biases[k], h, self.weights[k]))
             if masks is not None:
-                h = apply_dropout(h, masks[..., start : start + width], keep)
+                h = h * masks[..., start : start + width]
             start += width
         return torch.baddbmm(self.biases[-1], h, self.weights[-1])[..., 0]
 
@@ -124,6 +124,12 @@ class Ensemble:
         threshold, _ = keep_threshold(self.settings.dropout)
         return (words.view(torch.int8)[:, :total] >= threshold).view(
             self.members, batches, self.settings.batch_size, sum(self.settings.hidden))
+
+    def scaled_masks(self, batches: int) -> torch.Tensor:
+        """:meth:`draw_masks` as floats scaled by 1 / keep, converted once for all their batches
+        (a boolean mask would be converted again in every layer of every step)."""
+        _, keep = keep_threshold(self.settings.dropout)
+        return self.draw_masks(batches).to(torch.float32).mul_(1.0 / keep)
 
     def predict(self, X: np.ndarray, chunk: int = 65536) -> np.ndarray:
         """Distances (members, samples) in the target's units, without dropout."""
@@ -195,7 +201,7 @@ def train_ensemble(X: np.ndarray, y: np.ndarray, seeds: Sequence[int], settings:
     shuffle = torch.Generator().manual_seed(settings.shuffle_seed)
     for _ in tqdm(range(settings.epochs), desc=f"training {ensemble.members} networks", unit="epoch", disable=not progress):
         for chunk in _batches(len(Xs), settings, shuffle):
-            masks = ensemble.draw_masks(len(chunk))
+            masks = ensemble.scaled_masks(len(chunk))
             for c, index in enumerate(chunk):
                 prediction = ensemble.forward(Xs[index], masks[:, c, : len(index)])
                 # the sum over members of each member's mean loss: each gets its own gradient
