@@ -286,7 +286,7 @@ class FlightSimulator:
         self.mixer = Mixer(layout.rotor_positions, self.scene.rotor_gear_yaw, self.curve.max_thrust)
         self.position_ctrl = PositionController(config["control"]["position"], self.mass, 4 * self.curve.max_thrust, n)
         self.attitude_ctrl = AttitudeRateController(
-            config["control"]["attitude"], config["control"]["rate"], self.inertia, self.timestep, n
+            config["control"]["attitude"], config["control"]["rate"], self.inertia, n
         )
         self.ekf = AttitudeEKF(config["estimator"], n)
         self.observer = TranslationObserver(config["estimator"], 1.0 / self.mocap.rate_hz, n)

@@ -36,12 +36,10 @@ from gymnasium import spaces, utils
 from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 
 from ipe_gym.asset_files import vehicle_file
-from ipe_gym.config import ConfigSource, build_config, positive
+from ipe_gym.config import ConfigSource, build_config
 from ipe_gym.envs import interface
-from ipe_gym.envs.interface import ACTION_MODES, OBSERVATION_KEYS  # noqa: F401  (re-exported)
+from ipe_gym.envs.interface import ACTION_MODES, OBSERVATION_KEYS, EnvSettings, start_pose  # noqa: F401
 from ipe_gym.sim import FlightSimulator
-
-RESET_OPTIONS = ("position", "yaw")
 
 
 class IPEEnv(MujocoEnv, utils.EzPickle):
@@ -177,41 +175,3 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
             info[key] = float(info[key])
         info["collision"], info["out_of_arena"] = bool(info["collision"]), bool(info["out_of_arena"])
         return info
-
-
-class EnvSettings:
-    """The env-level settings of a config, validated (shared by the single and vector envs)."""
-
-    def __init__(self, max_speed: float, terminate_on_collision: bool, arena_low: np.ndarray, arena_high: np.ndarray):
-        self.max_speed, self.terminate_on_collision = max_speed, terminate_on_collision
-        self.arena_low, self.arena_high = arena_low, arena_high
-
-    @classmethod
-    def from_config(cls, config: Mapping[str, Any], action_mode: str, terminate_on_collision: bool | None) -> "EnvSettings":
-        if action_mode not in ACTION_MODES:
-            raise ValueError(f"action_mode must be one of {', '.join(ACTION_MODES)}, got {action_mode!r}")
-        env_cfg = config["env"]
-        arena = config["scene"]["arena"]
-        low, high = np.asarray(arena["low"], dtype=float), np.asarray(arena["high"], dtype=float)
-        if low.shape != (3,) or high.shape != (3,) or np.any(low >= high):
-            raise ValueError("config keys 'scene.arena.low' and 'scene.arena.high' must be 3 numbers each, low < high")
-        terminate = bool(env_cfg["terminate_on_collision"]) if terminate_on_collision is None else bool(terminate_on_collision)
-        return cls(positive(env_cfg["max_speed"], "env.max_speed"), terminate, low, high)
-
-
-def start_pose(config: Mapping[str, Any], options: Mapping[str, Any], arena_low: np.ndarray,
-               arena_high: np.ndarray) -> tuple[np.ndarray, float]:
-    """The reset position (m) and yaw (rad) from reset options or the scene's start; clear errors."""
-    for key in options:
-        if key not in RESET_OPTIONS:
-            raise ValueError(f"unknown reset option {key!r} (known: {', '.join(RESET_OPTIONS)})")
-    start = config["scene"]["start"]
-    position = np.asarray(options.get("position", start["position"]), dtype=float)
-    yaw = float(options.get("yaw", start.get("yaw", 0.0)))
-    if position.shape != (3,) or not np.all(np.isfinite(position)):
-        raise ValueError(f"reset option 'position' must be 3 finite numbers, got {position.tolist()}")
-    if np.any(position < arena_low) or np.any(position > arena_high):
-        raise ValueError(f"reset position {position.tolist()} is outside the arena {arena_low.tolist()}..{arena_high.tolist()}")
-    if not np.isfinite(yaw):
-        raise ValueError("reset option 'yaw' must be finite")
-    return position, yaw

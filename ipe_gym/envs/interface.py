@@ -3,17 +3,19 @@ and the info. The single env uses it with n = 1, the vector env with n = num_env
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 from gymnasium import spaces
 
+from ipe_gym.config import positive
 from ipe_gym.sim import FlightSimulator
 
 ACTION_MODES = ("velocity", "position", "motors")
 OBSERVATION_KEYS = ("motor", "motor_pairs", "acc", "gyro", "att_err")
 INFO_KEYS = ("d_ground", "d_ceiling", "d_wall", "position", "velocity", "attitude", "collision",
              "thrust_ratio", "time", "out_of_arena")
+RESET_OPTIONS = ("position", "yaw")
 ACC_LIMIT, GYRO_LIMIT = 160.0, 35.0  # m/s^2 and rad/s: the IMU's full-scale ranges (16 g, 2000 deg/s)
 
 
@@ -86,3 +88,41 @@ def infos(sim: FlightSimulator, time: np.ndarray, arena_low: np.ndarray, arena_h
         "time": np.asarray(time, dtype=float).copy(),
         "out_of_arena": np.any((position < arena_low) | (position > arena_high), axis=1),
     }
+
+
+class EnvSettings:
+    """The env-level settings of a config, validated (shared by the single and vector envs)."""
+
+    def __init__(self, max_speed: float, terminate_on_collision: bool, arena_low: np.ndarray, arena_high: np.ndarray):
+        self.max_speed, self.terminate_on_collision = max_speed, terminate_on_collision
+        self.arena_low, self.arena_high = arena_low, arena_high
+
+    @classmethod
+    def from_config(cls, config: Mapping[str, Any], action_mode: str, terminate_on_collision: bool | None) -> "EnvSettings":
+        if action_mode not in ACTION_MODES:
+            raise ValueError(f"action_mode must be one of {', '.join(ACTION_MODES)}, got {action_mode!r}")
+        env_cfg = config["env"]
+        arena = config["scene"]["arena"]
+        low, high = np.asarray(arena["low"], dtype=float), np.asarray(arena["high"], dtype=float)
+        if low.shape != (3,) or high.shape != (3,) or np.any(low >= high):
+            raise ValueError("config keys 'scene.arena.low' and 'scene.arena.high' must be 3 numbers each, low < high")
+        terminate = bool(env_cfg["terminate_on_collision"]) if terminate_on_collision is None else bool(terminate_on_collision)
+        return cls(positive(env_cfg["max_speed"], "env.max_speed"), terminate, low, high)
+
+
+def start_pose(config: Mapping[str, Any], options: Mapping[str, Any], arena_low: np.ndarray,
+               arena_high: np.ndarray) -> tuple[np.ndarray, float]:
+    """The reset position (m) and yaw (rad) from reset options or the scene's start; clear errors."""
+    for key in options:
+        if key not in RESET_OPTIONS:
+            raise ValueError(f"unknown reset option {key!r} (known: {', '.join(RESET_OPTIONS)})")
+    start = config["scene"]["start"]
+    position = np.asarray(options.get("position", start["position"]), dtype=float)
+    yaw = float(options.get("yaw", start.get("yaw", 0.0)))
+    if position.shape != (3,) or not np.all(np.isfinite(position)):
+        raise ValueError(f"reset option 'position' must be 3 finite numbers, got {position.tolist()}")
+    if np.any(position < arena_low) or np.any(position > arena_high):
+        raise ValueError(f"reset position {position.tolist()} is outside the arena {arena_low.tolist()}..{arena_high.tolist()}")
+    if not np.isfinite(yaw):
+        raise ValueError("reset option 'yaw' must be finite")
+    return position, yaw

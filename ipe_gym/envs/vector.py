@@ -18,7 +18,7 @@ from gymnasium.vector.utils import batch_space
 
 from ipe_gym.config import ConfigSource, build_config
 from ipe_gym.envs import interface
-from ipe_gym.envs.base import EnvSettings, start_pose
+from ipe_gym.envs.interface import EnvSettings, start_pose
 from ipe_gym.sim import FlightSimulator
 
 

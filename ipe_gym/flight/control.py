@@ -111,7 +111,7 @@ class AttitudeRateController:
     ``gains`` (5, 3) and ``integral`` (n, 3) are what the compiled :func:`attitude_rate_torque` uses.
     """
 
-    def __init__(self, attitude: Mapping[str, Any], rate: Mapping[str, Any], inertia: np.ndarray, dt: float, n: int):
+    def __init__(self, attitude: Mapping[str, Any], rate: Mapping[str, Any], inertia: np.ndarray, n: int):
         self.gains = np.vstack([
             _vector(attitude, "kp", "control.attitude"),
             _vector(attitude, "max_rate", "control.attitude", allow_zero=False),
@@ -121,7 +121,6 @@ class AttitudeRateController:
         ])
         self.integral_limit = positive(rate["integral_limit"], "control.rate.integral_limit", allow_zero=True)
         self.inertia = np.asarray(inertia, dtype=float)
-        self.dt = dt
         self.integral = np.zeros((n, 3))
 
     def reset(self, index: int, trim_torque: np.ndarray | None = None) -> None:
