@@ -73,6 +73,26 @@ def _plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train(args: argparse.Namespace) -> int:
+    from ipe_gym.learning.ensemble import TrainSettings
+    from ipe_gym.learning.sweep import train_sweep
+
+    configs = [c.strip() for c in args.configs.split(",") if c.strip()]
+    settings = TrainSettings(epochs=args.epochs)
+    out = train_sweep(args.data, configs, args.out, networks=args.networks, obstacle=args.obstacle,
+                      baseline=args.baseline or None, window=args.window, seed=args.seed, settings=settings)
+    print(f"trained {', '.join(configs)} into {out}")
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from ipe_gym.learning.evaluation import evaluate_run
+
+    evaluate_run(args.run)
+    print(f"wrote {Path(args.run) / 'boxplot.png'}, {Path(args.run) / 'traces.png'}, {Path(args.run) / 'report.json'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ipe-gym", description="Quadrotors that feel ground, ceiling and wall.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -121,6 +141,20 @@ def build_parser() -> argparse.ArgumentParser:
     pds.add_argument("path")
     pds.add_argument("--out", default="", help="PNG path (default: beside the dataset)")
     pds.set_defaults(func=_plot)
+    tr = sub.add_parser("train", help="train DNN ensembles for input configurations on a dataset")
+    tr.add_argument("--data", required=True)
+    tr.add_argument("--configs", default="I1,I4,I6", help="comma-separated input configurations")
+    tr.add_argument("--networks", type=int, default=200)
+    tr.add_argument("--epochs", type=int, default=30)
+    tr.add_argument("--obstacle", default=None, help="ground, ceiling or wall (default: the dataset's surface)")
+    tr.add_argument("--baseline", default="", help="baseline JSON (for information and entropy inputs)")
+    tr.add_argument("--window", type=int, default=40, help="pseudo-entropy window w_h")
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--out", required=True)
+    tr.set_defaults(func=_train)
+    ev = sub.add_parser("evaluate", help="accuracy table, ASO matrix, box plots and traces of a trained run")
+    ev.add_argument("run")
+    ev.set_defaults(func=_evaluate)
     return parser
 
 

@@ -1,0 +1,75 @@
+"""Report a trained run (``ipe-gym evaluate``): the accuracy table, the ASO matrix, box plots of the
+per-network accuracies (like the paper's Fig. 4(d) and 6(a)) and distance traces (Fig. 5)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ipe_gym.learning.accuracy import summarize
+from ipe_gym.learning.sweep import read_scores
+from ipe_gym.stats import aso_matrix
+
+TAU = 0.2  # the paper's threshold on eps_min
+
+
+def evaluate_run(run: str | Path, num_bootstrap: int = 1000, seed: int = 0) -> dict:
+    """Print the table and the ASO matrix; write ``boxplot.png``, ``traces.png`` and ``report.json``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    run = Path(run)
+    scores = read_scores(run)
+    names = list(scores)
+    summary = {name: summarize(values) for name, values in scores.items()}
+    power = json.loads((run / "power_model.json").read_text()) if (run / "power_model.json").exists() else {}
+    print(f"{'config':<12} {'networks':>8} {'median %':>9} {'IQR %':>7} {'min %':>7} {'max %':>7}")
+    for name in names:
+        s = summary[name]
+        print(f"{name:<12} {s['networks']:>8} {s['median']:>9.2f} {s['iqr']:>7.2f} {s['min']:>7.2f} {s['max']:>7.2f}")
+    if power.get("fitted"):
+        print(f"{'power model':<12} {1:>8} {100 * power['accuracy']:>9.2f}")
+    matrix = None
+    if len(names) >= 2:
+        _, matrix = aso_matrix(scores, num_bootstrap=num_bootstrap, seed=seed)
+        print(f"\neps_min (row vs column; < {TAU} means the row almost stochastically dominates)")
+        print(" " * 12 + "".join(f"{n:>10}" for n in names))
+        for i, name in enumerate(names):
+            print(f"{name:<12}" + "".join("         -" if i == j else f"{matrix[i, j]:>10.2f}" for j in range(len(names))))
+
+    fig, ax = plt.subplots(figsize=(1.6 * len(names) + 2, 4), constrained_layout=True)
+    ax.boxplot([100 * scores[n] for n in names], tick_labels=names)
+    if power.get("fitted"):
+        ax.axhline(100 * power["accuracy"], color="tab:red", ls="--", label="power model")
+        ax.legend()
+    ax.set_ylabel("accuracy, eq. (11) (%)")
+    ax.set_title(f"{summary[names[0]]['networks']} networks per input configuration")
+    fig.savefig(run / "boxplot.png", dpi=120)
+    plt.close(fig)
+
+    best = max(names, key=lambda n: summary[n]["median"])
+    saved = np.load(run / f"{best}.npz")
+    trials = np.unique(saved["trial"])[:3]
+    power_trace = np.load(run / "power_model.npz") if (run / "power_model.npz").exists() else None
+    fig, axes = plt.subplots(len(trials), 1, figsize=(9, 2.4 * len(trials)), constrained_layout=True, squeeze=False)
+    for ax, trial in zip(axes[:, 0], trials):
+        rows = saved["trial"] == trial
+        t = np.arange(rows.sum()) / 20.0
+        ax.plot(t, saved["truth"][rows], "k", lw=1.5, label="true")
+        ax.plot(t, saved["median_prediction"][rows], "tab:blue", lw=1, label=f"DNN ({best}, median of members)")
+        if power_trace is not None:
+            ax.plot(t, power_trace["estimate"][power_trace["trial"] == trial], "tab:red", lw=1, alpha=0.8, label="power model")
+        ax.set_ylabel("distance (m)")
+        ax.set_title(f"test trial {int(trial)}")
+    axes[0, 0].legend(loc="upper right")
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.savefig(run / "traces.png", dpi=120)
+    plt.close(fig)
+    report = {"summary": summary, "power_model": power, "configs": names,
+              "aso": None if matrix is None else np.where(np.isnan(matrix), None, matrix).tolist()}
+    (run / "report.json").write_text(json.dumps(report, indent=2))
+    return report
