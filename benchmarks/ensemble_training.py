@@ -6,8 +6,8 @@
 Both sides train the paper's network (3 x 24 ReLU, dropout, MSE, Adam) on the same standardised
 data (14 inputs, the width of input configuration I4), for the same epochs and batch size. The
 sequential side is an ordinary PyTorch loop: ``nn.Sequential`` of ``nn.Linear``/``nn.ReLU``/
-``nn.Dropout``, one network after another. Printed: seconds for each and their ratio (target:
-at least 20x), at the default batch size and at 256.
+``nn.Dropout``, one network after another. Printed: seconds for each (the batched side the median
+of three runs) and their ratio (target: at least 20x), at the default batch size and at 256.
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ def main() -> None:
           f"{torch.get_num_threads()} threads")
     for batch in (TrainSettings().batch_size, 256):
         settings = TrainSettings(epochs=args.epochs, batch_size=batch)
-        t_batched = batched(X, y, args.networks, settings)
+        t_batched = float(np.median([batched(X, y, args.networks, settings) for _ in range(3)]))  # noisy machine
         t_sequential = sequential(X, y, args.networks, settings)
         print(f"batch {batch:>4}: batched {t_batched:7.2f} s, one after another {t_sequential:7.2f} s, "
               f"ratio {t_sequential / t_batched:5.1f}x (target >= 20x)")

@@ -35,7 +35,7 @@ class TrainSettings:
     batch_size: int = 64
     learning_rate: float = 1e-3
     shuffle_seed: int = 0  # batch order, shared by all members
-    mask_chunk: int = 32  # batches whose dropout masks are drawn at once
+    mask_chunk: int = 8  # batches whose dropout masks are drawn at once (larger chunks cost page faults)
 
 
 def init_parameters(generator: torch.Generator, sizes: Sequence[int]) -> list[tuple[torch.Tensor, torch.Tensor]]:
