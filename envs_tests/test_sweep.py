@@ -11,7 +11,7 @@ from ipe_gym.data import collect
 from ipe_gym.data.baseline_flights import make_baseline
 from ipe_gym.learning.ensemble import TrainSettings
 from ipe_gym.learning.evaluation import evaluate_run
-from ipe_gym.learning.sweep import member_seeds, read_scores, train_sweep
+from ipe_gym.learning.sweep import expand_windows, member_seeds, parse_configuration, read_scores, train_sweep
 
 SETTINGS = TrainSettings(epochs=2, batch_size=64)
 
@@ -61,6 +61,19 @@ def test_evaluate_reports_table_aso_and_plots(dataset, tmp_path, capsys):
         assert (out / picture).stat().st_size > 10_000
     with pytest.raises(FileNotFoundError, match="train the run first"):
         read_scores(tmp_path / "nothing")
+
+
+def test_window_sweep(dataset, tmp_path):
+    data, baseline_path, _ = dataset
+    names = expand_windows(["sim_a_H"], [2, 40])
+    assert names == ["sim_a_H@2", "sim_a_H@40"] and parse_configuration("I5@80", 40) == ("I5", 80)
+    with pytest.raises(ValueError, match="whole number"):
+        parse_configuration("I5@x", 40)
+    out = train_sweep(data, names, tmp_path / "run", networks=4, baseline=baseline_path, settings=SETTINGS, progress=False)
+    evaluate_run(out, num_bootstrap=100)
+    assert (out / "windows.png").stat().st_size > 10_000
+    short, long = np.load(out / "sim_a_H@2.npz"), np.load(out / "sim_a_H@40.npz")
+    assert short["accuracy"].shape == long["accuracy"].shape == (4,)
 
 
 def test_member_seeds_are_fixed_and_distinct():

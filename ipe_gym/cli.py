@@ -75,9 +75,10 @@ def _plot(args: argparse.Namespace) -> int:
 
 def _train(args: argparse.Namespace) -> int:
     from ipe_gym.learning.ensemble import TrainSettings
-    from ipe_gym.learning.sweep import train_sweep
+    from ipe_gym.learning.sweep import expand_windows, train_sweep
 
-    configs = [c.strip() for c in args.configs.split(",") if c.strip()]
+    windows = [int(w) for w in args.windows.split(",")] if args.windows else []
+    configs = expand_windows([c.strip() for c in args.configs.split(",") if c.strip()], windows)
     settings = TrainSettings(epochs=args.epochs)
     out = train_sweep(args.data, configs, args.out, networks=args.networks, obstacle=args.obstacle,
                       baseline=args.baseline or None, window=args.window, seed=args.seed, settings=settings)
@@ -149,6 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--obstacle", default=None, help="ground, ceiling or wall (default: the dataset's surface)")
     tr.add_argument("--baseline", default="", help="baseline JSON (for information and entropy inputs)")
     tr.add_argument("--window", type=int, default=40, help="pseudo-entropy window w_h")
+    tr.add_argument("--windows", default="", help="sweep the window: e.g. 2,10,20,40,80,160,280 (Fig. 4(c))")
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--out", required=True)
     tr.set_defaults(func=_train)

@@ -51,6 +51,23 @@ def evaluate_run(run: str | Path, num_bootstrap: int = 1000, seed: int = 0) -> d
     fig.savefig(run / "boxplot.png", dpi=120)
     plt.close(fig)
 
+    windowed = sorted((n for n in names if "@" in n), key=lambda n: (n.split("@")[0], int(n.split("@")[1])))
+    if windowed:
+        fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
+        for base in sorted({n.split("@")[0] for n in windowed}):
+            runs = [n for n in windowed if n.split("@")[0] == base]
+            w = [int(n.split("@")[1]) for n in runs]
+            med = np.array([summary[n]["median"] for n in runs])
+            iqr = np.array([summary[n]["iqr"] for n in runs])
+            ax.errorbar(w, med, yerr=iqr / 2, marker="o", capsize=3, label=base)
+        ax.set_xscale("log")
+        ax.set_xlabel("pseudo-entropy window $w_h$ (samples)")
+        ax.set_ylabel("median accuracy (%), bars: IQR")
+        ax.set_title("window sweep (paper Fig. 4(c))")
+        ax.legend()
+        fig.savefig(run / "windows.png", dpi=120)
+        plt.close(fig)
+
     best = max(names, key=lambda n: summary[n]["median"])
     saved = np.load(run / f"{best}.npz")
     trials = np.unique(saved["trial"])[:3]

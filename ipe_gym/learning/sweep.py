@@ -5,6 +5,9 @@ A run folder holds, per configuration, the trained ensemble (``<config>.pt``), i
 seed, accuracy, data hash), plus the power-model baseline (``power_model.json``) and the run's
 settings (``run.json``). A configuration whose files exist is not trained again, so an interrupted
 sweep resumes where it stopped. Every file is written atomically.
+
+A configuration named ``NAME@W`` is the registry's NAME with pseudo-entropy window W: the window
+sweep of the paper's Fig. 4(c) is ``sim_a_H@2, sim_a_H@10, ..., sim_a_H@280``.
 """
 
 from __future__ import annotations
@@ -37,6 +40,21 @@ def _atomic_write(path: Path, data: bytes) -> None:
     with os.fdopen(fd, "wb") as stream:
         stream.write(data)
     os.replace(tmp, path)
+
+
+def parse_configuration(name: str, default_window: int) -> tuple[str, int]:
+    """``"I5@80"`` -> ("I5", 80); ``"I5"`` -> ("I5", default_window)."""
+    base, _, window = name.partition("@")
+    if not window:
+        return base, default_window
+    if not window.isdigit():
+        raise ValueError(f"configuration {name!r}: the window after '@' must be a whole number")
+    return base, int(window)
+
+
+def expand_windows(configurations: Sequence[str], windows: Sequence[int]) -> list[str]:
+    """Each configuration at each window: ["sim_a_H"], [2, 40] -> ["sim_a_H@2", "sim_a_H@40"]."""
+    return [f"{c}@{w}" for c in configurations for w in windows] if windows else list(configurations)
 
 
 def member_seeds(seed: int, configuration: str, networks: int) -> list[int]:
@@ -81,7 +99,8 @@ def train_sweep(data_path: str | Path, configurations: Sequence[str], out: str |
     for name in configurations:
         if (out / f"{name}.npz").exists() and (out / f"{name}.pt").exists():
             continue  # finished before: resume
-        arrays = load_inputs(data, name, obstacle, baseline=baseline, window=window, lowpass_hz=lowpass_hz)
+        base, name_window = parse_configuration(name, window)
+        arrays = load_inputs(data, base, obstacle, baseline=baseline, window=name_window, lowpass_hz=lowpass_hz)
         seeds = member_seeds(seed, name, networks)
         # load_inputs orders rows by trial; the masks follow the same order
         order_train, order_test = np.isin(arrays.groups, np.unique(groups[train])), np.isin(arrays.groups, np.unique(groups[test]))
