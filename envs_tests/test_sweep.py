@@ -81,3 +81,41 @@ def test_member_seeds_are_fixed_and_distinct():
     assert member_seeds(0, "I1", 5) != member_seeds(0, "I4", 5)
     assert len(set(member_seeds(3, "I6", 200))) == 200
     assert np.all(np.array(member_seeds(0, "I1", 5)) >= 0)
+
+
+def test_online_estimator_matches_the_offline_features(dataset, tmp_path):
+    """Unfiltered, the online estimator sees exactly the features the loader computes offline."""
+    import gymnasium as gym
+
+    from ipe_gym.data import load_inputs, read_dataset
+    from ipe_gym.learning.estimator import DistanceEstimator
+
+    data, baseline_path, baseline = dataset
+    out = train_sweep(data, ["I5@6"], tmp_path / "run", networks=5, baseline=baseline_path,
+                      lowpass_hz=None, settings=SETTINGS, progress=False)
+    estimator = DistanceEstimator({"ceiling": out / "I5@6.pt"}, baseline=baseline, lowpass_hz=None)
+    env = gym.make("IPECeiling-v0")
+    obs, info = env.reset(seed=0)
+    estimator.reset()
+    online = [estimator.update(obs)["ceiling"]]
+    rows = [obs]
+    for _ in range(30):
+        obs, *_ = env.step(np.array([0.0, 0.0, 0.3], np.float32))
+        rows.append(obs)
+        online.append(estimator.update(obs)["ceiling"])
+    # the same flight through the offline path
+    from ipe_gym.learning.ensemble import Ensemble
+    from ipe_gym.data.collection import Dataset
+    from ipe_gym.features.channels import CHANNELS as CH
+    columns = {"trial": np.zeros(len(rows), np.int32), "d_ceiling": np.zeros(len(rows))}
+    for key, names in CH.items():
+        for i, name in enumerate(names):
+            columns[name] = np.array([r[key][i] for r in rows])
+    meta = read_dataset(data).metadata
+    offline = load_inputs(Dataset(columns, meta), "I5", "ceiling", baseline=baseline, window=6)
+    ensemble, _ = Ensemble.load(out / "I5@6.pt")
+    expected = np.median(ensemble.predict(offline.X), axis=0)
+    np.testing.assert_allclose([m for m, _ in online], expected, rtol=1e-5, atol=1e-6)
+    assert all(spread >= 0 for _, spread in online)
+    with pytest.raises(ValueError, match="not the wall"):
+        DistanceEstimator({"wall": out / "I5@6.pt"}, baseline=baseline)

@@ -107,7 +107,8 @@ def train_sweep(data_path: str | Path, configurations: Sequence[str], out: str |
         ensemble = train_ensemble(arrays.X[order_train], arrays.y[order_train], seeds, settings, progress=progress)
         prediction = ensemble.predict(arrays.X[order_test])
         scores = accuracy(arrays.y[order_test], prediction, run["d_max"])
-        ensemble.save(out / f"{name}.pt", configuration=name, features=list(arrays.feature_names), obstacle=obstacle)
+        ensemble.save(out / f"{name}.pt", configuration=name, features=list(arrays.feature_names), obstacle=obstacle,
+                      lowpass_hz=lowpass_hz)
         buffer = io.BytesIO()
         np.savez(buffer, accuracy=scores, seeds=np.array(seeds), median_prediction=np.median(prediction, axis=0),
                  spread=np.percentile(prediction, 75, axis=0) - np.percentile(prediction, 25, axis=0),
