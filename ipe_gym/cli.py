@@ -94,6 +94,14 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _reproduce(args: argparse.Namespace) -> int:
+    from ipe_gym.reproduce import reproduce
+
+    report = reproduce(args.study, Path(args.out) / args.study, quick=args.quick, seed=args.seed, workers=args.workers)
+    print(f"wrote {report}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ipe-gym", description="Quadrotors that feel ground, ceiling and wall.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -157,6 +165,13 @@ def build_parser() -> argparse.ArgumentParser:
     ev = sub.add_parser("evaluate", help="accuracy table, ASO matrix, box plots and traces of a trained run")
     ev.add_argument("run")
     ev.set_defaults(func=_evaluate)
+    rep = sub.add_parser("reproduce", help="reproduce a study of the paper in simulation, with a report")
+    rep.add_argument("study", choices=["sim-study", "ground", "ceiling", "wall"])
+    rep.add_argument("--quick", action="store_true", help="a small size that runs in minutes")
+    rep.add_argument("--out", default="outputs/reproduce")
+    rep.add_argument("--seed", type=int, default=0)
+    rep.add_argument("--workers", type=int, default=None)
+    rep.set_defaults(func=_reproduce)
     return parser
 
 

@@ -36,10 +36,12 @@ def evaluate_run(run: str | Path, num_bootstrap: int = 1000, seed: int = 0) -> d
     matrix = None
     if len(names) >= 2:
         _, matrix = aso_matrix(scores, num_bootstrap=num_bootstrap, seed=seed)
+        width = max(10, max(len(n) for n in names) + 2)
         print(f"\neps_min (row vs column; < {TAU} means the row almost stochastically dominates)")
-        print(" " * 12 + "".join(f"{n:>10}" for n in names))
+        print(" " * width + "".join(f"{n:>{width}}" for n in names))
         for i, name in enumerate(names):
-            print(f"{name:<12}" + "".join("         -" if i == j else f"{matrix[i, j]:>10.2f}" for j in range(len(names))))
+            print(f"{name:<{width}}" + "".join(f"{'-':>{width}}" if i == j else f"{matrix[i, j]:>{width}.2f}"
+                                               for j in range(len(names))))
 
     fig, ax = plt.subplots(figsize=(1.6 * len(names) + 2, 4), constrained_layout=True)
     ax.boxplot([100 * scores[n] for n in names], tick_labels=names)

@@ -1,0 +1,179 @@
+"""Reproduce the paper's studies in simulation (``ipe-gym reproduce``), each with a report that puts
+our numbers beside the paper's (``assets/paper_results.yaml``).
+
+- ``sim-study`` (section IV): IPECeilingSim-v0 (quad1250, eq. (1) in-ceiling effect), sinusoidal
+  flights over d_c/R in [1.2, 6.3], the pseudo-entropy window sweep of Fig. 4(c) on [a, H~], the four
+  averaged input configurations of Fig. 4(d), Table II.
+- ``ground``, ``ceiling``, ``wall`` (section VI): the cf134 envs, I1..I6 (Fig. 6, Table III), the
+  power model of section VI-C, and the generalization flights of section VI-D over the multi-obstacle
+  scenes, accuracy per zone (Fig. 7).
+
+``quick=True`` runs every step at a small size (minutes; the test suite runs it); the full size
+is the paper's protocol: 20 trials of 5 minutes, 200 networks per configuration.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ipe_gym.asset_files import asset_root
+from ipe_gym.config import load_yaml
+from ipe_gym.data.baseline_flights import make_baseline
+from ipe_gym.data.collection import collect, read_dataset
+from ipe_gym.data.inputs import load_inputs
+from ipe_gym.learning.accuracy import accuracy
+from ipe_gym.learning.ensemble import Ensemble, TrainSettings
+from ipe_gym.learning.evaluation import evaluate_run
+from ipe_gym.learning.sweep import expand_windows, parse_configuration, read_scores, train_sweep
+from ipe_gym.stats import aso_matrix
+
+
+@dataclass(frozen=True)
+class Study:
+    env: str
+    obstacle: str
+    configs: tuple[str, ...]
+    trajectory_params: dict
+    window_config: str | None = None  # swept over the size's windows (Fig. 4(c))
+    zone_scene: str | None = None  # generalization flights (Fig. 7)
+    zone_configs: tuple[str, ...] = ("I1", "I3", "I4", "I5", "I6")
+
+
+@dataclass(frozen=True)
+class Size:
+    trials: int
+    duration: float
+    networks: int
+    epochs: int
+    baseline_trials: int
+    baseline_duration: float
+    windows: tuple[int, ...]
+    zone_trials: int
+    zone_duration: float
+
+
+SIX = ("I1", "I2", "I3", "I4", "I5", "I6")
+STUDIES = {
+    "sim-study": Study("IPECeilingSim-v0", "ceiling", ("sim_a", "sim_a_I", "sim_a_H", "sim_a_I_H"),
+                       {"near": 1.2, "far": 6.3, "period": 60.0}, window_config="sim_a_H"),
+    "ground": Study("IPEGround-v0", "ground", SIX, {"near": 1.3, "far": 8.0, "period": 60.0}, zone_scene="ground_multi"),
+    "ceiling": Study("IPECeiling-v0", "ceiling", SIX, {"near": 1.3, "far": 8.0, "period": 60.0}, zone_scene="ceiling_multi"),
+    "wall": Study("IPEWall-v0", "wall", SIX, {"near": 2.0, "far": 8.0, "period": 60.0}, zone_scene="wall_multi"),
+}
+SIZES = {
+    "full": Size(20, 300.0, 200, 30, 4, 60.0, (2, 5, 10, 20, 40, 80, 160, 280), 10, 270.0),
+    "quick": Size(4, 40.0, 6, 2, 2, 10.0, (2, 40), 1, 110.0),
+}
+
+
+def _zone_accuracy(run: Path, zone_data: Path, configs, obstacle, baseline, window, d_max) -> dict[str, dict[int, float]]:
+    """Median over members of each member's accuracy per zone, on the generalization flights."""
+    data = read_dataset(zone_data)
+    out: dict[str, dict[int, float]] = {}
+    for name in configs:
+        ensemble, meta = Ensemble.load(run / f"{name}.pt")
+        base, w = parse_configuration(name, window)
+        arrays = load_inputs(data, base, obstacle, baseline=baseline, window=w, lowpass_hz=meta.get("lowpass_hz"))
+        prediction = ensemble.predict(arrays.X)
+        zones = data.columns["zone"][np.argsort(data.columns["trial"], kind="stable")]
+        out[name] = {int(z): float(100 * np.median(accuracy(arrays.y[zones == z], prediction[:, zones == z], d_max)))
+                     for z in np.unique(zones) if z > 0}
+    return out
+
+
+def reproduce(study_name: str, out: str | Path, quick: bool = False, seed: int = 0, workers: int | None = None,
+              progress: bool = True) -> Path:
+    """Run a study end to end; returns the path of its Markdown report."""
+    if study_name not in STUDIES:
+        raise ValueError(f"unknown study {study_name!r}; known: {', '.join(STUDIES)}")
+    study, size = STUDIES[study_name], SIZES["quick" if quick else "full"]
+    paper = load_yaml(asset_root() / "paper_results.yaml")[study_name]
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    baseline = make_baseline(study.env, out / "baseline.json", trials=size.baseline_trials,
+                             duration=size.baseline_duration, seed=seed, workers=workers, progress=progress)
+    data = collect(study.env, out / "data.parquet", trajectory="sinusoid", trials=size.trials, duration=size.duration,
+                   seed=seed, workers=workers, trajectory_params=study.trajectory_params, progress=progress)
+    configs = list(study.configs)
+    if study.window_config:
+        configs += expand_windows([study.window_config], size.windows)
+    settings = TrainSettings(epochs=size.epochs)
+    run = train_sweep(data, configs, out / "run", networks=size.networks, baseline=out / "baseline.json",
+                      seed=seed, settings=settings, progress=progress)
+    result = evaluate_run(run, seed=seed)
+    # the paper's tables compare the study's own configurations, so the Bonferroni count is theirs
+    scores = read_scores(run)
+    core = [n for n in paper["configs"] if n in scores]
+    result["core"], result["core_aso"] = core, aso_matrix({n: scores[n] for n in core}, seed=seed)[1].tolist()
+    zones = None
+    if study.zone_scene:
+        zone_data = collect(study.env, out / "zones.parquet", trajectory="route", scene=study.zone_scene,
+                            trials=size.zone_trials, duration=size.zone_duration, seed=seed + 1, workers=workers,
+                            progress=progress)
+        zones = _zone_accuracy(run, zone_data, study.zone_configs, study.obstacle, baseline, 40,
+                               read_dataset(data).metadata["d_max"])
+    elapsed = time.perf_counter() - start
+    report = _write_report(out, study_name, study, size, quick, paper, result, zones, elapsed)
+    return report
+
+
+def _fmt(value: Any) -> str:
+    return "-" if value is None else f"{value:.2f}"
+
+
+def _write_report(out: Path, name: str, study: Study, size: Size, quick: bool, paper: dict, result: dict,
+                  zones: dict | None, elapsed: float) -> Path:
+    summary, names = result["summary"], result["configs"]
+    lines = [f"# Reproduction: {name} ({'quick' if quick else 'full'} size)", "",
+             f"Env `{study.env}`, estimating the {study.obstacle} distance. {size.trials} trials of "
+             f"{size.duration:g} s, a 70/30 split by trial, {size.networks} networks per input configuration, "
+             f"{size.epochs} epochs. Run time: {elapsed / 60:.1f} min on this machine.", "",
+             "## Accuracy, eq. (11)", "", "| configuration | ours: median % | ours: IQR % | paper: median % | paper: IQR % |",
+             "| --- | --- | --- | --- | --- |"]
+    for n in names:
+        lines.append(f"| {n} | {summary[n]['median']:.2f} | {summary[n]['iqr']:.2f} | "
+                     f"{_fmt(paper.get('median', {}).get(n))} | {_fmt(paper.get('iqr', {}).get(n))} |")
+    power = result.get("power_model") or {}
+    if power.get("fitted"):
+        lines += ["", f"Power model (Gao et al.) on the same test trials: {100 * power['accuracy']:.2f} % "
+                      f"(paper, as the average over its trials: {_fmt(paper.get('power_model_trials'))} %)."]
+    core, ours = result["core"], result["core_aso"]
+    if len(core) >= 2:
+        position = {n: k for k, n in enumerate(paper["configs"])}
+        lines += ["", "## ASO eps_min (row vs column; < 0.2: the row dominates), ours / paper", "",
+                  f"Bonferroni-corrected over the {len(core) * (len(core) - 1) // 2} pairs, alpha = 0.05.", "",
+                  "| | " + " | ".join(core) + " |", "|" + " --- |" * (len(core) + 1)]
+        for r, row in enumerate(core):
+            cells = ["-" if r == c else f"{_fmt(ours[r][c])} / {_fmt(paper['aso'][position[row]][position[col]])}"
+                     for c, col in enumerate(core)]
+            lines.append(f"| {row} | " + " | ".join(cells) + " |")
+    lines += ["", "![accuracy per configuration](run/boxplot.png)", "", "![distance traces](run/traces.png)"]
+    if (out / "run" / "windows.png").exists():
+        lines += ["", f"![window sweep](run/windows.png) (paper: best window {paper.get('best_window')})"]
+    if zones:
+        zone_ids = sorted({z for per in zones.values() for z in per})
+        lines += ["", "## Generalization flights, median accuracy % per zone (section VI-D, Fig. 7)", "",
+                  "| configuration | " + " | ".join(f"zone {z}" for z in zone_ids) + " |", "|" + " --- |" * (len(zone_ids) + 1)]
+        for n, per in zones.items():
+            lines.append(f"| {n} | " + " | ".join(f"{per.get(z, float('nan')):.2f}" for z in zone_ids) + " |")
+        lines += ["", f"Paper: the median accuracy falls by {paper.get('generalization_drop')} % on average on these flights."]
+    lines += ["", "## Why ours differ", "",
+              "The vehicle, its IPE and wake models are our calibration to the magnitudes the paper reports, not the "
+              "paper's robot or simulator; the accuracy of eq. (11) is relative to d_max, which the paper takes from "
+              "its Fig. 2(e) and we set to the env's d_max (0.5 m for cf134, 1.0 m for quad1250), so absolute "
+              "percentages are not comparable across the two. The comparison that carries over is the ordering of "
+              "input configurations and their spread."]
+    if quick:
+        lines += ["", "This is the quick size: a handful of networks trained for a few epochs on little data; its "
+                      "numbers show that every step runs, not what the full protocol gives."]
+    (out / "results.json").write_text(json.dumps({"summary": summary, "zones": zones, "elapsed_s": elapsed}, indent=2))
+    path = out / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
