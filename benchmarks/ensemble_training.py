@@ -2,12 +2,14 @@
 
     python benchmarks/ensemble_training.py                  # 200 networks, 1 epoch, 10,000 samples
     python benchmarks/ensemble_training.py --networks 50    # quicker
+    python benchmarks/ensemble_training.py --reproduce full # also time the full-size sim study (long)
 
 Both sides train the paper's network (3 x 24 ReLU, dropout, MSE, Adam) on the same standardised
 data (14 inputs, the width of input configuration I4), for the same epochs and batch size. The
 sequential side is an ordinary PyTorch loop: ``nn.Sequential`` of ``nn.Linear``/``nn.ReLU``/
 ``nn.Dropout``, one network after another. Printed: seconds for each (the batched side the median
-of three runs) and their ratio (target: at least 20x), at the default batch size and at 256.
+of three runs) and their ratio (target: at least 20x), at the default batch size and at 256. Then the wall-clock time of the whole
+``ipe-gym reproduce sim-study`` (quick size by default, ``--reproduce full`` for the paper's size).
 """
 
 from __future__ import annotations
@@ -56,6 +58,8 @@ def main() -> None:
     parser.add_argument("--networks", type=int, default=200)
     parser.add_argument("--samples", type=int, default=10_000)
     parser.add_argument("--epochs", type=int, default=1)
+    parser.add_argument("--reproduce", choices=["quick", "full", "none"], default="quick",
+                        help="also time the whole sim-study reproduction at this size")
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     X = rng.normal(size=(args.samples, 14)).astype(np.float32)
@@ -68,6 +72,15 @@ def main() -> None:
         t_sequential = sequential(X, y, args.networks, settings)
         print(f"batch {batch:>4}: batched {t_batched:7.2f} s, one after another {t_sequential:7.2f} s, "
               f"ratio {t_sequential / t_batched:5.1f}x (target >= 20x)")
+    if args.reproduce != "none":
+        import tempfile
+
+        from ipe_gym.reproduce import reproduce
+
+        with tempfile.TemporaryDirectory() as folder:
+            start = time.perf_counter()
+            reproduce("sim-study", folder, quick=args.reproduce == "quick", progress=False)
+            print(f"ipe-gym reproduce sim-study ({args.reproduce} size): {time.perf_counter() - start:.1f} s")
 
 
 if __name__ == "__main__":
