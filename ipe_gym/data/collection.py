@@ -24,7 +24,6 @@ import math
 import multiprocessing
 import os
 import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
@@ -34,6 +33,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
+from ipe_gym.atomic import atomic_path
 from ipe_gym.features.channels import CHANNELS
 
 METADATA_KEY = b"ipe_gym"
@@ -57,14 +57,8 @@ def trial_seeds(seed: int, trials: int) -> list[tuple[int, int]]:
 
 
 def _write_atomic(table: pa.Table, path: Path) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         pq.write_table(table, tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def _fly(job: Mapping[str, Any]) -> list[tuple[int, pa.Table]]:

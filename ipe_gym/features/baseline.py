@@ -4,13 +4,13 @@ with the provenance of the flights it was fitted on."""
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
+
+from ipe_gym.atomic import write_bytes
 
 
 @dataclass(frozen=True)
@@ -51,13 +51,9 @@ class GaussianBaseline:
     def save(self, path: str | Path) -> Path:
         """Write JSON atomically (a temporary file renamed into place)."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         payload = {"format": "ipe-gym baseline 1", "vehicle": self.vehicle, "channels": list(self.channels),
                    "mean": self.mean.tolist(), "std": self.std.tolist(), "provenance": dict(self.provenance)}
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        with os.fdopen(fd, "w") as stream:
-            json.dump(payload, stream, indent=2)
-        os.replace(tmp, path)
+        write_bytes(path, json.dumps(payload, indent=2).encode())
         return path
 
     @classmethod

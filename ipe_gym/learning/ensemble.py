@@ -26,6 +26,8 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from ipe_gym.atomic import atomic_path
+
 
 @dataclass(frozen=True)
 class TrainSettings:
@@ -151,10 +153,8 @@ class Ensemble:
 
     def save(self, path: str | Path, **meta: Any) -> Path:
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.tmp")
-        torch.save({**self.state(), "meta": meta}, tmp)
-        tmp.replace(path)
+        with atomic_path(path) as tmp:
+            torch.save({**self.state(), "meta": meta}, tmp)
         return path
 
     @classmethod

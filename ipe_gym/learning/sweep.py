@@ -16,8 +16,6 @@ import csv
 import hashlib
 import io
 import json
-import os
-import tempfile
 import zlib
 from dataclasses import asdict
 from pathlib import Path
@@ -25,6 +23,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ipe_gym.atomic import write_bytes
 from ipe_gym.data.collection import read_dataset
 from ipe_gym.data.inputs import load_inputs
 from ipe_gym.learning.accuracy import accuracy
@@ -33,13 +32,6 @@ from ipe_gym.learning.power_model import PowerModel
 from ipe_gym.learning.split import split_by_trial
 
 OBSTACLE_OF_SURFACE = {"ground": "ground", "ceiling": "ceiling", "wall": "wall"}
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "wb") as stream:
-        stream.write(data)
-    os.replace(tmp, path)
 
 
 def parse_configuration(name: str, default_window: int) -> tuple[str, int]:
@@ -85,7 +77,7 @@ def train_sweep(data_path: str | Path, configurations: Sequence[str], out: str |
         previous = json.loads(run_file.read_text())
         if {k: previous.get(k) for k in run} != run:
             raise ValueError(f"{out} holds a run with other settings or data; use another folder")
-    _atomic_write(run_file, json.dumps(run, indent=2).encode())
+    write_bytes(run_file, json.dumps(run, indent=2).encode())
 
     groups = data.columns["trial"]
     train, test = split_by_trial(groups, 0.7, seed)
@@ -94,8 +86,8 @@ def train_sweep(data_path: str | Path, configurations: Sequence[str], out: str |
         if estimate is not None:
             buffer = io.BytesIO()
             np.savez(buffer, estimate=estimate, trial=groups[test])
-            _atomic_write(out / "power_model.npz", buffer.getvalue())
-        _atomic_write(out / "power_model.json", json.dumps(summary).encode())
+            write_bytes(out / "power_model.npz", buffer.getvalue())
+        write_bytes(out / "power_model.json", json.dumps(summary).encode())
     for name in configurations:
         if (out / f"{name}.npz").exists() and (out / f"{name}.pt").exists():
             continue  # finished before: resume
@@ -113,7 +105,7 @@ def train_sweep(data_path: str | Path, configurations: Sequence[str], out: str |
         np.savez(buffer, accuracy=scores, seeds=np.array(seeds), median_prediction=np.median(prediction, axis=0),
                  spread=np.percentile(prediction, 75, axis=0) - np.percentile(prediction, 25, axis=0),
                  truth=arrays.y[order_test], trial=arrays.groups[order_test])
-        _atomic_write(out / f"{name}.npz", buffer.getvalue())
+        write_bytes(out / f"{name}.npz", buffer.getvalue())
     _write_accuracy_table(out, data_hash)
     return out
 
@@ -146,7 +138,7 @@ def _write_accuracy_table(out: Path, data_hash: str) -> None:
     writer = csv.DictWriter(text, fieldnames=["config", "network", "seed", "accuracy", "data_sha256"])
     writer.writeheader()
     writer.writerows(rows)
-    _atomic_write(out / "accuracy.csv", text.getvalue().encode())
+    write_bytes(out / "accuracy.csv", text.getvalue().encode())
 
 
 def read_scores(run: str | Path) -> dict[str, np.ndarray]:
