@@ -69,31 +69,50 @@ def configuration(name: str, registry: Mapping[str, Any] | None = None) -> Input
     return InputConfiguration(name, tuple(terms))
 
 
-def _channels_of(group: str, registry: Mapping[str, Any], obstacle: str) -> tuple[str, ...]:
-    if group == "alpha":
-        group = registry["alpha"][obstacle]
-    if group not in CHANNELS:
-        raise ValueError(f"unknown signal {group!r} (signals: alpha, {', '.join(CHANNELS)})")
-    return CHANNELS[group]
+@dataclass(frozen=True)
+class Term:
+    """A parsed input term: a signal group's channels, or a function of an inner term."""
+
+    text: str
+    channels: tuple[str, ...]  # the channels of the innermost signal
+    function: str | None = None  # None for the signal itself
+    inner: "Term | None" = None
 
 
-def _evaluate(term: str, trial: Mapping[str, np.ndarray], registry, obstacle, baseline, window, vehicle):
-    """(values (T, k), names) of one term on one trial's columns."""
-    term = term.strip()
-    call = _CALL.match(term)
+def parse_term(text: str, registry: Mapping[str, Any], obstacle: str) -> Term:
+    """Parse a term of the registry's grammar (``information(alpha)``, ``mean(motor)``...)."""
+    text = text.strip()
+    call = _CALL.match(text)
     if call is None:
-        names = _channels_of(term, registry, obstacle)
-        return np.stack([trial[n] for n in names], axis=1).astype(float), list(names)
-    function, inner = call.groups()
+        group = registry["alpha"][obstacle] if text == "alpha" else text
+        if group not in CHANNELS:
+            raise ValueError(f"unknown signal {group!r} (signals: alpha, {', '.join(CHANNELS)})")
+        return Term(text, CHANNELS[group])
+    function, inner_text = call.groups()
     if function not in FUNCTIONS:
-        raise ValueError(f"unknown function {function!r} in term {term!r} (functions: {', '.join(FUNCTIONS)})")
-    values, names = _evaluate(inner, trial, registry, obstacle, baseline, window, vehicle)
-    if function == "mean":
-        return values.mean(axis=1, keepdims=True), [f"mean({inner})"]
+        raise ValueError(f"unknown function {function!r} in term {text!r} (functions: {', '.join(FUNCTIONS)})")
+    inner = parse_term(inner_text, registry, obstacle)
+    return Term(text, inner.channels, function, inner)
+
+
+def term_baseline(term: Term, baseline: GaussianBaseline | None, vehicle: str | None) -> GaussianBaseline | None:
+    """The baseline of a term's channels, for information and entropy; None for the others."""
+    if term.function not in ("information", "entropy"):
+        return None
     if baseline is None:
-        raise ValueError(f"term {term!r} needs a baseline (make one with 'ipe-gym baseline')")
-    selected = baseline.select(names, vehicle)
-    if function == "information":
+        raise ValueError(f"term {term.text!r} needs a baseline (make one with 'ipe-gym baseline')")
+    return baseline.select(term.channels, vehicle)
+
+
+def _evaluate(term: Term, trial: Mapping[str, np.ndarray], baseline, window, vehicle):
+    """(values (T, k), names) of one parsed term on one trial's columns."""
+    if term.function is None:
+        return np.stack([trial[n] for n in term.channels], axis=1).astype(float), list(term.channels)
+    values, names = _evaluate(term.inner, trial, baseline, window, vehicle)
+    if term.function == "mean":
+        return values.mean(axis=1, keepdims=True), [f"mean({term.inner.text})"]
+    selected = term_baseline(term, baseline, vehicle)
+    if term.function == "information":
         return information(values, selected), [f"information({n})" for n in names]
     return pseudo_entropy(values, selected, window), [f"entropy({n})" for n in names]
 
@@ -120,6 +139,7 @@ def load_inputs(dataset: str | Path | Dataset, configuration_name: str, obstacle
     missing = sorted(needed - set(data.columns))
     if missing:
         raise ValueError(f"the dataset lacks column(s) {', '.join(missing)}")
+    terms = [parse_term(t, registry, obstacle) for t in config.terms]
     trials = data.columns["trial"]
     blocks, names = [], None
     for trial in np.unique(trials):
@@ -128,8 +148,7 @@ def load_inputs(dataset: str | Path | Dataset, configuration_name: str, obstacle
         if lowpass_hz is not None:
             for name in needed - {"trial", target}:
                 columns[name] = zero_phase_lowpass(columns[name], lowpass_hz, data.metadata.get("control_frequency", 20.0))
-        parts = [_evaluate(t, columns, registry, obstacle, baseline, window, data.metadata.get("vehicle"))
-                 for t in config.terms]
+        parts = [_evaluate(t, columns, baseline, window, data.metadata.get("vehicle")) for t in terms]
         blocks.append(np.concatenate([values for values, _ in parts], axis=1))
         names = [n for _, term_names in parts for n in term_names]
     X = np.concatenate(blocks, axis=0)

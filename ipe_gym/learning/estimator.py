@@ -11,14 +11,13 @@ above the 12.5 Hz the paper's avoidance ran at.
 
 from __future__ import annotations
 
-import re
 from collections import deque
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
-from ipe_gym.data.inputs import FUNCTIONS, _channels_of, load_registry
+from ipe_gym.data.inputs import Term, load_registry, parse_term, term_baseline
 from ipe_gym.features.baseline import GaussianBaseline
 from ipe_gym.features.channels import CHANNELS
 from ipe_gym.features.filters import iir_alpha
@@ -26,28 +25,13 @@ from ipe_gym.features.information import information
 from ipe_gym.learning.ensemble import Ensemble
 from ipe_gym.learning.sweep import parse_configuration
 
-_CALL = re.compile(r"^(\w+)\((.*)\)$")
+class _OnlineTerm:
+    """A parsed input term (:func:`ipe_gym.data.inputs.parse_term`), evaluated one sample at a time."""
 
-
-class _Term:
-    """One input term, evaluated one sample at a time."""
-
-    def __init__(self, term: str, registry, obstacle: str, baseline: GaussianBaseline | None, window: int, vehicle):
-        call = _CALL.match(term.strip())
-        self.function, self.window = None, window
-        if call is None:
-            self.names = _channels_of(term.strip(), registry, obstacle)
-            self.inner = None
-            return
-        self.function, inner = call.groups()
-        if self.function not in FUNCTIONS:
-            raise ValueError(f"unknown function {self.function!r} in term {term!r}")
-        self.inner = _Term(inner, registry, obstacle, baseline, window, vehicle)
-        self.names = self.inner.names
-        if self.function in ("information", "entropy"):
-            if baseline is None:
-                raise ValueError(f"term {term!r} needs a baseline")
-            self.baseline = baseline.select(self.names, vehicle)
+    def __init__(self, term: Term, baseline: GaussianBaseline | None, window: int, vehicle: str | None):
+        self.term, self.window = term, window
+        self.inner = None if term.inner is None else _OnlineTerm(term.inner, baseline, window, vehicle)
+        self.baseline = term_baseline(term, baseline, vehicle)
         self.reset()
 
     def reset(self) -> None:
@@ -58,14 +42,14 @@ class _Term:
 
     def __call__(self, channels: Mapping[str, float]) -> np.ndarray:
         if self.inner is None:
-            return np.array([channels[n] for n in self.names], dtype=float)
+            return np.array([channels[n] for n in self.term.channels], dtype=float)
         values = self.inner(channels)
-        if self.function == "mean":
+        if self.term.function == "mean":
             return np.array([values.mean()])
         info = information(values[None], self.baseline)[0]
-        if self.function == "information":
+        if self.term.function == "information":
             return info
-        term = np.exp(-info) * info
+        term = np.exp(-info) * info  # entropy: a running sum over the window
         self.terms.append(term)
         self.total = term.copy() if self.total is None else self.total + term
         if len(self.terms) > self.window + 1:
@@ -90,7 +74,7 @@ class DistanceEstimator:
             baseline = GaussianBaseline.load(baseline)
         registry = registry if isinstance(registry, Mapping) else load_registry(registry)
         self.alpha = iir_alpha(lowpass_hz, control_hz) if lowpass_hz else None
-        self.models: dict[str, tuple[Ensemble, list[_Term]]] = {}
+        self.models: dict[str, tuple[Ensemble, list[_OnlineTerm]]] = {}
         for obstacle, path in checkpoints.items():
             ensemble, meta = Ensemble.load(path)
             if meta.get("obstacle", obstacle) != obstacle:
@@ -100,7 +84,8 @@ class DistanceEstimator:
             if terms is None:
                 raise ValueError(f"{path}: unknown input configuration {base!r}")
             vehicle_name = vehicle or (baseline.vehicle if baseline else None)
-            self.models[obstacle] = (ensemble, [_Term(t, registry, obstacle, baseline, window, vehicle_name) for t in terms])
+            self.models[obstacle] = (ensemble, [_OnlineTerm(parse_term(t, registry, obstacle), baseline, window, vehicle_name)
+                                                for t in terms])
         self.reset()
 
     def reset(self) -> None:
