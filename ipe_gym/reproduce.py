@@ -30,8 +30,7 @@ from ipe_gym.data.inputs import load_inputs
 from ipe_gym.learning.accuracy import accuracy
 from ipe_gym.learning.ensemble import Ensemble, TrainSettings
 from ipe_gym.learning.evaluation import evaluate_run
-from ipe_gym.learning.sweep import expand_windows, parse_configuration, read_scores, train_sweep
-from ipe_gym.stats import aso_matrix
+from ipe_gym.learning.sweep import expand_windows, parse_configuration, train_sweep
 
 
 @dataclass(frozen=True)
@@ -107,11 +106,8 @@ def reproduce(study_name: str, out: str | Path, quick: bool = False, seed: int =
     settings = TrainSettings(epochs=size.epochs)
     run = train_sweep(data, configs, out / "run", networks=size.networks, baseline=out / "baseline.json",
                       seed=seed, settings=settings, progress=progress)
-    result = evaluate_run(run, seed=seed)
     # the paper's tables compare the study's own configurations, so the Bonferroni count is theirs
-    scores = read_scores(run)
-    core = [n for n in paper["configs"] if n in scores]
-    result["core"], result["core_aso"] = core, aso_matrix({n: scores[n] for n in core}, seed=seed)[1].tolist()
+    result = evaluate_run(run, seed=seed, compare=paper["configs"])
     zones = None
     if study.zone_scene:
         zone_data = collect(study.env, out / "zones.parquet", trajectory="route", scene=study.zone_scene,
@@ -144,7 +140,7 @@ def _write_report(out: Path, name: str, study: Study, size: Size, quick: bool, p
     if power.get("fitted"):
         lines += ["", f"Power model (Gao et al.) on the same test trials: {100 * power['accuracy']:.2f} % "
                       f"(paper, as the average over its trials: {_fmt(paper.get('power_model_trials'))} %)."]
-    core, ours = result["core"], result["core_aso"]
+    core, ours = result["compared"], result["aso"]
     if len(core) >= 2:
         position = {n: k for k, n in enumerate(paper["configs"])}
         lines += ["", "## ASO eps_min (row vs column; < 0.2: the row dominates), ours / paper", "",

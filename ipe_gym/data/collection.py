@@ -157,8 +157,9 @@ def collect(env_id: str, out: str | Path, trajectory: str = "sinusoid", trials: 
         raise ValueError(f"duration must be > 0 s, got {duration!r}")
     if env_id not in ipe_gym.ENV_IDS:
         raise ValueError(f"unknown env id {env_id!r}; known: {', '.join(ipe_gym.ENV_IDS)}")
+    # the env says which surface it is about, whatever scene it flies
+    surface = surface or SURFACE_OF_SCENE.get(ipe_gym.ENV_IDS[env_id][1])
     scene = scene or ipe_gym.ENV_IDS[env_id][1]
-    surface = surface or SURFACE_OF_SCENE.get(Path(str(scene)).stem.removesuffix("_multi"))
     if surface is None:
         raise ValueError(f"{env_id} has several surfaces: say which one the trajectory follows (surface=...)")
     workers = workers or os.cpu_count() or 1

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 
@@ -15,8 +16,11 @@ from ipe_gym.stats import aso_matrix
 TAU = 0.2  # the paper's threshold on eps_min
 
 
-def evaluate_run(run: str | Path, num_bootstrap: int = 1000, seed: int = 0) -> dict:
-    """Print the table and the ASO matrix; write ``boxplot.png``, ``traces.png`` and ``report.json``."""
+def evaluate_run(run: str | Path, num_bootstrap: int = 1000, seed: int = 0, compare: Sequence[str] | None = None) -> dict:
+    """Print the table and the ASO matrix; write ``boxplot.png``, ``traces.png`` and ``report.json``.
+
+    ``compare`` picks the configurations of the ASO matrix (default: all); the Bonferroni
+    correction counts their pairs only, as the paper's tables do."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -34,14 +38,15 @@ def evaluate_run(run: str | Path, num_bootstrap: int = 1000, seed: int = 0) -> d
     if power.get("fitted"):
         print(f"{'power model':<12} {1:>8} {100 * power['accuracy']:>9.2f}")
     matrix = None
-    if len(names) >= 2:
-        _, matrix = aso_matrix(scores, num_bootstrap=num_bootstrap, seed=seed)
-        width = max(10, max(len(n) for n in names) + 2)
+    compared = [n for n in (compare or names) if n in scores]
+    if len(compared) >= 2:
+        _, matrix = aso_matrix({n: scores[n] for n in compared}, num_bootstrap=num_bootstrap, seed=seed)
+        width = max(10, max(len(n) for n in compared) + 2)
         print(f"\neps_min (row vs column; < {TAU} means the row almost stochastically dominates)")
-        print(" " * width + "".join(f"{n:>{width}}" for n in names))
-        for i, name in enumerate(names):
+        print(" " * width + "".join(f"{n:>{width}}" for n in compared))
+        for i, name in enumerate(compared):
             print(f"{name:<{width}}" + "".join(f"{'-':>{width}}" if i == j else f"{matrix[i, j]:>{width}.2f}"
-                                               for j in range(len(names))))
+                                               for j in range(len(compared))))
 
     fig, ax = plt.subplots(figsize=(1.6 * len(names) + 2, 4), constrained_layout=True)
     ax.boxplot([100 * scores[n] for n in names], tick_labels=names)
@@ -88,7 +93,7 @@ def evaluate_run(run: str | Path, num_bootstrap: int = 1000, seed: int = 0) -> d
     axes[-1, 0].set_xlabel("time (s)")
     fig.savefig(run / "traces.png", dpi=120)
     plt.close(fig)
-    report = {"summary": summary, "power_model": power, "configs": names,
+    report = {"summary": summary, "power_model": power, "configs": names, "compared": compared,
               "aso": None if matrix is None else np.where(np.isnan(matrix), None, matrix).tolist()}
     (run / "report.json").write_text(json.dumps(report, indent=2))
     return report
