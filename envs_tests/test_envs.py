@@ -10,7 +10,8 @@ from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 from ipe_gym import ENV_IDS
-from ipe_gym.envs import OBSERVATION_KEYS
+from ipe_gym.envs import OBSERVATION_KEYS, TASK_IDS
+from ipe_gym.envs.interface import ORACLE_OBSERVATION_KEYS, TASK_OBSERVATION_KEYS
 
 INFO_KEYS = ("d_ground", "d_ceiling", "d_wall", "position", "velocity", "attitude", "collision", "thrust_ratio", "time")
 
@@ -21,10 +22,17 @@ def test_check_env_gymnasium_and_sb3(env_id):
     check_env(env.unwrapped, skip_render_check=True)
     sb3_check_env(env.unwrapped, warn=True)
     obs, info = env.reset(seed=1)
-    assert set(obs) == set(OBSERVATION_KEYS)
+    task = env_id in TASK_IDS.values()
+    # no true distance in any observation unless oracle=True asks for it
+    assert set(obs) == set(OBSERVATION_KEYS) | (set(TASK_OBSERVATION_KEYS) if task else set())
     assert all(v.dtype == np.float32 for v in obs.values())
     assert set(INFO_KEYS) <= set(info)
     env.close()
+    oracle = gym.make(env_id, oracle=True)
+    check_env(oracle.unwrapped, skip_render_check=True)
+    obs, info = oracle.reset(seed=1)
+    assert set(ORACLE_OBSERVATION_KEYS) <= set(obs)
+    np.testing.assert_allclose(obs["true_distance"], [info["d_ground"], info["d_ceiling"], info["d_wall"]], rtol=1e-6)
 
 
 def _rollout(env, seed, steps=30, action=None):

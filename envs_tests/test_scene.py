@@ -73,10 +73,12 @@ def test_rotors_over_an_edge_feel_a_partial_effect():
 
 
 def test_ground_distance_above_the_ramp():
-    # course ramp: from x = -1.0, rises 0.3 m over 0.8 m; centre of mass at x = -0.6, z = 0.4
-    _, info = _reset("IPECourse-v0", (-0.6, 0.0, 0.4))
+    # course ramp: from x = -1.0, rises 0.3 m over 0.8 m; centre of mass at x = -0.6, z = 0.4;
+    # the reset moved the ramp (the course's first movable obstacle) by its jitter offset
+    env, info = _reset("IPECourse-v0", (-0.6, 0.0, 0.4))
+    dx, _, dz = env.unwrapped.simulator.datas[0].mocap_pos[0]
     front_hub_x = -0.6 + 0.0575
-    surface = 0.3 * (front_hub_x + 1.0) / 0.8
+    surface = 0.3 * (front_hub_x - dx + 1.0) / 0.8 + dz
     assert info["d_ground"] == pytest.approx(0.42 - surface, abs=1e-6)
     ratio = info["thrust_ratio"]
     assert ratio[0] > ratio[1] > 1.0  # front rotors are nearer the rising slope

@@ -94,6 +94,30 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _benchmark(args: argparse.Namespace) -> int:
+    from ipe_gym.avoidance.benchmark import benchmark
+    from ipe_gym.envs import TASK_IDS
+
+    tasks = list(TASK_IDS) if args.task == "all" else [t.strip() for t in args.task.split(",") if t.strip()]
+    policies = [p.strip() for p in args.policies.split(",") if p.strip()]
+    for task in tasks:
+        benchmark(task, policies, args.episodes, args.out, seed=args.seed, workers=args.workers,
+                  models=args.models or None, agents=args.agents or None, video=args.video)
+        print(f"wrote {Path(args.out) / task}")
+    return 0
+
+
+def _models(args: argparse.Namespace) -> int:
+    from ipe_gym.avoidance.models import train_models
+
+    runs = train_models(args.out, obstacles=[o.strip() for o in args.obstacles.split(",")], trials=args.trials,
+                        duration=args.duration, networks=args.networks, epochs=args.epochs, seed=args.seed,
+                        workers=args.workers)
+    for obstacle, run in runs.items():
+        print(f"{obstacle}: {run}")
+    return 0
+
+
 def _reproduce(args: argparse.Namespace) -> int:
     from ipe_gym.reproduce import reproduce
 
@@ -105,9 +129,9 @@ def _reproduce(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ipe-gym", description="Quadrotors that feel ground, ceiling and wall.")
     sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="fly IPECeiling-v0 along a sinusoid; plot command vs distance; render a frame")
+    demo = sub.add_parser("demo", help="the pipeline at a small size: feel the ceiling, train estimators, fly the course")
     demo.add_argument("--out", default="outputs/demo", help="output folder (default: outputs/demo)")
-    demo.add_argument("--duration", type=float, default=60.0, help="simulated seconds (default: 60)")
+    demo.add_argument("--duration", type=float, default=60.0, help="simulated seconds of the ceiling flight (default: 60)")
     demo.add_argument("--seed", type=int, default=0)
     demo.set_defaults(func=_demo)
     cal = sub.add_parser("calibrate", help="print the hover command vs d/R table of the IPE calibration")
@@ -165,6 +189,28 @@ def build_parser() -> argparse.ArgumentParser:
     ev = sub.add_parser("evaluate", help="accuracy table, ASO matrix, box plots and traces of a trained run")
     ev.add_argument("run")
     ev.set_defaults(func=_evaluate)
+    bench = sub.add_parser("benchmark", help="benchmark avoidance policies on the goal tasks (table, trajectories)")
+    bench.add_argument("--task", default="course", help="ground, ceiling, wall, course, maze, a comma list, or all")
+    bench.add_argument("--policies", default="none,pf-oracle",
+                       help="comma list of none, pf-oracle, pf-dnn, pf-power, ppo, sac (or ppo=PATH)")
+    bench.add_argument("--episodes", type=int, default=100)
+    bench.add_argument("--models", default="", help="estimators: a folder with ground/, ceiling/, wall/ runs ('ipe-gym models')")
+    bench.add_argument("--agents", default="", help="folder of trained agents <algo>_<task>/ (examples/train_ppo.py)")
+    bench.add_argument("--seed", type=int, default=0, help="episode k is reset with seed + k")
+    bench.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    bench.add_argument("--video", action="store_true", help="also write episode.gif of the first policy's episode 0")
+    bench.add_argument("--out", default="outputs/benchmark")
+    bench.set_defaults(func=_benchmark)
+    mod = sub.add_parser("models", help="fly training data and train one estimator run per obstacle for pf-dnn")
+    mod.add_argument("--out", required=True)
+    mod.add_argument("--obstacles", default="ground,ceiling,wall")
+    mod.add_argument("--trials", type=int, default=20)
+    mod.add_argument("--duration", type=float, default=300.0, help="seconds per training flight")
+    mod.add_argument("--networks", type=int, default=200)
+    mod.add_argument("--epochs", type=int, default=30)
+    mod.add_argument("--seed", type=int, default=0)
+    mod.add_argument("--workers", type=int, default=None)
+    mod.set_defaults(func=_models)
     rep = sub.add_parser("reproduce", help="reproduce a study of the paper in simulation, with a report")
     rep.add_argument("study", choices=["sim-study", "ground", "ceiling", "wall"])
     rep.add_argument("--quick", action="store_true", help="a small size that runs in minutes")

@@ -124,6 +124,7 @@ def build_config(scene: ConfigSource, config: ConfigSource = None) -> dict[str, 
             raise ValueError(f"scene is missing the key 'scene.{required}'")
     scene_cfg.setdefault("goals", [])
     scene_cfg.setdefault("route", [])
+    scene_cfg.setdefault("task", None)
     defaults["vehicle"] = vehicle
     defaults["scene"] = {k: v for k, v in scene_cfg.items() if k != "vehicle"}
     check_finite(defaults, "defaults")

@@ -1,5 +1,13 @@
-"""The Quick-start demo: fly IPECeiling-v0 along a slow sinusoid toward and away from the ceiling,
-then plot the mean motor command against the normalised ceiling distance and render a frame."""
+"""The Quick-start demo: the whole pipeline at a small size, on local files.
+
+1. Feel it: fly IPECeiling-v0 along a slow sinusoid and plot the mean motor command against d_c/R.
+2. Learn it: fly short training datasets for ground, ceiling and wall, train a small ensemble per
+   obstacle (the paper's best input configuration for each) and print their accuracy (eq. (11))
+   beside the power model's.
+3. Use it: fly the course (Fig. 8(d)) with the potential field on the DNN estimates, against the
+   obstacle-blind attraction, the oracle and the power model, and print the benchmark table.
+4. Render a frame of the course.
+"""
 
 from __future__ import annotations
 
@@ -92,14 +100,47 @@ def render_frame(env_id: str, path: Path, camera: str = "overview", width: int =
     env.close()
 
 
-def run_demo(out: Path, duration: float = 60.0, seed: int = 0) -> dict[str, Path]:
+@dataclass(frozen=True)
+class DemoSize:
+    trials: int = 8  # training flights per obstacle
+    trial_duration: float = 60.0  # s
+    networks: int = 32  # per ensemble
+    epochs: int = 15
+    episodes: int = 10  # benchmark episodes per policy
+
+
+def run_demo(out: Path, duration: float = 60.0, seed: int = 0, size: DemoSize = DemoSize(),
+             workers: int | None = None) -> dict[str, Path]:
+    from ipe_gym.avoidance.benchmark import benchmark
+    from ipe_gym.avoidance.models import train_models
+    from ipe_gym.learning.evaluation import evaluate_run
+
     out.mkdir(parents=True, exist_ok=True)
+    print("[1/4] flying IPECeiling-v0 along a sinusoid")
     flight = fly_ceiling_sinusoid(duration=duration, seed=seed)
-    paths = {"plot": out / "ceiling_motor_vs_distance.png", "frame": out / "ceiling_frame.png"}
+    paths = {"plot": out / "ceiling_motor_vs_distance.png"}
     plot_flight(flight, paths["plot"])
-    render_frame("IPECeiling-v0", paths["frame"], camera="chase")
     near = flight.mean_command[flight.distance_ratio < 1.6].mean()
     far = flight.mean_command[flight.distance_ratio > 5.5].mean()
     print(f"mean motor command: {near:.4f} at d_c/R < 1.6, {far:.4f} at d_c/R > 5.5 "
           f"({100 * (near / far - 1):+.1f} % near the ceiling)")
+
+    print(f"[2/4] training distance estimators: {size.trials} flights x {size.trial_duration:g} s and "
+          f"{size.networks} networks per obstacle")
+    runs = train_models(out / "models", trials=size.trials, duration=size.trial_duration, networks=size.networks,
+                        epochs=size.epochs, seed=seed, workers=workers)
+    for obstacle, run in runs.items():
+        print(f"--- {obstacle} ({run})")
+        evaluate_run(run, num_bootstrap=200, seed=seed)
+        paths[f"{obstacle}_traces"] = run / "traces.png"
+
+    print(f"[3/4] flying the course, {size.episodes} episodes per policy")
+    benchmark("course", ["none", "pf-oracle", "pf-dnn", "pf-power"], size.episodes, out / "benchmark", seed=seed,
+              workers=workers, models=out / "models")
+    paths["trajectories"] = out / "benchmark" / "course" / "trajectories.png"
+    paths["benchmark"] = out / "benchmark" / "course" / "summary.md"
+
+    print("[4/4] rendering the course")
+    paths["frame"] = out / "course_frame.png"
+    render_frame("IPECourse-v0", paths["frame"], camera="overview")
     return paths

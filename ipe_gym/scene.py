@@ -10,6 +10,12 @@ Obstacles (``scene.obstacles`` in YAML, each a mapping with ``type``):
 - ``block``: a box standing on z = 0 (a raised floor), the same keys as a wall.
 - ``ramp``: a slope that rises ``rise`` over ``length`` along its own +x from ``start`` [x, y],
   ``width`` wide, then a level platform ``platform_length`` long at the top; turned by ``yaw``.
+
+Every obstacle but the ground may carry ``jitter`` [dx, dy, dz] (m, default 0): the half-widths of
+a uniform offset drawn at each reset from the env's seed. Each such obstacle is a MuJoCo mocap body
+whose geoms keep their scene coordinates, so the offset is a per-vehicle ``data.mocap_pos`` and the
+vehicles of one vector env can each see their own placement. Mocap bodies do not collide with the
+world or with one another, only with the vehicle.
 """
 
 from __future__ import annotations
@@ -27,13 +33,15 @@ from ipe_gym.physics.rays import RayLayout
 VEHICLE_BODY = "vehicle"
 N_ROTORS = 4
 _ACRYLIC = (0.62, 0.82, 0.95, 0.45)  # the paper's obstacles are acrylic sheets
+_NO_JITTER = (0.0, 0.0, 0.0)
 _OBSTACLE_KEYS = {
     "ground": {"height": 0.0},
-    "ceiling": {"center": None, "height": None, "size": None, "thickness": 0.006},
-    "ceiling_feature": {"center": None, "height": None, "size": None, "thickness": 0.006},
-    "wall": {"center": None, "size": None, "height": None, "yaw": 0.0},
-    "block": {"center": None, "size": None, "height": None, "yaw": 0.0},
-    "ramp": {"start": None, "length": None, "width": None, "rise": None, "platform_length": 0.0, "yaw": 0.0},
+    "ceiling": {"center": None, "height": None, "size": None, "thickness": 0.006, "jitter": _NO_JITTER},
+    "ceiling_feature": {"center": None, "height": None, "size": None, "thickness": 0.006, "jitter": _NO_JITTER},
+    "wall": {"center": None, "size": None, "height": None, "yaw": 0.0, "jitter": _NO_JITTER},
+    "block": {"center": None, "size": None, "height": None, "yaw": 0.0, "jitter": _NO_JITTER},
+    "ramp": {"start": None, "length": None, "width": None, "rise": None, "platform_length": 0.0, "yaw": 0.0,
+             "jitter": _NO_JITTER},
 }
 
 
@@ -46,6 +54,7 @@ class BuiltScene:
     ray_sensor_offset: int  # index of the first ray value in ``data.sensordata``
     body_id: int
     rotor_gear_yaw: np.ndarray  # (4,) yaw torque per newton of thrust, signed
+    obstacle_jitter: np.ndarray  # (n_mocap, 3) m, half-widths of each movable obstacle's reset offset
 
 
 def _quat_yaw(yaw: float) -> list[float]:
@@ -84,6 +93,8 @@ def _obstacle_params(obstacle: Any, index: int) -> tuple[str, dict[str, Any]]:
     for name in ("size", "center", "start"):
         if name in params and params[name].shape != (2,):
             raise ValueError(f"config key '{key}.{name}' must be a list of 2 numbers")
+    if "jitter" in params and (params["jitter"].shape != (3,) or np.any(params["jitter"] < 0)):
+        raise ValueError(f"config key '{key}.jitter' must be 3 numbers >= 0 (m)")
     for name in ("size", "thickness", "length", "width", "rise"):
         if name in params:
             for v in np.atleast_1d(params[name]):
@@ -174,9 +185,15 @@ def build_scene(config: Mapping[str, Any]) -> BuiltScene:
     obstacles = config["scene"]["obstacles"]
     if not isinstance(obstacles, list):
         raise ValueError("config key 'scene.obstacles' must be a list")
+    jitter = []
     for i, obstacle in enumerate(obstacles):
         kind, params = _obstacle_params(obstacle, i)
-        _BUILDERS[kind](spec.worldbody, params, f"obstacle{i}_{kind}")
+        parent = spec.worldbody
+        if kind != "ground":
+            # at the origin, so its geoms' scene coordinates stay exact; mocap_pos is the reset offset
+            parent = spec.worldbody.add_body(name=f"obstacle{i}", mocap=True)
+            jitter.append(params.pop("jitter"))
+        _BUILDERS[kind](parent, params, f"obstacle{i}_{kind}")
 
     for k, goal in enumerate(config["scene"]["goals"]):
         goal = np.asarray(goal, dtype=float)
@@ -210,4 +227,4 @@ def build_scene(config: Mapping[str, Any]) -> BuiltScene:
     if int(model.nsensordata) - offset < layout.n_values:
         raise RuntimeError("ray sensors were not laid out contiguously")
     body_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, VEHICLE_BODY)
-    return BuiltScene(model, layout, offset, body_id, gear_yaw)
+    return BuiltScene(model, layout, offset, body_id, gear_yaw, np.array(jitter, dtype=float).reshape(-1, 3))

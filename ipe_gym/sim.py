@@ -379,10 +379,14 @@ class FlightSimulator:
             table[:, A_NCON] = [row.ctypes.data for row in self._ncon_buffer]
         return table
 
-    def reset(self, i: int, position: np.ndarray, yaw: float, rng: np.random.Generator) -> None:
-        """Put vehicle i at rest, hovering at ``position`` (m) with ``yaw`` (rad)."""
+    def reset(self, i: int, position: np.ndarray, yaw: float, rng: np.random.Generator,
+              obstacle_offsets: np.ndarray | None = None) -> None:
+        """Put vehicle i at rest, hovering at ``position`` (m) with ``yaw`` (rad); ``obstacle_offsets``
+        (n_mocap, 3) m move the scene's movable obstacles for this vehicle (default: none)."""
         model, d, s = self.model, self.datas[i], self.state
         mujoco.mj_resetData(model, d)
+        if obstacle_offsets is not None:
+            d.mocap_pos[:] = obstacle_offsets
         quat = quat_from_euler(np.array([0.0, 0.0, yaw]))
         d.qpos[:3], d.qpos[3:7] = position, quat
         d.act[:] = self.hover_thrust / self.curve.max_thrust

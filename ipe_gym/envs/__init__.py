@@ -2,12 +2,15 @@
 
 from ipe_gym.envs.base import ACTION_MODES, OBSERVATION_KEYS, IPEEnv
 from ipe_gym.envs.ceiling import IPECeilingEnv
+from ipe_gym.envs.ceiling_avoid import IPECeilingAvoidEnv
 from ipe_gym.envs.ceiling_sim import IPECeilingSimEnv
 from ipe_gym.envs.course import IPECourseEnv
 from ipe_gym.envs.ground import IPEGroundEnv
+from ipe_gym.envs.ground_avoid import IPEGroundAvoidEnv
 from ipe_gym.envs.maze import IPEMazeEnv
 from ipe_gym.envs.vector import IPEVectorEnv
 from ipe_gym.envs.wall import IPEWallEnv
+from ipe_gym.envs.wall_avoid import IPEWallAvoidEnv
 
 # id -> (entry point, scene, episode length in control steps at 20 Hz)
 ENV_IDS: dict[str, tuple[str, str, int]] = {
@@ -17,7 +20,13 @@ ENV_IDS: dict[str, tuple[str, str, int]] = {
     "IPECeilingSim-v0": ("ipe_gym.envs.ceiling_sim:IPECeilingSimEnv", "ceiling_sim", 6000),
     "IPECourse-v0": ("ipe_gym.envs.course:IPECourseEnv", "course", 2400),
     "IPEMaze-v0": ("ipe_gym.envs.maze:IPEMazeEnv", "maze", 2400),
+    "IPEGroundAvoid-v0": ("ipe_gym.envs.ground_avoid:IPEGroundAvoidEnv", "ground_avoid", 1200),
+    "IPECeilingAvoid-v0": ("ipe_gym.envs.ceiling_avoid:IPECeilingAvoidEnv", "ceiling_avoid", 1200),
+    "IPEWallAvoid-v0": ("ipe_gym.envs.wall_avoid:IPEWallAvoidEnv", "wall_avoid", 1200),
 }
+# ids with a goal task (reward, success): the avoidance benchmark's tasks
+TASK_IDS = {"ground": "IPEGroundAvoid-v0", "ceiling": "IPECeilingAvoid-v0", "wall": "IPEWallAvoid-v0",
+            "course": "IPECourse-v0", "maze": "IPEMaze-v0"}
 
 
 def register_envs() -> None:
@@ -34,13 +43,17 @@ __all__ = [
     "ACTION_MODES",
     "ENV_IDS",
     "OBSERVATION_KEYS",
+    "IPECeilingAvoidEnv",
     "IPECeilingEnv",
     "IPECeilingSimEnv",
     "IPECourseEnv",
     "IPEEnv",
+    "IPEGroundAvoidEnv",
     "IPEGroundEnv",
     "IPEMazeEnv",
     "IPEVectorEnv",
+    "IPEWallAvoidEnv",
     "IPEWallEnv",
+    "TASK_IDS",
     "register_envs",
 ]

@@ -18,12 +18,22 @@ Action (``action_mode``):
 - ``"position"``: Box(arena low, arena high): absolute position setpoint (m).
 - ``"motors"``: Box(0, 1, (4,)): motor commands u1..u4 directly (controllers bypassed).
 
+With a goal task (a scene with ``task``: the avoidance ids, course and maze; see
+:mod:`ipe_gym.envs.goal_task`) the observation adds ``goal_delta`` (3,) m, the active goal minus the
+motion-capture position estimate, ``velocity`` (3,) m/s, the estimated velocity (world), and
+``attitude`` (3,) rad, the EKF's roll, pitch and yaw.
+``oracle=True`` adds ``true_distance`` (3,) m, [d_ground, d_ceiling, d_wall] as in info, and
+``wall_direction`` (3,), the unit vector toward the nearest wall (zero for none): for reference
+policies only, since a real robot has no such sensor.
+
 Info: ``d_ground``, ``d_ceiling``, ``d_wall`` (m, nearest rotor hub to the surface below, above and
 beside, capped at ``d_max``), ``position``, ``velocity`` (m, m/s, world), ``attitude`` (roll, pitch,
 yaw, rad), ``collision`` (any vehicle-scene contact during the step), ``thrust_ratio`` (4,) the IPE
 factor applied to each rotor, ``time`` (s).
 
-Reward is 0: these are sensing envs; the avoidance tasks define rewards.
+Reward is 0 in the sensing envs. In a task it is the sum of the task's terms, each also in info as
+``reward_<term>``, with ``is_success``, ``goal_index``, ``goal`` and ``goal_distance``; reaching
+the last goal terminates the episode.
 """
 
 from __future__ import annotations
@@ -38,6 +48,7 @@ from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 from ipe_gym.asset_files import vehicle_file
 from ipe_gym.config import ConfigSource, build_config
 from ipe_gym.envs import interface
+from ipe_gym.envs.goal_task import GoalTask, GoalTaskSpec
 from ipe_gym.envs.interface import ACTION_MODES, OBSERVATION_KEYS, EnvSettings, start_pose  # noqa: F401
 from ipe_gym.sim import FlightSimulator
 
@@ -54,6 +65,7 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         render_mode: ``"human"``, ``"rgb_array"`` or ``"depth_array"``.
         width, height: render size in pixels.
         camera_name: a named camera (``"overview"``, ``"chase"``); default a free camera following the vehicle.
+        oracle: add the true distances and the wall direction to the observation (reference only).
     """
 
     metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 20}
@@ -69,17 +81,23 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         width: int = 480,
         height: int = 480,
         camera_name: str | None = None,
+        oracle: bool = False,
     ):
         scene = self.default_scene if scene is None else scene
-        utils.EzPickle.__init__(self, scene, config, action_mode, terminate_on_collision, render_mode, width, height, camera_name)
+        utils.EzPickle.__init__(self, scene, config, action_mode, terminate_on_collision, render_mode, width, height,
+                                camera_name, oracle)
         self.config, self.action_mode = build_config(scene, config), action_mode
         settings = EnvSettings.from_config(self.config, action_mode, terminate_on_collision)
         self.max_speed, self.terminate_on_collision = settings.max_speed, settings.terminate_on_collision
         self.arena_low, self.arena_high = settings.arena_low, settings.arena_high
         self._sim = FlightSimulator(self.config, 1)
+        spec = GoalTaskSpec.from_config(self.config["scene"])
+        self.task = None if spec is None else GoalTask(spec, 1)
+        self.oracle = bool(oracle)
+        self._task_info: dict[str, Any] = {}
         control_hz = 1.0 / self._sim.control_dt
         self.metadata = {**type(self).metadata, "render_fps": int(round(control_hz))}
-        observation_space = interface.observation_space()
+        observation_space = interface.observation_space(self.task is not None, self.oracle, self._sim.effects_model.d_max)
         camera_config = None if camera_name else {"trackbodyid": self._sim.body_id, "distance": 1.2,
                                                   "elevation": -20.0, "azimuth": 135.0}
         MujocoEnv.__init__(
@@ -140,9 +158,15 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         return super().reset(seed=seed, options=options)
 
     def reset_model(self) -> dict[str, np.ndarray]:
-        position, yaw = start_pose(self.config, self._reset_options, self.arena_low, self.arena_high)
+        position, yaw, offsets = interface.draw_reset(self.config, self._sim, self._reset_options, self.np_random,
+                                                      self.arena_low, self.arena_high)
         self._time = 0.0
-        self._sim.reset(0, position, yaw, self.np_random)
+        self._sim.reset(0, position, yaw, self.np_random, offsets)
+        self._task_info = {}
+        if self.task is not None:
+            self.task.reset(0, self._sim.true_state(0)["position"])
+            zero = {name: np.zeros(1) for name in interface.REWARD_TERMS}
+            self._task_info = interface.task_infos(self.task, zero, np.zeros(1, dtype=bool), self._sim.true_state(0)["position"][None])
         return self._observation()
 
     def _get_reset_info(self) -> dict[str, Any]:
@@ -158,20 +182,32 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         motors = interface.apply_actions(sim, self.action_mode, action[None], self.max_speed, self.arena_low, self.arena_high)
         sim.step([self.np_random], motors)
         self._time += sim.control_dt
+        reward, success = 0.0, False
+        if self.task is not None:
+            position = sim.true_state(0)["position"][None]
+            rewards, terms, successes = self.task.step(position, sim.state.collided)
+            reward, success = float(rewards[0]), bool(successes[0])
+            self._task_info = interface.task_infos(self.task, terms, successes, position)
         observation, info = self._observation(), self._info()
-        terminated = info["out_of_arena"] or (info["collision"] and self.terminate_on_collision)
+        terminated = info["out_of_arena"] or (info["collision"] and self.terminate_on_collision) or success
         if self.render_mode == "human":
             self.render()
-        return observation, 0.0, terminated, False, info
+        return observation, reward, terminated, False, info
 
     # readouts ---------------------------------------------------------------------------
     def _observation(self) -> dict[str, np.ndarray]:
-        return {key: value[0] for key, value in interface.observations(self._sim).items()}
+        return {key: value[0] for key, value in interface.observations(self._sim, self.task, self.oracle).items()}
 
     def _info(self) -> dict[str, Any]:
         batch = interface.infos(self._sim, np.array([self._time]), self.arena_low, self.arena_high)
+        batch.update(self._task_info)
         info = {key: value[0] for key, value in batch.items()}
-        for key in ("d_ground", "d_ceiling", "d_wall", "time"):
-            info[key] = float(info[key])
-        info["collision"], info["out_of_arena"] = bool(info["collision"]), bool(info["out_of_arena"])
+        for key in ("d_ground", "d_ceiling", "d_wall", "time", "goal_distance", *(f"reward_{n}" for n in interface.REWARD_TERMS)):
+            if key in info:
+                info[key] = float(info[key])
+        for key in ("collision", "out_of_arena", "is_success"):
+            if key in info:
+                info[key] = bool(info[key])
+        if "goal_index" in info:
+            info["goal_index"] = int(info["goal_index"])
         return info

@@ -1,4 +1,4 @@
-"""IPECourse: the quadrotor near the ramp, platform, wall and ceiling-feature course of Fig. 1(b) (cf134). Scene: ``assets/scenes/course.yaml``."""
+"""IPECourse: the quadrotor near the ramp, platform, wall and ceiling-feature course of Fig. 1(b) (cf134), a two-goal task (Fig. 8(d)). Scene: ``assets/scenes/course.yaml``."""
 
 from ipe_gym.envs.base import IPEEnv
 

@@ -9,26 +9,40 @@ import numpy as np
 from gymnasium import spaces
 
 from ipe_gym.config import positive
+from ipe_gym.envs.goal_task import REWARD_TERMS, GoalTask
+from ipe_gym.physics.effects import nearest_wall_direction
 from ipe_gym.sim import FlightSimulator
 
 ACTION_MODES = ("velocity", "position", "motors")
 OBSERVATION_KEYS = ("motor", "motor_pairs", "acc", "gyro", "att_err")
 INFO_KEYS = ("d_ground", "d_ceiling", "d_wall", "position", "velocity", "attitude", "collision",
              "thrust_ratio", "time", "out_of_arena")
+TASK_OBSERVATION_KEYS = ("goal_delta", "velocity", "attitude")
+ORACLE_OBSERVATION_KEYS = ("true_distance", "wall_direction")
 RESET_OPTIONS = ("position", "yaw")
+_START_KEYS = ("position", "yaw", "jitter")
+ARENA_SPAN = 10.0  # m, bound of the goal_delta box (every shipped arena is smaller)
+SPEED_LIMIT = 5.0  # m/s, bound of the estimated-velocity box
 ACC_LIMIT, GYRO_LIMIT = 160.0, 35.0  # m/s^2 and rad/s: the IMU's full-scale ranges (16 g, 2000 deg/s)
 
 
-def observation_space() -> spaces.Dict:
-    return spaces.Dict(
-        {
-            "motor": spaces.Box(0.0, 1.0, (4,), np.float32),
-            "motor_pairs": spaces.Box(0.0, 1.0, (4,), np.float32),
-            "acc": spaces.Box(-ACC_LIMIT, ACC_LIMIT, (3,), np.float32),
-            "gyro": spaces.Box(-GYRO_LIMIT, GYRO_LIMIT, (3,), np.float32),
-            "att_err": spaces.Box(-np.pi, np.pi, (3,), np.float32),
-        }
-    )
+def observation_space(task: bool = False, oracle: bool = False, d_max: float = 1.0) -> spaces.Dict:
+    """The IPE signals; a task adds ``goal_delta`` and ``velocity``, ``oracle`` the true distances."""
+    boxes = {
+        "motor": spaces.Box(0.0, 1.0, (4,), np.float32),
+        "motor_pairs": spaces.Box(0.0, 1.0, (4,), np.float32),
+        "acc": spaces.Box(-ACC_LIMIT, ACC_LIMIT, (3,), np.float32),
+        "gyro": spaces.Box(-GYRO_LIMIT, GYRO_LIMIT, (3,), np.float32),
+        "att_err": spaces.Box(-np.pi, np.pi, (3,), np.float32),
+    }
+    if task:
+        boxes["goal_delta"] = spaces.Box(-ARENA_SPAN, ARENA_SPAN, (3,), np.float32)
+        boxes["velocity"] = spaces.Box(-SPEED_LIMIT, SPEED_LIMIT, (3,), np.float32)
+        boxes["attitude"] = spaces.Box(-np.pi, np.pi, (3,), np.float32)
+    if oracle:
+        boxes["true_distance"] = spaces.Box(0.0, np.float32(d_max), (3,), np.float32)
+        boxes["wall_direction"] = spaces.Box(-1.0, 1.0, (3,), np.float32)
+    return spaces.Dict(boxes)
 
 
 def action_space(mode: str, arena_low: np.ndarray, arena_high: np.ndarray) -> spaces.Box:
@@ -58,17 +72,43 @@ def apply_actions(sim: FlightSimulator, mode: str, actions: np.ndarray, max_spee
     return np.clip(actions, 0.0, 1.0)
 
 
-def observations(sim: FlightSimulator) -> dict[str, np.ndarray]:
+def observations(sim: FlightSimulator, task: GoalTask | None = None, oracle: bool = False) -> dict[str, np.ndarray]:
     """(n, k) float32 observation arrays (see ``ipe_gym.envs.base``)."""
     u = sim.state.command
     pairs = np.stack([u[:, 0] + u[:, 1], u[:, 2] + u[:, 3], u[:, 0] + u[:, 3], u[:, 1] + u[:, 2]], axis=1) / 2
-    return {
+    out = {
         "motor": u.astype(np.float32),
         "motor_pairs": pairs.astype(np.float32),
         "acc": np.clip(sim.state.acc, -ACC_LIMIT, ACC_LIMIT).astype(np.float32),
         "gyro": np.clip(sim.state.gyro, -GYRO_LIMIT, GYRO_LIMIT).astype(np.float32),
         "att_err": sim.attitude_error.astype(np.float32),
     }
+    if task is not None:
+        # what the flight controller knows: the motion-capture observer's position and velocity
+        delta = task.active_goal() - sim.observer.position
+        out["goal_delta"] = np.clip(delta, -ARENA_SPAN, ARENA_SPAN).astype(np.float32)
+        out["velocity"] = np.clip(sim.observer.velocity, -SPEED_LIMIT, SPEED_LIMIT).astype(np.float32)
+        out["attitude"] = sim.state.estimated_euler.astype(np.float32)  # EKF roll, pitch, yaw
+    if oracle:
+        out["true_distance"] = sim.effects.distance.astype(np.float32)
+        out["wall_direction"] = wall_directions(sim).astype(np.float32)
+    return out
+
+
+def wall_directions(sim: FlightSimulator) -> np.ndarray:
+    """(n, 3) unit vectors, world frame, from each vehicle toward its nearest wall (zero for none)."""
+    layout, offset = sim.scene.layout, sim.scene.ray_sensor_offset
+    return np.array([nearest_wall_direction(d.sensordata[offset:offset + layout.n_values], d.xmat[sim.body_id], layout)
+                     for d in sim.datas])
+
+
+def task_infos(task: GoalTask, terms: dict[str, np.ndarray], success: np.ndarray, position: np.ndarray) -> dict[str, Any]:
+    """(n, ...) task info arrays: ``reward_<term>``, ``is_success``, ``goal_index``, ``goal``, ``goal_distance``."""
+    goal = task.active_goal()
+    out: dict[str, Any] = {f"reward_{name}": terms[name].copy() for name in REWARD_TERMS}
+    out.update(is_success=success.copy(), goal_index=task.goal_index.copy(), goal=goal.copy(),
+               goal_distance=np.linalg.norm(goal - position, axis=1))
+    return out
 
 
 def infos(sim: FlightSimulator, time: np.ndarray, arena_low: np.ndarray, arena_high: np.ndarray) -> dict[str, Any]:
@@ -117,6 +157,9 @@ def start_pose(config: Mapping[str, Any], options: Mapping[str, Any], arena_low:
         if key not in RESET_OPTIONS:
             raise ValueError(f"unknown reset option {key!r} (known: {', '.join(RESET_OPTIONS)})")
     start = config["scene"]["start"]
+    for key in start:
+        if key not in _START_KEYS:
+            raise ValueError(f"unknown config key 'scene.start.{key}' (known: {', '.join(_START_KEYS)})")
     position = np.asarray(options.get("position", start["position"]), dtype=float)
     yaw = float(options.get("yaw", start.get("yaw", 0.0)))
     if position.shape != (3,) or not np.all(np.isfinite(position)):
@@ -126,3 +169,26 @@ def start_pose(config: Mapping[str, Any], options: Mapping[str, Any], arena_low:
     if not np.isfinite(yaw):
         raise ValueError("reset option 'yaw' must be finite")
     return position, yaw
+
+
+def start_jitter(config: Mapping[str, Any]) -> np.ndarray:
+    """(3,) m, half-widths of the uniform offset of the scene's start (``scene.start.jitter``)."""
+    jitter = np.asarray(config["scene"]["start"].get("jitter", (0.0, 0.0, 0.0)), dtype=float)
+    if jitter.shape != (3,) or np.any(jitter < 0) or not np.all(np.isfinite(jitter)):
+        raise ValueError("config key 'scene.start.jitter' must be 3 numbers >= 0 (m)")
+    return jitter
+
+
+def draw_reset(config: Mapping[str, Any], sim: FlightSimulator, options: Mapping[str, Any], rng: np.random.Generator,
+               arena_low: np.ndarray, arena_high: np.ndarray) -> tuple[np.ndarray, float, np.ndarray | None]:
+    """The reset's start (m), yaw (rad) and movable-obstacle offsets (m, or None), drawn from ``rng``.
+
+    Start jitter applies unless ``options`` fixes the position; nothing is drawn when every jitter
+    is zero, so scenes without randomization keep their random streams."""
+    position, yaw = start_pose(config, options, arena_low, arena_high)
+    jitter = start_jitter(config)
+    if "position" not in options and np.any(jitter > 0):
+        position = np.clip(position + rng.uniform(-jitter, jitter), arena_low, arena_high)
+    obstacle_jitter = sim.scene.obstacle_jitter
+    offsets = rng.uniform(-obstacle_jitter, obstacle_jitter) if np.any(obstacle_jitter > 0) else None
+    return position, yaw, offsets

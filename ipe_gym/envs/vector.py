@@ -18,6 +18,7 @@ from gymnasium.vector.utils import batch_space
 
 from ipe_gym.config import ConfigSource, build_config
 from ipe_gym.envs import interface
+from ipe_gym.envs.goal_task import GoalTask, GoalTaskSpec
 from ipe_gym.envs.interface import EnvSettings, start_pose
 from ipe_gym.sim import FlightSimulator
 
@@ -37,6 +38,7 @@ class IPEVectorEnv(VectorEnv):
         terminate_on_collision: bool | None = None,
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
+        oracle: bool = False,
     ):
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be a whole number >= 1, got {num_envs!r}")
@@ -49,7 +51,13 @@ class IPEVectorEnv(VectorEnv):
         self.num_envs = num_envs
         self.render_mode = None
         self._sim = FlightSimulator(self.config, num_envs)
-        self.single_observation_space = interface.observation_space()
+        spec = GoalTaskSpec.from_config(self.config["scene"])
+        self.task = None if spec is None else GoalTask(spec, num_envs)
+        self.oracle = bool(oracle)
+        self._task_info: dict[str, Any] = {}
+        self._rewards = np.zeros(num_envs)
+        self.single_observation_space = interface.observation_space(self.task is not None, self.oracle,
+                                                                    self._sim.effects_model.d_max)
         self.single_action_space = interface.action_space(action_mode, self.settings.arena_low, self.settings.arena_high)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
@@ -80,12 +88,17 @@ class IPEVectorEnv(VectorEnv):
             if seeds[i] is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(seeds[i])
             self._reset_one(i, options)
+        if self.task is not None:
+            self._update_task_info(np.zeros(self.num_envs, dtype=bool), reset=mask)
         return self._observations(), self._infos()
 
     def _reset_one(self, i: int, options: Mapping[str, Any]) -> None:
         """Reset vehicle i; an autoreset passes no options, as Gymnasium's vector envs do."""
-        position, yaw = start_pose(self.config, options, self.settings.arena_low, self.settings.arena_high)
-        self._sim.reset(i, position, yaw, self._rngs[i])
+        s = self.settings
+        position, yaw, offsets = interface.draw_reset(self.config, self._sim, options, self._rngs[i], s.arena_low, s.arena_high)
+        self._sim.reset(i, position, yaw, self._rngs[i], offsets)
+        if self.task is not None:
+            self.task.reset(i, self._sim.true_state(i)["position"])
         self._elapsed[i], self._time[i], self._autoreset[i] = 0, 0.0, False
 
     def step(self, actions: np.ndarray):
@@ -105,18 +118,35 @@ class IPEVectorEnv(VectorEnv):
             self._reset_one(i, {})
         self._elapsed[stepping] += 1
         self._time[stepping] += self._sim.control_dt
+        success = np.zeros(self.num_envs, dtype=bool)
+        if self.task is not None:
+            success = self._update_task_info(stepping, reset=np.isin(np.arange(self.num_envs), restarted))
         infos = self._infos()
-        terminated = stepping & (infos["out_of_arena"] | (infos["collision"] & s.terminate_on_collision))
+        terminated = stepping & (infos["out_of_arena"] | (infos["collision"] & s.terminate_on_collision) | success)
         truncated = stepping & ~terminated
         truncated &= self._elapsed >= self.max_episode_steps if self.max_episode_steps is not None else False
         self._autoreset = terminated | truncated
-        return self._observations(), np.zeros(self.num_envs), terminated, truncated, infos
+        return self._observations(), self._rewards.copy(), terminated, truncated, infos
+
+    def _update_task_info(self, stepping: np.ndarray, reset: np.ndarray) -> np.ndarray:
+        """Task rewards of the vehicles that stepped; zero terms for those just reset."""
+        position = np.array([self._sim.true_state(i)["position"] for i in range(self.num_envs)])
+        rewards, terms, success = self.task.step(position, self._sim.state.collided, active=stepping)
+        fresh = interface.task_infos(self.task, terms, success, position)
+        if self._task_info:
+            for key, value in fresh.items():  # vehicles neither stepped nor reset keep their last info
+                keep = ~(stepping | reset)
+                value[keep] = self._task_info[key][keep]
+        self._task_info = fresh
+        self._rewards = np.where(stepping, rewards, 0.0)
+        return success
 
     def _observations(self) -> dict[str, np.ndarray]:
-        return interface.observations(self._sim)
+        return interface.observations(self._sim, self.task, self.oracle)
 
     def _infos(self) -> dict[str, Any]:
         infos = interface.infos(self._sim, self._time, self.settings.arena_low, self.settings.arena_high)
+        infos.update({key: value.copy() for key, value in self._task_info.items()})
         present = np.ones(self.num_envs, dtype=bool)
         infos.update({f"_{key}": present for key in list(infos)})
         return infos

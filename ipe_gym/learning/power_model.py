@@ -33,6 +33,17 @@ class PowerModel:
         (a, b, c), _ = curve_fit(_power, x, mean_command, p0=guess, maxfev=20000)
         return cls(float(a), float(b), float(c), radius, float(distance.min()), float(distance.max()))
 
+    def summary(self) -> dict[str, float]:
+        return {"a": self.a, "b": self.b, "c": self.c, "radius": self.radius, "d_min": self.d_min, "d_max": self.d_max}
+
+    @classmethod
+    def from_summary(cls, summary: dict) -> "PowerModel":
+        """The model of a :meth:`summary` (as a run's ``power_model.json`` stores it)."""
+        missing = [k for k in ("a", "b", "c", "radius", "d_min", "d_max") if k not in summary]
+        if missing:
+            raise ValueError(f"the power-model summary lacks {', '.join(missing)}; train the run again")
+        return cls(*(float(summary[k]) for k in ("a", "b", "c", "radius", "d_min", "d_max")))
+
     def command(self, distance: np.ndarray) -> np.ndarray:
         return _power(np.asarray(distance, float) / self.radius, self.a, self.b, self.c)
 

@@ -120,7 +120,7 @@ def _power_model(data, obstacle: str, train: np.ndarray, test: np.ndarray) -> tu
     d = c[f"d_{obstacle}"].astype(float)
     model = PowerModel.fit(d[train], mean_u[train], float(data.metadata["rotor_radius"]))
     estimate = model.distance(mean_u[test])
-    return {"obstacle": obstacle, "fitted": True, "a": model.a, "b": model.b, "c": model.c,
+    return {"obstacle": obstacle, "fitted": True, **model.summary(),
             "accuracy": float(accuracy(d[test], estimate, float(data.metadata["d_max"]))),
             "test_trials": np.unique(c["trial"][test]).tolist()}, estimate
 

@@ -165,3 +165,22 @@ class ProximityEffects:
                         self.ceiling_params, self.wall_params, out.thrust_ratio[i], out.wall_wrench[i],
                         out.intensity[i], out.distance[i])
         return out
+
+
+def nearest_wall_direction(readings: np.ndarray, rotation: np.ndarray, layout: RayLayout) -> np.ndarray:
+    """Unit vector (3,), world frame, from the vehicle toward its nearest wall under the same hit
+    rules as the effects kernel (zero when no side ray sees a wall). For oracle observations only;
+    the estimators must infer the side from the motor pairs."""
+    _, _, side_distance, side_normal = layout.split(np.asarray(readings, dtype=float)[None])
+    look = HORIZONTAL_DIRECTIONS @ np.asarray(rotation, dtype=float).reshape(3, 3).T  # (4, 3) world
+    normal = side_normal[0]  # (rotors, 4, 3)
+    cosine = -(normal * look[None]).sum(axis=-1)
+    valid = (side_distance[0] >= 0) & (np.abs(normal[..., 2]) < WALL_NORMAL_MAX_Z) & (cosine >= MIN_WALL_COSINE)
+    if not valid.any():
+        return np.zeros(3)
+    perpendicular = np.where(valid, side_distance[0] * cosine, np.inf)
+    r, j = np.unravel_index(np.argmin(perpendicular), perpendicular.shape)
+    toward = -normal[r, j].copy()
+    toward[2] = 0.0
+    norm = np.linalg.norm(toward)
+    return toward / norm if norm > 1e-9 else np.zeros(3)

@@ -1,0 +1,99 @@
+"""The potential-field controller of the paper's Fig. 3 and eq. (15).
+
+The outer loop tracks the goal with an attractive velocity; each estimated distance d^_o adds a
+repulsive velocity v_o (eq. (15)) pointing away from its surface: up for the ground, down for the
+ceiling, away from the wall in the horizontal plane. The sum, clipped to the env's speed, is the
+velocity action: it moves the position setpoint, as eq. (15)'s v_o "affects the next desired position".
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from ipe_gym.asset_files import asset_root
+from ipe_gym.config import ConfigSource, as_mapping, load_yaml, merge, positive
+
+OBSTACLES = ("ground", "ceiling", "wall")
+# unit repulsion directions of the horizontal surfaces (world frame)
+AWAY_FROM = {"ground": np.array([0.0, 0.0, 1.0]), "ceiling": np.array([0.0, 0.0, -1.0])}
+
+
+def repulsion_speed(distance: np.ndarray | float, r: float, s: float, beta: float) -> np.ndarray:
+    """Eq. (15): the repulsive speed (m/s) at estimated distance ``distance`` (m); r, s in m, beta in 1/s."""
+    d = np.asarray(distance, dtype=float)
+    return beta * np.clip(r + s - d, 0.0, s)
+
+
+def load_avoidance_config(config: ConfigSource = None) -> dict[str, Any]:
+    """``assets/avoidance.yaml`` with the user's overrides (mapping or YAML path); bad keys are ValueErrors."""
+    merged = merge(load_yaml(asset_root() / "avoidance.yaml"), as_mapping(config))
+    for obstacle in OBSTACLES:
+        for key in ("r", "s", "beta"):
+            positive(merged["repulsion"][obstacle][key], f"repulsion.{obstacle}.{key}", allow_zero=key == "r")
+    positive(merged["attraction"]["gain"], "attraction.gain")
+    positive(merged["attraction"]["max_speed"], "attraction.max_speed")
+    positive(merged["estimate_rate_hz"], "estimate_rate_hz")
+    positive(merged["wall_side_lowpass_hz"], "wall_side_lowpass_hz")
+    for task, senses in merged["senses"].items():
+        for obstacle in senses:
+            if obstacle not in OBSTACLES:
+                raise ValueError(f"config key 'senses.{task}' lists {obstacle!r}; known: {', '.join(OBSTACLES)}")
+    return merged
+
+
+@dataclass(frozen=True)
+class Distances:
+    """What a distance source tells the field: m per obstacle (inf: nothing sensed), and the unit
+    vector toward the wall (world frame, zero if unknown)."""
+
+    ground: float = np.inf
+    ceiling: float = np.inf
+    wall: float = np.inf
+    wall_direction: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+
+class PotentialField:
+    """Attraction to the goal plus eq. (15)'s repulsion from each obstacle in ``obstacles``.
+
+    Args:
+        config: overrides of ``assets/avoidance.yaml`` (its ``attraction`` and ``repulsion`` keys).
+        obstacles: which distances to react to; None reacts to all three.
+    """
+
+    def __init__(self, config: ConfigSource = None, obstacles: tuple[str, ...] | None = None):
+        cfg = load_avoidance_config(config)
+        self.gain = float(cfg["attraction"]["gain"])
+        self.max_speed = float(cfg["attraction"]["max_speed"])
+        self.repulsion: Mapping[str, Mapping[str, float]] = cfg["repulsion"]
+        self.obstacles = tuple(OBSTACLES if obstacles is None else obstacles)
+
+    def attraction(self, goal_delta: np.ndarray) -> np.ndarray:
+        """(3,) m/s toward the goal: gain times the error, capped at ``max_speed`` (direction kept)."""
+        v = self.gain * np.asarray(goal_delta, dtype=float)
+        speed = np.linalg.norm(v)
+        return v * (self.max_speed / speed) if speed > self.max_speed else v
+
+    def repulsion_velocity(self, distances: Distances) -> np.ndarray:
+        """(3,) m/s, the sum of every sensed obstacle's eq. (15) push."""
+        v = np.zeros(3)
+        for obstacle in self.obstacles:
+            p = self.repulsion[obstacle]
+            speed = float(repulsion_speed(getattr(distances, obstacle), p["r"], p["s"], p["beta"]))
+            if speed == 0.0:
+                continue
+            if obstacle == "wall":
+                v -= speed * np.asarray(distances.wall_direction, dtype=float)
+            else:
+                v += speed * AWAY_FROM[obstacle]
+        return v
+
+    def velocity(self, goal_delta: np.ndarray, distances: Distances) -> np.ndarray:
+        """(3,) m/s: attraction plus repulsion."""
+        return self.attraction(goal_delta) + self.repulsion_velocity(distances)
+
+    def action(self, goal_delta: np.ndarray, distances: Distances, env_max_speed: float) -> np.ndarray:
+        """The env's velocity action (3,) in [-1, 1] for this step."""
+        return np.clip(self.velocity(goal_delta, distances) / env_max_speed, -1.0, 1.0).astype(np.float32)

@@ -1,0 +1,166 @@
+"""Where the potential field's distances come from; every source has ``reset()`` and
+``update(observation) -> Distances``, called once per env step.
+
+- :class:`OracleSource`: the true distances and wall direction (an ``oracle=True`` env), reference only.
+- :class:`EstimatorSource`: the online DNN ensembles (:class:`ipe_gym.learning.DistanceEstimator`).
+- :class:`PowerModelSource`: Gao et al.'s power model inverted on the mean motor command (ground
+  and ceiling; the paper fits none for the wall).
+
+The estimating sources refresh their output at ``estimate_rate_hz`` (12.5 Hz, as the paper's
+avoidance ran) and hold it in between; their filters still see every 20 Hz sample.
+
+Wall side. The wall DNN gives a distance, not a direction. In our in-wall model the rotors nearest
+the wall need the most command (the wall tilts the thrust toward itself and the attitude loop
+answers with the near side), so of the four side-pair means of eq. (5) the pair facing the wall is
+the highest: the larger of |tau_14 - tau_23| (front minus back, body x) and |tau_34 - tau_12|
+(left minus right, body y) picks the axis, its sign the side, after eq. (13)'s low-pass. The EKF
+yaw turns that body direction into the world frame.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from ipe_gym.avoidance.potential_field import Distances
+from ipe_gym.features.filters import iir_alpha
+from ipe_gym.learning.power_model import PowerModel
+
+
+class _Schedule:
+    """True on the steps at which a ``rate_hz`` output refreshes, given ``control_hz`` steps."""
+
+    def __init__(self, rate_hz: float, control_hz: float):
+        self.period, self.dt = 1.0 / rate_hz, 1.0 / control_hz
+
+    def reset(self) -> None:
+        self.time, self.next = 0.0, 0.0
+
+    def __call__(self) -> bool:
+        due = self.time >= self.next - 1e-9
+        if due:
+            self.next += self.period
+        self.time += self.dt
+        return due
+
+
+class OracleSource:
+    """True distances from an ``oracle=True`` env; a distance at the env's cap counts as none."""
+
+    needs_oracle = True
+
+    def __init__(self, d_max: float):
+        self.d_max = d_max
+
+    def reset(self) -> None:
+        pass
+
+    def update(self, observation: Mapping[str, np.ndarray]) -> Distances:
+        if "true_distance" not in observation:
+            raise ValueError("the oracle source needs an env made with oracle=True")
+        d = np.where(observation["true_distance"] >= self.d_max - 1e-6, np.inf, observation["true_distance"])
+        return Distances(float(d[0]), float(d[1]), float(d[2]), np.asarray(observation["wall_direction"], dtype=float))
+
+
+class WallSide:
+    """The world-frame direction toward the wall from the side-pair commands (see module docstring)."""
+
+    def __init__(self, lowpass_hz: float, control_hz: float):
+        self.alpha = iir_alpha(lowpass_hz, control_hz)
+        self.reset()
+
+    def reset(self) -> None:
+        self.filtered: np.ndarray | None = None
+
+    def update(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
+        right, left, front, back = np.asarray(observation["motor_pairs"], dtype=float)
+        diff = np.array([front - back, left - right])
+        self.filtered = diff if self.filtered is None else self.alpha * diff + (1 - self.alpha) * self.filtered
+        axis = int(np.argmax(np.abs(self.filtered)))
+        body = np.zeros(2)
+        body[axis] = np.sign(self.filtered[axis])
+        yaw = float(observation["attitude"][2])
+        c, s = np.cos(yaw), np.sin(yaw)
+        return np.array([c * body[0] - s * body[1], s * body[0] + c * body[1], 0.0])
+
+
+class EstimatorSource:
+    """DNN estimates (median of each ensemble's members) held at ``rate_hz``.
+
+    Args:
+        estimators: :class:`ipe_gym.learning.DistanceEstimator` objects (or one), each with
+            ensembles for some obstacles.
+        rate_hz, control_hz: refresh rate of the output and the env's step rate.
+        wall_lowpass_hz: cutoff of the side-pair filter that gives the wall's side.
+    """
+
+    needs_oracle = False
+
+    def __init__(self, estimators, rate_hz: float = 12.5, control_hz: float = 20.0, wall_lowpass_hz: float = 2.0):
+        self.estimators = list(estimators) if isinstance(estimators, (list, tuple)) else [estimators]
+        self.schedule = _Schedule(rate_hz, control_hz)
+        self.wall_side = WallSide(wall_lowpass_hz, control_hz)
+        self.reset()
+
+    def reset(self) -> None:
+        for estimator in self.estimators:
+            estimator.reset()
+        self.schedule.reset()
+        self.wall_side.reset()
+        self.held = Distances()
+
+    def update(self, observation: Mapping[str, np.ndarray]) -> Distances:
+        estimates = {}
+        for estimator in self.estimators:  # every step: the causal filters need each sample
+            estimates.update(estimator.update(observation))
+        direction = self.wall_side.update(observation)
+        if self.schedule():
+            d = {name: value for name, (value, _) in estimates.items()}
+            self.held = Distances(d.get("ground", np.inf), d.get("ceiling", np.inf), d.get("wall", np.inf), direction)
+        return self.held
+
+
+class PowerModelSource:
+    """Distances from power models (obstacle -> :class:`PowerModel`) on the low-passed mean command.
+
+    An estimate at the top of a model's fitted range counts as none (the inverse clips there)."""
+
+    needs_oracle = False
+
+    def __init__(self, models: Mapping[str, PowerModel], rate_hz: float = 12.5, control_hz: float = 20.0,
+                 lowpass_hz: float = 2.0):
+        self.models = dict(models)
+        self.alpha = iir_alpha(lowpass_hz, control_hz)
+        self.schedule = _Schedule(rate_hz, control_hz)
+        self.reset()
+
+    @classmethod
+    def from_runs(cls, runs: Mapping[str, str | Path], **kwargs) -> "PowerModelSource":
+        """Power models of training runs (``<run>/power_model.json``), obstacle -> run folder."""
+        models = {}
+        for obstacle, run in runs.items():
+            summary = json.loads((Path(run) / "power_model.json").read_text())
+            if summary.get("fitted"):
+                models[obstacle] = PowerModel.from_summary(summary)
+        if not models:
+            raise ValueError("none of the runs has a fitted power model (the wall has none)")
+        return cls(models, **kwargs)
+
+    def reset(self) -> None:
+        self.schedule.reset()
+        self.filtered: float | None = None
+        self.held = Distances()
+
+    def update(self, observation: Mapping[str, np.ndarray]) -> Distances:
+        u = float(np.mean(observation["motor"]))
+        self.filtered = u if self.filtered is None else self.alpha * u + (1 - self.alpha) * self.filtered
+        if self.schedule():
+            d = {}
+            for obstacle, model in self.models.items():
+                estimate = float(model.distance(np.array([self.filtered]))[0])
+                d[obstacle] = np.inf if estimate >= model.d_max - 1e-9 else estimate
+            self.held = Distances(d.get("ground", np.inf), d.get("ceiling", np.inf), np.inf)
+        return self.held

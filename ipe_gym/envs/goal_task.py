@@ -1,0 +1,113 @@
+"""The goal-reaching task of the avoidance envs (paper section VII, Fig. 8), for n vehicles at once.
+
+A scene with a ``task`` mapping (``assets/scenes/*_avoid.yaml``, ``course.yaml``, ``maze.yaml``)
+turns its env into a task: the vehicle flies from the start through ``scene.goals`` in order. The
+active goal switches to the next when the planar error falls below ``switch_radius`` (the paper's
+0.03 m, Fig. 8(d)); the episode succeeds when the vehicle is within ``goal_radius`` (3-D) of the last
+goal, and ends on a collision. Reward per step, every term in ``info`` under ``reward_<term>``:
+
+- ``progress``: ``weights.progress`` times the decrease of the 3-D distance to the active goal (m);
+  when the goal switches, the distance to the new goal becomes the reference, so switching itself
+  pays nothing.
+- ``collision``: ``weights.collision`` on the step of a vehicle-scene contact.
+- ``success``: ``weights.success`` on the step the last goal is reached.
+- ``time``: ``weights.time`` every step (a small negative number rewards getting there sooner).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from ipe_gym.config import positive
+
+REWARD_TERMS = ("progress", "collision", "success", "time")
+_TASK_KEYS = ("switch_radius", "goal_radius", "weights")
+
+
+@dataclass(frozen=True)
+class GoalTaskSpec:
+    goals: np.ndarray  # (g, 3) m, world
+    switch_radius: float  # m, planar
+    goal_radius: float  # m, 3-D
+    weights: dict[str, float]
+
+    @classmethod
+    def from_config(cls, scene: Mapping[str, Any]) -> "GoalTaskSpec | None":
+        """The task of a scene config, or None for a sensing scene (no ``task`` key)."""
+        task = scene.get("task")
+        if task is None:
+            return None
+        if not isinstance(task, Mapping):
+            raise ValueError("config key 'scene.task' must be a mapping")
+        for key in task:
+            if key not in _TASK_KEYS:
+                raise ValueError(f"unknown config key 'scene.task.{key}' (known: {', '.join(_TASK_KEYS)})")
+        goals = np.asarray(scene.get("goals", []), dtype=float)
+        if goals.ndim != 2 or goals.shape[0] == 0 or goals.shape[1] != 3:
+            raise ValueError("a scene with a task needs 'scene.goals': a list of [x, y, z] (m)")
+        weights = dict(task.get("weights", {}))
+        for key in weights:
+            if key not in REWARD_TERMS:
+                raise ValueError(f"unknown config key 'scene.task.weights.{key}' (known: {', '.join(REWARD_TERMS)})")
+        for key in REWARD_TERMS:
+            value = float(weights.get(key, 0.0))
+            if not np.isfinite(value):
+                raise ValueError(f"config key 'scene.task.weights.{key}' must be finite")
+            weights[key] = value
+        return cls(goals, positive(task.get("switch_radius", 0.03), "scene.task.switch_radius"),
+                   positive(task.get("goal_radius", 0.05), "scene.task.goal_radius"), weights)
+
+
+class GoalTask:
+    """Goal switching, success and reward for ``n`` vehicles (arrays of shape (n, ...))."""
+
+    def __init__(self, spec: GoalTaskSpec, n: int):
+        self.spec = spec
+        self.goal_index = np.zeros(n, dtype=np.int64)
+        self.reference = np.zeros(n)  # m, distance to the active goal at the last step
+        self.succeeded = np.zeros(n, dtype=bool)
+
+    def active_goal(self) -> np.ndarray:
+        """(n, 3) m, the goal each vehicle is flying to."""
+        return self.spec.goals[self.goal_index]
+
+    def reset(self, i: int, position: np.ndarray) -> None:
+        self.goal_index[i] = 0
+        self.succeeded[i] = False
+        self._advance(i, position)
+        self.reference[i] = np.linalg.norm(self.spec.goals[self.goal_index[i]] - position)
+
+    def _advance(self, i: int, position: np.ndarray) -> bool:
+        """Switch vehicle i past every intermediate goal it is within ``switch_radius`` of (planar)."""
+        goals, last, switched = self.spec.goals, len(self.spec.goals) - 1, False
+        while self.goal_index[i] < last and np.hypot(*(goals[self.goal_index[i], :2] - position[:2])) < self.spec.switch_radius:
+            self.goal_index[i] += 1
+            switched = True
+        return switched
+
+    def step(self, position: np.ndarray, collision: np.ndarray, active: np.ndarray | None = None
+             ) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
+        """True positions (n, 3) m and collisions (n,) after a step -> reward (n,), the reward terms
+        {name: (n,)} and success (n,). ``active`` (n,) bool limits the update to some vehicles."""
+        n = len(self.goal_index)
+        active = np.ones(n, dtype=bool) if active is None else active
+        w = self.spec.weights
+        terms = {name: np.zeros(n) for name in REWARD_TERMS}
+        success = np.zeros(n, dtype=bool)
+        for i in np.flatnonzero(active):
+            distance = float(np.linalg.norm(self.active_goal()[i] - position[i]))
+            terms["progress"][i] = w["progress"] * (self.reference[i] - distance)
+            if self._advance(i, position[i]):
+                distance = float(np.linalg.norm(self.active_goal()[i] - position[i]))
+            self.reference[i] = distance
+            last = self.goal_index[i] == len(self.spec.goals) - 1
+            success[i] = bool(last and distance < self.spec.goal_radius and not self.succeeded[i])
+            self.succeeded[i] |= success[i]
+            terms["collision"][i] = w["collision"] * float(collision[i])
+            terms["success"][i] = w["success"] * float(success[i])
+            terms["time"][i] = w["time"]
+        reward = sum(terms[name] for name in REWARD_TERMS)
+        return reward, terms, success
