@@ -16,7 +16,8 @@ def test_wheel_ships_assets_and_works_from_another_folder(tmp_path):
     wheel = next(dist.glob("ipe_gym-*.whl"))
     names = set(zipfile.ZipFile(wheel).namelist())
     for asset in ("vehicles/cf134.xml", "vehicles/cf134.yaml", "vehicles/quad1250.xml", "vehicles/cf134.md", "inputs.yaml",
-                  "scenes/ceiling.yaml", "scenes/course.yaml", "scenes/maze.yaml"):
+                  "scenes/ceiling.yaml", "scenes/course.yaml", "scenes/maze.yaml", "avoidance.yaml",
+                  "scenes/ground_avoid.yaml", "scenes/ceiling_avoid.yaml", "scenes/wall_avoid.yaml"):
         assert f"ipe_gym/assets/{asset}" in names, asset
     site = tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(site), str(wheel)],
@@ -25,7 +26,8 @@ def test_wheel_ships_assets_and_works_from_another_folder(tmp_path):
     elsewhere.mkdir()
     code = (
         "import gymnasium as gym, ipe_gym; print(ipe_gym.__file__); "
-        "env = gym.make('IPECourse-v0'); obs, info = env.reset(seed=0); print(info['d_ground'])"
+        "env = gym.make('IPECourse-v0'); obs, info = env.reset(seed=0); print(info['d_ground']); "
+        "from ipe_gym.avoidance import PotentialField; PotentialField()"
     )
     run = subprocess.run([sys.executable, "-c", code], cwd=elsewhere, capture_output=True, text=True,
                          env={**os.environ, "PYTHONPATH": str(site)})

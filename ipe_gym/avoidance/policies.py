@@ -26,7 +26,11 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ipe_gym.avoidance.potential_field import Distances, PotentialField, load_avoidance_config
+from ipe_gym.avoidance.potential_field import (
+    Distances,
+    PotentialField,
+    load_avoidance_config,
+)
 from ipe_gym.avoidance.sources import EstimatorSource, OracleSource, PowerModelSource
 
 POLICY_NAMES = ("none", "pf-oracle", "pf-dnn", "pf-power", "ppo", "sac")

@@ -22,9 +22,13 @@ AWAY_FROM = {"ground": np.array([0.0, 0.0, 1.0]), "ceiling": np.array([0.0, 0.0,
 
 
 def repulsion_speed(distance: np.ndarray | float, r: float, s: float, beta: float) -> np.ndarray:
-    """Eq. (15): the repulsive speed (m/s) at estimated distance ``distance`` (m); r, s in m, beta in 1/s."""
+    """Eq. (15): the repulsive speed (m/s) at estimated distance ``distance`` (m); r, s in m, beta in 1/s.
+
+    As written in the paper: beta (r + s) below r, beta (r + s - d) from r to r + s, 0 beyond; so the
+    speed rises linearly to beta s at d = r and then steps up to its maximum beta (r + s)."""
     d = np.asarray(distance, dtype=float)
-    return beta * np.clip(r + s - d, 0.0, s)
+    inside = np.where(d < r, beta * (r + s), beta * (r + s - d))
+    return np.where(d > r + s, 0.0, inside)
 
 
 def load_avoidance_config(config: ConfigSource = None) -> dict[str, Any]:

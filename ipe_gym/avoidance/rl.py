@@ -109,6 +109,7 @@ def make_sb3_vec_env(env_id: str, num_envs: int, encoder: ObservationEncoder, se
             self.env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
                                     max_episode_steps=spec.max_episode_steps, oracle=encoder.oracle, **env_kwargs)
             self.encoder, self.base_seed = encoder, seed
+            self.render_mode = None  # SB3 asks; the native vector env does not render
             super().__init__(num_envs, encoder.space, self.env.single_action_space)
             self._returns, self._lengths = np.zeros(num_envs), np.zeros(num_envs, dtype=int)
             self._started = time.perf_counter()
@@ -182,6 +183,7 @@ def train_agent(algorithm: str, env_id: str, out: str | Path, timesteps: int, nu
     encoder = ObservationEncoder(oracle=oracle, baseline=information_baseline)
     env = make_sb3_vec_env(env_id, num_envs, encoder, seed=seed)
     torch.manual_seed(seed)
+    torch.set_num_threads(1)  # small networks: threads cost more than they give, and the env runs beside
     params = {"seed": seed, "device": "cpu", "verbose": 0, **(hyperparameters or {})}
     if algorithm == "ppo":
         params = {"n_steps": 256, "batch_size": 256, "learning_rate": 3e-4, "gamma": 0.99, "ent_coef": 0.0,
@@ -193,8 +195,19 @@ def train_agent(algorithm: str, env_id: str, out: str | Path, timesteps: int, nu
         model = sb3.SAC("MlpPolicy", env, **params)
     episodes: list[dict[str, float]] = []
 
+    from tqdm import tqdm
+
     class Curve(BaseCallback):
+        """Collects finished episodes for the learning curve and drives a progress bar."""
+
+        def _on_training_start(self) -> None:
+            self.bar = tqdm(total=timesteps, desc=f"training {algorithm.upper()}", unit="step", disable=not progress)
+
+        def _on_training_end(self) -> None:
+            self.bar.close()
+
         def _on_step(self) -> bool:
+            self.bar.update(min(self.training_env.num_envs, self.bar.total - self.bar.n))
             for info in self.locals["infos"]:
                 if "episode" in info:
                     episodes.append({"timestep": self.num_timesteps, "return": info["episode"]["r"],
@@ -203,7 +216,7 @@ def train_agent(algorithm: str, env_id: str, out: str | Path, timesteps: int, nu
             return True
 
     started = time.perf_counter()
-    model.learn(total_timesteps=timesteps, callback=Curve(), progress_bar=progress)
+    model.learn(total_timesteps=timesteps, callback=Curve())
     elapsed = time.perf_counter() - started
     env.close()
     agent = out / "agent.zip"
@@ -234,21 +247,24 @@ def _write_curve(out: Path, episodes: Sequence[dict[str, float]], title: str) ->
 
     steps = np.array([e["timestep"] for e in episodes])
     window = max(1, len(episodes) // 20)
-    kernel = np.ones(window) / window
 
-    def smooth(values):
-        return np.convolve(values, kernel, mode="valid") if len(values) >= window else values
+    def trailing_mean(values):
+        """Mean of the last ``window`` episodes (fewer at the start), one value per episode."""
+        total = np.cumsum(np.concatenate([[0.0], values]))
+        k = np.arange(1, len(values) + 1)
+        start = np.maximum(0, k - window)
+        return (total[k] - total[start]) / (k - start)
 
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 5), sharex=True, constrained_layout=True)
     returns = np.array([e["return"] for e in episodes])
     top.plot(steps, returns, ".", alpha=0.25, ms=3)
-    top.plot(steps[window - 1:], smooth(returns), "k-", label=f"mean of {window} episodes")
+    top.plot(steps, trailing_mean(returns), "k-", label=f"mean of the last {window} episodes")
     top.set_ylabel("episode return")
     top.legend()
     top.set_title(title)
-    bottom.plot(steps[window - 1:], smooth(np.array([e["success"] for e in episodes])), label="success")
-    bottom.plot(steps[window - 1:], smooth(np.array([e["collision"] for e in episodes])), label="collision")
-    bottom.set_ylabel(f"rate (mean of {window})")
+    bottom.plot(steps, trailing_mean(np.array([e["success"] for e in episodes])), label="success")
+    bottom.plot(steps, trailing_mean(np.array([e["collision"] for e in episodes])), label="collision")
+    bottom.set_ylabel(f"rate (last {window} episodes)")
     bottom.set_xlabel("environment steps")
     bottom.set_ylim(-0.05, 1.05)
     bottom.legend()
@@ -279,3 +295,30 @@ class AgentPolicy:
     def act(self, observation) -> np.ndarray:
         action, _ = self.model.predict(self.encoder(observation), deterministic=True)
         return np.asarray(action, dtype=np.float32)
+
+
+# the documented training budgets of the examples: (timesteps, vehicles in the vector env)
+BUDGETS = {"ppo": (300_000, 16), "sac": (100_000, 8)}
+
+
+def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
+    """The command line of ``examples/train_ppo.py`` and ``examples/train_sac.py``."""
+    import argparse
+
+    from ipe_gym.envs import TASK_IDS
+
+    timesteps, envs = BUDGETS[algorithm]
+    parser = argparse.ArgumentParser(description=f"Train a {algorithm.upper()} agent on an avoidance task.")
+    parser.add_argument("--task", default="ground", choices=sorted(TASK_IDS))
+    parser.add_argument("--timesteps", type=int, default=timesteps)
+    parser.add_argument("--envs", type=int, default=envs, help="vehicles in the vector env")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--oracle", action="store_true", help="also observe the true distances (reference agent)")
+    parser.add_argument("--information", default=None, help="baseline JSON: add the motor commands' information")
+    parser.add_argument("--out", default=None, help=f"default: runs/agents/{algorithm}_<task>[_oracle]")
+    args = parser.parse_args(argv)
+    out = args.out or f"runs/agents/{algorithm}_{args.task}{'_oracle' if args.oracle else ''}"
+    path = train_agent(algorithm, TASK_IDS[args.task], out, args.timesteps, num_envs=args.envs, seed=args.seed,
+                       oracle=args.oracle, information_baseline=args.information)
+    print(f"wrote {path} and the learning curve beside it")
+    return path

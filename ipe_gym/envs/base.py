@@ -49,7 +49,12 @@ from ipe_gym.asset_files import vehicle_file
 from ipe_gym.config import ConfigSource, build_config
 from ipe_gym.envs import interface
 from ipe_gym.envs.goal_task import GoalTask, GoalTaskSpec
-from ipe_gym.envs.interface import ACTION_MODES, OBSERVATION_KEYS, EnvSettings, start_pose  # noqa: F401
+from ipe_gym.envs.interface import (  # noqa: F401
+    ACTION_MODES,
+    OBSERVATION_KEYS,
+    EnvSettings,
+    start_pose,
+)
 from ipe_gym.sim import FlightSimulator
 
 

@@ -1,0 +1,171 @@
+"""The potential field, its distance sources, the policies and the benchmark."""
+
+import csv
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from ipe_gym.avoidance import (
+    Distances,
+    PotentialField,
+    WallSide,
+    make_policy,
+    repulsion_speed,
+)
+from ipe_gym.avoidance.benchmark import benchmark, run_episode, wilson
+from ipe_gym.avoidance.models import train_models
+from ipe_gym.avoidance.sources import PowerModelSource
+from ipe_gym.learning.power_model import PowerModel
+
+ENV_INFO = {"max_speed": 0.25, "control_hz": 20.0, "d_max": 0.5}
+
+
+def test_eq15_piecewise_values():
+    r, s, beta = 0.1, 0.2, 2.0
+    d = np.array([0.0, 0.05, 0.1, 0.15, 0.3, 0.31, 1.0])
+    # beta (r + s) below r; beta (r + s - d) on [r, r + s]; zero beyond
+    np.testing.assert_allclose(repulsion_speed(d, r, s, beta), [0.6, 0.6, 0.4, 0.3, 0.0, 0.0, 0.0], atol=1e-12)
+    assert repulsion_speed(np.inf, r, s, beta) == 0.0
+
+
+def test_field_directions_and_attraction_cap():
+    field = PotentialField()
+    far = Distances()
+    np.testing.assert_allclose(field.velocity([0.1, 0.0, 0.0], far), [0.08, 0.0, 0.0])  # gain 0.8 1/s
+    capped = field.velocity([3.0, 4.0, 0.0], far)
+    np.testing.assert_allclose(capped, [0.09, 0.12, 0.0])  # 0.15 m/s, direction kept
+    assert field.repulsion_velocity(Distances(ground=0.05))[2] > 0
+    assert field.repulsion_velocity(Distances(ceiling=0.05))[2] < 0
+    wall = field.repulsion_velocity(Distances(wall=0.05, wall_direction=np.array([0.0, 1.0, 0.0])))
+    assert wall[1] < 0 and wall[0] == 0 and wall[2] == 0
+    only_ground = PotentialField(obstacles=("ground",))
+    np.testing.assert_array_equal(only_ground.repulsion_velocity(Distances(ceiling=0.01)), 0.0)
+
+
+def test_avoidance_config_errors_name_the_key():
+    with pytest.raises(ValueError, match="repulsion.ground.radius"):
+        PotentialField({"repulsion": {"ground": {"radius": 1.0}}})
+    with pytest.raises(ValueError, match="repulsion.wall.beta"):
+        PotentialField({"repulsion": {"wall": {"beta": -1.0}}})
+
+
+@pytest.mark.parametrize("task", ["ground", "ceiling", "wall"])
+def test_oracle_field_avoids_the_obstacle_in_every_seed_where_the_blind_attraction_hits_it(task):
+    cache = {}
+    for episode in range(3):
+        blind, _ = run_episode(task, "none", 100, episode, _cache=cache)
+        assert blind.collision  # the straight line to the goal runs into the obstacle
+        avoided, _ = run_episode(task, "pf-oracle", 100, episode, _cache=cache)
+        assert avoided.success and not avoided.collision
+        assert avoided.min_clearance > 0.05
+
+
+def _hover_pairs(yaw):
+    env = gym.make("IPEWall-v0", config={"noise_scale": 0.0}, oracle=True)
+    obs, _ = env.reset(seed=0, options={"position": (0.40, 0.0, 1.0), "yaw": yaw})
+    side = WallSide(2.0, 20.0)
+    for _ in range(40):
+        obs, *_ = env.step(np.zeros(3, np.float32))
+        obs = dict(obs, attitude=np.array([0.0, 0.0, yaw]))  # the sensing env has no attitude observation
+        direction = side.update(obs)
+    return direction, obs["wall_direction"]
+
+
+@pytest.mark.parametrize("yaw", [0.0, np.pi / 2, np.pi, -np.pi / 2])
+def test_wall_side_from_the_motor_pairs_points_at_the_wall(yaw):
+    direction, truth = _hover_pairs(yaw)  # wall face at x = 0.5, the vehicle at x = 0.4
+    np.testing.assert_allclose(truth, [1.0, 0.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(direction, [1.0, 0.0, 0.0], atol=1e-9)
+
+
+def test_estimates_refresh_at_12_5_hz():
+    model = PowerModel(-0.1, -1.0, 0.62, 0.0381, 0.04, 0.3)
+    source = PowerModelSource({"ground": model}, rate_hz=12.5, control_hz=20.0)
+    source.reset()
+    values = []
+    for k in range(40):
+        u = 0.55 + 0.001 * k  # a changing command: every refresh gives a new estimate
+        values.append(source.update({"motor": np.full(4, u)}).ground)
+    changes = 1 + np.count_nonzero(np.diff(values))
+    assert changes == 25  # 2 s at 12.5 Hz
+
+
+def test_wilson_interval():
+    low, high = wilson(0, 10)
+    assert low == 0.0 and 0.27 < high < 0.29
+    low, high = wilson(10, 10)
+    assert 0.71 < low < 0.73 and high == 1.0
+
+
+def test_unknown_policy_and_missing_models_are_clear_errors(tmp_path):
+    with pytest.raises(ValueError, match="unknown policy 'pf-magic'"):
+        make_policy("pf-magic", "course", ENV_INFO)
+    with pytest.raises(ValueError, match="models=DIR"):
+        make_policy("pf-dnn", "course", ENV_INFO)
+    with pytest.raises(FileNotFoundError, match="ground"):
+        make_policy("pf-dnn", "ground", ENV_INFO, models=tmp_path)
+    with pytest.raises(ValueError, match="agents=DIR"):
+        make_policy("ppo", "ground", ENV_INFO)
+    with pytest.raises(FileNotFoundError, match="no trained agent"):
+        make_policy("ppo", "ground", ENV_INFO, agents=tmp_path)
+
+
+@pytest.fixture(scope="module")
+def tiny_models(tmp_path_factory):
+    out = tmp_path_factory.mktemp("models")
+    train_models(out, trials=3, duration=20.0, networks=4, epochs=2, workers=1, progress=False)
+    return out
+
+
+def test_benchmark_table_files_and_reproducibility(tmp_path, tiny_models):
+    policies = ["none", "pf-oracle", "pf-dnn", "pf-power"]
+    first = benchmark("course", policies, 2, tmp_path / "a", seed=3, workers=2, models=tiny_models, progress=False)
+    second = benchmark("course", policies, 2, tmp_path / "b", seed=3, workers=1, models=tiny_models, progress=False)
+    assert list(first) == policies and second == first
+    for name in policies:
+        assert first[name]["episodes"] == 2
+        assert 0.0 <= first[name]["success_rate"] <= 1.0
+    folder = tmp_path / "a" / "course"
+    for name in ("episodes.csv", "summary.csv", "summary.md", "summary.json", "trajectories.png"):
+        assert (folder / name).stat().st_size > 0
+    # same seed: same episodes whatever the number of workers
+    assert (folder / "episodes.csv").read_bytes() == (tmp_path / "b" / "course" / "episodes.csv").read_bytes()
+    rows = list(csv.DictReader((folder / "episodes.csv").open()))
+    assert [int(r["seed"]) for r in rows if r["policy"] == "none"] == [3, 4]
+    assert not list(folder.glob("*.tmp*"))
+
+
+def test_dnn_policy_senses_all_three_obstacles_on_the_course(tiny_models):
+    policy = make_policy("pf-dnn", "course", ENV_INFO, models=tiny_models)
+    env = gym.make("IPECourse-v0")
+    obs, info = env.reset(seed=0)
+    policy.reset(obs, info)
+    for _ in range(5):
+        action = policy.act(obs)
+        obs, *_ = env.step(action)
+    assert action.shape == (3,) and np.all(np.abs(action) <= 1)
+    assert all(np.isfinite(getattr(policy.last, o)) for o in ("ground", "ceiling", "wall"))
+
+
+def test_video_of_an_episode(tmp_path):
+    benchmark("ground", ["pf-oracle"], 1, tmp_path, workers=1, video=True, progress=False)
+    from PIL import Image
+
+    gif = Image.open(tmp_path / "ground" / "episode.gif")
+    assert gif.n_frames > 10
+
+
+def test_saved_ppo_agent_loads_and_acts_in_the_benchmark(tmp_path):
+    from ipe_gym.avoidance.rl import AgentPolicy, train_agent
+
+    agent = train_agent("ppo", "IPEGroundAvoid-v0", tmp_path / "ppo_ground", timesteps=512, num_envs=2,
+                        hyperparameters={"n_steps": 128, "batch_size": 64, "n_epochs": 2}, progress=False)
+    assert agent.is_file() and (tmp_path / "ppo_ground" / "learning_curve.csv").is_file()
+    policy = AgentPolicy(tmp_path / "ppo_ground")
+    env = gym.make("IPEGroundAvoid-v0")
+    obs, info = env.reset(seed=0)
+    action = policy.act(obs)
+    assert action.shape == (3,) and env.action_space.contains(np.clip(action, -1, 1))
+    summary = benchmark("ground", ["ppo"], 1, tmp_path / "bench", workers=1, agents=tmp_path, progress=False)
+    assert summary["ppo"]["episodes"] == 1

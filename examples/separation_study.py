@@ -1,0 +1,71 @@
+"""Why do our input configurations separate so little? A sensitivity study on one dataset.
+
+Trains I1 (alpha only), I4 (+ information) and I5 (+ pseudo-entropy) with and without the 2 Hz
+zero-phase pre-filter, and with the wake noise turned up, and prints the median accuracy and the
+mean absolute error of each. The ASO matrix of each setting tells whether the ordering is
+significant.
+
+    python examples/separation_study.py --out runs/separation
+
+Defaults are a medium size (10 trials x 120 s, 32 networks, 15 epochs; a few minutes per setting).
+"""
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ipe_gym.data.baseline_flights import make_baseline
+from ipe_gym.data.collection import collect
+from ipe_gym.learning.ensemble import TrainSettings
+from ipe_gym.learning.evaluation import evaluate_run
+from ipe_gym.learning.sweep import read_scores, train_sweep
+
+parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+parser.add_argument("--out", default="runs/separation")
+parser.add_argument("--trials", type=int, default=10)
+parser.add_argument("--duration", type=float, default=120.0)
+parser.add_argument("--networks", type=int, default=32)
+parser.add_argument("--epochs", type=int, default=15)
+parser.add_argument("--seed", type=int, default=0)
+args = parser.parse_args()
+out = Path(args.out)
+configs = ["I1", "I4", "I5"]
+params = {"near": 1.3, "far": 8.0, "period": 60.0}
+# name -> (config overrides of the flights, pre-filter cutoff)
+settings = {
+    "default (2 Hz pre-filter)": ({}, 2.0),
+    "no pre-filter": ({}, None),
+    "wake noise x4, 2 Hz pre-filter": ({"wake": {"base_intensity": 0.04, "proximity_gain": 0.6}}, 2.0),
+    "wake noise x4, no pre-filter": ({"wake": {"base_intensity": 0.04, "proximity_gain": 0.6}}, None),
+}
+rows = {}
+for k, (name, (config, lowpass)) in enumerate(settings.items()):
+    noisy = "noise" in name
+    folder = out / ("noisy" if noisy else "default")
+    folder.mkdir(parents=True, exist_ok=True)
+    baseline = folder / "baseline.json"
+    if not baseline.exists():
+        make_baseline("IPEGround-v0", baseline, trials=2, duration=30.0, seed=args.seed, config=config)
+    data = folder / "data.parquet"
+    if not data.exists():
+        collect("IPEGround-v0", data, trajectory="sinusoid", trials=args.trials, duration=args.duration,
+                seed=args.seed, config=config, trajectory_params=params)
+    run = train_sweep(data, configs, folder / f"run_lowpass_{lowpass}", networks=args.networks, baseline=baseline,
+                      lowpass_hz=lowpass, seed=args.seed, settings=TrainSettings(epochs=args.epochs))
+    report = evaluate_run(run, num_bootstrap=500, seed=args.seed)
+    scores = read_scores(run)
+    d_max = json.loads((run / "run.json").read_text())["d_max"]
+    rows[name] = {c: (100 * float(np.median(scores[c])), 1000 * d_max * (1 - float(np.median(scores[c])))) for c in configs}
+    rows[name]["aso"] = report["aso"]
+
+lines = ["| setting | " + " | ".join(f"{c}: median % (MAE mm)" for c in configs) + " | eps_min I5 vs I1 | eps_min I4 vs I1 |",
+         "|" + " --- |" * (len(configs) + 3)]
+for name, row in rows.items():
+    aso = row["aso"]
+    lines.append(f"| {name} | " + " | ".join(f"{row[c][0]:.2f} ({row[c][1]:.1f})" for c in configs)
+                 + f" | {aso[2][0]:.2f} | {aso[1][0]:.2f} |")
+table = "\n".join(lines)
+(out / "separation.md").write_text(table + "\n")
+print(table)

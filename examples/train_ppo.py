@@ -1,0 +1,18 @@
+"""Train a PPO agent on an avoidance task from IPE observations only, through the native vector env.
+
+    python examples/train_ppo.py --task ground --out runs/agents/ppo_ground
+
+Observations: motor commands, side pairs, IMU, attitude error, and the task's goal vector, velocity
+and attitude estimates (``ipe_gym.avoidance.rl.ObservationEncoder``); ``--information BASELINE``
+adds the Shannon information of each motor command; ``--oracle`` trains the reference agent that
+also sees the true distances. Writes agent.zip, agent.json, learning_curve.csv/.png; the benchmark
+loads the folder as ``ppo`` (``--agents runs/agents``) or ``ppo=runs/agents/ppo_ground``.
+
+Budget (``ipe_gym.avoidance.rl.BUDGETS``): 300k steps on 16 vehicles, 256 steps per rollout,
+64-64 MLP; about 3 minutes on a 2-core machine.
+"""
+
+from ipe_gym.avoidance.rl import main
+
+if __name__ == "__main__":
+    main("ppo")
