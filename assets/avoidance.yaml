@@ -12,6 +12,10 @@ repulsion:
   wall:    {r: 0.076, s: 0.114, beta: 1.5}   # 2R and 3R: the rotor tip is 1R closer than the hub
 estimate_rate_hz: 12.5      # Hz, how often the estimates feeding the field refresh (paper: 12.5 Hz)
 wall_side_lowpass_hz: 2.0   # Hz, eq. (13) filter on the side-pair difference that tells where the wall is
+# command units: a filtered side-pair difference at or below this gives no wall direction (no push).
+# Measured in IPEWallAvoid-v0 with the wall removed, its 95th percentile is 0.005; within 3.5R of
+# the wall its 5th percentile is 0.006.
+wall_side_threshold: 0.006
 # which distances each task's field uses (the paper's Fig. 8(a)-(c) avoid one obstacle type each;
 # the course of Fig. 8(d) estimates all three at once)
 senses:

@@ -4,8 +4,9 @@
 2. Learn it: fly short training datasets for ground, ceiling and wall, train a small ensemble per
    obstacle (the paper's best input configuration for each) and print their accuracy (eq. (11))
    beside the power model's.
-3. Use it: fly the course (Fig. 8(d)) with the potential field on the DNN estimates, against the
-   obstacle-blind attraction, the oracle and the power model, and print the benchmark table.
+3. Use it: fly the ground task (Fig. 8(a)) and the course (Fig. 8(d)) with the potential field on
+   the DNN estimates, against the obstacle-blind attraction, the oracle and the power model, and
+   print the benchmark tables.
 4. Render a frame of the course.
 """
 
@@ -134,11 +135,12 @@ def run_demo(out: Path, duration: float = 60.0, seed: int = 0, size: DemoSize = 
         evaluate_run(run, num_bootstrap=200, seed=seed)
         paths[f"{obstacle}_traces"] = run / "traces.png"
 
-    print(f"[3/4] flying the course, {size.episodes} episodes per policy")
-    benchmark("course", ["none", "pf-oracle", "pf-dnn", "pf-power"], size.episodes, out / "benchmark", seed=seed,
-              workers=workers, models=out / "models")
-    paths["trajectories"] = out / "benchmark" / "course" / "trajectories.png"
-    paths["benchmark"] = out / "benchmark" / "course" / "summary.md"
+    print(f"[3/4] flying the ground task and the course, {size.episodes} episodes per policy")
+    for task in ("ground", "course"):
+        benchmark(task, ["none", "pf-oracle", "pf-dnn", "pf-power"], size.episodes, out / "benchmark", seed=seed,
+                  workers=workers, models=out / "models")
+        paths[f"{task}_trajectories"] = out / "benchmark" / task / "trajectories.png"
+        paths[f"{task}_benchmark"] = out / "benchmark" / task / "summary.md"
 
     print("[4/4] rendering the course")
     paths["frame"] = out / "course_frame.png"

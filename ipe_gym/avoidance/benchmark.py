@@ -77,7 +77,7 @@ def run_episode(task: str, policy_spec: str, seed: int, episode: int, models=Non
         if not obstacles:
             kwargs["config"] = _without_obstacles(env_id)
         if render:
-            kwargs.update(render_mode="rgb_array", camera_name="overview", width=480, height=360)
+            kwargs.update(render_mode="rgb_array", camera_name="overview", width=360, height=270)
         cache[key] = (gym.make(env_id, **kwargs), policy)
     env, policy = cache[key]
     obs, info = env.reset(seed=seed + episode)
@@ -95,14 +95,14 @@ def run_episode(task: str, policy_spec: str, seed: int, episode: int, models=Non
         positions.append(info["position"].copy())
         clearance = min(clearance, info["d_ground"], info["d_ceiling"], info["d_wall"])
         collision |= info["collision"]
-        if render and steps % 2 == 0:
+        if render and steps % 4 == 0:  # 5 frames per simulated second
             frames.append(env.render())
         if info["is_success"]:
             success, time_to_goal = True, info["time"]
         if terminated or truncated:
             break
     trajectory = np.array(positions)
-    result = EpisodeResult(task, policy.name if "=" not in policy_spec else policy_spec, episode, seed + episode,
+    result = EpisodeResult(task, policy.name, episode, seed + episode,
                            success, collision, float(clearance), float(time_to_goal),
                            float(np.linalg.norm(np.diff(trajectory, axis=0), axis=1).sum()), steps, trajectory, offsets)
     return result, frames
@@ -231,7 +231,7 @@ def benchmark(task: str, policies: Sequence[str], episodes: int, out: str | Path
     plot_trajectories(folder / "trajectories.png", task, with_obstacles, free)
     if video:
         _, frames = run_episode(task, policies[0], seed, 0, models, agents, render=True)
-        write_gif(folder / "episode.gif", frames, fps=10)
+        write_gif(folder / "episode.gif", frames, fps=10)  # twice real time
     print(format_table(task, summaries))
     return summaries
 

@@ -107,11 +107,11 @@ def make_policy(spec: str, task: str, env_info: Mapping[str, float], models: str
     if name in ("ppo", "sac"):
         from ipe_gym.avoidance.rl import AgentPolicy
 
-        if not path:
-            if agents is None:
-                raise ValueError(f"policy {name!r} needs a trained agent: pass agents=DIR or {name}=PATH")
-            path = str(Path(agents) / f"{name}_{task}")
-        return AgentPolicy(path, name=spec if "=" not in spec else name)
+        if path:  # named by its folder, so several agents of one algorithm tell apart in a table
+            return AgentPolicy(path, name=f"{name}:{Path(path).name}")
+        if agents is None:
+            raise ValueError(f"policy {name!r} needs a trained agent: pass agents=DIR or {name}=PATH")
+        return AgentPolicy(Path(agents) / f"{name}_{task}", name=name)
     cfg = load_avoidance_config(config)
     if task not in cfg["senses"]:
         raise ValueError(f"unknown task {task!r}; known: {', '.join(cfg['senses'])}")
@@ -142,5 +142,6 @@ def make_policy(spec: str, task: str, env_info: Mapping[str, float], models: str
         estimators.append(DistanceEstimator({obstacle: checkpoint}, baseline=_baseline_of(run, settings.get("baseline")),
                                             lowpass_hz=settings.get("lowpass_hz"), control_hz=control_hz))
     source = EstimatorSource(estimators, rate_hz=rate, control_hz=control_hz,
-                             wall_lowpass_hz=float(cfg["wall_side_lowpass_hz"]))
+                             wall_lowpass_hz=float(cfg["wall_side_lowpass_hz"]),
+                             wall_threshold=float(cfg["wall_side_threshold"]))
     return FieldPolicy(name, field, source, env_info["max_speed"])

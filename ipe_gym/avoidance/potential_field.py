@@ -41,6 +41,7 @@ def load_avoidance_config(config: ConfigSource = None) -> dict[str, Any]:
     positive(merged["attraction"]["max_speed"], "attraction.max_speed")
     positive(merged["estimate_rate_hz"], "estimate_rate_hz")
     positive(merged["wall_side_lowpass_hz"], "wall_side_lowpass_hz")
+    positive(merged["wall_side_threshold"], "wall_side_threshold", allow_zero=True)
     for task, senses in merged["senses"].items():
         for obstacle in senses:
             if obstacle not in OBSTACLES:

@@ -14,7 +14,9 @@ the wall need the most command (the wall tilts the thrust toward itself and the 
 answers with the near side), so of the four side-pair means of eq. (5) the pair facing the wall is
 the highest: the larger of |tau_14 - tau_23| (front minus back, body x) and |tau_34 - tau_12|
 (left minus right, body y) picks the axis, its sign the side, after eq. (13)'s low-pass. The EKF
-yaw turns that body direction into the world frame.
+yaw turns that body direction into the world frame. A difference at or below
+``wall_side_threshold`` gives no direction, hence no wall push: the wall DNNs, trained on 2R-8R,
+never answer "no wall", and this gate keeps their far-field answers from pushing the vehicle about.
 """
 
 from __future__ import annotations
@@ -68,8 +70,9 @@ class OracleSource:
 class WallSide:
     """The world-frame direction toward the wall from the side-pair commands (see module docstring)."""
 
-    def __init__(self, lowpass_hz: float, control_hz: float):
+    def __init__(self, lowpass_hz: float, control_hz: float, threshold: float = 0.0):
         self.alpha = iir_alpha(lowpass_hz, control_hz)
+        self.threshold = threshold
         self.reset()
 
     def reset(self) -> None:
@@ -80,6 +83,8 @@ class WallSide:
         diff = np.array([front - back, left - right])
         self.filtered = diff if self.filtered is None else self.alpha * diff + (1 - self.alpha) * self.filtered
         axis = int(np.argmax(np.abs(self.filtered)))
+        if abs(self.filtered[axis]) <= self.threshold:
+            return np.zeros(3)  # no side stands out of the noise: no direction, so no wall push
         body = np.zeros(2)
         body[axis] = np.sign(self.filtered[axis])
         yaw = float(observation["attitude"][2])
@@ -99,10 +104,11 @@ class EstimatorSource:
 
     needs_oracle = False
 
-    def __init__(self, estimators, rate_hz: float = 12.5, control_hz: float = 20.0, wall_lowpass_hz: float = 2.0):
+    def __init__(self, estimators, rate_hz: float = 12.5, control_hz: float = 20.0, wall_lowpass_hz: float = 2.0,
+                 wall_threshold: float = 0.0):
         self.estimators = list(estimators) if isinstance(estimators, (list, tuple)) else [estimators]
         self.schedule = _Schedule(rate_hz, control_hz)
-        self.wall_side = WallSide(wall_lowpass_hz, control_hz)
+        self.wall_side = WallSide(wall_lowpass_hz, control_hz, wall_threshold)
         self.reset()
 
     def reset(self) -> None:
