@@ -36,7 +36,8 @@ from tqdm import tqdm
 import ipe_gym  # noqa: F401  (registers the env ids)
 from ipe_gym.atomic import write_bytes
 from ipe_gym.avoidance.policies import make_policy
-from ipe_gym.envs import TASK_IDS
+from ipe_gym.config import build_config
+from ipe_gym.envs import ENV_IDS, TASK_IDS
 
 PLOTTED_EPISODES = 5
 
@@ -57,10 +58,22 @@ class EpisodeResult:
     obstacle_offsets: np.ndarray = field(repr=False)  # (n_mocap, 3) m
 
 
-def _without_obstacles(env_id: str) -> dict[str, Any]:
+def task_config(task: str) -> dict[str, Any]:
+    """The full configuration of a task's env (vehicle and scene YAML)."""
+    return build_config(ENV_IDS[TASK_IDS[task]][1])
+
+
+def task_env_info(task: str) -> dict[str, float]:
+    """What the policies need to know of a task's env: ``max_speed`` (m/s), ``control_hz``, ``d_max`` (m)."""
+    config = task_config(task)
+    return {"max_speed": float(config["env"]["max_speed"]), "control_hz": float(config["control"]["position"]["rate_hz"]),
+            "d_max": float(config["proximity"]["d_max"])}
+
+
+def _without_obstacles(task: str) -> dict[str, Any]:
     """A config override keeping only the floor of a task's scene (the paper's red runs)."""
-    config = gym.make(env_id).unwrapped.config
-    return {"scene": {"obstacles": [o for o in config["scene"]["obstacles"] if o["type"] == "ground"]}}
+    obstacles = task_config(task)["scene"]["obstacles"]
+    return {"scene": {"obstacles": [o for o in obstacles if o["type"] == "ground"]}}
 
 
 def run_episode(task: str, policy_spec: str, seed: int, episode: int, models=None, agents=None,
@@ -70,12 +83,10 @@ def run_episode(task: str, policy_spec: str, seed: int, episode: int, models=Non
     key = (task, policy_spec, obstacles, render)
     cache = {} if _cache is None else _cache
     if key not in cache:
-        probe = gym.make(env_id).unwrapped
-        env_info = {"max_speed": probe.max_speed, "control_hz": probe.control_frequency, "d_max": probe.d_max}
-        policy = make_policy(policy_spec, task, env_info, models=models, agents=agents)
+        policy = make_policy(policy_spec, task, task_env_info(task), models=models, agents=agents)
         kwargs: dict[str, Any] = {"oracle": policy.needs_oracle}
         if not obstacles:
-            kwargs["config"] = _without_obstacles(env_id)
+            kwargs["config"] = _without_obstacles(task)
         if render:
             kwargs.update(render_mode="rgb_array", camera_name="overview", width=360, height=270)
         cache[key] = (gym.make(env_id, **kwargs), policy)
@@ -198,8 +209,7 @@ def benchmark(task: str, policies: Sequence[str], episodes: int, out: str | Path
         raise ValueError("episodes must be >= 1")
     policies = list(dict.fromkeys(policies))
     # build each policy once here, so a missing model or agent fails before any worker starts
-    probe = gym.make(TASK_IDS[task]).unwrapped
-    env_info = {"max_speed": probe.max_speed, "control_hz": probe.control_frequency, "d_max": probe.d_max}
+    env_info = task_env_info(task)
     names = {spec: make_policy(spec, task, env_info, models=models, agents=agents).name for spec in policies}
     if len(set(names.values())) != len(names):
         names = {spec: spec for spec in policies}
@@ -300,7 +310,7 @@ def plot_trajectories(path: Path, task: str, results: Sequence[EpisodeResult], f
     import matplotlib.pyplot as plt
     from matplotlib.patches import Polygon
 
-    config = gym.make(TASK_IDS[task]).unwrapped.config
+    config = task_config(task)
     goals = np.asarray(config["scene"]["goals"], dtype=float)
     policies = list(dict.fromkeys(r.policy for r in results))
     fig, axes = plt.subplots(2, len(policies), figsize=(4.2 * len(policies), 6.5), squeeze=False, constrained_layout=True)
