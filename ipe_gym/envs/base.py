@@ -169,9 +169,9 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         self._sim.reset(0, position, yaw, self.np_random, offsets)
         self._task_info = {}
         if self.task is not None:
-            self.task.reset(0, self._sim.true_state(0)["position"])
-            zero = {name: np.zeros(1) for name in interface.REWARD_TERMS}
-            self._task_info = interface.task_infos(self.task, zero, np.zeros(1, dtype=bool), self._sim.true_state(0)["position"][None])
+            start = self._sim.true_state(0)["position"]
+            self.task.reset(0, start)
+            self._task_info = interface.task_infos(self.task, None, None, start[None])
         return self._observation()
 
     def _get_reset_info(self) -> dict[str, Any]:
@@ -187,13 +187,12 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         motors = interface.apply_actions(sim, self.action_mode, action[None], self.max_speed, self.arena_low, self.arena_high)
         sim.step([self.np_random], motors)
         self._time += sim.control_dt
+        batch = interface.infos(sim, np.array([self._time]), self.arena_low, self.arena_high)
         reward, success = 0.0, False
         if self.task is not None:
-            position = sim.true_state(0)["position"][None]
-            rewards, terms, successes = self.task.step(position, sim.state.collided)
+            rewards, successes, self._task_info = interface.task_update(self.task, batch, np.ones(1, dtype=bool))
             reward, success = float(rewards[0]), bool(successes[0])
-            self._task_info = interface.task_infos(self.task, terms, successes, position)
-        observation, info = self._observation(), self._info()
+        observation, info = self._observation(), self._info(batch)
         terminated = info["out_of_arena"] or (info["collision"] and self.terminate_on_collision) or success
         if self.render_mode == "human":
             self.render()
@@ -203,8 +202,9 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
     def _observation(self) -> dict[str, np.ndarray]:
         return {key: value[0] for key, value in interface.observations(self._sim, self.task, self.oracle).items()}
 
-    def _info(self) -> dict[str, Any]:
-        batch = interface.infos(self._sim, np.array([self._time]), self.arena_low, self.arena_high)
+    def _info(self, batch: dict[str, Any] | None = None) -> dict[str, Any]:
+        if batch is None:
+            batch = interface.infos(self._sim, np.array([self._time]), self.arena_low, self.arena_high)
         batch.update(self._task_info)
         info = {key: value[0] for key, value in batch.items()}
         for key in ("d_ground", "d_ceiling", "d_wall", "time", "goal_distance", *(f"reward_{n}" for n in interface.REWARD_TERMS)):

@@ -102,13 +102,32 @@ def wall_directions(sim: FlightSimulator) -> np.ndarray:
                      for d in sim.datas])
 
 
-def task_infos(task: GoalTask, terms: dict[str, np.ndarray], success: np.ndarray, position: np.ndarray) -> dict[str, Any]:
-    """(n, ...) task info arrays: ``reward_<term>``, ``is_success``, ``goal_index``, ``goal``, ``goal_distance``."""
+def task_infos(task: GoalTask, terms: dict[str, np.ndarray] | None, success: np.ndarray | None,
+               position: np.ndarray) -> dict[str, Any]:
+    """(n, ...) task info arrays: ``reward_<term>``, ``is_success``, ``goal_index``, ``goal``,
+    ``goal_distance``; no terms and no success (a reset) give zeros."""
+    n = len(position)
     goal = task.active_goal()
-    out: dict[str, Any] = {f"reward_{name}": terms[name].copy() for name in REWARD_TERMS}
-    out.update(is_success=success.copy(), goal_index=task.goal_index.copy(), goal=goal.copy(),
-               goal_distance=np.linalg.norm(goal - position, axis=1))
+    out: dict[str, Any] = {f"reward_{name}": np.zeros(n) if terms is None else terms[name].copy() for name in REWARD_TERMS}
+    out.update(is_success=np.zeros(n, dtype=bool) if success is None else success.copy(), goal_index=task.goal_index.copy(),
+               goal=goal.copy(), goal_distance=np.linalg.norm(goal - position, axis=1))
     return out
+
+
+def task_update(task: GoalTask, info: Mapping[str, np.ndarray], stepped: np.ndarray,
+                previous: Mapping[str, np.ndarray] | None = None, reset: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    """Step the task of the vehicles that ``stepped``, from their ``infos`` (true position, collision).
+
+    Returns rewards (n,) (zero where not stepped), success (n,) and the task info arrays. Vehicles
+    that neither stepped nor were ``reset`` keep their ``previous`` info."""
+    rewards, terms, success = task.step(info["position"], info["collision"], active=stepped)
+    fresh = task_infos(task, terms, success, info["position"])
+    if previous:
+        keep = ~(stepped | (np.zeros_like(stepped) if reset is None else reset))
+        for key, value in fresh.items():
+            value[keep] = previous[key][keep]
+    return np.where(stepped, rewards, 0.0), success, fresh
 
 
 def infos(sim: FlightSimulator, time: np.ndarray, arena_low: np.ndarray, arena_high: np.ndarray) -> dict[str, Any]:

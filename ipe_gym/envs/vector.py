@@ -55,7 +55,6 @@ class IPEVectorEnv(VectorEnv):
         self.task = None if spec is None else GoalTask(spec, num_envs)
         self.oracle = bool(oracle)
         self._task_info: dict[str, Any] = {}
-        self._rewards = np.zeros(num_envs)
         self.single_observation_space = interface.observation_space(self.task is not None, self.oracle,
                                                                     self._sim.effects_model.d_max)
         self.single_action_space = interface.action_space(action_mode, self.settings.arena_low, self.settings.arena_high)
@@ -88,9 +87,14 @@ class IPEVectorEnv(VectorEnv):
             if seeds[i] is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(seeds[i])
             self._reset_one(i, options)
+        infos = interface.infos(self._sim, self._time, self.settings.arena_low, self.settings.arena_high)
         if self.task is not None:
-            self._update_task_info(np.zeros(self.num_envs, dtype=bool), reset=mask)
-        return self._observations(), self._infos()
+            fresh = interface.task_infos(self.task, None, None, infos["position"])
+            if self._task_info:  # vehicles outside the reset mask keep their info
+                for key, value in fresh.items():
+                    value[~mask] = self._task_info[key][~mask]
+            self._task_info = fresh
+        return self._observations(), self._infos(infos)
 
     def _reset_one(self, i: int, options: Mapping[str, Any]) -> None:
         """Reset vehicle i; an autoreset passes no options, as Gymnasium's vector envs do."""
@@ -118,34 +122,23 @@ class IPEVectorEnv(VectorEnv):
             self._reset_one(i, {})
         self._elapsed[stepping] += 1
         self._time[stepping] += self._sim.control_dt
-        success = np.zeros(self.num_envs, dtype=bool)
+        infos = interface.infos(self._sim, self._time, s.arena_low, s.arena_high)
+        rewards, success = np.zeros(self.num_envs), np.zeros(self.num_envs, dtype=bool)
         if self.task is not None:
-            success = self._update_task_info(stepping, reset=np.isin(np.arange(self.num_envs), restarted))
-        infos = self._infos()
+            rewards, success, self._task_info = interface.task_update(
+                self.task, infos, stepping, previous=self._task_info, reset=np.isin(np.arange(self.num_envs), restarted))
+        infos = self._infos(infos)
         terminated = stepping & (infos["out_of_arena"] | (infos["collision"] & s.terminate_on_collision) | success)
         truncated = stepping & ~terminated
         truncated &= self._elapsed >= self.max_episode_steps if self.max_episode_steps is not None else False
         self._autoreset = terminated | truncated
-        return self._observations(), self._rewards.copy(), terminated, truncated, infos
-
-    def _update_task_info(self, stepping: np.ndarray, reset: np.ndarray) -> np.ndarray:
-        """Task rewards of the vehicles that stepped; zero terms for those just reset."""
-        position = np.array([self._sim.true_state(i)["position"] for i in range(self.num_envs)])
-        rewards, terms, success = self.task.step(position, self._sim.state.collided, active=stepping)
-        fresh = interface.task_infos(self.task, terms, success, position)
-        if self._task_info:
-            for key, value in fresh.items():  # vehicles neither stepped nor reset keep their last info
-                keep = ~(stepping | reset)
-                value[keep] = self._task_info[key][keep]
-        self._task_info = fresh
-        self._rewards = np.where(stepping, rewards, 0.0)
-        return success
+        return self._observations(), rewards, terminated, truncated, infos
 
     def _observations(self) -> dict[str, np.ndarray]:
         return interface.observations(self._sim, self.task, self.oracle)
 
-    def _infos(self) -> dict[str, Any]:
-        infos = interface.infos(self._sim, self._time, self.settings.arena_low, self.settings.arena_high)
+    def _infos(self, infos: dict[str, Any]) -> dict[str, Any]:
+        """``infos`` with the task's info and Gymnasium's presence masks."""
         infos.update({key: value.copy() for key, value in self._task_info.items()})
         present = np.ones(self.num_envs, dtype=bool)
         infos.update({f"_{key}": present for key in list(infos)})
