@@ -98,6 +98,15 @@ def test_wilson_interval():
     assert 0.71 < low < 0.73 and high == 1.0
 
 
+def test_benchmark_takes_avoidance_overrides_and_names_a_bad_key(tmp_path):
+    with pytest.raises(ValueError, match="repulsion.wall.radius"):
+        benchmark("wall", ["pf-oracle"], 1, tmp_path, workers=1, config={"repulsion": {"wall": {"radius": 1.0}}},
+                  progress=False)
+    # senses: [] switches the wall push off, so the oracle field flies into the wall like the blind attraction
+    blind = benchmark("wall", ["pf-oracle"], 1, tmp_path, workers=1, config={"senses": {"wall": []}}, progress=False)
+    assert blind["pf-oracle"]["collision_rate"] == 1.0
+
+
 def test_unknown_policy_and_missing_models_are_clear_errors(tmp_path):
     with pytest.raises(ValueError, match="unknown policy 'pf-magic'"):
         make_policy("pf-magic", "course", ENV_INFO)

@@ -102,7 +102,7 @@ def _benchmark(args: argparse.Namespace) -> int:
     policies = [p.strip() for p in args.policies.split(",") if p.strip()]
     for task in tasks:
         benchmark(task, policies, args.episodes, args.out, seed=args.seed, workers=args.workers,
-                  models=args.models or None, agents=args.agents or None, video=args.video)
+                  models=args.models or None, agents=args.agents or None, video=args.video, config=args.config or None)
         print(f"wrote {Path(args.out) / task}")
     return 0
 
@@ -199,6 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--seed", type=int, default=0, help="episode k is reset with seed + k")
     bench.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     bench.add_argument("--video", action="store_true", help="also write episode.gif of the first policy's episode 0")
+    bench.add_argument("--config", default="", help="YAML overriding assets/avoidance.yaml (r_o, s_o, beta_o, senses, ...)")
     bench.add_argument("--out", default="outputs/benchmark")
     bench.set_defaults(func=_benchmark)
     mod = sub.add_parser("models", help="fly training data and train one estimator run per obstacle for pf-dnn")

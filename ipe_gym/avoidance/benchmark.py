@@ -77,13 +77,15 @@ def _without_obstacles(task: str) -> dict[str, Any]:
 
 
 def run_episode(task: str, policy_spec: str, seed: int, episode: int, models=None, agents=None,
-                obstacles: bool = True, render: bool = False, _cache: dict | None = None) -> tuple[EpisodeResult, list]:
-    """One episode of ``policy_spec`` on ``task``; returns the result and the frames (if ``render``)."""
+                obstacles: bool = True, render: bool = False, config=None,
+                _cache: dict | None = None) -> tuple[EpisodeResult, list]:
+    """One episode of ``policy_spec`` on ``task``; returns the result and the frames (if ``render``).
+    ``config`` overrides ``assets/avoidance.yaml`` for the potential-field policies."""
     env_id = TASK_IDS[task]
     key = (task, policy_spec, obstacles, render)
     cache = {} if _cache is None else _cache
     if key not in cache:
-        policy = make_policy(policy_spec, task, task_env_info(task), models=models, agents=agents)
+        policy = make_policy(policy_spec, task, task_env_info(task), models=models, agents=agents, config=config)
         kwargs: dict[str, Any] = {"oracle": policy.needs_oracle}
         if not obstacles:
             kwargs["config"] = _without_obstacles(task)
@@ -123,8 +125,8 @@ _WORKER_CACHE: dict = {}
 
 
 def _worker(job: tuple) -> EpisodeResult:
-    task, spec, seed, episode, models, agents, obstacles = job
-    return run_episode(task, spec, seed, episode, models, agents, obstacles, _cache=_WORKER_CACHE)[0]
+    task, spec, seed, episode, models, agents, obstacles, config = job
+    return run_episode(task, spec, seed, episode, models, agents, obstacles, config=config, _cache=_WORKER_CACHE)[0]
 
 
 def _init_worker() -> None:
@@ -201,8 +203,9 @@ def format_table(task: str, summaries: dict[str, dict[str, Any]]) -> str:
 
 def benchmark(task: str, policies: Sequence[str], episodes: int, out: str | Path, seed: int = 0,
               workers: int | None = None, models: str | Path | None = None, agents: str | Path | None = None,
-              video: bool = False, progress: bool = True) -> dict[str, dict[str, Any]]:
-    """Run every policy for ``episodes`` episodes on ``task``; write the files of the module docstring."""
+              video: bool = False, config=None, progress: bool = True) -> dict[str, dict[str, Any]]:
+    """Run every policy for ``episodes`` episodes on ``task``; write the files of the module docstring.
+    ``config`` (mapping or YAML path) overrides ``assets/avoidance.yaml`` (r_o, s_o, beta_o, ...)."""
     if task not in TASK_IDS:
         raise ValueError(f"unknown task {task!r}; known: {', '.join(TASK_IDS)}")
     if episodes < 1:
@@ -210,11 +213,12 @@ def benchmark(task: str, policies: Sequence[str], episodes: int, out: str | Path
     policies = list(dict.fromkeys(policies))
     # build each policy once here, so a missing model or agent fails before any worker starts
     env_info = task_env_info(task)
-    names = {spec: make_policy(spec, task, env_info, models=models, agents=agents).name for spec in policies}
+    names = {spec: make_policy(spec, task, env_info, models=models, agents=agents, config=config).name
+             for spec in policies}
     if len(set(names.values())) != len(names):
         names = {spec: spec for spec in policies}
-    jobs = [(task, spec, seed, k, models, agents, True) for spec in policies for k in range(episodes)]
-    jobs += [(task, spec, seed, 0, models, agents, False) for spec in policies]  # without obstacles
+    jobs = [(task, spec, seed, k, models, agents, True, config) for spec in policies for k in range(episodes)]
+    jobs += [(task, spec, seed, 0, models, agents, False, config) for spec in policies]  # without obstacles
     workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
     bar = tqdm(total=len(jobs), desc=f"benchmark {task}", unit="episode", disable=not progress)
     results: list[EpisodeResult] = []
@@ -240,7 +244,7 @@ def benchmark(task: str, policies: Sequence[str], episodes: int, out: str | Path
     _write_files(folder, task, with_obstacles, summaries, seed)
     plot_trajectories(folder / "trajectories.png", task, with_obstacles, free)
     if video:
-        _, frames = run_episode(task, policies[0], seed, 0, models, agents, render=True)
+        _, frames = run_episode(task, policies[0], seed, 0, models, agents, render=True, config=config)
         write_gif(folder / "episode.gif", frames, fps=10)  # twice real time
     print(format_table(task, summaries))
     return summaries
