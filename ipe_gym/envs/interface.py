@@ -27,7 +27,7 @@ ACC_LIMIT, GYRO_LIMIT = 160.0, 35.0  # m/s^2 and rad/s: the IMU's full-scale ran
 
 
 def observation_space(task: bool = False, oracle: bool = False, d_max: float = 1.0) -> spaces.Dict:
-    """The IPE signals; a task adds ``goal_delta`` and ``velocity``, ``oracle`` the true distances."""
+    """The IPE signals; a task adds ``goal_delta``, ``velocity`` and ``attitude``, ``oracle`` the true distances."""
     boxes = {
         "motor": spaces.Box(0.0, 1.0, (4,), np.float32),
         "motor_pairs": spaces.Box(0.0, 1.0, (4,), np.float32),
