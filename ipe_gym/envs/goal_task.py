@@ -98,10 +98,10 @@ class GoalTask:
         terms = {name: np.zeros(n) for name in REWARD_TERMS}
         success = np.zeros(n, dtype=bool)
         for i in np.flatnonzero(active):
-            distance = float(np.linalg.norm(self.active_goal()[i] - position[i]))
+            distance = float(np.linalg.norm(self.spec.goals[self.goal_index[i]] - position[i]))
             terms["progress"][i] = w["progress"] * (self.reference[i] - distance)
             if self._advance(i, position[i]):
-                distance = float(np.linalg.norm(self.active_goal()[i] - position[i]))
+                distance = float(np.linalg.norm(self.spec.goals[self.goal_index[i]] - position[i]))
             self.reference[i] = distance
             last = self.goal_index[i] == len(self.spec.goals) - 1
             success[i] = bool(last and distance < self.spec.goal_radius and not self.succeeded[i])
