@@ -1,10 +1,12 @@
 """The potential field, its distance sources, the policies and the benchmark."""
 
 import csv
+import math
 
 import gymnasium as gym
 import numpy as np
 import pytest
+from scipy import stats
 
 from ipe_gym.avoidance import (
     Distances,
@@ -127,15 +129,66 @@ def tiny_models(tmp_path_factory):
     return out
 
 
+def _same(a, b):
+    """Equal summaries, where nan equals nan (a time to goal with no success)."""
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, float) and math.isnan(a):
+        return isinstance(b, float) and math.isnan(b)
+    return a == b
+
+
+def _mean_interval(values):
+    values = np.asarray(values, dtype=float)
+    if values.size == 0:
+        return [math.nan] * 3
+    if values.size == 1:
+        return [values[0], math.nan, math.nan]
+    half = stats.t.ppf(0.975, values.size - 1) * values.std(ddof=1) / math.sqrt(values.size)
+    return [values.mean(), values.mean() - half, values.mean() + half]
+
+
+def _assert_summary_is_the_episodes(summary, episodes_csv, episodes):
+    """Every number of the summary, recomputed from the per-episode rows the benchmark wrote."""
+    rows = list(csv.DictReader(episodes_csv.open()))
+    for name, entry in summary.items():
+        mine = [r for r in rows if r["policy"] == name]
+        assert len(mine) == entry["episodes"] == episodes
+        success = [r["success"] == "True" for r in mine]
+        collision = [r["collision"] == "True" for r in mine]
+        assert entry["success_rate"] == sum(success) / episodes
+        assert entry["collision_rate"] == sum(collision) / episodes
+        np.testing.assert_allclose(entry["success_ci"], wilson(sum(success), episodes))
+        np.testing.assert_allclose(entry["collision_ci"], wilson(sum(collision), episodes))
+        np.testing.assert_allclose(entry["min_clearance"], _mean_interval([float(r["min_clearance"]) for r in mine]))
+        reached = [r for r, ok in zip(mine, success) if ok]
+        for key in ("time_to_goal", "path_length"):
+            np.testing.assert_allclose(entry[key], _mean_interval([float(r[key]) for r in reached]))
+
+
+def test_benchmark_oracle_beats_the_blind_attraction_on_the_ground_task(tmp_path):
+    """On the ground task the straight line runs into the ramp, so over these seeds the blind
+    attraction must always collide and the oracle field must always arrive."""
+    summary = benchmark("ground", ["none", "pf-oracle"], 3, tmp_path, seed=0, workers=1, progress=False)
+    _assert_summary_is_the_episodes(summary, tmp_path / "ground" / "episodes.csv", episodes=3)
+    assert summary["none"]["collision_rate"] == 1.0 and summary["none"]["success_rate"] == 0.0
+    assert summary["pf-oracle"]["success_rate"] == 1.0 and summary["pf-oracle"]["collision_rate"] == 0.0
+    assert summary["pf-oracle"]["min_clearance"][0] > 3 * summary["none"]["min_clearance"][0]
+    # the table prints the same rate and Wilson interval
+    low, high = wilson(3, 3)
+    oracle_row = next(line for line in (tmp_path / "ground" / "summary.md").read_text().splitlines() if "pf-oracle" in line)
+    assert f"100 % [{100 * low:.0f}, {100 * high:.0f}]" in oracle_row
+
+
 def test_benchmark_table_files_and_reproducibility(tmp_path, tiny_models):
     policies = ["none", "pf-oracle", "pf-dnn", "pf-power"]
     first = benchmark("course", policies, 2, tmp_path / "a", seed=3, workers=2, models=tiny_models, progress=False)
     second = benchmark("course", policies, 2, tmp_path / "b", seed=3, workers=1, models=tiny_models, progress=False)
-    assert list(first) == policies and second == first
-    for name in policies:
-        assert first[name]["episodes"] == 2
-        assert 0.0 <= first[name]["success_rate"] <= 1.0
+    assert list(first) == policies and _same(second, first)
     folder = tmp_path / "a" / "course"
+    _assert_summary_is_the_episodes(first, folder / "episodes.csv", episodes=2)
     for name in ("episodes.csv", "summary.csv", "summary.md", "summary.json", "trajectories.png"):
         assert (folder / name).stat().st_size > 0
     # same seed: same episodes whatever the number of workers
@@ -174,7 +227,10 @@ def test_saved_ppo_agent_loads_and_acts_in_the_benchmark(tmp_path):
     policy = AgentPolicy(tmp_path / "ppo_ground")
     env = gym.make("IPEGroundAvoid-v0")
     obs, info = env.reset(seed=0)
-    action = policy.act(obs)
-    assert action.shape == (3,) and env.action_space.contains(np.clip(action, -1, 1))
+    for _ in range(20):
+        action = policy.act(obs)
+        # the policy's own action, unclipped, must already be a valid action of the env
+        assert action.shape == (3,) and env.action_space.contains(action), action
+        obs, *_ = env.step(action)
     summary = benchmark("ground", ["ppo"], 1, tmp_path / "bench", workers=1, agents=tmp_path, progress=False)
     assert summary["ppo"]["episodes"] == 1

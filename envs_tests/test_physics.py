@@ -15,7 +15,7 @@ from ipe_gym.physics import (
 )
 from ipe_gym.physics.motors import ThrustCurve
 from ipe_gym.physics.rays import RayLayout
-from ipe_gym.physics.wake import WakeNoise
+from ipe_gym.physics.wake import WakeNoise, wake_gust
 
 
 def test_cheeseman_bennett_hand_values():
@@ -138,18 +138,34 @@ def test_floor_hits_do_not_count_as_walls():
     np.testing.assert_allclose(out.wall_wrench, 0.0)
 
 
-def test_wake_process_is_unit_variance_and_correlated():
-    wake = WakeNoise(base_intensity=0.01, proximity_gain=0.2, correlation_time=0.05, timestep=0.002)
+def test_wake_gust_kernel_is_a_unit_variance_ou_process_scaled_by_sigma():
+    """Run the simulator's own kernel, ``wake_gust``, and check its statistics against the OU process
+    it should be: stationary variance 1 (gust variance sigma^2) and autocorrelation exp(-k dt / tau)."""
+    dt, tau = 0.002, 0.05
+    wake = WakeNoise(base_intensity=0.01, proximity_gain=0.2, correlation_time=tau, timestep=dt)
+    sigma = wake.sigma(np.array([0.0, 0.1, 0.25, 0.5]))  # one intensity per rotor
     rng = np.random.default_rng(3)
-    x, samples = 0.0, np.empty(200_000)
-    drive = wake.drive * rng.standard_normal(samples.size)
-    for k in range(samples.size):
-        x = wake.decay * x + drive[k]
-        samples[k] = x
-    assert samples.var() == pytest.approx(1.0, abs=0.1)
-    lag = int(0.05 / 0.002)
-    corr = np.corrcoef(samples[:-lag], samples[lag:])[0, 1]
-    assert corr == pytest.approx(np.exp(-1.0), abs=0.06)
+    steps = 100_000
+    drives = wake.drive * rng.standard_normal((steps, 4))
+    state = rng.standard_normal(4)  # a stationary start, so no transient
+    gust = np.empty(4)
+    gusts = np.empty((steps, 4))
+    for k in range(steps):
+        wake_gust(state, drives[k], wake.decay, sigma, gust)
+        gusts[k] = gust
+    x = (gusts - 1.0) / sigma  # the unit OU state of each rotor
+    # about steps * dt / (2 tau) independent samples per rotor: the mean is within 4 standard errors
+    assert np.all(np.abs(gusts.mean(axis=0) - 1.0) < 4 * sigma * np.sqrt(2 * tau / dt / steps))
+    np.testing.assert_allclose(x.var(axis=0), 1.0, atol=0.1)
+    np.testing.assert_allclose(gusts.std(axis=0) / sigma, 1.0, atol=0.05)
+    for lag in (5, 25, 75):
+        corr = np.mean([np.corrcoef(x[:-lag, r], x[lag:, r])[0, 1] for r in range(4)])
+        assert corr == pytest.approx(np.exp(-lag * dt / tau), abs=0.04), lag
+    # one step without drive only decays the state by exp(-dt / tau)
+    before = state.copy()
+    wake_gust(state, np.zeros(4), wake.decay, sigma, gust)
+    np.testing.assert_allclose(state, before * np.exp(-dt / tau), rtol=1e-12)
+    np.testing.assert_allclose(gust, 1.0 + sigma * state, rtol=1e-12)
     np.testing.assert_allclose(wake.sigma(np.array([0.0, 0.5])), [0.01, 0.11])
 
 

@@ -4,8 +4,10 @@ The vehicle hovers noiselessly (``noise_scale: 0``) at each distance in position
 integrators settle, then the commands are averaged. For ground and ceiling the metric is the mean
 command of the four motors; for the wall it is the difference between the front pair (M1, M4,
 nearest the wall at +x) and the back pair (M2, M3) as a percentage of the mean command. Each is
-reported as the change from hovering far (``FAR_RATIO`` R) from the surface, the quantity the paper's
-Fig. 2(d)-(f) shows.
+reported as the change from hovering far (``FAR_RATIO`` R, or as far as the scene's arena allows)
+from the surface, the quantity the paper's Fig. 2(d)-(f) shows. Hover positions come from the
+surface's obstacle in the scene and the vehicle's rotor radius, so every vehicle calibrates in the
+same shipped scenes.
 """
 
 from __future__ import annotations
@@ -15,12 +17,12 @@ from typing import Any, Iterable, Mapping
 
 import numpy as np
 
+from ipe_gym.config import build_config
 from ipe_gym.envs.base import IPEEnv
 
 SURFACES = ("ground", "ceiling", "wall")
 FAR_RATIO = 25.0
 DEFAULT_RATIOS = (1.2, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0)
-_CEILING_HEIGHT, _WALL_FACE_X, _WALL_HOVER_Z = 1.5, 0.5, 1.0  # from assets/scenes/ceiling.yaml, wall.yaml
 
 
 @dataclass(frozen=True)
@@ -29,15 +31,59 @@ class CalibrationRow:
     distance_ratio: float  # d/R
     metric: float  # mean command (ground, ceiling) or pair difference in % of the mean (wall)
     change_percent: float  # change from hovering far away, % of the mean command
+    reference_ratio: float = FAR_RATIO  # d/R of the far hover the change is taken from
 
 
-def _hover_position(surface: str, ratio: float, radius: float, rotor_height: float, hub_x: float) -> np.ndarray:
-    d = ratio * radius
+@dataclass(frozen=True)
+class HoverGeometry:
+    """Where the vehicle hovers at a distance d from the calibrated surface.
+
+    ``position(d)`` is the centre of mass whose nearest rotor hub is d (m) from the surface, and
+    ``max_distance`` the largest d that keeps the centre of mass a rotor radius inside the arena."""
+
+    origin: np.ndarray  # (3,) m, the centre of mass at d = 0
+    direction: np.ndarray  # (3,) unit vector away from the surface
+    max_distance: float  # m
+
+    def position(self, distance: float) -> np.ndarray:
+        return self.origin + distance * self.direction
+
+
+def _surface_obstacle(config: Mapping[str, Any], surface: str) -> tuple[int, Mapping[str, Any]]:
+    found = [(i, o) for i, o in enumerate(config["scene"]["obstacles"]) if isinstance(o, Mapping) and o.get("type") == surface]
+    if len(found) != 1:
+        raise ValueError(f"calibrating the {surface} needs exactly one obstacle of type '{surface}' in "
+                         f"'scene.obstacles', found {len(found)}")
+    return found[0]
+
+
+def hover_geometry(config: Mapping[str, Any], surface: str, rotor_positions: np.ndarray, radius: float) -> HoverGeometry:
+    """The hover line of ``surface`` in the scene of ``config``, from its obstacle and the arena."""
+    index, obstacle = _surface_obstacle(config, surface)
+    key = f"scene.obstacles[{index}]"
+    rotor_height = float(rotor_positions[:, 2].mean())
+    hub_x = float(np.abs(rotor_positions[:, 0]).max())
     if surface == "ground":
-        return np.array([0.0, 0.0, d - rotor_height])
-    if surface == "ceiling":
-        return np.array([0.0, 0.0, _CEILING_HEIGHT - rotor_height - d])
-    return np.array([_WALL_FACE_X - hub_x - d, 0.0, _WALL_HOVER_Z])
+        origin, direction = np.array([0.0, 0.0, float(obstacle.get("height", 0.0)) - rotor_height]), np.array([0.0, 0.0, 1.0])
+    elif surface == "ceiling":
+        cx, cy = obstacle["center"]
+        origin, direction = np.array([cx, cy, float(obstacle["height"]) - rotor_height]), np.array([0.0, 0.0, -1.0])
+    else:
+        if float(obstacle.get("yaw", 0.0)) != 0.0:
+            raise ValueError(f"calibrating the wall needs '{key}.yaw' = 0 (its face across +x), got {obstacle['yaw']}")
+        cx, cy = obstacle["center"]
+        face = float(cx) - float(obstacle["size"][0])
+        # mid-height, so the side rays of every rotor see the wall's face
+        origin, direction = np.array([face - hub_x, cy, float(obstacle["height"]) / 2]), np.array([-1.0, 0.0, 0.0])
+    arena = config["scene"]["arena"]
+    low, high = np.asarray(arena["low"], dtype=float) + radius, np.asarray(arena["high"], dtype=float) - radius
+    axis = int(np.flatnonzero(direction)[0])
+    bound = high[axis] if direction[axis] > 0 else low[axis]
+    max_distance = float((bound - origin[axis]) * direction[axis])
+    inside = np.delete(origin, axis)
+    if max_distance <= 0 or np.any(inside < np.delete(low, axis)) or np.any(inside > np.delete(high, axis)):
+        raise ValueError(f"the arena ('scene.arena') leaves no room to hover in front of '{key}' (a {surface})")
+    return HoverGeometry(origin, direction, max_distance)
 
 
 def _metric(surface: str, motor: np.ndarray) -> float:
@@ -58,21 +104,35 @@ def calibrate(
     """Hover-command change at each d/R from ``surface`` (``"ground"``, ``"ceiling"``, ``"wall"``).
 
     ``config`` overrides the vehicle and scene defaults like ``gym.make(config=...)``; noise is
-    always off. ``settle`` and ``average`` are seconds of simulated hover.
+    always off. ``settle`` and ``average`` are seconds of simulated hover. The scene keeps only the
+    calibrated surface's obstacle, so a second surface (the floor below a ceiling) adds nothing to
+    the change. The far reference hovers ``FAR_RATIO`` R away, or as far as the arena allows for a
+    large vehicle; each row records the ratio used.
     """
     if surface not in SURFACES:
         raise ValueError(f"surface must be one of {', '.join(SURFACES)}, got {surface!r}")
+    ratios = [float(r) for r in distance_ratios]
+    for r in ratios:
+        if not np.isfinite(r) or r <= 0:
+            raise ValueError(f"distance ratios d/R must be > 0, got {r}")
     overrides = {**dict(config or {}), "noise_scale": 0.0}
+    full = build_config(surface, overrides)
+    _, obstacle = _surface_obstacle(full, surface)
+    overrides["scene"] = {**dict(overrides.get("scene") or {}), "obstacles": [dict(obstacle)]}
     env = IPEEnv(scene=surface, config=overrides, action_mode="position")
     try:
-        sim = env.simulator
-        hubs = sim.scene.layout.rotor_positions
-        rotor_height, hub_x = float(hubs[:, 2].mean()), float(np.abs(hubs[:, 0]).max())
+        radius = env.rotor_radius
+        geometry = hover_geometry(env.config, surface, env.simulator.scene.layout.rotor_positions, radius)
+        reach = geometry.max_distance / radius
+        far_ratio = min(FAR_RATIO, reach)
+        if ratios and far_ratio <= max(ratios):
+            raise ValueError(f"the {env.config['vehicle']} can hover at most {reach:.2f} R from the {surface} inside "
+                             f"'scene.arena', not beyond the largest requested d/R = {max(ratios)}")
         settle_steps = int(round(settle * env.control_frequency))
         average_steps = max(1, int(round(average * env.control_frequency)))
 
         def hover(ratio: float) -> float:
-            position = _hover_position(surface, ratio, env.rotor_radius, rotor_height, hub_x)
+            position = geometry.position(ratio * radius)
             env.reset(seed=0, options={"position": tuple(position)})
             action = position.astype(np.float32)
             motors = []
@@ -84,12 +144,12 @@ def calibrate(
                     motors.append(obs["motor"])
             return _metric(surface, np.mean(motors, axis=0))
 
-        far = hover(FAR_RATIO)
+        far = hover(far_ratio)
         rows = []
-        for ratio in distance_ratios:
-            value = hover(float(ratio))
+        for ratio in ratios:
+            value = hover(ratio)
             change = value - far if surface == "wall" else 100.0 * (value / far - 1.0)
-            rows.append(CalibrationRow(surface, float(ratio), value, change))
+            rows.append(CalibrationRow(surface, ratio, value, change, far_ratio))
         return rows
     finally:
         env.close()
@@ -100,4 +160,6 @@ def format_table(rows: list[CalibrationRow]) -> str:
     lines = [f"{'surface':<8} {'d/R':>5} {'metric':>9} {'change %':>9}"]
     for row in rows:
         lines.append(f"{row.surface:<8} {row.distance_ratio:>5.2f} {row.metric:>9.4f} {row.change_percent:>+9.2f}")
+    if rows:
+        lines.append(f"(change from hovering at d/R = {rows[0].reference_ratio:.2f})")
     return "\n".join(lines)

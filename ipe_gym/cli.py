@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 from pathlib import Path
+
+from ipe_gym.runs import CorruptFile, OutputBusy, Terminated, interruption_message, output_lock, termination_as_exception
 
 # headless machines render through EGL; this must be decided before MuJoCo is imported
 if "DISPLAY" not in os.environ:
@@ -24,7 +27,7 @@ def _demo(args: argparse.Namespace) -> int:
 def _calibrate(args: argparse.Namespace) -> int:
     from ipe_gym.calibration import DEFAULT_RATIOS, SURFACES, calibrate, format_table
 
-    ratios = [float(r) for r in args.ratios.split(",")] if args.ratios else DEFAULT_RATIOS
+    ratios = _numbers(args.ratios, float, "--ratios") if args.ratios else DEFAULT_RATIOS
     config = {"vehicle": args.vehicle} if args.vehicle else None
     for surface in SURFACES if args.surface == "all" else [args.surface]:
         print(format_table(calibrate(surface, ratios, config=config)))
@@ -33,24 +36,34 @@ def _calibrate(args: argparse.Namespace) -> int:
 
 
 def _render(args: argparse.Namespace) -> int:
-    import ipe_gym  # noqa: F401
+    import ipe_gym
     from ipe_gym.demo import render_frame
+
+    _known_env(args.env, ipe_gym.ENV_IDS)
 
     render_frame(args.env, Path(args.out), camera=args.camera, width=args.width, height=args.height)
     print(f"wrote {args.out}")
     return 0
 
 
-def _collect(args: argparse.Namespace) -> int:
-    import json
+def _known_env(env_id: str, known) -> None:
+    if env_id not in known:
+        raise ValueError(f"unknown env id {env_id!r}; known: {', '.join(known)}")
 
+
+def _collect(args: argparse.Namespace) -> int:
     from ipe_gym.data.collection import collect
 
-    params = json.loads(args.params) if args.params else {}
+    try:
+        params = json.loads(args.params) if args.params else {}
+    except ValueError as exc:
+        raise ValueError(f"--params must be JSON, e.g. '{{\"near\": 1.2}}' ({exc})") from None
+    if not isinstance(params, dict):
+        raise ValueError(f"--params must be a JSON object of trajectory parameters, got {args.params!r}")
     config = args.config or None
     out = collect(args.env, args.out, trajectory=args.trajectory, trials=args.trials, duration=args.duration,
                   seed=args.seed, workers=args.workers, config=config, trajectory_params=params, surface=args.surface,
-                  scene=args.scene)
+                  scene=args.scene, overwrite=args.overwrite)
     print(f"wrote {out}")
     return 0
 
@@ -77,7 +90,9 @@ def _train(args: argparse.Namespace) -> int:
     from ipe_gym.learning.ensemble import TrainSettings
     from ipe_gym.learning.sweep import expand_windows, train_sweep
 
-    windows = [int(w) for w in args.windows.split(",")] if args.windows else []
+    windows = _numbers(args.windows, int, "--windows") if args.windows else []
+    if any(w < 1 for w in windows):
+        raise ValueError(f"--windows must be whole numbers >= 1, got {args.windows!r}")
     configs = expand_windows([c.strip() for c in args.configs.split(",") if c.strip()], windows)
     settings = TrainSettings(epochs=args.epochs)
     out = train_sweep(args.data, configs, args.out, networks=args.networks, obstacle=args.obstacle,
@@ -98,21 +113,28 @@ def _benchmark(args: argparse.Namespace) -> int:
     from ipe_gym.avoidance.benchmark import benchmark
     from ipe_gym.envs import TASK_IDS
 
+    import warnings
+
     tasks = list(TASK_IDS) if args.task == "all" else [t.strip() for t in args.task.split(",") if t.strip()]
     policies = [p.strip() for p in args.policies.split(",") if p.strip()]
-    for task in tasks:
-        benchmark(task, policies, args.episodes, args.out, seed=args.seed, workers=args.workers,
-                  models=args.models or None, agents=args.agents or None, video=args.video, config=args.config or None)
-        print(f"wrote {Path(args.out) / task}")
+    with warnings.catch_warnings():
+        # a policy's warning (an agent flown on another task, pf-power without a wall model) as one line
+        warnings.showwarning = lambda message, *_, **__: print(f"ipe-gym: warning: {message}", file=sys.stderr)
+        for task in tasks:
+            benchmark(task, policies, args.episodes, args.out, seed=args.seed, workers=args.workers,
+                      models=args.models or None, agents=args.agents or None, video=args.video,
+                      config=args.config or None)
+            print(f"wrote {Path(args.out) / task}")
     return 0
 
 
 def _models(args: argparse.Namespace) -> int:
     from ipe_gym.avoidance.models import train_models
 
-    runs = train_models(args.out, obstacles=[o.strip() for o in args.obstacles.split(",")], trials=args.trials,
-                        duration=args.duration, networks=args.networks, epochs=args.epochs, seed=args.seed,
-                        workers=args.workers)
+    with output_lock(args.out):  # the whole folder: a second run is refused before it flies anything
+        runs = train_models(args.out, obstacles=[o.strip() for o in args.obstacles.split(",")], trials=args.trials,
+                            duration=args.duration, networks=args.networks, epochs=args.epochs, seed=args.seed,
+                            workers=args.workers)
     for obstacle, run in runs.items():
         print(f"{obstacle}: {run}")
     return 0
@@ -126,13 +148,58 @@ def _reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _numbers(text: str, kind: type, option: str) -> list:
+    try:
+        return [kind(v) for v in text.split(",")]
+    except ValueError:
+        raise ValueError(f"{option} must be a comma list of {kind.__name__} numbers, got {text!r}") from None
+
+
+def _whole(minimum: int):
+    """An argparse type: a whole number >= ``minimum``."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
+        return value
+    parse.__name__ = "whole number"
+    return parse
+
+
+def _positive(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
+
+
+COUNT, WORKERS, SEED = _whole(1), _whole(1), _whole(0)
+OBSTACLES = ("ground", "ceiling", "wall")
+
+
+class _Parser(argparse.ArgumentParser):
+    """Reports a bad argument as every other user mistake: one ``ipe-gym: error:`` line (after the usage)."""
+
+    def error(self, message: str):
+        self.print_usage(sys.stderr)
+        command = self.prog.removeprefix("ipe-gym").strip()
+        self.exit(2, f"ipe-gym: error: {command + ': ' if command else ''}{message}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="ipe-gym", description="Quadrotors that feel ground, ceiling and wall.")
+    parser = _Parser(prog="ipe-gym", description="Quadrotors that feel ground, ceiling and wall.")
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="the pipeline at a small size: feel the ceiling, train estimators, fly the course")
     demo.add_argument("--out", default="outputs/demo", help="output folder (default: outputs/demo)")
-    demo.add_argument("--duration", type=float, default=60.0, help="simulated seconds of the ceiling flight (default: 60)")
-    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--duration", type=_positive, default=60.0, help="simulated seconds of the ceiling flight (default: 60)")
+    demo.add_argument("--seed", type=SEED, default=0)
     demo.set_defaults(func=_demo)
     cal = sub.add_parser("calibrate", help="print the hover command vs d/R table of the IPE calibration")
     cal.add_argument("--surface", choices=["ground", "ceiling", "wall", "all"], default="all")
@@ -143,8 +210,8 @@ def build_parser() -> argparse.ArgumentParser:
     ren.add_argument("--env", default="IPECourse-v0")
     ren.add_argument("--out", default="outputs/frame.png")
     ren.add_argument("--camera", default="overview")
-    ren.add_argument("--width", type=int, default=800)
-    ren.add_argument("--height", type=int, default=600)
+    ren.add_argument("--width", type=COUNT, default=800)
+    ren.add_argument("--height", type=COUNT, default=600)
     ren.set_defaults(func=_render)
     col = sub.add_parser("collect", help="fly trials and write a labelled Parquet dataset")
     col.add_argument("--env", default="IPECeiling-v0")
@@ -152,20 +219,22 @@ def build_parser() -> argparse.ArgumentParser:
     col.add_argument("--params", default="", help='trajectory parameters as JSON, e.g. \'{"near": 1.2, "far": 6.3}\'')
     col.add_argument("--surface", default=None, help="surface the distances refer to (default: the env's)")
     col.add_argument("--scene", default=None, help="scene name or YAML replacing the env's (e.g. ceiling_multi)")
-    col.add_argument("--trials", type=int, default=20)
-    col.add_argument("--duration", type=float, default=300.0, help="seconds per trial")
-    col.add_argument("--seed", type=int, default=0)
-    col.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    col.add_argument("--trials", type=COUNT, default=20)
+    col.add_argument("--duration", type=_positive, default=300.0, help="seconds per trial")
+    col.add_argument("--seed", type=SEED, default=0)
+    col.add_argument("--workers", type=WORKERS, default=None, help="processes (default: all cores)")
     col.add_argument("--config", default="", help="YAML file of config overrides")
     col.add_argument("--out", required=True)
+    col.add_argument("--overwrite", action="store_true",
+                     help="replace an existing --out (or its unfinished trials) of a different collection")
     col.set_defaults(func=_collect)
     base = sub.add_parser("baseline", help="fit the obstacle-free Gaussian baseline of a vehicle")
     base.add_argument("--env", default="IPECeiling-v0", help="env whose vehicle and config to use")
-    base.add_argument("--trials", type=int, default=4)
-    base.add_argument("--duration", type=float, default=60.0)
-    base.add_argument("--seed", type=int, default=0)
-    base.add_argument("--workers", type=int, default=None)
-    base.add_argument("--lowpass", type=float, default=None, help="zero-phase low-pass cutoff (Hz) before fitting")
+    base.add_argument("--trials", type=COUNT, default=4)
+    base.add_argument("--duration", type=_positive, default=60.0)
+    base.add_argument("--seed", type=SEED, default=0)
+    base.add_argument("--workers", type=WORKERS, default=None)
+    base.add_argument("--lowpass", type=_positive, default=None, help="zero-phase low-pass cutoff (Hz) before fitting")
     base.add_argument("--out", required=True)
     base.set_defaults(func=_baseline)
     plot = sub.add_parser("plot", help="draw pictures of data")
@@ -177,13 +246,13 @@ def build_parser() -> argparse.ArgumentParser:
     tr = sub.add_parser("train", help="train DNN ensembles for input configurations on a dataset")
     tr.add_argument("--data", required=True)
     tr.add_argument("--configs", default="I1,I4,I6", help="comma-separated input configurations")
-    tr.add_argument("--networks", type=int, default=200)
-    tr.add_argument("--epochs", type=int, default=30)
-    tr.add_argument("--obstacle", default=None, help="ground, ceiling or wall (default: the dataset's surface)")
+    tr.add_argument("--networks", type=COUNT, default=200)
+    tr.add_argument("--epochs", type=COUNT, default=30)
+    tr.add_argument("--obstacle", default=None, choices=OBSTACLES, help="ground, ceiling or wall (default: the dataset's surface)")
     tr.add_argument("--baseline", default="", help="baseline JSON (for information and entropy inputs)")
-    tr.add_argument("--window", type=int, default=40, help="pseudo-entropy window w_h")
+    tr.add_argument("--window", type=COUNT, default=40, help="pseudo-entropy window w_h")
     tr.add_argument("--windows", default="", help="sweep the window: e.g. 2,10,20,40,80,160,280 (Fig. 4(c))")
-    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--seed", type=SEED, default=0)
     tr.add_argument("--out", required=True)
     tr.set_defaults(func=_train)
     ev = sub.add_parser("evaluate", help="accuracy table, ASO matrix, box plots and traces of a trained run")
@@ -193,11 +262,11 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--task", default="course", help="ground, ceiling, wall, course, maze, a comma list, or all")
     bench.add_argument("--policies", default="none,pf-oracle",
                        help="comma list of none, pf-oracle, pf-dnn, pf-power, ppo, sac (or ppo=PATH)")
-    bench.add_argument("--episodes", type=int, default=100)
+    bench.add_argument("--episodes", type=COUNT, default=100)
     bench.add_argument("--models", default="", help="estimators: a folder with ground/, ceiling/, wall/ runs ('ipe-gym models')")
     bench.add_argument("--agents", default="", help="folder of trained agents <algo>_<task>/ (examples/train_ppo.py)")
-    bench.add_argument("--seed", type=int, default=0, help="episode k is reset with seed + k")
-    bench.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    bench.add_argument("--seed", type=SEED, default=0, help="episode k is reset with seed + k")
+    bench.add_argument("--workers", type=WORKERS, default=None, help="processes (default: all cores)")
     bench.add_argument("--video", action="store_true", help="also write episode.gif of the first policy's episode 0")
     bench.add_argument("--config", default="", help="YAML overriding assets/avoidance.yaml (r_o, s_o, beta_o, senses, ...)")
     bench.add_argument("--out", default="outputs/benchmark")
@@ -205,30 +274,41 @@ def build_parser() -> argparse.ArgumentParser:
     mod = sub.add_parser("models", help="fly training data and train one estimator run per obstacle for pf-dnn")
     mod.add_argument("--out", required=True)
     mod.add_argument("--obstacles", default="ground,ceiling,wall")
-    mod.add_argument("--trials", type=int, default=20)
-    mod.add_argument("--duration", type=float, default=300.0, help="seconds per training flight")
-    mod.add_argument("--networks", type=int, default=200)
-    mod.add_argument("--epochs", type=int, default=30)
-    mod.add_argument("--seed", type=int, default=0)
-    mod.add_argument("--workers", type=int, default=None)
+    mod.add_argument("--trials", type=COUNT, default=20)
+    mod.add_argument("--duration", type=_positive, default=300.0, help="seconds per training flight")
+    mod.add_argument("--networks", type=COUNT, default=200)
+    mod.add_argument("--epochs", type=COUNT, default=30)
+    mod.add_argument("--seed", type=SEED, default=0)
+    mod.add_argument("--workers", type=WORKERS, default=None)
     mod.set_defaults(func=_models)
     rep = sub.add_parser("reproduce", help="reproduce a study of the paper in simulation, with a report")
     rep.add_argument("study", choices=["sim-study", "ground", "ceiling", "wall"])
     rep.add_argument("--quick", action="store_true", help="a small size that runs in minutes")
     rep.add_argument("--out", default="outputs/reproduce")
-    rep.add_argument("--seed", type=int, default=0)
-    rep.add_argument("--workers", type=int, default=None)
+    rep.add_argument("--seed", type=SEED, default=0)
+    rep.add_argument("--workers", type=WORKERS, default=None)
     rep.set_defaults(func=_reproduce)
     return parser
 
 
+# a user's mistake (a bad argument, a missing or damaged file, a busy output) is one line, no traceback
+USER_ERRORS = (ValueError, FileNotFoundError, NotADirectoryError, IsADirectoryError, PermissionError, OutputBusy,
+               CorruptFile)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    try:
-        return args.func(args)
-    except (ValueError, FileNotFoundError) as exc:
-        print(f"ipe-gym: error: {exc}", file=sys.stderr)
-        return 2
+    # the handlers stay until the message is out: a second signal then cannot raise a traceback
+    with termination_as_exception():
+        try:
+            return args.func(args)
+        except (KeyboardInterrupt, Terminated) as exc:
+            code, message = interruption_message(exc)
+            print(message, file=sys.stderr)
+            return code
+        except USER_ERRORS as exc:
+            print(f"ipe-gym: error: {exc}", file=sys.stderr)
+            return 2
 
 
 if __name__ == "__main__":

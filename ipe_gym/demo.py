@@ -64,13 +64,14 @@ def fly_ceiling_sinusoid(duration: float = 60.0, period: float = 20.0, seed: int
     return SinusoidFlight(data[:, 0], data[:, 1], data[:, 2], data[:, 3])
 
 
-def plot_flight(flight: SinusoidFlight, path: Path) -> None:
+def flight_figure(flight: SinusoidFlight):
+    """The demo's two panels: mean command against d_c/R, and d_c/R against time."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
     points = left.scatter(flight.distance_ratio, flight.mean_command, c=flight.time, s=6, cmap="viridis")
     # the mean command per distance bin shows the trend through the wake noise
     bins = np.linspace(flight.distance_ratio.min(), flight.distance_ratio.max(), 16)
@@ -80,13 +81,21 @@ def plot_flight(flight: SinusoidFlight, path: Path) -> None:
     left.plot(centres, means, "k-", lw=2, label="bin mean")
     left.set_xlabel("ceiling distance $d_c/R$")
     left.set_ylabel("mean motor command $\\bar{u}$")
-    left.set_title("In-ceiling effect: less command near the ceiling")
+    left.set_title("IPECeiling-v0: less command near the ceiling")
     left.legend()
     fig.colorbar(points, ax=left, label="time (s)")
     right.plot(flight.time, flight.distance_ratio, lw=1)
     right.set_xlabel("time (s)")
-    right.set_ylabel("$d_c/R$")
-    right.set_title("Sinusoidal flight toward and away from the ceiling")
+    right.set_ylabel("ceiling distance $d_c/R$")
+    # two lines: one line of this length ran past the figure's right edge
+    right.set_title("Sinusoidal flight toward and\naway from the ceiling")
+    return fig
+
+
+def plot_flight(flight: SinusoidFlight, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig = flight_figure(flight)
     fig.savefig(path, dpi=120)
     plt.close(fig)
 

@@ -18,12 +18,15 @@ for, ``episode.gif`` (an ``rgb_array`` video of one episode). Every file is writ
 
 from __future__ import annotations
 
+import concurrent.futures
 import csv
+import hashlib
 import io
 import json
 import math
-import multiprocessing
 import os
+import shutil
+import zipfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -38,6 +41,7 @@ from ipe_gym.atomic import write_bytes
 from ipe_gym.avoidance.policies import make_policy
 from ipe_gym.config import build_config
 from ipe_gym.envs import ENV_IDS, TASK_IDS
+from ipe_gym.runs import file_sha256, output_lock, read_json, worker_pool
 
 PLOTTED_EPISODES = 5
 
@@ -219,35 +223,121 @@ def benchmark(task: str, policies: Sequence[str], episodes: int, out: str | Path
         names = {spec: spec for spec in policies}
     jobs = [(task, spec, seed, k, models, agents, True, config) for spec in policies for k in range(episodes)]
     jobs += [(task, spec, seed, 0, models, agents, False, config) for spec in policies]  # without obstacles
-    workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
-    bar = tqdm(total=len(jobs), desc=f"benchmark {task}", unit="episode", disable=not progress)
-    results: list[EpisodeResult] = []
-    if workers == 1:
-        _init_worker()
-        for job in jobs:
-            results.append(_worker(job))
-            bar.update()
-    else:
-        method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-        with multiprocessing.get_context(method).Pool(workers, initializer=_init_worker) as pool:
-            for result in pool.imap(_worker, jobs):
-                results.append(result)
-                bar.update()
-    bar.close()
-    for job, result in zip(jobs, results):
-        result.policy = names[job[1]]
-    with_obstacles = results[: len(policies) * episodes]
-    free = results[len(policies) * episodes:]
-    summaries = {names[spec]: summarize([r for r in with_obstacles if r.policy == names[spec]]) for spec in policies}
     folder = Path(out) / task
-    folder.mkdir(parents=True, exist_ok=True)
-    _write_files(folder, task, with_obstacles, summaries, seed)
-    plot_trajectories(folder / "trajectories.png", task, with_obstacles, free)
-    if video:
-        _, frames = run_episode(task, policies[0], seed, 0, models, agents, render=True, config=config)
-        write_gif(folder / "episode.gif", frames, fps=10)  # twice real time
+    with output_lock(folder):
+        results = _run_jobs(folder, jobs, _identity(task, seed, policies, models, agents, config), workers, progress)
+        for job, result in zip(jobs, results):
+            result.policy = names[job[1]]
+        with_obstacles = results[: len(policies) * episodes]
+        free = results[len(policies) * episodes:]
+        summaries = {names[spec]: summarize([r for r in with_obstacles if r.policy == names[spec]]) for spec in policies}
+        _write_files(folder, task, with_obstacles, summaries, seed)
+        plot_trajectories(folder / "trajectories.png", task, with_obstacles, free)
+        if video:
+            _, frames = run_episode(task, policies[0], seed, 0, models, agents, render=True, config=config)
+            write_gif(folder / "episode.gif", frames, fps=10)  # twice real time
+        shutil.rmtree(_parts_folder(folder), ignore_errors=True)  # the files above now hold every episode
     print(format_table(task, summaries))
     return summaries
+
+
+# ---- finished episodes survive an interruption ---------------------------------------------------
+
+def _parts_folder(folder: Path) -> Path:
+    return folder / "episodes.parts"
+
+
+def _folder_sha256(path: str | Path | None) -> str | None:
+    """One hash of every file under a models or agents folder (or of one file): what the policies load."""
+    if path is None:
+        return None
+    path = Path(path)
+    if path.is_file():
+        return file_sha256(path)
+    digest = hashlib.sha256()
+    for file in sorted(p for p in path.rglob("*") if p.is_file() and not p.name.startswith(".")):
+        digest.update(f"{file.relative_to(path)}\0{file_sha256(file)}\n".encode())
+    return digest.hexdigest()
+
+
+def _identity(task: str, seed: int, policies: Sequence[str], models, agents, config) -> dict[str, Any]:
+    """What an episode's result depends on besides its policy and index: a resume reuses stored
+    episodes only if all of it is unchanged (an agent named by ``ppo=PATH`` included)."""
+    from ipe_gym.avoidance.potential_field import load_avoidance_config
+
+    named = {spec: _folder_sha256(spec.partition("=")[2]) for spec in policies if "=" in spec}
+    return json.loads(json.dumps({"task": task, "seed": seed, "models_sha256": _folder_sha256(models),
+                                  "agents_sha256": _folder_sha256(agents), "named_agents_sha256": named,
+                                  "config": load_avoidance_config(config), "package_version": ipe_gym.__version__},
+                                 default=str))
+
+
+def _episode_path(parts: Path, job: tuple) -> Path:
+    _, spec, _, episode, _, _, obstacles, _ = job
+    tag = hashlib.sha256(spec.encode()).hexdigest()[:12]  # a spec may hold a path: not a file name
+    return parts / f"{tag}_{'obstacles' if obstacles else 'free'}_{episode:05d}.npz"
+
+
+EPISODE_SCALARS = ("task", "policy", "episode", "seed", "success", "collision", "min_clearance", "time_to_goal",
+                   "path_length", "steps")
+
+
+def _save_episode(path: Path, result: EpisodeResult) -> None:
+    buffer = io.BytesIO()
+    np.savez(buffer, trajectory=result.trajectory, obstacle_offsets=result.obstacle_offsets,
+             **{k: np.asarray(getattr(result, k)) for k in EPISODE_SCALARS})
+    write_bytes(path, buffer.getvalue())
+
+
+def _load_episode(path: Path) -> EpisodeResult | None:
+    try:
+        with np.load(path, allow_pickle=False) as saved:
+            values = {k: saved[k].item() for k in EPISODE_SCALARS}
+            return EpisodeResult(**values, trajectory=saved["trajectory"], obstacle_offsets=saved["obstacle_offsets"])
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+        return None  # damaged: fly that episode again
+
+
+def _run_jobs(folder: Path, jobs: list[tuple], identity: dict[str, Any], workers: int | None,
+              progress: bool) -> list[EpisodeResult]:
+    """Every job's result, in job order. Each episode is stored in ``episodes.parts/`` as it
+    finishes, so an interrupted benchmark resumes without flying finished episodes again."""
+    parts = _parts_folder(folder)
+    manifest = parts / "manifest.json"
+    if parts.exists():
+        stored = read_json(manifest, "benchmark manifest") if manifest.is_file() else None
+        if stored != identity:  # stored episodes of other models, agents or settings are not this run's
+            shutil.rmtree(parts)
+    if not parts.exists():
+        parts.mkdir(parents=True)
+        write_bytes(manifest, json.dumps(identity, indent=1).encode())
+    results: dict[int, EpisodeResult] = {}
+    for index, job in enumerate(jobs):
+        stored = _load_episode(_episode_path(parts, job)) if _episode_path(parts, job).is_file() else None
+        if stored is not None:
+            results[index] = stored
+    pending = [index for index in range(len(jobs)) if index not in results]
+    bar = tqdm(total=len(jobs), initial=len(results), desc=f"benchmark {jobs[0][0]}", unit="episode", disable=not progress)
+
+    def save(index: int, result: EpisodeResult) -> None:
+        _save_episode(_episode_path(parts, jobs[index]), result)
+        results[index] = result
+        bar.update()
+
+    workers = max(1, min(workers or os.cpu_count() or 1, len(pending) or 1))
+    try:
+        if workers == 1:
+            _init_worker()
+            for index in pending:
+                save(index, _worker(jobs[index]))
+        else:
+            with worker_pool(workers, initializer=_init_worker) as pool:
+                futures = {pool.submit(_worker, jobs[index]): index for index in pending}
+                for future in concurrent.futures.as_completed(futures):
+                    save(futures[future], future.result())
+    finally:
+        bar.close()
+    return [results[index] for index in range(len(jobs))]
 
 
 def _write_files(folder: Path, task: str, results: Sequence[EpisodeResult], summaries: dict, seed: int) -> None:

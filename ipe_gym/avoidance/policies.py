@@ -10,7 +10,9 @@ Every policy has ``name``, ``needs_oracle`` (the env must be made with ``oracle=
 - ``pf-power``: the potential field on the power model (ground and ceiling only: on a wall-only
   task it senses nothing and flies the attraction alone, with a warning).
 - ``ppo`` / ``sac``: a trained stable-baselines3 agent; ``ppo=PATH`` names its folder, plain ``ppo``
-  looks in ``<agents>/ppo_<task>``.
+  looks in ``<agents>/ppo_<task>``. Only its ``agent.json`` and ``agent.pt`` are read, so loading
+  runs no code from the files (:class:`ipe_gym.avoidance.rl.AgentPolicy`); an agent trained on
+  another task's env is flown with a warning.
 
 Trained estimators come as a models folder with one training run per obstacle, ``<models>/ground``,
 ``<models>/ceiling``, ``<models>/wall`` (each an ``ipe-gym train`` output, or an ``ipe-gym
@@ -108,10 +110,10 @@ def make_policy(spec: str, task: str, env_info: Mapping[str, float], models: str
         from ipe_gym.avoidance.rl import AgentPolicy
 
         if path:  # named by its folder, so several agents of one algorithm tell apart in a table
-            return AgentPolicy(path, name=f"{name}:{Path(path).name}")
+            return AgentPolicy(path, name=f"{name}:{Path(path).name}", task=task)
         if agents is None:
             raise ValueError(f"policy {name!r} needs a trained agent: pass agents=DIR or {name}=PATH")
-        return AgentPolicy(Path(agents) / f"{name}_{task}", name=name)
+        return AgentPolicy(Path(agents) / f"{name}_{task}", name=name, task=task)
     cfg = load_avoidance_config(config)
     if task not in cfg["senses"]:
         raise ValueError(f"unknown task {task!r}; known: {', '.join(cfg['senses'])}")
@@ -136,7 +138,9 @@ def make_policy(spec: str, task: str, env_info: Mapping[str, float], models: str
 
     estimators = []
     for obstacle, run in model_runs(models, senses).items():
-        settings = json.loads((run / "run.json").read_text())
+        from ipe_gym.runs import read_json
+
+        settings = read_json(run / "run.json", "run settings")  # a corrupt file is named
         checkpoint = run / f"{best_configuration(run)}.pt"
         # one estimator per run: each run has its own baseline flights and filter setting
         estimators.append(DistanceEstimator({obstacle: checkpoint}, baseline=_baseline_of(run, settings.get("baseline")),

@@ -21,7 +21,6 @@ never answer "no wall", and this gate keeps their far-field answers from pushing
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Mapping
 
@@ -148,7 +147,9 @@ class PowerModelSource:
         """Power models of training runs (``<run>/power_model.json``), obstacle -> run folder."""
         models = {}
         for obstacle, run in runs.items():
-            summary = json.loads((Path(run) / "power_model.json").read_text())
+            from ipe_gym.runs import read_json
+
+            summary = read_json(Path(run) / "power_model.json", "power model")  # a corrupt file is named
             if summary.get("fitted"):
                 models[obstacle] = PowerModel.from_summary(summary)
         if not models:

@@ -7,6 +7,13 @@ so the file does not depend on the worker count. Every finished trial is written
 to ``<out>.parts/``, and a resumed run never recomputes it. The final file is assembled in trial order
 and renamed into place, so an interrupted run never leaves a partial ``<out>``.
 
+What an interruption loses: the trials in flight. The vehicles of one vector env fly in lockstep
+and finish at the same step, so a worker's job of up to ``MAX_VEHICLES_PER_ENV`` trials finishes, and
+is written, at once; a kill loses at most ``workers * MAX_VEHICLES_PER_ENV`` trials (fewer when
+there are fewer trials per worker). One trial per env would lose at most ``workers``, but flies a
+trial about 1.7x slower (measured on IPECeiling-v0: 0.14 s per 20 s trial alone, 0.074 s in a vector
+env of 8): a trial is cheap, the batch is the speed.
+
 Columns, one row per control step (20 Hz): ``trial``, ``step``, ``time`` (s); the observation
 channels of :data:`ipe_gym.features.channels.ALL_CHANNELS`; the true ``d_ground``, ``d_ceiling``,
 ``d_wall`` (m, capped at d_max); ``x, y, z`` (m), ``vx, vy, vz`` (m/s), ``roll, pitch, yaw`` (rad);
@@ -21,7 +28,6 @@ import concurrent.futures
 import hashlib
 import json
 import math
-import multiprocessing
 import os
 import shutil
 from dataclasses import dataclass
@@ -33,8 +39,9 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
-from ipe_gym.atomic import atomic_path
+from ipe_gym.atomic import atomic_path, write_bytes
 from ipe_gym.features.channels import CHANNELS
+from ipe_gym.runs import CorruptFile, describe_differences, output_lock, read_json, worker_pool
 
 METADATA_KEY = b"ipe_gym"
 SURFACE_OF_SCENE = {"ground": "ground", "ceiling": "ceiling", "ceiling_sim": "ceiling", "wall": "wall"}
@@ -138,13 +145,17 @@ def _fingerprint(job_spec: Mapping[str, Any]) -> str:
 def collect(env_id: str, out: str | Path, trajectory: str = "sinusoid", trials: int = 20, duration: float = 300.0,
             seed: int = 0, workers: int | None = None, config: Mapping[str, Any] | None = None,
             trajectory_params: Mapping[str, Any] | None = None, surface: str | None = None,
-            scene: str | None = None, progress: bool = True) -> Path:
+            scene: str | None = None, progress: bool = True, overwrite: bool = False) -> Path:
     """Fly ``trials`` trials of ``trajectory`` in ``env_id`` and write them to ``out`` (Parquet).
 
     ``scene`` replaces the env's scene (a shipped name such as ``"ceiling_multi"`` or a YAML path).
     ``surface`` (ground, ceiling, wall) is the one the trajectory's distances refer to; by default
     the env's own. ``config`` overrides the env's config, ``trajectory_params`` the trajectory's
     parameters. ``workers`` defaults to every core.
+
+    An existing ``out`` of the same collection is kept as it is; one of another collection is
+    refused (naming the settings that differ) unless ``overwrite``. A second run writing the same
+    ``out`` at once is refused (:class:`ipe_gym.runs.OutputBusy`).
     """
     import gymnasium as gym
 
@@ -164,60 +175,101 @@ def collect(env_id: str, out: str | Path, trajectory: str = "sinusoid", trials: 
         raise ValueError(f"{env_id} has several surfaces: say which one the trajectory follows (surface=...)")
     workers = workers or os.cpu_count() or 1
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    if Path(str(scene)).suffix in (".yaml", ".yml") and Path(str(scene)).is_file():
+        scene = str(Path(scene).resolve())  # one scene file, however its path is spelled
     full_config = build_config(scene, config)
     spec = {"env_id": env_id, "scene": str(scene), "config": full_config, "trajectory": trajectory,
             "trajectory_params": dict(trajectory_params or {}), "surface": surface, "duration": float(duration),
             "seed": int(seed), "trials": trials, "package_version": ipe_gym.__version__}
+    spec = json.loads(json.dumps(spec, default=str))  # as stored, so a comparison compares like with like
     from ipe_gym.data.trajectories import make_trajectory
 
     make_trajectory(trajectory, **spec["trajectory_params"])  # fail early on a bad name or parameter
-    parts = out.with_name(out.name + ".parts")
+    with output_lock(out):
+        if out.exists() and _finished_matches(out, spec, overwrite):
+            return out  # this very collection is done: nothing to fly
+        _fly_pending(out, spec, config, workers, overwrite, progress)
+        env = gym.make(env_id, scene=scene, config=config).unwrapped
+        parts = _parts_folder(out)
+        seeds = trial_seeds(seed, trials)
+        metadata = {**spec, "trial_seeds": seeds, "vehicle": full_config["vehicle"], "rotor_radius": env.rotor_radius,
+                    "d_max": env.d_max, "control_frequency": env.control_frequency}
+        env.close()
+        table = pa.concat_tables([pq.read_table(_part_path(parts, t)) for t in range(trials)])
+        table = table.replace_schema_metadata({METADATA_KEY: json.dumps(metadata, default=str).encode()})
+        _write_atomic(table, out)
+        shutil.rmtree(parts)
+    return out
+
+
+def _parts_folder(out: Path) -> Path:
+    return out.with_name(out.name + ".parts")
+
+
+def _part_path(parts: Path, trial: int) -> Path:
+    return parts / f"trial_{trial:05d}.parquet"
+
+
+def _finished_matches(out: Path, spec: Mapping[str, Any], overwrite: bool) -> bool:
+    """True if ``out`` is a finished dataset of ``spec``; raise if it is another one, unless ``overwrite``."""
+    try:
+        stored = read_dataset(out).metadata
+    except (ValueError, OSError, pa.ArrowException) as exc:
+        if overwrite:
+            return False
+        raise ValueError(f"{out} exists and is not an ipe-gym dataset ({exc}); pass --overwrite to replace it") from None
+    stored = {key: stored.get(key, "(not set)") for key in spec}
+    if stored == dict(spec):
+        return True
+    if overwrite:
+        return False
+    raise ValueError(f"{out} holds a finished dataset of a different collection ({describe_differences(stored, spec)}); "
+                     "pass --overwrite to replace it, or use another --out")
+
+
+def _fly_pending(out: Path, spec: Mapping[str, Any], config, workers: int, overwrite: bool, progress: bool) -> None:
+    """Fly the trials that have no part file yet, writing each job's trials as it finishes."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    parts = _parts_folder(out)
     manifest = parts / "manifest.json"
     fingerprint = _fingerprint(spec)
     if parts.exists():
-        if not manifest.is_file() or json.loads(manifest.read_text()).get("fingerprint") != fingerprint:
-            raise ValueError(f"{parts} holds trials of a different collection; delete it or repeat that collection's arguments")
-    else:
+        stored = read_json(manifest, "collection manifest") if manifest.is_file() else {}
+        if not isinstance(stored, dict):
+            raise CorruptFile(f"collection manifest {manifest} is corrupt (not a JSON object); delete {parts} to start again")
+        if stored.get("fingerprint") != fingerprint:
+            if not overwrite:
+                theirs = stored.get("spec") or {}
+                raise ValueError(f"{parts} holds trials of a different collection ({describe_differences(theirs, spec)}); "
+                                 "delete it, repeat that collection's arguments, or pass --overwrite")
+            shutil.rmtree(parts)
+    if not parts.exists():
         parts.mkdir()
-        manifest.write_text(json.dumps({"fingerprint": fingerprint}))
-    seeds = trial_seeds(seed, trials)
-    part_path = lambda t: parts / f"trial_{t:05d}.parquet"  # noqa: E731
-    pending = [t for t in range(trials) if not part_path(t).is_file()]
+        write_bytes(manifest, json.dumps({"fingerprint": fingerprint, "spec": spec}, indent=1).encode())
+    trials = spec["trials"]
+    seeds = trial_seeds(spec["seed"], trials)
+    pending = [t for t in range(trials) if not _part_path(parts, t).is_file()]
     chunk = max(1, min(MAX_VEHICLES_PER_ENV, math.ceil(len(pending) / workers))) if pending else 1
     jobs = [{**spec, "config": config or {}, "trials": pending[i : i + chunk],
              "seeds": [seeds[t] for t in pending[i : i + chunk]]} for i in range(0, len(pending), chunk)]
-    bar = tqdm(total=trials, initial=trials - len(pending), desc=f"collecting {env_id}", unit="trial", disable=not progress)
+    bar = tqdm(total=trials, initial=trials - len(pending), desc=f"collecting {spec['env_id']}", unit="trial",
+               disable=not progress)
+
+    def save(result: list[tuple[int, pa.Table]]) -> None:
+        for trial, table in result:
+            _write_atomic(table, _part_path(parts, trial))
+        bar.update(len(result))
+
     try:
         if workers == 1 or len(jobs) <= 1:
-            results = map(_fly, jobs)
-            for result in results:
-                for trial, table in result:
-                    _write_atomic(table, part_path(trial))
-                bar.update(len(result))
+            for job in jobs:
+                save(_fly(job))
         else:
-            # fork where there is one: workers then start without re-importing the caller's script
-            # (spawn runs an unguarded script again in every worker)
-            method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-            context = multiprocessing.get_context(method)
-            with concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+            with worker_pool(workers) as pool:
                 for future in concurrent.futures.as_completed([pool.submit(_fly, job) for job in jobs]):
-                    result = future.result()
-                    for trial, table in result:
-                        _write_atomic(table, part_path(trial))
-                    bar.update(len(result))
+                    save(future.result())
     finally:
         bar.close()
-
-    env = gym.make(env_id, scene=scene, config=config).unwrapped
-    metadata = {**spec, "trial_seeds": seeds, "vehicle": full_config["vehicle"], "rotor_radius": env.rotor_radius,
-                "d_max": env.d_max, "control_frequency": env.control_frequency}
-    env.close()
-    table = pa.concat_tables([pq.read_table(part_path(t)) for t in range(trials)])
-    table = table.replace_schema_metadata({METADATA_KEY: json.dumps(metadata, default=str).encode()})
-    _write_atomic(table, out)
-    shutil.rmtree(parts)
-    return out
 
 
 def read_dataset(path: str | Path) -> Dataset:
@@ -225,8 +277,17 @@ def read_dataset(path: str | Path) -> Dataset:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"dataset {path} does not exist")
-    table = pq.read_table(path)
+    try:
+        table = pq.read_table(path)
+    except (pa.ArrowException, OSError) as exc:  # truncated, or no Parquet at all
+        raise ValueError(f"{path} is not an ipe-gym dataset: it cannot be read as Parquet ({exc})") from None
     raw = (table.schema.metadata or {}).get(METADATA_KEY)
     if raw is None:
         raise ValueError(f"{path} is not an ipe-gym dataset (no '{METADATA_KEY.decode()}' metadata)")
-    return Dataset({name: table.column(name).to_numpy() for name in table.column_names}, json.loads(raw))
+    try:
+        metadata = json.loads(raw)
+    except ValueError as exc:
+        raise ValueError(f"{path} is not an ipe-gym dataset: its metadata are corrupt ({exc})") from None
+    if not isinstance(metadata, dict):
+        raise ValueError(f"{path} is not an ipe-gym dataset: its metadata are not a JSON object")
+    return Dataset({name: table.column(name).to_numpy() for name in table.column_names}, metadata)

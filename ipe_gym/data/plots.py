@@ -53,3 +53,34 @@ def plot_dataset(path: str | Path, out: str | Path, bins: int = 20) -> Path:
     fig.savefig(out, dpi=120)
     plt.close(fig)
     return out
+
+
+def traces_figure(saved: dict, configuration: str, obstacle: str | None, power_trace: dict | None = None,
+                  control_hz: float = 20.0, max_trials: int = 3):
+    """True against estimated distance over the first test trials of a run, one panel each (Fig. 5).
+
+    ``saved`` holds the run's per-sample ``trial``, ``truth`` and ``median_prediction`` of
+    ``configuration`` (its ``.npz``); ``power_trace`` the power model's ``trial`` and ``estimate``.
+    Every label names the ``obstacle`` whose distance it is, so a traces.png read alone says what it shows."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    what = f"{obstacle} distance" if obstacle else "distance"
+    trials = np.unique(saved["trial"])[:max_trials]
+    fig, axes = plt.subplots(len(trials), 1, figsize=(9, 0.6 + 2.4 * len(trials)), constrained_layout=True, squeeze=False)
+    fig.suptitle(f"{what[0].upper()}{what[1:]}: true and estimated on the test trials ({configuration})")
+    for ax, trial in zip(axes[:, 0], trials):
+        rows = saved["trial"] == trial
+        t = np.arange(rows.sum()) / control_hz
+        ax.plot(t, saved["truth"][rows], "k", lw=1.5, label=f"true {what}")
+        ax.plot(t, saved["median_prediction"][rows], "tab:blue", lw=1, label=f"DNN ({configuration}, median of members)")
+        if power_trace is not None:
+            ax.plot(t, power_trace["estimate"][power_trace["trial"] == trial], "tab:red", lw=1, alpha=0.8,
+                    label="power model")
+        ax.set_ylabel(f"{what} (m)")
+        ax.set_title(f"test trial {int(trial)}")
+    axes[0, 0].legend(loc="upper right")
+    axes[-1, 0].set_xlabel("time (s)")
+    return fig

@@ -11,6 +11,7 @@ from gymnasium import spaces
 from ipe_gym.config import positive
 from ipe_gym.envs.goal_task import REWARD_TERMS, GoalTask
 from ipe_gym.physics.effects import nearest_wall_direction
+from ipe_gym.scene import check_clear_of_obstacles
 from ipe_gym.sim import FlightSimulator
 
 ACTION_MODES = ("velocity", "position", "motors")
@@ -210,4 +211,11 @@ def draw_reset(config: Mapping[str, Any], sim: FlightSimulator, options: Mapping
         position = np.clip(position + rng.uniform(-jitter, jitter), arena_low, arena_high)
     obstacle_jitter = sim.scene.obstacle_jitter
     offsets = rng.uniform(-obstacle_jitter, obstacle_jitter) if np.any(obstacle_jitter > 0) else None
+    if "position" in options:
+        what = "reset option 'position'"
+    elif np.any(jitter > 0):
+        what = "the start drawn from 'scene.start.position' and 'scene.start.jitter',"
+    else:
+        what = "config key 'scene.start.position'"
+    check_clear_of_obstacles(sim.scene.model, sim.scene.body_id, position, yaw, offsets, what)
     return position, yaw, offsets

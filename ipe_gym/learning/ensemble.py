@@ -18,6 +18,7 @@ the paper gives no stopping rule, and a fixed budget keeps 200 members comparabl
 from __future__ import annotations
 
 import math
+import pickle
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -162,15 +163,20 @@ class Ensemble:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"checkpoint {path} does not exist")
-        saved = torch.load(path, weights_only=True)
-        settings = dict(saved["settings"])
-        settings["hidden"] = tuple(settings["hidden"])
-        ensemble = cls(saved["n_inputs"], saved["seeds"], TrainSettings(**settings))
-        with torch.no_grad():
-            for mine, theirs in zip(ensemble.parameters(), [*saved["weights"], *saved["biases"]]):
-                mine.copy_(theirs)
-        for key in ("x_mean", "x_std", "y_mean", "y_std"):
-            setattr(ensemble, key, saved[key])
+        try:
+            saved = torch.load(path, weights_only=True)
+            settings = dict(saved["settings"])
+            settings["hidden"] = tuple(settings["hidden"])
+            ensemble = cls(saved["n_inputs"], saved["seeds"], TrainSettings(**settings))
+            with torch.no_grad():
+                for mine, theirs in zip(ensemble.parameters(), [*saved["weights"], *saved["biases"]], strict=True):
+                    mine.copy_(theirs)
+            for key in ("x_mean", "x_std", "y_mean", "y_std"):
+                setattr(ensemble, key, saved[key])
+        # torch reports a truncated zip as RuntimeError, a foreign pickle as UnpicklingError
+        except (RuntimeError, EOFError, OSError, KeyError, TypeError, ValueError, pickle.UnpicklingError) as exc:
+            raise ValueError(f"checkpoint {path} is corrupt or not an ipe-gym ensemble ({exc}); "
+                             "delete it and train again") from None
         return ensemble, saved.get("meta", {})
 
 

@@ -10,7 +10,8 @@ from typing import Sequence
 import numpy as np
 
 from ipe_gym.learning.accuracy import summarize
-from ipe_gym.learning.sweep import read_scores
+from ipe_gym.learning.sweep import load_npz, read_scores
+from ipe_gym.runs import read_json
 from ipe_gym.stats import aso_matrix
 
 TAU = 0.2  # the paper's threshold on eps_min
@@ -30,7 +31,7 @@ def evaluate_run(run: str | Path, num_bootstrap: int = 1000, seed: int = 0, comp
     scores = read_scores(run)
     names = list(scores)
     summary = {name: summarize(values) for name, values in scores.items()}
-    power = json.loads((run / "power_model.json").read_text()) if (run / "power_model.json").exists() else {}
+    power = read_json(run / "power_model.json", "power model") if (run / "power_model.json").exists() else {}
     print(f"{'config':<12} {'networks':>8} {'median %':>9} {'IQR %':>7} {'min %':>7} {'max %':>7}")
     for name in names:
         s = summary[name]
@@ -76,21 +77,12 @@ def evaluate_run(run: str | Path, num_bootstrap: int = 1000, seed: int = 0, comp
         plt.close(fig)
 
     best = max(names, key=lambda n: summary[n]["median"])
-    saved = np.load(run / f"{best}.npz")
-    trials = np.unique(saved["trial"])[:3]
-    power_trace = np.load(run / "power_model.npz") if (run / "power_model.npz").exists() else None
-    fig, axes = plt.subplots(len(trials), 1, figsize=(9, 2.4 * len(trials)), constrained_layout=True, squeeze=False)
-    for ax, trial in zip(axes[:, 0], trials):
-        rows = saved["trial"] == trial
-        t = np.arange(rows.sum()) / 20.0
-        ax.plot(t, saved["truth"][rows], "k", lw=1.5, label="true")
-        ax.plot(t, saved["median_prediction"][rows], "tab:blue", lw=1, label=f"DNN ({best}, median of members)")
-        if power_trace is not None:
-            ax.plot(t, power_trace["estimate"][power_trace["trial"] == trial], "tab:red", lw=1, alpha=0.8, label="power model")
-        ax.set_ylabel("distance (m)")
-        ax.set_title(f"test trial {int(trial)}")
-    axes[0, 0].legend(loc="upper right")
-    axes[-1, 0].set_xlabel("time (s)")
+    saved = load_npz(run / f"{best}.npz")
+    power_trace = load_npz(run / "power_model.npz") if (run / "power_model.npz").exists() else None
+    from ipe_gym.data.plots import traces_figure  # here: ipe_gym.data pulls in the simulator
+
+    settings = read_json(run / "run.json", "run settings") if (run / "run.json").exists() else {}
+    fig = traces_figure(saved, best, settings.get("obstacle"), power_trace)
     fig.savefig(run / "traces.png", dpi=120)
     plt.close(fig)
     report = {"summary": summary, "power_model": power, "configs": names, "compared": compared,

@@ -4,7 +4,9 @@ A run folder holds, per configuration, the trained ensemble (``<config>.pt``), i
 (``<config>.npz``) and its per-network accuracies, collected in ``accuracy.csv`` (config, network,
 seed, accuracy, data hash), plus the power-model baseline (``power_model.json``) and the run's
 settings (``run.json``). A configuration whose files exist is not trained again, so an interrupted
-sweep resumes where it stopped. Every file is written atomically.
+sweep resumes where it stopped. Every file is written atomically. A run is its settings plus the
+hashes of its dataset and baseline: a resume naming them by other paths is the same run, and one
+with other settings is refused with the settings that differ. A damaged file is named, not a traceback.
 
 A configuration named ``NAME@W`` is the registry's NAME with pseudo-entropy window W: the window
 sweep of the paper's Fig. 4(c) is ``sim_a_H@2, sim_a_H@10, ..., sim_a_H@280``.
@@ -13,9 +15,10 @@ sweep of the paper's Fig. 4(c) is ``sim_a_H@2, sim_a_H@10, ..., sim_a_H@280``.
 from __future__ import annotations
 
 import csv
-import hashlib
 import io
 import json
+import math
+import zipfile
 import zlib
 from dataclasses import asdict
 from pathlib import Path
@@ -25,11 +28,13 @@ import numpy as np
 
 from ipe_gym.atomic import write_bytes
 from ipe_gym.data.collection import read_dataset
-from ipe_gym.data.inputs import load_inputs
+from ipe_gym.data.inputs import configuration, load_inputs, load_registry
+from ipe_gym.features.channels import CHANNELS
 from ipe_gym.learning.accuracy import accuracy
 from ipe_gym.learning.ensemble import TrainSettings, train_ensemble
 from ipe_gym.learning.power_model import PowerModel
 from ipe_gym.learning.split import split_by_trial
+from ipe_gym.runs import CorruptFile, describe_differences, file_sha256, output_lock, read_json
 
 OBSTACLE_OF_SURFACE = {"ground": "ground", "ceiling": "ceiling", "wall": "wall"}
 
@@ -59,26 +64,82 @@ def train_sweep(data_path: str | Path, configurations: Sequence[str], out: str |
                 obstacle: str | None = None, baseline: str | Path | None = None, window: int = 40,
                 lowpass_hz: float | None = 2.0, seed: int = 0, settings: TrainSettings = TrainSettings(),
                 progress: bool = True) -> Path:
-    """Train ``networks`` networks per configuration on a 70/30 split by trial; resumable."""
+    """Train ``networks`` networks per configuration on a 70/30 split by trial; resumable.
+
+    A run is identified by its settings and the hashes of its data and baseline, not by how their
+    paths are spelled: the same run named by a relative and an absolute path resumes."""
     data_path, out = Path(data_path), Path(out)
+    if isinstance(networks, bool) or not isinstance(networks, int) or networks < 1:
+        raise ValueError(f"networks must be a whole number >= 1, got {networks!r}")
+    if settings.epochs < 1:
+        raise ValueError(f"epochs must be >= 1, got {settings.epochs!r}: with no epoch the networks stay untrained")
+    if not configurations:
+        raise ValueError("name at least one input configuration")
+    if obstacle is not None and obstacle not in OBSTACLE_OF_SURFACE:
+        raise ValueError(f"obstacle must be one of {', '.join(OBSTACLE_OF_SURFACE)}, got {obstacle!r}")
+    registry = load_registry()
+    for name in configurations:  # a mistake in the last name must not wait for the first ones to train
+        base, name_window = parse_configuration(name, window)
+        if configuration(base, registry).needs_baseline() and baseline is None:
+            raise ValueError(f"configuration {name!r} needs a baseline (--baseline; make one with 'ipe-gym baseline')")
+        if name_window < 1:
+            raise ValueError(f"configuration {name!r}: the window must be >= 1")
     data = read_dataset(data_path)
     obstacle = obstacle or OBSTACLE_OF_SURFACE.get(data.metadata.get("surface", ""))
     if obstacle is None:
         raise ValueError("say which obstacle's distance to estimate (obstacle=ground, ceiling or wall)")
-    data_hash = hashlib.sha256(data_path.read_bytes()).hexdigest()
-    run = {"data": str(data_path), "data_sha256": data_hash, "obstacle": obstacle, "networks": networks,
-           "baseline": str(baseline) if baseline else None, "window": window, "lowpass_hz": lowpass_hz,
+    check_dataset(data, data_path, obstacle)
+    data_hash = file_sha256(data_path)
+    run = {"data": str(data_path.resolve()), "data_sha256": data_hash, "obstacle": obstacle, "networks": networks,
+           "baseline": str(Path(baseline).resolve()) if baseline else None,
+           "baseline_sha256": file_sha256(baseline) if baseline else None, "window": window, "lowpass_hz": lowpass_hz,
            "seed": seed, "settings": asdict(settings), "d_max": data.metadata["d_max"],
            "rotor_radius": data.metadata["rotor_radius"]}
     run = json.loads(json.dumps(run))  # as stored (tuples become lists), so a resume compares like with like
-    out.mkdir(parents=True, exist_ok=True)
-    run_file = out / "run.json"
-    if run_file.exists():
-        previous = json.loads(run_file.read_text())
-        if {k: previous.get(k) for k in run} != run:
-            raise ValueError(f"{out} holds a run with other settings or data; use another folder")
-    write_bytes(run_file, json.dumps(run, indent=2).encode())
+    with output_lock(out):
+        out.mkdir(parents=True, exist_ok=True)
+        _check_identity(out / "run.json", run)
+        write_bytes(out / "run.json", json.dumps(run, indent=2).encode())
+        _train(data, configurations, out, run, registry, progress)
+    return out
 
+
+# paths are where the inputs were found; their hashes say what they are
+PATH_KEYS = ("data", "baseline")
+
+
+def _check_identity(run_file: Path, run: dict[str, Any]) -> None:
+    if not run_file.exists():
+        return
+    previous = read_json(run_file, "run settings")
+    if not isinstance(previous, dict):
+        raise CorruptFile(f"run settings {run_file} are corrupt (not a JSON object); delete it to start that run again")
+    mine = {k: v for k, v in run.items() if k not in PATH_KEYS}
+    theirs = {k: previous.get(k, "(not set)") for k in mine}
+    if theirs != mine:
+        raise ValueError(f"{run_file.parent} holds a run with other settings or data ({describe_differences(theirs, mine)}); "
+                         "use another folder")
+
+
+def check_dataset(data, path: Path, obstacle: str) -> None:
+    """Fail before any training on a dataset that lacks a column or metadata the run reads."""
+    needed = {"trial", f"d_{obstacle}"} | {n for names in CHANNELS.values() for n in names}
+    missing = sorted(needed - set(data.columns))
+    if missing:
+        raise ValueError(f"dataset {path} lacks column(s) {', '.join(missing)} (write datasets with 'ipe-gym collect')")
+    missing = sorted({"d_max", "rotor_radius"} - set(data.metadata))
+    if missing:
+        raise ValueError(f"dataset {path} lacks metadata {', '.join(missing)} (write datasets with 'ipe-gym collect')")
+    if len(data) == 0:
+        raise ValueError(f"dataset {path} is empty")
+    if len(np.unique(data.columns["trial"])) < 2:
+        raise ValueError(f"dataset {path} holds one trial: the train/test split by trial needs at least 2")
+
+
+def _train(data, configurations: Sequence[str], out: Path, run: dict[str, Any], registry, progress: bool) -> None:
+    obstacle, baseline, window, lowpass_hz, seed = (run[k] for k in ("obstacle", "baseline", "window", "lowpass_hz", "seed"))
+    settings = TrainSettings(**{**run["settings"], "hidden": tuple(run["settings"]["hidden"])})
+    networks, data_hash = run["networks"], run["data_sha256"]
     groups = data.columns["trial"]
     train, test = split_by_trial(groups, 0.7, seed)
     if not (out / "power_model.json").exists():
@@ -90,9 +151,13 @@ def train_sweep(data_path: str | Path, configurations: Sequence[str], out: str |
         write_bytes(out / "power_model.json", json.dumps(summary).encode())
     for name in configurations:
         if (out / f"{name}.npz").exists() and (out / f"{name}.pt").exists():
+            # a damaged file is named now, not after the other configurations trained
+            load_npz(out / f"{name}.npz")
+            check_checkpoint(out / f"{name}.pt")
             continue  # finished before: resume
         base, name_window = parse_configuration(name, window)
-        arrays = load_inputs(data, base, obstacle, baseline=baseline, window=name_window, lowpass_hz=lowpass_hz)
+        arrays = load_inputs(data, base, obstacle, baseline=baseline, window=name_window, lowpass_hz=lowpass_hz,
+                             registry=registry)
         seeds = member_seeds(seed, name, networks)
         # load_inputs orders rows by trial; the masks follow the same order
         order_train, order_test = np.isin(arrays.groups, np.unique(groups[train])), np.isin(arrays.groups, np.unique(groups[test]))
@@ -107,7 +172,6 @@ def train_sweep(data_path: str | Path, configurations: Sequence[str], out: str |
                  truth=arrays.y[order_test], trial=arrays.groups[order_test])
         write_bytes(out / f"{name}.npz", buffer.getvalue())
     _write_accuracy_table(out, data_hash)
-    return out
 
 
 def _power_model(data, obstacle: str, train: np.ndarray, test: np.ndarray) -> tuple[dict[str, Any], np.ndarray | None]:
@@ -130,7 +194,7 @@ def _write_accuracy_table(out: Path, data_hash: str) -> None:
     for path in sorted(out.glob("*.npz")):
         if path.stem == "power_model":
             continue
-        saved = np.load(path)
+        saved = load_npz(path)
         for k, (score, seed) in enumerate(zip(saved["accuracy"], saved["seeds"])):
             rows.append({"config": path.stem, "network": k, "seed": int(seed), "accuracy": float(score),
                          "data_sha256": data_hash})
@@ -147,7 +211,39 @@ def read_scores(run: str | Path) -> dict[str, np.ndarray]:
     if not table.is_file():
         raise FileNotFoundError(f"{table} does not exist: train the run first ('ipe-gym train ... --out {run}')")
     scores: dict[str, list[float]] = {}
-    with table.open() as stream:
-        for row in csv.DictReader(stream):
-            scores.setdefault(row["config"], []).append(float(row["accuracy"]))
+    try:
+        with table.open() as stream:
+            for row in csv.DictReader(stream):
+                score = float(row["accuracy"])
+                if not math.isfinite(score) or score > 1 or not row["config"]:  # eq. (11) is at most 1
+                    raise ValueError(f"row {row}")
+                scores.setdefault(row["config"], []).append(score)
+    except (ValueError, KeyError, TypeError, UnicodeDecodeError, csv.Error) as exc:
+        raise CorruptFile(f"accuracy table {table} is corrupt ({exc}); delete it and run 'ipe-gym train' "
+                          f"with the run's arguments to write it again") from None
+    if not scores:
+        raise CorruptFile(f"accuracy table {table} holds no scores; train the run first ('ipe-gym train ... --out {run}')")
     return {name: np.array(values) for name, values in scores.items()}
+
+
+def load_npz(path: str | Path) -> dict[str, np.ndarray]:
+    """The arrays of a run's ``.npz``; :class:`CorruptFile` naming it if it is truncated or damaged."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as saved:
+            return {key: saved[key] for key in saved.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise CorruptFile(f"{path} is corrupt ({exc}); delete it to compute it again") from None
+
+
+def check_checkpoint(path: str | Path) -> None:
+    """:class:`CorruptFile` naming ``path`` unless it is an intact checkpoint (``torch.save`` writes
+    a zip: its CRCs catch truncation and damage without loading torch)."""
+    path = Path(path)
+    try:
+        with zipfile.ZipFile(path) as archive:
+            bad = archive.testzip()
+    except (OSError, zipfile.BadZipFile) as exc:
+        raise CorruptFile(f"checkpoint {path} is corrupt ({exc}); delete it to train that configuration again") from None
+    if bad is not None:
+        raise CorruptFile(f"checkpoint {path} is corrupt (member {bad}); delete it to train that configuration again")

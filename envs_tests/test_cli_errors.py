@@ -1,0 +1,171 @@
+"""Every user mistake is one ``ipe-gym: error:`` line and exit code 2, never a traceback."""
+
+import shutil
+
+import pyarrow.parquet as pq
+import pytest
+
+from ipe_gym.cli import main
+from ipe_gym.data.collection import collect
+from ipe_gym.learning.ensemble import Ensemble, TrainSettings
+from ipe_gym.learning.sweep import read_scores, train_sweep
+
+TRAIN = ["--configs", "I1", "--networks", "2", "--epochs", "1", "--obstacle", "ceiling"]
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """A tiny dataset and a run trained on it by the CLI."""
+    folder = tmp_path_factory.mktemp("cli")
+    data = collect("IPECeiling-v0", folder / "c.parquet", trials=3, duration=10.0, seed=1, workers=1, progress=False,
+                   trajectory_params={"period": 10.0, "near": 2.0, "far": 6.3})
+    assert main(["train", "--data", str(data), *TRAIN, "--out", str(folder / "run")]) == 0
+    return data, folder / "run"
+
+
+def _error(capsys, argv) -> str:
+    """Run the CLI, expect a user error; return its message."""
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    lines = [line for line in err.splitlines() if line.startswith("ipe-gym: error:")]
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+def test_a_dataset_missing_a_column_is_refused_before_training(tmp_path, trained, capsys):
+    data, _ = trained
+    table = pq.read_table(data)
+    bad = tmp_path / "no_motor_1.parquet"
+    pq.write_table(table.drop_columns(["motor_1"]), bad)  # the schema metadata stay: an ipe-gym dataset
+    message = _error(capsys, ["train", "--data", str(bad), *TRAIN, "--out", str(tmp_path / "run")])
+    assert "motor_1" in message and str(bad) in message
+    assert not (tmp_path / "run").exists()  # refused before anything was written
+
+
+@pytest.mark.parametrize("option, value, says", [("--obstacle", "floor", "invalid choice: 'floor'"),
+                                                 ("--networks", "0", "must be >= 1"),
+                                                 ("--epochs", "0", "must be >= 1"),
+                                                 ("--window", "-3", "must be >= 1")])
+def test_bad_training_arguments(tmp_path, trained, capsys, option, value, says):
+    data, _ = trained
+    argv = ["train", "--data", str(data), *TRAIN, option, value, "--out", str(tmp_path / "run")]
+    message = _error(capsys, argv)
+    assert option in message and says in message
+    assert not (tmp_path / "run").exists()
+
+
+def test_the_library_refuses_what_the_cli_refuses(tmp_path, trained):
+    data, _ = trained
+    with pytest.raises(ValueError, match="obstacle must be one of"):
+        train_sweep(data, ["I1"], tmp_path / "run", networks=2, obstacle="floor", progress=False)
+    with pytest.raises(ValueError, match="networks must be"):
+        train_sweep(data, ["I1"], tmp_path / "run", networks=0, progress=False)
+    with pytest.raises(ValueError, match="epochs must be >= 1"):  # would save untrained networks
+        train_sweep(data, ["I1"], tmp_path / "run", networks=2, settings=TrainSettings(epochs=0), progress=False)
+    with pytest.raises(ValueError, match="needs a baseline"):  # before I1 trains, not after
+        train_sweep(data, ["I1", "I4"], tmp_path / "run", networks=2, progress=False)
+    assert not (tmp_path / "run").exists()
+
+
+def _copy(run, tmp_path):
+    return shutil.copytree(run, tmp_path / "run")
+
+
+def _truncate(path):
+    content = path.read_bytes()
+    path.write_bytes(content[: len(content) // 2])
+
+
+def test_a_truncated_npz_is_named(tmp_path, trained, capsys):
+    run = _copy(trained[1], tmp_path)
+    _truncate(run / "I1.npz")
+    message = _error(capsys, ["evaluate", str(run)])
+    assert str(run / "I1.npz") in message and "corrupt" in message
+    message = _error(capsys, ["train", "--data", str(trained[0]), *TRAIN, "--out", str(run)])
+    assert str(run / "I1.npz") in message
+
+
+def test_a_truncated_checkpoint_is_named(tmp_path, trained, capsys):
+    run = _copy(trained[1], tmp_path)
+    _truncate(run / "I1.pt")
+    message = _error(capsys, ["train", "--data", str(trained[0]), *TRAIN, "--out", str(run)])
+    assert str(run / "I1.pt") in message and "corrupt" in message
+    with pytest.raises(ValueError, match="checkpoint .*I1.pt is corrupt"):
+        Ensemble.load(run / "I1.pt")
+
+
+@pytest.mark.parametrize("garbage", ["\x00\x01garbage", "config,network,seed,accuracy\nI1,0,1,not-a-number\n",
+                                     "nothing,here\n1,2\n", ""])
+def test_a_garbage_accuracy_table_is_named(tmp_path, trained, capsys, garbage):
+    run = _copy(trained[1], tmp_path)
+    (run / "accuracy.csv").write_text(garbage)
+    message = _error(capsys, ["evaluate", str(run)])
+    assert str(run / "accuracy.csv") in message
+    with pytest.raises(ValueError, match="accuracy.csv"):
+        read_scores(run)
+
+
+@pytest.mark.parametrize("content", ["{not json", "[1, 2]"])
+def test_a_corrupt_run_json_is_named(tmp_path, trained, capsys, content):
+    run = _copy(trained[1], tmp_path)
+    (run / "run.json").write_text(content)
+    message = _error(capsys, ["train", "--data", str(trained[0]), *TRAIN, "--out", str(run)])
+    assert str(run / "run.json") in message and "corrupt" in message
+
+
+def test_a_corrupt_collection_manifest_is_named(tmp_path, capsys):
+    parts = tmp_path / "d.parquet.parts"
+    parts.mkdir()
+    (parts / "manifest.json").write_text('{"fingerprint": ')
+    message = _error(capsys, ["collect", "--trials", "1", "--duration", "1", "--workers", "1",
+                              "--out", str(tmp_path / "d.parquet")])
+    assert str(parts / "manifest.json") in message
+
+
+def test_a_truncated_dataset_is_named(tmp_path, trained, capsys):
+    bad = tmp_path / "cut.parquet"
+    shutil.copy(trained[0], bad)
+    _truncate(bad)
+    message = _error(capsys, ["train", "--data", str(bad), *TRAIN, "--out", str(tmp_path / "run")])
+    assert str(bad) in message and "not an ipe-gym dataset" in message
+
+
+def test_an_unknown_env_is_named(tmp_path, capsys):
+    message = _error(capsys, ["render", "--env", "Nope-v0", "--out", str(tmp_path / "f.png")])
+    assert "unknown env id 'Nope-v0'" in message and "IPECourse-v0" in message
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["collect", "--trials", "0", "--out", "x.parquet"], "--trials: must be >= 1"),
+    (["collect", "--duration", "-1", "--out", "x.parquet"], "--duration: must be a finite number > 0"),
+    (["collect", "--params", "{near: 1}", "--out", "x.parquet"], "--params must be JSON"),
+    (["benchmark", "--episodes", "0"], "--episodes: must be >= 1"),
+    (["benchmark", "--workers", "0"], "--workers: must be >= 1"),
+    (["calibrate", "--ratios", "1.2,two"], "--ratios must be a comma list"),
+    (["models", "--out", "m", "--networks", "0"], "--networks: must be >= 1"),
+])
+def test_bad_arguments_are_one_line(tmp_path, capsys, monkeypatch, argv, says):
+    monkeypatch.chdir(tmp_path)
+    assert says in _error(capsys, argv)
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("models") / "models"
+    assert main(["models", "--out", str(folder), "--obstacles", "ground", "--trials", "2", "--duration", "10",
+                 "--networks", "2", "--epochs", "1", "--workers", "1"]) == 0
+    return folder
+
+
+@pytest.mark.parametrize("policy, damaged", [("pf-dnn", "run.json"), ("pf-power", "power_model.json")])
+def test_a_corrupt_file_of_a_models_folder_is_named(tmp_path, models, capsys, policy, damaged):
+    copy = shutil.copytree(models, tmp_path / "models")
+    (copy / "ground" / "run" / damaged).write_text("{broken")
+    message = _error(capsys, ["benchmark", "--task", "ground", "--policies", policy, "--episodes", "1", "--workers", "1",
+                              "--models", str(copy), "--out", str(tmp_path / "bench")])
+    assert str(copy / "ground" / "run" / damaged) in message
