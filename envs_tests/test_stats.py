@@ -5,7 +5,7 @@ import warnings
 import numpy as np
 import pytest
 
-from ipe_gym.stats import aso, aso_matrix, violation_ratio
+from ipe_gym.stats import aso, aso_matrix, corrected_confidence, violation_ratio
 
 
 def test_agrees_with_deepsig_within_bootstrap_noise():
@@ -63,3 +63,39 @@ def test_matrix_and_errors():
         aso([np.nan], [1.0])
     with pytest.raises(ValueError, match="num_comparisons"):
         aso([1.0], [1.0], num_comparisons=0)
+
+
+def test_bonferroni_is_alpha_over_m_and_deepsig_rule_is_an_option():
+    # the definition: m tests, each at alpha / m
+    assert corrected_confidence(0.95, 15) == pytest.approx(1 - 0.05 / 15)
+    assert corrected_confidence(0.95, 15, "deepsig") == pytest.approx(0.95 + 0.05 / 15)
+    assert corrected_confidence(0.95, 2) == pytest.approx(corrected_confidence(0.95, 2, "deepsig"))  # equal at m = 2 only
+    assert corrected_confidence(0.95, 1) == 0.95
+    rng = np.random.default_rng(11)
+    a, b = rng.normal(0.805, 0.03, 150), rng.normal(0.8, 0.03, 150)
+    # same seed, same bootstrap: the corrected test is the uncorrected one at the corrected confidence
+    assert aso(a, b, num_comparisons=15, seed=4) == aso(a, b, confidence_level=1 - 0.05 / 15, seed=4)
+    assert aso(a, b, num_comparisons=15, seed=4, correction="deepsig") == aso(a, b, confidence_level=0.95 + 0.05 / 15, seed=4)
+    # Bonferroni is the stricter one for m > 2: a larger eps_min, i.e. harder to claim dominance
+    assert aso(a, b, num_comparisons=15, seed=4) > aso(a, b, num_comparisons=15, seed=4, correction="deepsig")
+    names, strict = aso_matrix({"A": a, "B": b, "C": b + 0.002}, num_bootstrap=300, seed=1)
+    _, loose = aso_matrix({"A": a, "B": b, "C": b + 0.002}, num_bootstrap=300, seed=1, correction="deepsig")
+    off = ~np.eye(3, dtype=bool)
+    assert np.all(strict[off] >= loose[off]) and np.any(strict[off] > loose[off])
+    with pytest.raises(ValueError, match="correction"):
+        aso(a, b, num_comparisons=3, correction="holm")
+
+
+def test_both_corrections_agree_with_deepsig_at_their_own_confidence():
+    deepsig = pytest.importorskip("deepsig")
+    rng = np.random.default_rng(9)
+    a, b = rng.normal(0.806, 0.03, 150), rng.normal(0.8, 0.03, 150)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        # deepsig's own rule for 15 comparisons, and true Bonferroni passed to deepsig as a confidence
+        reference_rule = deepsig.aso(a, b, num_comparisons=15, num_bootstrap_iterations=300, seed=3, show_progress=False)
+        reference_bonferroni = deepsig.aso(a, b, confidence_level=1 - 0.05 / 15, num_bootstrap_iterations=300,
+                                           seed=3, show_progress=False)
+    assert aso(a, b, num_comparisons=15, seed=3, correction="deepsig") == pytest.approx(reference_rule, abs=0.06)
+    assert aso(a, b, num_comparisons=15, seed=3) == pytest.approx(reference_bonferroni, abs=0.06)
+    assert reference_bonferroni > reference_rule  # deepsig agrees that alpha / m is the stricter test

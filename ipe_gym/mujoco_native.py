@@ -1,97 +1,84 @@
-"""MuJoCo's C step functions and struct fields, reachable from numba-compiled code.
+"""The compiled control step's way into MuJoCo, through documented interfaces only.
 
-The simulator's 500 Hz loop (controller, IPE forces, wake, estimator) runs compiled; calling
-``mj_step1``/``mj_step2`` from there through ctypes keeps Python out of the loop entirely. This
-module finds MuJoCo's shared library (shipped inside the ``mujoco`` wheel), the raw struct
-addresses the Python bindings expose as ``_address``, and the byte offsets of the two scalar
-fields the loop needs (``mjModel.opt.disableflags``, ``mjData.ncon``) by writing sentinels through
-the bindings and finding them in memory. ``native_step_available()`` is False when any of that
-fails, and the simulator then drives the same compiled kernels from a Python loop instead.
+The simulator's 500 Hz loop (controller, IPE forces, wake, estimator) runs compiled. MuJoCo calls
+it back: :func:`install_control_callback` installs a numba ``cfunc`` as ``mjcb_control`` with
+``mujoco.set_mjcb_control`` (the bindings take a ctypes function pointer and do not take the GIL
+per call), and the simulator steps each vehicle with ``mujoco.mj_step(model, data, nstep)``. So
+MuJoCo runs entirely inside its own bindings: an engine error raises ``mujoco.FatalError`` as
+everywhere else, instead of reaching the default handler that ends the process.
+
+The callback finds its work through ``mjData.userdata``, which it reads with the C API function
+``mj_getState(m, d, dest, mjSTATE_USERDATA)``: a marker, the address of the simulator's context
+(an int64 array) and the vehicle index. Data of other models carry no marker and are left alone,
+so the callback is harmless if another model steps while it is installed. No struct offsets are
+guessed: contacts come from a contact sensor, ray substeps from the rangefinders' ``interval``.
+
+``mj_getState`` reaches compiled code as an external symbol registered with llvmlite (the way
+numba links its own runtime), so the compiled callback can be cached on disk like every kernel.
+``native_step_available()`` is False when MuJoCo's library or that symbol cannot be found, or
+when ``IPE_GYM_NATIVE=0``; the simulator then runs the same kernels from a Python loop around
+``mj_step1``/``mj_step2``, with identical numbers.
 """
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import functools
 import glob
 import os
+import threading
+from typing import Iterator
 
 import mujoco
 import numba
 import numpy as np
+from llvmlite import binding as llvm
+from llvmlite import ir
 from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-_SENTINELS = (0x2A5A5A5, 0x15A5A5A)
-_SCAN_BYTES = 1 << 20  # the structs are far smaller than this; the scan stops at the first match
+from ipe_gym.kernels import kernel
+
+NATIVE_ENV_VAR = "IPE_GYM_NATIVE"  # "0" forces the Python loop (tests compare the two)
+USERDATA_MARKER = 7.0216e11  # userdata[0] of data stepped by an ipe-gym simulator (any unlikely float)
+USERDATA_SIZE = 3  # marker, context address, vehicle index
+_USERDATA_SPEC = int(mujoco.mjtState.mjSTATE_USERDATA)
+_GET_STATE_SYMBOL = "mj_getState"
+
+
+def native_disabled() -> bool:
+    return os.environ.get(NATIVE_ENV_VAR, "1") == "0"
 
 
 @functools.lru_cache(maxsize=1)
 def _library() -> ctypes.CDLL | None:
+    """MuJoCo's shared library as shipped in the ``mujoco`` wheel (already loaded by the bindings)."""
     folder = os.path.dirname(mujoco.__file__)
     for pattern in ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll"):
         for path in sorted(glob.glob(os.path.join(folder, pattern))):
             try:
-                lib = ctypes.CDLL(path)
+                return ctypes.CDLL(path)
             except OSError:
                 continue
-            for name in ("mj_step1", "mj_step2"):
-                fn = getattr(lib, name)
-                fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
-                fn.restype = None
-            return lib
     return None
 
 
-def _find_int32(address: int, setter, getter) -> int | None:
-    """Byte offset of the int32 field that ``setter`` writes, inside the struct at ``address``."""
-    original = getter()
-    try:
-        candidates = None
-        for sentinel in _SENTINELS:
-            setter(sentinel)
-            raw = np.frombuffer(ctypes.string_at(address, _SCAN_BYTES), dtype=np.int32)
-            hits = set(np.flatnonzero(raw == sentinel).tolist())
-            candidates = hits if candidates is None else candidates & hits
-        if candidates is None or len(candidates) != 1:
-            return None
-        return 4 * candidates.pop()
-    finally:
-        setter(original)
-
-
 @functools.lru_cache(maxsize=1)
-def struct_offsets() -> tuple[int, int] | None:
-    """(offset of opt.disableflags in mjModel, offset of ncon in mjData), or None if not found."""
-    spec = mujoco.MjSpec()
-    spec.worldbody.add_body().add_geom(size=[0.1, 0, 0])
-    model = spec.compile()
-    data = mujoco.MjData(model)
-    if not hasattr(model, "_address") or not hasattr(data, "_address"):
-        return None
-
-    def set_flags(v):
-        model.opt.disableflags = v
-
-    def set_ncon(v):
-        data.ncon = v
-
-    flags = _find_int32(model._address, set_flags, lambda: model.opt.disableflags)
-    ncon = _find_int32(data._address, set_ncon, lambda: data.ncon)
-    if flags is None or ncon is None:
-        return None
-    return flags, ncon
+def register_symbols() -> bool:
+    """Make ``mj_getState`` resolvable by compiled code; False if the library lacks it."""
+    lib = _library()
+    if lib is None or not hasattr(lib, _GET_STATE_SYMBOL):
+        return False
+    llvm.add_symbol(_GET_STATE_SYMBOL, ctypes.cast(getattr(lib, _GET_STATE_SYMBOL), ctypes.c_void_p).value)
+    return True
 
 
 def native_step_available() -> bool:
-    return _library() is not None and struct_offsets() is not None
-
-
-def step_functions():
-    """The ctypes ``mj_step1`` and ``mj_step2`` (numba calls ctypes functions in nopython mode)."""
-    lib = _library()
-    return lib.mj_step1, lib.mj_step2
+    """Whether compiled code can read ``mjData.userdata`` (see the module docstring); False with
+    ``IPE_GYM_NATIVE=0``, checked first so that nothing native is touched then."""
+    return not native_disabled() and register_symbols()
 
 
 @intrinsic
@@ -105,13 +92,100 @@ def _as_pointer(typingctx, address):
     return sig, codegen
 
 
-@numba.njit(cache=True)
+@intrinsic
+def get_userdata(typingctx, model, data, destination):
+    """``mj_getState(model, data, destination, mjSTATE_USERDATA)``: copy ``data.userdata`` out."""
+    sig = types.void(types.voidptr, types.voidptr, types.voidptr)
+
+    def codegen(context, builder, signature, args):
+        int32 = ir.IntType(32)
+        fnty = ir.FunctionType(ir.VoidType(), [cgutils.voidptr_t, cgutils.voidptr_t, cgutils.voidptr_t, int32])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, _GET_STATE_SYMBOL)
+        builder.call(fn, [args[0], args[1], args[2], ir.Constant(int32, _USERDATA_SPEC)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def store_value(typingctx, address, value):
+    """Write a compiled value (e.g. a tuple of array views) to the memory at ``address``."""
+    sig = types.void(types.int64, value)
+
+    def codegen(context, builder, signature, args):
+        pointer = builder.inttoptr(args[0], context.get_value_type(signature.args[1]).as_pointer())
+        builder.store(args[1], pointer)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def load_value(typingctx, address, typeref):
+    """Read back a value of numba type ``typeref`` stored by :func:`store_value`. Only for values
+    whose arrays view foreign memory (no NumPy owner), so no reference counts are at stake."""
+    value_type = typeref.instance_type
+    sig = value_type(types.int64, typeref)
+
+    def codegen(context, builder, signature, args):
+        pointer = builder.inttoptr(args[0], context.get_value_type(value_type).as_pointer())
+        value = builder.load(pointer)
+        context.nrt.incref(builder, value_type, value)
+        return value
+
+    return sig, codegen
+
+
+@intrinsic
+def size_of(typingctx, typeref):
+    """Bytes :func:`store_value` writes for a value of numba type ``typeref``."""
+    value_type = typeref.instance_type
+    sig = types.int64(typeref)
+
+    def codegen(context, builder, signature, args):
+        return context.get_constant(types.int64, context.get_abi_sizeof(context.get_value_type(value_type)))
+
+    return sig, codegen
+
+
+@kernel
 def float_view(address, n):
     """The n float64 values at ``address`` as an array (no copy)."""
     return numba.carray(_as_pointer(address), (n,), np.float64)
 
 
-@numba.njit(cache=True)
+@kernel
 def int_view(address, n):
-    """The n int32 values at ``address`` as an array (no copy)."""
-    return numba.carray(_as_pointer(address), (n,), np.int32)
+    """The n int64 values at ``address`` as an array (no copy)."""
+    return numba.carray(_as_pointer(address), (n,), np.int64)
+
+
+_callback_lock = threading.Lock()
+_callback_users = 0
+_displaced = None  # the callback that was installed before ours, while ours stands in for it
+
+
+@contextlib.contextmanager
+def control_callback_installed(callback) -> Iterator[None]:
+    """Have ``callback`` (a numba ``cfunc``) installed as ``mjcb_control`` during the block.
+
+    The callback is process-wide in MuJoCo. Ours ignores data of other models, so once installed
+    it stays (checking costs 0.05 us; setting it, a few): only when someone else's callback is
+    installed is it displaced for the duration of the block and put back afterwards."""
+    global _callback_users, _displaced
+    ours = callback.ctypes
+    with _callback_lock:
+        current = mujoco.get_mjcb_control()
+        if current is not ours:
+            if _callback_users == 0:
+                _displaced = current
+            mujoco.set_mjcb_control(ours)
+        _callback_users += 1
+    try:
+        yield
+    finally:
+        with _callback_lock:
+            _callback_users -= 1
+            if _callback_users == 0 and _displaced is not None:
+                mujoco.set_mjcb_control(_displaced)
+                _displaced = None

@@ -28,6 +28,7 @@ import numpy as np
 
 from ipe_gym.asset_files import vehicle_file
 from ipe_gym.config import positive
+from ipe_gym.mujoco_native import USERDATA_SIZE
 from ipe_gym.physics.rays import RayLayout
 
 VEHICLE_BODY = "vehicle"
@@ -55,6 +56,7 @@ class BuiltScene:
     body_id: int
     rotor_gear_yaw: np.ndarray  # (4,) yaw torque per newton of thrust, signed
     obstacle_jitter: np.ndarray  # (n_mocap, 3) m, half-widths of each movable obstacle's reset offset
+    contact_sensor_offset: int  # index in ``data.sensordata`` of the number of contacts this substep
 
 
 def _quat_yaw(yaw: float) -> list[float]:
@@ -166,6 +168,23 @@ def _add_visuals(spec: mujoco.MjSpec) -> None:
     spec.worldbody.add_camera(name="overview", pos=[1.7, -1.9, 1.25], xyaxes=[0.726, 0.688, -0.000, -0.245, 0.259, 0.934])
 
 
+def ray_period_substeps(config: Mapping[str, Any], timestep: float) -> int:
+    """Physics substeps between two ray casts (``proximity.ray_rate_hz``). The casts must fall on
+    the same substeps of every control step, so the rate must split a control step evenly."""
+    control_hz = positive(config["control"]["position"]["rate_hz"], "control.position.rate_hz")
+    ray_hz = positive(config["proximity"]["ray_rate_hz"], "proximity.ray_rate_hz")
+    substeps = 1.0 / (control_hz * timestep)
+    period = 1.0 / (ray_hz * timestep)
+    if abs(substeps - round(substeps)) > 1e-6:
+        raise ValueError(f"config key 'control.position.rate_hz' must divide the physics rate {1 / timestep:g} Hz")
+    if abs(period - round(period)) > 1e-6 or round(period) < 1 or round(substeps) % round(period):
+        rates = [f"{1 / (p * timestep):g}" for p in range(1, int(round(substeps)) + 1) if int(round(substeps)) % p == 0]
+        raise ValueError(f"config key 'proximity.ray_rate_hz' must split a control step into equal parts; with "
+                         f"{int(round(substeps))} substeps per control step that is one of {', '.join(rates)} Hz, "
+                         f"got {ray_hz:g}")
+    return int(round(period))
+
+
 def build_scene(config: Mapping[str, Any]) -> BuiltScene:
     """Compile the model of a full configuration (see :func:`ipe_gym.config.build_config`)."""
     spec = mujoco.MjSpec.from_file(str(vehicle_file(config["vehicle"], ".xml")))
@@ -215,16 +234,32 @@ def build_scene(config: Mapping[str, Any]) -> BuiltScene:
     body = spec.body(VEHICLE_BODY)
     dist = 1 << int(mujoco.mjtRayDataField.mjRAYDATA_DIST)
     normal = 1 << int(mujoco.mjtRayDataField.mjRAYDATA_NORMAL)
+    period = ray_period_substeps(config, float(spec.option.timestep))
     for ray in layout.sites():
         body.add_site(name=ray.name, pos=list(ray.position), quat=list(ray.quat), group=5)
         sensor = spec.add_sensor(name=f"{ray.name}_range", type=mujoco.mjtSensor.mjSENS_RANGEFINDER,
                                  objtype=mujoco.mjtObj.mjOBJ_SITE, objname=ray.name)
         sensor.intprm[0] = dist | (normal if ray.with_normal else 0)
+        if period > 1:
+            # MuJoCo casts the rays only every `period` substeps, on the last substep of each group:
+            # the due times sit half a substep before it, so accumulated rounding in time cannot
+            # move a cast to a neighbouring substep (a periodic sensor needs a history slot)
+            sensor.nsample = 1
+            sensor.interval = [period * spec.option.timestep, -1.5 * spec.option.timestep]
+    # every contact of the scene, counted at the position stage of each substep (all contacts
+    # involve the vehicle: obstacles are static or mocap bodies, which do not collide with each other)
+    contacts = spec.add_sensor(name="contacts", type=mujoco.mjtSensor.mjSENS_CONTACT)
+    contacts.intprm[0] = 1 << int(mujoco.mjtConDataField.mjCONDATA_FOUND)
+    contacts.intprm[1] = 0  # no reduction: report matches in the order MuJoCo found them
+    contacts.intprm[2] = 1  # one slot; its "found" value is the number of matching contacts
 
+    spec.nuserdata = USERDATA_SIZE  # where the compiled control callback finds the simulator
     model = spec.compile()
     first = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, f"{layout.sites()[0].name}_range")
     offset = int(model.sensor_adr[first])
     if int(model.nsensordata) - offset < layout.n_values:
         raise RuntimeError("ray sensors were not laid out contiguously")
     body_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, VEHICLE_BODY)
-    return BuiltScene(model, layout, offset, body_id, gear_yaw, np.array(jitter, dtype=float).reshape(-1, 3))
+    contact_offset = int(model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, "contacts")])
+    return BuiltScene(model, layout, offset, body_id, gear_yaw, np.array(jitter, dtype=float).reshape(-1, 3),
+                      contact_offset)

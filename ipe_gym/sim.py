@@ -13,17 +13,25 @@ native vector env steps n vehicles in one call. Timing within one control step
 
 Every rate must be a whole multiple of the control rate, so all vehicles share one schedule.
 
-The 500 Hz loop is compiled (numba). Each substep is two compiled phases around MuJoCo's
-``mj_step1``/``mj_step2``: phase A (per vehicle) reads the state, casts the IPE effects on ray
-substeps, runs the attitude/rate loop, mixer and wake and writes ``ctrl`` and ``xfrc_applied``;
-phase B (all vehicles) samples motion capture and runs the estimator. Where MuJoCo's C functions
-can be called from compiled code (:mod:`ipe_gym.mujoco_native`), the whole control step is one
-compiled call; otherwise a Python loop calls MuJoCo and the same two phases, with identical results.
+The 500 Hz loop is compiled (numba). Each substep runs two compiled phases per vehicle: phase A,
+between MuJoCo's position/velocity stages and its actuation (``mjcb_control``), reads the state,
+casts the IPE effects on ray substeps, runs the attitude/rate loop, mixer and wake and writes
+``ctrl`` and ``xfrc_applied``; phase B, after the integration, samples motion capture and runs the
+estimator. Natively (:mod:`ipe_gym.mujoco_native`) phase A is MuJoCo's control callback and the
+simulator steps each vehicle with ``mujoco.mj_step(model, data, substeps)``; phase B of substep j
+then runs at the start of the callback of substep j + 1 (and after the last substep, from here),
+when the state it reads (position, acceleration, the rotation phase A saved) is still that of the
+end of substep j. The Python loop (``IPE_GYM_NATIVE=0``) calls ``mj_step1``, phase A,
+``mj_step2`` and phase B in turn, with identical numbers.
+
+The compiled code finds a simulator's state through one context array (``CTX_*``): the state and
+parameters live in four flat buffers, and :func:`state_views` / :func:`params_views` lay them out,
+for the Python side and the compiled side alike.
 """
 
 from __future__ import annotations
 
-import os
+import weakref
 from typing import Any, Mapping, NamedTuple, Sequence
 
 import mujoco
@@ -42,23 +50,37 @@ from ipe_gym.flight.estimator import (
 )
 from ipe_gym.flight.rotations import qeuler, qexp, qmul, quat_from_euler, wrap_angle
 from ipe_gym.flight.sensors import make_imu_noise, make_mocap
-from ipe_gym.mujoco_native import float_view, int_view, native_step_available, step_functions, struct_offsets
+from ipe_gym.kernels import kernel
+from ipe_gym.mujoco_native import (
+    USERDATA_MARKER,
+    USERDATA_SIZE,
+    control_callback_installed,
+    float_view,
+    int_view,
+    load_value,
+    native_step_available,
+    size_of,
+    store_value,
+)
 from ipe_gym.physics.effects import ProximityEffects, RotorEffects, rotor_effects
 from ipe_gym.physics.motors import make_thrust_curve
 from ipe_gym.physics.wake import make_wake, wake_gust
 from ipe_gym.scene import BuiltScene, build_scene
 
-SENSOR_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
-NATIVE_ENV_VAR = "IPE_GYM_NATIVE"  # "0" forces the Python loop (tests compare the two)
-
-# columns of the per-vehicle address table
-A_QPOS, A_QVEL, A_QACC, A_CTRL, A_ACT, A_XFRC, A_XMAT, A_RAYS, A_NCON, A_DATA = range(10)
+# columns of the per-vehicle address table (addresses of MjData arrays, through their NumPy views)
+A_QPOS, A_QVEL, A_QACC, A_CTRL, A_ACT, A_XFRC, A_XMAT, A_RAYS, A_CONTACT, A_COLUMNS = range(10)
 # entries of the scalar parameter vector
 (P_RATE_LIMIT, P_DT, P_MAX_THRUST, P_EXPONENT, P_WAKE_DECAY, P_WAKE_DRIVE, P_WAKE_BASE, P_WAKE_GAIN,
  P_GYRO_NOISE, P_ACC_NOISE, P_MOCAP_POS_NOISE, P_MOCAP_ATT_NOISE, P_EKF_DT, P_MEAS_VAR, P_OBS_KP, P_OBS_KV,
  P_LATENCY, P_MOTOR_MODE, P_N_VALUES) = range(19)
-# entries of the integer counters
+N_SCALARS = 19
+# entries of each vehicle's integer counters
 C_STEP, C_GYRO_COUNT, C_RING = range(3)
+# entries of the context array through which the compiled callback finds a simulator
+(CTX_SUBSTEP, CTX_N, CTX_SLOTS, CTX_SUBSTEPS, CTX_STATE_F, CTX_STATE_F_LEN, CTX_STATE_I, CTX_STATE_I_LEN,
+ CTX_PARAMS_F, CTX_PARAMS_F_LEN, CTX_PARAMS_I, CTX_PARAMS_I_LEN, CTX_N_GEOMETRY, CTX_N_GROUND, CTX_N_CEILING,
+ CTX_N_WALL, CTX_ADDRESSES, CTX_NOISE, CTX_NOISE_COLUMNS, CTX_KIND_GROUND, CTX_KIND_CEILING, CTX_KIND_WALL,
+ CTX_VIEWS, CTX_STEPPING, CTX_LEN) = range(25)
 
 
 class State(NamedTuple):
@@ -87,14 +109,15 @@ class State(NamedTuple):
     ekf_cov: np.ndarray  # (n, 6, 6)
     observer_position: np.ndarray  # (n, 3)
     observer_velocity: np.ndarray  # (n, 3)
-    pending_deliver: np.ndarray  # (slots,) global step at which a motion-capture sample arrives, -1 free
-    pending_pose: np.ndarray  # (slots, n, 7) position and quaternion
-    counters: np.ndarray  # (3,) int64: global step, gyro samples since the EKF step, ring write slot
-    collided: np.ndarray  # (n,) bool, any contact during the control step
+    rotation: np.ndarray  # (n, 9) body-to-world rotation of the current substep, saved by phase A for phase B
+    pending_pose: np.ndarray  # (n, slots, 7) position and quaternion of motion-capture samples in flight
+    pending_deliver: np.ndarray  # (n, slots) int64: step at which a sample arrives, -1 free
+    counters: np.ndarray  # (n, 3) int64: step, gyro samples since the EKF step, ring write slot
+    collided: np.ndarray  # (n,) int64: 1 if any contact during the control step
 
 
 class Params(NamedTuple):
-    scalars: np.ndarray
+    scalars: np.ndarray  # (N_SCALARS,) the P_* entries
     gains: np.ndarray  # (5, 3) attitude/rate gains and inertia
     inverse_t: np.ndarray  # (4, 4) mixer
     geometry: np.ndarray  # effects kernel geometry
@@ -103,12 +126,91 @@ class Params(NamedTuple):
     wall: np.ndarray
     ekf_process: np.ndarray  # (6,)
     gravity: np.ndarray  # (3,)
-    ray_ticks: np.ndarray  # (substeps,) bool
+    ray_ticks: np.ndarray  # (substeps,) int64 0/1: the substeps that end a ray tick
     ekf_ticks: np.ndarray
     mocap_ticks: np.ndarray
     ekf_index: np.ndarray  # (substeps,) int64: which EKF step of the control step ends at substep j
     mocap_index: np.ndarray
     noise_offsets: np.ndarray  # (4,) int64: where the gyro, wake, accelerometer, mocap draws start
+
+
+@kernel
+def state_sizes(n, slots):
+    """Lengths of the float and the integer buffer of a State (the layout of :func:`state_views`)."""
+    return n * (3 + 1 + 3 * 8 + 4 * 6 + 24 + 3 + 4 + 3 + 36 + 3 + 3 + 9) + n * slots * 7, n * slots + n * 3 + n
+
+
+@kernel
+def state_views(f, k, n, slots):
+    """The State of n vehicles over a float buffer f and an integer buffer k (no copies)."""
+    o = 0
+    attitude_sp = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    thrust_sp = f[o:o + n]; o += n  # noqa: E702
+    estimated_euler = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    measured_euler = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    rate_integral = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    gyro = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    gyro_sum = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    acc = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    gyro_bias = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    acc_bias = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    command = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
+    fraction = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
+    wake_state = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
+    sigma = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
+    thrust_ratio = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
+    wall_wrench = f[o:o + 24 * n].reshape((n, 4, 6)); o += 24 * n  # noqa: E702
+    intensity = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
+    distance = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    ekf_quat = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
+    ekf_bias = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    ekf_cov = f[o:o + 36 * n].reshape((n, 6, 6)); o += 36 * n  # noqa: E702
+    observer_position = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    observer_velocity = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    rotation = f[o:o + 9 * n].reshape((n, 9)); o += 9 * n  # noqa: E702
+    pending_pose = f[o:o + 7 * n * slots].reshape((n, slots, 7)); o += 7 * n * slots  # noqa: E702
+    q = 0
+    pending_deliver = k[q:q + n * slots].reshape((n, slots)); q += n * slots  # noqa: E702
+    counters = k[q:q + 3 * n].reshape((n, 3)); q += 3 * n  # noqa: E702
+    collided = k[q:q + n]; q += n  # noqa: E702
+    if o != f.shape[0] or q != k.shape[0]:
+        raise ValueError("state buffers do not match the State layout")
+    return State(attitude_sp, thrust_sp, estimated_euler, measured_euler, rate_integral, gyro, gyro_sum, acc,
+                 gyro_bias, acc_bias, command, fraction, wake_state, sigma, thrust_ratio, wall_wrench, intensity,
+                 distance, ekf_quat, ekf_bias, ekf_cov, observer_position, observer_velocity, rotation, pending_pose,
+                 pending_deliver, counters, collided)
+
+
+@kernel
+def params_sizes(substeps, n_geometry, n_ground, n_ceiling, n_wall):
+    """Lengths of the float and the integer buffer of a Params (the layout of :func:`params_views`)."""
+    return N_SCALARS + 15 + 16 + n_geometry + n_ground + n_ceiling + n_wall + 6 + 3, 5 * substeps + 4
+
+
+@kernel
+def params_views(f, k, substeps, n_geometry, n_ground, n_ceiling, n_wall):
+    """The Params over a float buffer f and an integer buffer k (no copies)."""
+    o = 0
+    scalars = f[o:o + N_SCALARS]; o += N_SCALARS  # noqa: E702
+    gains = f[o:o + 15].reshape((5, 3)); o += 15  # noqa: E702
+    inverse_t = f[o:o + 16].reshape((4, 4)); o += 16  # noqa: E702
+    geometry = f[o:o + n_geometry]; o += n_geometry  # noqa: E702
+    ground = f[o:o + n_ground]; o += n_ground  # noqa: E702
+    ceiling = f[o:o + n_ceiling]; o += n_ceiling  # noqa: E702
+    wall = f[o:o + n_wall]; o += n_wall  # noqa: E702
+    ekf_process = f[o:o + 6]; o += 6  # noqa: E702
+    gravity = f[o:o + 3]; o += 3  # noqa: E702
+    q = 0
+    ray_ticks = k[q:q + substeps]; q += substeps  # noqa: E702
+    ekf_ticks = k[q:q + substeps]; q += substeps  # noqa: E702
+    mocap_ticks = k[q:q + substeps]; q += substeps  # noqa: E702
+    ekf_index = k[q:q + substeps]; q += substeps  # noqa: E702
+    mocap_index = k[q:q + substeps]; q += substeps  # noqa: E702
+    noise_offsets = k[q:q + 4]; q += 4  # noqa: E702
+    if o != f.shape[0] or q != k.shape[0]:
+        raise ValueError("parameter buffers do not match the Params layout")
+    return Params(scalars, gains, inverse_t, geometry, ground, ceiling, wall, ekf_process, gravity, ray_ticks,
+                  ekf_ticks, mocap_ticks, ekf_index, mocap_index, noise_offsets)
 
 
 def tick_substeps(rate_hz: float, control_hz: float, substeps: int, key: str) -> np.ndarray:
@@ -125,12 +227,15 @@ def tick_substeps(rate_hz: float, control_hz: float, substeps: int, key: str) ->
     return mask
 
 
-@numba.njit(cache=True)
+@kernel(inline="always")
 def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
     """Vehicle i at substep j, between mj_step1 and mj_step2; ground, ceiling, wall: the IPE model kinds."""
     sc = p.scalars
-    if int_view(addresses[i, A_NCON], 1)[0] > 0:
-        s.collided[i] = True
+    if float_view(addresses[i, A_CONTACT], 1)[0] > 0:  # the contact sensor: contacts found this substep
+        s.collided[i] = 1
+    rotation = float_view(addresses[i, A_XMAT], 9)
+    for k in range(9):
+        s.rotation[i, k] = rotation[k]
     qvel = float_view(addresses[i, A_QVEL], 6)
     for k in range(3):  # free joint: qvel[3:6] is the body-frame angular velocity
         g = qvel[3 + k] + s.gyro_bias[i, k] + sc[P_GYRO_NOISE] * noise[i, p.noise_offsets[0] + 3 * j + k]
@@ -138,7 +243,6 @@ def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
         s.gyro_sum[i, k] += g
     if p.ray_ticks[j]:
         readings = float_view(addresses[i, A_RAYS], int(sc[P_N_VALUES]))
-        rotation = float_view(addresses[i, A_XMAT], 9)
         act = float_view(addresses[i, A_ACT], 4)
         thrust = np.empty(4)
         for r in range(4):
@@ -172,82 +276,128 @@ def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
         xfrc[k] = total
 
 
-@numba.njit(cache=True)
-def phase_b(j, addresses, noise, s, p):
-    """All vehicles after substep j: motion-capture sampling and the estimator."""
+@kernel(inline="always")
+def phase_b(i, j, addresses, noise, s, p):
+    """Vehicle i after substep j: motion-capture sampling and the estimator."""
     sc = p.scalars
-    n = addresses.shape[0]
-    s.counters[C_STEP] += 1
-    s.counters[C_GYRO_COUNT] += 1
-    now = s.counters[C_STEP]
-    slots = s.pending_deliver.shape[0]
+    counters = s.counters[i]
+    counters[C_STEP] += 1
+    counters[C_GYRO_COUNT] += 1
+    now = counters[C_STEP]
+    deliver, poses = s.pending_deliver[i], s.pending_pose[i]
+    slots = deliver.shape[0]
     if p.mocap_ticks[j]:
-        slot = s.counters[C_RING]
-        s.counters[C_RING] = (slot + 1) % slots
-        s.pending_deliver[slot] = now + int(sc[P_LATENCY])
+        slot = counters[C_RING]
+        counters[C_RING] = (slot + 1) % slots
+        deliver[slot] = now + int(sc[P_LATENCY])
         base = p.noise_offsets[3] + 6 * p.mocap_index[j]
-        for i in range(n):
-            qpos = float_view(addresses[i, A_QPOS], 7)
-            for k in range(3):
-                s.pending_pose[slot, i, k] = qpos[k] + sc[P_MOCAP_POS_NOISE] * noise[i, base + k]
-            a = sc[P_MOCAP_ATT_NOISE]
-            q = qmul(qpos[3], qpos[4], qpos[5], qpos[6],
-                     *qexp(a * noise[i, base + 3], a * noise[i, base + 4], a * noise[i, base + 5]))
-            for k in range(4):
-                s.pending_pose[slot, i, 3 + k] = q[k]
+        qpos = float_view(addresses[i, A_QPOS], 7)
+        for k in range(3):
+            poses[slot, k] = qpos[k] + sc[P_MOCAP_POS_NOISE] * noise[i, base + k]
+        a = sc[P_MOCAP_ATT_NOISE]
+        q = qmul(qpos[3], qpos[4], qpos[5], qpos[6],
+                 *qexp(a * noise[i, base + 3], a * noise[i, base + 4], a * noise[i, base + 5]))
+        for k in range(4):
+            poses[slot, 3 + k] = q[k]
     if p.ekf_ticks[j]:
-        count = s.counters[C_GYRO_COUNT]
+        count = counters[C_GYRO_COUNT]
         base = p.noise_offsets[2] + 3 * p.ekf_index[j]
         due = -1
         for slot in range(slots):  # the newest sample that has arrived; older ones are dropped
-            if 0 <= s.pending_deliver[slot] <= now:
-                if due < 0 or s.pending_deliver[slot] > s.pending_deliver[due]:
+            if 0 <= deliver[slot] <= now:
+                if due < 0 or deliver[slot] > deliver[due]:
                     due = slot
         for slot in range(slots):
-            if 0 <= s.pending_deliver[slot] <= now:
-                s.pending_deliver[slot] = -1
+            if 0 <= deliver[slot] <= now:
+                deliver[slot] = -1
         gyro_mean = np.empty(3)
         force = np.empty(3)
-        for i in range(n):
-            qacc = float_view(addresses[i, A_QACC], 3)
-            rot = float_view(addresses[i, A_XMAT], 9)
+        qacc = float_view(addresses[i, A_QACC], 3)
+        rot = s.rotation[i]
+        for k in range(3):
+            force[k] = qacc[k] - p.gravity[k]
+        for k in range(3):  # accelerometer: specific force in the body frame (R^T f)
+            s.acc[i, k] = (rot[k] * force[0] + rot[3 + k] * force[1] + rot[6 + k] * force[2]
+                           + s.acc_bias[i, k] + sc[P_ACC_NOISE] * noise[i, base + k])
+            gyro_mean[k] = s.gyro_sum[i, k] / count
+            s.gyro_sum[i, k] = 0.0
+        ekf_predict(s.ekf_quat[i], s.ekf_bias[i], s.ekf_cov[i], gyro_mean, sc[P_EKF_DT], p.ekf_process)
+        observer_predict(s.observer_position[i], s.observer_velocity[i], s.acc[i], s.ekf_quat[i], sc[P_EKF_DT])
+        if due >= 0:
+            pose = poses[due]
+            ekf_update(s.ekf_quat[i], s.ekf_bias[i], s.ekf_cov[i], pose[3:7].copy(), sc[P_MEAS_VAR])
+            observer_update(s.observer_position[i], s.observer_velocity[i], pose[:3].copy(),
+                            sc[P_OBS_KP], sc[P_OBS_KV])
+            e = qeuler(pose[3], pose[4], pose[5], pose[6])
             for k in range(3):
-                force[k] = qacc[k] - p.gravity[k]
-            for k in range(3):  # accelerometer: specific force in the body frame (R^T f)
-                s.acc[i, k] = (rot[k] * force[0] + rot[3 + k] * force[1] + rot[6 + k] * force[2]
-                               + s.acc_bias[i, k] + sc[P_ACC_NOISE] * noise[i, base + k])
-                gyro_mean[k] = s.gyro_sum[i, k] / count
-                s.gyro_sum[i, k] = 0.0
-            ekf_predict(s.ekf_quat[i], s.ekf_bias[i], s.ekf_cov[i], gyro_mean, sc[P_EKF_DT], p.ekf_process)
-            observer_predict(s.observer_position[i], s.observer_velocity[i], s.acc[i], s.ekf_quat[i], sc[P_EKF_DT])
-            if due >= 0:
-                pose = s.pending_pose[due, i]
-                ekf_update(s.ekf_quat[i], s.ekf_bias[i], s.ekf_cov[i], pose[3:7].copy(), sc[P_MEAS_VAR])
-                observer_update(s.observer_position[i], s.observer_velocity[i], pose[:3].copy(),
-                                sc[P_OBS_KP], sc[P_OBS_KV])
-                e = qeuler(pose[3], pose[4], pose[5], pose[6])
-                for k in range(3):
-                    s.measured_euler[i, k] = e[k]
-            q = s.ekf_quat[i]
-            e = qeuler(q[0], q[1], q[2], q[3])
-            for k in range(3):
-                s.estimated_euler[i, k] = e[k]
-        s.counters[C_GYRO_COUNT] = 0
+                s.measured_euler[i, k] = e[k]
+        q = s.ekf_quat[i]
+        e = qeuler(q[0], q[1], q[2], q[3])
+        for k in range(3):
+            s.estimated_euler[i, k] = e[k]
+        counters[C_GYRO_COUNT] = 0
 
 
-@numba.njit(cache=True)
-def native_control_step(step1, step2, ground, ceiling, wall, model_address, flags_address, flags_rays, flags_fast,
-                        addresses, noise, s, p):
-    """One control step of every vehicle, MuJoCo included: ``step1``/``step2`` are MuJoCo's
-    ``mj_step1``/``mj_step2`` as ctypes functions, called on the raw model and data addresses."""
-    flags = int_view(flags_address, 1)
-    for j in range(p.ray_ticks.shape[0]):
-        flags[0] = flags_rays if p.ray_ticks[j] else flags_fast
-        for i in range(addresses.shape[0]):
-            step1(model_address, addresses[i, A_DATA])
-            phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p)
-            step2(model_address, addresses[i, A_DATA])
-        phase_b(j, addresses, noise, s, p)
+@kernel
+def _build_views(ctx_address):
+    """The state, parameters, address table and noise of the simulator whose context is at
+    ``ctx_address``, as views of its buffers."""
+    ctx = int_view(ctx_address, CTX_LEN)
+    n, slots, substeps = ctx[CTX_N], ctx[CTX_SLOTS], ctx[CTX_SUBSTEPS]
+    s = state_views(float_view(ctx[CTX_STATE_F], ctx[CTX_STATE_F_LEN]),
+                    int_view(ctx[CTX_STATE_I], ctx[CTX_STATE_I_LEN]), n, slots)
+    p = params_views(float_view(ctx[CTX_PARAMS_F], ctx[CTX_PARAMS_F_LEN]),
+                     int_view(ctx[CTX_PARAMS_I], ctx[CTX_PARAMS_I_LEN]), substeps,
+                     ctx[CTX_N_GEOMETRY], ctx[CTX_N_GROUND], ctx[CTX_N_CEILING], ctx[CTX_N_WALL])
+    addresses = int_view(ctx[CTX_ADDRESSES], n * A_COLUMNS).reshape((n, A_COLUMNS))
+    noise = float_view(ctx[CTX_NOISE], n * ctx[CTX_NOISE_COLUMNS]).reshape((n, ctx[CTX_NOISE_COLUMNS]))
+    return s, p, addresses, noise
+
+
+_build_views.compile((numba.types.int64,))
+# the numba type of those views: built once per simulator (prepare_context), then each substep
+# only reloads them (building 45 views per substep cost about 0.9 us, a tenth of a control step)
+CONTEXT_VIEWS = _build_views.nopython_signatures[0].return_type
+
+
+@kernel
+def context_views_bytes():
+    return size_of(CONTEXT_VIEWS)
+
+
+@kernel
+def prepare_context(ctx_address):
+    """Store the simulator's views in its context's views block, for :func:`control_substep`."""
+    ctx = int_view(ctx_address, CTX_LEN)
+    store_value(ctx[CTX_VIEWS], _build_views(ctx_address))
+
+
+@kernel
+def control_substep(ctx_address, i):
+    """MuJoCo's control callback for vehicle i: phase B of the previous substep, then phase A."""
+    ctx = int_view(ctx_address, CTX_LEN)
+    if ctx[CTX_STEPPING] == 0:  # an mj_forward or mj_step of this data outside a control step
+        return
+    s, p, addresses, noise = load_value(ctx[CTX_VIEWS], CONTEXT_VIEWS)
+    j = ctx[CTX_SUBSTEP]
+    if j > 0:
+        phase_b(i, j - 1, addresses, noise, s, p)
+    phase_a(ctx[CTX_KIND_GROUND], ctx[CTX_KIND_CEILING], ctx[CTX_KIND_WALL], i, j, addresses, noise, s, p)
+    ctx[CTX_SUBSTEP] = j + 1
+
+
+@kernel
+def finish_control_step(ctx_address, i):
+    """Phase B of vehicle i's last substep, once ``mj_step`` has returned; rewinds the substep count."""
+    ctx = int_view(ctx_address, CTX_LEN)
+    s, p, addresses, noise = load_value(ctx[CTX_VIEWS], CONTEXT_VIEWS)
+    phase_b(i, ctx[CTX_SUBSTEP] - 1, addresses, noise, s, p)
+    ctx[CTX_SUBSTEP] = 0
+
+
+def _unmark(datas: list[mujoco.MjData]) -> None:
+    for d in datas:
+        d.userdata[:USERDATA_SIZE] = 0.0
 
 
 class FlightSimulator:
@@ -296,29 +446,42 @@ class FlightSimulator:
         # each EKF step, motion-capture position and attitude (6) each sample
         n_ekf, n_mocap = int(ekf_ticks.sum()), int(mocap_ticks.sum())
         self._draws = self.substeps * 7 + n_ekf * 3 + n_mocap * 6
-        self.params = Params(
-            scalars=np.array([
-                self.attitude_ctrl.integral_limit, self.timestep, self.curve.max_thrust, self.curve.exponent,
-                self.wake.decay, self.wake.drive, self.wake.base_intensity, self.wake.proximity_gain,
-                self.imu.gyro_noise, self.imu.acc_noise, self.mocap.position_noise, self.mocap.attitude_noise,
-                self.ekf.dt, self.ekf.measurement_var, self.observer.position_gain, self.observer.velocity_gain,
-                self.latency_steps, 0.0, layout.n_values,
-            ], dtype=float),
-            gains=self.attitude_ctrl.gains, inverse_t=self.mixer.inverse_t,
-            geometry=self.effects_model.geometry, ground=self.effects_model.ground_params,
-            ceiling=self.effects_model.ceiling_params, wall=self.effects_model.wall_params,
-            ekf_process=self.ekf.process, gravity=model.opt.gravity.copy(),
-            ray_ticks=ray_ticks, ekf_ticks=ekf_ticks, mocap_ticks=mocap_ticks,
-            ekf_index=np.cumsum(ekf_ticks) - 1, mocap_index=np.cumsum(mocap_ticks) - 1,
-            noise_offsets=np.array([0, 3 * self.substeps, 7 * self.substeps, 7 * self.substeps + 3 * n_ekf], dtype=np.int64),
-        )
+        geometry = self.effects_model
+        sizes = (self.substeps, geometry.geometry.size, geometry.ground_params.size, geometry.ceiling_params.size,
+                 geometry.wall_params.size)
+        n_float, n_int = params_sizes(*sizes)
+        self._params_f, self._params_i = np.zeros(n_float), np.zeros(n_int, dtype=np.int64)
+        self.params = params_views(self._params_f, self._params_i, *sizes)
+        p = self.params
+        p.scalars[:] = [
+            self.attitude_ctrl.integral_limit, self.timestep, self.curve.max_thrust, self.curve.exponent,
+            self.wake.decay, self.wake.drive, self.wake.base_intensity, self.wake.proximity_gain,
+            self.imu.gyro_noise, self.imu.acc_noise, self.mocap.position_noise, self.mocap.attitude_noise,
+            self.ekf.dt, self.ekf.measurement_var, self.observer.position_gain, self.observer.velocity_gain,
+            self.latency_steps, 0.0, layout.n_values,
+        ]
+        p.gains[:], p.inverse_t[:] = self.attitude_ctrl.gains, self.mixer.inverse_t
+        p.geometry[:], p.ground[:] = geometry.geometry, geometry.ground_params
+        p.ceiling[:], p.wall[:] = geometry.ceiling_params, geometry.wall_params
+        p.ekf_process[:], p.gravity[:] = self.ekf.process, model.opt.gravity
+        p.ray_ticks[:], p.ekf_ticks[:], p.mocap_ticks[:] = ray_ticks, ekf_ticks, mocap_ticks
+        p.ekf_index[:], p.mocap_index[:] = np.cumsum(ekf_ticks) - 1, np.cumsum(mocap_ticks) - 1
+        p.noise_offsets[:] = [0, 3 * self.substeps, 7 * self.substeps, 7 * self.substeps + 3 * n_ekf]
+        self._check_ray_schedule()
         self.effects = RotorEffects.empty(n)
         self.state = self._allocate_state(n)
         self._addresses = self._address_table()
-        self.native = native_step_available() and os.environ.get(NATIVE_ENV_VAR, "1") != "0"
+        self._noise = np.zeros((n, self._draws))
+        self._context = self._context_array()
+        self.native = native_step_available()
         if self.native:
-            self._step_functions = step_functions()
-            self._flags_address = self.model._address + struct_offsets()[0]
+            from ipe_gym.sim_callback import control_callback  # compiled once per machine, then cached
+
+            self._callback = control_callback
+            for i, d in enumerate(self.datas):
+                self._mark(i, d)
+            # data that outlive the simulator must not lead the callback to its freed context
+            weakref.finalize(self, _unmark, list(self.datas))
         self.position_sp, self.velocity_sp, self.yaw_sp = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n)
 
     # ------------------------------------------------------------------ state
@@ -327,18 +490,21 @@ class FlightSimulator:
         sample_gap = np.diff(np.flatnonzero(self.params.mocap_ticks)).min(initial=self.substeps)
         ekf_gap = np.diff(np.flatnonzero(self.params.ekf_ticks)).max(initial=self.substeps)
         slots = (self.latency_steps + int(ekf_gap)) // max(1, int(sample_gap)) + 2
-        z3, z4 = np.zeros((n, 3)), np.zeros((n, 4))
-        state = State(
-            attitude_sp=z3.copy(), thrust_sp=np.zeros(n), estimated_euler=z3.copy(), measured_euler=z3.copy(),
-            rate_integral=self.attitude_ctrl.integral, gyro=z3.copy(), gyro_sum=z3.copy(), acc=z3.copy(),
-            gyro_bias=z3.copy(), acc_bias=z3.copy(), command=z4.copy(), fraction=z4.copy(),
-            wake_state=z4.copy(), sigma=z4.copy(), thrust_ratio=self.effects.thrust_ratio,
-            wall_wrench=self.effects.wall_wrench, intensity=self.effects.intensity, distance=self.effects.distance,
-            ekf_quat=self.ekf.quat, ekf_bias=self.ekf.bias, ekf_cov=self.ekf.cov,
-            observer_position=self.observer.position, observer_velocity=self.observer.velocity,
-            pending_deliver=np.full(slots, -1, dtype=np.int64), pending_pose=np.zeros((slots, n, 7)),
-            counters=np.zeros(3, dtype=np.int64), collided=np.zeros(n, dtype=bool),
-        )
+        n_float, n_int = state_sizes(n, slots)
+        self._state_f, self._state_i = np.zeros(n_float), np.zeros(n_int, dtype=np.int64)
+        self._slots = slots
+        state = state_views(self._state_f, self._state_i, n, slots)
+        # the controllers, estimators and effects keep working on the same memory as the kernels
+        state.rate_integral[:], self.attitude_ctrl.integral = self.attitude_ctrl.integral, state.rate_integral
+        state.ekf_quat[:], self.ekf.quat = self.ekf.quat, state.ekf_quat
+        state.ekf_bias[:], self.ekf.bias = self.ekf.bias, state.ekf_bias
+        state.ekf_cov[:], self.ekf.cov = self.ekf.cov, state.ekf_cov
+        state.observer_position[:], self.observer.position = self.observer.position, state.observer_position
+        state.observer_velocity[:], self.observer.velocity = self.observer.velocity, state.observer_velocity
+        for name in ("thrust_ratio", "wall_wrench", "intensity", "distance"):
+            getattr(state, name)[:] = getattr(self.effects, name)
+            setattr(self.effects, name, getattr(state, name))
+        state.pending_deliver[:] = -1
         self._fill_steady_pending(state)
         return state
 
@@ -346,22 +512,29 @@ class FlightSimulator:
         """The measurements in flight at a control-step boundary once the schedule has run for a
         while. Starting from this state (rather than an empty queue) makes every episode see the
         same measurement timing, whenever it is reset; ``reset`` fills its rows with the start pose."""
-        s, now, slot = self.substeps, int(state.counters[C_STEP]), 0
+        s, now, slot = self.substeps, int(state.counters[0, C_STEP]), 0
         ticks = np.flatnonzero(self.params.mocap_ticks)
         for back in range(self.latency_steps // s + 2, 0, -1):
             for j in ticks:
                 deliver = now - back * s + j + 1 + self.latency_steps
                 if deliver > now:
-                    state.pending_deliver[slot] = deliver
-                    state.pending_pose[slot, :, 3] = 1.0
+                    state.pending_deliver[:, slot] = deliver
+                    state.pending_pose[:, slot, 3] = 1.0
                     slot += 1
-        state.counters[C_RING] = slot % state.pending_deliver.shape[0]
+        state.counters[:, C_RING] = slot % state.pending_deliver.shape[1]
+
+    def _check_ray_schedule(self) -> None:
+        """The rays MuJoCo casts (their ``interval``, set by the scene) must be the ray ticks the kernels read."""
+        rays = np.flatnonzero(self.model.sensor_type == int(mujoco.mjtSensor.mjSENS_RANGEFINDER))
+        period = self.model.sensor_interval[rays, 0] / self.timestep if rays.size else np.ones(1)
+        ticks = np.flatnonzero(self.params.ray_ticks)
+        expected = max(1.0, float(np.round(period[0])))
+        if not np.allclose(period, period[0]) or not np.array_equal(ticks, np.arange(expected - 1, self.substeps, expected)):
+            raise ValueError("the scene's rangefinder interval does not match 'proximity.ray_rate_hz'")
 
     def _address_table(self) -> np.ndarray:
         body, offset = self.body_id, self.scene.ray_sensor_offset
-        offsets = struct_offsets()
-        ncon_offset = offsets[1] if offsets is not None else 0
-        table = np.zeros((self.n, 10), dtype=np.int64)
+        table = np.zeros((self.n, A_COLUMNS), dtype=np.int64)
         for i, d in enumerate(self.datas):
             table[i, A_QPOS] = d.qpos.ctypes.data
             table[i, A_QVEL] = d.qvel.ctypes.data
@@ -371,13 +544,31 @@ class FlightSimulator:
             table[i, A_XFRC] = d.xfrc_applied[body].ctypes.data
             table[i, A_XMAT] = d.xmat[body].ctypes.data
             table[i, A_RAYS] = d.sensordata[offset:].ctypes.data
-            table[i, A_DATA] = d._address if ncon_offset else 0
-            table[i, A_NCON] = d._address + ncon_offset if ncon_offset else 0
-        # where ncon's place in mjData is unknown, the Python loop copies it into a buffer of ours
-        self._ncon_buffer = None if ncon_offset else np.zeros((self.n, 1), dtype=np.int32)
-        if self._ncon_buffer is not None:
-            table[:, A_NCON] = [row.ctypes.data for row in self._ncon_buffer]
+            table[i, A_CONTACT] = d.sensordata[self.scene.contact_sensor_offset:].ctypes.data
         return table
+
+    def _context_array(self) -> np.ndarray:
+        ctx = np.zeros(CTX_LEN, dtype=np.int64)
+        ctx[CTX_N], ctx[CTX_SLOTS], ctx[CTX_SUBSTEPS] = self.n, self._slots, self.substeps
+        for (address, length), buffer in zip(((CTX_STATE_F, CTX_STATE_F_LEN), (CTX_STATE_I, CTX_STATE_I_LEN),
+                                              (CTX_PARAMS_F, CTX_PARAMS_F_LEN), (CTX_PARAMS_I, CTX_PARAMS_I_LEN)),
+                                             (self._state_f, self._state_i, self._params_f, self._params_i)):
+            ctx[address], ctx[length] = buffer.ctypes.data, buffer.size
+        p = self.params
+        ctx[CTX_N_GEOMETRY], ctx[CTX_N_GROUND] = p.geometry.size, p.ground.size
+        ctx[CTX_N_CEILING], ctx[CTX_N_WALL] = p.ceiling.size, p.wall.size
+        ctx[CTX_ADDRESSES], ctx[CTX_NOISE] = self._addresses.ctypes.data, self._noise.ctypes.data
+        ctx[CTX_NOISE_COLUMNS] = self._noise.shape[1]
+        ctx[CTX_KIND_GROUND], ctx[CTX_KIND_CEILING], ctx[CTX_KIND_WALL] = self.effects_model.kinds
+        self._views_block = np.zeros(context_views_bytes() // 8 + 1)
+        ctx[CTX_VIEWS] = self._views_block.ctypes.data
+        prepare_context(ctx.ctypes.data)
+        return ctx
+
+    def _mark(self, i: int, d: mujoco.MjData) -> None:
+        """Tell the compiled callback that ``d`` is vehicle i of this simulator (mj_resetData clears it)."""
+        if self.native:
+            d.userdata[:USERDATA_SIZE] = (USERDATA_MARKER, float(self._context.ctypes.data), float(i))
 
     def reset(self, i: int, position: np.ndarray, yaw: float, rng: np.random.Generator,
               obstacle_offsets: np.ndarray | None = None) -> None:
@@ -419,16 +610,19 @@ class FlightSimulator:
         s.gyro_sum[i] = 0.0
         s.acc[i] = np.array([0.0, 0.0, GRAVITY]) + s.acc_bias[i]
         s.collided[i] = d.ncon > 0
-        s.pending_pose[:, i, :3] = position  # measurements in flight now describe the reset pose
-        s.pending_pose[:, i, 3:] = quat
+        s.pending_pose[i, :, :3] = position  # measurements in flight now describe the reset pose
+        s.pending_pose[i, :, 3:] = quat
+        self._mark(i, d)
 
     def _sense(self, i: int) -> RotorEffects:
-        """Ray effects of vehicle i at its current state (forces a full forward pass)."""
-        d = self.datas[i]
-        flags = self.model.opt.disableflags
-        self.model.opt.disableflags = flags & ~SENSOR_OFF
-        mujoco.mj_forward(self.model, d)
-        self.model.opt.disableflags = flags
+        """Ray effects of vehicle i at its current state (forces a full forward pass, rays included)."""
+        d, model = self.datas[i], self.model
+        interval = model.sensor_interval.copy()
+        model.sensor_interval[:] = 0.0  # cast every ray now, whatever their period
+        try:
+            mujoco.mj_forward(model, d)
+        finally:
+            model.sensor_interval[:] = interval
         readings = d.sensordata[self.scene.ray_sensor_offset:][None, : self.scene.layout.n_values]
         return self.effects_model.evaluate(readings, d.xmat[self.body_id].reshape(1, 3, 3),
                                            (d.act * self.curve.max_thrust)[None])
@@ -440,12 +634,14 @@ class FlightSimulator:
         or hold ``motor_command`` (n, 4) in [0, 1] when given (the controllers are bypassed).
 
         Vehicles where ``active`` (n,) is False draw no random numbers (their step is about to be
-        discarded by a reset), so each vehicle's stream matches a single env's."""
-        s, p = self.state, self.params
-        noise = np.zeros((self.n, self._draws))
+        discarded by a reset), so each vehicle's stream matches a single env's. A MuJoCo engine
+        error raises ``mujoco.FatalError`` on either path."""
+        s, p, noise = self.state, self.params, self._noise
         for i, rng in enumerate(rngs):
             if active is None or active[i]:
-                noise[i] = rng.standard_normal(self._draws)
+                rng.standard_normal(out=noise[i])  # the same draws as standard_normal(size), in place
+            else:
+                noise[i] = 0.0
         if motor_command is None:
             p.scalars[P_MOTOR_MODE] = 0.0
             self.position_ctrl(self.observer.position, self.observer.velocity, self.position_sp, self.velocity_sp,
@@ -454,29 +650,35 @@ class FlightSimulator:
             p.scalars[P_MOTOR_MODE] = 1.0
             s.command[:] = np.clip(motor_command, 0.0, 1.0)
             s.fraction[:] = self.curve.thrust_fraction(s.command)
-        s.collided[:] = False
-        flags = self.model.opt.disableflags
-        try:
-            if self.native:
-                native_control_step(*self._step_functions, *self.effects_model.kinds, self.model._address, self._flags_address, flags & ~SENSOR_OFF,
-                                   flags | SENSOR_OFF, self._addresses, noise, s, p)
-            else:
-                self._python_control_step(flags, noise)
-        finally:
-            self.model.opt.disableflags = flags
+        s.collided[:] = 0
+        if self.native:
+            self._native_control_step()
+        else:
+            self._python_control_step()
         self._check_finite()
 
-    def _python_control_step(self, flags: int, noise: np.ndarray) -> None:
-        s, p, model = self.state, self.params, self.model
+    def _native_control_step(self) -> None:
+        """Each vehicle's 25 substeps in one ``mj_step``; the compiled callback runs the phases."""
+        model, context, address = self.model, self._context, self._context.ctypes.data
+        with control_callback_installed(self._callback):
+            context[CTX_STEPPING] = 1
+            try:
+                for i, d in enumerate(self.datas):
+                    context[CTX_SUBSTEP] = 0
+                    mujoco.mj_step(model, d, nstep=self.substeps)
+                    finish_control_step(address, i)
+            finally:  # after an engine error the step is lost: the env must be reset
+                context[CTX_STEPPING] = context[CTX_SUBSTEP] = 0
+
+    def _python_control_step(self) -> None:
+        s, p, model, noise = self.state, self.params, self.model, self._noise
+        kinds = self.effects_model.kinds
         for j in range(self.substeps):
-            model.opt.disableflags = flags & ~SENSOR_OFF if p.ray_ticks[j] else flags | SENSOR_OFF
             for i, d in enumerate(self.datas):
                 mujoco.mj_step1(model, d)
-                if self._ncon_buffer is not None:
-                    self._ncon_buffer[i, 0] = d.ncon
-                phase_a(*self.effects_model.kinds, i, j, self._addresses, noise, s, p)
+                phase_a(*kinds, i, j, self._addresses, noise, s, p)
                 mujoco.mj_step2(model, d)
-            phase_b(j, self._addresses, noise, s, p)
+                phase_b(i, j, self._addresses, noise, s, p)
 
     def _check_finite(self) -> None:
         for i, d in enumerate(self.datas):

@@ -142,7 +142,7 @@ def infos(sim: FlightSimulator, time: np.ndarray, arena_low: np.ndarray, arena_h
         "position": position,
         "velocity": np.array([t["velocity"] for t in true]),
         "attitude": np.array([t["attitude"] for t in true]),
-        "collision": sim.state.collided.copy(),
+        "collision": sim.state.collided > 0,
         "thrust_ratio": sim.effects.thrust_ratio.copy(),
         "time": np.asarray(time, dtype=float).copy(),
         "out_of_arena": np.any((position < arena_low) | (position > arena_high), axis=1),

@@ -11,11 +11,11 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-import numba
 import numpy as np
 
 from ipe_gym.config import positive
 from ipe_gym.flight.rotations import wrap
+from ipe_gym.kernels import kernel
 
 GRAVITY = 9.81
 
@@ -32,7 +32,7 @@ def _vector(section: Mapping[str, Any], key: str, prefix: str, allow_zero: bool 
     return np.array([positive(v, f"{prefix}.{key}", allow_zero=allow_zero) for v in values])
 
 
-@numba.njit(cache=True)
+@kernel
 def position_control(position, velocity, position_sp, velocity_sp, attitude, yaw_sp, gains,
                      limits, integral, attitude_sp, thrust_sp):
     """Outer loop for n vehicles: estimated position, velocity and attitude (roll, pitch, yaw)
@@ -84,7 +84,7 @@ class PositionController:
                          self.gains, self.limits, self.integral, attitude_sp, thrust_sp)
 
 
-@numba.njit(cache=True)
+@kernel
 def attitude_rate_torque(attitude_sp, attitude, gyro, integral, gains, integral_limit, dt, torque):
     """One vehicle, one physics step: Euler-angle error -> body-rate setpoint -> torque (N m).
 
@@ -97,7 +97,7 @@ def attitude_rate_torque(attitude_sp, attitude, gyro, integral, gains, integral_
         torque[k] = gains[4, k] * (gains[2, k] * error + gains[3, k] * integral[k])
 
 
-@numba.njit(cache=True)
+@kernel
 def mix(thrust, torque, inverse_t, max_thrust, rotor):
     """Total thrust (N) and body torques (3,) -> rotor thrusts (4,) clipped to [0, max_thrust]."""
     for r in range(4):

@@ -14,16 +14,16 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-import numba
 import numpy as np
 
 from ipe_gym.config import positive
 from ipe_gym.flight.rotations import qexp, qmul
+from ipe_gym.kernels import kernel
 
 GRAVITY_Z = -9.81
 
 
-@numba.njit(cache=True)
+@kernel
 def ekf_predict(quat, bias, cov, gyro_mean, dt, process):
     """Propagate one vehicle's filter one step with its mean gyro reading (rad/s).
 
@@ -45,7 +45,7 @@ def ekf_predict(quat, bias, cov, gyro_mean, dt, process):
     cov[:, :] = new
 
 
-@numba.njit(cache=True)
+@kernel
 def ekf_update(quat, bias, cov, measured, measurement_var):
     """Correct one vehicle's filter with a measured attitude quaternion (w, x, y, z)."""
     d = qmul(quat[0], -quat[1], -quat[2], -quat[3], measured[0], measured[1], measured[2], measured[3])
@@ -66,7 +66,7 @@ def ekf_update(quat, bias, cov, measured, measurement_var):
     cov[:, :] = 0.5 * (new + new.T)
 
 
-@numba.njit(cache=True)
+@kernel
 def observer_predict(position, velocity, specific_force, quat, dt):
     """Integrate one vehicle's accelerometer specific force (body frame, m/s^2) over one step."""
     w, x, y, z = quat[0], quat[1], quat[2], quat[3]
@@ -79,7 +79,7 @@ def observer_predict(position, velocity, specific_force, quat, dt):
         velocity[k] += a * dt
 
 
-@numba.njit(cache=True)
+@kernel
 def observer_update(position, velocity, measured, position_gain, velocity_gain):
     for k in range(3):
         error = measured[k] - position[k]

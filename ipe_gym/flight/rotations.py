@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
+
+from ipe_gym.kernels import kernel
 
 
 def quat_from_euler(e: np.ndarray) -> np.ndarray:
@@ -30,13 +31,13 @@ def wrap_angle(a: np.ndarray) -> np.ndarray:
 # compiled scalar helpers for the simulator's loop, one quaternion (w, x, y, z) at a time
 
 
-@numba.njit(cache=True)
+@kernel
 def qmul(aw, ax, ay, az, bw, bx, by, bz):
     return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
             aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
 
 
-@numba.njit(cache=True)
+@kernel
 def qexp(vx, vy, vz):
     """Unit quaternion of the rotation vector (vx, vy, vz)."""
     angle = math.sqrt(vx * vx + vy * vy + vz * vz)
@@ -47,7 +48,7 @@ def qexp(vx, vy, vz):
     return math.cos(0.5 * angle), vx * s, vy * s, vz * s
 
 
-@numba.njit(cache=True)
+@kernel
 def qeuler(w, x, y, z):
     """ZYX Euler angles (roll, pitch, yaw) of a unit quaternion."""
     sp = min(max(2 * (w * y - z * x), -1.0), 1.0)
@@ -55,6 +56,6 @@ def qeuler(w, x, y, z):
             math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
 
 
-@numba.njit(cache=True)
+@kernel
 def wrap(a):
     return (a + math.pi) % (2 * math.pi) - math.pi

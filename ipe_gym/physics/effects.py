@@ -15,10 +15,10 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
-import numba
 import numpy as np
 
 from ipe_gym.config import positive
+from ipe_gym.kernels import kernel
 from ipe_gym.physics.proximity import make_thrust_ratio_model, thrust_ratio
 from ipe_gym.physics.rays import HORIZONTAL_DIRECTIONS, HORIZONTAL_VALUES, RayLayout
 from ipe_gym.physics.wall import make_wall_model, wall_coefficients
@@ -31,7 +31,7 @@ WALL_NORMAL_MAX_Z = 0.7
 MIN_WALL_COSINE = 0.5
 
 
-@numba.njit(cache=True)
+@kernel
 def rotor_effects(ground, ceiling, wall, readings, rotation, thrust, geometry, ground_p, ceiling_p, wall_p,
                   ratio_out, wrench_out, intensity_out, distance_out):
     """Effects on one vehicle's four rotors.

@@ -15,38 +15,38 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any, Callable, Mapping
 
-import numba
 import numpy as np
 
 from ipe_gym.config import choice, positive
+from ipe_gym.kernels import kernel
 
 
-@numba.njit(cache=True)
+@kernel
 def cheeseman_bennett_ratio(x, p):
     """Eq. (1): 1 / (1 - (R / 4d)^2); p = [min_distance_ratio]."""
     x = max(x, p[0])
     return 1.0 / (1.0 - (0.25 / x) ** 2)
 
 
-@numba.njit(cache=True)
+@kernel
 def exponential_ratio(x, p):
     """Eq. (2): a exp(-b d/R) + 1; p = [a, b, min_distance_ratio]."""
     return p[0] * math.exp(-p[1] * max(x, p[2])) + 1.0
 
 
-@numba.njit(cache=True)
+@kernel
 def momentum_ceiling_ratio(x, p):
     """Eq. (3): 1/2 + 1/2 sqrt(1 + f_t / (8 (d/R)^2)); p = [f_t, min_distance_ratio]."""
     x = max(x, p[1])
     return 0.5 + 0.5 * math.sqrt(1.0 + p[0] / (8.0 * x * x))
 
 
-@numba.njit(cache=True)
+@kernel
 def no_effect_ratio(x, p):
     return 1.0
 
 
-@numba.njit(cache=True)
+@kernel
 def thrust_ratio(kind, x, p):
     """The ratio of model ``kind`` (index into ``KERNELS``) at d/R = x with parameters p."""
     if kind == 0:
@@ -61,7 +61,7 @@ def thrust_ratio(kind, x, p):
 KERNELS = (cheeseman_bennett_ratio, exponential_ratio, momentum_ceiling_ratio, no_effect_ratio)
 
 
-@numba.njit(cache=True)
+@kernel
 def _apply(kind, params, values, out):
     for i in range(values.size):
         out.flat[i] = thrust_ratio(kind, values.flat[i], params)

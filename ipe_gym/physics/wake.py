@@ -13,13 +13,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Mapping
 
-import numba
 import numpy as np
 
 from ipe_gym.config import positive
+from ipe_gym.kernels import kernel
 
 
-@numba.njit(cache=True)
+@kernel
 def wake_gust(state, drive, decay, sigma, gust):
     """Advance one vehicle's four OU states by one step with the drives ``drive`` (already scaled)
     and write the thrust multipliers 1 + sigma * state into ``gust``."""

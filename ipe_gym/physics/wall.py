@@ -19,25 +19,25 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
-import numba
 import numpy as np
 
+from ipe_gym.kernels import kernel
 from ipe_gym.physics.proximity import KernelModel, model_from_section
 
 
-@numba.njit(cache=True)
+@kernel
 def exponential_wall_coefficients(x, p):
     """p = [force_ratio, torque_ratio, decay, min_distance_ratio]."""
     shape = math.exp(-p[2] * max(x, p[3]))
     return p[0] * shape, p[1] * shape
 
 
-@numba.njit(cache=True)
+@kernel
 def no_wall_coefficients(x, p):
     return 0.0, 0.0
 
 
-@numba.njit(cache=True)
+@kernel
 def wall_coefficients(kind, x, p):
     """The coefficients of model ``kind`` (index into ``KERNELS``); see proximity.thrust_ratio."""
     if kind == 0:
@@ -48,7 +48,7 @@ def wall_coefficients(kind, x, p):
 KERNELS = (exponential_wall_coefficients, no_wall_coefficients)
 
 
-@numba.njit(cache=True)
+@kernel
 def _apply(kind, params, values, force, torque):
     for i in range(values.size):
         force.flat[i], torque.flat[i] = wall_coefficients(kind, values.flat[i], params)

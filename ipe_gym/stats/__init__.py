@@ -1,5 +1,5 @@
 """Statistics for comparing estimators: the almost stochastic order (ASO) test (paper eq. (12))."""
 
-from ipe_gym.stats.aso import aso, aso_matrix, violation_ratio
+from ipe_gym.stats.aso import CORRECTIONS, aso, aso_matrix, corrected_confidence, violation_ratio
 
-__all__ = ["aso", "aso_matrix", "violation_ratio"]
+__all__ = ["CORRECTIONS", "aso", "aso_matrix", "corrected_confidence", "violation_ratio"]

@@ -7,8 +7,14 @@ almost stochastically dominates B. It means the same as the reference implementa
 empirical scores on the grid t = dt, 2 dt, ..., 1 - dt; eps_W2 = the integral of (F_B^-1 - F_A^-1)^2
 where A's quantile is below B's, over the squared Wasserstein-2 distance; sigma estimated from
 ``num_bootstrap`` resamples of both score sets; eps_min = eps_W2 - sigma / c * Phi^-1(1 - level),
-c = sqrt(n_a n_b / (n_a + n_b)), clipped to [0, 1]; with ``num_comparisons`` > 1 the level is
-Bonferroni-corrected to level + (1 - level) / num_comparisons.
+c = sqrt(n_a n_b / (n_a + n_b)), clipped to [0, 1].
+
+With ``num_comparisons`` m > 1 the test is corrected for multiple comparisons. The default,
+``correction="bonferroni"``, is the correction the paper names: each of the m tests runs at
+alpha / m, i.e. at the confidence 1 - (1 - level) / m (0.9967 for m = 15 at level 0.95).
+``correction="deepsig"`` reproduces deepsig >= 1.2.4, which raises the confidence to
+level + (1 - level) / m instead (0.9533 for m = 15); that equals Bonferroni only for m = 2, and is
+kept to compare with results computed by deepsig.
 
 Unlike the reference, the bootstrap is one vectorised computation (milliseconds, not seconds), and it
 draws from its own generator (``seed``), never from NumPy's global random state.
@@ -16,12 +22,26 @@ draws from its own generator (``seed``), never from NumPy's global random state.
 
 from __future__ import annotations
 
-from typing import Mapping, Sequence
+from typing import Literal, Mapping, Sequence
 
 import numpy as np
 from scipy.stats import norm
 
 DT = 0.005  # the reference's integration step
+CORRECTIONS = ("bonferroni", "deepsig")
+Correction = Literal["bonferroni", "deepsig"]
+
+
+def corrected_confidence(confidence_level: float, num_comparisons: int, correction: Correction = "bonferroni") -> float:
+    """The confidence at which each of ``num_comparisons`` tests runs (see the module docstring)."""
+    if correction not in CORRECTIONS:
+        raise ValueError(f"correction must be one of {', '.join(CORRECTIONS)}, got {correction!r}")
+    if num_comparisons == 1:
+        return confidence_level
+    alpha = 1.0 - confidence_level
+    if correction == "bonferroni":
+        return 1.0 - alpha / num_comparisons
+    return confidence_level + alpha / num_comparisons
 
 
 def _grid(dt: float = DT) -> np.ndarray:
@@ -52,8 +72,10 @@ def violation_ratio(scores_a: Sequence[float], scores_b: Sequence[float], dt: fl
 
 
 def aso(scores_a: Sequence[float], scores_b: Sequence[float], confidence_level: float = 0.95,
-        num_comparisons: int = 1, num_bootstrap: int = 1000, seed: int | None = None, dt: float = DT) -> float:
-    """eps_min of "A almost stochastically dominates B" (higher scores are better)."""
+        num_comparisons: int = 1, num_bootstrap: int = 1000, seed: int | None = None, dt: float = DT,
+        correction: Correction = "bonferroni") -> float:
+    """eps_min of "A almost stochastically dominates B" (higher scores are better); ``correction``
+    chooses how ``num_comparisons`` > 1 raises the confidence (module docstring)."""
     a, b = np.asarray(scores_a, dtype=float).ravel(), np.asarray(scores_b, dtype=float).ravel()
     if a.size == 0 or b.size == 0:
         raise ValueError("both score sets must be non-empty")
@@ -65,7 +87,7 @@ def aso(scores_a: Sequence[float], scores_b: Sequence[float], confidence_level: 
         raise ValueError(f"num_comparisons must be a whole number >= 1, got {num_comparisons!r}")
     if isinstance(num_bootstrap, bool) or not isinstance(num_bootstrap, (int, np.integer)) or num_bootstrap < 2:
         raise ValueError(f"num_bootstrap must be a whole number >= 2, got {num_bootstrap!r}")
-    level = confidence_level + (1 - confidence_level) / num_comparisons if num_comparisons > 1 else confidence_level
+    level = corrected_confidence(confidence_level, int(num_comparisons), correction)
     t = _grid(dt)
     a_sorted, b_sorted = np.sort(a), np.sort(b)
     ratio = _violation(_quantiles(a_sorted, t), _quantiles(b_sorted, t), dt)
@@ -80,9 +102,10 @@ def aso(scores_a: Sequence[float], scores_b: Sequence[float], confidence_level: 
 
 
 def aso_matrix(scores: Mapping[str, Sequence[float]], confidence_level: float = 0.95, num_bootstrap: int = 1000,
-               seed: int | None = None) -> tuple[list[str], np.ndarray]:
-    """eps_min of every ordered pair, Bonferroni-corrected over the n(n-1)/2 comparisons, like the
-    paper's Tables II and III: entry [i, j] compares configuration i (A) with j (B); the diagonal is NaN."""
+               seed: int | None = None, correction: Correction = "bonferroni") -> tuple[list[str], np.ndarray]:
+    """eps_min of every ordered pair, corrected over the n(n-1)/2 comparisons (Bonferroni by default,
+    as the paper's Tables II and III): entry [i, j] compares configuration i (A) with j (B); the
+    diagonal is NaN."""
     names = list(scores)
     if len(names) < 2:
         raise ValueError("aso_matrix needs at least two score sets")
@@ -93,5 +116,5 @@ def aso_matrix(scores: Mapping[str, Sequence[float]], confidence_level: float = 
         for j, b in enumerate(names):
             if i != j:
                 matrix[i, j] = aso(scores[a], scores[b], confidence_level, comparisons, num_bootstrap,
-                                   seed=int(rng.integers(2**32)))
+                                   seed=int(rng.integers(2**32)), correction=correction)
     return names, matrix
