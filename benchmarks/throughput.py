@@ -2,13 +2,20 @@
 
     python benchmarks/throughput.py            # full (about 3 minutes on 2 cores)
     python benchmarks/throughput.py --quick    # fewer steps and repeats
+    python benchmarks/throughput.py --against f0167c4   # also an older revision, same run
 
 For IPECeiling-v0 and IPECourse-v0 it prints the real-time factor (simulated seconds per wall-clock
 second) of one env with every default on (IPE rays, wake noise, sensors, EKF, controllers); of a
 bare ``mujoco.mj_step(model, data, nstep)`` loop on the same compiled model with the same substeps
-and constant controls (rangefinders on every step, as compiled); their ratio; and of the native
+and constant controls (rangefinders cast at their compiled rate); their ratio; and of the native
 vector env at 1, 8, 32 and 128 envs (per env and in total). Each figure is the median of several
 repeats; each configuration runs in its own process so its peak memory (max RSS) is its own.
+
+``--against REV`` measures the same configurations of the package as it was at git revision REV
+(extracted with ``git archive`` into a temporary folder, run by the same interpreter), interleaved
+with the current ones, and prints current / REV per configuration: a before-and-after ratio from
+one run. Revisions before the documented-interface native step compiled a model that cast every
+ray on every substep, so their bare row is slower; compare the one-env and vector rows.
 
 "vs bare" compares the cost of one vehicle-step: for the vector env it is its total throughput
 (vehicle-seconds simulated per second) over bare MuJoCo's single-vehicle throughput, i.e. how fast
@@ -19,13 +26,19 @@ each vehicle-step is next to a bare mj_step of one vehicle. (Per-env real time n
 from __future__ import annotations
 
 import argparse
+import io
 import json
+import os
 import statistics
 import subprocess
 import sys
+import tarfile
+import tempfile
 import time
+from pathlib import Path
 
-TARGETS = {"single_rtf": 100.0, "single_vs_bare": 0.25, "vector32_vs_bare": 0.5}
+# one env: at least 100x real time and 0.5 of bare MuJoCo (issue #11); 32 envs: 0.5 per vehicle-step
+TARGETS = {"single_rtf": 100.0, "single_vs_bare": 0.5, "vector32_vs_bare": 0.5}
 
 
 def _measure(kind: str, env_id: str, n: int, steps: int, repeats: int) -> dict:
@@ -79,39 +92,72 @@ def _measure(kind: str, env_id: str, n: int, steps: int, repeats: int) -> dict:
     return {"rate": statistics.median(rates), "rates": rates, "peak_mb": peak_mb}
 
 
-def _run_child(kind: str, env_id: str, n: int, steps: int, repeats: int) -> dict:
+def _run_child(kind: str, env_id: str, n: int, steps: int, repeats: int, package: str | None = None) -> dict:
+    """``_measure`` in a fresh process; ``package``: a folder holding another ``ipe_gym`` to import."""
     code = (f"import json, sys; sys.path.insert(0, {repr(sys.path[0])}); import throughput; "
             f"print(json.dumps(throughput._measure({kind!r}, {env_id!r}, {n}, {steps}, {repeats})))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    env = dict(os.environ)
+    if package is not None:
+        env["PYTHONPATH"] = package + os.pathsep + env.get("PYTHONPATH", "")
+    # run from the package's own folder: "python -c" puts the working folder first on sys.path
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=package)
+    if out.returncode != 0:
+        raise RuntimeError(f"measuring {kind} {env_id} failed:\n{out.stderr[-2000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _extract_revision(revision: str, folder: Path) -> str:
+    """The package at git revision ``revision``, laid out as in the wheel (assets inside ipe_gym)."""
+    root = Path(__file__).resolve().parents[1]
+    archive = subprocess.run(["git", "-C", str(root), "archive", "--format=tar", revision, "ipe_gym", "assets"],
+                             capture_output=True, check=True).stdout
+    with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
+        tar.extractall(folder, filter="data")
+    (folder / "assets").rename(folder / "ipe_gym" / "assets")
+    return str(folder)
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--quick", action="store_true", help="fewer steps and repeats")
+    parser.add_argument("--quick", action="store_true", help="fewer steps and repeats (default: off)")
+    parser.add_argument("--against", metavar="REV", help="also measure git revision REV, interleaved (default: none)")
+    parser.add_argument("--sizes", default="1,8,32,128", help="vector env sizes (default: 1,8,32,128)")
     args = parser.parse_args()
     steps, repeats = (200, 3) if args.quick else (1000, 5)
-    sizes = (1, 8, 32, 128)
-    print(f"{'env':<15} {'configuration':<22} {'RTF':>9} {'RTF total':>10} {'vs bare':>8} {'peak MB':>8}")
+    sizes = [int(n) for n in args.sizes.split(",")]
+    with tempfile.TemporaryDirectory() as scratch:
+        old = _extract_revision(args.against, Path(scratch)) if args.against else None
+        return _report(steps, repeats, sizes, old, args.against)
+
+
+def _report(steps: int, repeats: int, sizes: list[int], old: str | None, revision: str | None) -> int:
+    head = f"{'env':<15} {'configuration':<22} {'RTF':>9} {'RTF total':>10} {'vs bare':>8} {'peak MB':>8}"
+    print(head + (f" {'RTF ' + revision[:8]:>13} {'now/then':>9}" if old else ""))
     failures = []
+
+    def row(env_id: str, label: str, kind: str, n: int, n_steps: int, bare_rate: float | None) -> dict:
+        now = _run_child(kind, env_id, n, n_steps, repeats)
+        then = _run_child(kind, env_id, n, n_steps, repeats, old) if old else None
+        total = now["rate"] * n
+        vs_bare = 1.0 if bare_rate is None else total / bare_rate
+        line = f"{env_id:<15} {label:<22} {now['rate']:>9.1f} {total:>10.1f} {vs_bare:>8.2f} {now['peak_mb']:>8.0f}"
+        if then is not None:
+            line += f" {then['rate']:>13.1f} {now['rate'] / then['rate']:>9.2f}"
+        print(line, flush=True)
+        return {"rate": now["rate"], "vs_bare": vs_bare}
+
     for env_id in ("IPECeiling-v0", "IPECourse-v0"):
-        bare = _run_child("bare", env_id, 1, steps, repeats)
-        single = _run_child("single", env_id, 1, steps, repeats)
-        print(f"{env_id:<15} {'bare mj_step':<22} {bare['rate']:>9.1f} {bare['rate']:>10.1f} {1.0:>8.2f} {bare['peak_mb']:>8.0f}")
-        ratio = single["rate"] / bare["rate"]
-        print(f"{env_id:<15} {'one env (gym.make)':<22} {single['rate']:>9.1f} {single['rate']:>10.1f} {ratio:>8.2f} {single['peak_mb']:>8.0f}")
+        bare = row(env_id, "bare mj_step", "bare", 1, steps, None)["rate"]
+        single = row(env_id, "one env (gym.make)", "single", 1, steps, bare)
         if single["rate"] < TARGETS["single_rtf"]:
             failures.append(f"{env_id}: one env {single['rate']:.0f}x real time < {TARGETS['single_rtf']:.0f}x")
-        if ratio < TARGETS["single_vs_bare"]:
-            failures.append(f"{env_id}: one env at {ratio:.2f} of bare MuJoCo < {TARGETS['single_vs_bare']}")
+        if single["vs_bare"] < TARGETS["single_vs_bare"]:
+            failures.append(f"{env_id}: one env at {single['vs_bare']:.2f} of bare MuJoCo < {TARGETS['single_vs_bare']}")
         for n in sizes:
             # keep the simulated time per configuration similar: fewer steps for more envs
-            vec = _run_child("vector", env_id, n, max(20, steps // n), repeats)
-            vs_bare = vec["rate"] * n / bare["rate"]  # per vehicle-step, see the module docstring
-            label = f"vector env, {n} envs"
-            print(f"{env_id:<15} {label:<22} {vec['rate']:>9.1f} {vec['rate'] * n:>10.1f} {vs_bare:>8.2f} {vec['peak_mb']:>8.0f}")
-            if n == 32 and vs_bare < TARGETS["vector32_vs_bare"]:
-                failures.append(f"{env_id}: vector env at 32 envs {vs_bare:.2f} of bare per env < {TARGETS['vector32_vs_bare']}")
+            vec = row(env_id, f"vector env, {n} envs", "vector", n, max(20, steps // n), bare)
+            if n == 32 and vec["vs_bare"] < TARGETS["vector32_vs_bare"]:
+                failures.append(f"{env_id}: vector env at 32 envs {vec['vs_bare']:.2f} of bare per env < {TARGETS['vector32_vs_bare']}")
     print("\nRTF: simulated seconds per wall-clock second, median of", repeats, "repeats; vector RTF is per env.")
     print("targets:", "all met" if not failures else "; ".join(failures))
     return 0 if not failures else 1

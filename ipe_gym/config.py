@@ -17,6 +17,12 @@ import yaml
 from ipe_gym.asset_files import scene_file, vehicle_file
 
 ConfigSource = str | Path | Mapping[str, Any] | None
+# the top-level keys a scene YAML may hold (README, "Configuration")
+SCENE_KEYS = ("vehicle", "arena", "start", "goals", "task", "route", "obstacles")
+
+
+def _scene_label(scene: ConfigSource) -> str:
+    return "given as a mapping" if isinstance(scene, Mapping) else str(scene_file(scene))
 
 
 def load_yaml(path: str | Path) -> dict[str, Any]:
@@ -122,6 +128,10 @@ def build_config(scene: ConfigSource, config: ConfigSource = None) -> dict[str, 
     for required in ("arena", "start", "obstacles"):
         if required not in scene_cfg:
             raise ValueError(f"scene is missing the key 'scene.{required}'")
+    for key in scene_cfg:
+        if key not in SCENE_KEYS:
+            raise ValueError(f"unknown config key 'scene.{key}' in the scene {_scene_label(scene)} "
+                             f"(known keys here: {', '.join(SCENE_KEYS)})")
     scene_cfg.setdefault("goals", [])
     scene_cfg.setdefault("route", [])
     scene_cfg.setdefault("task", None)

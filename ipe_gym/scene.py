@@ -20,6 +20,7 @@ world or with one another, only with the vehicle.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
@@ -35,6 +36,9 @@ VEHICLE_BODY = "vehicle"
 N_ROTORS = 4
 _ACRYLIC = (0.62, 0.82, 0.95, 0.45)  # the paper's obstacles are acrylic sheets
 _NO_JITTER = (0.0, 0.0, 0.0)
+# m: a vehicle geom closer than this to an obstacle counts as touching it (float noise, not a gap)
+TOUCH_TOLERANCE = 1e-6
+_OBSTACLE_GEOM = re.compile(r"obstacle(\d+)_(.+?)(_platform)?$")
 _OBSTACLE_KEYS = {
     "ground": {"height": 0.0},
     "ceiling": {"center": None, "height": None, "size": None, "thickness": 0.006, "jitter": _NO_JITTER},
@@ -214,10 +218,15 @@ def build_scene(config: Mapping[str, Any]) -> BuiltScene:
             jitter.append(params.pop("jitter"))
         _BUILDERS[kind](parent, params, f"obstacle{i}_{kind}")
 
+    arena = config["scene"]["arena"]
+    arena_low, arena_high = np.asarray(arena["low"], dtype=float), np.asarray(arena["high"], dtype=float)
     for k, goal in enumerate(config["scene"]["goals"]):
         goal = np.asarray(goal, dtype=float)
         if goal.shape != (3,) or not np.all(np.isfinite(goal)):
             raise ValueError(f"config key 'scene.goals[{k}]' must be 3 finite numbers")
+        if np.any(goal < arena_low) or np.any(goal > arena_high):
+            raise ValueError(f"config key 'scene.goals[{k}]' = {goal.tolist()} is outside the arena "
+                             f"(scene.arena.low {arena_low.tolist()}, scene.arena.high {arena_high.tolist()})")
         # a marker only: sites never collide and rays ignore them
         spec.worldbody.add_site(name=f"goal{k + 1}", pos=goal.tolist(), size=[0.02, 0, 0], rgba=[0.2, 0.9, 0.3, 0.8])
 
@@ -263,3 +272,47 @@ def build_scene(config: Mapping[str, Any]) -> BuiltScene:
     contact_offset = int(model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, "contacts")])
     return BuiltScene(model, layout, offset, body_id, gear_yaw, np.array(jitter, dtype=float).reshape(-1, 3),
                       contact_offset)
+
+
+def _obstacle_of_geom(name: str) -> tuple[int, str] | None:
+    """(index in ``scene.obstacles``, type) of an obstacle geom's name, None for any other geom."""
+    match = _OBSTACLE_GEOM.match(name)
+    return None if match is None else (int(match.group(1)), match.group(2))
+
+
+def check_clear_of_obstacles(model: mujoco.MjModel, body_id: int, position: np.ndarray, yaw: float,
+                             obstacle_offsets: np.ndarray | None, what: str) -> None:
+    """ValueError naming the obstacle when the level vehicle at ``position`` (m, centre of mass) and
+    ``yaw`` (rad) is inside or touching any obstacle of the compiled scene.
+
+    The test is MuJoCo's signed distance (``mj_geomDistance``) between every vehicle geom and every
+    obstacle geom, with the movable obstacles moved by ``obstacle_offsets`` (n_mocap, 3) m, so it is
+    exact for the boxes, ramps and planes the scenes are built from. ``what`` says where the
+    position came from, e.g. "reset option 'position'".
+    """
+    data = mujoco.MjData(model)  # scratch: the simulator's own data stays untouched
+    data.qpos[:3] = position
+    data.qpos[3:7] = _quat_yaw(float(yaw))
+    if obstacle_offsets is not None:
+        data.mocap_pos[:] = obstacle_offsets
+    mujoco.mj_kinematics(model, data)
+    vehicle = [g for g in range(model.ngeom) if model.geom_bodyid[g] == body_id]
+    worst: tuple[float, int, int] | None = None  # (signed distance, vehicle geom, obstacle geom)
+    for g in range(model.ngeom):
+        if _obstacle_of_geom(model.geom(g).name) is None:
+            continue
+        for v in vehicle:
+            distance = mujoco.mj_geomDistance(model, data, v, g, 0.01, None)
+            if distance <= TOUCH_TOLERANCE and (worst is None or distance < worst[0]):
+                worst = (distance, v, g)
+    if worst is None:
+        return
+    distance, v, g = worst
+    index, kind = _obstacle_of_geom(model.geom(g).name)
+    inside = distance < -TOUCH_TOLERANCE
+    moved = "" if obstacle_offsets is None else " (at this reset's obstacle placement)"
+    depth = f"reaches {1000 * -distance:.1f} mm into it" if inside else "touches it"
+    raise ValueError(
+        f"{what} {np.round(position, 6).tolist()} puts the vehicle {'inside' if inside else 'touching'} "
+        f"'scene.obstacles[{index}]' (a {kind}){moved}: its geom '{model.geom(v).name}' {depth}; start clear "
+        "of every obstacle")

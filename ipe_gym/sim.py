@@ -395,6 +395,19 @@ def finish_control_step(ctx_address, i):
     ctx[CTX_SUBSTEP] = 0
 
 
+@kernel
+def _true_states(addresses, position, velocity, attitude):
+    """Each vehicle's position (m) and velocity (m/s) in the world frame and ZYX Euler attitude (rad)."""
+    for i in range(addresses.shape[0]):
+        qpos, qvel = float_view(addresses[i, A_QPOS], 7), float_view(addresses[i, A_QVEL], 6)
+        e = qeuler(qpos[3], qpos[4], qpos[5], qpos[6])
+        for k in range(3):
+            position[i, k], velocity[i, k], attitude[i, k] = qpos[k], qvel[k], e[k]
+
+
+_BAD_QACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+
+
 def _unmark(datas: list[mujoco.MjData]) -> None:
     for d in datas:
         d.userdata[:USERDATA_SIZE] = 0.0
@@ -659,16 +672,22 @@ class FlightSimulator:
 
     def _native_control_step(self) -> None:
         """Each vehicle's 25 substeps in one ``mj_step``; the compiled callback runs the phases."""
+        if mujoco.get_mjcb_control() is not self._callback.ctypes:  # someone else's is installed
+            with control_callback_installed(self._callback):
+                self._step_vehicles()
+        else:
+            self._step_vehicles()
+
+    def _step_vehicles(self) -> None:
         model, context, address = self.model, self._context, self._context.ctypes.data
-        with control_callback_installed(self._callback):
-            context[CTX_STEPPING] = 1
-            try:
-                for i, d in enumerate(self.datas):
-                    context[CTX_SUBSTEP] = 0
-                    mujoco.mj_step(model, d, nstep=self.substeps)
-                    finish_control_step(address, i)
-            finally:  # after an engine error the step is lost: the env must be reset
-                context[CTX_STEPPING] = context[CTX_SUBSTEP] = 0
+        context[CTX_STEPPING] = 1
+        try:
+            for i, d in enumerate(self.datas):
+                context[CTX_SUBSTEP] = 0
+                mujoco.mj_step(model, d, nstep=self.substeps)
+                finish_control_step(address, i)
+        finally:  # after an engine error the step is lost: the env must be reset
+            context[CTX_STEPPING] = context[CTX_SUBSTEP] = 0
 
     def _python_control_step(self) -> None:
         s, p, model, noise = self.state, self.params, self.model, self._noise
@@ -682,7 +701,7 @@ class FlightSimulator:
 
     def _check_finite(self) -> None:
         for i, d in enumerate(self.datas):
-            if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0 or not np.all(np.isfinite(d.qpos)):
+            if d.warning[_BAD_QACC].number > 0 or not np.isfinite(d.qpos).all():
                 raise RuntimeError(f"vehicle {i}: the simulation became unstable (non-finite state at t = {d.time:.3f} s)")
 
     # ------------------------------------------------------------------ readouts
@@ -690,6 +709,12 @@ class FlightSimulator:
     def attitude_error(self) -> np.ndarray:
         """(n, 3) the paper's Theta_e: EKF roll, pitch, yaw minus the measured ones (rad)."""
         return wrap_angle(self.state.estimated_euler - self.state.measured_euler)
+
+    def true_states(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(n, 3) each: every vehicle's true position, velocity and attitude (as ``true_state``), new arrays."""
+        out = np.empty((self.n, 3)), np.empty((self.n, 3)), np.empty((self.n, 3))
+        _true_states(self._addresses, *out)
+        return out
 
     def true_state(self, i: int) -> dict[str, np.ndarray]:
         d = self.datas[i]

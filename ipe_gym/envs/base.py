@@ -38,6 +38,9 @@ the last goal terminates the episode.
 
 from __future__ import annotations
 
+import copy
+import os
+import sys
 from typing import Any, Mapping
 
 import mujoco
@@ -58,6 +61,31 @@ from ipe_gym.envs.interface import (  # noqa: F401
 from ipe_gym.sim import FlightSimulator
 
 
+def check_display() -> None:
+    """RuntimeError saying why ``render_mode="human"`` cannot open a window here.
+
+    Without a display, GLFW's window creation fails inside MuJoCo's viewer with an assertion that
+    aborts the interpreter, so this is checked before anything renders."""
+    backend = os.environ.get("MUJOCO_GL", "").strip().lower()
+    if backend and backend != "glfw":
+        raise RuntimeError(
+            f"render_mode='human' opens a window through GLFW, but MUJOCO_GL={backend!r} selects headless "
+            "rendering; unset MUJOCO_GL (or set it to 'glfw') on a machine with a display, or use "
+            "render_mode='rgb_array'")
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise RuntimeError(
+            "render_mode='human' needs a display, and neither DISPLAY nor WAYLAND_DISPLAY is set; "
+            "use render_mode='rgb_array' (headless, MUJOCO_GL=egl) and save the frames instead")
+
+
+def check_camera(model: mujoco.MjModel, camera_name: str) -> None:
+    """ValueError naming the known cameras when ``camera_name`` is not a camera of ``model``."""
+    if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera_name) < 0:
+        known = [model.camera(i).name for i in range(model.ncam)]
+        raise ValueError(f"unknown camera_name {camera_name!r}; this scene's cameras are {', '.join(known)} "
+                         "(or None for the free camera that follows the vehicle)")
+
+
 class IPEEnv(MujocoEnv, utils.EzPickle):
     """A quadrotor near ground, ceiling or wall surfaces (see module docstring).
 
@@ -67,9 +95,11 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
             bad values raise ValueError naming the key.
         action_mode: ``"velocity"``, ``"position"`` or ``"motors"``.
         terminate_on_collision: end the episode on contact; None takes ``env.terminate_on_collision``.
-        render_mode: ``"human"``, ``"rgb_array"`` or ``"depth_array"``.
+        render_mode: ``"human"``, ``"rgb_array"`` or ``"depth_array"``; ``"human"`` without a display
+            raises RuntimeError (see :func:`check_display`).
         width, height: render size in pixels.
-        camera_name: a named camera (``"overview"``, ``"chase"``); default a free camera following the vehicle.
+        camera_name: a named camera (``"overview"``, ``"chase"``), an unknown name raises ValueError;
+            default a free camera following the vehicle.
         oracle: add the true distances and the wall direction to the observation (reference only).
     """
 
@@ -89,6 +119,8 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         oracle: bool = False,
     ):
         scene = self.default_scene if scene is None else scene
+        if render_mode == "human":
+            check_display()
         utils.EzPickle.__init__(self, scene, config, action_mode, terminate_on_collision, render_mode, width, height,
                                 camera_name, oracle)
         self.config, self.action_mode = build_config(scene, config), action_mode
@@ -103,6 +135,8 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         control_hz = 1.0 / self._sim.control_dt
         self.metadata = {**type(self).metadata, "render_fps": int(round(control_hz))}
         observation_space = interface.observation_space(self.task is not None, self.oracle, self._sim.effects_model.d_max)
+        if camera_name is not None:
+            check_camera(self._sim.model, camera_name)
         camera_config = None if camera_name else {"trackbodyid": self._sim.body_id, "distance": 1.2,
                                                   "elevation": -20.0, "azimuth": 135.0}
         MujocoEnv.__init__(
@@ -119,6 +153,20 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         )
         self._reset_options: dict[str, Any] = {}
         self._time = 0.0
+        self._was_reset = False
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> "IPEEnv":
+        # The simulator's state (MuJoCo data, flight stack, noise streams) cannot be copied yet, and
+        # EzPickle's reconstruction would silently hand back an env that was never reset.
+        if self._was_reset:
+            raise TypeError(
+                f"copy.deepcopy of this {type(self).__name__} is not supported once it has been reset: its "
+                "simulator state (MuJoCo data, flight stack, noise streams) is not copied. For a "
+                "reproducible copy, make a new env with gym.make and the same arguments and call "
+                "reset(seed=...) with the same seed and options, then replay the same actions.")
+        clone = type(self)(*copy.deepcopy(self._ezpickle_args, memo), **copy.deepcopy(self._ezpickle_kwargs, memo))
+        memo[id(self)] = clone
+        return clone
 
     # MujocoEnv hooks ------------------------------------------------------------------
     def _initialize_simulation(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
@@ -160,6 +208,7 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
     def reset(self, *, seed: int | None = None, options: Mapping[str, Any] | None = None):
         self._reset_options = dict(options or {})
         start_pose(self.config, self._reset_options, self.arena_low, self.arena_high)  # validate before resetting
+        self._was_reset = True
         return super().reset(seed=seed, options=options)
 
     def reset_model(self) -> dict[str, np.ndarray]:
@@ -181,7 +230,7 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         action = np.asarray(action, dtype=np.float64)
         if action.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
-        if not np.all(np.isfinite(action)):
+        if not np.isfinite(action).all():
             raise ValueError(f"action must be finite, got {action.tolist()}")
         sim = self._sim
         motors = interface.apply_actions(sim, self.action_mode, action[None], self.max_speed, self.arena_low, self.arena_high)

@@ -10,7 +10,10 @@ from gymnasium import spaces
 
 from ipe_gym.config import positive
 from ipe_gym.envs.goal_task import REWARD_TERMS, GoalTask
+from ipe_gym.flight.rotations import wrap
+from ipe_gym.kernels import kernel
 from ipe_gym.physics.effects import nearest_wall_direction
+from ipe_gym.scene import check_clear_of_obstacles
 from ipe_gym.sim import FlightSimulator
 
 ACTION_MODES = ("velocity", "position", "motors")
@@ -59,9 +62,10 @@ def apply_actions(sim: FlightSimulator, mode: str, actions: np.ndarray, max_spee
                   arena_low: np.ndarray, arena_high: np.ndarray) -> np.ndarray | None:
     """Turn actions (n, k) into setpoints; returns the motor commands in ``motors`` mode, else None."""
     dt = sim.control_dt
+    # np.minimum(np.maximum(...)) is np.clip for the finite actions the envs accept, at a third of its cost
     if mode == "velocity":
-        velocity = np.clip(actions, -1.0, 1.0) * max_speed
-        target = np.clip(sim.position_sp + velocity * dt, arena_low, arena_high)
+        velocity = np.minimum(np.maximum(actions, -1.0), 1.0) * max_speed
+        target = np.minimum(np.maximum(sim.position_sp + velocity * dt, arena_low), arena_high)
         sim.velocity_sp[:] = (target - sim.position_sp) / dt
         sim.position_sp[:] = target
         return None
@@ -72,17 +76,30 @@ def apply_actions(sim: FlightSimulator, mode: str, actions: np.ndarray, max_spee
     return np.clip(actions, 0.0, 1.0)
 
 
+@kernel
+def _signals(command, acc, gyro, estimated_euler, measured_euler, motor, pairs, acc_out, gyro_out, att_err):
+    """The IPE signals of every vehicle into new float32 arrays, in one compiled pass (the NumPy
+    version spent about 25 us per step in a dozen small calls): the commands, eq. (5)'s side-pair
+    means, the IMU readings clipped to its full scale, and Theta_e wrapped to [-pi, pi)."""
+    for i in range(command.shape[0]):
+        u = command[i]
+        for r in range(4):
+            motor[i, r] = u[r]
+        pairs[i, 0], pairs[i, 1] = (u[0] + u[1]) / 2, (u[2] + u[3]) / 2
+        pairs[i, 2], pairs[i, 3] = (u[0] + u[3]) / 2, (u[1] + u[2]) / 2
+        for k in range(3):
+            acc_out[i, k] = min(max(acc[i, k], -ACC_LIMIT), ACC_LIMIT)
+            gyro_out[i, k] = min(max(gyro[i, k], -GYRO_LIMIT), GYRO_LIMIT)
+            att_err[i, k] = wrap(estimated_euler[i, k] - measured_euler[i, k])
+
+
 def observations(sim: FlightSimulator, task: GoalTask | None = None, oracle: bool = False) -> dict[str, np.ndarray]:
-    """(n, k) float32 observation arrays (see ``ipe_gym.envs.base``)."""
-    u = sim.state.command
-    pairs = np.stack([u[:, 0] + u[:, 1], u[:, 2] + u[:, 3], u[:, 0] + u[:, 3], u[:, 1] + u[:, 2]], axis=1) / 2
-    out = {
-        "motor": u.astype(np.float32),
-        "motor_pairs": pairs.astype(np.float32),
-        "acc": np.clip(sim.state.acc, -ACC_LIMIT, ACC_LIMIT).astype(np.float32),
-        "gyro": np.clip(sim.state.gyro, -GYRO_LIMIT, GYRO_LIMIT).astype(np.float32),
-        "att_err": sim.attitude_error.astype(np.float32),
-    }
+    """(n, k) float32 observation arrays (see ``ipe_gym.envs.base``), new arrays every call."""
+    n, s = sim.n, sim.state
+    out = {"motor": np.empty((n, 4), np.float32), "motor_pairs": np.empty((n, 4), np.float32),
+           "acc": np.empty((n, 3), np.float32), "gyro": np.empty((n, 3), np.float32),
+           "att_err": np.empty((n, 3), np.float32)}
+    _signals(s.command, s.acc, s.gyro, s.estimated_euler, s.measured_euler, *out.values())
     if task is not None:
         # what the flight controller knows: the motion-capture observer's position and velocity
         delta = task.active_goal() - sim.observer.position
@@ -132,16 +149,15 @@ def task_update(task: GoalTask, info: Mapping[str, np.ndarray], stepped: np.ndar
 
 def infos(sim: FlightSimulator, time: np.ndarray, arena_low: np.ndarray, arena_high: np.ndarray) -> dict[str, Any]:
     """(n, ...) info arrays; ``out_of_arena`` tells whether the centre of mass left the arena."""
-    true = [sim.true_state(i) for i in range(sim.n)]
-    position = np.array([t["position"] for t in true])
+    position, velocity, attitude = sim.true_states()
     distance = sim.effects.distance
     return {
         "d_ground": distance[:, 0].copy(),
         "d_ceiling": distance[:, 1].copy(),
         "d_wall": distance[:, 2].copy(),
         "position": position,
-        "velocity": np.array([t["velocity"] for t in true]),
-        "attitude": np.array([t["attitude"] for t in true]),
+        "velocity": velocity,
+        "attitude": attitude,
         "collision": sim.state.collided > 0,
         "thrust_ratio": sim.effects.thrust_ratio.copy(),
         "time": np.asarray(time, dtype=float).copy(),
@@ -210,4 +226,11 @@ def draw_reset(config: Mapping[str, Any], sim: FlightSimulator, options: Mapping
         position = np.clip(position + rng.uniform(-jitter, jitter), arena_low, arena_high)
     obstacle_jitter = sim.scene.obstacle_jitter
     offsets = rng.uniform(-obstacle_jitter, obstacle_jitter) if np.any(obstacle_jitter > 0) else None
+    if "position" in options:
+        what = "reset option 'position'"
+    elif np.any(jitter > 0):
+        what = "the start drawn from 'scene.start.position' and 'scene.start.jitter',"
+    else:
+        what = "config key 'scene.start.position'"
+    check_clear_of_obstacles(sim.scene.model, sim.scene.body_id, position, yaw, offsets, what)
     return position, yaw, offsets
