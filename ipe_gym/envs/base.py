@@ -230,7 +230,7 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         action = np.asarray(action, dtype=np.float64)
         if action.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
-        if not np.all(np.isfinite(action)):
+        if not np.isfinite(action).all():
             raise ValueError(f"action must be finite, got {action.tolist()}")
         sim = self._sim
         motors = interface.apply_actions(sim, self.action_mode, action[None], self.max_speed, self.arena_low, self.arena_high)
