@@ -235,9 +235,10 @@ def test_a_terminated_training_keeps_finished_configurations(tmp_path, tiny_data
     # epochs chosen so that one configuration trains for a few seconds
     args = ["train", "--data", str(tiny_dataset), "--configs", "I1,I2", "--networks", "4", "--epochs", "50",
             "--obstacle", "ceiling", "--out", "run"]
-    first = tmp_path / "run" / "I1.pt"
+    first, scores = tmp_path / "run" / "I1.pt", tmp_path / "run" / "I1.npz"
     run = _spawn(args, tmp_path)
-    _wait_for(first.exists, 120, "the first configuration", run)
+    # a configuration is finished once both files are written (the checkpoint comes first)
+    _wait_for(lambda: first.exists() and scores.exists(), 120, "the first configuration", run)
     run.send_signal(signal.SIGTERM)
     code, output = run.finish(20)
     assert code == 143 and "Traceback" not in output, output
