@@ -104,7 +104,7 @@ def _train(args: argparse.Namespace) -> int:
 def _evaluate(args: argparse.Namespace) -> int:
     from ipe_gym.learning.evaluation import evaluate_run
 
-    evaluate_run(args.run)
+    evaluate_run(args.run, correction=args.correction)
     print(f"wrote {Path(args.run) / 'boxplot.png'}, {Path(args.run) / 'traces.png'}, {Path(args.run) / 'report.json'}")
     return 0
 
@@ -257,6 +257,10 @@ def build_parser() -> argparse.ArgumentParser:
     tr.set_defaults(func=_train)
     ev = sub.add_parser("evaluate", help="accuracy table, ASO matrix, box plots and traces of a trained run")
     ev.add_argument("run")
+    ev.add_argument("--correction", choices=("bonferroni", "deepsig"), default="bonferroni",
+                    help="multiple-comparison correction of the ASO matrix: bonferroni (alpha/m, the paper's) or "
+                         "deepsig (deepsig's level + (1 - level)/m, for comparison with results computed by deepsig); "
+                         "default: bonferroni")
     ev.set_defaults(func=_evaluate)
     bench = sub.add_parser("benchmark", help="benchmark avoidance policies on the goal tasks (table, trajectories)")
     bench.add_argument("--task", default="course", help="ground, ceiling, wall, course, maze, a comma list, or all")

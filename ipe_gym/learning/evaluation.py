@@ -17,11 +17,13 @@ from ipe_gym.stats import aso_matrix
 TAU = 0.2  # the paper's threshold on eps_min
 
 
-def evaluate_run(run: str | Path, num_bootstrap: int = 1000, seed: int = 0, compare: Sequence[str] | None = None) -> dict:
+def evaluate_run(run: str | Path, num_bootstrap: int = 1000, seed: int = 0, compare: Sequence[str] | None = None,
+                 correction: str = "bonferroni") -> dict:
     """Print the table and the ASO matrix; write ``boxplot.png``, ``traces.png`` and ``report.json``.
 
-    ``compare`` picks the configurations of the ASO matrix (default: all); the Bonferroni
-    correction counts their pairs only, as the paper's tables do."""
+    ``compare`` picks the configurations of the ASO matrix (default: all); the correction for
+    multiple comparisons counts their pairs only, as the paper's tables do. ``correction``:
+    ``"bonferroni"`` (alpha / m, the paper's) or ``"deepsig"`` (deepsig's rule, for comparison)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -41,9 +43,12 @@ def evaluate_run(run: str | Path, num_bootstrap: int = 1000, seed: int = 0, comp
     matrix = None
     compared = [n for n in (compare or names) if n in scores]
     if len(compared) >= 2:
-        _, matrix = aso_matrix({n: scores[n] for n in compared}, num_bootstrap=num_bootstrap, seed=seed)
+        _, matrix = aso_matrix({n: scores[n] for n in compared}, num_bootstrap=num_bootstrap, seed=seed,
+                               correction=correction)
         width = max(10, max(len(n) for n in compared) + 2)
-        print(f"\neps_min (row vs column; < {TAU} means the row almost stochastically dominates)")
+        pairs = len(compared) * (len(compared) - 1) // 2
+        print(f"\neps_min (row vs column; < {TAU} means the row almost stochastically dominates; "
+              f"{correction} correction over {pairs} pairs at alpha = 0.05)")
         print(" " * width + "".join(f"{n:>{width}}" for n in compared))
         for i, name in enumerate(compared):
             print(f"{name:<{width}}" + "".join(f"{'-':>{width}}" if i == j else f"{matrix[i, j]:>{width}.2f}"
@@ -86,6 +91,7 @@ def evaluate_run(run: str | Path, num_bootstrap: int = 1000, seed: int = 0, comp
     fig.savefig(run / "traces.png", dpi=120)
     plt.close(fig)
     report = {"summary": summary, "power_model": power, "configs": names, "compared": compared,
-              "aso": None if matrix is None else np.where(np.isnan(matrix), None, matrix).tolist()}
+              "aso": None if matrix is None else np.where(np.isnan(matrix), None, matrix).tolist(),
+              "aso_correction": correction}
     (run / "report.json").write_text(json.dumps(report, indent=2))
     return report
