@@ -4,8 +4,9 @@
     python benchmarks/throughput.py --quick    # fewer steps and repeats
     python benchmarks/throughput.py --against f0167c4   # also an older revision, same run
 
-For IPECeiling-v0 and IPECourse-v0 it prints the real-time factor (simulated seconds per wall-clock
-second) of one env with every default on (IPE rays, wake noise, sensors, EKF, controllers); of a
+For IPECeiling-v0 and IPECourse-v0 it prints the real-time factor (simulated seconds per second of
+the process's CPU time: stepping is single-threaded, and CPU time keeps other load on this shared
+machine out of the ratios) of one env with every default on (IPE rays, wake noise, sensors, EKF, controllers); of a
 bare ``mujoco.mj_step(model, data, nstep)`` loop on the same compiled model with the same substeps
 and constant controls (rangefinders cast at their compiled rate); their ratio; and of the native
 vector env at 1, 8, 32 and 128 envs (per env and in total). Each figure is the median of several
@@ -60,10 +61,10 @@ def _measure(kind: str, env_id: str, n: int, steps: int, repeats: int) -> dict:
         env.step(action)  # compile (or load the cache) before timing
         for _ in range(repeats):
             env.reset(seed=0)
-            start = time.perf_counter()
+            start = time.process_time()
             for _ in range(steps):
                 env.step(action)
-            rates.append(steps * dt / (time.perf_counter() - start))
+            rates.append(steps * dt / (time.process_time() - start))
     elif kind == "bare":
         env = gym.make(env_id).unwrapped
         model, sim = env.model, env.simulator
@@ -72,10 +73,10 @@ def _measure(kind: str, env_id: str, n: int, steps: int, repeats: int) -> dict:
         data.ctrl[:] = sim.hover_thrust / sim.curve.max_thrust
         data.act[:] = data.ctrl
         for _ in range(repeats):
-            start = time.perf_counter()
+            start = time.process_time()
             for _ in range(steps):
                 mujoco.mj_step(model, data, nstep=sim.substeps)
-            rates.append(steps * sim.control_dt / (time.perf_counter() - start))
+            rates.append(steps * sim.control_dt / (time.process_time() - start))
     else:
         vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=None)
         vec.reset(seed=0)
@@ -84,10 +85,10 @@ def _measure(kind: str, env_id: str, n: int, steps: int, repeats: int) -> dict:
         vec.step(action)
         for _ in range(repeats):
             vec.reset(seed=0)
-            start = time.perf_counter()
+            start = time.process_time()
             for _ in range(steps):
                 vec.step(action)
-            rates.append(steps * dt / (time.perf_counter() - start))  # per env
+            rates.append(steps * dt / (time.process_time() - start))  # per env
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return {"rate": statistics.median(rates), "rates": rates, "peak_mb": peak_mb}
 
@@ -158,7 +159,7 @@ def _report(steps: int, repeats: int, sizes: list[int], old: str | None, revisio
             vec = row(env_id, f"vector env, {n} envs", "vector", n, max(20, steps // n), bare)
             if n == 32 and vec["vs_bare"] < TARGETS["vector32_vs_bare"]:
                 failures.append(f"{env_id}: vector env at 32 envs {vec['vs_bare']:.2f} of bare per env < {TARGETS['vector32_vs_bare']}")
-    print("\nRTF: simulated seconds per wall-clock second, median of", repeats, "repeats; vector RTF is per env.")
+    print("\nRTF: simulated seconds per CPU second, median of", repeats, "repeats; vector RTF is per env.")
     print("targets:", "all met" if not failures else "; ".join(failures))
     return 0 if not failures else 1
 
