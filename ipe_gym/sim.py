@@ -24,193 +24,84 @@ when the state it reads (position, acceleration, the rotation phase A saved) is 
 end of substep j. The Python loop (``IPE_GYM_NATIVE=0``) calls ``mj_step1``, phase A,
 ``mj_step2`` and phase B in turn, with identical numbers.
 
-The compiled code finds a simulator's state through one context array (``CTX_*``): the state and
-parameters live in four flat buffers, and :func:`state_views` / :func:`params_views` lay them out,
-for the Python side and the compiled side alike.
+The compiled phases are in :mod:`ipe_gym.sim_phases`. The state they work on, laid out in four
+flat buffers and found through one context array, is in :mod:`ipe_gym.sim_state`.
 """
 
 from __future__ import annotations
 
 import weakref
-from typing import Any, Mapping, NamedTuple, Sequence
+from typing import Any, Mapping, Sequence
 
 import mujoco
-import numba
 import numpy as np
 
 from ipe_gym.config import positive
-from ipe_gym.flight.control import GRAVITY, AttitudeRateController, Mixer, PositionController, attitude_rate_torque, mix
+from ipe_gym.flight.control import GRAVITY, AttitudeRateController, Mixer, PositionController
 from ipe_gym.flight.estimator import (
     AttitudeEKF,
     TranslationObserver,
-    ekf_predict,
-    ekf_update,
-    observer_predict,
-    observer_update,
 )
-from ipe_gym.flight.rotations import qeuler, qexp, qmul, quat_from_euler, wrap_angle
+from ipe_gym.flight.rotations import qeuler, quat_from_euler
 from ipe_gym.flight.sensors import make_imu_noise, make_mocap
-from ipe_gym.kernels import kernel
 from ipe_gym.mujoco_native import (
     USERDATA_MARKER,
     USERDATA_SIZE,
     control_callback_installed,
-    float_view,
-    int_view,
-    load_value,
     native_step_available,
-    size_of,
-    store_value,
 )
-from ipe_gym.physics.effects import ProximityEffects, RotorEffects, rotor_effects
+from ipe_gym.physics.effects import ProximityEffects, RotorEffects
 from ipe_gym.physics.motors import make_thrust_curve
-from ipe_gym.physics.wake import make_wake, wake_gust
+from ipe_gym.physics.wake import make_wake
 from ipe_gym.scene import BuiltScene, build_scene
-
-# columns of the per-vehicle address table (addresses of MjData arrays, through their NumPy views)
-A_QPOS, A_QVEL, A_QACC, A_CTRL, A_ACT, A_XFRC, A_XMAT, A_RAYS, A_CONTACT, A_COLUMNS = range(10)
-# entries of the scalar parameter vector
-(P_RATE_LIMIT, P_DT, P_MAX_THRUST, P_EXPONENT, P_WAKE_DECAY, P_WAKE_DRIVE, P_WAKE_BASE, P_WAKE_GAIN,
- P_GYRO_NOISE, P_ACC_NOISE, P_MOCAP_POS_NOISE, P_MOCAP_ATT_NOISE, P_EKF_DT, P_MEAS_VAR, P_OBS_KP, P_OBS_KV,
- P_LATENCY, P_MOTOR_MODE, P_N_VALUES) = range(19)
-N_SCALARS = 19
-# entries of each vehicle's integer counters
-C_STEP, C_GYRO_COUNT, C_RING = range(3)
-# entries of the context array through which the compiled callback finds a simulator
-(CTX_SUBSTEP, CTX_N, CTX_SLOTS, CTX_SUBSTEPS, CTX_STATE_F, CTX_STATE_F_LEN, CTX_STATE_I, CTX_STATE_I_LEN,
- CTX_PARAMS_F, CTX_PARAMS_F_LEN, CTX_PARAMS_I, CTX_PARAMS_I_LEN, CTX_N_GEOMETRY, CTX_N_GROUND, CTX_N_CEILING,
- CTX_N_WALL, CTX_ADDRESSES, CTX_NOISE, CTX_NOISE_COLUMNS, CTX_KIND_GROUND, CTX_KIND_CEILING, CTX_KIND_WALL,
- CTX_VIEWS, CTX_STEPPING, CTX_LEN) = range(25)
-
-
-class State(NamedTuple):
-    """Per-vehicle state the compiled phases read and write in place (first axis: vehicle)."""
-
-    attitude_sp: np.ndarray  # (n, 3) rad
-    thrust_sp: np.ndarray  # (n,) N
-    estimated_euler: np.ndarray  # (n, 3) rad, EKF
-    measured_euler: np.ndarray  # (n, 3) rad, last delivered motion capture
-    rate_integral: np.ndarray  # (n, 3)
-    gyro: np.ndarray  # (n, 3) rad/s, last reading
-    gyro_sum: np.ndarray  # (n, 3) since the last EKF step
-    acc: np.ndarray  # (n, 3) m/s^2, last accelerometer reading
-    gyro_bias: np.ndarray  # (n, 3)
-    acc_bias: np.ndarray  # (n, 3)
-    command: np.ndarray  # (n, 4) u in [0, 1]
-    fraction: np.ndarray  # (n, 4) commanded T / T_max before the IPE factor
-    wake_state: np.ndarray  # (n, 4)
-    sigma: np.ndarray  # (n, 4) wake intensity
-    thrust_ratio: np.ndarray  # (n, 4)
-    wall_wrench: np.ndarray  # (n, 4, 6)
-    intensity: np.ndarray  # (n, 4)
-    distance: np.ndarray  # (n, 3) d_ground, d_ceiling, d_wall
-    ekf_quat: np.ndarray  # (n, 4)
-    ekf_bias: np.ndarray  # (n, 3)
-    ekf_cov: np.ndarray  # (n, 6, 6)
-    observer_position: np.ndarray  # (n, 3)
-    observer_velocity: np.ndarray  # (n, 3)
-    rotation: np.ndarray  # (n, 9) body-to-world rotation of the current substep, saved by phase A for phase B
-    pending_pose: np.ndarray  # (n, slots, 7) position and quaternion of motion-capture samples in flight
-    pending_deliver: np.ndarray  # (n, slots) int64: step at which a sample arrives, -1 free
-    counters: np.ndarray  # (n, 3) int64: step, gyro samples since the EKF step, ring write slot
-    collided: np.ndarray  # (n,) int64: 1 if any contact during the control step
-
-
-class Params(NamedTuple):
-    scalars: np.ndarray  # (N_SCALARS,) the P_* entries
-    gains: np.ndarray  # (5, 3) attitude/rate gains and inertia
-    inverse_t: np.ndarray  # (4, 4) mixer
-    geometry: np.ndarray  # effects kernel geometry
-    ground: np.ndarray
-    ceiling: np.ndarray
-    wall: np.ndarray
-    ekf_process: np.ndarray  # (6,)
-    gravity: np.ndarray  # (3,)
-    ray_ticks: np.ndarray  # (substeps,) int64 0/1: the substeps that end a ray tick
-    ekf_ticks: np.ndarray
-    mocap_ticks: np.ndarray
-    ekf_index: np.ndarray  # (substeps,) int64: which EKF step of the control step ends at substep j
-    mocap_index: np.ndarray
-    noise_offsets: np.ndarray  # (4,) int64: where the gyro, wake, accelerometer, mocap draws start
-
-
-@kernel
-def state_sizes(n, slots):
-    """Lengths of the float and the integer buffer of a State (the layout of :func:`state_views`)."""
-    return n * (3 + 1 + 3 * 8 + 4 * 6 + 24 + 3 + 4 + 3 + 36 + 3 + 3 + 9) + n * slots * 7, n * slots + n * 3 + n
-
-
-@kernel
-def state_views(f, k, n, slots):
-    """The State of n vehicles over a float buffer f and an integer buffer k (no copies)."""
-    o = 0
-    attitude_sp = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
-    thrust_sp = f[o:o + n]; o += n  # noqa: E702
-    estimated_euler = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
-    measured_euler = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
-    rate_integral = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
-    gyro = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
-    gyro_sum = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
-    acc = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
-    gyro_bias = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
-    acc_bias = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
-    command = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
-    fraction = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
-    wake_state = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
-    sigma = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
-    thrust_ratio = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
-    wall_wrench = f[o:o + 24 * n].reshape((n, 4, 6)); o += 24 * n  # noqa: E702
-    intensity = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
-    distance = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
-    ekf_quat = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
-    ekf_bias = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
-    ekf_cov = f[o:o + 36 * n].reshape((n, 6, 6)); o += 36 * n  # noqa: E702
-    observer_position = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
-    observer_velocity = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
-    rotation = f[o:o + 9 * n].reshape((n, 9)); o += 9 * n  # noqa: E702
-    pending_pose = f[o:o + 7 * n * slots].reshape((n, slots, 7)); o += 7 * n * slots  # noqa: E702
-    q = 0
-    pending_deliver = k[q:q + n * slots].reshape((n, slots)); q += n * slots  # noqa: E702
-    counters = k[q:q + 3 * n].reshape((n, 3)); q += 3 * n  # noqa: E702
-    collided = k[q:q + n]; q += n  # noqa: E702
-    if o != f.shape[0] or q != k.shape[0]:
-        raise ValueError("state buffers do not match the State layout")
-    return State(attitude_sp, thrust_sp, estimated_euler, measured_euler, rate_integral, gyro, gyro_sum, acc,
-                 gyro_bias, acc_bias, command, fraction, wake_state, sigma, thrust_ratio, wall_wrench, intensity,
-                 distance, ekf_quat, ekf_bias, ekf_cov, observer_position, observer_velocity, rotation, pending_pose,
-                 pending_deliver, counters, collided)
-
-
-@kernel
-def params_sizes(substeps, n_geometry, n_ground, n_ceiling, n_wall):
-    """Lengths of the float and the integer buffer of a Params (the layout of :func:`params_views`)."""
-    return N_SCALARS + 15 + 16 + n_geometry + n_ground + n_ceiling + n_wall + 6 + 3, 5 * substeps + 4
-
-
-@kernel
-def params_views(f, k, substeps, n_geometry, n_ground, n_ceiling, n_wall):
-    """The Params over a float buffer f and an integer buffer k (no copies)."""
-    o = 0
-    scalars = f[o:o + N_SCALARS]; o += N_SCALARS  # noqa: E702
-    gains = f[o:o + 15].reshape((5, 3)); o += 15  # noqa: E702
-    inverse_t = f[o:o + 16].reshape((4, 4)); o += 16  # noqa: E702
-    geometry = f[o:o + n_geometry]; o += n_geometry  # noqa: E702
-    ground = f[o:o + n_ground]; o += n_ground  # noqa: E702
-    ceiling = f[o:o + n_ceiling]; o += n_ceiling  # noqa: E702
-    wall = f[o:o + n_wall]; o += n_wall  # noqa: E702
-    ekf_process = f[o:o + 6]; o += 6  # noqa: E702
-    gravity = f[o:o + 3]; o += 3  # noqa: E702
-    q = 0
-    ray_ticks = k[q:q + substeps]; q += substeps  # noqa: E702
-    ekf_ticks = k[q:q + substeps]; q += substeps  # noqa: E702
-    mocap_ticks = k[q:q + substeps]; q += substeps  # noqa: E702
-    ekf_index = k[q:q + substeps]; q += substeps  # noqa: E702
-    mocap_index = k[q:q + substeps]; q += substeps  # noqa: E702
-    noise_offsets = k[q:q + 4]; q += 4  # noqa: E702
-    if o != f.shape[0] or q != k.shape[0]:
-        raise ValueError("parameter buffers do not match the Params layout")
-    return Params(scalars, gains, inverse_t, geometry, ground, ceiling, wall, ekf_process, gravity, ray_ticks,
-                  ekf_ticks, mocap_ticks, ekf_index, mocap_index, noise_offsets)
+from ipe_gym.sim_phases import _true_states, finish_control_step, phase_a, phase_b
+from ipe_gym.sim_state import (
+    A_ACT,
+    A_COLUMNS,
+    A_CONTACT,
+    A_CTRL,
+    A_QACC,
+    A_QPOS,
+    A_QVEL,
+    A_RAYS,
+    A_XFRC,
+    A_XMAT,
+    C_RING,
+    C_STEP,
+    CTX_ADDRESSES,
+    CTX_KIND_CEILING,
+    CTX_KIND_GROUND,
+    CTX_KIND_WALL,
+    CTX_LEN,
+    CTX_N,
+    CTX_N_CEILING,
+    CTX_N_GEOMETRY,
+    CTX_N_GROUND,
+    CTX_N_WALL,
+    CTX_NOISE,
+    CTX_NOISE_COLUMNS,
+    CTX_PARAMS_F,
+    CTX_PARAMS_F_LEN,
+    CTX_PARAMS_I,
+    CTX_PARAMS_I_LEN,
+    CTX_SLOTS,
+    CTX_STATE_F,
+    CTX_STATE_F_LEN,
+    CTX_STATE_I,
+    CTX_STATE_I_LEN,
+    CTX_STEPPING,
+    CTX_SUBSTEP,
+    CTX_SUBSTEPS,
+    CTX_VIEWS,
+    P_MOTOR_MODE,
+    State,
+    context_views_bytes,
+    params_sizes,
+    params_views,
+    prepare_context,
+    state_sizes,
+    state_views,
+)
 
 
 def tick_substeps(rate_hz: float, control_hz: float, substeps: int, key: str) -> np.ndarray:
@@ -225,184 +116,6 @@ def tick_substeps(rate_hz: float, control_hz: float, substeps: int, key: str) ->
     mask = np.zeros(substeps, dtype=bool)
     mask[[int(round((m + 1) * substeps / k)) - 1 for m in range(k)]] = True
     return mask
-
-
-@kernel(inline="always")
-def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
-    """Vehicle i at substep j, between mj_step1 and mj_step2; ground, ceiling, wall: the IPE model kinds."""
-    sc = p.scalars
-    if float_view(addresses[i, A_CONTACT], 1)[0] > 0:  # the contact sensor: contacts found this substep
-        s.collided[i] = 1
-    rotation = float_view(addresses[i, A_XMAT], 9)
-    for k in range(9):
-        s.rotation[i, k] = rotation[k]
-    qvel = float_view(addresses[i, A_QVEL], 6)
-    for k in range(3):  # free joint: qvel[3:6] is the body-frame angular velocity
-        g = qvel[3 + k] + s.gyro_bias[i, k] + sc[P_GYRO_NOISE] * noise[i, p.noise_offsets[0] + 3 * j + k]
-        s.gyro[i, k] = g
-        s.gyro_sum[i, k] += g
-    if p.ray_ticks[j]:
-        readings = float_view(addresses[i, A_RAYS], int(sc[P_N_VALUES]))
-        act = float_view(addresses[i, A_ACT], 4)
-        thrust = np.empty(4)
-        for r in range(4):
-            thrust[r] = act[r] * sc[P_MAX_THRUST]
-        rotor_effects(ground, ceiling, wall, readings, rotation, thrust, p.geometry, p.ground, p.ceiling,
-                      p.wall, s.thrust_ratio[i], s.wall_wrench[i], s.intensity[i], s.distance[i])
-        for r in range(4):
-            s.sigma[i, r] = sc[P_WAKE_BASE] + sc[P_WAKE_GAIN] * s.intensity[i, r]
-    if sc[P_MOTOR_MODE] == 0.0:
-        torque = np.empty(3)
-        rotor = np.empty(4)
-        attitude_rate_torque(s.attitude_sp[i], s.estimated_euler[i], s.gyro[i], s.rate_integral[i],
-                             p.gains, sc[P_RATE_LIMIT], sc[P_DT], torque)
-        mix(s.thrust_sp[i], torque, p.inverse_t, sc[P_MAX_THRUST], rotor)
-        for r in range(4):
-            s.fraction[i, r] = rotor[r] / sc[P_MAX_THRUST]
-            s.command[i, r] = s.fraction[i, r] ** (1.0 / sc[P_EXPONENT])
-    drive = np.empty(4)
-    for r in range(4):
-        drive[r] = sc[P_WAKE_DRIVE] * noise[i, p.noise_offsets[1] + 4 * j + r]
-    gust = np.empty(4)
-    wake_gust(s.wake_state[i], drive, sc[P_WAKE_DECAY], s.sigma[i], gust)
-    ctrl = float_view(addresses[i, A_CTRL], 4)
-    for r in range(4):
-        ctrl[r] = s.fraction[i, r] * s.thrust_ratio[i, r] * gust[r]
-    xfrc = float_view(addresses[i, A_XFRC], 6)
-    for k in range(6):
-        total = 0.0
-        for r in range(4):
-            total += gust[r] * s.wall_wrench[i, r, k]
-        xfrc[k] = total
-
-
-@kernel(inline="always")
-def phase_b(i, j, addresses, noise, s, p):
-    """Vehicle i after substep j: motion-capture sampling and the estimator."""
-    sc = p.scalars
-    counters = s.counters[i]
-    counters[C_STEP] += 1
-    counters[C_GYRO_COUNT] += 1
-    now = counters[C_STEP]
-    deliver, poses = s.pending_deliver[i], s.pending_pose[i]
-    slots = deliver.shape[0]
-    if p.mocap_ticks[j]:
-        slot = counters[C_RING]
-        counters[C_RING] = (slot + 1) % slots
-        deliver[slot] = now + int(sc[P_LATENCY])
-        base = p.noise_offsets[3] + 6 * p.mocap_index[j]
-        qpos = float_view(addresses[i, A_QPOS], 7)
-        for k in range(3):
-            poses[slot, k] = qpos[k] + sc[P_MOCAP_POS_NOISE] * noise[i, base + k]
-        a = sc[P_MOCAP_ATT_NOISE]
-        q = qmul(qpos[3], qpos[4], qpos[5], qpos[6],
-                 *qexp(a * noise[i, base + 3], a * noise[i, base + 4], a * noise[i, base + 5]))
-        for k in range(4):
-            poses[slot, 3 + k] = q[k]
-    if p.ekf_ticks[j]:
-        count = counters[C_GYRO_COUNT]
-        base = p.noise_offsets[2] + 3 * p.ekf_index[j]
-        due = -1
-        for slot in range(slots):  # the newest sample that has arrived; older ones are dropped
-            if 0 <= deliver[slot] <= now:
-                if due < 0 or deliver[slot] > deliver[due]:
-                    due = slot
-        for slot in range(slots):
-            if 0 <= deliver[slot] <= now:
-                deliver[slot] = -1
-        gyro_mean = np.empty(3)
-        force = np.empty(3)
-        qacc = float_view(addresses[i, A_QACC], 3)
-        rot = s.rotation[i]
-        for k in range(3):
-            force[k] = qacc[k] - p.gravity[k]
-        for k in range(3):  # accelerometer: specific force in the body frame (R^T f)
-            s.acc[i, k] = (rot[k] * force[0] + rot[3 + k] * force[1] + rot[6 + k] * force[2]
-                           + s.acc_bias[i, k] + sc[P_ACC_NOISE] * noise[i, base + k])
-            gyro_mean[k] = s.gyro_sum[i, k] / count
-            s.gyro_sum[i, k] = 0.0
-        ekf_predict(s.ekf_quat[i], s.ekf_bias[i], s.ekf_cov[i], gyro_mean, sc[P_EKF_DT], p.ekf_process)
-        observer_predict(s.observer_position[i], s.observer_velocity[i], s.acc[i], s.ekf_quat[i], sc[P_EKF_DT])
-        if due >= 0:
-            pose = poses[due]
-            ekf_update(s.ekf_quat[i], s.ekf_bias[i], s.ekf_cov[i], pose[3:7].copy(), sc[P_MEAS_VAR])
-            observer_update(s.observer_position[i], s.observer_velocity[i], pose[:3].copy(),
-                            sc[P_OBS_KP], sc[P_OBS_KV])
-            e = qeuler(pose[3], pose[4], pose[5], pose[6])
-            for k in range(3):
-                s.measured_euler[i, k] = e[k]
-        q = s.ekf_quat[i]
-        e = qeuler(q[0], q[1], q[2], q[3])
-        for k in range(3):
-            s.estimated_euler[i, k] = e[k]
-        counters[C_GYRO_COUNT] = 0
-
-
-@kernel
-def _build_views(ctx_address):
-    """The state, parameters, address table and noise of the simulator whose context is at
-    ``ctx_address``, as views of its buffers."""
-    ctx = int_view(ctx_address, CTX_LEN)
-    n, slots, substeps = ctx[CTX_N], ctx[CTX_SLOTS], ctx[CTX_SUBSTEPS]
-    s = state_views(float_view(ctx[CTX_STATE_F], ctx[CTX_STATE_F_LEN]),
-                    int_view(ctx[CTX_STATE_I], ctx[CTX_STATE_I_LEN]), n, slots)
-    p = params_views(float_view(ctx[CTX_PARAMS_F], ctx[CTX_PARAMS_F_LEN]),
-                     int_view(ctx[CTX_PARAMS_I], ctx[CTX_PARAMS_I_LEN]), substeps,
-                     ctx[CTX_N_GEOMETRY], ctx[CTX_N_GROUND], ctx[CTX_N_CEILING], ctx[CTX_N_WALL])
-    addresses = int_view(ctx[CTX_ADDRESSES], n * A_COLUMNS).reshape((n, A_COLUMNS))
-    noise = float_view(ctx[CTX_NOISE], n * ctx[CTX_NOISE_COLUMNS]).reshape((n, ctx[CTX_NOISE_COLUMNS]))
-    return s, p, addresses, noise
-
-
-_build_views.compile((numba.types.int64,))
-# the numba type of those views: built once per simulator (prepare_context), then each substep
-# only reloads them (building 45 views per substep cost about 0.9 us, a tenth of a control step)
-CONTEXT_VIEWS = _build_views.nopython_signatures[0].return_type
-
-
-@kernel
-def context_views_bytes():
-    return size_of(CONTEXT_VIEWS)
-
-
-@kernel
-def prepare_context(ctx_address):
-    """Store the simulator's views in its context's views block, for :func:`control_substep`."""
-    ctx = int_view(ctx_address, CTX_LEN)
-    store_value(ctx[CTX_VIEWS], _build_views(ctx_address))
-
-
-@kernel
-def control_substep(ctx_address, i):
-    """MuJoCo's control callback for vehicle i: phase B of the previous substep, then phase A."""
-    ctx = int_view(ctx_address, CTX_LEN)
-    if ctx[CTX_STEPPING] == 0:  # an mj_forward or mj_step of this data outside a control step
-        return
-    s, p, addresses, noise = load_value(ctx[CTX_VIEWS], CONTEXT_VIEWS)
-    j = ctx[CTX_SUBSTEP]
-    if j > 0:
-        phase_b(i, j - 1, addresses, noise, s, p)
-    phase_a(ctx[CTX_KIND_GROUND], ctx[CTX_KIND_CEILING], ctx[CTX_KIND_WALL], i, j, addresses, noise, s, p)
-    ctx[CTX_SUBSTEP] = j + 1
-
-
-@kernel
-def finish_control_step(ctx_address, i):
-    """Phase B of vehicle i's last substep, once ``mj_step`` has returned; rewinds the substep count."""
-    ctx = int_view(ctx_address, CTX_LEN)
-    s, p, addresses, noise = load_value(ctx[CTX_VIEWS], CONTEXT_VIEWS)
-    phase_b(i, ctx[CTX_SUBSTEP] - 1, addresses, noise, s, p)
-    ctx[CTX_SUBSTEP] = 0
-
-
-@kernel
-def _true_states(addresses, position, velocity, attitude):
-    """Each vehicle's position (m) and velocity (m/s) in the world frame and ZYX Euler attitude (rad)."""
-    for i in range(addresses.shape[0]):
-        qpos, qvel = float_view(addresses[i, A_QPOS], 7), float_view(addresses[i, A_QVEL], 6)
-        e = qeuler(qpos[3], qpos[4], qpos[5], qpos[6])
-        for k in range(3):
-            position[i, k], velocity[i, k], attitude[i, k] = qpos[k], qvel[k], e[k]
 
 
 _BAD_QACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
@@ -705,11 +418,6 @@ class FlightSimulator:
                 raise RuntimeError(f"vehicle {i}: the simulation became unstable (non-finite state at t = {d.time:.3f} s)")
 
     # ------------------------------------------------------------------ readouts
-    @property
-    def attitude_error(self) -> np.ndarray:
-        """(n, 3) the paper's Theta_e: EKF roll, pitch, yaw minus the measured ones (rad)."""
-        return wrap_angle(self.state.estimated_euler - self.state.measured_euler)
-
     def true_states(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(n, 3) each: every vehicle's true position, velocity and attitude (as ``true_state``), new arrays."""
         out = np.empty((self.n, 3)), np.empty((self.n, 3)), np.empty((self.n, 3))

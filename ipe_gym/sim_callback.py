@@ -11,7 +11,7 @@ from numba import types
 
 from ipe_gym.kernels import callback
 from ipe_gym.mujoco_native import USERDATA_MARKER, USERDATA_SIZE, get_userdata, register_symbols
-from ipe_gym.sim import control_substep
+from ipe_gym.sim_phases import control_substep
 
 if not register_symbols():  # pragma: no cover - guarded by native_step_available()
     raise ImportError("MuJoCo's mj_getState is not reachable from compiled code")

@@ -1,0 +1,201 @@
+"""The simulator's compiled substep: the two phases every vehicle runs each physics substep, the
+control-callback bodies that run them inside ``mj_step``, and the compiled readout of the true
+state (see :mod:`ipe_gym.sim` for the timing, :mod:`ipe_gym.sim_state` for the layout).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ipe_gym.flight.control import attitude_rate_torque, mix
+from ipe_gym.flight.estimator import ekf_predict, ekf_update, observer_predict, observer_update
+from ipe_gym.flight.rotations import qeuler, qexp, qmul
+from ipe_gym.kernels import kernel
+from ipe_gym.mujoco_native import float_view, int_view, load_value
+from ipe_gym.physics.effects import rotor_effects
+from ipe_gym.physics.wake import wake_gust
+from ipe_gym.sim_state import (
+    A_ACT,
+    A_CONTACT,
+    A_CTRL,
+    A_QACC,
+    A_QPOS,
+    A_QVEL,
+    A_RAYS,
+    A_XFRC,
+    A_XMAT,
+    C_GYRO_COUNT,
+    C_RING,
+    C_STEP,
+    CONTEXT_VIEWS,
+    CTX_KIND_CEILING,
+    CTX_KIND_GROUND,
+    CTX_KIND_WALL,
+    CTX_LEN,
+    CTX_STEPPING,
+    CTX_SUBSTEP,
+    CTX_VIEWS,
+    P_ACC_NOISE,
+    P_DT,
+    P_EKF_DT,
+    P_EXPONENT,
+    P_GYRO_NOISE,
+    P_LATENCY,
+    P_MAX_THRUST,
+    P_MEAS_VAR,
+    P_MOCAP_ATT_NOISE,
+    P_MOCAP_POS_NOISE,
+    P_MOTOR_MODE,
+    P_N_VALUES,
+    P_OBS_KP,
+    P_OBS_KV,
+    P_RATE_LIMIT,
+    P_WAKE_BASE,
+    P_WAKE_DECAY,
+    P_WAKE_DRIVE,
+    P_WAKE_GAIN,
+)
+
+
+@kernel(inline="always")
+def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
+    """Vehicle i at substep j, between mj_step1 and mj_step2; ground, ceiling, wall: the IPE model kinds."""
+    sc = p.scalars
+    if float_view(addresses[i, A_CONTACT], 1)[0] > 0:  # the contact sensor: contacts found this substep
+        s.collided[i] = 1
+    rotation = float_view(addresses[i, A_XMAT], 9)
+    for k in range(9):
+        s.rotation[i, k] = rotation[k]
+    qvel = float_view(addresses[i, A_QVEL], 6)
+    for k in range(3):  # free joint: qvel[3:6] is the body-frame angular velocity
+        g = qvel[3 + k] + s.gyro_bias[i, k] + sc[P_GYRO_NOISE] * noise[i, p.noise_offsets[0] + 3 * j + k]
+        s.gyro[i, k] = g
+        s.gyro_sum[i, k] += g
+    if p.ray_ticks[j]:
+        readings = float_view(addresses[i, A_RAYS], int(sc[P_N_VALUES]))
+        act = float_view(addresses[i, A_ACT], 4)
+        thrust = np.empty(4)
+        for r in range(4):
+            thrust[r] = act[r] * sc[P_MAX_THRUST]
+        rotor_effects(ground, ceiling, wall, readings, rotation, thrust, p.geometry, p.ground, p.ceiling,
+                      p.wall, s.thrust_ratio[i], s.wall_wrench[i], s.intensity[i], s.distance[i])
+        for r in range(4):
+            s.sigma[i, r] = sc[P_WAKE_BASE] + sc[P_WAKE_GAIN] * s.intensity[i, r]
+    if sc[P_MOTOR_MODE] == 0.0:
+        torque = np.empty(3)
+        rotor = np.empty(4)
+        attitude_rate_torque(s.attitude_sp[i], s.estimated_euler[i], s.gyro[i], s.rate_integral[i],
+                             p.gains, sc[P_RATE_LIMIT], sc[P_DT], torque)
+        mix(s.thrust_sp[i], torque, p.inverse_t, sc[P_MAX_THRUST], rotor)
+        for r in range(4):
+            s.fraction[i, r] = rotor[r] / sc[P_MAX_THRUST]
+            s.command[i, r] = s.fraction[i, r] ** (1.0 / sc[P_EXPONENT])
+    drive = np.empty(4)
+    for r in range(4):
+        drive[r] = sc[P_WAKE_DRIVE] * noise[i, p.noise_offsets[1] + 4 * j + r]
+    gust = np.empty(4)
+    wake_gust(s.wake_state[i], drive, sc[P_WAKE_DECAY], s.sigma[i], gust)
+    ctrl = float_view(addresses[i, A_CTRL], 4)
+    for r in range(4):
+        ctrl[r] = s.fraction[i, r] * s.thrust_ratio[i, r] * gust[r]
+    xfrc = float_view(addresses[i, A_XFRC], 6)
+    for k in range(6):
+        total = 0.0
+        for r in range(4):
+            total += gust[r] * s.wall_wrench[i, r, k]
+        xfrc[k] = total
+
+
+@kernel(inline="always")
+def phase_b(i, j, addresses, noise, s, p):
+    """Vehicle i after substep j: motion-capture sampling and the estimator."""
+    sc = p.scalars
+    counters = s.counters[i]
+    counters[C_STEP] += 1
+    counters[C_GYRO_COUNT] += 1
+    now = counters[C_STEP]
+    deliver, poses = s.pending_deliver[i], s.pending_pose[i]
+    slots = deliver.shape[0]
+    if p.mocap_ticks[j]:
+        slot = counters[C_RING]
+        counters[C_RING] = (slot + 1) % slots
+        deliver[slot] = now + int(sc[P_LATENCY])
+        base = p.noise_offsets[3] + 6 * p.mocap_index[j]
+        qpos = float_view(addresses[i, A_QPOS], 7)
+        for k in range(3):
+            poses[slot, k] = qpos[k] + sc[P_MOCAP_POS_NOISE] * noise[i, base + k]
+        a = sc[P_MOCAP_ATT_NOISE]
+        q = qmul(qpos[3], qpos[4], qpos[5], qpos[6],
+                 *qexp(a * noise[i, base + 3], a * noise[i, base + 4], a * noise[i, base + 5]))
+        for k in range(4):
+            poses[slot, 3 + k] = q[k]
+    if p.ekf_ticks[j]:
+        count = counters[C_GYRO_COUNT]
+        base = p.noise_offsets[2] + 3 * p.ekf_index[j]
+        due = -1
+        for slot in range(slots):  # the newest sample that has arrived; older ones are dropped
+            if 0 <= deliver[slot] <= now:
+                if due < 0 or deliver[slot] > deliver[due]:
+                    due = slot
+        for slot in range(slots):
+            if 0 <= deliver[slot] <= now:
+                deliver[slot] = -1
+        gyro_mean = np.empty(3)
+        force = np.empty(3)
+        qacc = float_view(addresses[i, A_QACC], 3)
+        rot = s.rotation[i]
+        for k in range(3):
+            force[k] = qacc[k] - p.gravity[k]
+        for k in range(3):  # accelerometer: specific force in the body frame (R^T f)
+            s.acc[i, k] = (rot[k] * force[0] + rot[3 + k] * force[1] + rot[6 + k] * force[2]
+                           + s.acc_bias[i, k] + sc[P_ACC_NOISE] * noise[i, base + k])
+            gyro_mean[k] = s.gyro_sum[i, k] / count
+            s.gyro_sum[i, k] = 0.0
+        ekf_predict(s.ekf_quat[i], s.ekf_bias[i], s.ekf_cov[i], gyro_mean, sc[P_EKF_DT], p.ekf_process)
+        observer_predict(s.observer_position[i], s.observer_velocity[i], s.acc[i], s.ekf_quat[i], sc[P_EKF_DT])
+        if due >= 0:
+            pose = poses[due]
+            ekf_update(s.ekf_quat[i], s.ekf_bias[i], s.ekf_cov[i], pose[3:7].copy(), sc[P_MEAS_VAR])
+            observer_update(s.observer_position[i], s.observer_velocity[i], pose[:3].copy(),
+                            sc[P_OBS_KP], sc[P_OBS_KV])
+            e = qeuler(pose[3], pose[4], pose[5], pose[6])
+            for k in range(3):
+                s.measured_euler[i, k] = e[k]
+        q = s.ekf_quat[i]
+        e = qeuler(q[0], q[1], q[2], q[3])
+        for k in range(3):
+            s.estimated_euler[i, k] = e[k]
+        counters[C_GYRO_COUNT] = 0
+
+
+@kernel
+def control_substep(ctx_address, i):
+    """MuJoCo's control callback for vehicle i: phase B of the previous substep, then phase A."""
+    ctx = int_view(ctx_address, CTX_LEN)
+    if ctx[CTX_STEPPING] == 0:  # an mj_forward or mj_step of this data outside a control step
+        return
+    s, p, addresses, noise = load_value(ctx[CTX_VIEWS], CONTEXT_VIEWS)
+    j = ctx[CTX_SUBSTEP]
+    if j > 0:
+        phase_b(i, j - 1, addresses, noise, s, p)
+    phase_a(ctx[CTX_KIND_GROUND], ctx[CTX_KIND_CEILING], ctx[CTX_KIND_WALL], i, j, addresses, noise, s, p)
+    ctx[CTX_SUBSTEP] = j + 1
+
+
+@kernel
+def finish_control_step(ctx_address, i):
+    """Phase B of vehicle i's last substep, once ``mj_step`` has returned; rewinds the substep count."""
+    ctx = int_view(ctx_address, CTX_LEN)
+    s, p, addresses, noise = load_value(ctx[CTX_VIEWS], CONTEXT_VIEWS)
+    phase_b(i, ctx[CTX_SUBSTEP] - 1, addresses, noise, s, p)
+    ctx[CTX_SUBSTEP] = 0
+
+
+@kernel
+def _true_states(addresses, position, velocity, attitude):
+    """Each vehicle's position (m) and velocity (m/s) in the world frame and ZYX Euler attitude (rad)."""
+    for i in range(addresses.shape[0]):
+        qpos, qvel = float_view(addresses[i, A_QPOS], 7), float_view(addresses[i, A_QVEL], 6)
+        e = qeuler(qpos[3], qpos[4], qpos[5], qpos[6])
+        for k in range(3):
+            position[i, k], velocity[i, k], attitude[i, k] = qpos[k], qvel[k], e[k]

@@ -1,0 +1,197 @@
+"""The simulator's compiled state, laid out in flat buffers, and the context through which compiled
+code finds it (see :mod:`ipe_gym.sim`).
+
+Every State and Params field is a view of one of four flat buffers. :func:`state_views` and
+:func:`params_views` are the one layout, for the Python side (allocation) and the compiled side
+alike. A simulator's context (the ``CTX_*`` entries of an int64 array) holds the buffers' addresses
+and sizes. MuJoCo's control callback gets only that address, through ``mjData.userdata``.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+from ipe_gym.kernels import kernel
+from ipe_gym.mujoco_native import float_view, int_view, size_of, store_value
+
+# columns of the per-vehicle address table (addresses of MjData arrays, through their NumPy views)
+A_QPOS, A_QVEL, A_QACC, A_CTRL, A_ACT, A_XFRC, A_XMAT, A_RAYS, A_CONTACT, A_COLUMNS = range(10)
+# entries of the scalar parameter vector
+(P_RATE_LIMIT, P_DT, P_MAX_THRUST, P_EXPONENT, P_WAKE_DECAY, P_WAKE_DRIVE, P_WAKE_BASE, P_WAKE_GAIN,
+ P_GYRO_NOISE, P_ACC_NOISE, P_MOCAP_POS_NOISE, P_MOCAP_ATT_NOISE, P_EKF_DT, P_MEAS_VAR, P_OBS_KP, P_OBS_KV,
+ P_LATENCY, P_MOTOR_MODE, P_N_VALUES) = range(19)
+N_SCALARS = 19
+# entries of each vehicle's integer counters
+C_STEP, C_GYRO_COUNT, C_RING = range(3)
+# entries of the context array through which the compiled callback finds a simulator
+(CTX_SUBSTEP, CTX_N, CTX_SLOTS, CTX_SUBSTEPS, CTX_STATE_F, CTX_STATE_F_LEN, CTX_STATE_I, CTX_STATE_I_LEN,
+ CTX_PARAMS_F, CTX_PARAMS_F_LEN, CTX_PARAMS_I, CTX_PARAMS_I_LEN, CTX_N_GEOMETRY, CTX_N_GROUND, CTX_N_CEILING,
+ CTX_N_WALL, CTX_ADDRESSES, CTX_NOISE, CTX_NOISE_COLUMNS, CTX_KIND_GROUND, CTX_KIND_CEILING, CTX_KIND_WALL,
+ CTX_VIEWS, CTX_STEPPING, CTX_LEN) = range(25)
+
+
+class State(NamedTuple):
+    """Per-vehicle state the compiled phases read and write in place (first axis: vehicle)."""
+
+    attitude_sp: np.ndarray  # (n, 3) rad
+    thrust_sp: np.ndarray  # (n,) N
+    estimated_euler: np.ndarray  # (n, 3) rad, EKF
+    measured_euler: np.ndarray  # (n, 3) rad, last delivered motion capture
+    rate_integral: np.ndarray  # (n, 3)
+    gyro: np.ndarray  # (n, 3) rad/s, last reading
+    gyro_sum: np.ndarray  # (n, 3) since the last EKF step
+    acc: np.ndarray  # (n, 3) m/s^2, last accelerometer reading
+    gyro_bias: np.ndarray  # (n, 3)
+    acc_bias: np.ndarray  # (n, 3)
+    command: np.ndarray  # (n, 4) u in [0, 1]
+    fraction: np.ndarray  # (n, 4) commanded T / T_max before the IPE factor
+    wake_state: np.ndarray  # (n, 4)
+    sigma: np.ndarray  # (n, 4) wake intensity
+    thrust_ratio: np.ndarray  # (n, 4)
+    wall_wrench: np.ndarray  # (n, 4, 6)
+    intensity: np.ndarray  # (n, 4)
+    distance: np.ndarray  # (n, 3) d_ground, d_ceiling, d_wall
+    ekf_quat: np.ndarray  # (n, 4)
+    ekf_bias: np.ndarray  # (n, 3)
+    ekf_cov: np.ndarray  # (n, 6, 6)
+    observer_position: np.ndarray  # (n, 3)
+    observer_velocity: np.ndarray  # (n, 3)
+    rotation: np.ndarray  # (n, 9) body-to-world rotation of the current substep, saved by phase A for phase B
+    pending_pose: np.ndarray  # (n, slots, 7) position and quaternion of motion-capture samples in flight
+    pending_deliver: np.ndarray  # (n, slots) int64: step at which a sample arrives, -1 free
+    counters: np.ndarray  # (n, 3) int64: step, gyro samples since the EKF step, ring write slot
+    collided: np.ndarray  # (n,) int64: 1 if any contact during the control step
+
+
+class Params(NamedTuple):
+    scalars: np.ndarray  # (N_SCALARS,) the P_* entries
+    gains: np.ndarray  # (5, 3) attitude/rate gains and inertia
+    inverse_t: np.ndarray  # (4, 4) mixer
+    geometry: np.ndarray  # effects kernel geometry
+    ground: np.ndarray
+    ceiling: np.ndarray
+    wall: np.ndarray
+    ekf_process: np.ndarray  # (6,)
+    gravity: np.ndarray  # (3,)
+    ray_ticks: np.ndarray  # (substeps,) int64 0/1: the substeps that end a ray tick
+    ekf_ticks: np.ndarray
+    mocap_ticks: np.ndarray
+    ekf_index: np.ndarray  # (substeps,) int64: which EKF step of the control step ends at substep j
+    mocap_index: np.ndarray
+    noise_offsets: np.ndarray  # (4,) int64: where the gyro, wake, accelerometer, mocap draws start
+
+
+@kernel
+def state_sizes(n, slots):
+    """Lengths of the float and the integer buffer of a State (the layout of :func:`state_views`)."""
+    return n * (3 + 1 + 3 * 8 + 4 * 6 + 24 + 3 + 4 + 3 + 36 + 3 + 3 + 9) + n * slots * 7, n * slots + n * 3 + n
+
+
+@kernel
+def state_views(f, k, n, slots):
+    """The State of n vehicles over a float buffer f and an integer buffer k (no copies)."""
+    o = 0
+    attitude_sp = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    thrust_sp = f[o:o + n]; o += n  # noqa: E702
+    estimated_euler = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    measured_euler = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    rate_integral = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    gyro = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    gyro_sum = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    acc = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    gyro_bias = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    acc_bias = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    command = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
+    fraction = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
+    wake_state = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
+    sigma = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
+    thrust_ratio = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
+    wall_wrench = f[o:o + 24 * n].reshape((n, 4, 6)); o += 24 * n  # noqa: E702
+    intensity = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
+    distance = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    ekf_quat = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
+    ekf_bias = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    ekf_cov = f[o:o + 36 * n].reshape((n, 6, 6)); o += 36 * n  # noqa: E702
+    observer_position = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    observer_velocity = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
+    rotation = f[o:o + 9 * n].reshape((n, 9)); o += 9 * n  # noqa: E702
+    pending_pose = f[o:o + 7 * n * slots].reshape((n, slots, 7)); o += 7 * n * slots  # noqa: E702
+    q = 0
+    pending_deliver = k[q:q + n * slots].reshape((n, slots)); q += n * slots  # noqa: E702
+    counters = k[q:q + 3 * n].reshape((n, 3)); q += 3 * n  # noqa: E702
+    collided = k[q:q + n]; q += n  # noqa: E702
+    if o != f.shape[0] or q != k.shape[0]:
+        raise ValueError("state buffers do not match the State layout")
+    return State(attitude_sp, thrust_sp, estimated_euler, measured_euler, rate_integral, gyro, gyro_sum, acc,
+                 gyro_bias, acc_bias, command, fraction, wake_state, sigma, thrust_ratio, wall_wrench, intensity,
+                 distance, ekf_quat, ekf_bias, ekf_cov, observer_position, observer_velocity, rotation, pending_pose,
+                 pending_deliver, counters, collided)
+
+
+@kernel
+def params_sizes(substeps, n_geometry, n_ground, n_ceiling, n_wall):
+    """Lengths of the float and the integer buffer of a Params (the layout of :func:`params_views`)."""
+    return N_SCALARS + 15 + 16 + n_geometry + n_ground + n_ceiling + n_wall + 6 + 3, 5 * substeps + 4
+
+
+@kernel
+def params_views(f, k, substeps, n_geometry, n_ground, n_ceiling, n_wall):
+    """The Params over a float buffer f and an integer buffer k (no copies)."""
+    o = 0
+    scalars = f[o:o + N_SCALARS]; o += N_SCALARS  # noqa: E702
+    gains = f[o:o + 15].reshape((5, 3)); o += 15  # noqa: E702
+    inverse_t = f[o:o + 16].reshape((4, 4)); o += 16  # noqa: E702
+    geometry = f[o:o + n_geometry]; o += n_geometry  # noqa: E702
+    ground = f[o:o + n_ground]; o += n_ground  # noqa: E702
+    ceiling = f[o:o + n_ceiling]; o += n_ceiling  # noqa: E702
+    wall = f[o:o + n_wall]; o += n_wall  # noqa: E702
+    ekf_process = f[o:o + 6]; o += 6  # noqa: E702
+    gravity = f[o:o + 3]; o += 3  # noqa: E702
+    q = 0
+    ray_ticks = k[q:q + substeps]; q += substeps  # noqa: E702
+    ekf_ticks = k[q:q + substeps]; q += substeps  # noqa: E702
+    mocap_ticks = k[q:q + substeps]; q += substeps  # noqa: E702
+    ekf_index = k[q:q + substeps]; q += substeps  # noqa: E702
+    mocap_index = k[q:q + substeps]; q += substeps  # noqa: E702
+    noise_offsets = k[q:q + 4]; q += 4  # noqa: E702
+    if o != f.shape[0] or q != k.shape[0]:
+        raise ValueError("parameter buffers do not match the Params layout")
+    return Params(scalars, gains, inverse_t, geometry, ground, ceiling, wall, ekf_process, gravity, ray_ticks,
+                  ekf_ticks, mocap_ticks, ekf_index, mocap_index, noise_offsets)
+
+
+@kernel
+def _build_views(ctx_address):
+    """The state, parameters, address table and noise of the simulator whose context is at
+    ``ctx_address``, as views of its buffers."""
+    ctx = int_view(ctx_address, CTX_LEN)
+    n, slots, substeps = ctx[CTX_N], ctx[CTX_SLOTS], ctx[CTX_SUBSTEPS]
+    s = state_views(float_view(ctx[CTX_STATE_F], ctx[CTX_STATE_F_LEN]),
+                    int_view(ctx[CTX_STATE_I], ctx[CTX_STATE_I_LEN]), n, slots)
+    p = params_views(float_view(ctx[CTX_PARAMS_F], ctx[CTX_PARAMS_F_LEN]),
+                     int_view(ctx[CTX_PARAMS_I], ctx[CTX_PARAMS_I_LEN]), substeps,
+                     ctx[CTX_N_GEOMETRY], ctx[CTX_N_GROUND], ctx[CTX_N_CEILING], ctx[CTX_N_WALL])
+    addresses = int_view(ctx[CTX_ADDRESSES], n * A_COLUMNS).reshape((n, A_COLUMNS))
+    noise = float_view(ctx[CTX_NOISE], n * ctx[CTX_NOISE_COLUMNS]).reshape((n, ctx[CTX_NOISE_COLUMNS]))
+    return s, p, addresses, noise
+
+
+_build_views.compile((numba.types.int64,))
+# the numba type of those views: built once per simulator (prepare_context), then each substep
+# only reloads them (building 45 views per substep cost about 0.9 us, a tenth of a control step)
+CONTEXT_VIEWS = _build_views.nopython_signatures[0].return_type
+
+
+@kernel
+def context_views_bytes():
+    return size_of(CONTEXT_VIEWS)
+
+
+@kernel
+def prepare_context(ctx_address):
+    """Store the simulator's views in its context's views block, for :func:`control_substep`."""
+    ctx = int_view(ctx_address, CTX_LEN)
+    store_value(ctx[CTX_VIEWS], _build_views(ctx_address))
