@@ -53,7 +53,7 @@ def test_vehicle_swap_brings_that_vehicles_defaults():
     cfg = build_config("ceiling", {"vehicle": "quad1250"})
     assert cfg["vehicle"] == "quad1250"
     assert cfg["motor"]["max_thrust"] == pytest.approx(6.5)
-    with pytest.raises(ValueError, match="unknown vehicle 'quad9'"):
+    with pytest.raises(ValueError, match="config key 'vehicle' must be one of cf134, quad1250, got 'quad9'"):
         build_config("ceiling", {"vehicle": "quad9"})
 
 

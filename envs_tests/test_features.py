@@ -6,6 +6,7 @@ import pytest
 
 from ipe_gym.features import (
     GaussianBaseline,
+    IIRLowPass,
     InformationObservation,
     LowPassObservation,
     PseudoEntropyObservation,
@@ -64,6 +65,55 @@ def test_iir_alpha_inverts_eq_14_and_filter_gain_matches_its_transfer_function()
         expected = alpha / abs(1 - (1 - alpha) * np.exp(-1j * w))  # eq. (13)'s transfer function
         assert _amplitude(y, f) == pytest.approx(expected, rel=0.01), f
     np.testing.assert_allclose(iir_lowpass(np.ones(50), alpha), 1.0)  # unit DC gain, no start-up transient
+
+
+def _eq13(u, alpha, y_previous):
+    """Eq. (13) written out: y[k] = alpha u[k] + (1 - alpha) y[k - 1], from y[-1] = ``y_previous``."""
+    y = []
+    for value in u:
+        y_previous = alpha * value + (1 - alpha) * y_previous
+        y.append(y_previous)
+    return np.array(y)
+
+
+def test_every_online_use_of_eq_13_is_the_one_filter():
+    from ipe_gym.avoidance.sources import PowerModelSource, WallSide
+    from ipe_gym.learning.estimator import DistanceEstimator
+    from ipe_gym.learning.power_model import PowerModel
+
+    alpha = iir_alpha(2.0, 20.0)
+    channels = np.random.default_rng(0).normal(0.6, 0.05, (100, len(ALL_CHANNELS)))
+    u = channels[:, 4:8]  # the side pairs
+    once = IIRLowPass(alpha)
+    out = np.array([once(x) for x in u])
+    np.testing.assert_array_equal(out[0], u[0])  # without an initial state it starts at the first sample
+    np.testing.assert_array_equal(out[1:], _eq13(u[1:], alpha, u[0]))
+    once.reset(initial=u[0])  # y[-1] = u[0], as iir_lowpass starts
+    np.testing.assert_array_equal(np.array([once(x) for x in u]), _eq13(u, alpha, u[0]))
+    np.testing.assert_allclose(iir_lowpass(u, alpha), _eq13(u, alpha, u[0]), rtol=1e-12)
+    # its users: the wall side's pair differences, the power model's mean command, the estimator's channels
+    side, power = WallSide(2.0, 20.0), PowerModelSource({"ground": PowerModel(-0.1, -1.0, 0.62, 0.0381, 0.04, 0.3)})
+    estimator = DistanceEstimator({}, lowpass_hz=2.0)
+    for source in (side, power, estimator):
+        source.reset()
+    seen = {"side": [], "power": [], "estimator": []}
+    for row in channels:
+        observation = {key: row[[ALL_CHANNELS.index(n) for n in names]] for key, names in CHANNELS.items()}
+        observation["attitude"] = np.zeros(3)
+        side.update(observation)
+        power.update(observation)
+        estimator.update(observation)
+        seen["side"].append(side.filter.value)
+        seen["power"].append(power.filter.value)
+        seen["estimator"].append(estimator.filter.value)
+    right, left, front, back = u.T
+    for name, raw in (("side", np.stack([front - back, left - right], axis=1)),
+                      ("power", np.array([np.mean(row) for row in channels[:, :4]])), ("estimator", channels)):
+        np.testing.assert_array_equal(seen[name][0], raw[0])
+        np.testing.assert_array_equal(seen[name][1:], _eq13(raw[1:], alpha, raw[0]), err_msg=name)
+    low = _flight(LowPassObservation(gym.make("IPECeiling-v0"), 2.0, keys=("motor",)))
+    raw = _flight(gym.make("IPECeiling-v0"))["motor"].astype(float)
+    np.testing.assert_allclose(low["motor"], _eq13(raw, alpha, raw[0]), rtol=1e-6)  # float32 observations
 
 
 def test_zero_phase_filter_halves_power_at_cutoff_and_keeps_phase():

@@ -50,9 +50,9 @@ def test_a_changed_kernel_reaches_its_callers_in_a_fresh_process(tmp_path):
 
     proximity = package / "ipe_gym" / "physics" / "proximity.py"
     text = proximity.read_text()
-    old = "return p[0] * math.exp(-p[1] * max(x, p[2])) + 1.0"
+    old = "return p[0] * math.exp(-p[1] * x) + 1.0"
     assert old in text
-    proximity.write_text(text.replace(old, "return 2.0 * p[0] * math.exp(-p[1] * max(x, p[2])) + 1.0"))
+    proximity.write_text(text.replace(old, "return 2.0 * p[0] * math.exp(-p[1] * x) + 1.0"))
     after, new_folder = _probe(package, cache)
     assert new_folder != first_folder
     assert after - 1.0 == __import__("pytest").approx(2.0 * (before - 1.0), rel=1e-9)

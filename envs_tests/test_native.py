@@ -20,7 +20,7 @@ from ipe_gym.sim import FlightSimulator
 # allocator fails inside the control step. The old compiled loop called mj_step1/mj_step2 through
 # ctypes, outside the bindings, so this reached MuJoCo's default handler, which ends the process.
 SMALL_ARENA = """
-import sys, types, mujoco, numpy as np, gymnasium as gym, ipe_gym, ipe_gym.scene as scene_module
+import sys, types, mujoco, numpy as np, gymnasium as gym, ipe_gym, ipe_gym.vehicles as vehicle_module
 class Spec:
     @staticmethod
     def from_file(path):
@@ -30,7 +30,7 @@ class Spec:
 proxy = types.ModuleType("mujoco_with_a_small_arena")
 proxy.__dict__.update({k: getattr(mujoco, k) for k in dir(mujoco) if not k.startswith("__")})
 proxy.MjSpec = Spec
-scene_module.mujoco = proxy
+vehicle_module.mujoco = proxy  # where the vehicle MJCF is read
 env = gym.make("IPEGround-v0", action_mode="motors", terminate_on_collision=False)
 env.reset(seed=0)
 print("native", env.unwrapped.simulator.native)

@@ -15,7 +15,7 @@ def test_wheel_ships_assets_and_works_from_another_folder(tmp_path):
                    check=True, capture_output=True, text=True)
     wheel = next(dist.glob("ipe_gym-*.whl"))
     names = set(zipfile.ZipFile(wheel).namelist())
-    for asset in ("vehicles/cf134.xml", "vehicles/cf134.yaml", "vehicles/quad1250.xml", "vehicles/cf134.md", "inputs.yaml",
+    for asset in ("vehicles/base.yaml", "vehicles/cf134.xml", "vehicles/cf134.yaml", "vehicles/quad1250.xml", "vehicles/cf134.md", "inputs.yaml",
                   "scenes/ceiling.yaml", "scenes/course.yaml", "scenes/maze.yaml", "avoidance.yaml",
                   "scenes/ground_avoid.yaml", "scenes/ceiling_avoid.yaml", "scenes/wall_avoid.yaml"):
         assert f"ipe_gym/assets/{asset}" in names, asset

@@ -11,7 +11,7 @@ from ipe_gym.physics import (
     MomentumCeiling,
     NoEffect,
     ProximityEffects,
-    make_thrust_ratio_model,
+    make_ipe_model,
 )
 from ipe_gym.physics.motors import ThrustCurve
 from ipe_gym.physics.rays import RayLayout
@@ -58,9 +58,9 @@ def test_no_effect_and_wall_hand_values():
 def test_model_selection_errors_name_the_key():
     section = {"model": "exponential", "exponential": {"a": 0.1, "c": 1.0}}
     with pytest.raises(ValueError, match=r"proximity\.ground\.exponential\.c"):
-        make_thrust_ratio_model(section, "proximity.ground", 0.5)
+        make_ipe_model(section, "ground", 0.5)
     with pytest.raises(ValueError, match=r"proximity\.ground\.model"):
-        make_thrust_ratio_model({"model": "magic"}, "proximity.ground", 0.5)
+        make_ipe_model({"model": "magic"}, "ground", 0.5)
 
 
 def _effects(proximity_override=None):
@@ -108,7 +108,7 @@ def test_wall_force_points_at_the_wall_and_torque_tilts_toward_it():
     side[[0, 3], 0] = [0.04, -1.0, 0.0, 0.0]
     thrust = np.full((1, 4), 0.33)
     out = effects.evaluate(_readings(layout, side=side), np.eye(3)[None], thrust)
-    force_coef, torque_coef = ExponentialWall(0.03, 0.287, 0.5)(np.array([0.04 / 0.0381]))
+    force_coef, torque_coef = ExponentialWall(force_ratio=0.03, torque_ratio=0.287, decay=0.5)(np.array([0.04 / 0.0381]))
     wrench = out.wall_wrench[0]
     np.testing.assert_allclose(wrench[[0, 3], 0], force_coef[0] * 0.33, rtol=1e-12)
     np.testing.assert_allclose(wrench[[1, 2]], 0.0)

@@ -11,7 +11,7 @@ pytest.importorskip("stable_baselines3")
 from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor  # noqa: E402
 
-from ipe_gym.avoidance.rl import ObservationEncoder, SB3VectorEnv, make_sb3_vec_env  # noqa: E402
+from ipe_gym.avoidance.rl import ObservationEncoder, SB3VectorEnv, hover_command, make_sb3_vec_env  # noqa: E402
 
 ENV_ID = "IPEGroundAvoid-v0"
 DOWN = np.array([0.0, 0.0, -1.0], dtype=np.float32)  # into the floor: a collision ends the episode in ~15 steps
@@ -175,3 +175,35 @@ def test_ppo_learns_briefly_on_the_adapter():
     # episodes end every 40 steps at the latest: VecMonitor's statistics reach SB3's buffer
     assert len(model.ep_info_buffer) >= 4 and all(e["l"] <= 40 for e in model.ep_info_buffer)
     assert any(not np.allclose(a.numpy(), b.detach().numpy()) for a, b in zip(before, model.policy.parameters()))
+
+
+# the encoding every saved agent so far was trained with (cf134): (key, offset, scale)
+CF134_ENCODING = [("motor", 0.62, 0.1), ("motor_pairs", 0.62, 0.1), ("acc", (0.0, 0.0, 9.81), 2.0), ("gyro", 0.0, 1.0),
+                  ("att_err", 0.0, 0.02), ("goal_delta", 0.0, 1.0), ("velocity", 0.0, 0.25), ("attitude", 0.0, 0.5)]
+
+
+def _hovering(vehicle):
+    """A task env of ``vehicle`` after 1 s of hover in free air, and its last observation."""
+    env = gym.make(ENV_ID, config={"vehicle": vehicle, "noise_scale": 0.0})
+    obs, _ = env.reset(seed=0, options={"position": (0.0, 0.0, 1.2)})
+    for _ in range(20):
+        obs, *_ = env.step(np.zeros(3, np.float32))
+    return env, obs
+
+
+def test_the_encoder_centres_the_motor_commands_on_the_vehicles_own_hover():
+    env, obs = _hovering("cf134")
+    assert hover_command(env) == 0.62
+    expected = np.clip(np.concatenate([(obs[k] - np.asarray(offset)) / scale for k, offset, scale in CF134_ENCODING]),
+                       -10, 10).astype(np.float32)
+    np.testing.assert_array_equal(ObservationEncoder().bind(env)(obs), expected)  # cf134: as before
+    venv = SB3VectorEnv(ENV_ID, 2)
+    assert venv.encoder.hover == 0.62 and venv.encoder.describe()["hover"] == 0.62
+    env, obs = _hovering("quad1250")
+    assert hover_command(env) == 0.69
+    encoded = ObservationEncoder().bind(env)(obs)
+    assert np.all(np.abs(encoded[:8]) < 0.1)  # the motor commands and side pairs sit at its own hover
+    assert np.all(np.abs(ObservationEncoder(hover=0.62)(obs)[:8]) > 0.5)  # cf134's offset would not
+    assert ObservationEncoder(hover=0.62).bind(env).hover == 0.62  # a trained agent keeps its encoding
+    with pytest.raises(ValueError, match="hover command"):
+        ObservationEncoder()(obs)

@@ -15,21 +15,9 @@ def _names(folder: str, suffix: str) -> list[str]:
     return sorted(p.stem for p in (asset_root() / folder).glob(f"*{suffix}"))
 
 
-def vehicle_names() -> list[str]:
-    """Names of the shipped vehicles (each has ``<name>.xml`` and ``<name>.yaml``)."""
-    return _names("vehicles", ".yaml")
-
-
 def scene_names() -> list[str]:
     """Names of the shipped scenes (``assets/scenes/<name>.yaml``)."""
     return _names("scenes", ".yaml")
-
-
-def vehicle_file(name: str, suffix: str) -> Path:
-    """Path of a shipped vehicle's ``.xml`` or ``.yaml``; ValueError naming the choices if unknown."""
-    if name not in vehicle_names():
-        raise ValueError(f"unknown vehicle {name!r}; shipped vehicles: {', '.join(vehicle_names())}")
-    return asset_root() / "vehicles" / f"{name}{suffix}"
 
 
 def scene_file(name_or_path: str | Path) -> Path:

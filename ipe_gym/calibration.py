@@ -12,17 +12,22 @@ same shipped scenes.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 import numpy as np
 
 from ipe_gym.config import build_config
 from ipe_gym.envs.base import IPEEnv
+from ipe_gym.obstacles import AXIS_TOLERANCE, parse_obstacles
+from ipe_gym.physics.surfaces import SURFACES
 
-SURFACES = ("ground", "ceiling", "wall")
-FAR_RATIO = 25.0
-DEFAULT_RATIOS = (1.2, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0)
+FAR_RATIO = 25.0  # d/R of the far reference hover, where every effect has faded
+DEFAULT_RATIOS = (1.2, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0)  # d/R
+# unit vector from each surface to the vehicle hovering in front of it, as the metrics assume:
+# up from a ground, down from a ceiling, -x from a wall (so M1 and M4, the front pair, face it)
+AWAY_FROM = {"ground": (0.0, 0.0, 1.0), "ceiling": (0.0, 0.0, -1.0), "wall": (-1.0, 0.0, 0.0)}
 
 
 @dataclass(frozen=True)
@@ -49,35 +54,35 @@ class HoverGeometry:
         return self.origin + distance * self.direction
 
 
-def _surface_obstacle(config: Mapping[str, Any], surface: str) -> tuple[int, Mapping[str, Any]]:
-    found = [(i, o) for i, o in enumerate(config["scene"]["obstacles"]) if isinstance(o, Mapping) and o.get("type") == surface]
+def _surface_obstacle(config: Mapping[str, Any], surface: str) -> tuple[int, Mapping[str, Any], Any, Any]:
+    """(index, YAML mapping, type, validated config) of the one obstacle presenting ``surface``."""
+    parsed = parse_obstacles(config["scene"]["obstacles"])
+    found = [i for i, (obstacle, _) in enumerate(parsed) if obstacle.surface == surface]
     if len(found) != 1:
-        raise ValueError(f"calibrating the {surface} needs exactly one obstacle of type '{surface}' in "
-                         f"'scene.obstacles', found {len(found)}")
-    return found[0]
+        where = ", ".join(f"'scene.obstacles[{i}]' (a {parsed[i][0].name})" for i in found)
+        raise ValueError(f"calibrating the {surface} needs exactly one obstacle presenting it in 'scene.obstacles', "
+                         f"found {len(found)}{': ' + where if where else ''}")
+    index = found[0]
+    return index, config["scene"]["obstacles"][index], *parsed[index]
 
 
 def hover_geometry(config: Mapping[str, Any], surface: str, rotor_positions: np.ndarray, radius: float) -> HoverGeometry:
-    """The hover line of ``surface`` in the scene of ``config``, from its obstacle and the arena."""
-    index, obstacle = _surface_obstacle(config, surface)
+    """The hover line of ``surface`` in the scene of ``config``, from its obstacle's face and the arena."""
+    index, _, obstacle, params = _surface_obstacle(config, surface)
     key = f"scene.obstacles[{index}]"
-    rotor_height = float(rotor_positions[:, 2].mean())
-    hub_x = float(np.abs(rotor_positions[:, 0]).max())
-    if surface == "ground":
-        origin, direction = np.array([0.0, 0.0, float(obstacle.get("height", 0.0)) - rotor_height]), np.array([0.0, 0.0, 1.0])
-    elif surface == "ceiling":
-        cx, cy = obstacle["center"]
-        origin, direction = np.array([cx, cy, float(obstacle["height"]) - rotor_height]), np.array([0.0, 0.0, -1.0])
+    face = obstacle.face(params)
+    direction = np.array(AWAY_FROM[surface])
+    if face is None or not np.allclose(face.normal, direction, rtol=0.0, atol=AXIS_TOLERANCE):
+        raise ValueError(f"calibrating the {surface} needs a flat face whose normal is {direction.tolist()}, and "
+                         f"'{key}' (a {obstacle.name}) has none (a wall needs '{key}.yaw' = 0, its face across +x)")
+    axis = int(np.flatnonzero(direction)[0])
+    origin = face.point.astype(float)
+    if axis == 2:
+        origin[2] -= float(rotor_positions[:, 2].mean())  # the rotor plane on the face
     else:
-        if float(obstacle.get("yaw", 0.0)) != 0.0:
-            raise ValueError(f"calibrating the wall needs '{key}.yaw' = 0 (its face across +x), got {obstacle['yaw']}")
-        cx, cy = obstacle["center"]
-        face = float(cx) - float(obstacle["size"][0])
-        # mid-height, so the side rays of every rotor see the wall's face
-        origin, direction = np.array([face - hub_x, cy, float(obstacle["height"]) / 2]), np.array([-1.0, 0.0, 0.0])
+        origin[axis] += direction[axis] * float(np.abs(rotor_positions[:, axis]).max())  # the nearest hubs on it
     arena = config["scene"]["arena"]
     low, high = np.asarray(arena["low"], dtype=float) + radius, np.asarray(arena["high"], dtype=float) - radius
-    axis = int(np.flatnonzero(direction)[0])
     bound = high[axis] if direction[axis] > 0 else low[axis]
     max_distance = float((bound - origin[axis]) * direction[axis])
     inside = np.delete(origin, axis)
@@ -117,7 +122,7 @@ def calibrate(
             raise ValueError(f"distance ratios d/R must be > 0, got {r}")
     overrides = {**dict(config or {}), "noise_scale": 0.0}
     full = build_config(surface, overrides)
-    _, obstacle = _surface_obstacle(full, surface)
+    _, obstacle, _, _ = _surface_obstacle(full, surface)
     overrides["scene"] = {**dict(overrides.get("scene") or {}), "obstacles": [dict(obstacle)]}
     env = IPEEnv(scene=surface, config=overrides, action_mode="position")
     try:

@@ -1,14 +1,30 @@
-"""The ``ipe-gym`` command: wires the library's pieces together, adds nothing of its own."""
+"""The ``ipe-gym`` command: wires the library's pieces together, adds nothing of its own.
+
+``ipe-gym --plugin FILE COMMAND ...`` runs each FILE (``runpy.run_path``) before the command, so a
+component it registers, e.g. a policy, is there for the command, its choices and its help. What
+the plugins register is removed again when :func:`main` returns.
+"""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
+import runpy
 import sys
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
-from ipe_gym.runs import CorruptFile, OutputBusy, Terminated, interruption_message, output_lock, termination_as_exception
+from ipe_gym.physics.surfaces import SURFACES
+from ipe_gym.runs import (
+    CorruptFile,
+    OutputBusy,
+    Terminated,
+    interruption_message,
+    output_lock,
+    termination_as_exception,
+)
 
 # headless machines render through EGL; this must be decided before MuJoCo is imported
 if "DISPLAY" not in os.environ:
@@ -25,7 +41,7 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _calibrate(args: argparse.Namespace) -> int:
-    from ipe_gym.calibration import DEFAULT_RATIOS, SURFACES, calibrate, format_table
+    from ipe_gym.calibration import DEFAULT_RATIOS, calibrate, format_table
 
     ratios = _numbers(args.ratios, float, "--ratios") if args.ratios else DEFAULT_RATIOS
     config = {"vehicle": args.vehicle} if args.vehicle else None
@@ -110,10 +126,10 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _benchmark(args: argparse.Namespace) -> int:
+    import warnings
+
     from ipe_gym.avoidance.benchmark import benchmark
     from ipe_gym.envs import TASK_IDS
-
-    import warnings
 
     tasks = list(TASK_IDS) if args.task == "all" else [t.strip() for t in args.task.split(",") if t.strip()]
     policies = [p.strip() for p in args.policies.split(",") if p.strip()]
@@ -181,7 +197,6 @@ def _positive(text: str) -> float:
 
 
 COUNT, WORKERS, SEED = _whole(1), _whole(1), _whole(0)
-OBSTACLES = ("ground", "ceiling", "wall")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -193,8 +208,22 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"ipe-gym: error: {command + ': ' if command else ''}{message}\n")
 
 
+def _policies_help() -> tuple[str, str]:
+    """The ``--policies`` help and the benchmark's list of policies, from the registry."""
+    from ipe_gym.avoidance.policies import known_specs
+    from ipe_gym.components import REGISTRY
+
+    items = list(REGISTRY.items("policy"))
+    option = f"comma list of {known_specs()}"
+    width = max(len(name) for name, _ in items)
+    listing = "\n".join(f"  {name.ljust(width)}  {cls.summary}" for name, cls in items)
+    return option, f"policies (registered; ipe-gym --plugin FILE adds more):\n{listing}"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="ipe-gym", description="Quadrotors that feel ground, ceiling and wall.")
+    parser.add_argument("--plugin", action="append", default=[], metavar="FILE",
+                        help="a Python file to run before the command, e.g. one registering a policy (repeatable)")
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="the pipeline at a small size: feel the ceiling, train estimators, fly the course")
     demo.add_argument("--out", default="outputs/demo", help="output folder (default: outputs/demo)")
@@ -202,7 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--seed", type=SEED, default=0)
     demo.set_defaults(func=_demo)
     cal = sub.add_parser("calibrate", help="print the hover command vs d/R table of the IPE calibration")
-    cal.add_argument("--surface", choices=["ground", "ceiling", "wall", "all"], default="all")
+    cal.add_argument("--surface", choices=[*SURFACES, "all"], default="all")
     cal.add_argument("--ratios", default="", help="comma-separated d/R values (default: 1.2,1.5,2,3,4,6,8)")
     cal.add_argument("--vehicle", default="", help="vehicle name (default: the scene's, cf134)")
     cal.set_defaults(func=_calibrate)
@@ -248,7 +277,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--configs", default="I1,I4,I6", help="comma-separated input configurations")
     tr.add_argument("--networks", type=COUNT, default=200)
     tr.add_argument("--epochs", type=COUNT, default=30)
-    tr.add_argument("--obstacle", default=None, choices=OBSTACLES, help="ground, ceiling or wall (default: the dataset's surface)")
+    tr.add_argument("--obstacle", default=None, choices=SURFACES, help="ground, ceiling or wall (default: the dataset's surface)")
     tr.add_argument("--baseline", default="", help="baseline JSON (for information and entropy inputs)")
     tr.add_argument("--window", type=COUNT, default=40, help="pseudo-entropy window w_h")
     tr.add_argument("--windows", default="", help="sweep the window: e.g. 2,10,20,40,80,160,280 (Fig. 4(c))")
@@ -262,10 +291,11 @@ def build_parser() -> argparse.ArgumentParser:
                          "deepsig (deepsig's level + (1 - level)/m, for comparison with results computed by deepsig); "
                          "default: bonferroni")
     ev.set_defaults(func=_evaluate)
-    bench = sub.add_parser("benchmark", help="benchmark avoidance policies on the goal tasks (table, trajectories)")
+    policies_option, policies_listing = _policies_help()
+    bench = sub.add_parser("benchmark", help="benchmark avoidance policies on the goal tasks (table, trajectories)",
+                           epilog=policies_listing, formatter_class=argparse.RawDescriptionHelpFormatter)
     bench.add_argument("--task", default="course", help="ground, ceiling, wall, course, maze, a comma list, or all")
-    bench.add_argument("--policies", default="none,pf-oracle",
-                       help="comma list of none, pf-oracle, pf-dnn, pf-power, ppo, sac (or ppo=PATH)")
+    bench.add_argument("--policies", default="none,pf-oracle", help=policies_option)
     bench.add_argument("--episodes", type=COUNT, default=100)
     bench.add_argument("--models", default="", help="estimators: a folder with ground/, ceiling/, wall/ runs ('ipe-gym models')")
     bench.add_argument("--agents", default="", help="folder of trained agents <algo>_<task>/ (examples/train_ppo.py)")
@@ -277,7 +307,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.set_defaults(func=_benchmark)
     mod = sub.add_parser("models", help="fly training data and train one estimator run per obstacle for pf-dnn")
     mod.add_argument("--out", required=True)
-    mod.add_argument("--obstacles", default="ground,ceiling,wall")
+    mod.add_argument("--obstacles", default=",".join(SURFACES))
     mod.add_argument("--trials", type=COUNT, default=20)
     mod.add_argument("--duration", type=_positive, default=300.0, help="seconds per training flight")
     mod.add_argument("--networks", type=COUNT, default=200)
@@ -286,7 +316,7 @@ def build_parser() -> argparse.ArgumentParser:
     mod.add_argument("--workers", type=WORKERS, default=None)
     mod.set_defaults(func=_models)
     rep = sub.add_parser("reproduce", help="reproduce a study of the paper in simulation, with a report")
-    rep.add_argument("study", choices=["sim-study", "ground", "ceiling", "wall"])
+    rep.add_argument("study", choices=["sim-study", *SURFACES])
     rep.add_argument("--quick", action="store_true", help="a small size that runs in minutes")
     rep.add_argument("--out", default="outputs/reproduce")
     rep.add_argument("--seed", type=SEED, default=0)
@@ -300,8 +330,73 @@ USER_ERRORS = (ValueError, FileNotFoundError, NotADirectoryError, IsADirectoryEr
                CorruptFile)
 
 
+class _NoPlugins(Exception):
+    pass
+
+
+class _PluginParser(argparse.ArgumentParser):
+    """Finds the top-level ``--plugin`` options; a mistake in them is left to the full parser."""
+
+    def error(self, message: str):
+        raise _NoPlugins(message)
+
+
+def _plugin_paths(argv: Sequence[str]) -> list[str]:
+    parser = _PluginParser(add_help=False)
+    parser.add_argument("--plugin", action="append", default=[])
+    parser.add_argument("rest", nargs=argparse.REMAINDER)  # from the command on: its own options
+    try:
+        return parser.parse_known_args(argv)[0].plugin
+    except _NoPlugins:
+        return []
+
+
+@contextlib.contextmanager
+def plugins(paths: Sequence[str]) -> Iterator[None]:
+    """Run each plugin file; on leaving, what they registered is gone and what they replaced is back.
+
+    A missing file or an exception in one is a ValueError naming the file (one line)."""
+    import ipe_gym.avoidance.policies  # noqa: F401  (the built-in policies, before the snapshot)
+    from ipe_gym.components import KINDS, REGISTRY
+
+    before = {kind: dict(REGISTRY.items(kind)) for kind in KINDS}
+    try:
+        for path in paths:
+            if not Path(path).is_file():
+                raise ValueError(f"plugin {path} does not exist")
+            try:
+                runpy.run_path(str(path))
+            except Exception as exc:  # noqa: BLE001  (whatever the user's file raises: one line, no traceback)
+                lines = str(exc).strip().splitlines()
+                detail = f": {lines[0]}" if lines else ""
+                raise ValueError(f"plugin {path} failed: {type(exc).__name__}{detail}") from None
+        yield
+    finally:
+        for kind, known in before.items():
+            for name, component in REGISTRY.items(kind):
+                if name not in known:
+                    # ipe_gym's own components may first be imported by a plugin: they stay
+                    if not component.__module__.startswith("ipe_gym."):
+                        REGISTRY.unregister(kind, name)
+                elif component is not known[name]:  # a plugin swapped one (replace=True)
+                    REGISTRY.register(known[name], replace=True)
+            for name, component in known.items():
+                if name not in REGISTRY.names(kind):  # a plugin removed one
+                    REGISTRY.register(component)
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    with contextlib.ExitStack() as stack:
+        try:
+            stack.enter_context(plugins(_plugin_paths(argv)))
+        except USER_ERRORS as exc:
+            print(f"ipe-gym: error: {exc}", file=sys.stderr)
+            return 2
+        return _run(build_parser().parse_args(argv))
+
+
+def _run(args: argparse.Namespace) -> int:
     # the handlers stay until the message is out: a second signal then cannot raise a traceback
     with termination_as_exception():
         try:

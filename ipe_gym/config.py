@@ -1,7 +1,7 @@
 """Configuration: shipped YAML defaults, user overrides, and validation that names the bad key.
 
-A full configuration is the vehicle's YAML (``assets/vehicles/<vehicle>.yaml``) with the scene's
-YAML under the key ``scene``. Users override any subset with a dict or a YAML file; every key of an
+A full configuration is the shared vehicle defaults (``assets/vehicles/base.yaml``) with the
+vehicle's own overrides (:mod:`ipe_gym.vehicles`) and the scene's YAML under the key ``scene``. Users override any subset with a dict or a YAML file; every key of an
 override must exist in the defaults and keep its kind (number, string, bool, list, mapping).
 """
 
@@ -9,12 +9,15 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import yaml
 
-from ipe_gym.asset_files import scene_file, vehicle_file
+from ipe_gym.asset_files import scene_file
+from ipe_gym.components import REGISTRY
+from ipe_gym.vehicles import base_config, vehicle
 
 ConfigSource = str | Path | Mapping[str, Any] | None
 # the top-level keys a scene YAML may hold (README, "Configuration")
@@ -123,7 +126,7 @@ def build_config(scene: ConfigSource, config: ConfigSource = None) -> dict[str, 
     vehicle = overrides.pop("vehicle", None) or scene_cfg.get("vehicle")
     if not isinstance(vehicle, str):
         raise ValueError("config key 'vehicle' must name a vehicle (the scene YAML or the override sets it)")
-    defaults = load_yaml(vehicle_file(vehicle, ".yaml"))
+    defaults = vehicle_defaults(vehicle)
     scene_cfg["vehicle"] = vehicle
     for required in ("arena", "start", "obstacles"):
         if required not in scene_cfg:
@@ -139,6 +142,38 @@ def build_config(scene: ConfigSource, config: ConfigSource = None) -> dict[str, 
     defaults["scene"] = {k: v for k, v in scene_cfg.items() if k != "vehicle"}
     check_finite(defaults, "defaults")
     return merge(defaults, overrides)
+
+
+def vehicle_defaults(name: Any) -> dict[str, Any]:
+    """The base config with the blocks of every registered component, then the vehicle's overrides."""
+    component = vehicle(name)
+    defaults = base_config()
+    add_component_blocks(defaults)
+    try:
+        return merge(defaults, component.overrides())
+    except ValueError as exc:
+        raise ValueError(f"vehicle '{name}' ({component.overrides_file()}): {exc}") from None
+
+
+def add_component_blocks(defaults: dict[str, Any]) -> None:
+    """Put the default block of every registered component (``proximity.ground.<model>``, ...)
+    into ``defaults`` where the YAML has none, so overrides may set any registered component's
+    parameters. Blocks the YAML states keep their values."""
+    for path, block in REGISTRY.config_blocks():
+        parent = defaults
+        for part in path[:-1]:
+            parent = parent.setdefault(part, {})
+            if not isinstance(parent, dict):
+                break
+        else:
+            parent.setdefault(path[-1], copy.deepcopy(block))
+
+
+def checked_noise_scale(value: Any) -> float:
+    """The config's ``noise_scale`` (multiplies every sensor and wake standard deviation), >= 0."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value < math.inf:
+        raise ValueError(f"config key 'noise_scale' must be a finite number >= 0, got {value!r}")
+    return float(value)
 
 
 def positive(value: Any, key: str, allow_zero: bool = False) -> float:

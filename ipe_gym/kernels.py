@@ -22,12 +22,15 @@ import hashlib
 import os
 import platform
 import re
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any, Callable, Iterator
+from typing import Any
 
 import llvmlite
+import llvmlite.ir
 import mujoco
 import numba
+import numba.extending
 
 PACKAGE_ROOT = Path(__file__).resolve().parent
 
@@ -92,3 +95,47 @@ def callback(signature: Any) -> Callable:
             return numba.cfunc(signature, cache=True)(fn)
 
     return decorate
+
+
+# ---------------------------------------------------------------- calls through function pointers
+# Components that users may add (IPE models, ...) reach compiled code as C function pointers: each
+# compiles its kernel to a ``cfunc`` of its family's signature, and compiled loops call the address
+# stored in their parameters. Only the address varies, so the loops compile and cache once for every
+# component, built-in or a user's.
+RATIO_SIGNATURE = numba.types.float64(numba.types.float64, numba.types.CPointer(numba.types.float64))
+PAIR_SIGNATURE = numba.types.void(numba.types.float64, numba.types.CPointer(numba.types.float64),
+                                  numba.types.CPointer(numba.types.float64))
+
+
+def _data_pointer(context, builder, array_type, array):
+    return context.make_array(array_type)(context, builder, array).data
+
+
+@numba.extending.intrinsic
+def call_ratio(typingctx, address, x, params):
+    """``f(x, params)`` for the ``RATIO_SIGNATURE`` cfunc at ``address``; params a float64 array."""
+    sig = numba.types.float64(numba.types.int64, numba.types.float64, params)
+
+    def codegen(context, builder, signature, args):
+        double = llvmlite.ir.DoubleType()
+        fnty = llvmlite.ir.FunctionType(double, [double, double.as_pointer()])
+        fn = builder.inttoptr(args[0], fnty.as_pointer())
+        return builder.call(fn, [args[1], _data_pointer(context, builder, signature.args[2], args[2])])
+
+    return sig, codegen
+
+
+@numba.extending.intrinsic
+def call_pair(typingctx, address, x, params, out):
+    """``f(x, params, out)`` for the ``PAIR_SIGNATURE`` cfunc at ``address``: writes out[0], out[1]."""
+    sig = numba.types.void(numba.types.int64, numba.types.float64, params, out)
+
+    def codegen(context, builder, signature, args):
+        double = llvmlite.ir.DoubleType()
+        fnty = llvmlite.ir.FunctionType(llvmlite.ir.VoidType(), [double, double.as_pointer(), double.as_pointer()])
+        fn = builder.inttoptr(args[0], fnty.as_pointer())
+        builder.call(fn, [args[1], _data_pointer(context, builder, signature.args[2], args[2]),
+                          _data_pointer(context, builder, signature.args[3], args[3])])
+        return context.get_dummy_value()
+
+    return sig, codegen

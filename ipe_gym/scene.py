@@ -1,53 +1,39 @@
 """Build one MuJoCo model from a vehicle MJCF, the vehicle's motor parameters and a scene's obstacles.
 
-Obstacles (``scene.obstacles`` in YAML, each a mapping with ``type``):
+Obstacles (``scene.obstacles`` in YAML, each a mapping with ``type``) are components: each type is
+a class registered under kind ``"obstacle"`` (:mod:`ipe_gym.obstacles`, whose docstrings list the
+built-in types and their keys) that validates its keys and adds its geoms. Obstacle ``i`` of type
+``t`` is the geom ``obstacle{i}_{t}`` (and ``obstacle{i}_{t}_{part}`` for further geoms).
 
-- ``ground``: floor plane at ``height`` (m).
-- ``ceiling`` / ``ceiling_feature``: horizontal plate, lower face at ``height``, centred at
-  ``center`` [x, y], half-extents ``size`` [x, y], ``thickness`` (m).
-- ``wall``: vertical plate standing on z = 0, centred at ``center`` [x, y], half-extents ``size``
-  [thickness/2, length/2], ``height`` (m), turned by ``yaw`` (rad) about z.
-- ``block``: a box standing on z = 0 (a raised floor), the same keys as a wall.
-- ``ramp``: a slope that rises ``rise`` over ``length`` along its own +x from ``start`` [x, y],
-  ``width`` wide, then a level platform ``platform_length`` long at the top; turned by ``yaw``.
-
-Every obstacle but the ground may carry ``jitter`` [dx, dy, dz] (m, default 0): the half-widths of
-a uniform offset drawn at each reset from the env's seed. Each such obstacle is a MuJoCo mocap body
-whose geoms keep their scene coordinates, so the offset is a per-vehicle ``data.mocap_pos`` and the
-vehicles of one vector env can each see their own placement. Mocap bodies do not collide with the
-world or with one another, only with the vehicle.
+Every movable obstacle (all built-ins but the ground) may carry ``jitter`` [dx, dy, dz] (m,
+default 0): the half-widths of a uniform offset drawn at each reset from the env's seed. Each such
+obstacle is a MuJoCo mocap body whose geoms keep their scene coordinates, so the offset is a
+per-vehicle ``data.mocap_pos`` and the vehicles of one vector env can each see their own placement.
+Mocap bodies do not collide with the world or with one another, only with the vehicle.
 """
 
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import mujoco
 import numpy as np
 
-from ipe_gym.asset_files import vehicle_file
+from ipe_gym.components import REGISTRY
 from ipe_gym.config import positive
 from ipe_gym.mujoco_native import USERDATA_SIZE
+from ipe_gym.obstacles import parse_obstacles, quat_yaw
+from ipe_gym.physics.motors import motor_config
 from ipe_gym.physics.rays import RayLayout
+from ipe_gym.vehicles import vehicle
 
 VEHICLE_BODY = "vehicle"
-N_ROTORS = 4
-_ACRYLIC = (0.62, 0.82, 0.95, 0.45)  # the paper's obstacles are acrylic sheets
-_NO_JITTER = (0.0, 0.0, 0.0)
 # m: a vehicle geom closer than this to an obstacle counts as touching it (float noise, not a gap)
 TOUCH_TOLERANCE = 1e-6
-_OBSTACLE_GEOM = re.compile(r"obstacle(\d+)_(.+?)(_platform)?$")
-_OBSTACLE_KEYS = {
-    "ground": {"height": 0.0},
-    "ceiling": {"center": None, "height": None, "size": None, "thickness": 0.006, "jitter": _NO_JITTER},
-    "ceiling_feature": {"center": None, "height": None, "size": None, "thickness": 0.006, "jitter": _NO_JITTER},
-    "wall": {"center": None, "size": None, "height": None, "yaw": 0.0, "jitter": _NO_JITTER},
-    "block": {"center": None, "size": None, "height": None, "yaw": 0.0, "jitter": _NO_JITTER},
-    "ramp": {"start": None, "length": None, "width": None, "rise": None, "platform_length": 0.0, "yaw": 0.0,
-             "jitter": _NO_JITTER},
-}
+_OBSTACLE_GEOM = re.compile(r"obstacle(\d+)_(.+)$")
 
 
 @dataclass(frozen=True)
@@ -58,103 +44,9 @@ class BuiltScene:
     layout: RayLayout
     ray_sensor_offset: int  # index of the first ray value in ``data.sensordata``
     body_id: int
-    rotor_gear_yaw: np.ndarray  # (4,) yaw torque per newton of thrust, signed
+    rotor_gear_yaw: np.ndarray  # (rotors,) yaw torque per newton of thrust, signed
     obstacle_jitter: np.ndarray  # (n_mocap, 3) m, half-widths of each movable obstacle's reset offset
     contact_sensor_offset: int  # index in ``data.sensordata`` of the number of contacts this substep
-
-
-def _quat_yaw(yaw: float) -> list[float]:
-    return [float(np.cos(yaw / 2)), 0.0, 0.0, float(np.sin(yaw / 2))]
-
-
-def _rotate(xy: np.ndarray, yaw: float) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([c * xy[0] - s * xy[1], s * xy[0] + c * xy[1]])
-
-
-def _obstacle_params(obstacle: Any, index: int) -> tuple[str, dict[str, Any]]:
-    key = f"scene.obstacles[{index}]"
-    if not isinstance(obstacle, Mapping) or "type" not in obstacle:
-        raise ValueError(f"{key} must be a mapping with a 'type' ({', '.join(_OBSTACLE_KEYS)})")
-    kind = obstacle["type"]
-    if kind not in _OBSTACLE_KEYS:
-        raise ValueError(f"config key '{key}.type' must be one of {', '.join(_OBSTACLE_KEYS)}, got {kind!r}")
-    spec = _OBSTACLE_KEYS[kind]
-    params = {}
-    for name, value in obstacle.items():
-        if name == "type":
-            continue
-        if name not in spec:
-            raise ValueError(f"unknown config key '{key}.{name}' for a {kind} (known: {', '.join(spec)})")
-        params[name] = value
-    for name, default in spec.items():
-        if name not in params:
-            if default is None:
-                raise ValueError(f"config key '{key}.{name}' is required for a {kind}")
-            params[name] = default
-        value = np.asarray(params[name], dtype=float)
-        if not np.all(np.isfinite(value)):
-            raise ValueError(f"config key '{key}.{name}' must be finite, got {params[name]!r}")
-        params[name] = value
-    for name in ("size", "center", "start"):
-        if name in params and params[name].shape != (2,):
-            raise ValueError(f"config key '{key}.{name}' must be a list of 2 numbers")
-    if "jitter" in params and (params["jitter"].shape != (3,) or np.any(params["jitter"] < 0)):
-        raise ValueError(f"config key '{key}.jitter' must be 3 numbers >= 0 (m)")
-    for name in ("size", "thickness", "length", "width", "rise"):
-        if name in params:
-            for v in np.atleast_1d(params[name]):
-                positive(v, f"{key}.{name}")
-    if kind in ("wall", "block"):
-        positive(params["height"], f"{key}.height")
-    return kind, params
-
-
-def _add_ground(world: Any, p: dict[str, Any], name: str) -> None:
-    world.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
-                   pos=[0, 0, float(p["height"])], material="floor")
-
-
-def _add_plate(world: Any, p: dict[str, Any], name: str) -> None:
-    half_t = float(p["thickness"]) / 2
-    world.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=[*p["size"], half_t],
-                   pos=[*p["center"], float(p["height"]) + half_t], rgba=_ACRYLIC)
-
-
-def _add_wall(world: Any, p: dict[str, Any], name: str) -> None:
-    half_h = float(p["height"]) / 2
-    world.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=[*p["size"], half_h],
-                   pos=[*p["center"], half_h], quat=_quat_yaw(float(p["yaw"])), rgba=_ACRYLIC)
-
-
-def _add_ramp(world: Any, p: dict[str, Any], name: str) -> None:
-    yaw, length, rise, width = float(p["yaw"]), float(p["length"]), float(p["rise"]), float(p["width"])
-    slope = float(np.arctan2(rise, length))
-    half_len, half_t = float(np.hypot(length, rise)) / 2, 0.005
-    # slope: a thin box whose top face runs from (start, 0) to (start + length, rise)
-    mid = np.array(p["start"]) + _rotate(np.array([length / 2, 0.0]), yaw)
-    drop = half_t / np.cos(slope)
-    pitch_quat = np.array([np.cos(-slope / 2), 0.0, np.sin(-slope / 2), 0.0])
-    quat = np.empty(4)
-    mujoco.mju_mulQuat(quat, np.array(_quat_yaw(yaw)), pitch_quat)
-    world.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=[half_len, width / 2, half_t],
-                   pos=[*mid, rise / 2 - drop], quat=quat.tolist(), rgba=_ACRYLIC)
-    platform = float(p["platform_length"])
-    if platform > 0:
-        centre = np.array(p["start"]) + _rotate(np.array([length + platform / 2, 0.0]), yaw)
-        world.add_geom(name=f"{name}_platform", type=mujoco.mjtGeom.mjGEOM_BOX,
-                       size=[platform / 2, width / 2, rise / 2], pos=[*centre, rise / 2],
-                       quat=_quat_yaw(yaw), rgba=_ACRYLIC)
-
-
-_BUILDERS: dict[str, Callable[[Any, dict[str, Any], str], None]] = {
-    "ground": _add_ground,
-    "ceiling": _add_plate,
-    "ceiling_feature": _add_plate,
-    "wall": _add_wall,
-    "block": _add_wall,
-    "ramp": _add_ramp,
-}
 
 
 def _add_visuals(spec: mujoco.MjSpec) -> None:
@@ -189,15 +81,32 @@ def ray_period_substeps(config: Mapping[str, Any], timestep: float) -> int:
     return int(round(period))
 
 
+def rotor_count(spec: mujoco.MjSpec) -> int:
+    """The number of rotors of a vehicle MJCF: its actuators ``motor1..N``, each with a site
+    ``rotor<i>`` at its hub and a disk geom ``rotor_disk<i>`` (the first one's radius is R)."""
+    names = {a.name for a in spec.actuators}
+    n = 0
+    while f"motor{n + 1}" in names:
+        n += 1
+    if n < 4 or len(names) != n:
+        raise ValueError(f"the vehicle MJCF must have actuators motor1..motorN (N >= 4) and no others, found "
+                         f"{', '.join(sorted(names)) or 'none'}")
+    sites = {s.name for s in spec.sites}
+    missing = [f"rotor{i + 1}" for i in range(n) if f"rotor{i + 1}" not in sites]
+    if missing:
+        raise ValueError(f"the vehicle MJCF lacks the hub sites {', '.join(missing)}")
+    return n
+
+
 def build_scene(config: Mapping[str, Any]) -> BuiltScene:
     """Compile the model of a full configuration (see :func:`ipe_gym.config.build_config`)."""
-    spec = mujoco.MjSpec.from_file(str(vehicle_file(config["vehicle"], ".xml")))
+    spec = vehicle(config["vehicle"]).spec()
     motor = config["motor"]
-    tau = positive(motor["time_constant"], "motor.time_constant")
-    max_thrust = positive(motor["max_thrust"], "motor.max_thrust")
-    yaw_ratio = positive(motor["yaw_torque_ratio"], "motor.yaw_torque_ratio")
-    gear_yaw = np.empty(N_ROTORS)
-    for i in range(N_ROTORS):
+    motor = motor_config(motor)
+    tau, max_thrust, yaw_ratio = motor.time_constant, motor.max_thrust, motor.yaw_torque_ratio
+    n_rotors = rotor_count(spec)
+    gear_yaw = np.empty(n_rotors)
+    for i in range(n_rotors):
         act = spec.actuator(f"motor{i + 1}")
         act.dynprm[0] = tau
         act.gainprm[0] = max_thrust
@@ -205,18 +114,14 @@ def build_scene(config: Mapping[str, Any]) -> BuiltScene:
         gear_yaw[i] = act.gear[5]
 
     _add_visuals(spec)
-    obstacles = config["scene"]["obstacles"]
-    if not isinstance(obstacles, list):
-        raise ValueError("config key 'scene.obstacles' must be a list")
     jitter = []
-    for i, obstacle in enumerate(obstacles):
-        kind, params = _obstacle_params(obstacle, i)
+    for i, (obstacle, params) in enumerate(parse_obstacles(config["scene"]["obstacles"])):
         parent = spec.worldbody
-        if kind != "ground":
+        if obstacle.movable:
             # at the origin, so its geoms' scene coordinates stay exact; mocap_pos is the reset offset
             parent = spec.worldbody.add_body(name=f"obstacle{i}", mocap=True)
-            jitter.append(params.pop("jitter"))
-        _BUILDERS[kind](parent, params, f"obstacle{i}_{kind}")
+            jitter.append(params.jitter)
+        obstacle.build(parent, params, f"obstacle{i}_{obstacle.name}")
 
     arena = config["scene"]["arena"]
     arena_low, arena_high = np.asarray(arena["low"], dtype=float), np.asarray(arena["high"], dtype=float)
@@ -237,7 +142,7 @@ def build_scene(config: Mapping[str, Any]) -> BuiltScene:
     ring = positive(proximity["ring_fraction"], "proximity.ring_fraction")
     if ring > 1:
         raise ValueError(f"config key 'proximity.ring_fraction' must be <= 1, got {ring}")
-    hubs = np.array([spec.site(f"rotor{i + 1}").pos for i in range(N_ROTORS)], dtype=float)
+    hubs = np.array([spec.site(f"rotor{i + 1}").pos for i in range(n_rotors)], dtype=float)
     radius = float(spec.geom("rotor_disk1").size[0])
     layout = RayLayout(hubs, radius, disk_rays, ring)
     body = spec.body(VEHICLE_BODY)
@@ -277,7 +182,13 @@ def build_scene(config: Mapping[str, Any]) -> BuiltScene:
 def _obstacle_of_geom(name: str) -> tuple[int, str] | None:
     """(index in ``scene.obstacles``, type) of an obstacle geom's name, None for any other geom."""
     match = _OBSTACLE_GEOM.match(name)
-    return None if match is None else (int(match.group(1)), match.group(2))
+    if match is None:
+        return None
+    rest = match.group(2)
+    # types may hold underscores (ceiling_feature), so the longest registered type the rest starts
+    # with is the type and anything after it names a part ("obstacle1_ramp_platform")
+    known = [t for t in REGISTRY.names("obstacle") if rest == t or rest.startswith(f"{t}_")]
+    return int(match.group(1)), max(known, key=len) if known else rest
 
 
 def check_clear_of_obstacles(model: mujoco.MjModel, body_id: int, position: np.ndarray, yaw: float,
@@ -286,13 +197,14 @@ def check_clear_of_obstacles(model: mujoco.MjModel, body_id: int, position: np.n
     ``yaw`` (rad) is inside or touching any obstacle of the compiled scene.
 
     The test is MuJoCo's signed distance (``mj_geomDistance``) between every vehicle geom and every
-    obstacle geom, with the movable obstacles moved by ``obstacle_offsets`` (n_mocap, 3) m, so it is
-    exact for the boxes, ramps and planes the scenes are built from. ``what`` says where the
-    position came from, e.g. "reset option 'position'".
+    obstacle geom (every geom named ``obstacle{i}_...``, whatever its type or shape), with the
+    movable obstacles moved by ``obstacle_offsets`` (n_mocap, 3) m, so it is exact for the planes,
+    boxes and other convex geoms obstacles are built from. ``what`` says where the position came
+    from, e.g. "reset option 'position'".
     """
     data = mujoco.MjData(model)  # scratch: the simulator's own data stays untouched
     data.qpos[:3] = position
-    data.qpos[3:7] = _quat_yaw(float(yaw))
+    data.qpos[3:7] = quat_yaw(float(yaw))
     if obstacle_offsets is not None:
         data.mocap_pos[:] = obstacle_offsets
     mujoco.mj_kinematics(model, data)

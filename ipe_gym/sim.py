@@ -31,25 +31,18 @@ flat buffers and found through one context array, is in :mod:`ipe_gym.sim_state`
 from __future__ import annotations
 
 import weakref
-from typing import Any, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import mujoco
 import numpy as np
 
 from ipe_gym.config import positive
 from ipe_gym.flight.control import GRAVITY, AttitudeRateController, Mixer, PositionController
-from ipe_gym.flight.estimator import (
-    AttitudeEKF,
-    TranslationObserver,
-)
+from ipe_gym.flight.estimator import AttitudeEKF, TranslationObserver
 from ipe_gym.flight.rotations import qeuler, quat_from_euler
 from ipe_gym.flight.sensors import make_imu_noise, make_mocap
-from ipe_gym.mujoco_native import (
-    USERDATA_MARKER,
-    USERDATA_SIZE,
-    control_callback_installed,
-    native_step_available,
-)
+from ipe_gym.mujoco_native import USERDATA_MARKER, USERDATA_SIZE, control_callback_installed, native_step_available
 from ipe_gym.physics.effects import ProximityEffects, RotorEffects
 from ipe_gym.physics.motors import make_thrust_curve
 from ipe_gym.physics.wake import make_wake
@@ -69,9 +62,9 @@ from ipe_gym.sim_state import (
     C_RING,
     C_STEP,
     CTX_ADDRESSES,
-    CTX_KIND_CEILING,
-    CTX_KIND_GROUND,
-    CTX_KIND_WALL,
+    CTX_IPE_CEILING,
+    CTX_IPE_GROUND,
+    CTX_IPE_WALL,
     CTX_LEN,
     CTX_N,
     CTX_N_CEILING,
@@ -84,6 +77,7 @@ from ipe_gym.sim_state import (
     CTX_PARAMS_F_LEN,
     CTX_PARAMS_I,
     CTX_PARAMS_I_LEN,
+    CTX_ROTORS,
     CTX_SLOTS,
     CTX_STATE_F,
     CTX_STATE_F_LEN,
@@ -160,7 +154,8 @@ class FlightSimulator:
         layout = self.scene.layout
         self.rotor_radius = layout.rotor_radius
         self.mixer = Mixer(layout.rotor_positions, self.scene.rotor_gear_yaw, self.curve.max_thrust)
-        self.position_ctrl = PositionController(config["control"]["position"], self.mass, 4 * self.curve.max_thrust, n)
+        self.position_ctrl = PositionController(config["control"]["position"], self.mass,
+                                                layout.n_rotors * self.curve.max_thrust, n)
         self.attitude_ctrl = AttitudeRateController(
             config["control"]["attitude"], config["control"]["rate"], self.inertia, n
         )
@@ -168,13 +163,14 @@ class FlightSimulator:
         self.observer = TranslationObserver(config["estimator"], 1.0 / self.mocap.rate_hz, n)
         self.hover_thrust = self.mixer(np.array([self.mass * GRAVITY]), np.zeros((1, 3)))[0]
 
-        # draws per vehicle and control step: gyro (3) and wake (4) each substep, accelerometer (3)
-        # each EKF step, motion-capture position and attitude (6) each sample
+        # draws per vehicle and control step: gyro (3) and wake (one per rotor) each substep,
+        # accelerometer (3) each EKF step, motion-capture position and attitude (6) each sample
+        rotors = self.n_rotors = layout.n_rotors
         n_ekf, n_mocap = int(ekf_ticks.sum()), int(mocap_ticks.sum())
-        self._draws = self.substeps * 7 + n_ekf * 3 + n_mocap * 6
+        self._draws = self.substeps * (3 + rotors) + n_ekf * 3 + n_mocap * 6
         geometry = self.effects_model
         sizes = (self.substeps, geometry.geometry.size, geometry.ground_params.size, geometry.ceiling_params.size,
-                 geometry.wall_params.size)
+                 geometry.wall_params.size, rotors)
         n_float, n_int = params_sizes(*sizes)
         self._params_f, self._params_i = np.zeros(n_float), np.zeros(n_int, dtype=np.int64)
         self.params = params_views(self._params_f, self._params_i, *sizes)
@@ -192,9 +188,10 @@ class FlightSimulator:
         p.ekf_process[:], p.gravity[:] = self.ekf.process, model.opt.gravity
         p.ray_ticks[:], p.ekf_ticks[:], p.mocap_ticks[:] = ray_ticks, ekf_ticks, mocap_ticks
         p.ekf_index[:], p.mocap_index[:] = np.cumsum(ekf_ticks) - 1, np.cumsum(mocap_ticks) - 1
-        p.noise_offsets[:] = [0, 3 * self.substeps, 7 * self.substeps, 7 * self.substeps + 3 * n_ekf]
+        wake_end = (3 + rotors) * self.substeps
+        p.noise_offsets[:] = [0, 3 * self.substeps, wake_end, wake_end + 3 * n_ekf]
         self._check_ray_schedule()
-        self.effects = RotorEffects.empty(n)
+        self.effects = RotorEffects.empty(n, rotors)
         self.state = self._allocate_state(n)
         self._addresses = self._address_table()
         self._noise = np.zeros((n, self._draws))
@@ -216,10 +213,10 @@ class FlightSimulator:
         sample_gap = np.diff(np.flatnonzero(self.params.mocap_ticks)).min(initial=self.substeps)
         ekf_gap = np.diff(np.flatnonzero(self.params.ekf_ticks)).max(initial=self.substeps)
         slots = (self.latency_steps + int(ekf_gap)) // max(1, int(sample_gap)) + 2
-        n_float, n_int = state_sizes(n, slots)
+        n_float, n_int = state_sizes(n, slots, self.n_rotors)
         self._state_f, self._state_i = np.zeros(n_float), np.zeros(n_int, dtype=np.int64)
         self._slots = slots
-        state = state_views(self._state_f, self._state_i, n, slots)
+        state = state_views(self._state_f, self._state_i, n, slots, self.n_rotors)
         # the controllers, estimators and effects keep working on the same memory as the kernels
         state.rate_integral[:], self.attitude_ctrl.integral = self.attitude_ctrl.integral, state.rate_integral
         state.ekf_quat[:], self.ekf.quat = self.ekf.quat, state.ekf_quat
@@ -275,7 +272,7 @@ class FlightSimulator:
 
     def _context_array(self) -> np.ndarray:
         ctx = np.zeros(CTX_LEN, dtype=np.int64)
-        ctx[CTX_N], ctx[CTX_SLOTS], ctx[CTX_SUBSTEPS] = self.n, self._slots, self.substeps
+        ctx[CTX_N], ctx[CTX_SLOTS], ctx[CTX_SUBSTEPS], ctx[CTX_ROTORS] = self.n, self._slots, self.substeps, self.n_rotors
         for (address, length), buffer in zip(((CTX_STATE_F, CTX_STATE_F_LEN), (CTX_STATE_I, CTX_STATE_I_LEN),
                                               (CTX_PARAMS_F, CTX_PARAMS_F_LEN), (CTX_PARAMS_I, CTX_PARAMS_I_LEN)),
                                              (self._state_f, self._state_i, self._params_f, self._params_i)):
@@ -285,7 +282,7 @@ class FlightSimulator:
         ctx[CTX_N_CEILING], ctx[CTX_N_WALL] = p.ceiling.size, p.wall.size
         ctx[CTX_ADDRESSES], ctx[CTX_NOISE] = self._addresses.ctypes.data, self._noise.ctypes.data
         ctx[CTX_NOISE_COLUMNS] = self._noise.shape[1]
-        ctx[CTX_KIND_GROUND], ctx[CTX_KIND_CEILING], ctx[CTX_KIND_WALL] = self.effects_model.kinds
+        ctx[CTX_IPE_GROUND], ctx[CTX_IPE_CEILING], ctx[CTX_IPE_WALL] = self.effects_model.kernels
         self._views_block = np.zeros(context_views_bytes() // 8 + 1)
         ctx[CTX_VIEWS] = self._views_block.ctypes.data
         prepare_context(ctx.ctypes.data)
@@ -331,7 +328,7 @@ class FlightSimulator:
         s.estimated_euler[i] = s.measured_euler[i] = (0.0, 0.0, yaw)
         s.gyro_bias[i] = self.imu.gyro_bias * rng.standard_normal(3)
         s.acc_bias[i] = self.imu.acc_bias * rng.standard_normal(3)
-        s.wake_state[i] = rng.standard_normal(4)  # start in the stationary distribution
+        s.wake_state[i] = rng.standard_normal(self.n_rotors)  # start in the stationary distribution
         s.gyro[i] = s.gyro_bias[i]
         s.gyro_sum[i] = 0.0
         s.acc[i] = np.array([0.0, 0.0, GRAVITY]) + s.acc_bias[i]
@@ -357,7 +354,7 @@ class FlightSimulator:
     def step(self, rngs: Sequence[np.random.Generator], motor_command: np.ndarray | None = None,
              active: np.ndarray | None = None) -> None:
         """Advance every vehicle one control step toward ``position_sp``/``velocity_sp``/``yaw_sp``,
-        or hold ``motor_command`` (n, 4) in [0, 1] when given (the controllers are bypassed).
+        or hold ``motor_command`` (n, rotors) in [0, 1] when given (the controllers are bypassed).
 
         Vehicles where ``active`` (n,) is False draw no random numbers (their step is about to be
         discarded by a reset), so each vehicle's stream matches a single env's. A MuJoCo engine
@@ -404,11 +401,11 @@ class FlightSimulator:
 
     def _python_control_step(self) -> None:
         s, p, model, noise = self.state, self.params, self.model, self._noise
-        kinds = self.effects_model.kinds
+        kernels = self.effects_model.kernels
         for j in range(self.substeps):
             for i, d in enumerate(self.datas):
                 mujoco.mj_step1(model, d)
-                phase_a(*kinds, i, j, self._addresses, noise, s, p)
+                phase_a(*kernels, i, j, self._addresses, noise, s, p)
                 mujoco.mj_step2(model, d)
                 phase_b(i, j, self._addresses, noise, s, p)
 

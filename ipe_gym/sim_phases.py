@@ -28,9 +28,9 @@ from ipe_gym.sim_state import (
     C_RING,
     C_STEP,
     CONTEXT_VIEWS,
-    CTX_KIND_CEILING,
-    CTX_KIND_GROUND,
-    CTX_KIND_WALL,
+    CTX_IPE_CEILING,
+    CTX_IPE_GROUND,
+    CTX_IPE_WALL,
     CTX_LEN,
     CTX_STEPPING,
     CTX_SUBSTEP,
@@ -59,7 +59,7 @@ from ipe_gym.sim_state import (
 
 @kernel(inline="always")
 def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
-    """Vehicle i at substep j, between mj_step1 and mj_step2; ground, ceiling, wall: the IPE model kinds."""
+    """Vehicle i at substep j, between mj_step1 and mj_step2; ground, ceiling, wall: the IPE models' kernel addresses."""
     sc = p.scalars
     if float_view(addresses[i, A_CONTACT], 1)[0] > 0:  # the contact sensor: contacts found this substep
         s.collided[i] = 1
@@ -71,37 +71,38 @@ def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
         g = qvel[3 + k] + s.gyro_bias[i, k] + sc[P_GYRO_NOISE] * noise[i, p.noise_offsets[0] + 3 * j + k]
         s.gyro[i, k] = g
         s.gyro_sum[i, k] += g
+    rotors = s.command.shape[1]
     if p.ray_ticks[j]:
         readings = float_view(addresses[i, A_RAYS], int(sc[P_N_VALUES]))
-        act = float_view(addresses[i, A_ACT], 4)
-        thrust = np.empty(4)
-        for r in range(4):
+        act = float_view(addresses[i, A_ACT], rotors)
+        thrust = np.empty(rotors)
+        for r in range(rotors):
             thrust[r] = act[r] * sc[P_MAX_THRUST]
         rotor_effects(ground, ceiling, wall, readings, rotation, thrust, p.geometry, p.ground, p.ceiling,
                       p.wall, s.thrust_ratio[i], s.wall_wrench[i], s.intensity[i], s.distance[i])
-        for r in range(4):
+        for r in range(rotors):
             s.sigma[i, r] = sc[P_WAKE_BASE] + sc[P_WAKE_GAIN] * s.intensity[i, r]
     if sc[P_MOTOR_MODE] == 0.0:
         torque = np.empty(3)
-        rotor = np.empty(4)
+        rotor = np.empty(rotors)
         attitude_rate_torque(s.attitude_sp[i], s.estimated_euler[i], s.gyro[i], s.rate_integral[i],
                              p.gains, sc[P_RATE_LIMIT], sc[P_DT], torque)
         mix(s.thrust_sp[i], torque, p.inverse_t, sc[P_MAX_THRUST], rotor)
-        for r in range(4):
+        for r in range(rotors):
             s.fraction[i, r] = rotor[r] / sc[P_MAX_THRUST]
             s.command[i, r] = s.fraction[i, r] ** (1.0 / sc[P_EXPONENT])
-    drive = np.empty(4)
-    for r in range(4):
-        drive[r] = sc[P_WAKE_DRIVE] * noise[i, p.noise_offsets[1] + 4 * j + r]
-    gust = np.empty(4)
+    drive = np.empty(rotors)
+    for r in range(rotors):
+        drive[r] = sc[P_WAKE_DRIVE] * noise[i, p.noise_offsets[1] + rotors * j + r]
+    gust = np.empty(rotors)
     wake_gust(s.wake_state[i], drive, sc[P_WAKE_DECAY], s.sigma[i], gust)
-    ctrl = float_view(addresses[i, A_CTRL], 4)
-    for r in range(4):
+    ctrl = float_view(addresses[i, A_CTRL], rotors)
+    for r in range(rotors):
         ctrl[r] = s.fraction[i, r] * s.thrust_ratio[i, r] * gust[r]
     xfrc = float_view(addresses[i, A_XFRC], 6)
     for k in range(6):
         total = 0.0
-        for r in range(4):
+        for r in range(rotors):
             total += gust[r] * s.wall_wrench[i, r, k]
         xfrc[k] = total
 
@@ -178,7 +179,7 @@ def control_substep(ctx_address, i):
     j = ctx[CTX_SUBSTEP]
     if j > 0:
         phase_b(i, j - 1, addresses, noise, s, p)
-    phase_a(ctx[CTX_KIND_GROUND], ctx[CTX_KIND_CEILING], ctx[CTX_KIND_WALL], i, j, addresses, noise, s, p)
+    phase_a(ctx[CTX_IPE_GROUND], ctx[CTX_IPE_CEILING], ctx[CTX_IPE_WALL], i, j, addresses, noise, s, p)
     ctx[CTX_SUBSTEP] = j + 1
 
 

@@ -29,8 +29,8 @@ C_STEP, C_GYRO_COUNT, C_RING = range(3)
 # entries of the context array through which the compiled callback finds a simulator
 (CTX_SUBSTEP, CTX_N, CTX_SLOTS, CTX_SUBSTEPS, CTX_STATE_F, CTX_STATE_F_LEN, CTX_STATE_I, CTX_STATE_I_LEN,
  CTX_PARAMS_F, CTX_PARAMS_F_LEN, CTX_PARAMS_I, CTX_PARAMS_I_LEN, CTX_N_GEOMETRY, CTX_N_GROUND, CTX_N_CEILING,
- CTX_N_WALL, CTX_ADDRESSES, CTX_NOISE, CTX_NOISE_COLUMNS, CTX_KIND_GROUND, CTX_KIND_CEILING, CTX_KIND_WALL,
- CTX_VIEWS, CTX_STEPPING, CTX_LEN) = range(25)
+ CTX_N_WALL, CTX_ADDRESSES, CTX_NOISE, CTX_NOISE_COLUMNS, CTX_IPE_GROUND, CTX_IPE_CEILING, CTX_IPE_WALL,
+ CTX_VIEWS, CTX_STEPPING, CTX_ROTORS, CTX_LEN) = range(26)
 
 
 class State(NamedTuple):
@@ -46,13 +46,13 @@ class State(NamedTuple):
     acc: np.ndarray  # (n, 3) m/s^2, last accelerometer reading
     gyro_bias: np.ndarray  # (n, 3)
     acc_bias: np.ndarray  # (n, 3)
-    command: np.ndarray  # (n, 4) u in [0, 1]
-    fraction: np.ndarray  # (n, 4) commanded T / T_max before the IPE factor
-    wake_state: np.ndarray  # (n, 4)
-    sigma: np.ndarray  # (n, 4) wake intensity
-    thrust_ratio: np.ndarray  # (n, 4)
-    wall_wrench: np.ndarray  # (n, 4, 6)
-    intensity: np.ndarray  # (n, 4)
+    command: np.ndarray  # (n, rotors) u in [0, 1]
+    fraction: np.ndarray  # (n, rotors) commanded T / T_max before the IPE factor
+    wake_state: np.ndarray  # (n, rotors)
+    sigma: np.ndarray  # (n, rotors) wake intensity
+    thrust_ratio: np.ndarray  # (n, rotors)
+    wall_wrench: np.ndarray  # (n, rotors, 6)
+    intensity: np.ndarray  # (n, rotors)
     distance: np.ndarray  # (n, 3) d_ground, d_ceiling, d_wall
     ekf_quat: np.ndarray  # (n, 4)
     ekf_bias: np.ndarray  # (n, 3)
@@ -69,7 +69,7 @@ class State(NamedTuple):
 class Params(NamedTuple):
     scalars: np.ndarray  # (N_SCALARS,) the P_* entries
     gains: np.ndarray  # (5, 3) attitude/rate gains and inertia
-    inverse_t: np.ndarray  # (4, 4) mixer
+    inverse_t: np.ndarray  # (4, rotors) mixer: [T, tau_x, tau_y, tau_z] -> rotor thrusts
     geometry: np.ndarray  # effects kernel geometry
     ground: np.ndarray
     ceiling: np.ndarray
@@ -85,13 +85,14 @@ class Params(NamedTuple):
 
 
 @kernel
-def state_sizes(n, slots):
+def state_sizes(n, slots, rotors):
     """Lengths of the float and the integer buffer of a State (the layout of :func:`state_views`)."""
-    return n * (3 + 1 + 3 * 8 + 4 * 6 + 24 + 3 + 4 + 3 + 36 + 3 + 3 + 9) + n * slots * 7, n * slots + n * 3 + n
+    return (n * (3 + 1 + 3 * 8 + rotors * 6 + rotors * 6 + 3 + 4 + 3 + 36 + 3 + 3 + 9) + n * slots * 7,
+            n * slots + n * 3 + n)
 
 
 @kernel
-def state_views(f, k, n, slots):
+def state_views(f, k, n, slots, rotors):
     """The State of n vehicles over a float buffer f and an integer buffer k (no copies)."""
     o = 0
     attitude_sp = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
@@ -104,13 +105,14 @@ def state_views(f, k, n, slots):
     acc = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
     gyro_bias = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
     acc_bias = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
-    command = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
-    fraction = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
-    wake_state = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
-    sigma = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
-    thrust_ratio = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
-    wall_wrench = f[o:o + 24 * n].reshape((n, 4, 6)); o += 24 * n  # noqa: E702
-    intensity = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
+    r = rotors
+    command = f[o:o + r * n].reshape((n, r)); o += r * n  # noqa: E702
+    fraction = f[o:o + r * n].reshape((n, r)); o += r * n  # noqa: E702
+    wake_state = f[o:o + r * n].reshape((n, r)); o += r * n  # noqa: E702
+    sigma = f[o:o + r * n].reshape((n, r)); o += r * n  # noqa: E702
+    thrust_ratio = f[o:o + r * n].reshape((n, r)); o += r * n  # noqa: E702
+    wall_wrench = f[o:o + 6 * r * n].reshape((n, r, 6)); o += 6 * r * n  # noqa: E702
+    intensity = f[o:o + r * n].reshape((n, r)); o += r * n  # noqa: E702
     distance = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
     ekf_quat = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
     ekf_bias = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
@@ -132,18 +134,18 @@ def state_views(f, k, n, slots):
 
 
 @kernel
-def params_sizes(substeps, n_geometry, n_ground, n_ceiling, n_wall):
+def params_sizes(substeps, n_geometry, n_ground, n_ceiling, n_wall, rotors):
     """Lengths of the float and the integer buffer of a Params (the layout of :func:`params_views`)."""
-    return N_SCALARS + 15 + 16 + n_geometry + n_ground + n_ceiling + n_wall + 6 + 3, 5 * substeps + 4
+    return N_SCALARS + 15 + 4 * rotors + n_geometry + n_ground + n_ceiling + n_wall + 6 + 3, 5 * substeps + 4
 
 
 @kernel
-def params_views(f, k, substeps, n_geometry, n_ground, n_ceiling, n_wall):
+def params_views(f, k, substeps, n_geometry, n_ground, n_ceiling, n_wall, rotors):
     """The Params over a float buffer f and an integer buffer k (no copies)."""
     o = 0
     scalars = f[o:o + N_SCALARS]; o += N_SCALARS  # noqa: E702
     gains = f[o:o + 15].reshape((5, 3)); o += 15  # noqa: E702
-    inverse_t = f[o:o + 16].reshape((4, 4)); o += 16  # noqa: E702
+    inverse_t = f[o:o + 4 * rotors].reshape((4, rotors)); o += 4 * rotors  # noqa: E702
     geometry = f[o:o + n_geometry]; o += n_geometry  # noqa: E702
     ground = f[o:o + n_ground]; o += n_ground  # noqa: E702
     ceiling = f[o:o + n_ceiling]; o += n_ceiling  # noqa: E702
@@ -168,12 +170,12 @@ def _build_views(ctx_address):
     """The state, parameters, address table and noise of the simulator whose context is at
     ``ctx_address``, as views of its buffers."""
     ctx = int_view(ctx_address, CTX_LEN)
-    n, slots, substeps = ctx[CTX_N], ctx[CTX_SLOTS], ctx[CTX_SUBSTEPS]
+    n, slots, substeps, rotors = ctx[CTX_N], ctx[CTX_SLOTS], ctx[CTX_SUBSTEPS], ctx[CTX_ROTORS]
     s = state_views(float_view(ctx[CTX_STATE_F], ctx[CTX_STATE_F_LEN]),
-                    int_view(ctx[CTX_STATE_I], ctx[CTX_STATE_I_LEN]), n, slots)
+                    int_view(ctx[CTX_STATE_I], ctx[CTX_STATE_I_LEN]), n, slots, rotors)
     p = params_views(float_view(ctx[CTX_PARAMS_F], ctx[CTX_PARAMS_F_LEN]),
                      int_view(ctx[CTX_PARAMS_I], ctx[CTX_PARAMS_I_LEN]), substeps,
-                     ctx[CTX_N_GEOMETRY], ctx[CTX_N_GROUND], ctx[CTX_N_CEILING], ctx[CTX_N_WALL])
+                     ctx[CTX_N_GEOMETRY], ctx[CTX_N_GROUND], ctx[CTX_N_CEILING], ctx[CTX_N_WALL], rotors)
     addresses = int_view(ctx[CTX_ADDRESSES], n * A_COLUMNS).reshape((n, A_COLUMNS))
     noise = float_view(ctx[CTX_NOISE], n * ctx[CTX_NOISE_COLUMNS]).reshape((n, ctx[CTX_NOISE_COLUMNS]))
     return s, p, addresses, noise

@@ -1,30 +1,33 @@
 """Collision avoidance from felt distances: the potential field of eq. (15), its distance sources,
 the policies and the benchmark (paper section VII)."""
 
-from ipe_gym.avoidance.policies import POLICY_NAMES, FieldPolicy, make_policy
-from ipe_gym.avoidance.potential_field import (
-    Distances,
-    PotentialField,
-    load_avoidance_config,
-    repulsion_speed,
-)
-from ipe_gym.avoidance.sources import (
-    EstimatorSource,
-    OracleSource,
-    PowerModelSource,
-    WallSide,
-)
+from ipe_gym.avoidance.policies import FieldPolicy, Policy, PolicySetup, make_policy, policy_names
+from ipe_gym.avoidance.potential_field import Distances, PotentialField, load_avoidance_config, repulsion_speed
+
+# the distance sources load PyTorch: imported on first use, so listing the policies stays quick
+_SOURCES = ("EstimatorSource", "OracleSource", "PowerModelSource", "WallSide")
+
+
+def __getattr__(name: str):
+    if name in _SOURCES:
+        from ipe_gym.avoidance import sources
+
+        return getattr(sources, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
-    "POLICY_NAMES",
     "Distances",
     "EstimatorSource",
     "FieldPolicy",
     "OracleSource",
+    "Policy",
+    "PolicySetup",
     "PotentialField",
     "PowerModelSource",
     "WallSide",
     "load_avoidance_config",
     "make_policy",
+    "policy_names",
     "repulsion_speed",
 ]

@@ -27,9 +27,10 @@ import math
 import os
 import shutil
 import zipfile
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -41,6 +42,7 @@ from ipe_gym.atomic import write_bytes
 from ipe_gym.avoidance.policies import make_policy
 from ipe_gym.config import build_config
 from ipe_gym.envs import ENV_IDS, TASK_IDS
+from ipe_gym.obstacles import outlines
 from ipe_gym.runs import file_sha256, output_lock, read_json, worker_pool
 
 PLOTTED_EPISODES = 5
@@ -119,7 +121,7 @@ def run_episode(task: str, policy_spec: str, seed: int, episode: int, models=Non
         if terminated or truncated:
             break
     trajectory = np.array(positions)
-    result = EpisodeResult(task, policy.name, episode, seed + episode,
+    result = EpisodeResult(task, policy.label, episode, seed + episode,
                            success, collision, float(clearance), float(time_to_goal),
                            float(np.linalg.norm(np.diff(trajectory, axis=0), axis=1).sum()), steps, trajectory, offsets)
     return result, frames
@@ -217,7 +219,7 @@ def benchmark(task: str, policies: Sequence[str], episodes: int, out: str | Path
     policies = list(dict.fromkeys(policies))
     # build each policy once here, so a missing model or agent fails before any worker starts
     env_info = task_env_info(task)
-    names = {spec: make_policy(spec, task, env_info, models=models, agents=agents, config=config).name
+    names = {spec: make_policy(spec, task, env_info, models=models, agents=agents, config=config).label
              for spec in policies}
     if len(set(names.values())) != len(names):
         names = {spec: spec for spec in policies}
@@ -365,35 +367,19 @@ def _write_files(folder: Path, task: str, results: Sequence[EpisodeResult], summ
 
 
 def _obstacle_patches(config: dict, offsets: np.ndarray):
-    """(kind, top-view polygon (k, 2), side-view polygon (k, 2)) per non-ground obstacle, moved by offsets."""
-    shapes, m = [], 0
-    for obstacle in config["scene"]["obstacles"]:
-        kind = obstacle["type"]
-        if kind == "ground":
-            continue
-        dx, dy, dz = offsets[m] if m < len(offsets) else (0.0, 0.0, 0.0)
-        m += 1
-        if kind in ("wall", "block"):
-            c, (hx, hy), yaw, h = np.array(obstacle["center"]), obstacle["size"], obstacle.get("yaw", 0.0), obstacle["height"]
-            corners = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])
-            rot = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
-            top = corners @ rot.T + c + (dx, dy)
-            xs = top[:, 0]
-            side = np.array([[xs.min(), dz], [xs.max(), dz], [xs.max(), h + dz], [xs.min(), h + dz]])
-        elif kind in ("ceiling", "ceiling_feature"):
-            c, (hx, hy), z, t = np.array(obstacle["center"]), obstacle["size"], obstacle["height"], obstacle.get("thickness", 0.006)
-            top = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]]) + c + (dx, dy)
-            side = np.array([[c[0] - hx + dx, z + dz], [c[0] + hx + dx, z + dz], [c[0] + hx + dx, z + t + dz],
-                             [c[0] - hx + dx, z + t + dz]])
-        else:  # ramp (drawn unrotated: every shipped ramp has yaw 0)
-            (sx, sy), length, width = obstacle["start"], obstacle["length"], obstacle["width"]
-            rise, platform = obstacle["rise"], obstacle.get("platform_length", 0.0)
-            x0, x1, x2 = sx + dx, sx + length + dx, sx + length + platform + dx
-            top = np.array([[x0, sy - width / 2 + dy], [x2, sy - width / 2 + dy], [x2, sy + width / 2 + dy],
-                            [x0, sy + width / 2 + dy]])
-            side = np.array([[x0, 0.0], [x1, rise + dz], [x2, rise + dz], [x2, 0.0]])
-        shapes.append((kind, top, side))
-    return shapes
+    """(type, top-view polygon (k, 2), side-view polygon (k, 2)) per drawn obstacle, moved by offsets
+    (each type draws itself: :meth:`ipe_gym.obstacles.Obstacle.outline`)."""
+    return outlines(config["scene"]["obstacles"], offsets)
+
+
+def draw_obstacles(top: Any, side: Any, config: dict, offsets: np.ndarray) -> None:
+    """Grey patches of the scene's obstacles, moved by ``offsets`` (n_movable, 3) m, on a top (x-y)
+    and a side (x-z) matplotlib axes."""
+    from matplotlib.patches import Polygon
+
+    for _, poly_top, poly_side in _obstacle_patches(config, offsets):
+        top.add_patch(Polygon(poly_top, closed=True, color="0.6", alpha=0.5))
+        side.add_patch(Polygon(poly_side, closed=True, color="0.6", alpha=0.5))
 
 
 def plot_trajectories(path: Path, task: str, results: Sequence[EpisodeResult], free: Sequence[EpisodeResult]) -> None:
@@ -402,7 +388,6 @@ def plot_trajectories(path: Path, task: str, results: Sequence[EpisodeResult], f
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.patches import Polygon
 
     config = task_config(task)
     goals = np.asarray(config["scene"]["goals"], dtype=float)
@@ -412,9 +397,7 @@ def plot_trajectories(path: Path, task: str, results: Sequence[EpisodeResult], f
     for col, name in enumerate(policies):
         top, side = axes[0, col], axes[1, col]
         mine = [r for r in results if r.policy == name]
-        for kind, poly_top, poly_side in _obstacle_patches(config, mine[0].obstacle_offsets):
-            top.add_patch(Polygon(poly_top, closed=True, color="0.6", alpha=0.5))
-            side.add_patch(Polygon(poly_side, closed=True, color="0.6", alpha=0.5))
+        draw_obstacles(top, side, config, mine[0].obstacle_offsets)
         for k, r in enumerate(mine[:PLOTTED_EPISODES]):
             style = dict(color="tab:blue", lw=1.2 if k == 0 else 0.6, alpha=1.0 if k == 0 else 0.5)
             top.plot(r.trajectory[:, 0], r.trajectory[:, 1], **style)

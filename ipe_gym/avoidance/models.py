@@ -9,13 +9,14 @@ reads: ``<out>/<obstacle>/{baseline.json, data.parquet, run/}``.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Mapping, Sequence
 
 from ipe_gym.data.baseline_flights import make_baseline
 from ipe_gym.data.collection import collect
 from ipe_gym.learning.ensemble import TrainSettings
 from ipe_gym.learning.sweep import train_sweep
+from ipe_gym.physics.surfaces import SURFACES
 
 # env id, sinusoid range (d/R), the paper's best input configuration
 TRAINING = {
@@ -25,7 +26,7 @@ TRAINING = {
 }
 
 
-def train_models(out: str | Path, obstacles: Sequence[str] = ("ground", "ceiling", "wall"), trials: int = 6,
+def train_models(out: str | Path, obstacles: Sequence[str] = SURFACES, trials: int = 6,
                  duration: float = 60.0, networks: int = 16, epochs: int = 10, seed: int = 0,
                  configurations: Mapping[str, str] | None = None, workers: int | None = None,
                  progress: bool = True) -> dict[str, Path]:

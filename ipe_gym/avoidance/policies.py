@@ -1,7 +1,9 @@
-"""Avoidance policies by name, for the benchmark and the examples.
+"""Avoidance policies: components of kind ``policy`` in :data:`ipe_gym.components.REGISTRY`.
 
-Every policy has ``name``, ``needs_oracle`` (the env must be made with ``oracle=True``),
-``reset(observation, info)`` and ``act(observation) -> action`` (velocity mode).
+The benchmark, ``ipe-gym benchmark --policies`` (its choices, help and errors) and
+:func:`make_policy` read the registry, so a policy is one :class:`Policy` subclass plus one
+``register`` call, also from user code (``ipe-gym --plugin FILE``; ``examples/extend_policy.py``).
+Every policy acts in velocity mode. The built-in ones:
 
 - ``none``: the attraction alone, obstacle-blind (the paper's "obstacles removed" runs fly the
   same law; here it shows what happens when the obstacle is there).
@@ -17,25 +19,26 @@ Every policy has ``name``, ``needs_oracle`` (the env must be made with ``oracle=
 Trained estimators come as a models folder with one training run per obstacle, ``<models>/ground``,
 ``<models>/ceiling``, ``<models>/wall`` (each an ``ipe-gym train`` output, or an ``ipe-gym
 reproduce`` output holding ``run/``). Each run's best configuration by median accuracy is used.
+
+A policy's own settings, if it has any, are its ``Config`` (a pydantic model, unknown keys
+forbidden), read from the ``policies.<name>`` section of the avoidance config (``--config``).
 """
 
 from __future__ import annotations
 
-import json
 import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, ClassVar
 
 import numpy as np
 
-from ipe_gym.avoidance.potential_field import (
-    Distances,
-    PotentialField,
-    load_avoidance_config,
-)
-from ipe_gym.avoidance.sources import EstimatorSource, OracleSource, PowerModelSource
+from ipe_gym.avoidance.potential_field import Distances, PotentialField, load_avoidance_config
 
-POLICY_NAMES = ("none", "pf-oracle", "pf-dnn", "pf-power", "ppo", "sac")
+# the distance sources are imported where a policy is built: they load PyTorch, which the CLI's
+# help (it lists the registered policies) should not wait for
+from ipe_gym.components import REGISTRY, Component, ComponentConfig, register, validate_config
 
 
 def find_run(path: str | Path) -> Path:
@@ -73,13 +76,155 @@ def _baseline_of(run: Path, stored: str | None) -> Path | None:
     raise FileNotFoundError(f"the baseline {stored} of run {run} does not exist")
 
 
-class FieldPolicy:
-    """The potential field fed by a distance source (None: attraction only)."""
+@dataclass(frozen=True)
+class PolicySetup:
+    """What a policy is built from: the benchmark task, its env, and what the user passed.
 
-    def __init__(self, name: str, field: PotentialField, source, env_max_speed: float):
-        self.name, self.field, self.source = name, field, source
-        self.max_speed = env_max_speed
-        self.needs_oracle = bool(getattr(source, "needs_oracle", False))
+    ``env_info`` holds the task env's ``max_speed`` (m/s), ``control_hz`` and ``d_max`` (m);
+    ``argument`` is the VALUE of a ``NAME=VALUE`` spec ("" without one); ``config`` overrides
+    ``assets/avoidance.yaml`` (mapping or YAML path).
+    """
+
+    task: str
+    env_info: Mapping[str, float]
+    models: Path | None = None
+    agents: Path | None = None
+    argument: str = ""
+    config: Any = None
+
+    @property
+    def max_speed(self) -> float:
+        return float(self.env_info["max_speed"])
+
+    @property
+    def control_hz(self) -> float:
+        return float(self.env_info["control_hz"])
+
+    @property
+    def d_max(self) -> float:
+        return float(self.env_info["d_max"])
+
+    def avoidance_config(self) -> dict[str, Any]:
+        """``assets/avoidance.yaml`` with the user's overrides, validated."""
+        return load_avoidance_config(self.config)
+
+    def senses(self) -> tuple[str, ...]:
+        """The distances the task's field uses (``senses`` of the avoidance config)."""
+        senses = self.avoidance_config()["senses"]
+        if self.task not in senses:
+            raise ValueError(f"unknown task {self.task!r}; known: {', '.join(senses)}")
+        return tuple(senses[self.task])
+
+    def field(self, obstacles: tuple[str, ...] | None = None) -> PotentialField:
+        """The potential field reacting to ``obstacles`` (None: what the task senses)."""
+        return PotentialField(self.config, obstacles=self.senses() if obstacles is None else obstacles)
+
+    def settings(self, policy: type[Policy]) -> ComponentConfig:
+        """``policy``'s ``Config`` from the ``policies.<name>`` section of the avoidance config."""
+        return validate_config(policy.Config, self.avoidance_config()["policies"].get(policy.name),
+                               f"policies.{policy.name}")
+
+
+class Policy(Component):
+    """Base of the avoidance policies; one registered subclass per policy.
+
+    The class says what the policy needs, and :func:`make_policy` checks it before building:
+
+    - ``needs_oracle``: the env is made with ``oracle=True`` (an instance may decide it: a saved
+      agent needs it when it was trained on oracle observations);
+    - ``needs_models``: a models folder (``--models``); ``needs_agents``: an agents folder
+      (``--agents``) unless the spec's argument names the agent;
+    - ``argument``: what ``NAME=VALUE`` takes, e.g. ``"PATH"`` (None: no argument);
+    - ``summary``: one line for the help text.
+
+    ``build(setup)`` makes an instance ready to fly ``setup.task``. An instance has ``label`` (its
+    name in tables and files; the registry name unless set), ``reset(observation, info)`` at each
+    episode start and ``act(observation) -> action`` (velocity mode, shape (3,), in [-1, 1]).
+    """
+
+    kind: ClassVar[str] = "policy"
+    summary: ClassVar[str] = ""
+    needs_oracle: ClassVar[bool] = False
+    needs_models: ClassVar[bool] = False
+    needs_agents: ClassVar[bool] = False
+    argument: ClassVar[str | None] = None
+
+    @classmethod
+    def build(cls, setup: PolicySetup) -> Policy:
+        """An instance for ``setup``; the default calls the class with no arguments."""
+        return cls()
+
+    @classmethod
+    def validate_component(cls) -> None:
+        """Called by ``register``: a policy must say how it acts."""
+        if cls.act is Policy.act:
+            raise ValueError(f"policy '{cls.name}' must define act(observation)")
+
+    @property
+    def label(self) -> str:
+        return self.__dict__.get("_label") or getattr(type(self), "name", type(self).__name__)
+
+    @label.setter
+    def label(self, value: str) -> None:
+        self.__dict__["_label"] = value
+
+    def reset(self, observation: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> None:
+        """Start of an episode (default: nothing to forget)."""
+
+    def act(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
+        raise NotImplementedError
+
+
+def policy_names() -> tuple[str, ...]:
+    """Names of the registered policies, built-ins first."""
+    return REGISTRY.names("policy")
+
+
+def known_specs() -> str:
+    """The registered policies as a spec may name them: ``none, ..., sac (or ppo=PATH, sac=PATH)``."""
+    takes = [f"{name}={cls.argument}" for name, cls in REGISTRY.items("policy") if cls.argument]
+    return ", ".join(policy_names()) + (f" (or {', '.join(takes)})" if takes else "")
+
+
+def make_policy(spec: str, task: str, env_info: Mapping[str, float], models: str | Path | None = None,
+                agents: str | Path | None = None, config: Any = None) -> Policy:
+    """A policy from its spec, ``NAME`` or ``NAME=VALUE`` (see module docstring).
+
+    Args:
+        spec: a registered name (``none``, ``pf-oracle``, ...), or ``ppo=PATH``/``sac=PATH``.
+        task: the benchmark task (``ground``, ``ceiling``, ``wall``, ``course``, ``maze``): which
+            distances the field senses (``senses`` in ``assets/avoidance.yaml``).
+        env_info: ``max_speed`` (m/s), ``control_hz`` and ``d_max`` (m) of the task env.
+        models: the models folder for ``pf-dnn`` and ``pf-power``; agents: the agents folder.
+        config: overrides of ``assets/avoidance.yaml``.
+    """
+    name, has_argument, argument = spec.partition("=")
+    if name not in policy_names():
+        raise ValueError(f"unknown policy {spec!r}; known: {known_specs()}")
+    cls = REGISTRY.get("policy", name)
+    if has_argument and cls.argument is None:
+        raise ValueError(f"policy {name!r} takes no argument, got {spec!r}")
+    if has_argument and not argument:
+        raise ValueError(f"policy {name!r}: put the {cls.argument} after '=', got {spec!r}")
+    if cls.needs_models and models is None:
+        raise ValueError(f"policy {name!r} needs trained estimators: pass models=DIR (one run per obstacle)")
+    if cls.needs_agents and agents is None and not argument:
+        raise ValueError(f"policy {name!r} needs a trained agent: pass agents=DIR or {name}={cls.argument}")
+    setup = PolicySetup(task, env_info, None if models is None else Path(models),
+                        None if agents is None else Path(agents), argument, config)
+    unknown = sorted(set(setup.avoidance_config()["policies"]) - set(policy_names()))
+    if unknown:
+        raise ValueError(f"unknown config key 'policies.{unknown[0]}' (known keys here: {', '.join(policy_names())})")
+    return cls.build(setup)
+
+
+# ---- the built-in policies -------------------------------------------------------------------------
+
+class FieldPolicy(Policy):
+    """The potential field of eq. (15) fed by a distance source (None: the attraction alone)."""
+
+    def __init__(self, field: PotentialField, source, max_speed: float):
+        self.field, self.source, self.max_speed = field, source, max_speed
         self.last = Distances()
 
     def reset(self, observation, info) -> None:
@@ -91,61 +236,114 @@ class FieldPolicy:
         return self.field.action(observation["goal_delta"], self.last, self.max_speed)
 
 
-def make_policy(spec: str, task: str, env_info: Mapping[str, float], models: str | Path | None = None,
-                agents: str | Path | None = None, config: Any = None):
-    """A policy from its name (see module docstring).
+@register
+class BlindPolicy(FieldPolicy):
+    name = "none"
+    summary = "the attraction alone, obstacle-blind"
 
-    Args:
-        spec: ``none``, ``pf-oracle``, ``pf-dnn``, ``pf-power``, ``ppo``, ``sac`` or ``ppo=PATH``/``sac=PATH``.
-        task: the benchmark task (``ground``, ``ceiling``, ``wall``, ``course``, ``maze``): which
-            distances the field senses (``senses`` in ``assets/avoidance.yaml``).
-        env_info: ``max_speed`` (m/s), ``control_hz`` and ``d_max`` (m) of the task env.
-        models: the models folder for ``pf-dnn`` and ``pf-power``; agents: the agents folder.
-        config: overrides of ``assets/avoidance.yaml``.
-    """
-    name, _, path = spec.partition("=")
-    if name not in POLICY_NAMES:
-        raise ValueError(f"unknown policy {spec!r}; known: {', '.join(POLICY_NAMES)} (ppo=PATH for a saved agent)")
-    if name in ("ppo", "sac"):
-        from ipe_gym.avoidance.rl import AgentPolicy
+    @classmethod
+    def build(cls, setup: PolicySetup) -> BlindPolicy:
+        return cls(setup.field(), None, setup.max_speed)
 
-        if path:  # named by its folder, so several agents of one algorithm tell apart in a table
-            return AgentPolicy(path, name=f"{name}:{Path(path).name}", task=task)
-        if agents is None:
-            raise ValueError(f"policy {name!r} needs a trained agent: pass agents=DIR or {name}=PATH")
-        return AgentPolicy(Path(agents) / f"{name}_{task}", name=name, task=task)
-    cfg = load_avoidance_config(config)
-    if task not in cfg["senses"]:
-        raise ValueError(f"unknown task {task!r}; known: {', '.join(cfg['senses'])}")
-    senses = tuple(cfg["senses"][task])
-    field = PotentialField(config, obstacles=senses)
-    rate, control_hz = float(cfg["estimate_rate_hz"]), float(env_info["control_hz"])
-    if name == "none":
-        return FieldPolicy(name, field, None, env_info["max_speed"])
-    if name == "pf-oracle":
-        return FieldPolicy(name, field, OracleSource(env_info["d_max"]), env_info["max_speed"])
-    if models is None:
-        raise ValueError(f"policy {name!r} needs trained estimators: pass models=DIR (one run per obstacle)")
-    if name == "pf-power":
-        fitted = tuple(o for o in senses if o != "wall")
-        if not fitted:
-            # the paper fits no power model for the wall: on a wall-only task pf-power senses nothing
-            warnings.warn(f"pf-power has no wall model: on task {task!r} it flies the attraction alone", stacklevel=2)
-            return FieldPolicy(name, PotentialField(config, obstacles=()), None, env_info["max_speed"])
-        source = PowerModelSource.from_runs(model_runs(models, fitted), rate_hz=rate, control_hz=control_hz)
-        return FieldPolicy(name, PotentialField(config, obstacles=fitted), source, env_info["max_speed"])
-    from ipe_gym.learning.estimator import DistanceEstimator
 
-    estimators = []
-    for obstacle, run in model_runs(models, senses).items():
+@register
+class OraclePolicy(FieldPolicy):
+    name = "pf-oracle"
+    summary = "the potential field on the true distances (reference)"
+    needs_oracle = True
+
+    @classmethod
+    def build(cls, setup: PolicySetup) -> OraclePolicy:
+        from ipe_gym.avoidance.sources import OracleSource
+
+        return cls(setup.field(), OracleSource(setup.d_max), setup.max_speed)
+
+
+@register
+class DNNPolicy(FieldPolicy):
+    name = "pf-dnn"
+    summary = "the potential field on the online DNN ensembles, one run per obstacle"
+    needs_models = True
+
+    @classmethod
+    def build(cls, setup: PolicySetup) -> DNNPolicy:
+        from ipe_gym.avoidance.sources import EstimatorSource
+        from ipe_gym.learning.estimator import DistanceEstimator
         from ipe_gym.runs import read_json
 
-        settings = read_json(run / "run.json", "run settings")  # a corrupt file is named
-        checkpoint = run / f"{best_configuration(run)}.pt"
-        # one estimator per run: each run has its own baseline flights and filter setting
-        estimators.append(DistanceEstimator({obstacle: checkpoint}, baseline=_baseline_of(run, settings.get("baseline")),
-                                            lowpass_hz=settings.get("lowpass_hz"), control_hz=control_hz))
-    source = EstimatorSource(estimators, rate_hz=rate, control_hz=control_hz,
-                             wall_lowpass_hz=float(cfg["wall_side_lowpass_hz"]),
-                             wall_threshold=float(cfg["wall_side_threshold"]))
-    return FieldPolicy(name, field, source, env_info["max_speed"])
+        cfg = setup.avoidance_config()
+        estimators = []
+        for obstacle, run in model_runs(setup.models, setup.senses()).items():
+            settings = read_json(run / "run.json", "run settings")  # a corrupt file is named
+            checkpoint = run / f"{best_configuration(run)}.pt"
+            # one estimator per run: each run has its own baseline flights and filter setting
+            baseline = _baseline_of(run, settings.get("baseline"))
+            estimators.append(DistanceEstimator({obstacle: checkpoint}, baseline=baseline,
+                                                lowpass_hz=settings.get("lowpass_hz"), control_hz=setup.control_hz))
+        source = EstimatorSource(estimators, rate_hz=float(cfg["estimate_rate_hz"]), control_hz=setup.control_hz,
+                                 wall_lowpass_hz=float(cfg["wall_side_lowpass_hz"]),
+                                 wall_threshold=float(cfg["wall_side_threshold"]))
+        return cls(setup.field(), source, setup.max_speed)
+
+
+@register
+class PowerPolicy(FieldPolicy):
+    name = "pf-power"
+    summary = "the potential field on the power model (ground and ceiling; none is fitted for the wall)"
+    needs_models = True
+
+    @classmethod
+    def build(cls, setup: PolicySetup) -> PowerPolicy:
+        from ipe_gym.avoidance.sources import PowerModelSource
+
+        fitted = tuple(o for o in setup.senses() if o != "wall")
+        if not fitted:
+            # the paper fits no power model for the wall: on a wall-only task pf-power senses nothing
+            warnings.warn(f"pf-power has no wall model: on task {setup.task!r} it flies the attraction alone",
+                          stacklevel=3)
+            return cls(setup.field(obstacles=()), None, setup.max_speed)
+        source = PowerModelSource.from_runs(model_runs(setup.models, fitted),
+                                            rate_hz=float(setup.avoidance_config()["estimate_rate_hz"]),
+                                            control_hz=setup.control_hz)
+        return cls(setup.field(obstacles=fitted), source, setup.max_speed)
+
+
+class SavedAgentPolicy(Policy):
+    """A trained stable-baselines3 agent of algorithm ``name``, loaded by
+    :class:`ipe_gym.avoidance.rl.AgentPolicy` (which runs no code from the agent's files)."""
+
+    needs_agents = True
+    argument = "PATH"
+
+    def __init__(self, agent):
+        self.agent = agent
+        self.needs_oracle = agent.needs_oracle  # as the agent was trained
+
+    @classmethod
+    def build(cls, setup: PolicySetup) -> SavedAgentPolicy:
+        from ipe_gym.avoidance.rl import AgentPolicy
+
+        if setup.argument:
+            policy = cls(AgentPolicy(setup.argument, task=setup.task))
+            # named by its folder, so several agents of one algorithm tell apart in a table
+            policy.label = f"{cls.name}:{Path(setup.argument).name}"
+            return policy
+        return cls(AgentPolicy(setup.agents / f"{cls.name}_{setup.task}", task=setup.task))
+
+    def reset(self, observation, info) -> None:
+        self.agent.reset(observation, info)
+
+    def act(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
+        return self.agent.act(observation)
+
+
+@register
+class PPOPolicy(SavedAgentPolicy):
+    name = "ppo"
+    summary = "a trained PPO agent: <agents>/ppo_<task>, or ppo=PATH"
+
+
+@register
+class SACPolicy(SavedAgentPolicy):
+    name = "sac"
+    summary = "a trained SAC agent: <agents>/sac_<task>, or sac=PATH"

@@ -8,15 +8,16 @@ velocity action: it moves the position setpoint, as eq. (15)'s v_o "affects the 
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
 from ipe_gym.asset_files import asset_root
 from ipe_gym.config import ConfigSource, as_mapping, load_yaml, merge, positive
+from ipe_gym.physics.surfaces import SURFACES
 
-OBSTACLES = ("ground", "ceiling", "wall")
 # unit repulsion directions of the horizontal surfaces (world frame)
 AWAY_FROM = {"ground": np.array([0.0, 0.0, 1.0]), "ceiling": np.array([0.0, 0.0, -1.0])}
 
@@ -32,9 +33,16 @@ def repulsion_speed(distance: np.ndarray | float, r: float, s: float, beta: floa
 
 
 def load_avoidance_config(config: ConfigSource = None) -> dict[str, Any]:
-    """``assets/avoidance.yaml`` with the user's overrides (mapping or YAML path); bad keys are ValueErrors."""
-    merged = merge(load_yaml(asset_root() / "avoidance.yaml"), as_mapping(config))
-    for obstacle in OBSTACLES:
+    """``assets/avoidance.yaml`` with the user's overrides (mapping or YAML path); bad keys are ValueErrors.
+
+    ``policies`` (name -> settings) is passed on as given: each policy validates its own section."""
+    overrides = as_mapping(config)
+    policies = overrides.pop("policies", None) or {}
+    if not isinstance(policies, Mapping) or not all(isinstance(v, Mapping) or v is None for v in policies.values()):
+        raise ValueError(f"config key 'policies' must map policy names to their settings, got {policies!r}")
+    merged = merge(load_yaml(asset_root() / "avoidance.yaml"), overrides)
+    merged["policies"] = {str(name): dict(settings or {}) for name, settings in policies.items()}
+    for obstacle in SURFACES:
         for key in ("r", "s", "beta"):
             positive(merged["repulsion"][obstacle][key], f"repulsion.{obstacle}.{key}", allow_zero=key == "r")
     positive(merged["attraction"]["gain"], "attraction.gain")
@@ -44,8 +52,8 @@ def load_avoidance_config(config: ConfigSource = None) -> dict[str, Any]:
     positive(merged["wall_side_threshold"], "wall_side_threshold", allow_zero=True)
     for task, senses in merged["senses"].items():
         for obstacle in senses:
-            if obstacle not in OBSTACLES:
-                raise ValueError(f"config key 'senses.{task}' lists {obstacle!r}; known: {', '.join(OBSTACLES)}")
+            if obstacle not in SURFACES:
+                raise ValueError(f"config key 'senses.{task}' lists {obstacle!r}; known: {', '.join(SURFACES)}")
     return merged
 
 
@@ -73,7 +81,7 @@ class PotentialField:
         self.gain = float(cfg["attraction"]["gain"])
         self.max_speed = float(cfg["attraction"]["max_speed"])
         self.repulsion: Mapping[str, Mapping[str, float]] = cfg["repulsion"]
-        self.obstacles = tuple(OBSTACLES if obstacles is None else obstacles)
+        self.obstacles = tuple(SURFACES if obstacles is None else obstacles)
 
     def attraction(self, goal_delta: np.ndarray) -> np.ndarray:
         """(3,) m/s toward the goal: gain times the error, capped at ``max_speed`` (direction kept)."""

@@ -5,8 +5,10 @@ goal vector, velocity and attitude estimates; ``information=True`` adds the Shan
 each motor command against a Gaussian baseline (eq. (7)); ``oracle=True`` adds the true distances
 and wall direction (a reference agent). :class:`ObservationEncoder` turns the env's Dict into one
 scaled float32 vector with fixed, documented offsets and scales, so a saved agent needs no running
-statistics. :class:`SB3VectorEnv` adapts the native vector env (every vehicle stepped by one
-compiled call) to SB3's ``VecEnv`` API, resetting finished vehicles at once as SB3 expects.
+statistics; its motor commands are centred on the hover command of the vehicle the env flies
+(:func:`hover_command`), which a saved agent stores. :class:`SB3VectorEnv` adapts the native
+vector env (every vehicle stepped by one compiled call) to SB3's ``VecEnv`` API, resetting
+finished vehicles at once as SB3 expects.
 
 Saved agents: a training folder holds ``agent.zip`` (SB3's own archive, for ``PPO.load`` in your
 own code), ``agent.pt`` (the policy's weights, a plain tensor state dict) and ``agent.json`` (plain
@@ -26,8 +28,9 @@ import math
 import pickle
 import time
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -37,16 +40,18 @@ from ipe_gym.atomic import write_bytes
 from ipe_gym.features.baseline import GaussianBaseline
 from ipe_gym.features.channels import CHANNELS
 from ipe_gym.features.information import information
+from ipe_gym.physics.surfaces import SURFACES
 
 try:  # the learning extra; without it the encoder still works and the adapter says what to install
     from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 except ImportError:  # pragma: no cover - depends on the install
     VecEnv = VecMonitor = None
 
-# (offset, scale) per observation key: encoded = (value - offset) / scale, clipped to +-CLIP
+# (offset, scale) per observation key: encoded = (value - offset) / scale, clipped to +-CLIP; an
+# offset of None is the hover command of the vehicle flown (cf134 0.62, quad1250 0.69)
 SCALES: dict[str, tuple[Any, float]] = {
-    "motor": (0.62, 0.1),  # hover command of cf134
-    "motor_pairs": (0.62, 0.1),
+    "motor": (None, 0.1),
+    "motor_pairs": (None, 0.1),
     "acc": ((0.0, 0.0, 9.81), 2.0),  # m/s^2
     "gyro": (0.0, 1.0),  # rad/s
     "att_err": (0.0, 0.02),  # rad
@@ -56,11 +61,23 @@ SCALES: dict[str, tuple[Any, float]] = {
     "true_distance": (0.25, 0.25),  # m
     "wall_direction": (0.0, 1.0),
 }
-IPE_KEYS = ("motor", "motor_pairs", "acc", "gyro", "att_err", "goal_delta", "velocity", "attitude")
+IPE_KEYS = (*CHANNELS, "goal_delta", "velocity", "attitude")
 ORACLE_KEYS = ("true_distance", "wall_direction")
+SIZES = {**{key: len(names) for key, names in CHANNELS.items()}, "goal_delta": 3, "velocity": 3, "attitude": 3,
+         "true_distance": len(SURFACES), "wall_direction": 3}
+# the hover offset of agents saved before the encoder stored its own: all were trained on cf134
+SAVED_WITHOUT_HOVER = 0.62
 CLIP = 10.0
 ALGORITHMS = ("ppo", "sac")
 AGENT_FORMAT = "ipe-gym agent 2"
+
+
+def hover_command(env: gym.Env) -> float:
+    """The motor command at which the vehicle of ``env`` (a single or vector env) hovers, mean over
+    its rotors, to 0.01: the precision the encoding needs (its scale is 0.1)."""
+    simulator = env.unwrapped.simulator
+    fraction = simulator.hover_thrust / simulator.curve.max_thrust
+    return round(float(np.mean(simulator.curve.command(fraction))), 2)
 
 
 class ObservationEncoder:
@@ -68,28 +85,43 @@ class ObservationEncoder:
 
     Args:
         oracle: include the true distances (the env must be made with ``oracle=True``).
-        baseline: a Gaussian baseline (or its JSON) with the four motor channels: adds their information.
+        baseline: a Gaussian baseline (or its JSON) with the motor channels: adds their information.
+        hover: the motor command the motor offsets centre on; None takes it from the first env the
+            encoder is bound to (:meth:`bind`, which :class:`SB3VectorEnv` calls).
     """
 
-    def __init__(self, oracle: bool = False, baseline: GaussianBaseline | str | Path | None = None):
+    def __init__(self, oracle: bool = False, baseline: GaussianBaseline | str | Path | None = None,
+                 hover: float | None = None):
         self.keys = IPE_KEYS + (ORACLE_KEYS if oracle else ())
         self.oracle = oracle
+        self.hover = hover
         self.baseline_path = str(baseline) if isinstance(baseline, (str, Path)) else None
         if isinstance(baseline, (str, Path)):
             baseline = GaussianBaseline.load(baseline)
         self.baseline = None if baseline is None else baseline.select(CHANNELS["motor"])
-        sizes = {"motor": 4, "motor_pairs": 4, "acc": 3, "gyro": 3, "att_err": 3, "goal_delta": 3, "velocity": 3,
-                 "attitude": 3, "true_distance": 3, "wall_direction": 3}
-        self.size = sum(sizes[k] for k in self.keys) + (4 if self.baseline is not None else 0)
+        information_size = len(CHANNELS["motor"]) if self.baseline is not None else 0
+        self.size = sum(SIZES[k] for k in self.keys) + information_size
         self.space = spaces.Box(-CLIP, CLIP, (self.size,), np.float32)
 
+    def bind(self, env: gym.Env) -> ObservationEncoder:
+        """Take the hover command from ``env``'s vehicle, unless it is set already; returns self.
+
+        A set one is kept: an agent is fed the encoding it was trained on, whatever it flies."""
+        if self.hover is None:
+            self.hover = hover_command(env)
+        return self
+
     def __call__(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        if self.hover is None:
+            raise ValueError("the encoder does not know the vehicle's hover command: bind(env) it to the env, "
+                             "or pass hover=")
         parts = []
         for key in self.keys:
             if key not in observation:
                 raise ValueError(f"the observation has no {key!r}: use a task env"
                                  + (" made with oracle=True" if key in ORACLE_KEYS else ""))
             offset, scale = SCALES[key]
+            offset = self.hover if offset is None else offset
             parts.append((np.asarray(observation[key], dtype=float) - np.asarray(offset)) / scale)
         if self.baseline is not None:
             motor = np.atleast_2d(np.asarray(observation["motor"], dtype=float))
@@ -98,11 +130,13 @@ class ObservationEncoder:
         return np.clip(np.concatenate(parts, axis=-1), -CLIP, CLIP).astype(np.float32)
 
     def describe(self) -> dict[str, Any]:
-        return {"keys": list(self.keys), "oracle": self.oracle, "information_baseline": self.baseline_path}
+        return {"keys": list(self.keys), "oracle": self.oracle, "information_baseline": self.baseline_path,
+                "hover": self.hover}
 
     @classmethod
-    def from_description(cls, description: dict[str, Any]) -> "ObservationEncoder":
-        return cls(oracle=bool(description["oracle"]), baseline=description.get("information_baseline"))
+    def from_description(cls, description: dict[str, Any]) -> ObservationEncoder:
+        return cls(oracle=bool(description["oracle"]), baseline=description.get("information_baseline"),
+                   hover=description.get("hover", SAVED_WITHOUT_HOVER))
 
 
 def _sb3():
@@ -139,7 +173,7 @@ class VehicleView:
     ``max_episode_steps``, ...). Attributes set on a view belong to that vehicle alone.
     """
 
-    def __init__(self, adapter: "SB3VectorEnv", index: int):
+    def __init__(self, adapter: SB3VectorEnv, index: int):
         object.__setattr__(self, "_adapter", adapter)
         object.__setattr__(self, "index", index)
 
@@ -215,6 +249,7 @@ class SB3VectorEnv(VecEnv if VecEnv is not None else object):
         env_kwargs.setdefault("max_episode_steps", gym.spec(env_id).max_episode_steps)
         self.env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
                                 oracle=self.encoder.oracle, **env_kwargs)
+        self.encoder.bind(self.env)
         self.vehicles = [VehicleView(self, i) for i in range(num_envs)]
         super().__init__(num_envs, self.encoder.space, self.env.single_action_space)  # reads render_mode via get_attr
         self._actions: np.ndarray | None = None
@@ -671,6 +706,9 @@ class AgentPolicy:
         encoder_description = meta.get("encoder")
         if not isinstance(encoder_description, dict) or not isinstance(encoder_description.get("oracle"), bool):
             raise ValueError(f"{meta_path.name}: encoder must be a mapping with oracle true or false")
+        hover = encoder_description.get("hover", SAVED_WITHOUT_HOVER)
+        if isinstance(hover, bool) or not isinstance(hover, (int, float)) or not 0 < hover <= 1:
+            raise ValueError(f"{meta_path.name}: encoder.hover must be a motor command in (0, 1], got {hover!r}")
         self.encoder = ObservationEncoder.from_description(self._resolve_baseline(encoder_description, folder))
         if observation_space.shape != self.encoder.space.shape:
             raise ValueError(f"{meta_path.name}: observation_space.shape {list(observation_space.shape)} does not "

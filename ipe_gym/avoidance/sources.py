@@ -21,13 +21,13 @@ never answer "no wall", and this gate keeps their far-field answers from pushing
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping
 
 import numpy as np
 
 from ipe_gym.avoidance.potential_field import Distances
-from ipe_gym.features.filters import iir_alpha
+from ipe_gym.features.filters import IIRLowPass
 from ipe_gym.learning.power_model import PowerModel
 
 
@@ -70,22 +70,21 @@ class WallSide:
     """The world-frame direction toward the wall from the side-pair commands (see module docstring)."""
 
     def __init__(self, lowpass_hz: float, control_hz: float, threshold: float = 0.0):
-        self.alpha = iir_alpha(lowpass_hz, control_hz)
+        self.filter = IIRLowPass.at_cutoff(lowpass_hz, control_hz)
         self.threshold = threshold
         self.reset()
 
     def reset(self) -> None:
-        self.filtered: np.ndarray | None = None
+        self.filter.reset()
 
     def update(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
         right, left, front, back = np.asarray(observation["motor_pairs"], dtype=float)
-        diff = np.array([front - back, left - right])
-        self.filtered = diff if self.filtered is None else self.alpha * diff + (1 - self.alpha) * self.filtered
-        axis = int(np.argmax(np.abs(self.filtered)))
-        if abs(self.filtered[axis]) <= self.threshold:
+        filtered = self.filter(np.array([front - back, left - right]))
+        axis = int(np.argmax(np.abs(filtered)))
+        if abs(filtered[axis]) <= self.threshold:
             return np.zeros(3)  # no side stands out of the noise: no direction, so no wall push
         body = np.zeros(2)
-        body[axis] = np.sign(self.filtered[axis])
+        body[axis] = np.sign(filtered[axis])
         yaw = float(observation["attitude"][2])
         c, s = np.cos(yaw), np.sin(yaw)
         return np.array([c * body[0] - s * body[1], s * body[0] + c * body[1], 0.0])
@@ -138,12 +137,12 @@ class PowerModelSource:
     def __init__(self, models: Mapping[str, PowerModel], rate_hz: float = 12.5, control_hz: float = 20.0,
                  lowpass_hz: float = 2.0):
         self.models = dict(models)
-        self.alpha = iir_alpha(lowpass_hz, control_hz)
+        self.filter = IIRLowPass.at_cutoff(lowpass_hz, control_hz)
         self.schedule = _Schedule(rate_hz, control_hz)
         self.reset()
 
     @classmethod
-    def from_runs(cls, runs: Mapping[str, str | Path], **kwargs) -> "PowerModelSource":
+    def from_runs(cls, runs: Mapping[str, str | Path], **kwargs) -> PowerModelSource:
         """Power models of training runs (``<run>/power_model.json``), obstacle -> run folder."""
         models = {}
         for obstacle, run in runs.items():
@@ -158,16 +157,15 @@ class PowerModelSource:
 
     def reset(self) -> None:
         self.schedule.reset()
-        self.filtered: float | None = None
+        self.filter.reset()
         self.held = Distances()
 
     def update(self, observation: Mapping[str, np.ndarray]) -> Distances:
-        u = float(np.mean(observation["motor"]))
-        self.filtered = u if self.filtered is None else self.alpha * u + (1 - self.alpha) * self.filtered
+        filtered = self.filter(float(np.mean(observation["motor"])))
         if self.schedule():
             d = {}
             for obstacle, model in self.models.items():
-                estimate = float(model.distance(np.array([self.filtered]))[0])
+                estimate = float(model.distance(np.array([filtered]))[0])
                 d[obstacle] = np.inf if estimate >= model.d_max - 1e-9 else estimate
             self.held = Distances(d.get("ground", np.inf), d.get("ceiling", np.inf), np.inf)
         return self.held

@@ -14,10 +14,11 @@ there are fewer trials per worker). One trial per env would lose at most ``worke
 trial about 1.7x slower (measured on IPECeiling-v0: 0.14 s per 20 s trial alone, 0.074 s in a vector
 env of 8): a trial is cheap, the batch is the speed.
 
-Columns, one row per control step (20 Hz): ``trial``, ``step``, ``time`` (s); the observation
-channels of :data:`ipe_gym.features.channels.ALL_CHANNELS`; the true ``d_ground``, ``d_ceiling``,
+Columns, one row per control step (20 Hz): ``trial``, ``step``, ``time`` (s); one column per
+element of each sensing channel the env observes (by default the paper's signals,
+:data:`ipe_gym.features.channels.ALL_CHANNELS`); the true ``d_ground``, ``d_ceiling``,
 ``d_wall`` (m, capped at d_max); ``x, y, z`` (m), ``vx, vy, vz`` (m/s), ``roll, pitch, yaw`` (rad);
-``thrust_ratio_1..4``; ``collision``; ``zone`` (0 where no zone is marked). The schema metadata key
+``thrust_ratio_1..N`` (N rotors); ``collision``; ``zone`` (0 where no zone is marked). The schema metadata key
 ``ipe_gym`` holds JSON with the env id, package version, the full config, the trajectory, the
 seeds and the rotor radius.
 """
@@ -30,9 +31,10 @@ import json
 import math
 import os
 import shutil
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
@@ -40,11 +42,12 @@ import pyarrow.parquet as pq
 from tqdm import tqdm
 
 from ipe_gym.atomic import atomic_path, write_bytes
-from ipe_gym.features.channels import CHANNELS
+from ipe_gym.physics.surfaces import SURFACES
 from ipe_gym.runs import CorruptFile, describe_differences, output_lock, read_json, worker_pool
 
 METADATA_KEY = b"ipe_gym"
-SURFACE_OF_SCENE = {"ground": "ground", "ceiling": "ceiling", "ceiling_sim": "ceiling", "wall": "wall"}
+# the surface a scene's distances refer to: each surface's own scene, and the simulation study's ceiling
+SURFACE_OF_SCENE = {**{surface: surface for surface in SURFACES}, "ceiling_sim": "ceiling"}
 MAX_VEHICLES_PER_ENV = 8
 
 
@@ -92,15 +95,18 @@ def _fly(job: Mapping[str, Any]) -> list[tuple[int, pa.Table]]:
         mask = np.arange(n) == i
         obs, info = vec.reset(seed=[seeds[i][0] if m else None for m in mask],
                               options={"reset_mask": mask, "position": tuple(paths[i, 0])})
-    records = {name: np.zeros((steps + 1, n), np.float32) for names in CHANNELS.values() for name in names}
+    # every sensing channel the env observes (a user's too), with its own columns
+    signals = {c.name: c.columns for c in env.channels if c.group == "sensing"}
+    records = {name: np.zeros((steps + 1, n), np.float32) for names in signals.values() for name in names}
+    ratios = [f"thrust_ratio_{r + 1}" for r in range(sim.n_rotors)]
     float_cols = ["time", "d_ground", "d_ceiling", "d_wall", "x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw",
-                  "thrust_ratio_1", "thrust_ratio_2", "thrust_ratio_3", "thrust_ratio_4"]
+                  *ratios]
     records.update({name: np.zeros((steps + 1, n)) for name in float_cols})
     records["collision"] = np.zeros((steps + 1, n), bool)
     length = np.full(n, steps + 1)
 
     def record(k: int, obs: Mapping[str, np.ndarray], info: Mapping[str, np.ndarray]) -> None:
-        for key, names in CHANNELS.items():
+        for key, names in signals.items():
             for c, name in enumerate(names):
                 records[name][k] = obs[key][:, c]
         records["time"][k] = info["time"]
@@ -112,8 +118,8 @@ def _fly(job: Mapping[str, Any]) -> list[tuple[int, pa.Table]]:
             records[name][k] = info["velocity"][:, c]
         for c, name in enumerate(("roll", "pitch", "yaw")):
             records[name][k] = info["attitude"][:, c]
-        for r in range(4):
-            records[f"thrust_ratio_{r + 1}"][k] = info["thrust_ratio"][:, r]
+        for r, name in enumerate(ratios):
+            records[name][k] = info["thrust_ratio"][:, r]
         records["collision"][k] = info["collision"]
 
     record(0, obs, info)

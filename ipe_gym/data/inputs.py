@@ -9,9 +9,10 @@ per trial, so no filter or pseudo-entropy window reaches across a trial boundary
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -22,8 +23,8 @@ from ipe_gym.features.baseline import GaussianBaseline
 from ipe_gym.features.channels import CHANNELS
 from ipe_gym.features.filters import zero_phase_lowpass
 from ipe_gym.features.information import information, pseudo_entropy
+from ipe_gym.physics.surfaces import SURFACES
 
-OBSTACLES = ("ground", "ceiling", "wall")
 FUNCTIONS = ("information", "entropy", "mean")
 _CALL = re.compile(r"^(\w+)\((.*)\)$")
 
@@ -76,7 +77,7 @@ class Term:
     text: str
     channels: tuple[str, ...]  # the channels of the innermost signal
     function: str | None = None  # None for the signal itself
-    inner: "Term | None" = None
+    inner: Term | None = None
 
 
 def parse_term(text: str, registry: Mapping[str, Any], obstacle: str) -> Term:
@@ -125,8 +126,8 @@ def load_inputs(dataset: str | Path | Dataset, configuration_name: str, obstacle
     The target ``y`` is the dataset's ``d_<obstacle>``; ``groups`` the trial of each row (split by
     it, never by sample). ``lowpass_hz`` zero-phase filters the raw channels of each trial first.
     """
-    if obstacle not in OBSTACLES:
-        raise ValueError(f"obstacle must be one of {', '.join(OBSTACLES)}, got {obstacle!r}")
+    if obstacle not in SURFACES:
+        raise ValueError(f"obstacle must be one of {', '.join(SURFACES)}, got {obstacle!r}")
     data = dataset if isinstance(dataset, Dataset) else read_dataset(dataset)
     if len(data) == 0:
         raise ValueError("the dataset is empty")

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ipe_gym.data.collection import read_dataset
+from ipe_gym.physics.surfaces import SURFACES
 
 
 def plot_dataset(path: str | Path, out: str | Path, bins: int = 20) -> Path:
@@ -22,7 +23,7 @@ def plot_dataset(path: str | Path, out: str | Path, bins: int = 20) -> Path:
     c, radius, d_max = data.columns, float(data.metadata["rotor_radius"]), float(data.metadata["d_max"])
     mean_u = np.mean([c[f"motor_{k}"] for k in range(1, 5)], axis=0)
     panels = []
-    for surface in ("ground", "ceiling", "wall"):
+    for surface in SURFACES:
         d = c[f"d_{surface}"]
         near = d < 0.999 * d_max
         if near.sum() < 10:

@@ -20,10 +20,14 @@ Every trajectory returns (setpoints (steps + 1, 3), zones (steps + 1,) int); zon
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
+
+from ipe_gym.obstacles import parse_obstacles
+from ipe_gym.physics.surfaces import SURFACES
 
 
 @dataclass(frozen=True)
@@ -50,25 +54,26 @@ class Surface:
         return points
 
     @classmethod
-    def from_config(cls, config: Mapping[str, Any], surface: str, radius: float, hubs: np.ndarray) -> "Surface":
-        """The first obstacle of type ``surface`` (ground, ceiling, wall) in the config's scene."""
+    def from_config(cls, config: Mapping[str, Any], surface: str, radius: float, hubs: np.ndarray) -> Surface:
+        """The first obstacle of the config's scene that presents ``surface`` (ground, ceiling,
+        wall; :attr:`ipe_gym.obstacles.Obstacle.surface`), flown at along its face's normal."""
         home = np.asarray(config["scene"]["start"]["position"], dtype=float)
         route = tuple(config["scene"].get("route") or ())
-        kinds = {"ground": ("ground",), "ceiling": ("ceiling", "ceiling_feature"), "wall": ("wall",)}
-        if surface not in kinds:
-            raise ValueError(f"surface must be ground, ceiling or wall, got {surface!r}")
-        for obstacle in config["scene"]["obstacles"]:
-            if obstacle["type"] not in kinds[surface]:
+        if surface not in SURFACES:
+            raise ValueError(f"surface must be one of {', '.join(SURFACES)}, got {surface!r}")
+        for index, (obstacle, params) in enumerate(parse_obstacles(config["scene"]["obstacles"])):
+            if obstacle.surface != surface:
                 continue
-            rotor_z, hub_x = float(hubs[:, 2].mean()), float(np.abs(hubs[:, 0]).max())
-            if surface == "ground":
-                return cls(surface, 2, float(obstacle.get("height", 0.0)), 1.0, -rotor_z, radius, home, route)
-            if surface == "ceiling":
-                return cls(surface, 2, float(obstacle["height"]), -1.0, rotor_z, radius, home, route)
-            if abs(float(obstacle.get("yaw", 0.0))) > 1e-9:
-                raise ValueError("wall trajectories need a wall facing the x axis (yaw 0)")
-            face = float(obstacle["center"][0]) - float(obstacle["size"][0])
-            return cls(surface, 0, face, -1.0, hub_x, radius, home, route)
+            face = obstacle.face(params)
+            axis = None if face is None else face.axis
+            if axis is None:
+                raise ValueError(f"{surface} trajectories need a flat face across a coordinate axis, and "
+                                 f"'scene.obstacles[{index}]' (a {obstacle.name}) has none (a wall needs yaw 0)")
+            direction = float(face.normal[axis])
+            # the hub nearest the surface: the rotor plane for ground and ceiling, the hubs'
+            # farthest reach along the axis for a wall
+            reach = float(hubs[:, 2].mean()) if axis == 2 else float(np.abs(hubs[:, axis]).max())
+            return cls(surface, axis, float(face.point[axis]), direction, -direction * reach, radius, home, route)
         raise ValueError(f"the scene has no {surface} obstacle")
 
 

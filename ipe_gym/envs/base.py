@@ -41,24 +41,21 @@ from __future__ import annotations
 import copy
 import os
 import sys
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import mujoco
 import numpy as np
 from gymnasium import spaces, utils
 from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 
-from ipe_gym.asset_files import vehicle_file
 from ipe_gym.config import ConfigSource, build_config
 from ipe_gym.envs import interface
+from ipe_gym.envs.channels import make_channels
 from ipe_gym.envs.goal_task import GoalTask, GoalTaskSpec
-from ipe_gym.envs.interface import (  # noqa: F401
-    ACTION_MODES,
-    OBSERVATION_KEYS,
-    EnvSettings,
-    start_pose,
-)
+from ipe_gym.envs.interface import ACTION_MODES, OBSERVATION_KEYS, EnvSettings, start_pose  # noqa: F401
 from ipe_gym.sim import FlightSimulator
+from ipe_gym.vehicles import vehicle
 
 
 def check_display() -> None:
@@ -134,14 +131,15 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         self._task_info: dict[str, Any] = {}
         control_hz = 1.0 / self._sim.control_dt
         self.metadata = {**type(self).metadata, "render_fps": int(round(control_hz))}
-        observation_space = interface.observation_space(self.task is not None, self.oracle, self._sim.effects_model.d_max)
+        self._channels = make_channels(self.config, self._sim, self.task, self.oracle)
+        observation_space = interface.observation_space(self._channels)
         if camera_name is not None:
             check_camera(self._sim.model, camera_name)
         camera_config = None if camera_name else {"trackbodyid": self._sim.body_id, "distance": 1.2,
                                                   "elevation": -20.0, "azimuth": 135.0}
         MujocoEnv.__init__(
             self,
-            str(vehicle_file(self.config["vehicle"], ".xml")),
+            str(vehicle(self.config["vehicle"]).source()),  # informational: the model is the simulator's
             self._sim.substeps,
             observation_space=observation_space,
             render_mode=render_mode,
@@ -155,7 +153,7 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         self._time = 0.0
         self._was_reset = False
 
-    def __deepcopy__(self, memo: dict[int, Any]) -> "IPEEnv":
+    def __deepcopy__(self, memo: dict[int, Any]) -> IPEEnv:
         # The simulator's state (MuJoCo data, flight stack, noise streams) cannot be copied yet, and
         # EzPickle's reconstruction would silently hand back an env that was never reset.
         if self._was_reset:
@@ -176,7 +174,7 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         return model, self._sim.datas[0]
 
     def _set_action_space(self) -> spaces.Box:
-        self.action_space = interface.action_space(self.action_mode, self.arena_low, self.arena_high)
+        self.action_space = interface.action_space(self.action_mode, self.arena_low, self.arena_high, self._sim.n_rotors)
         return self.action_space
 
     # public properties ----------------------------------------------------------------
@@ -204,6 +202,11 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
     def simulator(self) -> FlightSimulator:
         return self._sim
 
+    @property
+    def channels(self) -> tuple:
+        """The observation channels (:mod:`ipe_gym.envs.channels`), in observation order."""
+        return tuple(self._channels)
+
     # Gymnasium API --------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: Mapping[str, Any] | None = None):
         self._reset_options = dict(options or {})
@@ -216,6 +219,8 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
                                                       self.arena_low, self.arena_high)
         self._time = 0.0
         self._sim.reset(0, position, yaw, self.np_random, offsets)
+        for channel in self._channels:
+            channel.reset(0, self.np_random)
         self._task_info = {}
         if self.task is not None:
             start = self._sim.true_state(0)["position"]
@@ -249,7 +254,7 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
 
     # readouts ---------------------------------------------------------------------------
     def _observation(self) -> dict[str, np.ndarray]:
-        return {key: value[0] for key, value in interface.observations(self._sim, self.task, self.oracle).items()}
+        return {key: value[0] for key, value in interface.observations(self._channels).items()}
 
     def _info(self, batch: dict[str, Any] | None = None) -> dict[str, Any]:
         if batch is None:

@@ -3,59 +3,42 @@ and the info. The single env uses it with n = 1, the vector env with n = num_env
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 
 from ipe_gym.config import positive
+from ipe_gym.envs.channels import Channel, channel_names
 from ipe_gym.envs.goal_task import REWARD_TERMS, GoalTask
-from ipe_gym.flight.rotations import wrap
-from ipe_gym.kernels import kernel
-from ipe_gym.physics.effects import nearest_wall_direction
 from ipe_gym.scene import check_clear_of_obstacles
 from ipe_gym.sim import FlightSimulator
 
 ACTION_MODES = ("velocity", "position", "motors")
-OBSERVATION_KEYS = ("motor", "motor_pairs", "acc", "gyro", "att_err")
+# the built-in channels of each group (ipe_gym.envs.channels); an env's own list is its channels'
+OBSERVATION_KEYS = channel_names("sensing")
 INFO_KEYS = ("d_ground", "d_ceiling", "d_wall", "position", "velocity", "attitude", "collision",
              "thrust_ratio", "time", "out_of_arena")
-TASK_OBSERVATION_KEYS = ("goal_delta", "velocity", "attitude")
-ORACLE_OBSERVATION_KEYS = ("true_distance", "wall_direction")
+TASK_OBSERVATION_KEYS = channel_names("task")
+ORACLE_OBSERVATION_KEYS = channel_names("oracle")
 RESET_OPTIONS = ("position", "yaw")
 _START_KEYS = ("position", "yaw", "jitter")
-ARENA_SPAN = 10.0  # m, bound of the goal_delta box (every shipped arena is smaller)
-SPEED_LIMIT = 5.0  # m/s, bound of the estimated-velocity box
-ACC_LIMIT, GYRO_LIMIT = 160.0, 35.0  # m/s^2 and rad/s: the IMU's full-scale ranges (16 g, 2000 deg/s)
 
 
-def observation_space(task: bool = False, oracle: bool = False, d_max: float = 1.0) -> spaces.Dict:
-    """The IPE signals; a task adds ``goal_delta``, ``velocity`` and ``attitude``, ``oracle`` the true distances."""
-    boxes = {
-        "motor": spaces.Box(0.0, 1.0, (4,), np.float32),
-        "motor_pairs": spaces.Box(0.0, 1.0, (4,), np.float32),
-        "acc": spaces.Box(-ACC_LIMIT, ACC_LIMIT, (3,), np.float32),
-        "gyro": spaces.Box(-GYRO_LIMIT, GYRO_LIMIT, (3,), np.float32),
-        "att_err": spaces.Box(-np.pi, np.pi, (3,), np.float32),
-    }
-    if task:
-        boxes["goal_delta"] = spaces.Box(-ARENA_SPAN, ARENA_SPAN, (3,), np.float32)
-        boxes["velocity"] = spaces.Box(-SPEED_LIMIT, SPEED_LIMIT, (3,), np.float32)
-        boxes["attitude"] = spaces.Box(-np.pi, np.pi, (3,), np.float32)
-    if oracle:
-        boxes["true_distance"] = spaces.Box(0.0, np.float32(d_max), (3,), np.float32)
-        boxes["wall_direction"] = spaces.Box(-1.0, 1.0, (3,), np.float32)
-    return spaces.Dict(boxes)
+def observation_space(channels: Sequence[Channel]) -> spaces.Dict:
+    """The Dict of the env's channels' boxes, in observation order."""
+    return spaces.Dict({channel.name: channel.space() for channel in channels})
 
 
-def action_space(mode: str, arena_low: np.ndarray, arena_high: np.ndarray) -> spaces.Box:
+def action_space(mode: str, arena_low: np.ndarray, arena_high: np.ndarray, rotors: int = 4) -> spaces.Box:
     if mode not in ACTION_MODES:
         raise ValueError(f"action_mode must be one of {', '.join(ACTION_MODES)}, got {mode!r}")
     if mode == "velocity":
         return spaces.Box(-1.0, 1.0, (3,), np.float32)
     if mode == "position":
         return spaces.Box(arena_low.astype(np.float32), arena_high.astype(np.float32), dtype=np.float32)
-    return spaces.Box(0.0, 1.0, (4,), np.float32)
+    return spaces.Box(0.0, 1.0, (rotors,), np.float32)
 
 
 def apply_actions(sim: FlightSimulator, mode: str, actions: np.ndarray, max_speed: float,
@@ -76,47 +59,9 @@ def apply_actions(sim: FlightSimulator, mode: str, actions: np.ndarray, max_spee
     return np.clip(actions, 0.0, 1.0)
 
 
-@kernel
-def _signals(command, acc, gyro, estimated_euler, measured_euler, motor, pairs, acc_out, gyro_out, att_err):
-    """The IPE signals of every vehicle into new float32 arrays, in one compiled pass (the NumPy
-    version spent about 25 us per step in a dozen small calls): the commands, eq. (5)'s side-pair
-    means, the IMU readings clipped to its full scale, and Theta_e wrapped to [-pi, pi)."""
-    for i in range(command.shape[0]):
-        u = command[i]
-        for r in range(4):
-            motor[i, r] = u[r]
-        pairs[i, 0], pairs[i, 1] = (u[0] + u[1]) / 2, (u[2] + u[3]) / 2
-        pairs[i, 2], pairs[i, 3] = (u[0] + u[3]) / 2, (u[1] + u[2]) / 2
-        for k in range(3):
-            acc_out[i, k] = min(max(acc[i, k], -ACC_LIMIT), ACC_LIMIT)
-            gyro_out[i, k] = min(max(gyro[i, k], -GYRO_LIMIT), GYRO_LIMIT)
-            att_err[i, k] = wrap(estimated_euler[i, k] - measured_euler[i, k])
-
-
-def observations(sim: FlightSimulator, task: GoalTask | None = None, oracle: bool = False) -> dict[str, np.ndarray]:
+def observations(channels: Sequence[Channel]) -> dict[str, np.ndarray]:
     """(n, k) float32 observation arrays (see ``ipe_gym.envs.base``), new arrays every call."""
-    n, s = sim.n, sim.state
-    out = {"motor": np.empty((n, 4), np.float32), "motor_pairs": np.empty((n, 4), np.float32),
-           "acc": np.empty((n, 3), np.float32), "gyro": np.empty((n, 3), np.float32),
-           "att_err": np.empty((n, 3), np.float32)}
-    _signals(s.command, s.acc, s.gyro, s.estimated_euler, s.measured_euler, *out.values())
-    if task is not None:
-        # what the flight controller knows: the motion-capture observer's position and velocity
-        delta = task.active_goal() - sim.observer.position
-        out["goal_delta"] = np.clip(delta, -ARENA_SPAN, ARENA_SPAN).astype(np.float32)
-        out["velocity"] = np.clip(sim.observer.velocity, -SPEED_LIMIT, SPEED_LIMIT).astype(np.float32)
-        out["attitude"] = sim.state.estimated_euler.astype(np.float32)  # EKF roll, pitch, yaw
-    if oracle:
-        out["true_distance"] = sim.effects.distance.astype(np.float32)
-        out["wall_direction"] = wall_directions(sim).astype(np.float32)
-    return out
-
-
-def wall_directions(sim: FlightSimulator) -> np.ndarray:
-    """(n, 3) unit vectors, world frame, from each vehicle toward its nearest wall (zero for none)."""
-    layout, offset = sim.scene.layout, sim.scene.ray_sensor_offset
-    return np.array([nearest_wall_direction(d.sensordata[offset:offset + layout.n_values], d.xmat[sim.body_id], layout)
-                     for d in sim.datas])
+    return {channel.name: channel.read() for channel in channels}
 
 
 def task_infos(task: GoalTask, terms: dict[str, np.ndarray] | None, success: np.ndarray | None,
@@ -173,7 +118,7 @@ class EnvSettings:
         self.arena_low, self.arena_high = arena_low, arena_high
 
     @classmethod
-    def from_config(cls, config: Mapping[str, Any], action_mode: str, terminate_on_collision: bool | None) -> "EnvSettings":
+    def from_config(cls, config: Mapping[str, Any], action_mode: str, terminate_on_collision: bool | None) -> EnvSettings:
         if action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode must be one of {', '.join(ACTION_MODES)}, got {action_mode!r}")
         env_cfg = config["env"]

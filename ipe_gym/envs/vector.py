@@ -9,7 +9,8 @@ episode ends resets it (ignoring its action) and returns its first observation, 
 
 from __future__ import annotations
 
-from typing import Any, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from gymnasium.utils import seeding
@@ -18,6 +19,7 @@ from gymnasium.vector.utils import batch_space
 
 from ipe_gym.config import ConfigSource, build_config
 from ipe_gym.envs import interface
+from ipe_gym.envs.channels import make_channels
 from ipe_gym.envs.goal_task import GoalTask, GoalTaskSpec
 from ipe_gym.envs.interface import EnvSettings, start_pose
 from ipe_gym.sim import FlightSimulator
@@ -55,9 +57,10 @@ class IPEVectorEnv(VectorEnv):
         self.task = None if spec is None else GoalTask(spec, num_envs)
         self.oracle = bool(oracle)
         self._task_info: dict[str, Any] = {}
-        self.single_observation_space = interface.observation_space(self.task is not None, self.oracle,
-                                                                    self._sim.effects_model.d_max)
-        self.single_action_space = interface.action_space(action_mode, self.settings.arena_low, self.settings.arena_high)
+        self._channels = make_channels(self.config, self._sim, self.task, self.oracle)
+        self.single_observation_space = interface.observation_space(self._channels)
+        self.single_action_space = interface.action_space(action_mode, self.settings.arena_low, self.settings.arena_high,
+                                                        self._sim.n_rotors)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self._rngs: list[np.random.Generator | None] = [None] * num_envs
@@ -68,6 +71,11 @@ class IPEVectorEnv(VectorEnv):
     @property
     def simulator(self) -> FlightSimulator:
         return self._sim
+
+    @property
+    def channels(self) -> tuple:
+        """The observation channels (:mod:`ipe_gym.envs.channels`), in observation order."""
+        return tuple(self._channels)
 
     def reset(self, *, seed: int | Sequence[int | None] | None = None, options: Mapping[str, Any] | None = None):
         options = dict(options or {})
@@ -101,6 +109,8 @@ class IPEVectorEnv(VectorEnv):
         s = self.settings
         position, yaw, offsets = interface.draw_reset(self.config, self._sim, options, self._rngs[i], s.arena_low, s.arena_high)
         self._sim.reset(i, position, yaw, self._rngs[i], offsets)
+        for channel in self._channels:
+            channel.reset(i, self._rngs[i])
         if self.task is not None:
             self.task.reset(i, self._sim.true_state(i)["position"])
         self._elapsed[i], self._time[i], self._autoreset[i] = 0, 0.0, False
@@ -135,7 +145,7 @@ class IPEVectorEnv(VectorEnv):
         return self._observations(), rewards, terminated, truncated, infos
 
     def _observations(self) -> dict[str, np.ndarray]:
-        return interface.observations(self._sim, self.task, self.oracle)
+        return interface.observations(self._channels)
 
     def _infos(self, infos: dict[str, Any]) -> dict[str, Any]:
         """``infos`` with the task's info and Gymnasium's presence masks."""

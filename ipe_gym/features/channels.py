@@ -1,12 +1,15 @@
-"""Names of the scalar signal channels, one per element of the env's observation keys."""
+"""Names of the scalar signal channels of the paper's signals, one per element of each observation key.
+
+The paper's signals are the sensing channels every env observes by default (``observations.channels``
+of ``assets/vehicles/base.yaml``); their column names come from the channel components
+(:mod:`ipe_gym.envs.channels`), for the paper's four-rotor vehicles. An env with other channels or
+rotors records its own columns (``env.channels``).
+"""
 
 from __future__ import annotations
 
-CHANNELS: dict[str, tuple[str, ...]] = {
-    "motor": ("motor_1", "motor_2", "motor_3", "motor_4"),
-    "motor_pairs": ("pair_12", "pair_34", "pair_14", "pair_23"),
-    "acc": ("acc_x", "acc_y", "acc_z"),
-    "gyro": ("gyro_x", "gyro_y", "gyro_z"),
-    "att_err": ("att_err_roll", "att_err_pitch", "att_err_yaw"),
-}
+from ipe_gym.envs.channels import columns_of
+from ipe_gym.vehicles import base_config
+
+CHANNELS: dict[str, tuple[str, ...]] = columns_of(base_config()["observations"]["channels"])
 ALL_CHANNELS: tuple[str, ...] = tuple(name for names in CHANNELS.values() for name in names)

@@ -6,7 +6,9 @@
   wake noise.
 - Online: the causal first-order IIR filter of eq. (13), y[k] = alpha u[k] + (1 - alpha) y[k-1],
   whose alpha follows from the cutoff by eq. (14): f_c = alpha f_s / ((1 - alpha) 2 pi), i.e.
-  alpha = 2 pi f_c / (f_s + 2 pi f_c).
+  alpha = 2 pi f_c / (f_s + 2 pi f_c). :class:`IIRLowPass` runs it one sample at a time (the
+  feature wrapper, the online estimator and the avoidance sources all use it); :func:`iir_lowpass`
+  runs it over a recorded array.
 """
 
 from __future__ import annotations
@@ -33,6 +35,38 @@ def iir_alpha(cutoff_hz: float, sample_hz: float = 20.0) -> float:
         raise ValueError("cutoff and sample rate must be > 0")
     w = 2.0 * np.pi * cutoff_hz
     return float(w / (sample_hz + w))
+
+
+class IIRLowPass:
+    """Eq. (13), one sample at a time: ``y[k] = alpha u[k] + (1 - alpha) y[k-1]``.
+
+    A sample is a number or an array (channels filtered independently); the arithmetic is done in
+    the types given, so the caller decides the precision. Before the first sample the state is
+    ``initial`` as set by :meth:`reset`; with none, the first output is the first sample itself.
+    """
+
+    def __init__(self, alpha: float):
+        if not 0 < alpha <= 1:
+            raise ValueError(f"alpha must be in (0, 1], got {alpha}")
+        self.alpha = alpha
+        self.reset()
+
+    @classmethod
+    def at_cutoff(cls, cutoff_hz: float, sample_hz: float = 20.0) -> IIRLowPass:
+        """The filter of a cutoff, alpha by eq. (14)."""
+        return cls(iir_alpha(cutoff_hz, sample_hz))
+
+    def reset(self, initial=None) -> None:
+        """Forget the past; ``initial`` is y[-1] (None: start at the first sample)."""
+        self.value = initial
+
+    def __call__(self, sample):
+        """Filter one sample; returns y[k] (also kept as ``value``)."""
+        if self.value is None:
+            self.value = sample
+        else:
+            self.value = self.alpha * sample + (1.0 - self.alpha) * self.value
+        return self.value
 
 
 def iir_lowpass(values: np.ndarray, alpha: float) -> np.ndarray:

@@ -8,7 +8,7 @@ checks it). Wrap the filter first if features should see filtered signals.
 from __future__ import annotations
 
 from collections import deque
-from typing import Sequence
+from collections.abc import Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -16,7 +16,7 @@ from gymnasium import spaces
 
 from ipe_gym.features.baseline import GaussianBaseline
 from ipe_gym.features.channels import CHANNELS
-from ipe_gym.features.filters import iir_alpha
+from ipe_gym.features.filters import IIRLowPass, iir_alpha
 from ipe_gym.features.information import information
 
 
@@ -41,19 +41,21 @@ class LowPassObservation(gym.ObservationWrapper):
         _check_keys(env, keys)
         self.keys = tuple(keys)
         self.alpha = iir_alpha(cutoff_hz, env.unwrapped.control_frequency)
-        self._state: dict[str, np.ndarray] | None = None
+        self.filters = {k: IIRLowPass(self.alpha) for k in self.keys}
+        self._started = False
 
     def reset(self, **kwargs):
-        self._state = None
+        self._started = False
         return super().reset(**kwargs)
 
     def observation(self, observation):
         out = dict(observation)
-        if self._state is None:
-            self._state = {k: observation[k].astype(np.float64) for k in self.keys}
+        if not self._started:  # y[-1] = u[0], as iir_lowpass starts: no start-up transient
+            for k in self.keys:
+                self.filters[k].reset(initial=observation[k].astype(np.float64))
+            self._started = True
         for k in self.keys:
-            self._state[k] = self.alpha * observation[k] + (1.0 - self.alpha) * self._state[k]
-            out[k] = self._state[k].astype(np.float32)
+            out[k] = self.filters[k](observation[k]).astype(np.float32)
         return out
 
 

@@ -9,11 +9,12 @@ acceleration that is multiplied by the inertia.
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
-from ipe_gym.config import positive
+from ipe_gym.components import ComponentConfig, NonNegative, Positive, validate_config
 from ipe_gym.flight.rotations import wrap
 from ipe_gym.kernels import kernel
 
@@ -25,11 +26,33 @@ def _clip(x: np.ndarray, low: np.ndarray | float, high: np.ndarray | float) -> n
     return np.minimum(np.maximum(x, low), high)
 
 
-def _vector(section: Mapping[str, Any], key: str, prefix: str, allow_zero: bool = True) -> np.ndarray:
-    values = section.get(key)
-    if not isinstance(values, (list, tuple)) or len(values) != 3:
-        raise ValueError(f"config key '{prefix}.{key}' must be a list of 3 numbers, got {values!r}")
-    return np.array([positive(v, f"{prefix}.{key}", allow_zero=allow_zero) for v in values])
+Gains3 = tuple[NonNegative, NonNegative, NonNegative]  # x, y, z (or roll, pitch, yaw)
+
+
+class PositionConfig(ComponentConfig):
+    """``control.position``: see the vehicle base YAML for units."""
+
+    rate_hz: Positive
+    kp: Gains3  # 1/s^2
+    kd: Gains3  # 1/s
+    ki: Gains3  # 1/s^3
+    integral_limit: NonNegative  # m/s^2
+    max_tilt: Positive  # rad
+
+
+class AttitudeConfig(ComponentConfig):
+    """``control.attitude``."""
+
+    kp: Gains3  # 1/s
+    max_rate: tuple[Positive, Positive, Positive]  # rad/s
+
+
+class RateConfig(ComponentConfig):
+    """``control.rate``."""
+
+    kp: Gains3  # 1/s
+    ki: Gains3  # 1/s^2
+    integral_limit: NonNegative  # rad/s
 
 
 @kernel
@@ -63,11 +86,9 @@ class PositionController:
     """Outer loop at ``control.position.rate_hz``; state: ``integral`` (n, 3), m/s^2."""
 
     def __init__(self, cfg: Mapping[str, Any], mass: float, max_total_thrust: float, n: int):
-        self.gains = np.vstack([_vector(cfg, "kp", "control.position"), _vector(cfg, "kd", "control.position"),
-                                _vector(cfg, "ki", "control.position")])
-        self.integral_limit = positive(cfg["integral_limit"], "control.position.integral_limit", allow_zero=True)
-        self.max_tilt = positive(cfg["max_tilt"], "control.position.max_tilt")
-        self.dt = 1.0 / positive(cfg["rate_hz"], "control.position.rate_hz")
+        c = validate_config(PositionConfig, cfg, "control.position")
+        self.gains = np.array([c.kp, c.kd, c.ki], dtype=float)
+        self.integral_limit, self.max_tilt, self.dt = c.integral_limit, c.max_tilt, 1.0 / c.rate_hz
         self.limits = np.array([self.integral_limit, self.max_tilt, mass, max_total_thrust, self.dt])
         self.integral = np.zeros((n, 3))
 
@@ -99,8 +120,8 @@ def attitude_rate_torque(attitude_sp, attitude, gyro, integral, gains, integral_
 
 @kernel
 def mix(thrust, torque, inverse_t, max_thrust, rotor):
-    """Total thrust (N) and body torques (3,) -> rotor thrusts (4,) clipped to [0, max_thrust]."""
-    for r in range(4):
+    """Total thrust (N) and body torques (3,) -> rotor thrusts (rotors,) clipped to [0, max_thrust]."""
+    for r in range(rotor.shape[0]):
         f = thrust * inverse_t[0, r] + torque[0] * inverse_t[1, r] + torque[1] * inverse_t[2, r] + torque[2] * inverse_t[3, r]
         rotor[r] = min(max(f, 0.0), max_thrust)
 
@@ -112,14 +133,10 @@ class AttitudeRateController:
     """
 
     def __init__(self, attitude: Mapping[str, Any], rate: Mapping[str, Any], inertia: np.ndarray, n: int):
-        self.gains = np.vstack([
-            _vector(attitude, "kp", "control.attitude"),
-            _vector(attitude, "max_rate", "control.attitude", allow_zero=False),
-            _vector(rate, "kp", "control.rate"),
-            _vector(rate, "ki", "control.rate"),
-            np.asarray(inertia, dtype=float),
-        ])
-        self.integral_limit = positive(rate["integral_limit"], "control.rate.integral_limit", allow_zero=True)
+        a = validate_config(AttitudeConfig, attitude, "control.attitude")
+        r = validate_config(RateConfig, rate, "control.rate")
+        self.gains = np.vstack([a.kp, a.max_rate, r.kp, r.ki, np.asarray(inertia, dtype=float)])
+        self.integral_limit = r.integral_limit
         self.inertia = np.asarray(inertia, dtype=float)
         self.integral = np.zeros((n, 3))
 
@@ -136,16 +153,21 @@ class Mixer:
     """Total thrust and body torques -> per-rotor thrust (N), from the rotor geometry.
 
     With rotor i at body (x_i, y_i) and yaw torque k_i per newton: T = sum f_i, tau_x = sum y_i f_i,
-    tau_y = -sum x_i f_i, tau_z = sum k_i f_i. Rotor thrusts are clipped to [0, max_thrust].
+    tau_y = -sum x_i f_i, tau_z = sum k_i f_i. Rotor thrusts are clipped to [0, max_thrust]. With
+    more than four rotors the allocation is the least-norm one (the pseudo-inverse).
     """
 
     def __init__(self, rotor_positions: np.ndarray, gear_yaw: np.ndarray, max_thrust: float):
         allocation = np.vstack([np.ones(len(gear_yaw)), rotor_positions[:, 1], -rotor_positions[:, 0], gear_yaw])
-        self.inverse_t = np.ascontiguousarray(np.linalg.inv(allocation).T)  # rows: [T, tau_x, tau_y, tau_z] -> f
+        if allocation.shape[1] < 4 or np.linalg.matrix_rank(allocation) < 4:
+            raise ValueError(f"the rotor layout cannot produce thrust and all three torques independently "
+                             f"({allocation.shape[1]} rotors, allocation rank {np.linalg.matrix_rank(allocation)})")
+        inverse = np.linalg.inv(allocation) if allocation.shape[1] == 4 else np.linalg.pinv(allocation)
+        self.inverse_t = np.ascontiguousarray(inverse.T)  # (4, rotors), rows: [T, tau_x, tau_y, tau_z] -> f
         self.max_thrust = max_thrust
 
     def __call__(self, thrust: np.ndarray, torque: np.ndarray) -> np.ndarray:
-        rotor = np.empty((thrust.shape[0], 4))
+        rotor = np.empty((thrust.shape[0], self.inverse_t.shape[1]))
         for i in range(thrust.shape[0]):
             mix(float(thrust[i]), np.ascontiguousarray(torque[i], dtype=float), self.inverse_t, self.max_thrust, rotor[i])
         return rotor

@@ -12,15 +12,28 @@ corrected by motion-capture position with fixed gains: a critically damped obser
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
-from ipe_gym.config import positive
+from ipe_gym.components import ComponentConfig, NonNegative, Positive, validate_config
 from ipe_gym.flight.rotations import qexp, qmul
 from ipe_gym.kernels import kernel
 
 GRAVITY_Z = -9.81
+
+
+class EstimatorConfig(ComponentConfig):
+    """``estimator``: see the vehicle base YAML for units and sources."""
+
+    rate_hz: Positive  # EKF prediction rate
+    gyro_noise: Positive  # rad/s, process noise of the attitude error state
+    bias_random_walk: NonNegative  # rad/s/sqrt(s)
+    attitude_measurement_noise: Positive  # rad
+    initial_attitude_std: Positive  # rad
+    initial_bias_std: Positive  # rad/s
+    translation_bandwidth: Positive  # rad/s
 
 
 @kernel
@@ -92,14 +105,10 @@ class AttitudeEKF:
     n envs, that :func:`ekf_predict` and :func:`ekf_update` advance in place."""
 
     def __init__(self, cfg: Mapping[str, Any], n: int):
-        self.dt = 1.0 / positive(cfg["rate_hz"], "estimator.rate_hz")
-        gyro = positive(cfg["gyro_noise"], "estimator.gyro_noise")
-        walk = positive(cfg["bias_random_walk"], "estimator.bias_random_walk", allow_zero=True)
-        meas = positive(cfg["attitude_measurement_noise"], "estimator.attitude_measurement_noise")
-        self.initial_var = np.r_[
-            [positive(cfg["initial_attitude_std"], "estimator.initial_attitude_std") ** 2] * 3,
-            [positive(cfg["initial_bias_std"], "estimator.initial_bias_std") ** 2] * 3,
-        ]
+        c = validate_config(EstimatorConfig, cfg, "estimator")
+        self.dt = 1.0 / c.rate_hz
+        gyro, walk, meas = c.gyro_noise, c.bias_random_walk, c.attitude_measurement_noise
+        self.initial_var = np.r_[[c.initial_attitude_std ** 2] * 3, [c.initial_bias_std ** 2] * 3]
         # gyro white noise integrated over one prediction step; bias random walk
         self.process = np.r_[[gyro**2 * self.dt] * 3, [walk**2 * self.dt] * 3]
         self.measurement_var = meas**2
@@ -118,8 +127,9 @@ class TranslationObserver:
     """World-frame position (n, 3) in m and velocity (n, 3) in m/s for n envs."""
 
     def __init__(self, cfg: Mapping[str, Any], mocap_period: float, n: int):
-        self.dt = 1.0 / positive(cfg["rate_hz"], "estimator.rate_hz")
-        bandwidth = positive(cfg["translation_bandwidth"], "estimator.translation_bandwidth")
+        c = validate_config(EstimatorConfig, cfg, "estimator")
+        self.dt = 1.0 / c.rate_hz
+        bandwidth = c.translation_bandwidth
         self.position_gain = min(1.0, 2.0 * bandwidth * mocap_period)
         self.velocity_gain = bandwidth**2 * mocap_period  # 1/s
         self.position = np.zeros((n, 3))

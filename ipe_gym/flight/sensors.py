@@ -4,10 +4,30 @@ random numbers come from the caller (the env's seeded generator)."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
-from ipe_gym.config import positive
+from ipe_gym.components import ComponentConfig, NonNegative, Positive, validate_config
+from ipe_gym.config import checked_noise_scale
+
+
+class ImuConfig(ComponentConfig):
+    """``sensors.imu``: standard deviations before ``noise_scale``."""
+
+    gyro_noise: NonNegative  # rad/s per sample
+    gyro_bias: NonNegative  # rad/s, std of the per-episode constant bias
+    acc_noise: NonNegative  # m/s^2 per sample
+    acc_bias: NonNegative  # m/s^2, std of the per-episode constant bias
+
+
+class MocapConfig(ComponentConfig):
+    """``sensors.mocap``."""
+
+    rate_hz: Positive
+    latency: NonNegative  # s
+    position_noise: NonNegative  # m
+    attitude_noise: NonNegative  # rad
 
 
 @dataclass(frozen=True)
@@ -26,17 +46,12 @@ class MocapModel:
     attitude_noise: float  # rad
 
 
-def make_imu_noise(imu: Mapping[str, Any], noise_scale: float) -> ImuNoise:
-    k = positive(noise_scale, "noise_scale", allow_zero=True)
-    return ImuNoise(*(k * positive(imu[name], f"sensors.imu.{name}", allow_zero=True)
-                      for name in ("gyro_noise", "gyro_bias", "acc_noise", "acc_bias")))
+def make_imu_noise(imu: Mapping[str, Any], scale: float) -> ImuNoise:
+    k, c = checked_noise_scale(scale), validate_config(ImuConfig, imu, "sensors.imu")
+    return ImuNoise(k * c.gyro_noise, k * c.gyro_bias, k * c.acc_noise, k * c.acc_bias)
 
 
-def make_mocap(mocap: Mapping[str, Any], noise_scale: float) -> MocapModel:
-    k = positive(noise_scale, "noise_scale", allow_zero=True)
-    return MocapModel(
-        rate_hz=positive(mocap["rate_hz"], "sensors.mocap.rate_hz"),
-        latency=positive(mocap["latency"], "sensors.mocap.latency", allow_zero=True),
-        position_noise=k * positive(mocap["position_noise"], "sensors.mocap.position_noise", allow_zero=True),
-        attitude_noise=k * positive(mocap["attitude_noise"], "sensors.mocap.attitude_noise", allow_zero=True),
-    )
+def make_mocap(mocap: Mapping[str, Any], scale: float) -> MocapModel:
+    k, c = checked_noise_scale(scale), validate_config(MocapConfig, mocap, "sensors.mocap")
+    return MocapModel(rate_hz=c.rate_hz, latency=c.latency, position_noise=k * c.position_noise,
+                      attitude_noise=k * c.attitude_noise)

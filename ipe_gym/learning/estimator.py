@@ -12,18 +12,20 @@ above the 12.5 Hz the paper's avoidance ran at.
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
 from ipe_gym.data.inputs import Term, load_registry, parse_term, term_baseline
 from ipe_gym.features.baseline import GaussianBaseline
-from ipe_gym.features.channels import CHANNELS
-from ipe_gym.features.filters import iir_alpha
+from ipe_gym.features.channels import ALL_CHANNELS, CHANNELS
+from ipe_gym.features.filters import IIRLowPass
 from ipe_gym.features.information import information
 from ipe_gym.learning.ensemble import Ensemble
 from ipe_gym.learning.sweep import parse_configuration
+
 
 class _OnlineTerm:
     """A parsed input term (:func:`ipe_gym.data.inputs.parse_term`), evaluated one sample at a time."""
@@ -73,7 +75,7 @@ class DistanceEstimator:
         if isinstance(baseline, (str, Path)):
             baseline = GaussianBaseline.load(baseline)
         registry = registry if isinstance(registry, Mapping) else load_registry(registry)
-        self.alpha = iir_alpha(lowpass_hz, control_hz) if lowpass_hz else None
+        self.filter = IIRLowPass.at_cutoff(lowpass_hz, control_hz) if lowpass_hz else None
         self.models: dict[str, tuple[Ensemble, list[_OnlineTerm]]] = {}
         for obstacle, path in checkpoints.items():
             ensemble, meta = Ensemble.load(path)
@@ -90,21 +92,17 @@ class DistanceEstimator:
 
     def reset(self) -> None:
         """Forget the filter and window state (call at every env reset)."""
-        self._filtered: dict[str, float] | None = None
+        if self.filter is not None:
+            self.filter.reset()
         for _, terms in self.models.values():
             for term in terms:
                 term.reset()
 
     def update(self, observation: Mapping[str, np.ndarray]) -> dict[str, tuple[float, float]]:
         """One env observation -> {obstacle: (estimated distance m, members' IQR m)}."""
-        raw = {name: float(observation[key][i]) for key, names in CHANNELS.items() for i, name in enumerate(names)}
-        if self.alpha is None:
-            channels = raw
-        elif self._filtered is None:
-            channels = self._filtered = raw
-        else:
-            a = self.alpha
-            channels = self._filtered = {n: a * raw[n] + (1 - a) * self._filtered[n] for n in raw}
+        raw = np.concatenate([np.asarray(observation[key], dtype=float) for key in CHANNELS])
+        values = raw if self.filter is None else self.filter(raw)
+        channels = dict(zip(ALL_CHANNELS, values.tolist()))
         estimates = {}
         for obstacle, (ensemble, terms) in self.models.items():
             features = np.concatenate([term(channels) for term in terms])[None]

@@ -20,9 +20,10 @@ import json
 import math
 import zipfile
 import zlib
+from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -34,9 +35,8 @@ from ipe_gym.learning.accuracy import accuracy
 from ipe_gym.learning.ensemble import TrainSettings, train_ensemble
 from ipe_gym.learning.power_model import PowerModel
 from ipe_gym.learning.split import split_by_trial
+from ipe_gym.physics.surfaces import SURFACES
 from ipe_gym.runs import CorruptFile, describe_differences, file_sha256, output_lock, read_json
-
-OBSTACLE_OF_SURFACE = {"ground": "ground", "ceiling": "ceiling", "wall": "wall"}
 
 
 def parse_configuration(name: str, default_window: int) -> tuple[str, int]:
@@ -75,8 +75,8 @@ def train_sweep(data_path: str | Path, configurations: Sequence[str], out: str |
         raise ValueError(f"epochs must be >= 1, got {settings.epochs!r}: with no epoch the networks stay untrained")
     if not configurations:
         raise ValueError("name at least one input configuration")
-    if obstacle is not None and obstacle not in OBSTACLE_OF_SURFACE:
-        raise ValueError(f"obstacle must be one of {', '.join(OBSTACLE_OF_SURFACE)}, got {obstacle!r}")
+    if obstacle is not None and obstacle not in SURFACES:
+        raise ValueError(f"obstacle must be one of {', '.join(SURFACES)}, got {obstacle!r}")
     registry = load_registry()
     for name in configurations:  # a mistake in the last name must not wait for the first ones to train
         base, name_window = parse_configuration(name, window)
@@ -85,7 +85,8 @@ def train_sweep(data_path: str | Path, configurations: Sequence[str], out: str |
         if name_window < 1:
             raise ValueError(f"configuration {name!r}: the window must be >= 1")
     data = read_dataset(data_path)
-    obstacle = obstacle or OBSTACLE_OF_SURFACE.get(data.metadata.get("surface", ""))
+    surface = data.metadata.get("surface")
+    obstacle = obstacle or (surface if surface in SURFACES else None)
     if obstacle is None:
         raise ValueError("say which obstacle's distance to estimate (obstacle=ground, ceiling or wall)")
     check_dataset(data, data_path, obstacle)

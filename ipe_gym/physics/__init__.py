@@ -1,6 +1,6 @@
 """In-proximity-effect physics: pure NumPy, no MuJoCo.
 
-- ``proximity``: thrust ratio T/T_inf of a rotor at distance d from a surface below or above.
+- ``proximity``: IPE model components; thrust ratio T/T_inf of a rotor near a surface below or above.
 - ``wall``: horizontal force and torque of a rotor near a wall.
 - ``motors``: normalised command to thrust.
 - ``wake``: seeded, time-correlated rotor-wake fluctuations.
@@ -10,26 +10,28 @@
 
 from ipe_gym.physics.effects import ProximityEffects, RotorEffects
 from ipe_gym.physics.proximity import (
-    THRUST_RATIO_MODELS,
     CheesemanBennett,
     Exponential,
+    IPEModel,
     MomentumCeiling,
     NoEffect,
-    make_thrust_ratio_model,
+    make_ipe_model,
+    model_classes,
 )
-from ipe_gym.physics.wall import WALL_MODELS, ExponentialWall, NoWallEffect, make_wall_model
+from ipe_gym.physics.surfaces import SURFACES
+from ipe_gym.physics.wall import ExponentialWall, NoWallEffect
 
 __all__ = [
-    "THRUST_RATIO_MODELS",
-    "WALL_MODELS",
+    "SURFACES",
     "CheesemanBennett",
     "Exponential",
     "ExponentialWall",
+    "IPEModel",
     "MomentumCeiling",
     "NoEffect",
     "NoWallEffect",
     "ProximityEffects",
     "RotorEffects",
-    "make_thrust_ratio_model",
-    "make_wall_model",
+    "make_ipe_model",
+    "model_classes",
 ]

@@ -4,24 +4,25 @@ Composition (stated assumption): a rotor's thrust ratio is the product of its in
 in-ceiling ratios, each averaged over the rays across its disk, so a rotor half over an edge feels
 about half the effect; each rotor feels the in-wall force and torque of its nearest wall.
 
-The work is a compiled function of one vehicle, :func:`rotor_effects`, which takes the kinds of
-the three models the config selects; the simulator's compiled loop calls it at the ray rate, and
-:meth:`ProximityEffects.evaluate` calls it for a batch from Python.
+The work is a compiled function of one vehicle, :func:`rotor_effects`, which takes the kernel
+addresses of the three models the config selects (:mod:`ipe_gym.physics.proximity`); the
+simulator's compiled loop calls it at the ray rate, and :meth:`ProximityEffects.evaluate` calls it
+for a batch from Python.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
 from ipe_gym.config import positive
-from ipe_gym.kernels import kernel
-from ipe_gym.physics.proximity import make_thrust_ratio_model, thrust_ratio
+from ipe_gym.kernels import call_pair, call_ratio, kernel
+from ipe_gym.physics.proximity import make_ipe_model
 from ipe_gym.physics.rays import HORIZONTAL_DIRECTIONS, HORIZONTAL_VALUES, RayLayout
-from ipe_gym.physics.wall import make_wall_model, wall_coefficients
 
 # a hit counts as a wall when its surface normal is within ~45 degrees of horizontal
 WALL_NORMAL_MAX_Z = 0.7
@@ -34,16 +35,19 @@ MIN_WALL_COSINE = 0.5
 @kernel
 def rotor_effects(ground, ceiling, wall, readings, rotation, thrust, geometry, ground_p, ceiling_p, wall_p,
                   ratio_out, wrench_out, intensity_out, distance_out):
-    """Effects on one vehicle's four rotors.
+    """Effects on one vehicle's rotors (as many as ``thrust`` has).
 
-    ground, ceiling, wall: the model kinds; readings (n_values,) as laid out by
-    :class:`RayLayout`; rotation (9,) body to world, row-major; thrust (4,) N; geometry
-    (4 + 4*3 + 4*3,) = [radius, samples per disk, d_max, unused, hubs, side directions]; outputs:
-    ratio (4,), wrench (4, 6) world force and torque about the centre of mass, intensity (4,),
+    ground, ceiling, wall: the models' kernel addresses; readings (n_values,) as laid out by
+    :class:`RayLayout`; rotation (9,) body to world, row-major; thrust (rotors,) N; geometry
+    (4 + rotors*3 + 4*3,) = [radius, samples per disk, d_max, min_distance_ratio, hubs, side
+    directions]; outputs:
+    ratio (rotors,), wrench (rotors, 6) world force and torque about the centre of mass, intensity (rotors,),
     distance (3,) = d_ground, d_ceiling, d_wall.
     """
-    radius, samples, d_max = geometry[0], int(geometry[1]), geometry[2]
-    n_rotors = 4
+    radius, samples, d_max, floor = geometry[0], int(geometry[1]), geometry[2], geometry[3]
+    coefficients = np.empty(2)
+    n_rotors = thrust.shape[0]
+    sides = 4 + 3 * n_rotors  # where the side-ray directions start in geometry
     vertical = n_rotors * samples
     d_ground, d_ceiling, d_wall = math.inf, math.inf, math.inf
     for r in range(n_rotors):
@@ -51,8 +55,8 @@ def rotor_effects(ground, ceiling, wall, readings, rotation, thrust, geometry, g
         for s in range(samples):
             down = readings[r * samples + s]
             up = readings[vertical + r * samples + s]
-            ground_sum += thrust_ratio(ground, down / radius if down >= 0 else math.inf, ground_p)
-            ceiling_sum += thrust_ratio(ceiling, up / radius if up >= 0 else math.inf, ceiling_p)
+            ground_sum += call_ratio(ground, max(down / radius if down >= 0 else math.inf, floor), ground_p)
+            ceiling_sum += call_ratio(ceiling, max(up / radius if up >= 0 else math.inf, floor), ceiling_p)
         ratio = (ground_sum / samples) * (ceiling_sum / samples)
         hub_down, hub_up = readings[r * samples], readings[vertical + r * samples]
         if 0 <= hub_down < d_ground:
@@ -66,14 +70,15 @@ def rotor_effects(ground, ceiling, wall, readings, rotation, thrust, geometry, g
             base = 2 * vertical + (r * 4 + j) * 4
             dist = readings[base]
             n0, n1, n2 = readings[base + 1], readings[base + 2], readings[base + 3]
-            d0, d1, d2 = geometry[16 + 3 * j], geometry[17 + 3 * j], geometry[18 + 3 * j]
+            d0, d1, d2 = geometry[sides + 3 * j], geometry[sides + 1 + 3 * j], geometry[sides + 2 + 3 * j]
             look0 = rotation[0] * d0 + rotation[1] * d1 + rotation[2] * d2
             look1 = rotation[3] * d0 + rotation[4] * d1 + rotation[5] * d2
             look2 = rotation[6] * d0 + rotation[7] * d1 + rotation[8] * d2
             cosine = -(n0 * look0 + n1 * look1 + n2 * look2)
             if dist >= 0 and abs(n2) < WALL_NORMAL_MAX_Z and cosine >= MIN_WALL_COSINE and dist * cosine < best:
                 best, nx, ny = dist * cosine, n0, n1
-        force_coef, torque_coef = wall_coefficients(wall, best / radius, wall_p)
+        call_pair(wall, max(best / radius, floor), wall_p, coefficients)
+        force_coef, torque_coef = coefficients[0], coefficients[1]
         norm = math.sqrt(nx * nx + ny * ny)
         tx, ty = (-nx / norm, -ny / norm) if norm > 1e-9 else (0.0, 0.0)
         f = force_coef * thrust[r]
@@ -90,8 +95,7 @@ def rotor_effects(ground, ceiling, wall, readings, rotation, thrust, geometry, g
         wrench_out[r, 5] = lx * fy - ly * fx
         ratio_out[r] = ratio
         intensity_out[r] = abs(ratio - 1.0) + torque_coef
-        if best < d_wall:
-            d_wall = best
+        d_wall = min(d_wall, best)
     distance_out[0] = min(d_ground, d_max)
     distance_out[1] = min(d_ceiling, d_max)
     distance_out[2] = min(d_wall, d_max)
@@ -101,11 +105,11 @@ def rotor_effects(ground, ceiling, wall, readings, rotation, thrust, geometry, g
 
 @dataclass
 class RotorEffects:
-    """What the surfaces do to each rotor, for n envs and 4 rotors.
+    """What the surfaces do to each rotor, for n envs.
 
-    thrust_ratio: (n, 4) T/T_inf applied to each rotor.
-    wall_wrench: (n, 4, 6) per rotor, world-frame force (N) and torque about the centre of mass (N m).
-    intensity: (n, 4) how strongly each rotor feels a surface (drives the wake noise).
+    thrust_ratio: (n, rotors) T/T_inf applied to each rotor.
+    wall_wrench: (n, rotors, 6) per rotor, world-frame force (N) and torque about the centre of mass (N m).
+    intensity: (n, rotors) how strongly each rotor feels a surface (drives the wake noise).
     distance: (n, 3) m, d_ground, d_ceiling, d_wall: nearest rotor hub to the surface below, above
         and beside, capped at d_max.
     """
@@ -116,8 +120,8 @@ class RotorEffects:
     distance: np.ndarray
 
     @classmethod
-    def empty(cls, n: int) -> "RotorEffects":
-        return cls(np.ones((n, 4)), np.zeros((n, 4, 6)), np.zeros((n, 4)), np.zeros((n, 3)))
+    def empty(cls, n: int, rotors: int) -> RotorEffects:
+        return cls(np.ones((n, rotors)), np.zeros((n, rotors, 6)), np.zeros((n, rotors)), np.zeros((n, 3)))
 
     @property
     def d_ground(self) -> np.ndarray:
@@ -136,18 +140,18 @@ class ProximityEffects:
     """The models the ``proximity`` config selects, and the geometry their kernel needs."""
 
     def __init__(self, proximity: Mapping[str, Any], layout: RayLayout):
-        if layout.n_rotors != 4 or HORIZONTAL_VALUES != 4:
-            raise ValueError("the effects kernel is written for four rotors")
+        if HORIZONTAL_VALUES != 4:
+            raise ValueError("the effects kernel reads a distance and a normal (4 values) per side ray")
         self.layout = layout
         self.radius = layout.rotor_radius
         self.d_max = positive(proximity.get("d_max"), "proximity.d_max")
-        floor = proximity.get("min_distance_ratio")
-        self.ground = make_thrust_ratio_model(proximity["ground"], "proximity.ground", floor)
-        self.ceiling = make_thrust_ratio_model(proximity["ceiling"], "proximity.ceiling", floor)
-        self.wall = make_wall_model(proximity["wall"], "proximity.wall", floor)
-        self.kinds = (self.ground.kind, self.ceiling.kind, self.wall.kind)
+        floor = positive(proximity.get("min_distance_ratio"), "proximity.min_distance_ratio")
+        self.ground = make_ipe_model(proximity["ground"], "ground", floor)
+        self.ceiling = make_ipe_model(proximity["ceiling"], "ceiling", floor)
+        self.wall = make_ipe_model(proximity["wall"], "wall", floor)
+        self.kernels = (self.ground.address, self.ceiling.address, self.wall.address)
         self.geometry = np.concatenate([
-            [self.radius, layout.samples_per_disk, self.d_max, 0.0],
+            [self.radius, layout.samples_per_disk, self.d_max, floor],
             layout.rotor_positions.ravel(),
             HORIZONTAL_DIRECTIONS.ravel(),
         ])
@@ -156,11 +160,11 @@ class ProximityEffects:
 
     def evaluate(self, readings: np.ndarray, rotation: np.ndarray, rotor_thrust: np.ndarray) -> RotorEffects:
         """Effects for readings (n, layout.n_values), body-to-world rotations (n, 3, 3) and the
-        rotors' current thrusts (n, 4) in N."""
+        rotors' current thrusts (n, rotors) in N."""
         n = readings.shape[0]
-        out = RotorEffects.empty(n)
+        out = RotorEffects.empty(n, self.layout.n_rotors)
         for i in range(n):
-            rotor_effects(*self.kinds, np.ascontiguousarray(readings[i], dtype=float), np.ascontiguousarray(rotation[i], dtype=float).ravel(),
+            rotor_effects(*self.kernels, np.ascontiguousarray(readings[i], dtype=float), np.ascontiguousarray(rotation[i], dtype=float).ravel(),
                         np.ascontiguousarray(rotor_thrust[i], dtype=float), self.geometry, self.ground_params,
                         self.ceiling_params, self.wall_params, out.thrust_ratio[i], out.wall_wrench[i],
                         out.intensity[i], out.distance[i])

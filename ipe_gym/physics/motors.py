@@ -6,12 +6,13 @@ time constant ``motor.time_constant``), so only the static curve lives here.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Literal
 
 import numpy as np
 
-from ipe_gym.config import choice, positive
+from ipe_gym.components import ComponentConfig, Positive, validate_config
 
 
 @dataclass(frozen=True)
@@ -33,7 +34,20 @@ class ThrustCurve:
 CURVE_EXPONENTS = {"quadratic": 2.0, "linear": 1.0}
 
 
+class MotorConfig(ComponentConfig):
+    """``motor``: see the vehicle base YAML for units and sources."""
+
+    thrust_curve: Literal["quadratic", "linear"]
+    max_thrust: Positive  # N per rotor
+    time_constant: Positive  # s
+    yaw_torque_ratio: Positive  # m, reaction torque per newton of thrust
+
+
+def motor_config(motor: Mapping[str, Any]) -> MotorConfig:
+    return validate_config(MotorConfig, motor, "motor")
+
+
 def make_thrust_curve(motor: Mapping[str, Any]) -> ThrustCurve:
     """The thrust curve of the config section ``motor``."""
-    name = choice(motor.get("thrust_curve"), "motor.thrust_curve", CURVE_EXPONENTS)
-    return ThrustCurve(positive(motor.get("max_thrust"), "motor.max_thrust"), CURVE_EXPONENTS[name])
+    c = motor_config(motor)
+    return ThrustCurve(c.max_thrust, CURVE_EXPONENTS[c.thrust_curve])

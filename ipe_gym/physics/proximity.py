@@ -1,163 +1,220 @@
-"""Thrust ratio T/T_inf of a rotor near a surface below (ground) or above (ceiling).
+"""IPE models: the thrust ratio T/T_inf of a rotor near a surface below (ground) or above (ceiling),
+and the in-wall force and torque (:mod:`ipe_gym.physics.wall`).
 
-Every model is a small frozen dataclass. Its ``kernel`` is a compiled scalar function with the
-common signature ``kernel(d_over_r, params) -> ratio`` (``inf`` for no surface gives 1), and its
-``kind`` is the kernel's index in :func:`thrust_ratio`, through which the simulator's compiled loop
-calls it (an index rather than the function itself, so that compiled code can be cached to disk:
-numba keys a function argument by its address). Calling a model on an array applies its kernel
-elementwise. Distances below ``min_distance_ratio`` are evaluated at that value so the ratio stays
-bounded (eq. (1) diverges at d/R = 1/4).
+An IPE model is a component (:mod:`ipe_gym.components`) of kind ``"ipe_model"``: one class with a
+``name`` (what ``proximity.<surface>.model`` selects), a ``Config`` (its parameters, validated,
+unknown keys refused) and a ``kernel``, a plain function of the normalised distance x = d/R and the
+parameter pointer ``p`` (the ``Config`` fields in declared order). Its ``family`` says what the
+kernel computes and so where it may be selected:
+
+- ``"thrust_ratio"`` (``proximity.ground``, ``proximity.ceiling``): ``kernel(x, p) -> T/T_inf``;
+- ``"wall"`` (``proximity.wall``): ``kernel(x, p, out)`` writes the force and torque coefficients
+  to ``out[0]``, ``out[1]`` (see :mod:`ipe_gym.physics.wall`).
+
+Defining the class compiles the kernel to a C function (a numba ``cfunc``, cached on disk); the
+simulator's compiled loop calls it through its address, so a user's model runs at the speed of a
+built-in and nothing else is recompiled. The caller evaluates the kernel at
+``max(x, min_distance_ratio)`` so the ratio stays bounded (eq. (1) diverges at d/R = 1/4), and at
+x = inf where there is no surface. Adding a model::
+
+    class Linear(IPEModel):
+        name, family = "linear", "thrust_ratio"
+        class Config(ComponentConfig):
+            slope: Positive = 0.1
+        @staticmethod
+        def kernel(x, p):
+            return 1.0 + max(0.0, p[0] * (2.0 - x))
+    register(Linear)   # then proximity.ground.model: linear, proximity.ground.linear: {slope: 0.2}
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
-from typing import Any, Callable, Mapping
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 
-from ipe_gym.config import choice, positive
-from ipe_gym.kernels import kernel
-
-
-@kernel
-def cheeseman_bennett_ratio(x, p):
-    """Eq. (1): 1 / (1 - (R / 4d)^2); p = [min_distance_ratio]."""
-    x = max(x, p[0])
-    return 1.0 / (1.0 - (0.25 / x) ** 2)
-
-
-@kernel
-def exponential_ratio(x, p):
-    """Eq. (2): a exp(-b d/R) + 1; p = [a, b, min_distance_ratio]."""
-    return p[0] * math.exp(-p[1] * max(x, p[2])) + 1.0
-
-
-@kernel
-def momentum_ceiling_ratio(x, p):
-    """Eq. (3): 1/2 + 1/2 sqrt(1 + f_t / (8 (d/R)^2)); p = [f_t, min_distance_ratio]."""
-    x = max(x, p[1])
-    return 0.5 + 0.5 * math.sqrt(1.0 + p[0] / (8.0 * x * x))
-
-
-@kernel
-def no_effect_ratio(x, p):
-    return 1.0
-
-
-@kernel
-def thrust_ratio(kind, x, p):
-    """The ratio of model ``kind`` (index into ``KERNELS``) at d/R = x with parameters p."""
-    if kind == 0:
-        return cheeseman_bennett_ratio(x, p)
-    if kind == 1:
-        return exponential_ratio(x, p)
-    if kind == 2:
-        return momentum_ceiling_ratio(x, p)
-    return no_effect_ratio(x, p)
-
-
-KERNELS = (cheeseman_bennett_ratio, exponential_ratio, momentum_ceiling_ratio, no_effect_ratio)
-
-
-@kernel
-def _apply(kind, params, values, out):
-    for i in range(values.size):
-        out.flat[i] = thrust_ratio(kind, values.flat[i], params)
-
-
-class KernelModel:
-    """A model dataclass with a compiled ``kernel(x, params)``: ``params`` is its fields in order,
-    ``kind`` the kernel's index in its family's table (what compiled code dispatches on)."""
-
-    family: tuple = ()
-    kernel: Callable
-
-    @property
-    def kind(self) -> int:
-        return type(self).family.index(self.kernel)
-
-    @property
-    def params(self) -> np.ndarray:
-        return np.array([getattr(self, f.name) for f in fields(self)], dtype=float)
-
-
-class _RatioModel(KernelModel):
-    family = KERNELS
-
-    def __call__(self, distance_ratio: np.ndarray) -> np.ndarray:
-        values = np.asarray(distance_ratio, dtype=float)
-        out = np.empty_like(values)
-        _apply(self.kind, self.params, values, out)
-        return out
+from ipe_gym.components import REGISTRY, Component, ComponentConfig, NonNegative, Positive, register, validate_config
+from ipe_gym.config import positive
+from ipe_gym.kernels import PAIR_SIGNATURE, RATIO_SIGNATURE, call_pair, call_ratio, callback, kernel
 
 
 @dataclass(frozen=True)
-class CheesemanBennett(_RatioModel):
-    """Eq. (1) (Cheeseman and Bennett, 1955)."""
+class Family:
+    """What a family's kernels compute: their C signature and the config sections that select them."""
 
-    min_distance_ratio: float = 0.5
-    kernel = staticmethod(cheeseman_bennett_ratio)
-
-
-@dataclass(frozen=True)
-class Exponential(_RatioModel):
-    """Eq. (2) (empirical in-ground model of the paper's ref. [5])."""
-
-    a: float = 0.379
-    b: float = 0.4
-    min_distance_ratio: float = 0.5
-    kernel = staticmethod(exponential_ratio)
+    signature: Any
+    sections: tuple[str, ...]
 
 
-@dataclass(frozen=True)
-class MomentumCeiling(_RatioModel):
-    """Eq. (3) (in-ceiling model of the paper's ref. [18])."""
-
-    f_t: float = 5.5
-    min_distance_ratio: float = 0.5
-    kernel = staticmethod(momentum_ceiling_ratio)
-
-
-@dataclass(frozen=True)
-class NoEffect(_RatioModel):
-    """No in-proximity effect: the ratio is 1 everywhere."""
-
-    min_distance_ratio: float = 0.5
-    kernel = staticmethod(no_effect_ratio)
-
-
-THRUST_RATIO_MODELS: dict[str, type] = {
-    "cheeseman_bennett": CheesemanBennett,
-    "exponential": Exponential,
-    "momentum_ceiling": MomentumCeiling,
-    "none": NoEffect,
+FAMILIES = {
+    "thrust_ratio": Family(RATIO_SIGNATURE, ("ground", "ceiling")),
+    "wall": Family(PAIR_SIGNATURE, ("wall",)),
 }
 
 
-def model_from_section(
-    section: Mapping[str, Any], key: str, registry: Mapping[str, type], **shared: Any
-) -> Any:
-    """Build ``registry[section["model"]]`` from the parameter block ``section[<model name>]``.
-
-    ``shared`` holds parameters common to every model (``min_distance_ratio``). Errors name the key.
-    """
-    name = choice(section.get("model"), f"{key}.model", registry)
-    cls = registry[name]
-    params = dict(section.get(name) or {})
-    allowed = {f.name for f in fields(cls)} - set(shared)
-    for param, value in params.items():
-        if param not in allowed:
-            raise ValueError(
-                f"unknown config key '{key}.{name}.{param}' (parameters of {name}: {', '.join(sorted(allowed)) or 'none'})"
-            )
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise ValueError(f"config key '{key}.{name}.{param}' must be a finite number, got {value!r}")
-    return cls(**params, **shared)
+@kernel
+def apply_ratio(address, floor, params, values, out):
+    """out = the thrust-ratio kernel at ``address`` over ``values`` (d/R), floored at ``floor``."""
+    for i in range(values.size):
+        out.flat[i] = call_ratio(address, max(values.flat[i], floor), params)
 
 
-def make_thrust_ratio_model(section: Mapping[str, Any], key: str, min_distance_ratio: float) -> Any:
-    """The thrust-ratio model a config section (e.g. ``proximity.ground``) selects."""
-    positive(min_distance_ratio, "proximity.min_distance_ratio")
-    return model_from_section(section, key, THRUST_RATIO_MODELS, min_distance_ratio=float(min_distance_ratio))
+@kernel
+def apply_pair(address, floor, params, values, first, second):
+    pair = np.empty(2)
+    for i in range(values.size):
+        call_pair(address, max(values.flat[i], floor), params, pair)
+        first.flat[i], second.flat[i] = pair[0], pair[1]
+
+
+class IPEModel(Component):
+    """Base of every IPE model (module docstring). An instance is the model with its parameters."""
+
+    kind: ClassVar[str] = "ipe_model"
+    family: ClassVar[str]
+    kernel: ClassVar[Callable]
+    compiled: ClassVar[Any]  # the cfunc, set when the class is defined
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if "kernel" in cls.__dict__:
+            if getattr(cls, "family", None) not in FAMILIES:
+                raise ValueError(f"IPE model {cls.__qualname__}: 'family' must be one of {', '.join(FAMILIES)}")
+            fn = cls.__dict__["kernel"]
+            fn = fn.__func__ if isinstance(fn, staticmethod) else fn
+            cls.compiled = callback(FAMILIES[cls.family].signature)(fn)
+        if "name" in cls.__dict__:
+            cls.registry_key = f"{cls.family}.{cls.name}"  # the families share names ("none")
+
+    @classmethod
+    def validate_component(cls) -> None:
+        """Checked by :func:`ipe_gym.components.register`."""
+        if "compiled" not in cls.__dict__:
+            raise ValueError(f"IPE model '{cls.name}' needs a static method 'kernel'")
+        for field, info in cls.Config.model_fields.items():
+            if info.annotation not in (float, int) and not str(info.annotation).startswith("typing.Annotated[float"):
+                raise ValueError(f"IPE model '{cls.name}': parameter '{field}' must be a number (its kernel reads floats)")
+
+    @classmethod
+    def config_blocks(cls):
+        """The parameter block ``proximity.<surface>.<name>`` of every surface the family acts on."""
+        for surface in FAMILIES[cls.family].sections:
+            yield ("proximity", surface, cls.name), cls.Config().model_dump()
+
+    def __init__(self, config: Mapping[str, Any] | ComponentConfig | None = None, *, key: str | None = None,
+                 min_distance_ratio: float = 0.5, **params: Any):
+        key = key or f"proximity.<surface>.{self.name}"
+        self.config = validate_config(self.Config, params if config is None else config, key)
+        self.min_distance_ratio = positive(min_distance_ratio, "proximity.min_distance_ratio")
+
+    @property
+    def params(self) -> np.ndarray:
+        """The kernel's ``p``: the Config fields in declared order, as float64."""
+        return np.array([float(getattr(self.config, f)) for f in self.Config.model_fields], dtype=float)
+
+    @property
+    def address(self) -> int:
+        """Address of the compiled kernel (what compiled loops call)."""
+        return int(self.compiled.address)
+
+    def __call__(self, distance_ratio: np.ndarray) -> Any:
+        """The kernel over an array of d/R (the ratio; for a wall model, force and torque coefficients)."""
+        values = np.asarray(distance_ratio, dtype=float)
+        if self.family == "wall":
+            first, second = np.empty_like(values), np.empty_like(values)
+            apply_pair(self.address, self.min_distance_ratio, self.params, values, first, second)
+            return first, second
+        out = np.empty_like(values)
+        apply_ratio(self.address, self.min_distance_ratio, self.params, values, out)
+        return out
+
+    def __repr__(self) -> str:
+        fields = ", ".join(f"{k}={v!r}" for k, v in self.config.model_dump().items())
+        return f"{type(self).__name__}({fields}{', ' if fields else ''}min_distance_ratio={self.min_distance_ratio})"
+
+
+def _family_of(surface: str) -> str:
+    for family, spec in FAMILIES.items():
+        if surface in spec.sections:
+            return family
+    raise ValueError(f"no IPE model family acts on the surface {surface!r}")
+
+
+def model_classes(surface: str) -> dict[str, type[IPEModel]]:
+    """The registered IPE models that ``proximity.<surface>.model`` may select, by name."""
+    family = _family_of(surface)
+    return {cls.name: cls for _, cls in REGISTRY.items("ipe_model") if cls.family == family}
+
+
+def make_ipe_model(section: Mapping[str, Any], surface: str, min_distance_ratio: float) -> IPEModel:
+    """The model the config section ``proximity.<surface>`` selects, with the parameters of its
+    ``<model name>`` block (defaults where the block is absent). Errors name the dotted key."""
+    key = f"proximity.{surface}"
+    if not isinstance(section, Mapping):
+        raise ValueError(f"config key '{key}' must be a mapping")
+    choices = model_classes(surface)
+    name = section.get("model")
+    if name not in choices:
+        raise ValueError(f"config key '{key}.model' must be one of {', '.join(sorted(choices))}, got {name!r}")
+    return choices[name](section.get(name) or {}, key=f"{key}.{name}", min_distance_ratio=min_distance_ratio)
+
+
+# ------------------------------------------------------------------ built-in thrust-ratio models
+@register
+class CheesemanBennett(IPEModel):
+    """Eq. (1) (Cheeseman and Bennett, 1955): T/T_inf = 1 / (1 - (R / 4d)^2)."""
+
+    name, family = "cheeseman_bennett", "thrust_ratio"
+
+    class Config(ComponentConfig):
+        pass
+
+    @staticmethod
+    def kernel(x, p):
+        return 1.0 / (1.0 - (0.25 / x) ** 2)
+
+
+@register
+class Exponential(IPEModel):
+    """Eq. (2) (empirical in-ground model of the paper's ref. [5]): T/T_inf = a exp(-b d/R) + 1."""
+
+    name, family = "exponential", "thrust_ratio"
+
+    class Config(ComponentConfig):
+        a: NonNegative = 0.379  # ratio - 1 at the surface (dimensionless)
+        b: Positive = 0.4  # decay per rotor radius of distance
+
+    @staticmethod
+    def kernel(x, p):
+        return p[0] * math.exp(-p[1] * x) + 1.0
+
+
+@register
+class MomentumCeiling(IPEModel):
+    """Eq. (3) (in-ceiling model of the paper's ref. [18]): T/T_inf = 1/2 + 1/2 sqrt(1 + f_t / (8 (d/R)^2))."""
+
+    name, family = "momentum_ceiling", "thrust_ratio"
+
+    class Config(ComponentConfig):
+        f_t: NonNegative = 5.5  # dimensionless
+
+    @staticmethod
+    def kernel(x, p):
+        return 0.5 + 0.5 * math.sqrt(1.0 + p[0] / (8.0 * x * x))
+
+
+@register
+class NoEffect(IPEModel):
+    """No in-proximity effect: the ratio is 1 everywhere."""
+
+    name, family = "none", "thrust_ratio"
+
+    class Config(ComponentConfig):
+        pass
+
+    @staticmethod
+    def kernel(x, p):
+        return 1.0

@@ -10,20 +10,22 @@ same seed gives the same wake whatever the batching.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
-from ipe_gym.config import positive
+from ipe_gym.components import ComponentConfig, NonNegative, Positive, validate_config
+from ipe_gym.config import checked_noise_scale
 from ipe_gym.kernels import kernel
 
 
 @kernel
 def wake_gust(state, drive, decay, sigma, gust):
-    """Advance one vehicle's four OU states by one step with the drives ``drive`` (already scaled)
-    and write the thrust multipliers 1 + sigma * state into ``gust``."""
-    for r in range(4):
+    """Advance one vehicle's OU states (one per rotor) by one step with the drives ``drive`` (already
+    scaled) and write the thrust multipliers 1 + sigma * state into ``gust``."""
+    for r in range(state.shape[0]):
         state[r] = decay * state[r] + drive[r]
         gust[r] = 1.0 + sigma[r] * state[r]
 
@@ -50,13 +52,18 @@ class WakeNoise:
         return self.base_intensity + self.proximity_gain * intensity
 
 
+class WakeConfig(ComponentConfig):
+    """``wake``: see the vehicle base YAML for units and sources."""
+
+    enabled: bool
+    base_intensity: NonNegative  # relative thrust std far from any surface
+    proximity_gain: NonNegative  # extra relative std per unit of IPE intensity
+    correlation_time: Positive  # s
+
+
 def make_wake(wake: Mapping[str, Any], noise_scale: float, timestep: float) -> WakeNoise:
     """The wake process of the config section ``wake`` (all intensities times ``noise_scale``)."""
-    enabled = bool(wake.get("enabled"))
-    scale = positive(noise_scale, "noise_scale", allow_zero=True) * (1.0 if enabled else 0.0)
-    return WakeNoise(
-        base_intensity=scale * positive(wake.get("base_intensity"), "wake.base_intensity", allow_zero=True),
-        proximity_gain=scale * positive(wake.get("proximity_gain"), "wake.proximity_gain", allow_zero=True),
-        correlation_time=positive(wake.get("correlation_time"), "wake.correlation_time"),
-        timestep=timestep,
-    )
+    c = validate_config(WakeConfig, wake, "wake")
+    scale = checked_noise_scale(noise_scale) * (1.0 if c.enabled else 0.0)
+    return WakeNoise(base_intensity=scale * c.base_intensity, proximity_gain=scale * c.proximity_gain,
+                     correlation_time=c.correlation_time, timestep=timestep)

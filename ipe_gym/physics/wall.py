@@ -8,7 +8,7 @@ decay exponentially with the normalised wall distance x = d_w / R,
 
 so the vehicle is pulled into the wall and rolled toward it (paper, section II and Fig. 2(c)); the
 attitude loop must then command the rotors nearest the wall harder than the far ones, which is the
-motor-pair difference of Fig. 2(f). A model's compiled ``kernel(x, params)`` returns the two
+motor-pair difference of Fig. 2(f). A model's ``kernel(x, p, out)`` writes the two
 coefficients (force per newton of thrust, torque per newton of thrust and metre of rotor radius);
 calling the model on an array returns both as arrays.
 """
@@ -16,76 +16,39 @@ calling the model on an array returns both as arrays.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Any, Mapping
 
-import numpy as np
-
-from ipe_gym.kernels import kernel
-from ipe_gym.physics.proximity import KernelModel, model_from_section
+from ipe_gym.components import ComponentConfig, NonNegative, Positive, register
+from ipe_gym.physics.proximity import IPEModel
 
 
-@kernel
-def exponential_wall_coefficients(x, p):
-    """p = [force_ratio, torque_ratio, decay, min_distance_ratio]."""
-    shape = math.exp(-p[2] * max(x, p[3]))
-    return p[0] * shape, p[1] * shape
-
-
-@kernel
-def no_wall_coefficients(x, p):
-    return 0.0, 0.0
-
-
-@kernel
-def wall_coefficients(kind, x, p):
-    """The coefficients of model ``kind`` (index into ``KERNELS``); see proximity.thrust_ratio."""
-    if kind == 0:
-        return exponential_wall_coefficients(x, p)
-    return no_wall_coefficients(x, p)
-
-
-KERNELS = (exponential_wall_coefficients, no_wall_coefficients)
-
-
-@kernel
-def _apply(kind, params, values, force, torque):
-    for i in range(values.size):
-        force.flat[i], torque.flat[i] = wall_coefficients(kind, values.flat[i], params)
-
-
-class _WallModel(KernelModel):
-    family = KERNELS
-
-    def __call__(self, distance_ratio: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        values = np.asarray(distance_ratio, dtype=float)
-        force, torque = np.empty_like(values), np.empty_like(values)
-        _apply(self.kind, self.params, values, force, torque)
-        return force, torque
-
-
-@dataclass(frozen=True)
-class ExponentialWall(_WallModel):
+@register
+class ExponentialWall(IPEModel):
     """Exponentially decaying in-wall force and torque (module docstring)."""
 
-    force_ratio: float = 0.03
-    torque_ratio: float = 0.287
-    decay: float = 0.5
-    min_distance_ratio: float = 0.5
-    kernel = staticmethod(exponential_wall_coefficients)
+    name, family = "exponential_wall", "wall"
+
+    class Config(ComponentConfig):
+        force_ratio: NonNegative = 0.03  # horizontal force per newton of thrust at the wall
+        torque_ratio: NonNegative = 0.287  # torque per newton of thrust and metre of radius at the wall
+        decay: Positive = 0.5  # per rotor radius of distance
+
+    @staticmethod
+    def kernel(x, p, out):
+        shape = math.exp(-p[2] * x)
+        out[0] = p[0] * shape
+        out[1] = p[1] * shape
 
 
-@dataclass(frozen=True)
-class NoWallEffect(_WallModel):
+@register
+class NoWallEffect(IPEModel):
     """No in-wall effect."""
 
-    min_distance_ratio: float = 0.5
-    kernel = staticmethod(no_wall_coefficients)
+    name, family = "none", "wall"
 
+    class Config(ComponentConfig):
+        pass
 
-WALL_MODELS: dict[str, type] = {"exponential_wall": ExponentialWall, "none": NoWallEffect}
-
-
-def make_wall_model(section: Mapping[str, Any], key: str, min_distance_ratio: float) -> Any:
-    """The wall model a config section (``proximity.wall``) selects."""
-    return model_from_section(section, key, WALL_MODELS, min_distance_ratio=float(min_distance_ratio))
+    @staticmethod
+    def kernel(x, p, out):
+        out[0] = 0.0
+        out[1] = 0.0

@@ -1,0 +1,98 @@
+# The parameters every vehicle starts from: the paper's robot, cf134 (assets/vehicles/cf134.xml).
+# Units: SI unless a key says otherwise. A vehicle's own YAML (<name>.yaml beside its MJCF) states
+# only what differs; it may not add keys. Rigid-body values (mass, inertia, rotor positions, rotor
+# radius) live in each vehicle's MJCF; everything a user may want to change per experiment lives
+# here and can be overridden with gym.make(config=...). A user's IPE model brings its own parameter
+# block (proximity.<surface>.<model>), so it needs no entry here.
+
+motor:
+  # Thrust curve: T = max_thrust * u**2 for the normalised command u in [0, 1]. Assumption: thrust
+  # grows with the square of rotor speed and speed with command (momentum theory, fixed pitch).
+  thrust_curve: quadratic
+  max_thrust: 0.85          # N per rotor: thrust-to-weight 2.6, typical of 3-inch 2S quadrotors; hover u = 0.62
+  time_constant: 0.02       # s, first-order lag of thrust to command; small brushless motors (assumption)
+  yaw_torque_ratio: 0.006   # m, reaction torque per newton of thrust (Crazyflie 2.0 identification order of magnitude)
+
+proximity:
+  ray_rate_hz: 100          # ray casts per second; at <= 0.25 m/s the rotor moves < 2.5 mm between casts
+  d_max: 0.5                # m; misses and hits beyond count as this far; also caps the info distances
+  disk_rays: 4              # rays on a ring across each rotor disk, plus one at the hub
+  ring_fraction: 0.7        # ring radius as a fraction of R (the blade's thrust centroid)
+  min_distance_ratio: 0.5   # d/R below which every model is evaluated at this value (keeps ratios bounded)
+  ground:
+    model: exponential      # exponential (eq. 2) | cheeseman_bennett (eq. 1) | none
+    exponential: {a: 0.379, b: 0.4}     # calibrated: 10 % less hover command at d/R = 1.2 (paper Fig. 2(d))
+    cheeseman_bennett: {}
+  ceiling:
+    # Default: the exponential form, calibrated to half the ground effect at d/R = 1.2 (5 % less
+    # command). Eq. (3) calibrated to the same 5 % grows as (R/d)^2 and pulls the vehicle up with a
+    # thrust gradient of ~42 1/s^2 at d/R = 1.2, more than a 20 Hz position loop can hold, yet the
+    # paper's robot hovered there: the real curve must be flatter near the plate.
+    model: exponential      # exponential (eq. 2 form) | momentum_ceiling (eq. 3) | cheeseman_bennett (eq. 1) | none
+    exponential: {a: 0.155, b: 0.3}
+    momentum_ceiling: {f_t: 5.5}        # also 5 % less command at d/R = 1.2
+    cheeseman_bennett: {}
+  wall:
+    model: exponential_wall # exponential_wall | none
+    # per rotor: horizontal force toward the wall = force_ratio * exp(-decay * d_w/R) * T_rotor;
+    # torque tilting the thrust toward the wall = torque_ratio * exp(-decay * d_w/R) * T_rotor * R.
+    exponential_wall: {force_ratio: 0.03, torque_ratio: 0.287, decay: 0.5}
+
+wake:
+  # Time-correlated (Ornstein-Uhlenbeck) fluctuation of each rotor's thrust and wall force, with
+  # relative intensity base_intensity + proximity_gain * |T/T_inf - 1 + wall term|.
+  enabled: true
+  base_intensity: 0.01      # relative thrust std far from any surface
+  proximity_gain: 0.15      # extra relative std per unit of IPE intensity
+  correlation_time: 0.05    # s
+
+noise_scale: 1.0            # multiplies every sensor and wake standard deviation; 0 = noiseless
+
+sensors:
+  imu:                      # Crazyflie 2.0 BMI088-class IMU sampled at 500 Hz
+    gyro_noise: 0.004       # rad/s per sample
+    gyro_bias: 0.0087       # rad/s, std of the per-episode constant bias (0.5 deg/s)
+    acc_noise: 0.027        # m/s^2 per sample
+    acc_bias: 0.05          # m/s^2, std of the per-episode constant bias
+  mocap:                    # OptiTrack Flex 13 (paper, section V)
+    rate_hz: 120
+    latency: 0.01           # s, camera-to-controller delay (radio link, assumption)
+    position_noise: 0.0002  # m
+    attitude_noise: 0.002   # rad
+
+estimator:
+  rate_hz: 100              # EKF prediction rate (the Crazyflie's Kalman filter predicts at 100 Hz)
+  gyro_noise: 0.004         # rad/s, process noise of the attitude error state
+  bias_random_walk: 0.0005  # rad/s/sqrt(s)
+  attitude_measurement_noise: 0.002   # rad, mocap attitude noise assumed by the filter
+  initial_attitude_std: 0.01          # rad
+  initial_bias_std: 0.01              # rad/s
+  translation_bandwidth: 30.0         # rad/s, fixed-gain position/velocity observer driven by the IMU
+
+control:
+  position:                 # Crazyflie-style outer loop, output [phi_d, theta_d, psi_d, T_d]
+    rate_hz: 20
+    # The in-ceiling effect pulls the vehicle up with a gradient of up to ~8 1/s^2 (d/R = 1.2) and
+    # the in-wall force pulls it sideways; both loops must overpower them (the rotor tip is only
+    # 7.6 mm from a wall at d_w/R = 1.2).
+    kp: [10.0, 10.0, 20.0]  # 1/s^2
+    kd: [5.0, 5.0, 7.0]     # 1/s
+    ki: [5.0, 5.0, 15.0]    # 1/s^3: z rejects IPE thrust changes within ~1.5 s
+    integral_limit: 3.0     # m/s^2, bound on the integral term's acceleration
+    max_tilt: 0.35          # rad
+  attitude:                 # 500 Hz, angle error -> body-rate setpoint
+    kp: [8.0, 8.0, 4.0]     # 1/s
+    max_rate: [3.0, 3.0, 2.0]   # rad/s
+  rate:                     # 500 Hz, rate error -> torque = J * (kp e + ki int e)
+    kp: [40.0, 40.0, 15.0]  # 1/s
+    ki: [200.0, 200.0, 20.0]  # 1/s^2: integrator zero at 5 rad/s, so wall torques are trimmed within ~0.3 s
+    integral_limit: 2.0     # rad/s
+
+observations:
+  # the sensing channels every env observes, in this order (ipe_gym/envs/channels.py); a goal task
+  # adds goal_delta, velocity and attitude, oracle=True adds true_distance and wall_direction
+  channels: [motor, motor_pairs, acc, gyro, att_err]
+
+env:
+  max_speed: 0.25           # m/s, velocity action of magnitude 1
+  terminate_on_collision: true

@@ -1,0 +1,279 @@
+"""Observation channels as components: one class per observation key.
+
+A channel has a ``name`` (its observation key), a ``group`` that says when an env observes it,
+``columns`` (one dataset column name per element, in order), its Box bounds, and a ``Config``
+for its own block ``observations.<name>`` (most built-ins have none). An instance belongs to one
+env: :meth:`Channel.reset` is called for each vehicle the env resets and :meth:`Channel.read`
+once per reset and step, for all n vehicles at once, returning a new (n, k) float32 array.
+
+Groups:
+
+- ``"sensing"``: what the robot feels; an env observes the ones ``observations.channels`` lists
+  (default: the paper's five signals, motor, motor_pairs, acc, gyro, att_err).
+- ``"task"``: added by a goal task (goal_delta, velocity, attitude).
+- ``"oracle"``: added with ``oracle=True`` (true_distance, wall_direction).
+
+A user's channel is one class plus ``register(...)``; then ``config={"observations": {"channels":
+[..., "<name>"]}}`` adds it (see ``examples/extend_channel.py``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium import spaces
+
+from ipe_gym.components import REGISTRY, Component, ComponentConfig, register, validate_config
+from ipe_gym.flight.rotations import wrap
+from ipe_gym.kernels import kernel
+from ipe_gym.physics.effects import nearest_wall_direction
+
+GROUPS = ("sensing", "task", "oracle")
+ARENA_SPAN = 10.0  # m, bound of the goal_delta box (every shipped arena is smaller)
+SPEED_LIMIT = 5.0  # m/s, bound of the estimated-velocity box
+ACC_LIMIT, GYRO_LIMIT = 160.0, 35.0  # m/s^2 and rad/s: the IMU's full-scale ranges (16 g, 2000 deg/s)
+
+
+class Channel(Component):
+    """Base of every observation channel (module docstring)."""
+
+    kind: ClassVar[str] = "channel"
+    group: ClassVar[str] = "sensing"
+    columns: ClassVar[tuple[str, ...]]
+    low: ClassVar[float] = -np.inf
+    high: ClassVar[float] = np.inf
+    Config = ComponentConfig
+
+    def __init__(self, config: ComponentConfig, env_config: Mapping[str, Any], sim: Any, task: Any = None):
+        self.config, self.sim, self.task = config, sim, task
+
+    @classmethod
+    def validate_component(cls) -> None:
+        if cls.group not in GROUPS:
+            raise ValueError(f"channel '{cls.name}': group must be one of {', '.join(GROUPS)}, got {cls.group!r}")
+        columns = getattr(cls, "columns", None)
+        if not columns or not all(isinstance(c, str) and c.isidentifier() for c in columns):
+            raise ValueError(f"channel '{cls.name}' needs 'columns', a tuple of identifiers (one per element)")
+
+    @classmethod
+    def config_blocks(cls):
+        if cls.Config.model_fields:
+            yield ("observations", cls.name), cls.Config().model_dump()
+
+    def space(self) -> spaces.Box:
+        return spaces.Box(np.float32(self.low), np.float32(self.high), (len(self.columns),), np.float32)
+
+    def reset(self, i: int, rng: np.random.Generator) -> None:
+        """Vehicle i was reset (its simulator state is the start's); channels with memory clear it."""
+
+    def read(self) -> np.ndarray:
+        """(n, k) float32, a new array: the channel's value for every vehicle now."""
+        raise NotImplementedError
+
+
+def channel_names(group: str) -> tuple[str, ...]:
+    """Registered channels of ``group``, in registration order."""
+    return tuple(name for name, cls in REGISTRY.items("channel") if cls.group == group)
+
+
+def columns_of(names: Sequence[str]) -> dict[str, tuple[str, ...]]:
+    """observation key -> its dataset columns, for the registered channels ``names``."""
+    return {name: REGISTRY.get("channel", name).columns for name in names}
+
+
+def make_channels(env_config: Mapping[str, Any], sim: Any, task: Any, oracle: bool) -> list[Channel]:
+    """The channels an env observes, in observation order: the configured sensing channels, then the
+    task's, then the oracle's. Unknown or misplaced names raise ValueError naming the key."""
+    section = env_config.get("observations") or {}
+    chosen = section.get("channels")
+    if not isinstance(chosen, list) or not chosen:
+        raise ValueError("config key 'observations.channels' must be a non-empty list of channel names")
+    sensing = channel_names("sensing")
+    for k, name in enumerate(chosen):
+        if name not in sensing:
+            raise ValueError(f"config key 'observations.channels[{k}]' must be one of {', '.join(sensing)}, got {name!r}")
+    if len(set(chosen)) != len(chosen):
+        raise ValueError("config key 'observations.channels' names a channel twice")
+    names = list(chosen) + (list(channel_names("task")) if task is not None else []) + (
+        list(channel_names("oracle")) if oracle else [])
+    out = []
+    for name in names:
+        cls = REGISTRY.get("channel", name)
+        config = validate_config(cls.Config, section.get(name) or {}, f"observations.{name}")
+        out.append(cls(config, env_config, sim, task))
+    return out
+
+
+# ------------------------------------------------------------------ compiled readouts
+@kernel
+def _copy_clipped(values, limit, out):
+    for i in range(values.shape[0]):
+        for k in range(values.shape[1]):
+            out[i, k] = min(max(values[i, k], -limit), limit)
+
+
+@kernel
+def _side_means(command, members, out):
+    """out[i, g] = mean of vehicle i's commands over the rotors ``members[g]`` lists (-1 pads)."""
+    for i in range(command.shape[0]):
+        for g in range(members.shape[0]):
+            total, count = 0.0, 0
+            for m in range(members.shape[1]):
+                r = members[g, m]
+                if r >= 0:
+                    total += command[i, r]
+                    count += 1
+            out[i, g] = total / count
+
+
+@kernel
+def _wrapped_difference(a, b, out):
+    for i in range(a.shape[0]):
+        for k in range(a.shape[1]):
+            out[i, k] = wrap(a[i, k] - b[i, k])
+
+
+def _new(sim: Any, k: int) -> np.ndarray:
+    return np.empty((sim.n, k), np.float32)
+
+
+# ------------------------------------------------------------------ the paper's signals
+@register
+class Motor(Channel):
+    """Normalised motor commands u1..uN in [0, 1] (rotor numbering in the vehicle's MJCF)."""
+
+    name, columns, low, high = "motor", ("motor_1", "motor_2", "motor_3", "motor_4"), 0.0, 1.0
+
+    def __init__(self, config, env_config, sim, task=None):
+        super().__init__(config, env_config, sim, task)
+        self.columns = tuple(f"motor_{r + 1}" for r in range(sim.n_rotors))
+
+    def read(self) -> np.ndarray:
+        out = _new(self.sim, self.sim.n_rotors)
+        out[:] = self.sim.state.command
+        return out
+
+
+SIDE_TOLERANCE = 1e-6  # m: a hub this close to a body axis belongs to neither side of it
+
+
+@register
+class MotorPairs(Channel):
+    """Eq. (5)'s side means: right, left, front, back. For the paper's quadrotor they are the pair
+    means tau_12 (M1, M2), tau_34 (M3, M4), tau_14 (M1, M4), tau_23 (M2, M3); for any other rotor
+    layout, the mean over the rotors whose hub lies on that side of the body's x or y axis."""
+
+    name, columns, low, high = "motor_pairs", ("pair_12", "pair_34", "pair_14", "pair_23"), 0.0, 1.0
+
+    def __init__(self, config, env_config, sim, task=None):
+        super().__init__(config, env_config, sim, task)
+        hubs = sim.scene.layout.rotor_positions
+        sides = [hubs[:, 1] < -SIDE_TOLERANCE, hubs[:, 1] > SIDE_TOLERANCE,  # right (-y), left (+y)
+                 hubs[:, 0] > SIDE_TOLERANCE, hubs[:, 0] < -SIDE_TOLERANCE]  # front (+x), back (-x)
+        if not all(side.any() for side in sides):
+            raise ValueError("channel 'motor_pairs' needs rotors on every side of the body axes")
+        self.members = np.full((4, len(hubs)), -1, dtype=np.int64)
+        for g, side in enumerate(sides):
+            rotors = np.flatnonzero(side)
+            self.members[g, :len(rotors)] = rotors
+
+    def read(self) -> np.ndarray:
+        out = _new(self.sim, 4)
+        _side_means(self.sim.state.command, self.members, out)
+        return out
+
+
+@register
+class Accelerometer(Channel):
+    """Accelerometer specific force, body frame, m/s^2 (about [0, 0, 9.81] in hover), clipped to full scale."""
+
+    name, columns, low, high = "acc", ("acc_x", "acc_y", "acc_z"), -ACC_LIMIT, ACC_LIMIT
+
+    def read(self) -> np.ndarray:
+        out = _new(self.sim, 3)
+        _copy_clipped(self.sim.state.acc, ACC_LIMIT, out)
+        return out
+
+
+@register
+class Gyro(Channel):
+    """Body rates, rad/s, clipped to the gyro's full scale."""
+
+    name, columns, low, high = "gyro", ("gyro_x", "gyro_y", "gyro_z"), -GYRO_LIMIT, GYRO_LIMIT
+
+    def read(self) -> np.ndarray:
+        out = _new(self.sim, 3)
+        _copy_clipped(self.sim.state.gyro, GYRO_LIMIT, out)
+        return out
+
+
+@register
+class AttitudeError(Channel):
+    """The paper's Theta_e: EKF roll, pitch, yaw minus the motion-capture ones, wrapped to [-pi, pi), rad."""
+
+    name, columns, low, high = "att_err", ("att_err_roll", "att_err_pitch", "att_err_yaw"), -np.pi, np.pi
+
+    def read(self) -> np.ndarray:
+        out = _new(self.sim, 3)
+        _wrapped_difference(self.sim.state.estimated_euler, self.sim.state.measured_euler, out)
+        return out
+
+
+# ------------------------------------------------------------------ a goal task's channels
+@register
+class GoalDelta(Channel):
+    """Active goal minus the motion-capture observer's position, m (what the flight controller knows)."""
+
+    name, group, columns, low, high = "goal_delta", "task", ("goal_dx", "goal_dy", "goal_dz"), -ARENA_SPAN, ARENA_SPAN
+
+    def read(self) -> np.ndarray:
+        return np.clip(self.task.active_goal() - self.sim.observer.position, -ARENA_SPAN, ARENA_SPAN).astype(np.float32)
+
+
+@register
+class EstimatedVelocity(Channel):
+    """The observer's velocity estimate, world frame, m/s."""
+
+    name, group, columns, low, high = "velocity", "task", ("est_vx", "est_vy", "est_vz"), -SPEED_LIMIT, SPEED_LIMIT
+
+    def read(self) -> np.ndarray:
+        return np.clip(self.sim.observer.velocity, -SPEED_LIMIT, SPEED_LIMIT).astype(np.float32)
+
+
+@register
+class EstimatedAttitude(Channel):
+    """The EKF's roll, pitch and yaw, rad."""
+
+    name, group, columns, low, high = "attitude", "task", ("est_roll", "est_pitch", "est_yaw"), -np.pi, np.pi
+
+    def read(self) -> np.ndarray:
+        return self.sim.state.estimated_euler.astype(np.float32)
+
+
+# ------------------------------------------------------------------ oracle channels (reference policies only)
+@register
+class TrueDistance(Channel):
+    """[d_ground, d_ceiling, d_wall], m, as in info, capped at d_max: no real robot has this sensor."""
+
+    name, group, columns, low = "true_distance", "oracle", ("true_d_ground", "true_d_ceiling", "true_d_wall"), 0.0
+
+    def space(self) -> spaces.Box:
+        return spaces.Box(0.0, np.float32(self.sim.effects_model.d_max), (3,), np.float32)
+
+    def read(self) -> np.ndarray:
+        return self.sim.effects.distance.astype(np.float32)
+
+
+@register
+class WallDirection(Channel):
+    """Unit vector, world frame, toward the nearest wall (zero for none)."""
+
+    name, group, columns, low, high = "wall_direction", "oracle", ("wall_dir_x", "wall_dir_y", "wall_dir_z"), -1.0, 1.0
+
+    def read(self) -> np.ndarray:
+        sim = self.sim
+        layout, offset = sim.scene.layout, sim.scene.ray_sensor_offset
+        return np.array([nearest_wall_direction(d.sensordata[offset:offset + layout.n_values], d.xmat[sim.body_id], layout)
+                         for d in sim.datas]).astype(np.float32)
