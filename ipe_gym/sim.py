@@ -87,7 +87,26 @@ from ipe_gym.sim_state import (
     CTX_SUBSTEP,
     CTX_SUBSTEPS,
     CTX_VIEWS,
-    P_MOTOR_MODE,
+    N_SCALARS,
+    P_ACC_NOISE,
+    P_DT,
+    P_EKF_DT,
+    P_EXPONENT,
+    P_GYRO_NOISE,
+    P_MAX_THRUST,
+    P_MEAS_VAR,
+    P_MOCAP_ATT_NOISE,
+    P_MOCAP_POS_NOISE,
+    P_OBS_KP,
+    P_OBS_KV,
+    P_RATE_LIMIT,
+    P_WAKE_BASE,
+    P_WAKE_DECAY,
+    P_WAKE_DRIVE,
+    P_WAKE_GAIN,
+    S_LATENCY,
+    S_MOTOR_MODE,
+    S_N_VALUES,
     State,
     context_views_bytes,
     params_sizes,
@@ -175,13 +194,20 @@ class FlightSimulator:
         self._params_f, self._params_i = np.zeros(n_float), np.zeros(n_int, dtype=np.int64)
         self.params = params_views(self._params_f, self._params_i, *sizes)
         p = self.params
-        p.scalars[:] = [
-            self.attitude_ctrl.integral_limit, self.timestep, self.curve.max_thrust, self.curve.exponent,
-            self.wake.decay, self.wake.drive, self.wake.base_intensity, self.wake.proximity_gain,
-            self.imu.gyro_noise, self.imu.acc_noise, self.mocap.position_noise, self.mocap.attitude_noise,
-            self.ekf.dt, self.ekf.measurement_var, self.observer.position_gain, self.observer.velocity_gain,
-            self.latency_steps, 0.0, layout.n_values,
-        ]
+        scalars = {
+            P_RATE_LIMIT: self.attitude_ctrl.integral_limit, P_DT: self.timestep, P_MAX_THRUST: self.curve.max_thrust,
+            P_EXPONENT: self.curve.exponent, P_WAKE_DECAY: self.wake.decay, P_WAKE_DRIVE: self.wake.drive,
+            P_WAKE_BASE: self.wake.base_intensity, P_WAKE_GAIN: self.wake.proximity_gain,
+            P_GYRO_NOISE: self.imu.gyro_noise, P_ACC_NOISE: self.imu.acc_noise,
+            P_MOCAP_POS_NOISE: self.mocap.position_noise, P_MOCAP_ATT_NOISE: self.mocap.attitude_noise,
+            P_EKF_DT: self.ekf.dt, P_MEAS_VAR: self.ekf.measurement_var, P_OBS_KP: self.observer.position_gain,
+            P_OBS_KV: self.observer.velocity_gain,
+        }
+        if sorted(scalars) != list(range(N_SCALARS)):  # every entry set once, by name
+            raise RuntimeError("the simulator's scalar parameters do not match sim_state's P_* entries")
+        for index, value in scalars.items():
+            p.scalars[index] = value
+        p.settings[S_LATENCY], p.settings[S_MOTOR_MODE], p.settings[S_N_VALUES] = self.latency_steps, 0, layout.n_values
         p.gains[:], p.inverse_t[:] = self.attitude_ctrl.gains, self.mixer.inverse_t
         p.geometry[:], p.ground[:] = geometry.geometry, geometry.ground_params
         p.ceiling[:], p.wall[:] = geometry.ceiling_params, geometry.wall_params
@@ -366,11 +392,11 @@ class FlightSimulator:
             else:
                 noise[i] = 0.0
         if motor_command is None:
-            p.scalars[P_MOTOR_MODE] = 0.0
+            p.settings[S_MOTOR_MODE] = 0
             self.position_ctrl(self.observer.position, self.observer.velocity, self.position_sp, self.velocity_sp,
                                s.estimated_euler, self.yaw_sp, s.attitude_sp, s.thrust_sp)
         else:
-            p.scalars[P_MOTOR_MODE] = 1.0
+            p.settings[S_MOTOR_MODE] = 1
             s.command[:] = np.clip(motor_command, 0.0, 1.0)
             s.fraction[:] = self.curve.thrust_fraction(s.command)
         s.collided[:] = 0

@@ -40,13 +40,10 @@ from ipe_gym.sim_state import (
     P_EKF_DT,
     P_EXPONENT,
     P_GYRO_NOISE,
-    P_LATENCY,
     P_MAX_THRUST,
     P_MEAS_VAR,
     P_MOCAP_ATT_NOISE,
     P_MOCAP_POS_NOISE,
-    P_MOTOR_MODE,
-    P_N_VALUES,
     P_OBS_KP,
     P_OBS_KV,
     P_RATE_LIMIT,
@@ -54,6 +51,9 @@ from ipe_gym.sim_state import (
     P_WAKE_DECAY,
     P_WAKE_DRIVE,
     P_WAKE_GAIN,
+    S_LATENCY,
+    S_MOTOR_MODE,
+    S_N_VALUES,
 )
 
 
@@ -73,7 +73,7 @@ def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
         s.gyro_sum[i, k] += g
     rotors = s.command.shape[1]
     if p.ray_ticks[j]:
-        readings = float_view(addresses[i, A_RAYS], int(sc[P_N_VALUES]))
+        readings = float_view(addresses[i, A_RAYS], p.settings[S_N_VALUES])
         act = float_view(addresses[i, A_ACT], rotors)
         thrust = np.empty(rotors)
         for r in range(rotors):
@@ -82,7 +82,7 @@ def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
                       p.wall, s.thrust_ratio[i], s.wall_wrench[i], s.intensity[i], s.distance[i])
         for r in range(rotors):
             s.sigma[i, r] = sc[P_WAKE_BASE] + sc[P_WAKE_GAIN] * s.intensity[i, r]
-    if sc[P_MOTOR_MODE] == 0.0:
+    if p.settings[S_MOTOR_MODE] == 0:
         torque = np.empty(3)
         rotor = np.empty(rotors)
         attitude_rate_torque(s.attitude_sp[i], s.estimated_euler[i], s.gyro[i], s.rate_integral[i],
@@ -120,7 +120,7 @@ def phase_b(i, j, addresses, noise, s, p):
     if p.mocap_ticks[j]:
         slot = counters[C_RING]
         counters[C_RING] = (slot + 1) % slots
-        deliver[slot] = now + int(sc[P_LATENCY])
+        deliver[slot] = now + p.settings[S_LATENCY]
         base = p.noise_offsets[3] + 6 * p.mocap_index[j]
         qpos = float_view(addresses[i, A_QPOS], 7)
         for k in range(3):

@@ -19,11 +19,14 @@ from ipe_gym.mujoco_native import float_view, int_view, size_of, store_value
 
 # columns of the per-vehicle address table (addresses of MjData arrays, through their NumPy views)
 A_QPOS, A_QVEL, A_QACC, A_CTRL, A_ACT, A_XFRC, A_XMAT, A_RAYS, A_CONTACT, A_COLUMNS = range(10)
-# entries of the scalar parameter vector
+# entries of the float parameter vector ``scalars`` (each a physical quantity; the simulator fills
+# it by these names, see FlightSimulator._scalars) and of the integer vector ``settings``
 (P_RATE_LIMIT, P_DT, P_MAX_THRUST, P_EXPONENT, P_WAKE_DECAY, P_WAKE_DRIVE, P_WAKE_BASE, P_WAKE_GAIN,
- P_GYRO_NOISE, P_ACC_NOISE, P_MOCAP_POS_NOISE, P_MOCAP_ATT_NOISE, P_EKF_DT, P_MEAS_VAR, P_OBS_KP, P_OBS_KV,
- P_LATENCY, P_MOTOR_MODE, P_N_VALUES) = range(19)
-N_SCALARS = 19
+ P_GYRO_NOISE, P_ACC_NOISE, P_MOCAP_POS_NOISE, P_MOCAP_ATT_NOISE, P_EKF_DT, P_MEAS_VAR, P_OBS_KP,
+ P_OBS_KV) = range(16)
+N_SCALARS = 16
+S_LATENCY, S_MOTOR_MODE, S_N_VALUES = range(3)  # substeps of motion-capture delay; 1 = motors action; ray values
+N_SETTINGS = 3
 # entries of each vehicle's integer counters
 C_STEP, C_GYRO_COUNT, C_RING = range(3)
 # entries of the context array through which the compiled callback finds a simulator
@@ -67,7 +70,7 @@ class State(NamedTuple):
 
 
 class Params(NamedTuple):
-    scalars: np.ndarray  # (N_SCALARS,) the P_* entries
+    scalars: np.ndarray  # (N_SCALARS,) float64, the P_* entries
     gains: np.ndarray  # (5, 3) attitude/rate gains and inertia
     inverse_t: np.ndarray  # (4, rotors) mixer: [T, tau_x, tau_y, tau_z] -> rotor thrusts
     geometry: np.ndarray  # effects kernel geometry
@@ -82,6 +85,7 @@ class Params(NamedTuple):
     ekf_index: np.ndarray  # (substeps,) int64: which EKF step of the control step ends at substep j
     mocap_index: np.ndarray
     noise_offsets: np.ndarray  # (4,) int64: where the gyro, wake, accelerometer, mocap draws start
+    settings: np.ndarray  # (N_SETTINGS,) int64, the S_* entries
 
 
 @kernel
@@ -136,7 +140,7 @@ def state_views(f, k, n, slots, rotors):
 @kernel
 def params_sizes(substeps, n_geometry, n_ground, n_ceiling, n_wall, rotors):
     """Lengths of the float and the integer buffer of a Params (the layout of :func:`params_views`)."""
-    return N_SCALARS + 15 + 4 * rotors + n_geometry + n_ground + n_ceiling + n_wall + 6 + 3, 5 * substeps + 4
+    return N_SCALARS + 15 + 4 * rotors + n_geometry + n_ground + n_ceiling + n_wall + 6 + 3, 5 * substeps + 4 + N_SETTINGS
 
 
 @kernel
@@ -159,10 +163,11 @@ def params_views(f, k, substeps, n_geometry, n_ground, n_ceiling, n_wall, rotors
     ekf_index = k[q:q + substeps]; q += substeps  # noqa: E702
     mocap_index = k[q:q + substeps]; q += substeps  # noqa: E702
     noise_offsets = k[q:q + 4]; q += 4  # noqa: E702
+    settings = k[q:q + N_SETTINGS]; q += N_SETTINGS  # noqa: E702
     if o != f.shape[0] or q != k.shape[0]:
         raise ValueError("parameter buffers do not match the Params layout")
     return Params(scalars, gains, inverse_t, geometry, ground, ceiling, wall, ekf_process, gravity, ray_ticks,
-                  ekf_ticks, mocap_ticks, ekf_index, mocap_index, noise_offsets)
+                  ekf_ticks, mocap_ticks, ekf_index, mocap_index, noise_offsets, settings)
 
 
 @kernel

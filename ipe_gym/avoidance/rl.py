@@ -37,34 +37,28 @@ import numpy as np
 from gymnasium import spaces
 
 from ipe_gym.atomic import write_bytes
+from ipe_gym.components import REGISTRY
+from ipe_gym.envs.channels import HOVER, channel_names
 from ipe_gym.features.baseline import GaussianBaseline
 from ipe_gym.features.channels import CHANNELS
 from ipe_gym.features.information import information
-from ipe_gym.physics.surfaces import SURFACES
 
 try:  # the learning extra; without it the encoder still works and the adapter says what to install
     from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 except ImportError:  # pragma: no cover - depends on the install
     VecEnv = VecMonitor = None
 
-# (offset, scale) per observation key: encoded = (value - offset) / scale, clipped to +-CLIP; an
-# offset of None is the hover command of the vehicle flown (cf134 0.62, quad1250 0.69)
+IPE_KEYS = (*CHANNELS, *channel_names("task"))
+ORACLE_KEYS = channel_names("oracle")
+# (offset, scale) per observation key, from the channel components: encoded = (value - offset) /
+# scale, clipped to +-CLIP; an offset of None is the hover command of the vehicle flown (cf134 0.62,
+# quad1250 0.69)
 SCALES: dict[str, tuple[Any, float]] = {
-    "motor": (None, 0.1),
-    "motor_pairs": (None, 0.1),
-    "acc": ((0.0, 0.0, 9.81), 2.0),  # m/s^2
-    "gyro": (0.0, 1.0),  # rad/s
-    "att_err": (0.0, 0.02),  # rad
-    "goal_delta": (0.0, 1.0),  # m
-    "velocity": (0.0, 0.25),  # m/s
-    "attitude": (0.0, 0.5),  # rad
-    "true_distance": (0.25, 0.25),  # m
-    "wall_direction": (0.0, 1.0),
+    key: (None if offset == HOVER else offset, scale)
+    for key in (*IPE_KEYS, *ORACLE_KEYS)
+    for offset, scale in [REGISTRY.get("channel", key).encoding]
 }
-IPE_KEYS = (*CHANNELS, "goal_delta", "velocity", "attitude")
-ORACLE_KEYS = ("true_distance", "wall_direction")
-SIZES = {**{key: len(names) for key, names in CHANNELS.items()}, "goal_delta": 3, "velocity": 3, "attitude": 3,
-         "true_distance": len(SURFACES), "wall_direction": 3}
+SIZES = {key: len(REGISTRY.get("channel", key).columns) for key in (*IPE_KEYS, *ORACLE_KEYS)}
 # the hover offset of agents saved before the encoder stored its own: all were trained on cf134
 SAVED_WITHOUT_HOVER = 0.62
 CLIP = 10.0

@@ -31,6 +31,7 @@ from ipe_gym.kernels import kernel
 from ipe_gym.physics.effects import nearest_wall_direction
 
 GROUPS = ("sensing", "task", "oracle")
+HOVER = "hover"  # an encoding offset: the vehicle's hover command
 ARENA_SPAN = 10.0  # m, bound of the goal_delta box (every shipped arena is smaller)
 SPEED_LIMIT = 5.0  # m/s, bound of the estimated-velocity box
 ACC_LIMIT, GYRO_LIMIT = 160.0, 35.0  # m/s^2 and rad/s: the IMU's full-scale ranges (16 g, 2000 deg/s)
@@ -44,6 +45,9 @@ class Channel(Component):
     columns: ClassVar[tuple[str, ...]]
     low: ClassVar[float] = -np.inf
     high: ClassVar[float] = np.inf
+    # how an RL encoder normalises it: (value - offset) / scale; offset HOVER is the hover command of
+    # the vehicle flown; None: the channel is not part of the standard RL encoding
+    encoding: ClassVar[tuple[Any, float] | None] = None
     Config = ComponentConfig
 
     def __init__(self, config: ComponentConfig, env_config: Mapping[str, Any], sim: Any, task: Any = None):
@@ -145,6 +149,7 @@ class Motor(Channel):
     """Normalised motor commands u1..uN in [0, 1] (rotor numbering in the vehicle's MJCF)."""
 
     name, columns, low, high = "motor", ("motor_1", "motor_2", "motor_3", "motor_4"), 0.0, 1.0
+    encoding = (HOVER, 0.1)
 
     def __init__(self, config, env_config, sim, task=None):
         super().__init__(config, env_config, sim, task)
@@ -166,6 +171,7 @@ class MotorPairs(Channel):
     layout, the mean over the rotors whose hub lies on that side of the body's x or y axis."""
 
     name, columns, low, high = "motor_pairs", ("pair_12", "pair_34", "pair_14", "pair_23"), 0.0, 1.0
+    encoding = (HOVER, 0.1)
 
     def __init__(self, config, env_config, sim, task=None):
         super().__init__(config, env_config, sim, task)
@@ -190,6 +196,7 @@ class Accelerometer(Channel):
     """Accelerometer specific force, body frame, m/s^2 (about [0, 0, 9.81] in hover), clipped to full scale."""
 
     name, columns, low, high = "acc", ("acc_x", "acc_y", "acc_z"), -ACC_LIMIT, ACC_LIMIT
+    encoding = ((0.0, 0.0, 9.81), 2.0)  # m/s^2
 
     def read(self) -> np.ndarray:
         out = _new(self.sim, 3)
@@ -202,6 +209,7 @@ class Gyro(Channel):
     """Body rates, rad/s, clipped to the gyro's full scale."""
 
     name, columns, low, high = "gyro", ("gyro_x", "gyro_y", "gyro_z"), -GYRO_LIMIT, GYRO_LIMIT
+    encoding = (0.0, 1.0)  # rad/s
 
     def read(self) -> np.ndarray:
         out = _new(self.sim, 3)
@@ -214,6 +222,7 @@ class AttitudeError(Channel):
     """The paper's Theta_e: EKF roll, pitch, yaw minus the motion-capture ones, wrapped to [-pi, pi), rad."""
 
     name, columns, low, high = "att_err", ("att_err_roll", "att_err_pitch", "att_err_yaw"), -np.pi, np.pi
+    encoding = (0.0, 0.02)  # rad
 
     def read(self) -> np.ndarray:
         out = _new(self.sim, 3)
@@ -227,6 +236,7 @@ class GoalDelta(Channel):
     """Active goal minus the motion-capture observer's position, m (what the flight controller knows)."""
 
     name, group, columns, low, high = "goal_delta", "task", ("goal_dx", "goal_dy", "goal_dz"), -ARENA_SPAN, ARENA_SPAN
+    encoding = (0.0, 1.0)  # m
 
     def read(self) -> np.ndarray:
         return np.clip(self.task.active_goal() - self.sim.observer.position, -ARENA_SPAN, ARENA_SPAN).astype(np.float32)
@@ -237,6 +247,7 @@ class EstimatedVelocity(Channel):
     """The observer's velocity estimate, world frame, m/s."""
 
     name, group, columns, low, high = "velocity", "task", ("est_vx", "est_vy", "est_vz"), -SPEED_LIMIT, SPEED_LIMIT
+    encoding = (0.0, 0.25)  # m/s
 
     def read(self) -> np.ndarray:
         return np.clip(self.sim.observer.velocity, -SPEED_LIMIT, SPEED_LIMIT).astype(np.float32)
@@ -247,6 +258,7 @@ class EstimatedAttitude(Channel):
     """The EKF's roll, pitch and yaw, rad."""
 
     name, group, columns, low, high = "attitude", "task", ("est_roll", "est_pitch", "est_yaw"), -np.pi, np.pi
+    encoding = (0.0, 0.5)  # rad
 
     def read(self) -> np.ndarray:
         return self.sim.state.estimated_euler.astype(np.float32)
@@ -258,6 +270,7 @@ class TrueDistance(Channel):
     """[d_ground, d_ceiling, d_wall], m, as in info, capped at d_max: no real robot has this sensor."""
 
     name, group, columns, low = "true_distance", "oracle", ("true_d_ground", "true_d_ceiling", "true_d_wall"), 0.0
+    encoding = (0.25, 0.25)  # m
 
     def space(self) -> spaces.Box:
         return spaces.Box(0.0, np.float32(self.sim.effects_model.d_max), (3,), np.float32)
@@ -271,6 +284,7 @@ class WallDirection(Channel):
     """Unit vector, world frame, toward the nearest wall (zero for none)."""
 
     name, group, columns, low, high = "wall_direction", "oracle", ("wall_dir_x", "wall_dir_y", "wall_dir_z"), -1.0, 1.0
+    encoding = (0.0, 1.0)
 
     def read(self) -> np.ndarray:
         sim = self.sim
