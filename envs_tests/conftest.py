@@ -22,3 +22,25 @@ def pytest_collection_modifyitems(config, items):
 def noiseless():
     """Config override that switches every noise source off."""
     return {"noise_scale": 0.0}
+
+
+@pytest.fixture(scope="module")
+def run_example():
+    """Run an ``examples/extend_*.py`` file as user code (outside the package) and, after the tests
+    of the module, remove the components it registered, checking the registry is as it was."""
+    import runpy
+    from pathlib import Path
+
+    from ipe_gym.components import KINDS, REGISTRY
+
+    before = {kind: REGISTRY.names(kind) for kind in KINDS}
+    examples = Path(__file__).resolve().parents[1] / "examples"
+
+    def run(name: str) -> dict:
+        return runpy.run_path(str(examples / name), run_name=Path(name).stem)
+
+    yield run
+    for kind in KINDS:
+        for key in set(REGISTRY.names(kind)) - set(before[kind]):
+            REGISTRY.unregister(kind, key)
+        assert REGISTRY.names(kind) == before[kind]

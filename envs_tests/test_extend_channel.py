@@ -1,26 +1,16 @@
 """A user's observation channel, added from outside the package with one class and one
 registration call (examples/extend_channel.py), is observed, bounded and configurable."""
 
-import runpy
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from ipe_gym.components import REGISTRY
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "extend_channel.py"
-
-
-@pytest.fixture
-def example():
-    before = REGISTRY.names("channel")
-    namespace = runpy.run_path(str(EXAMPLE), run_name="extend_channel")
-    yield namespace
-    REGISTRY.unregister("channel", "battery_voltage")
-    assert REGISTRY.names("channel") == before
+@pytest.fixture(scope="module")
+def example(run_example):
+    return run_example("extend_channel.py")
 
 
 def test_voltage_matches_momentum_theory_and_sags_less_in_ground_effect(example):

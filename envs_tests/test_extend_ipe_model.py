@@ -1,25 +1,15 @@
 """A user's IPE model, added from outside the package with one class and one registration call
 (examples/extend_ipe_model.py), runs in the compiled simulator like a built-in."""
 
-import runpy
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
-from ipe_gym.components import REGISTRY
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "extend_ipe_model.py"
-
-
-@pytest.fixture
-def example():
-    before = REGISTRY.names("ipe_model")
-    namespace = runpy.run_path(str(EXAMPLE), run_name="extend_ipe_model")
-    yield namespace
-    REGISTRY.unregister("ipe_model", "thrust_ratio.linear_ground")
-    assert REGISTRY.names("ipe_model") == before
+@pytest.fixture(scope="module")
+def example(run_example):
+    return run_example("extend_ipe_model.py")
 
 
 def test_simulated_thrust_ratio_follows_the_users_formula(example):

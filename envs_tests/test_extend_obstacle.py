@@ -3,8 +3,6 @@
 built-in."""
 
 import math
-import runpy
-from pathlib import Path
 
 import gymnasium as gym
 import mujoco
@@ -12,19 +10,12 @@ import numpy as np
 import pytest
 
 from ipe_gym.avoidance.benchmark import _obstacle_patches
-from ipe_gym.components import REGISTRY
 from ipe_gym.config import build_config
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "extend_obstacle.py"
 
-
-@pytest.fixture
-def example():
-    before = REGISTRY.names("obstacle")
-    namespace = runpy.run_path(str(EXAMPLE), run_name="extend_obstacle")
-    yield namespace
-    REGISTRY.unregister("obstacle", "pillar")
-    assert REGISTRY.names("obstacle") == before
+@pytest.fixture(scope="module")
+def example(run_example):
+    return run_example("extend_obstacle.py")
 
 
 def _wall_env(example, **pillar):

@@ -1,26 +1,16 @@
 """A hexarotor added from user code (examples/extend_vehicle.py): the rotor count comes from its
 MJCF, and the env passes Gymnasium's and stable-baselines3's env checkers."""
 
-import runpy
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env as gymnasium_check_env
 
-from ipe_gym.components import REGISTRY
-
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "extend_vehicle.py"
-
 
 @pytest.fixture(scope="module")
-def example():
-    before = REGISTRY.names("vehicle")
-    namespace = runpy.run_path(str(EXAMPLE), run_name="extend_vehicle")
-    yield namespace
-    REGISTRY.unregister("vehicle", "hex200")
-    assert REGISTRY.names("vehicle") == before
+def example(run_example):
+    return run_example("extend_vehicle.py")
 
 
 @pytest.mark.parametrize("action_mode", ["velocity", "motors"])

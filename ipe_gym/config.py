@@ -1,8 +1,9 @@
 """Configuration: shipped YAML defaults, user overrides, and validation that names the bad key.
 
 A full configuration is the shared vehicle defaults (``assets/vehicles/base.yaml``) with the
-vehicle's own overrides (:mod:`ipe_gym.vehicles`) and the scene's YAML under the key ``scene``. Users override any subset with a dict or a YAML file; every key of an
-override must exist in the defaults and keep its kind (number, string, bool, list, mapping).
+vehicle's own overrides (:mod:`ipe_gym.vehicles`) and the scene's YAML under the key ``scene``.
+Users override any subset with a dict or a YAML file; every key of an override must exist in the
+defaults and keep its kind (number, string, bool, list, mapping).
 """
 
 from __future__ import annotations
@@ -17,7 +18,6 @@ import yaml
 
 from ipe_gym.asset_files import scene_file
 from ipe_gym.components import REGISTRY
-from ipe_gym.vehicles import base_config, vehicle
 
 ConfigSource = str | Path | Mapping[str, Any] | None
 # the top-level keys a scene YAML may hold (README, "Configuration")
@@ -146,6 +146,8 @@ def build_config(scene: ConfigSource, config: ConfigSource = None) -> dict[str, 
 
 def vehicle_defaults(name: Any) -> dict[str, Any]:
     """The base config with the blocks of every registered component, then the vehicle's overrides."""
+    from ipe_gym.vehicles import base_config, vehicle  # vehicles reads its YAML with load_yaml
+
     component = vehicle(name)
     defaults = base_config()
     add_component_blocks(defaults)

@@ -24,10 +24,10 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import mujoco
-import yaml
 
 from ipe_gym.asset_files import asset_root
 from ipe_gym.components import REGISTRY, Component, ComponentConfig, register
+from ipe_gym.config import load_yaml
 
 BASE_NAME = "base"  # assets/vehicles/base.yaml: the defaults every vehicle starts from
 
@@ -79,26 +79,13 @@ class Vehicle(Component):
             raise ValueError(f"vehicle '{cls.name}': give its MJCF as 'mjcf' or as 'mjcf_xml', not both")
 
 
-def _read_yaml(path: Path) -> dict[str, Any]:
-    with path.open("r", encoding="utf-8") as stream:
-        try:
-            data = yaml.safe_load(stream)
-        except yaml.YAMLError as exc:
-            raise ValueError(f"{path} is not valid YAML: {exc}") from exc
-    if data is None:
-        return {}
-    if not isinstance(data, dict):
-        raise ValueError(f"{path} must hold a mapping at its top level, found {type(data).__name__}")
-    return data
-
-
 def base_file() -> Path:
     return asset_root() / "vehicles" / f"{BASE_NAME}.yaml"
 
 
 def base_config() -> dict[str, Any]:
     """The shared defaults (``assets/vehicles/base.yaml``), a fresh dict."""
-    return _read_yaml(base_file())
+    return load_yaml(base_file())
 
 
 class ShippedVehicle(Vehicle):
@@ -106,7 +93,7 @@ class ShippedVehicle(Vehicle):
 
     @classmethod
     def overrides(cls) -> dict[str, Any]:
-        return _read_yaml(cls.overrides_file())
+        return load_yaml(cls.overrides_file())
 
     @classmethod
     def overrides_file(cls) -> Path:
