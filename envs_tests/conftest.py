@@ -44,3 +44,24 @@ def run_example():
         for key in set(REGISTRY.names(kind)) - set(before[kind]):
             REGISTRY.unregister(kind, key)
         assert REGISTRY.names(kind) == before[kind]
+
+
+@pytest.fixture
+def cli_error(capsys):
+    """Run ``ipe-gym`` in-process on argv, expect a user error (exit 2, no traceback); return its
+    one ``ipe-gym: error:`` line."""
+    from ipe_gym.cli import main
+
+    def run(argv) -> str:
+        try:
+            code = main(argv)
+        except SystemExit as exc:  # argparse
+            code = exc.code
+        assert code == 2
+        err = capsys.readouterr().err
+        assert "Traceback" not in err
+        lines = [line for line in err.splitlines() if line.startswith("ipe-gym: error:")]
+        assert len(lines) == 1, err
+        return lines[0]
+
+    return run

@@ -23,26 +23,13 @@ def trained(tmp_path_factory):
     return data, folder / "run"
 
 
-def _error(capsys, argv) -> str:
-    """Run the CLI, expect a user error; return its message."""
-    try:
-        code = main(argv)
-    except SystemExit as exc:  # argparse
-        code = exc.code
-    assert code == 2
-    err = capsys.readouterr().err
-    assert "Traceback" not in err
-    lines = [line for line in err.splitlines() if line.startswith("ipe-gym: error:")]
-    assert len(lines) == 1, err
-    return lines[0]
 
-
-def test_a_dataset_missing_a_column_is_refused_before_training(tmp_path, trained, capsys):
+def test_a_dataset_missing_a_column_is_refused_before_training(tmp_path, trained, capsys, cli_error):
     data, _ = trained
     table = pq.read_table(data)
     bad = tmp_path / "no_motor_1.parquet"
     pq.write_table(table.drop_columns(["motor_1"]), bad)  # the schema metadata stay: an ipe-gym dataset
-    message = _error(capsys, ["train", "--data", str(bad), *TRAIN, "--out", str(tmp_path / "run")])
+    message = cli_error(["train", "--data", str(bad), *TRAIN, "--out", str(tmp_path / "run")])
     assert "motor_1" in message and str(bad) in message
     assert not (tmp_path / "run").exists()  # refused before anything was written
 
@@ -51,10 +38,10 @@ def test_a_dataset_missing_a_column_is_refused_before_training(tmp_path, trained
                                                  ("--networks", "0", "must be >= 1"),
                                                  ("--epochs", "0", "must be >= 1"),
                                                  ("--window", "-3", "must be >= 1")])
-def test_bad_training_arguments(tmp_path, trained, capsys, option, value, says):
+def test_bad_training_arguments(tmp_path, trained, capsys, option, value, says, cli_error):
     data, _ = trained
     argv = ["train", "--data", str(data), *TRAIN, option, value, "--out", str(tmp_path / "run")]
-    message = _error(capsys, argv)
+    message = cli_error(argv)
     assert option in message and says in message
     assert not (tmp_path / "run").exists()
 
@@ -81,19 +68,19 @@ def _truncate(path):
     path.write_bytes(content[: len(content) // 2])
 
 
-def test_a_truncated_npz_is_named(tmp_path, trained, capsys):
+def test_a_truncated_npz_is_named(tmp_path, trained, capsys, cli_error):
     run = _copy(trained[1], tmp_path)
     _truncate(run / "I1.npz")
-    message = _error(capsys, ["evaluate", str(run)])
+    message = cli_error(["evaluate", str(run)])
     assert str(run / "I1.npz") in message and "corrupt" in message
-    message = _error(capsys, ["train", "--data", str(trained[0]), *TRAIN, "--out", str(run)])
+    message = cli_error(["train", "--data", str(trained[0]), *TRAIN, "--out", str(run)])
     assert str(run / "I1.npz") in message
 
 
-def test_a_truncated_checkpoint_is_named(tmp_path, trained, capsys):
+def test_a_truncated_checkpoint_is_named(tmp_path, trained, capsys, cli_error):
     run = _copy(trained[1], tmp_path)
     _truncate(run / "I1.pt")
-    message = _error(capsys, ["train", "--data", str(trained[0]), *TRAIN, "--out", str(run)])
+    message = cli_error(["train", "--data", str(trained[0]), *TRAIN, "--out", str(run)])
     assert str(run / "I1.pt") in message and "corrupt" in message
     with pytest.raises(ValueError, match="checkpoint .*I1.pt is corrupt"):
         Ensemble.load(run / "I1.pt")
@@ -101,42 +88,42 @@ def test_a_truncated_checkpoint_is_named(tmp_path, trained, capsys):
 
 @pytest.mark.parametrize("garbage", ["\x00\x01garbage", "config,network,seed,accuracy\nI1,0,1,not-a-number\n",
                                      "nothing,here\n1,2\n", ""])
-def test_a_garbage_accuracy_table_is_named(tmp_path, trained, capsys, garbage):
+def test_a_garbage_accuracy_table_is_named(tmp_path, trained, capsys, garbage, cli_error):
     run = _copy(trained[1], tmp_path)
     (run / "accuracy.csv").write_text(garbage)
-    message = _error(capsys, ["evaluate", str(run)])
+    message = cli_error(["evaluate", str(run)])
     assert str(run / "accuracy.csv") in message
     with pytest.raises(ValueError, match="accuracy.csv"):
         read_scores(run)
 
 
 @pytest.mark.parametrize("content", ["{not json", "[1, 2]"])
-def test_a_corrupt_run_json_is_named(tmp_path, trained, capsys, content):
+def test_a_corrupt_run_json_is_named(tmp_path, trained, capsys, content, cli_error):
     run = _copy(trained[1], tmp_path)
     (run / "run.json").write_text(content)
-    message = _error(capsys, ["train", "--data", str(trained[0]), *TRAIN, "--out", str(run)])
+    message = cli_error(["train", "--data", str(trained[0]), *TRAIN, "--out", str(run)])
     assert str(run / "run.json") in message and "corrupt" in message
 
 
-def test_a_corrupt_collection_manifest_is_named(tmp_path, capsys):
+def test_a_corrupt_collection_manifest_is_named(tmp_path, capsys, cli_error):
     parts = tmp_path / "d.parquet.parts"
     parts.mkdir()
     (parts / "manifest.json").write_text('{"fingerprint": ')
-    message = _error(capsys, ["collect", "--trials", "1", "--duration", "1", "--workers", "1",
+    message = cli_error(["collect", "--trials", "1", "--duration", "1", "--workers", "1",
                               "--out", str(tmp_path / "d.parquet")])
     assert str(parts / "manifest.json") in message
 
 
-def test_a_truncated_dataset_is_named(tmp_path, trained, capsys):
+def test_a_truncated_dataset_is_named(tmp_path, trained, capsys, cli_error):
     bad = tmp_path / "cut.parquet"
     shutil.copy(trained[0], bad)
     _truncate(bad)
-    message = _error(capsys, ["train", "--data", str(bad), *TRAIN, "--out", str(tmp_path / "run")])
+    message = cli_error(["train", "--data", str(bad), *TRAIN, "--out", str(tmp_path / "run")])
     assert str(bad) in message and "not an ipe-gym dataset" in message
 
 
-def test_an_unknown_env_is_named(tmp_path, capsys):
-    message = _error(capsys, ["render", "--env", "Nope-v0", "--out", str(tmp_path / "f.png")])
+def test_an_unknown_env_is_named(tmp_path, capsys, cli_error):
+    message = cli_error(["render", "--env", "Nope-v0", "--out", str(tmp_path / "f.png")])
     assert "unknown env id 'Nope-v0'" in message and "IPECourse-v0" in message
 
 
@@ -149,9 +136,9 @@ def test_an_unknown_env_is_named(tmp_path, capsys):
     (["calibrate", "--ratios", "1.2,two"], "--ratios must be a comma list"),
     (["models", "--out", "m", "--networks", "0"], "--networks: must be >= 1"),
 ])
-def test_bad_arguments_are_one_line(tmp_path, capsys, monkeypatch, argv, says):
+def test_bad_arguments_are_one_line(tmp_path, capsys, monkeypatch, argv, says, cli_error):
     monkeypatch.chdir(tmp_path)
-    assert says in _error(capsys, argv)
+    assert says in cli_error(argv)
 
 
 @pytest.fixture(scope="module")
@@ -163,9 +150,9 @@ def models(tmp_path_factory):
 
 
 @pytest.mark.parametrize("policy, damaged", [("pf-dnn", "run.json"), ("pf-power", "power_model.json")])
-def test_a_corrupt_file_of_a_models_folder_is_named(tmp_path, models, capsys, policy, damaged):
+def test_a_corrupt_file_of_a_models_folder_is_named(tmp_path, models, capsys, policy, damaged, cli_error):
     copy = shutil.copytree(models, tmp_path / "models")
     (copy / "ground" / "run" / damaged).write_text("{broken")
-    message = _error(capsys, ["benchmark", "--task", "ground", "--policies", policy, "--episodes", "1", "--workers", "1",
+    message = cli_error(["benchmark", "--task", "ground", "--policies", policy, "--episodes", "1", "--workers", "1",
                               "--models", str(copy), "--out", str(tmp_path / "bench")])
     assert str(copy / "ground" / "run" / damaged) in message

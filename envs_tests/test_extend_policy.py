@@ -23,21 +23,8 @@ def registry_as_found():
     assert REGISTRY.names("policy") == before
 
 
-def _error(capsys, argv) -> str:
-    """Run the CLI, expect a user error; return its one message line."""
-    try:
-        code = main(argv)
-    except SystemExit as exc:  # argparse
-        code = exc.code
-    assert code == 2
-    err = capsys.readouterr().err
-    assert "Traceback" not in err
-    lines = [line for line in err.splitlines() if line.startswith("ipe-gym: error:")]
-    assert len(lines) == 1, err
-    return lines[0]
 
-
-def test_the_benchmark_flies_a_plugin_policy_beside_the_built_ins(tmp_path, capsys, registry_as_found):
+def test_the_benchmark_flies_a_plugin_policy_beside_the_built_ins(tmp_path, capsys, registry_as_found, cli_error):
     argv = ["--plugin", str(EXAMPLE), "benchmark", "--task", "ground", "--policies", "none,brake", "--episodes", "1",
             "--workers", "1", "--out", str(tmp_path)]
     assert main(argv) == 0
@@ -80,7 +67,7 @@ def test_a_policy_config_is_validated_by_its_class(registry_as_found):
         make_policy("none", "ground", task_env_info("ground"), config={"policies": {"brake": {}}})
 
 
-def test_the_help_and_the_unknown_policy_error_list_the_registry(capsys, registry_as_found):
+def test_the_help_and_the_unknown_policy_error_list_the_registry(capsys, registry_as_found, cli_error):
     with pytest.raises(SystemExit) as exit_:
         main(["--plugin", str(EXAMPLE), "benchmark", "--help"])
     assert exit_.value.code == 0
@@ -91,23 +78,23 @@ def test_the_help_and_the_unknown_policy_error_list_the_registry(capsys, registr
 
     assert printed("comma list of none, pf-oracle, pf-dnn, pf-power, ppo, sac, brake (or ppo=PATH, sac=PATH)")
     assert printed("brake the attraction; nearer than policies.brake.distance to a surface, stop and back away")
-    message = _error(capsys, ["benchmark", "--task", "ground", "--policies", "pf-magic", "--episodes", "1"])
+    message = cli_error(["benchmark", "--task", "ground", "--policies", "pf-magic", "--episodes", "1"])
     assert "unknown policy 'pf-magic'; known: none, pf-oracle, pf-dnn, pf-power, ppo, sac" in message
 
 
-def test_plugin_mistakes_are_one_line_errors(tmp_path, capsys, registry_as_found):
+def test_plugin_mistakes_are_one_line_errors(tmp_path, capsys, registry_as_found, cli_error):
     missing = tmp_path / "missing.py"
-    assert _error(capsys, ["--plugin", str(missing), "benchmark"]) == f"ipe-gym: error: plugin {missing} does not exist"
+    assert cli_error(["--plugin", str(missing), "benchmark"]) == f"ipe-gym: error: plugin {missing} does not exist"
     broken = tmp_path / "broken.py"
     broken.write_text("raise RuntimeError('boom')\n")
-    message = _error(capsys, ["--plugin", str(broken), "benchmark"])
+    message = cli_error(["--plugin", str(broken), "benchmark"])
     assert message == f"ipe-gym: error: plugin {broken} failed: RuntimeError: boom"
     typo = tmp_path / "typo.py"
     typo.write_text("def broken(:\n")
-    assert f"plugin {typo} failed: SyntaxError" in _error(capsys, ["--plugin", str(typo), "benchmark"])
+    assert f"plugin {typo} failed: SyntaxError" in cli_error(["--plugin", str(typo), "benchmark"])
     # a second policy of a built-in's name is refused, and the first plugin's registration undone
     clash = tmp_path / "clash.py"
     clash.write_text("from ipe_gym.avoidance.policies import BlindPolicy\nfrom ipe_gym.components import register\n\n"
                      "class Other(BlindPolicy):\n    name = 'none'\n\nregister(Other)\n")
-    message = _error(capsys, ["--plugin", str(EXAMPLE), "--plugin", str(clash), "benchmark"])
+    message = cli_error(["--plugin", str(EXAMPLE), "--plugin", str(clash), "benchmark"])
     assert f"plugin {clash} failed: ValueError: a policy named 'none' is already registered" in message
