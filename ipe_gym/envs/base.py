@@ -1,6 +1,9 @@
 """The Gymnasium env shared by every IPE scene: one quadrotor, one scene, the flight stack.
 
-Observation (``Dict`` of float32 boxes):
+Observation (``Dict`` of float32 boxes), one entry per channel component the env observes
+(:mod:`ipe_gym.envs.channels`; ``observations.channels`` chooses the sensing ones, these five by
+default). Shapes are for the shipped four-rotor vehicles; a vehicle with N rotors has N motor
+commands (the rotor count comes from its MJCF):
 
 - ``motor`` (4,): normalised motor commands u1..u4 in [0, 1] (rotor numbering in
   ``assets/vehicles/cf134.xml``: M1 front-right, M2 back-right, M3 back-left, M4 front-left).
@@ -16,7 +19,7 @@ Action (``action_mode``):
 - ``"velocity"`` (default): Box(-1, 1, (3,)), times ``env.max_speed`` m/s, moves the position
   setpoint; zero holds position.
 - ``"position"``: Box(arena low, arena high): absolute position setpoint (m).
-- ``"motors"``: Box(0, 1, (4,)): motor commands u1..u4 directly (controllers bypassed).
+- ``"motors"``: Box(0, 1, (N,)): motor commands u1..uN directly (controllers bypassed).
 
 With a goal task (a scene with ``task``: the avoidance ids, course and maze; see
 :mod:`ipe_gym.envs.goal_task`) the observation adds ``goal_delta`` (3,) m, the active goal minus the
@@ -28,7 +31,7 @@ policies only, since a real robot has no such sensor.
 
 Info: ``d_ground``, ``d_ceiling``, ``d_wall`` (m, nearest rotor hub to the surface below, above and
 beside, capped at ``d_max``), ``position``, ``velocity`` (m, m/s, world), ``attitude`` (roll, pitch,
-yaw, rad), ``collision`` (any vehicle-scene contact during the step), ``thrust_ratio`` (4,) the IPE
+yaw, rad), ``collision`` (any vehicle-scene contact during the step), ``thrust_ratio`` (N,) the IPE
 factor applied to each rotor, ``time`` (s).
 
 Reward is 0 in the sensing envs. In a task it is the sum of the task's terms, each also in info as
