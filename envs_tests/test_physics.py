@@ -1,5 +1,7 @@
 """IPE models, wall model, disk coverage, wake noise and thrust curve against hand-computed values."""
 
+import ctypes
+
 import numpy as np
 import pytest
 
@@ -15,7 +17,7 @@ from ipe_gym.physics import (
 )
 from ipe_gym.physics.motors import ThrustCurve
 from ipe_gym.physics.rays import RayLayout
-from ipe_gym.physics.wake import WakeNoise, wake_gust
+from ipe_gym.physics.wake import Wake, WakeNoise
 
 
 def test_cheeseman_bennett_hand_values():
@@ -138,9 +140,23 @@ def test_floor_hits_do_not_count_as_walls():
     np.testing.assert_allclose(out.wall_wrench, 0.0)
 
 
+def _pointer(array):
+    return array.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
+def wake_gust(state, drive, decay, sigma, gust):
+    """One step of the simulator's own compiled wake kernel (the cfunc its loop calls), on NumPy arrays:
+    unit drives ``drive`` / drive scale, intensities chosen so that sigma comes out as given."""
+    rotors = state.size
+    params = np.array([decay, 1.0, 0.0, 1.0])  # drive already scaled; sigma = 0 + 1 * intensity
+    gust[:] = 1.0
+    Wake.compiled.ctypes(rotors, _pointer(state), _pointer(params), _pointer(np.ascontiguousarray(drive, float)),
+                         _pointer(np.ascontiguousarray(sigma, float)), _pointer(gust))
+
+
 def test_wake_gust_kernel_is_a_unit_variance_ou_process_scaled_by_sigma():
-    """Run the simulator's own kernel, ``wake_gust``, and check its statistics against the OU process
-    it should be: stationary variance 1 (gust variance sigma^2) and autocorrelation exp(-k dt / tau)."""
+    """Run the simulator's own wake kernel and check its statistics against the OU process it should
+    be: stationary variance 1 (gust variance sigma^2) and autocorrelation exp(-k dt / tau)."""
     dt, tau = 0.002, 0.05
     wake = WakeNoise(base_intensity=0.01, proximity_gain=0.2, correlation_time=tau, timestep=dt)
     sigma = wake.sigma(np.array([0.0, 0.1, 0.25, 0.5]))  # one intensity per rotor

@@ -7,7 +7,9 @@ keep running the old code. Every kernel of the package is therefore declared wit
 (or :func:`callback`), which puts its cache in a folder named after a hash of the source of every
 module of the package that compiles code, and of the versions of Python, numba, llvmlite and MuJoCo.
 Any change to any of them selects a new, empty folder, so nothing compiled from other sources is
-ever loaded.
+ever loaded. Components' kernels (IPE models, nuisance effects, a user's too) are compiled as C
+functions from the file that defines them and reached by address, never compiled into a caller;
+they call nothing compiled elsewhere, so numba's own check of their file keeps them fresh.
 
 The folder is ``$NUMBA_CACHE_DIR/ipe-gym-<hash>`` when ``NUMBA_CACHE_DIR`` is set, else
 ``$XDG_CACHE_HOME/ipe-gym/numba/<hash>`` (``~/.cache`` when ``XDG_CACHE_HOME`` is unset). Folders
@@ -136,6 +138,28 @@ def call_pair(typingctx, address, x, params, out):
         fn = builder.inttoptr(args[0], fnty.as_pointer())
         builder.call(fn, [args[1], _data_pointer(context, builder, signature.args[2], args[2]),
                           _data_pointer(context, builder, signature.args[3], args[3])])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+_double_ptr = numba.types.CPointer(numba.types.float64)
+# a nuisance effect's step: (rotors, state, params, noise, intensity, gain), see ipe_gym.physics.nuisance
+NUISANCE_SIGNATURE = numba.types.void(numba.types.int64, _double_ptr, _double_ptr, _double_ptr, _double_ptr, _double_ptr)
+
+
+@numba.extending.intrinsic
+def call_nuisance(typingctx, address, rotors, state, params, noise, intensity, gain):
+    """The ``NUISANCE_SIGNATURE`` cfunc at ``address`` on float64 arrays (their data pointers)."""
+    sig = numba.types.void(numba.types.int64, numba.types.int64, state, params, noise, intensity, gain)
+
+    def codegen(context, builder, signature, args):
+        double = llvmlite.ir.DoubleType()
+        pointer = double.as_pointer()
+        fnty = llvmlite.ir.FunctionType(llvmlite.ir.VoidType(), [llvmlite.ir.IntType(64)] + [pointer] * 5)
+        fn = builder.inttoptr(args[0], fnty.as_pointer())
+        arrays = [_data_pointer(context, builder, signature.args[k], args[k]) for k in range(2, 7)]
+        builder.call(fn, [args[1], *arrays])
         return context.get_dummy_value()
 
     return sig, codegen

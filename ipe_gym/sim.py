@@ -5,7 +5,7 @@ native vector env steps n vehicles in one call. Timing within one control step
 (``control.position.rate_hz``, 20 Hz; physics 2 ms, so 25 substeps):
 
 - position PID: once, at the start of the step (NumPy, batched over vehicles);
-- attitude and rate PID, mixer, motor commands, wake noise: every substep (500 Hz);
+- attitude and rate PID, mixer, motor commands, nuisance effects (the wake, ...): every substep (500 Hz);
 - rays (rangefinders) and IPE forces: ``proximity.ray_rate_hz`` (100 Hz); MuJoCo evaluates the
   sensors only on those substeps (the sensor stage is switched off on the others);
 - EKF and translational observer prediction: ``estimator.rate_hz`` (100 Hz);
@@ -15,7 +15,7 @@ Every rate must be a whole multiple of the control rate, so all vehicles share o
 
 The 500 Hz loop is compiled (numba). Each substep runs two compiled phases per vehicle: phase A,
 between MuJoCo's position/velocity stages and its actuation (``mjcb_control``), reads the state,
-casts the IPE effects on ray substeps, runs the attitude/rate loop, mixer and wake and writes
+casts the IPE effects on ray substeps, runs the attitude/rate loop, mixer and nuisance effects and writes
 ``ctrl`` and ``xfrc_applied``; phase B, after the integration, samples motion capture and runs the
 estimator. Natively (:mod:`ipe_gym.mujoco_native`) phase A is MuJoCo's control callback and the
 simulator steps each vehicle with ``mujoco.mj_step(model, data, substeps)``; phase B of substep j
@@ -45,7 +45,7 @@ from ipe_gym.flight.sensors import make_imu_noise, make_mocap
 from ipe_gym.mujoco_native import USERDATA_MARKER, USERDATA_SIZE, control_callback_installed, native_step_available
 from ipe_gym.physics.effects import ProximityEffects, RotorEffects
 from ipe_gym.physics.motors import make_thrust_curve
-from ipe_gym.physics.wake import make_wake
+from ipe_gym.physics.nuisance import make_nuisances
 from ipe_gym.scene import BuiltScene, build_scene
 from ipe_gym.sim_phases import _true_states, finish_control_step, phase_a, phase_b
 from ipe_gym.sim_state import (
@@ -68,8 +68,11 @@ from ipe_gym.sim_state import (
     CTX_LEN,
     CTX_N,
     CTX_N_CEILING,
+    CTX_N_EFFECTS,
     CTX_N_GEOMETRY,
     CTX_N_GROUND,
+    CTX_N_NUISANCE_PARAMS,
+    CTX_N_NUISANCE_STATE,
     CTX_N_WALL,
     CTX_NOISE,
     CTX_NOISE_COLUMNS,
@@ -100,10 +103,6 @@ from ipe_gym.sim_state import (
     P_OBS_KP,
     P_OBS_KV,
     P_RATE_LIMIT,
-    P_WAKE_BASE,
-    P_WAKE_DECAY,
-    P_WAKE_DRIVE,
-    P_WAKE_GAIN,
     S_LATENCY,
     S_MOTOR_MODE,
     S_N_VALUES,
@@ -164,7 +163,6 @@ class FlightSimulator:
         mocap_ticks = tick_substeps(self.mocap.rate_hz, control_hz, self.substeps, "sensors.mocap.rate_hz")
         self.latency_steps = int(round(self.mocap.latency / self.timestep))
         self.imu = make_imu_noise(config["sensors"]["imu"], noise_scale)
-        self.wake = make_wake(config["wake"], noise_scale, self.timestep)
         self.curve = make_thrust_curve(config["motor"])
         self.effects_model = ProximityEffects(config["proximity"], self.scene.layout)
 
@@ -182,22 +180,26 @@ class FlightSimulator:
         self.observer = TranslationObserver(config["estimator"], 1.0 / self.mocap.rate_hz, n)
         self.hover_thrust = self.mixer(np.array([self.mass * GRAVITY]), np.zeros((1, 3)))[0]
 
-        # draws per vehicle and control step: gyro (3) and wake (one per rotor) each substep,
-        # accelerometer (3) each EKF step, motion-capture position and attitude (6) each sample
         rotors = self.n_rotors = layout.n_rotors
+        self.nuisances = make_nuisances(config, noise_scale, self.timestep, rotors)
+        nuisance_params = [effect.params() for effect in self.nuisances]
+        state_sizes_ = [effect.state_size() for effect in self.nuisances]
+        draws_per_substep = [effect.noise_per_substep() for effect in self.nuisances]
+        # draws per vehicle and control step: gyro (3) and each nuisance effect's each substep,
+        # accelerometer (3) each EKF step, motion-capture position and attitude (6) each sample
         n_ekf, n_mocap = int(ekf_ticks.sum()), int(mocap_ticks.sum())
-        self._draws = self.substeps * (3 + rotors) + n_ekf * 3 + n_mocap * 6
+        nuisance_end = self.substeps * (3 + sum(draws_per_substep))
+        self._draws = nuisance_end + n_ekf * 3 + n_mocap * 6
         geometry = self.effects_model
         sizes = (self.substeps, geometry.geometry.size, geometry.ground_params.size, geometry.ceiling_params.size,
-                 geometry.wall_params.size, rotors)
+                 geometry.wall_params.size, rotors, len(self.nuisances), int(sum(p.size for p in nuisance_params)))
         n_float, n_int = params_sizes(*sizes)
         self._params_f, self._params_i = np.zeros(n_float), np.zeros(n_int, dtype=np.int64)
         self.params = params_views(self._params_f, self._params_i, *sizes)
         p = self.params
         scalars = {
             P_RATE_LIMIT: self.attitude_ctrl.integral_limit, P_DT: self.timestep, P_MAX_THRUST: self.curve.max_thrust,
-            P_EXPONENT: self.curve.exponent, P_WAKE_DECAY: self.wake.decay, P_WAKE_DRIVE: self.wake.drive,
-            P_WAKE_BASE: self.wake.base_intensity, P_WAKE_GAIN: self.wake.proximity_gain,
+            P_EXPONENT: self.curve.exponent,
             P_GYRO_NOISE: self.imu.gyro_noise, P_ACC_NOISE: self.imu.acc_noise,
             P_MOCAP_POS_NOISE: self.mocap.position_noise, P_MOCAP_ATT_NOISE: self.mocap.attitude_noise,
             P_EKF_DT: self.ekf.dt, P_MEAS_VAR: self.ekf.measurement_var, P_OBS_KP: self.observer.position_gain,
@@ -214,8 +216,16 @@ class FlightSimulator:
         p.ekf_process[:], p.gravity[:] = self.ekf.process, model.opt.gravity
         p.ray_ticks[:], p.ekf_ticks[:], p.mocap_ticks[:] = ray_ticks, ekf_ticks, mocap_ticks
         p.ekf_index[:], p.mocap_index[:] = np.cumsum(ekf_ticks) - 1, np.cumsum(mocap_ticks) - 1
-        wake_end = (3 + rotors) * self.substeps
-        p.noise_offsets[:] = [0, 3 * self.substeps, wake_end, wake_end + 3 * n_ekf]
+        p.noise_offsets[:] = [0, 3 * self.substeps, nuisance_end, nuisance_end + 3 * n_ekf]
+        # each effect's slices: parameters, per-vehicle state, and its draws (all substeps of one
+        # effect together, effect after effect, after the gyro's)
+        p.nuisance[:] = np.concatenate([np.zeros(0), *nuisance_params])
+        p.nuisance_kernels[:] = [effect.address for effect in self.nuisances]
+        p.nuisance_param_start[:] = np.cumsum([0, *(q.size for q in nuisance_params)])
+        p.nuisance_state_start[:] = np.cumsum([0, *state_sizes_])
+        p.nuisance_noise_start[:] = 3 * self.substeps + self.substeps * np.cumsum([0, *draws_per_substep])[:-1]
+        p.nuisance_noise_count[:] = draws_per_substep
+        self._nuisance_state_size = int(sum(state_sizes_))
         self._check_ray_schedule()
         self.effects = RotorEffects.empty(n, rotors)
         self.state = self._allocate_state(n)
@@ -239,10 +249,10 @@ class FlightSimulator:
         sample_gap = np.diff(np.flatnonzero(self.params.mocap_ticks)).min(initial=self.substeps)
         ekf_gap = np.diff(np.flatnonzero(self.params.ekf_ticks)).max(initial=self.substeps)
         slots = (self.latency_steps + int(ekf_gap)) // max(1, int(sample_gap)) + 2
-        n_float, n_int = state_sizes(n, slots, self.n_rotors)
+        n_float, n_int = state_sizes(n, slots, self.n_rotors, self._nuisance_state_size)
         self._state_f, self._state_i = np.zeros(n_float), np.zeros(n_int, dtype=np.int64)
         self._slots = slots
-        state = state_views(self._state_f, self._state_i, n, slots, self.n_rotors)
+        state = state_views(self._state_f, self._state_i, n, slots, self.n_rotors, self._nuisance_state_size)
         # the controllers, estimators and effects keep working on the same memory as the kernels
         state.rate_integral[:], self.attitude_ctrl.integral = self.attitude_ctrl.integral, state.rate_integral
         state.ekf_quat[:], self.ekf.quat = self.ekf.quat, state.ekf_quat
@@ -299,6 +309,8 @@ class FlightSimulator:
     def _context_array(self) -> np.ndarray:
         ctx = np.zeros(CTX_LEN, dtype=np.int64)
         ctx[CTX_N], ctx[CTX_SLOTS], ctx[CTX_SUBSTEPS], ctx[CTX_ROTORS] = self.n, self._slots, self.substeps, self.n_rotors
+        ctx[CTX_N_EFFECTS], ctx[CTX_N_NUISANCE_STATE] = len(self.nuisances), self._nuisance_state_size
+        ctx[CTX_N_NUISANCE_PARAMS] = self.params.nuisance.size
         for (address, length), buffer in zip(((CTX_STATE_F, CTX_STATE_F_LEN), (CTX_STATE_I, CTX_STATE_I_LEN),
                                               (CTX_PARAMS_F, CTX_PARAMS_F_LEN), (CTX_PARAMS_I, CTX_PARAMS_I_LEN)),
                                              (self._state_f, self._state_i, self._params_f, self._params_i)):
@@ -333,7 +345,6 @@ class FlightSimulator:
         effects = self._sense(i)
         for name in ("thrust_ratio", "wall_wrench", "intensity", "distance"):
             getattr(self.effects, name)[i] = getattr(effects, name)[0]
-        s.sigma[i] = self.wake.base_intensity + self.wake.proximity_gain * effects.intensity[0]
         # trim: rotor thrusts that hold the weight and cancel the wall torque; the commands that,
         # times the IPE ratio, give them; integrators preloaded so the controllers keep them
         wall = effects.wall_wrench[0].sum(axis=0)
@@ -354,7 +365,9 @@ class FlightSimulator:
         s.estimated_euler[i] = s.measured_euler[i] = (0.0, 0.0, yaw)
         s.gyro_bias[i] = self.imu.gyro_bias * rng.standard_normal(3)
         s.acc_bias[i] = self.imu.acc_bias * rng.standard_normal(3)
-        s.wake_state[i] = rng.standard_normal(self.n_rotors)  # start in the stationary distribution
+        starts = self.params.nuisance_state_start
+        for e, effect in enumerate(self.nuisances):  # in order: each may draw from rng
+            effect.reset(s.nuisance_state[i, starts[e]:starts[e + 1]], rng)
         s.gyro[i] = s.gyro_bias[i]
         s.gyro_sum[i] = 0.0
         s.acc[i] = np.array([0.0, 0.0, GRAVITY]) + s.acc_bias[i]

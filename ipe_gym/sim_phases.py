@@ -10,10 +10,9 @@ import numpy as np
 from ipe_gym.flight.control import attitude_rate_torque, mix
 from ipe_gym.flight.estimator import ekf_predict, ekf_update, observer_predict, observer_update
 from ipe_gym.flight.rotations import qeuler, qexp, qmul
-from ipe_gym.kernels import kernel
+from ipe_gym.kernels import call_nuisance, kernel
 from ipe_gym.mujoco_native import float_view, int_view, load_value
 from ipe_gym.physics.effects import rotor_effects
-from ipe_gym.physics.wake import wake_gust
 from ipe_gym.sim_state import (
     A_ACT,
     A_CONTACT,
@@ -47,10 +46,6 @@ from ipe_gym.sim_state import (
     P_OBS_KP,
     P_OBS_KV,
     P_RATE_LIMIT,
-    P_WAKE_BASE,
-    P_WAKE_DECAY,
-    P_WAKE_DRIVE,
-    P_WAKE_GAIN,
     S_LATENCY,
     S_MOTOR_MODE,
     S_N_VALUES,
@@ -80,8 +75,6 @@ def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
             thrust[r] = act[r] * sc[P_MAX_THRUST]
         rotor_effects(ground, ceiling, wall, readings, rotation, thrust, p.geometry, p.ground, p.ceiling,
                       p.wall, s.thrust_ratio[i], s.wall_wrench[i], s.intensity[i], s.distance[i])
-        for r in range(rotors):
-            s.sigma[i, r] = sc[P_WAKE_BASE] + sc[P_WAKE_GAIN] * s.intensity[i, r]
     if p.settings[S_MOTOR_MODE] == 0:
         torque = np.empty(3)
         rotor = np.empty(rotors)
@@ -91,11 +84,13 @@ def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
         for r in range(rotors):
             s.fraction[i, r] = rotor[r] / sc[P_MAX_THRUST]
             s.command[i, r] = s.fraction[i, r] ** (1.0 / sc[P_EXPONENT])
-    drive = np.empty(rotors)
-    for r in range(rotors):
-        drive[r] = sc[P_WAKE_DRIVE] * noise[i, p.noise_offsets[1] + rotors * j + r]
-    gust = np.empty(rotors)
-    wake_gust(s.wake_state[i], drive, sc[P_WAKE_DECAY], s.sigma[i], gust)
+    gust = np.ones(rotors)  # the nuisance effects' thrust factors, multiplied in effect after effect
+    for e in range(p.nuisance_kernels.shape[0]):
+        draws = p.nuisance_noise_start[e] + p.nuisance_noise_count[e] * j
+        call_nuisance(p.nuisance_kernels[e], rotors,
+                      s.nuisance_state[i, p.nuisance_state_start[e]:p.nuisance_state_start[e + 1]],
+                      p.nuisance[p.nuisance_param_start[e]:p.nuisance_param_start[e + 1]],
+                      noise[i, draws:draws + p.nuisance_noise_count[e]], s.intensity[i], gust)
     ctrl = float_view(addresses[i, A_CTRL], rotors)
     for r in range(rotors):
         ctrl[r] = s.fraction[i, r] * s.thrust_ratio[i, r] * gust[r]

@@ -21,10 +21,9 @@ from ipe_gym.mujoco_native import float_view, int_view, size_of, store_value
 A_QPOS, A_QVEL, A_QACC, A_CTRL, A_ACT, A_XFRC, A_XMAT, A_RAYS, A_CONTACT, A_COLUMNS = range(10)
 # entries of the float parameter vector ``scalars`` (each a physical quantity; the simulator fills
 # it by these names, see FlightSimulator._scalars) and of the integer vector ``settings``
-(P_RATE_LIMIT, P_DT, P_MAX_THRUST, P_EXPONENT, P_WAKE_DECAY, P_WAKE_DRIVE, P_WAKE_BASE, P_WAKE_GAIN,
- P_GYRO_NOISE, P_ACC_NOISE, P_MOCAP_POS_NOISE, P_MOCAP_ATT_NOISE, P_EKF_DT, P_MEAS_VAR, P_OBS_KP,
- P_OBS_KV) = range(16)
-N_SCALARS = 16
+(P_RATE_LIMIT, P_DT, P_MAX_THRUST, P_EXPONENT, P_GYRO_NOISE, P_ACC_NOISE, P_MOCAP_POS_NOISE, P_MOCAP_ATT_NOISE,
+ P_EKF_DT, P_MEAS_VAR, P_OBS_KP, P_OBS_KV) = range(12)
+N_SCALARS = 12
 S_LATENCY, S_MOTOR_MODE, S_N_VALUES = range(3)  # substeps of motion-capture delay; 1 = motors action; ray values
 N_SETTINGS = 3
 # entries of each vehicle's integer counters
@@ -33,7 +32,8 @@ C_STEP, C_GYRO_COUNT, C_RING = range(3)
 (CTX_SUBSTEP, CTX_N, CTX_SLOTS, CTX_SUBSTEPS, CTX_STATE_F, CTX_STATE_F_LEN, CTX_STATE_I, CTX_STATE_I_LEN,
  CTX_PARAMS_F, CTX_PARAMS_F_LEN, CTX_PARAMS_I, CTX_PARAMS_I_LEN, CTX_N_GEOMETRY, CTX_N_GROUND, CTX_N_CEILING,
  CTX_N_WALL, CTX_ADDRESSES, CTX_NOISE, CTX_NOISE_COLUMNS, CTX_IPE_GROUND, CTX_IPE_CEILING, CTX_IPE_WALL,
- CTX_VIEWS, CTX_STEPPING, CTX_ROTORS, CTX_LEN) = range(26)
+ CTX_VIEWS, CTX_STEPPING, CTX_ROTORS, CTX_N_EFFECTS, CTX_N_NUISANCE_STATE, CTX_N_NUISANCE_PARAMS,
+ CTX_LEN) = range(29)
 
 
 class State(NamedTuple):
@@ -51,8 +51,6 @@ class State(NamedTuple):
     acc_bias: np.ndarray  # (n, 3)
     command: np.ndarray  # (n, rotors) u in [0, 1]
     fraction: np.ndarray  # (n, rotors) commanded T / T_max before the IPE factor
-    wake_state: np.ndarray  # (n, rotors)
-    sigma: np.ndarray  # (n, rotors) wake intensity
     thrust_ratio: np.ndarray  # (n, rotors)
     wall_wrench: np.ndarray  # (n, rotors, 6)
     intensity: np.ndarray  # (n, rotors)
@@ -63,6 +61,7 @@ class State(NamedTuple):
     observer_position: np.ndarray  # (n, 3)
     observer_velocity: np.ndarray  # (n, 3)
     rotation: np.ndarray  # (n, 9) body-to-world rotation of the current substep, saved by phase A for phase B
+    nuisance_state: np.ndarray  # (n, nuisance state) the nuisance effects' memory, effect after effect
     pending_pose: np.ndarray  # (n, slots, 7) position and quaternion of motion-capture samples in flight
     pending_deliver: np.ndarray  # (n, slots) int64: step at which a sample arrives, -1 free
     counters: np.ndarray  # (n, 3) int64: step, gyro samples since the EKF step, ring write slot
@@ -84,19 +83,25 @@ class Params(NamedTuple):
     mocap_ticks: np.ndarray
     ekf_index: np.ndarray  # (substeps,) int64: which EKF step of the control step ends at substep j
     mocap_index: np.ndarray
-    noise_offsets: np.ndarray  # (4,) int64: where the gyro, wake, accelerometer, mocap draws start
+    noise_offsets: np.ndarray  # (4,) int64: where the gyro, nuisance, accelerometer, mocap draws start
     settings: np.ndarray  # (N_SETTINGS,) int64, the S_* entries
+    nuisance: np.ndarray  # (nuisance params,) the effects' parameters, effect after effect
+    nuisance_kernels: np.ndarray  # (effects,) int64: each effect's kernel address
+    nuisance_state_start: np.ndarray  # (effects + 1,) int64: each effect's slice of nuisance_state
+    nuisance_param_start: np.ndarray  # (effects + 1,) int64: each effect's slice of nuisance
+    nuisance_noise_start: np.ndarray  # (effects,) int64: where its draws of substep 0 start
+    nuisance_noise_count: np.ndarray  # (effects,) int64: its draws per substep
 
 
 @kernel
-def state_sizes(n, slots, rotors):
+def state_sizes(n, slots, rotors, n_nuisance):
     """Lengths of the float and the integer buffer of a State (the layout of :func:`state_views`)."""
-    return (n * (3 + 1 + 3 * 8 + rotors * 6 + rotors * 6 + 3 + 4 + 3 + 36 + 3 + 3 + 9) + n * slots * 7,
+    return (n * (3 + 1 + 3 * 8 + rotors * 4 + rotors * 6 + 3 + 4 + 3 + 36 + 3 + 3 + 9 + n_nuisance) + n * slots * 7,
             n * slots + n * 3 + n)
 
 
 @kernel
-def state_views(f, k, n, slots, rotors):
+def state_views(f, k, n, slots, rotors, n_nuisance):
     """The State of n vehicles over a float buffer f and an integer buffer k (no copies)."""
     o = 0
     attitude_sp = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
@@ -112,8 +117,6 @@ def state_views(f, k, n, slots, rotors):
     r = rotors
     command = f[o:o + r * n].reshape((n, r)); o += r * n  # noqa: E702
     fraction = f[o:o + r * n].reshape((n, r)); o += r * n  # noqa: E702
-    wake_state = f[o:o + r * n].reshape((n, r)); o += r * n  # noqa: E702
-    sigma = f[o:o + r * n].reshape((n, r)); o += r * n  # noqa: E702
     thrust_ratio = f[o:o + r * n].reshape((n, r)); o += r * n  # noqa: E702
     wall_wrench = f[o:o + 6 * r * n].reshape((n, r, 6)); o += 6 * r * n  # noqa: E702
     intensity = f[o:o + r * n].reshape((n, r)); o += r * n  # noqa: E702
@@ -124,6 +127,7 @@ def state_views(f, k, n, slots, rotors):
     observer_position = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
     observer_velocity = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
     rotation = f[o:o + 9 * n].reshape((n, 9)); o += 9 * n  # noqa: E702
+    nuisance_state = f[o:o + n_nuisance * n].reshape((n, n_nuisance)); o += n_nuisance * n  # noqa: E702
     pending_pose = f[o:o + 7 * n * slots].reshape((n, slots, 7)); o += 7 * n * slots  # noqa: E702
     q = 0
     pending_deliver = k[q:q + n * slots].reshape((n, slots)); q += n * slots  # noqa: E702
@@ -132,19 +136,20 @@ def state_views(f, k, n, slots, rotors):
     if o != f.shape[0] or q != k.shape[0]:
         raise ValueError("state buffers do not match the State layout")
     return State(attitude_sp, thrust_sp, estimated_euler, measured_euler, rate_integral, gyro, gyro_sum, acc,
-                 gyro_bias, acc_bias, command, fraction, wake_state, sigma, thrust_ratio, wall_wrench, intensity,
-                 distance, ekf_quat, ekf_bias, ekf_cov, observer_position, observer_velocity, rotation, pending_pose,
+                 gyro_bias, acc_bias, command, fraction, thrust_ratio, wall_wrench, intensity,
+                 distance, ekf_quat, ekf_bias, ekf_cov, observer_position, observer_velocity, rotation, nuisance_state, pending_pose,
                  pending_deliver, counters, collided)
 
 
 @kernel
-def params_sizes(substeps, n_geometry, n_ground, n_ceiling, n_wall, rotors):
+def params_sizes(substeps, n_geometry, n_ground, n_ceiling, n_wall, rotors, n_effects, n_nuisance):
     """Lengths of the float and the integer buffer of a Params (the layout of :func:`params_views`)."""
-    return N_SCALARS + 15 + 4 * rotors + n_geometry + n_ground + n_ceiling + n_wall + 6 + 3, 5 * substeps + 4 + N_SETTINGS
+    return (N_SCALARS + 15 + 4 * rotors + n_geometry + n_ground + n_ceiling + n_wall + 6 + 3 + n_nuisance,
+            5 * substeps + 4 + N_SETTINGS + 5 * n_effects + 2)
 
 
 @kernel
-def params_views(f, k, substeps, n_geometry, n_ground, n_ceiling, n_wall, rotors):
+def params_views(f, k, substeps, n_geometry, n_ground, n_ceiling, n_wall, rotors, n_effects, n_nuisance):
     """The Params over a float buffer f and an integer buffer k (no copies)."""
     o = 0
     scalars = f[o:o + N_SCALARS]; o += N_SCALARS  # noqa: E702
@@ -156,6 +161,7 @@ def params_views(f, k, substeps, n_geometry, n_ground, n_ceiling, n_wall, rotors
     wall = f[o:o + n_wall]; o += n_wall  # noqa: E702
     ekf_process = f[o:o + 6]; o += 6  # noqa: E702
     gravity = f[o:o + 3]; o += 3  # noqa: E702
+    nuisance = f[o:o + n_nuisance]; o += n_nuisance  # noqa: E702
     q = 0
     ray_ticks = k[q:q + substeps]; q += substeps  # noqa: E702
     ekf_ticks = k[q:q + substeps]; q += substeps  # noqa: E702
@@ -164,10 +170,18 @@ def params_views(f, k, substeps, n_geometry, n_ground, n_ceiling, n_wall, rotors
     mocap_index = k[q:q + substeps]; q += substeps  # noqa: E702
     noise_offsets = k[q:q + 4]; q += 4  # noqa: E702
     settings = k[q:q + N_SETTINGS]; q += N_SETTINGS  # noqa: E702
+    e = n_effects
+    nuisance_kernels = k[q:q + e]; q += e  # noqa: E702
+    nuisance_state_start = k[q:q + e + 1]; q += e + 1  # noqa: E702
+    nuisance_param_start = k[q:q + e + 1]; q += e + 1  # noqa: E702
+    nuisance_noise_start = k[q:q + e]; q += e  # noqa: E702
+    nuisance_noise_count = k[q:q + e]; q += e  # noqa: E702
     if o != f.shape[0] or q != k.shape[0]:
         raise ValueError("parameter buffers do not match the Params layout")
     return Params(scalars, gains, inverse_t, geometry, ground, ceiling, wall, ekf_process, gravity, ray_ticks,
-                  ekf_ticks, mocap_ticks, ekf_index, mocap_index, noise_offsets, settings)
+                  ekf_ticks, mocap_ticks, ekf_index, mocap_index, noise_offsets, settings, nuisance,
+                  nuisance_kernels, nuisance_state_start, nuisance_param_start, nuisance_noise_start,
+                  nuisance_noise_count)
 
 
 @kernel
@@ -177,10 +191,11 @@ def _build_views(ctx_address):
     ctx = int_view(ctx_address, CTX_LEN)
     n, slots, substeps, rotors = ctx[CTX_N], ctx[CTX_SLOTS], ctx[CTX_SUBSTEPS], ctx[CTX_ROTORS]
     s = state_views(float_view(ctx[CTX_STATE_F], ctx[CTX_STATE_F_LEN]),
-                    int_view(ctx[CTX_STATE_I], ctx[CTX_STATE_I_LEN]), n, slots, rotors)
+                    int_view(ctx[CTX_STATE_I], ctx[CTX_STATE_I_LEN]), n, slots, rotors, ctx[CTX_N_NUISANCE_STATE])
     p = params_views(float_view(ctx[CTX_PARAMS_F], ctx[CTX_PARAMS_F_LEN]),
                      int_view(ctx[CTX_PARAMS_I], ctx[CTX_PARAMS_I_LEN]), substeps,
-                     ctx[CTX_N_GEOMETRY], ctx[CTX_N_GROUND], ctx[CTX_N_CEILING], ctx[CTX_N_WALL], rotors)
+                     ctx[CTX_N_GEOMETRY], ctx[CTX_N_GROUND], ctx[CTX_N_CEILING], ctx[CTX_N_WALL], rotors,
+                     ctx[CTX_N_EFFECTS], ctx[CTX_N_NUISANCE_PARAMS])
     addresses = int_view(ctx[CTX_ADDRESSES], n * A_COLUMNS).reshape((n, A_COLUMNS))
     noise = float_view(ctx[CTX_NOISE], n * ctx[CTX_NOISE_COLUMNS]).reshape((n, ctx[CTX_NOISE_COLUMNS]))
     return s, p, addresses, noise

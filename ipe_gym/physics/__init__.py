@@ -3,12 +3,13 @@
 - ``proximity``: IPE model components; thrust ratio T/T_inf of a rotor near a surface below or above.
 - ``wall``: horizontal force and torque of a rotor near a wall.
 - ``motors``: normalised command to thrust.
-- ``wake``: seeded, time-correlated rotor-wake fluctuations.
+- ``nuisance``: nuisance-effect components; ``wake``: the first, seeded time-correlated rotor-wake fluctuations.
 - ``rays``: where the rays that measure distances sit on each rotor disk.
 - ``effects``: per-rotor effects of all surfaces from the ray distances.
 """
 
 from ipe_gym.physics.effects import ProximityEffects, RotorEffects
+from ipe_gym.physics.nuisance import Nuisance, NuisanceConfig
 from ipe_gym.physics.proximity import (
     CheesemanBennett,
     Exponential,
@@ -19,10 +20,12 @@ from ipe_gym.physics.proximity import (
     model_classes,
 )
 from ipe_gym.physics.surfaces import SURFACES
+from ipe_gym.physics.wake import Wake
 from ipe_gym.physics.wall import ExponentialWall, NoWallEffect
 
 __all__ = [
     "SURFACES",
+    "Wake",
     "CheesemanBennett",
     "Exponential",
     "ExponentialWall",
@@ -30,6 +33,8 @@ __all__ = [
     "MomentumCeiling",
     "NoEffect",
     "NoWallEffect",
+    "Nuisance",
+    "NuisanceConfig",
     "ProximityEffects",
     "RotorEffects",
     "make_ipe_model",

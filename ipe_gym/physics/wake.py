@@ -16,18 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from ipe_gym.components import ComponentConfig, NonNegative, Positive, validate_config
+from ipe_gym.components import NonNegative, Positive, register, validate_config
 from ipe_gym.config import checked_noise_scale
-from ipe_gym.kernels import kernel
-
-
-@kernel
-def wake_gust(state, drive, decay, sigma, gust):
-    """Advance one vehicle's OU states (one per rotor) by one step with the drives ``drive`` (already
-    scaled) and write the thrust multipliers 1 + sigma * state into ``gust``."""
-    for r in range(state.shape[0]):
-        state[r] = decay * state[r] + drive[r]
-        gust[r] = 1.0 + sigma[r] * state[r]
+from ipe_gym.physics.nuisance import Nuisance, NuisanceConfig
 
 
 @dataclass(frozen=True)
@@ -52,13 +43,13 @@ class WakeNoise:
         return self.base_intensity + self.proximity_gain * intensity
 
 
-class WakeConfig(ComponentConfig):
+class WakeConfig(NuisanceConfig):
     """``wake``: see the vehicle base YAML for units and sources."""
 
-    enabled: bool
-    base_intensity: NonNegative  # relative thrust std far from any surface
-    proximity_gain: NonNegative  # extra relative std per unit of IPE intensity
-    correlation_time: Positive  # s
+    enabled: bool = True
+    base_intensity: NonNegative = 0.01  # relative thrust std far from any surface
+    proximity_gain: NonNegative = 0.15  # extra relative std per unit of IPE intensity
+    correlation_time: Positive = 0.05  # s
 
 
 def make_wake(wake: Mapping[str, Any], noise_scale: float, timestep: float) -> WakeNoise:
@@ -67,3 +58,42 @@ def make_wake(wake: Mapping[str, Any], noise_scale: float, timestep: float) -> W
     scale = checked_noise_scale(noise_scale) * (1.0 if c.enabled else 0.0)
     return WakeNoise(base_intensity=scale * c.base_intensity, proximity_gain=scale * c.proximity_gain,
                      correlation_time=c.correlation_time, timestep=timestep)
+
+
+@register
+class Wake(Nuisance):
+    """The rotor wake (module docstring) as the simulator's first nuisance effect. ``wake.enabled:
+    false`` zeroes its intensity; it still takes its draws, so the other noise streams of a seed stay
+    where they are."""
+
+    name, section, Config = "wake", ("wake",), WakeConfig
+
+    def __init__(self, config: WakeConfig, *, noise_scale: float, timestep: float, rotors: int):
+        super().__init__(config, noise_scale=noise_scale, timestep=timestep, rotors=rotors)
+        self.process = make_wake(config.model_dump(), noise_scale, timestep)
+
+    @property
+    def active(self) -> bool:
+        return True
+
+    def state_size(self) -> int:
+        return self.rotors  # one unit OU state per rotor
+
+    def noise_per_substep(self) -> int:
+        return self.rotors
+
+    def params(self) -> np.ndarray:
+        w = self.process
+        return np.array([w.decay, w.drive, w.base_intensity, w.proximity_gain])
+
+    def reset(self, state: np.ndarray, rng: np.random.Generator) -> None:
+        state[:] = rng.standard_normal(self.rotors)  # start in the stationary distribution
+
+    @staticmethod
+    def kernel(rotors, state, p, noise, intensity, gain):
+        # p = [decay, drive, base_intensity, proximity_gain]: state <- decay state + drive noise,
+        # thrust factor 1 + sigma state with sigma = base + gain * intensity
+        for r in range(rotors):
+            sigma = p[2] + p[3] * intensity[r]
+            state[r] = p[0] * state[r] + p[1] * noise[r]
+            gain[r] = gain[r] * (1.0 + sigma * state[r])
