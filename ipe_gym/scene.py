@@ -22,10 +22,11 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from ipe_gym.components import REGISTRY
-from ipe_gym.config import positive
+from ipe_gym.components import REGISTRY, validate_config
+from ipe_gym.flight.control import PositionConfig
 from ipe_gym.mujoco_native import USERDATA_SIZE
 from ipe_gym.obstacles import parse_obstacles, quat_yaw
+from ipe_gym.physics.effects import proximity_config
 from ipe_gym.physics.motors import motor_config
 from ipe_gym.physics.rays import RayLayout
 from ipe_gym.vehicles import vehicle
@@ -67,8 +68,8 @@ def _add_visuals(spec: mujoco.MjSpec) -> None:
 def ray_period_substeps(config: Mapping[str, Any], timestep: float) -> int:
     """Physics substeps between two ray casts (``proximity.ray_rate_hz``). The casts must fall on
     the same substeps of every control step, so the rate must split a control step evenly."""
-    control_hz = positive(config["control"]["position"]["rate_hz"], "control.position.rate_hz")
-    ray_hz = positive(config["proximity"]["ray_rate_hz"], "proximity.ray_rate_hz")
+    control_hz = validate_config(PositionConfig, config["control"]["position"], "control.position").rate_hz
+    ray_hz = proximity_config(config["proximity"]).ray_rate_hz
     substeps = 1.0 / (control_hz * timestep)
     period = 1.0 / (ray_hz * timestep)
     if abs(substeps - round(substeps)) > 1e-6:
@@ -135,13 +136,8 @@ def build_scene(config: Mapping[str, Any]) -> BuiltScene:
         # a marker only: sites never collide and rays ignore them
         spec.worldbody.add_site(name=f"goal{k + 1}", pos=goal.tolist(), size=[0.02, 0, 0], rgba=[0.2, 0.9, 0.3, 0.8])
 
-    proximity = config["proximity"]
-    disk_rays = proximity["disk_rays"]
-    if isinstance(disk_rays, bool) or not isinstance(disk_rays, int) or disk_rays < 0:
-        raise ValueError(f"config key 'proximity.disk_rays' must be a whole number >= 0, got {disk_rays!r}")
-    ring = positive(proximity["ring_fraction"], "proximity.ring_fraction")
-    if ring > 1:
-        raise ValueError(f"config key 'proximity.ring_fraction' must be <= 1, got {ring}")
+    proximity = proximity_config(config["proximity"])
+    disk_rays, ring = proximity.disk_rays, proximity.ring_fraction
     hubs = np.array([spec.site(f"rotor{i + 1}").pos for i in range(n_rotors)], dtype=float)
     radius = float(spec.geom("rotor_disk1").size[0])
     layout = RayLayout(hubs, radius, disk_rays, ring)

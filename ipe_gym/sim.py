@@ -37,8 +37,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from ipe_gym.config import positive
-from ipe_gym.flight.control import GRAVITY, AttitudeRateController, Mixer, PositionController
+from ipe_gym.components import validate_config
+from ipe_gym.flight.control import GRAVITY, AttitudeRateController, Mixer, PositionConfig, PositionController
 from ipe_gym.flight.estimator import AttitudeEKF, TranslationObserver
 from ipe_gym.flight.rotations import qeuler, quat_from_euler
 from ipe_gym.flight.sensors import make_imu_noise, make_mocap
@@ -150,7 +150,7 @@ class FlightSimulator:
         model, body = self.model, self.scene.body_id
         self.body_id = body
         self.timestep = float(model.opt.timestep)
-        control_hz = positive(config["control"]["position"]["rate_hz"], "control.position.rate_hz")
+        control_hz = validate_config(PositionConfig, config["control"]["position"], "control.position").rate_hz
         substeps = 1.0 / (control_hz * self.timestep)
         if abs(substeps - round(substeps)) > 1e-6:
             raise ValueError(f"config key 'control.position.rate_hz' must divide the physics rate {1 / self.timestep:g} Hz")

@@ -15,8 +15,9 @@ from typing import Any
 import numpy as np
 
 from ipe_gym.asset_files import asset_root
-from ipe_gym.config import ConfigSource, as_mapping, load_yaml, merge, positive
-from ipe_gym.physics.surfaces import SURFACES
+from ipe_gym.components import ComponentConfig, NonNegative, Positive, validate_config
+from ipe_gym.config import ConfigSource, as_mapping, load_yaml, merge
+from ipe_gym.physics.surfaces import SURFACES, Surface
 
 # unit repulsion directions of the horizontal surfaces (world frame)
 AWAY_FROM = {"ground": np.array([0.0, 0.0, 1.0]), "ceiling": np.array([0.0, 0.0, -1.0])}
@@ -32,6 +33,31 @@ def repulsion_speed(distance: np.ndarray | float, r: float, s: float, beta: floa
     return np.where(d > r + s, 0.0, inside)
 
 
+class Repulsion(ComponentConfig):
+    """Eq. (15)'s parameters for one obstacle: r and s in m, beta in 1/s."""
+
+    r: NonNegative
+    s: Positive
+    beta: Positive
+
+
+class Attraction(ComponentConfig):
+    gain: Positive  # 1/s, velocity toward the goal per metre of goal error
+    max_speed: Positive  # m/s
+
+
+class AvoidanceConfig(ComponentConfig):
+    """``assets/avoidance.yaml`` (see it for units and sources); ``policies`` is each policy's own."""
+
+    attraction: Attraction
+    repulsion: dict[Surface, Repulsion]
+    estimate_rate_hz: Positive
+    wall_side_lowpass_hz: Positive
+    wall_side_threshold: NonNegative
+    senses: dict[str, list[Surface]]
+    policies: dict[str, dict[str, Any]]
+
+
 def load_avoidance_config(config: ConfigSource = None) -> dict[str, Any]:
     """``assets/avoidance.yaml`` with the user's overrides (mapping or YAML path); bad keys are ValueErrors.
 
@@ -42,18 +68,9 @@ def load_avoidance_config(config: ConfigSource = None) -> dict[str, Any]:
         raise ValueError(f"config key 'policies' must map policy names to their settings, got {policies!r}")
     merged = merge(load_yaml(asset_root() / "avoidance.yaml"), overrides)
     merged["policies"] = {str(name): dict(settings or {}) for name, settings in policies.items()}
-    for obstacle in SURFACES:
-        for key in ("r", "s", "beta"):
-            positive(merged["repulsion"][obstacle][key], f"repulsion.{obstacle}.{key}", allow_zero=key == "r")
-    positive(merged["attraction"]["gain"], "attraction.gain")
-    positive(merged["attraction"]["max_speed"], "attraction.max_speed")
-    positive(merged["estimate_rate_hz"], "estimate_rate_hz")
-    positive(merged["wall_side_lowpass_hz"], "wall_side_lowpass_hz")
-    positive(merged["wall_side_threshold"], "wall_side_threshold", allow_zero=True)
-    for task, senses in merged["senses"].items():
-        for obstacle in senses:
-            if obstacle not in SURFACES:
-                raise ValueError(f"config key 'senses.{task}' lists {obstacle!r}; known: {', '.join(SURFACES)}")
+    validate_config(AvoidanceConfig, merged, "")  # errors name the dotted key, e.g. 'repulsion.wall.s'
+    if set(merged["repulsion"]) != set(SURFACES):
+        raise ValueError(f"config key 'repulsion' must give {', '.join(SURFACES)}")
     return merged
 
 

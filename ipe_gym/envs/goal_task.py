@@ -21,10 +21,27 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ipe_gym.config import positive
+from ipe_gym.components import ComponentConfig, Finite, Positive, validate_config
 
-REWARD_TERMS = ("progress", "collision", "success", "time")
-_TASK_KEYS = ("switch_radius", "goal_radius", "weights")
+
+class RewardWeights(ComponentConfig):
+    """``scene.task.weights``: each reward term's weight (0 when not given)."""
+
+    progress: Finite = 0.0  # per metre of progress toward the active goal
+    collision: Finite = 0.0  # per step with a contact
+    success: Finite = 0.0  # once, on reaching the last goal
+    time: Finite = 0.0  # per step
+
+
+REWARD_TERMS = tuple(RewardWeights.model_fields)  # ("progress", "collision", "success", "time")
+
+
+class TaskConfig(ComponentConfig):
+    """``scene.task``."""
+
+    switch_radius: Positive = 0.03  # m, planar distance at which an intermediate goal is passed
+    goal_radius: Positive = 0.05  # m, distance to the last goal that counts as success
+    weights: RewardWeights = RewardWeights()
 
 
 @dataclass(frozen=True)
@@ -40,25 +57,12 @@ class GoalTaskSpec:
         task = scene.get("task")
         if task is None:
             return None
-        if not isinstance(task, Mapping):
-            raise ValueError("config key 'scene.task' must be a mapping")
-        for key in task:
-            if key not in _TASK_KEYS:
-                raise ValueError(f"unknown config key 'scene.task.{key}' (known: {', '.join(_TASK_KEYS)})")
+        c = validate_config(TaskConfig, task, "scene.task")
         goals = np.asarray(scene.get("goals", []), dtype=float)
         if goals.ndim != 2 or goals.shape[0] == 0 or goals.shape[1] != 3:
             raise ValueError("a scene with a task needs 'scene.goals': a list of [x, y, z] (m)")
-        weights = dict(task.get("weights", {}))
-        for key in weights:
-            if key not in REWARD_TERMS:
-                raise ValueError(f"unknown config key 'scene.task.weights.{key}' (known: {', '.join(REWARD_TERMS)})")
-        for key in REWARD_TERMS:
-            value = float(weights.get(key, 0.0))
-            if not np.isfinite(value):
-                raise ValueError(f"config key 'scene.task.weights.{key}' must be finite")
-            weights[key] = value
-        return cls(goals, positive(task.get("switch_radius", 0.03), "scene.task.switch_radius"),
-                   positive(task.get("goal_radius", 0.05), "scene.task.goal_radius"), weights)
+        weights = {key: float(getattr(c.weights, key)) for key in REWARD_TERMS}
+        return cls(goals, c.switch_radius, c.goal_radius, weights)
 
 
 class GoalTask:

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from ipe_gym.config import positive
+from ipe_gym.components import ComponentConfig, Positive, validate_config
 from ipe_gym.envs.channels import Channel, channel_names
 from ipe_gym.envs.goal_task import REWARD_TERMS, GoalTask
 from ipe_gym.scene import check_clear_of_obstacles
@@ -110,6 +110,13 @@ def infos(sim: FlightSimulator, time: np.ndarray, arena_low: np.ndarray, arena_h
     }
 
 
+class EnvConfig(ComponentConfig):
+    """``env``."""
+
+    max_speed: Positive  # m/s, velocity action of magnitude 1
+    terminate_on_collision: bool
+
+
 class EnvSettings:
     """The env-level settings of a config, validated (shared by the single and vector envs)."""
 
@@ -121,13 +128,13 @@ class EnvSettings:
     def from_config(cls, config: Mapping[str, Any], action_mode: str, terminate_on_collision: bool | None) -> EnvSettings:
         if action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode must be one of {', '.join(ACTION_MODES)}, got {action_mode!r}")
-        env_cfg = config["env"]
+        env_cfg = validate_config(EnvConfig, config["env"], "env")
         arena = config["scene"]["arena"]
         low, high = np.asarray(arena["low"], dtype=float), np.asarray(arena["high"], dtype=float)
         if low.shape != (3,) or high.shape != (3,) or np.any(low >= high):
             raise ValueError("config keys 'scene.arena.low' and 'scene.arena.high' must be 3 numbers each, low < high")
-        terminate = bool(env_cfg["terminate_on_collision"]) if terminate_on_collision is None else bool(terminate_on_collision)
-        return cls(positive(env_cfg["max_speed"], "env.max_speed"), terminate, low, high)
+        terminate = env_cfg.terminate_on_collision if terminate_on_collision is None else bool(terminate_on_collision)
+        return cls(env_cfg.max_speed, terminate, low, high)
 
 
 def start_pose(config: Mapping[str, Any], options: Mapping[str, Any], arena_low: np.ndarray,

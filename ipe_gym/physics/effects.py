@@ -15,11 +15,12 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
+from pydantic import Field
 
-from ipe_gym.config import positive
+from ipe_gym.components import ComponentConfig, Positive, validate_config
 from ipe_gym.kernels import call_pair, call_ratio, kernel
 from ipe_gym.physics.proximity import make_ipe_model
 from ipe_gym.physics.rays import HORIZONTAL_DIRECTIONS, HORIZONTAL_VALUES, RayLayout
@@ -30,6 +31,24 @@ WALL_NORMAL_MAX_Z = 0.7
 # within 45 degrees of any vertical wall's normal, while grazing hits (a ray skimming a thin wall's
 # side) would make ray length * cosine a spurious, tiny distance
 MIN_WALL_COSINE = 0.5
+
+
+class ProximityConfig(ComponentConfig):
+    """``proximity``: the rays and the IPE models (see the vehicle base YAML for units and sources).
+    The model blocks ``ground``, ``ceiling`` and ``wall`` are checked by the models they select."""
+
+    ray_rate_hz: Positive  # ray casts per second
+    d_max: Positive  # m, cap of the reported distances
+    disk_rays: Annotated[int, Field(ge=0, strict=True)]  # rays on a ring across each rotor disk, plus the hub's
+    ring_fraction: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)]  # ring radius / R
+    min_distance_ratio: Positive  # d/R below which every model is evaluated at this value
+    ground: dict[str, Any]
+    ceiling: dict[str, Any]
+    wall: dict[str, Any]
+
+
+def proximity_config(section: Mapping[str, Any]) -> ProximityConfig:
+    return validate_config(ProximityConfig, section, "proximity")
 
 
 @kernel
@@ -144,11 +163,11 @@ class ProximityEffects:
             raise ValueError("the effects kernel reads a distance and a normal (4 values) per side ray")
         self.layout = layout
         self.radius = layout.rotor_radius
-        self.d_max = positive(proximity.get("d_max"), "proximity.d_max")
-        floor = positive(proximity.get("min_distance_ratio"), "proximity.min_distance_ratio")
-        self.ground = make_ipe_model(proximity["ground"], "ground", floor)
-        self.ceiling = make_ipe_model(proximity["ceiling"], "ceiling", floor)
-        self.wall = make_ipe_model(proximity["wall"], "wall", floor)
+        c = proximity_config(proximity)
+        self.d_max, floor = c.d_max, c.min_distance_ratio
+        self.ground = make_ipe_model(c.ground, "ground", floor)
+        self.ceiling = make_ipe_model(c.ceiling, "ceiling", floor)
+        self.wall = make_ipe_model(c.wall, "wall", floor)
         self.kernels = (self.ground.address, self.ceiling.address, self.wall.address)
         self.geometry = np.concatenate([
             [self.radius, layout.samples_per_disk, self.d_max, floor],
