@@ -10,7 +10,7 @@
   body opposes its spin, hence the sign of the sixth gear entry.
 
   Motor time constant (dynprm), maximum thrust (gainprm) and yaw-torque ratio (gear magnitude)
-  are written from cf134.yaml when ipe_gym builds a scene, so the YAML is their one source; the
+  are written from the config (base.yaml) when ipe_gym builds a scene, so the YAML is their one source; the
   values below are the same defaults, so this file also loads and hovers on its own.
 -->
 <mujoco model="cf134">

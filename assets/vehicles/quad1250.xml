@@ -6,7 +6,7 @@
 
   Same rotor numbering and spin as cf134.xml (X configuration, arms at 45 degrees):
     M1 front-right, M2 back-right, M3 back-left, M4 front-left; M1, M3 counter-clockwise.
-  Motor parameters are written from quad1250.yaml at scene build time (values here are the defaults).
+  Motor parameters are written from the config (quad1250.yaml over base.yaml) at scene build time (values here are the defaults).
 -->
 <mujoco model="quad1250">
   <compiler angle="radian" autolimits="true"/>
