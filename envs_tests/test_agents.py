@@ -18,7 +18,8 @@ from stable_baselines3.common.save_util import load_from_zip_file  # noqa: E402
 
 from ipe_gym.avoidance.benchmark import benchmark, task_env_info  # noqa: E402
 from ipe_gym.avoidance.policies import make_policy  # noqa: E402
-from ipe_gym.avoidance.rl import AgentPolicy, convert_trusted_agent, train_agent  # noqa: E402
+from ipe_gym.avoidance.agents import AgentPolicy, convert_trusted_agent  # noqa: E402
+from ipe_gym.avoidance.rl import train_agent  # noqa: E402
 from ipe_gym.cli import main  # noqa: E402
 
 TINY_PPO = {"n_steps": 128, "batch_size": 64, "n_epochs": 2}

@@ -219,7 +219,8 @@ def test_video_of_an_episode(tmp_path):
 
 
 def test_saved_ppo_agent_loads_and_acts_in_the_benchmark(tmp_path):
-    from ipe_gym.avoidance.rl import AgentPolicy, train_agent
+    from ipe_gym.avoidance.agents import AgentPolicy
+    from ipe_gym.avoidance.rl import train_agent
 
     agent = train_agent("ppo", "IPEGroundAvoid-v0", tmp_path / "ppo_ground", timesteps=512, num_envs=2,
                         hyperparameters={"n_steps": 128, "batch_size": 64, "n_epochs": 2}, progress=False)

@@ -11,7 +11,8 @@ pytest.importorskip("stable_baselines3")
 from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor  # noqa: E402
 
-from ipe_gym.avoidance.rl import ObservationEncoder, SB3VectorEnv, hover_command, make_sb3_vec_env  # noqa: E402
+from ipe_gym.avoidance.encoding import ObservationEncoder, hover_command  # noqa: E402
+from ipe_gym.avoidance.rl import SB3VectorEnv, make_sb3_vec_env  # noqa: E402
 
 ENV_ID = "IPEGroundAvoid-v0"
 DOWN = np.array([0.0, 0.0, -1.0], dtype=np.float32)  # into the floor: a collision ends the episode in ~15 steps

@@ -13,7 +13,7 @@ Every policy acts in velocity mode. The built-in ones:
   task it senses nothing and flies the attraction alone, with a warning).
 - ``ppo`` / ``sac``: a trained stable-baselines3 agent; ``ppo=PATH`` names its folder, plain ``ppo``
   looks in ``<agents>/ppo_<task>``. Only its ``agent.json`` and ``agent.pt`` are read, so loading
-  runs no code from the files (:class:`ipe_gym.avoidance.rl.AgentPolicy`); an agent trained on
+  runs no code from the files (:class:`ipe_gym.avoidance.agents.AgentPolicy`); an agent trained on
   another task's env is flown with a warning.
 
 Trained estimators come as a models folder with one training run per obstacle, ``<models>/ground``,
@@ -310,7 +310,7 @@ class PowerPolicy(FieldPolicy):
 
 class SavedAgentPolicy(Policy):
     """A trained stable-baselines3 agent of algorithm ``name``, loaded by
-    :class:`ipe_gym.avoidance.rl.AgentPolicy` (which runs no code from the agent's files)."""
+    :class:`ipe_gym.avoidance.agents.AgentPolicy` (which runs no code from the agent's files)."""
 
     needs_agents = True
     argument = "PATH"
@@ -321,7 +321,7 @@ class SavedAgentPolicy(Policy):
 
     @classmethod
     def build(cls, setup: PolicySetup) -> SavedAgentPolicy:
-        from ipe_gym.avoidance.rl import AgentPolicy
+        from ipe_gym.avoidance.agents import AgentPolicy
 
         if setup.argument:
             policy = cls(AgentPolicy(setup.argument, task=setup.task))
