@@ -45,72 +45,23 @@ from ipe_gym.flight.sensors import make_imu_noise, make_mocap
 from ipe_gym.mujoco_native import USERDATA_MARKER, USERDATA_SIZE, control_callback_installed, native_step_available
 from ipe_gym.physics.effects import ProximityEffects, RotorEffects
 from ipe_gym.physics.motors import make_thrust_curve
-from ipe_gym.physics.nuisance import make_nuisances
+from ipe_gym.physics.nuisance import NuisanceLayout, make_nuisances
 from ipe_gym.scene import BuiltScene, build_scene
 from ipe_gym.sim_phases import _true_states, finish_control_step, phase_a, phase_b
 from ipe_gym.sim_state import (
-    A_ACT,
-    A_COLUMNS,
-    A_CONTACT,
-    A_CTRL,
-    A_QACC,
-    A_QPOS,
-    A_QVEL,
-    A_RAYS,
-    A_XFRC,
-    A_XMAT,
     C_RING,
     C_STEP,
-    CTX_ADDRESSES,
-    CTX_IPE_CEILING,
-    CTX_IPE_GROUND,
-    CTX_IPE_WALL,
-    CTX_LEN,
-    CTX_N,
-    CTX_N_CEILING,
-    CTX_N_EFFECTS,
-    CTX_N_GEOMETRY,
-    CTX_N_GROUND,
-    CTX_N_NUISANCE_PARAMS,
-    CTX_N_NUISANCE_STATE,
-    CTX_N_WALL,
-    CTX_NOISE,
-    CTX_NOISE_COLUMNS,
-    CTX_PARAMS_F,
-    CTX_PARAMS_F_LEN,
-    CTX_PARAMS_I,
-    CTX_PARAMS_I_LEN,
-    CTX_ROTORS,
-    CTX_SLOTS,
-    CTX_STATE_F,
-    CTX_STATE_F_LEN,
-    CTX_STATE_I,
-    CTX_STATE_I_LEN,
     CTX_STEPPING,
     CTX_SUBSTEP,
-    CTX_SUBSTEPS,
-    CTX_VIEWS,
-    N_SCALARS,
-    P_ACC_NOISE,
-    P_DT,
-    P_EKF_DT,
-    P_EXPONENT,
-    P_GYRO_NOISE,
-    P_MAX_THRUST,
-    P_MEAS_VAR,
-    P_MOCAP_ATT_NOISE,
-    P_MOCAP_POS_NOISE,
-    P_OBS_KP,
-    P_OBS_KV,
-    P_RATE_LIMIT,
     S_LATENCY,
     S_MOTOR_MODE,
     S_N_VALUES,
     State,
-    context_views_bytes,
+    address_table,
+    fill_scalars,
+    make_context,
     params_sizes,
     params_views,
-    prepare_context,
     state_sizes,
     state_views,
 )
@@ -182,33 +133,25 @@ class FlightSimulator:
 
         rotors = self.n_rotors = layout.n_rotors
         self.nuisances = make_nuisances(config, noise_scale, self.timestep, rotors)
-        nuisance_params = [effect.params() for effect in self.nuisances]
-        state_sizes_ = [effect.state_size() for effect in self.nuisances]
-        draws_per_substep = [effect.noise_per_substep() for effect in self.nuisances]
-        # draws per vehicle and control step: gyro (3) and each nuisance effect's each substep,
+        # draws per vehicle and control step: gyro (3) each substep, then the nuisance effects',
         # accelerometer (3) each EKF step, motion-capture position and attitude (6) each sample
+        nuisance = NuisanceLayout.of(self.nuisances, self.substeps, first_draw=3 * self.substeps)
         n_ekf, n_mocap = int(ekf_ticks.sum()), int(mocap_ticks.sum())
-        nuisance_end = self.substeps * (3 + sum(draws_per_substep))
+        nuisance_end = 3 * self.substeps + nuisance.draws(self.substeps)
         self._draws = nuisance_end + n_ekf * 3 + n_mocap * 6
         geometry = self.effects_model
         sizes = (self.substeps, geometry.geometry.size, geometry.ground_params.size, geometry.ceiling_params.size,
-                 geometry.wall_params.size, rotors, len(self.nuisances), int(sum(p.size for p in nuisance_params)))
+                 geometry.wall_params.size, rotors, len(self.nuisances), nuisance.params.size)
         n_float, n_int = params_sizes(*sizes)
         self._params_f, self._params_i = np.zeros(n_float), np.zeros(n_int, dtype=np.int64)
         self.params = params_views(self._params_f, self._params_i, *sizes)
         p = self.params
-        scalars = {
-            P_RATE_LIMIT: self.attitude_ctrl.integral_limit, P_DT: self.timestep, P_MAX_THRUST: self.curve.max_thrust,
-            P_EXPONENT: self.curve.exponent,
-            P_GYRO_NOISE: self.imu.gyro_noise, P_ACC_NOISE: self.imu.acc_noise,
-            P_MOCAP_POS_NOISE: self.mocap.position_noise, P_MOCAP_ATT_NOISE: self.mocap.attitude_noise,
-            P_EKF_DT: self.ekf.dt, P_MEAS_VAR: self.ekf.measurement_var, P_OBS_KP: self.observer.position_gain,
-            P_OBS_KV: self.observer.velocity_gain,
-        }
-        if sorted(scalars) != list(range(N_SCALARS)):  # every entry set once, by name
-            raise RuntimeError("the simulator's scalar parameters do not match sim_state's P_* entries")
-        for index, value in scalars.items():
-            p.scalars[index] = value
+        fill_scalars(p.scalars, rate_limit=self.attitude_ctrl.integral_limit, dt=self.timestep,
+                     max_thrust=self.curve.max_thrust, exponent=self.curve.exponent, gyro_noise=self.imu.gyro_noise,
+                     acc_noise=self.imu.acc_noise, mocap_position_noise=self.mocap.position_noise,
+                     mocap_attitude_noise=self.mocap.attitude_noise, ekf_dt=self.ekf.dt,
+                     measurement_var=self.ekf.measurement_var, observer_kp=self.observer.position_gain,
+                     observer_kv=self.observer.velocity_gain)
         p.settings[S_LATENCY], p.settings[S_MOTOR_MODE], p.settings[S_N_VALUES] = self.latency_steps, 0, layout.n_values
         p.gains[:], p.inverse_t[:] = self.attitude_ctrl.gains, self.mixer.inverse_t
         p.geometry[:], p.ground[:] = geometry.geometry, geometry.ground_params
@@ -217,21 +160,19 @@ class FlightSimulator:
         p.ray_ticks[:], p.ekf_ticks[:], p.mocap_ticks[:] = ray_ticks, ekf_ticks, mocap_ticks
         p.ekf_index[:], p.mocap_index[:] = np.cumsum(ekf_ticks) - 1, np.cumsum(mocap_ticks) - 1
         p.noise_offsets[:] = [0, 3 * self.substeps, nuisance_end, nuisance_end + 3 * n_ekf]
-        # each effect's slices: parameters, per-vehicle state, and its draws (all substeps of one
-        # effect together, effect after effect, after the gyro's)
-        p.nuisance[:] = np.concatenate([np.zeros(0), *nuisance_params])
-        p.nuisance_kernels[:] = [effect.address for effect in self.nuisances]
-        p.nuisance_param_start[:] = np.cumsum([0, *(q.size for q in nuisance_params)])
-        p.nuisance_state_start[:] = np.cumsum([0, *state_sizes_])
-        p.nuisance_noise_start[:] = 3 * self.substeps + self.substeps * np.cumsum([0, *draws_per_substep])[:-1]
-        p.nuisance_noise_count[:] = draws_per_substep
-        self._nuisance_state_size = int(sum(state_sizes_))
+        p.nuisance[:], p.nuisance_kernels[:] = nuisance.params, nuisance.kernels
+        p.nuisance_param_start[:], p.nuisance_state_start[:] = nuisance.param_start, nuisance.state_start
+        p.nuisance_noise_start[:], p.nuisance_noise_count[:] = nuisance.noise_start, nuisance.noise_count
+        self._nuisance_state_size = nuisance.state_size
         self._check_ray_schedule()
         self.effects = RotorEffects.empty(n, rotors)
         self.state = self._allocate_state(n)
-        self._addresses = self._address_table()
+        self._addresses = address_table(self.datas, self.body_id, self.scene.ray_sensor_offset,
+                                        self.scene.contact_sensor_offset)
         self._noise = np.zeros((n, self._draws))
-        self._context = self._context_array()
+        self._context, self._views_block = make_context(
+            n, self._slots, self.substeps, rotors, (self._state_f, self._state_i), (self._params_f, self._params_i),
+            self.params, self._addresses, self._noise, self.effects_model.kernels, self._nuisance_state_size)
         self.native = native_step_available()
         if self.native:
             from ipe_gym.sim_callback import control_callback  # compiled once per machine, then cached
@@ -290,41 +231,6 @@ class FlightSimulator:
         expected = max(1.0, float(np.round(period[0])))
         if not np.allclose(period, period[0]) or not np.array_equal(ticks, np.arange(expected - 1, self.substeps, expected)):
             raise ValueError("the scene's rangefinder interval does not match 'proximity.ray_rate_hz'")
-
-    def _address_table(self) -> np.ndarray:
-        body, offset = self.body_id, self.scene.ray_sensor_offset
-        table = np.zeros((self.n, A_COLUMNS), dtype=np.int64)
-        for i, d in enumerate(self.datas):
-            table[i, A_QPOS] = d.qpos.ctypes.data
-            table[i, A_QVEL] = d.qvel.ctypes.data
-            table[i, A_QACC] = d.qacc.ctypes.data
-            table[i, A_CTRL] = d.ctrl.ctypes.data
-            table[i, A_ACT] = d.act.ctypes.data
-            table[i, A_XFRC] = d.xfrc_applied[body].ctypes.data
-            table[i, A_XMAT] = d.xmat[body].ctypes.data
-            table[i, A_RAYS] = d.sensordata[offset:].ctypes.data
-            table[i, A_CONTACT] = d.sensordata[self.scene.contact_sensor_offset:].ctypes.data
-        return table
-
-    def _context_array(self) -> np.ndarray:
-        ctx = np.zeros(CTX_LEN, dtype=np.int64)
-        ctx[CTX_N], ctx[CTX_SLOTS], ctx[CTX_SUBSTEPS], ctx[CTX_ROTORS] = self.n, self._slots, self.substeps, self.n_rotors
-        ctx[CTX_N_EFFECTS], ctx[CTX_N_NUISANCE_STATE] = len(self.nuisances), self._nuisance_state_size
-        ctx[CTX_N_NUISANCE_PARAMS] = self.params.nuisance.size
-        for (address, length), buffer in zip(((CTX_STATE_F, CTX_STATE_F_LEN), (CTX_STATE_I, CTX_STATE_I_LEN),
-                                              (CTX_PARAMS_F, CTX_PARAMS_F_LEN), (CTX_PARAMS_I, CTX_PARAMS_I_LEN)),
-                                             (self._state_f, self._state_i, self._params_f, self._params_i)):
-            ctx[address], ctx[length] = buffer.ctypes.data, buffer.size
-        p = self.params
-        ctx[CTX_N_GEOMETRY], ctx[CTX_N_GROUND] = p.geometry.size, p.ground.size
-        ctx[CTX_N_CEILING], ctx[CTX_N_WALL] = p.ceiling.size, p.wall.size
-        ctx[CTX_ADDRESSES], ctx[CTX_NOISE] = self._addresses.ctypes.data, self._noise.ctypes.data
-        ctx[CTX_NOISE_COLUMNS] = self._noise.shape[1]
-        ctx[CTX_IPE_GROUND], ctx[CTX_IPE_CEILING], ctx[CTX_IPE_WALL] = self.effects_model.kernels
-        self._views_block = np.zeros(context_views_bytes() // 8 + 1)
-        ctx[CTX_VIEWS] = self._views_block.ctypes.data
-        prepare_context(ctx.ctypes.data)
-        return ctx
 
     def _mark(self, i: int, d: mujoco.MjData) -> None:
         """Tell the compiled callback that ``d`` is vehicle i of this simulator (mj_resetData clears it)."""

@@ -217,3 +217,61 @@ def prepare_context(ctx_address):
     """Store the simulator's views in its context's views block, for :func:`control_substep`."""
     ctx = int_view(ctx_address, CTX_LEN)
     store_value(ctx[CTX_VIEWS], _build_views(ctx_address))
+
+
+# ------------------------------------------------------------------ filled from Python, by name
+_SCALAR_ENTRIES = {
+    "rate_limit": P_RATE_LIMIT, "dt": P_DT, "max_thrust": P_MAX_THRUST, "exponent": P_EXPONENT,
+    "gyro_noise": P_GYRO_NOISE, "acc_noise": P_ACC_NOISE, "mocap_position_noise": P_MOCAP_POS_NOISE,
+    "mocap_attitude_noise": P_MOCAP_ATT_NOISE, "ekf_dt": P_EKF_DT, "measurement_var": P_MEAS_VAR,
+    "observer_kp": P_OBS_KP, "observer_kv": P_OBS_KV,
+}
+
+
+def fill_scalars(scalars: np.ndarray, **values: float) -> None:
+    """Write the P_* entries of ``scalars`` by name; each must be given exactly once."""
+    if set(values) != set(_SCALAR_ENTRIES) or len(_SCALAR_ENTRIES) != N_SCALARS:
+        missing, extra = set(_SCALAR_ENTRIES) - set(values), set(values) - set(_SCALAR_ENTRIES)
+        raise RuntimeError(f"scalar parameters do not match the P_* entries (missing {sorted(missing)}, "
+                           f"unknown {sorted(extra)})")
+    for name, value in values.items():
+        scalars[_SCALAR_ENTRIES[name]] = value
+
+
+def address_table(datas, body: int, ray_offset: int, contact_offset: int) -> np.ndarray:
+    """(n, A_COLUMNS) int64: the addresses of the MjData arrays the phases read and write, per vehicle."""
+    table = np.zeros((len(datas), A_COLUMNS), dtype=np.int64)
+    for i, d in enumerate(datas):
+        table[i, A_QPOS] = d.qpos.ctypes.data
+        table[i, A_QVEL] = d.qvel.ctypes.data
+        table[i, A_QACC] = d.qacc.ctypes.data
+        table[i, A_CTRL] = d.ctrl.ctypes.data
+        table[i, A_ACT] = d.act.ctypes.data
+        table[i, A_XFRC] = d.xfrc_applied[body].ctypes.data
+        table[i, A_XMAT] = d.xmat[body].ctypes.data
+        table[i, A_RAYS] = d.sensordata[ray_offset:].ctypes.data
+        table[i, A_CONTACT] = d.sensordata[contact_offset:].ctypes.data
+    return table
+
+
+def make_context(n: int, slots: int, substeps: int, rotors: int, state_buffers, params_buffers, params: Params,
+                 addresses: np.ndarray, noise: np.ndarray, ipe_kernels, n_nuisance_state: int
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """The context array of a simulator and the block its views are stored in (keep both alive):
+    the buffers' addresses and sizes, the layout's sizes, the IPE kernels' addresses."""
+    ctx = np.zeros(CTX_LEN, dtype=np.int64)
+    ctx[CTX_N], ctx[CTX_SLOTS], ctx[CTX_SUBSTEPS], ctx[CTX_ROTORS] = n, slots, substeps, rotors
+    slots_of = ((CTX_STATE_F, CTX_STATE_F_LEN), (CTX_STATE_I, CTX_STATE_I_LEN), (CTX_PARAMS_F, CTX_PARAMS_F_LEN),
+                (CTX_PARAMS_I, CTX_PARAMS_I_LEN))
+    for (address, length), buffer in zip(slots_of, (*state_buffers, *params_buffers)):
+        ctx[address], ctx[length] = buffer.ctypes.data, buffer.size
+    ctx[CTX_N_GEOMETRY], ctx[CTX_N_GROUND] = params.geometry.size, params.ground.size
+    ctx[CTX_N_CEILING], ctx[CTX_N_WALL] = params.ceiling.size, params.wall.size
+    ctx[CTX_N_EFFECTS], ctx[CTX_N_NUISANCE_PARAMS] = params.nuisance_kernels.size, params.nuisance.size
+    ctx[CTX_N_NUISANCE_STATE] = n_nuisance_state
+    ctx[CTX_ADDRESSES], ctx[CTX_NOISE], ctx[CTX_NOISE_COLUMNS] = addresses.ctypes.data, noise.ctypes.data, noise.shape[1]
+    ctx[CTX_IPE_GROUND], ctx[CTX_IPE_CEILING], ctx[CTX_IPE_WALL] = ipe_kernels
+    views_block = np.zeros(context_views_bytes() // 8 + 1)
+    ctx[CTX_VIEWS] = views_block.ctypes.data
+    prepare_context(ctx.ctypes.data)
+    return ctx, views_block

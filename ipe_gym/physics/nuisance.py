@@ -24,11 +24,12 @@ active when its config says ``enabled: true`` (a user's effect is off until enab
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any, Callable, ClassVar
 
 import numpy as np
 
-from ipe_gym.components import REGISTRY, Component, ComponentConfig
+from ipe_gym.components import REGISTRY, Component, ComponentConfig, validate_config
 from ipe_gym.kernels import NUISANCE_SIGNATURE, callback
 
 
@@ -66,7 +67,7 @@ class Nuisance(Component):
 
     @classmethod
     def config_blocks(cls):
-        yield cls.config_path(), cls.Config().model_dump() if _has_defaults(cls.Config) else {}
+        yield cls.config_path(), cls.Config().model_dump()
 
     def __init__(self, config: ComponentConfig, *, noise_scale: float, timestep: float, rotors: int):
         self.config, self.noise_scale, self.timestep, self.rotors = config, noise_scale, timestep, rotors
@@ -93,10 +94,6 @@ class Nuisance(Component):
         state[:] = 0.0
 
 
-def _has_defaults(model: type[ComponentConfig]) -> bool:
-    return all(not info.is_required() for info in model.model_fields.values())
-
-
 def section_of(config: Mapping[str, Any], path: tuple[str, ...]) -> Any:
     node: Any = config
     for part in path:
@@ -104,10 +101,41 @@ def section_of(config: Mapping[str, Any], path: tuple[str, ...]) -> Any:
     return node
 
 
+@dataclass(frozen=True)
+class NuisanceLayout:
+    """Where each active effect's slices sit in the simulator's buffers (effect after effect): its
+    parameters, its per-vehicle state, and its draws, all substeps of one effect together, starting
+    at ``first_draw`` of a vehicle's noise row."""
+
+    params: np.ndarray  # every effect's parameters, concatenated
+    kernels: np.ndarray  # (effects,) int64 addresses
+    param_start: np.ndarray  # (effects + 1,)
+    state_start: np.ndarray  # (effects + 1,)
+    noise_start: np.ndarray  # (effects,)
+    noise_count: np.ndarray  # (effects,) draws per substep
+
+    @classmethod
+    def of(cls, effects: list[Nuisance], substeps: int, first_draw: int) -> NuisanceLayout:
+        params = [effect.params() for effect in effects]
+        counts = np.array([effect.noise_per_substep() for effect in effects], dtype=np.int64)
+        return cls(params=np.concatenate([np.zeros(0), *params]),
+                   kernels=np.array([effect.address for effect in effects], dtype=np.int64),
+                   param_start=np.cumsum([0, *(p.size for p in params)]),
+                   state_start=np.cumsum([0, *(effect.state_size() for effect in effects)]),
+                   noise_start=first_draw + substeps * np.cumsum([0, *counts])[:-1],
+                   noise_count=counts)
+
+    @property
+    def state_size(self) -> int:
+        return int(self.state_start[-1])
+
+    def draws(self, substeps: int) -> int:
+        """Standard normals all effects take per vehicle and control step."""
+        return int(substeps * self.noise_count.sum())
+
+
 def make_nuisances(config: Mapping[str, Any], noise_scale: float, timestep: float, rotors: int) -> list[Nuisance]:
     """The active nuisance effects of a full config, in registration order."""
-    from ipe_gym.components import validate_config
-
     out = []
     for _, cls in REGISTRY.items("nuisance"):
         path = cls.config_path()
