@@ -79,3 +79,19 @@ def test_its_draws_come_from_the_seed_and_its_config_is_validated(thrust_loss):
     assert not np.array_equal(a["motor"], c["motor"])
     with pytest.raises(ValueError, match=r"nuisance\.thrust_loss\.factor"):
         gym.make("IPEGround-v0", config={"nuisance": {"thrust_loss": {"enabled": True, "factor": -1.0}}})
+
+
+def test_a_config_without_defaults_is_refused_at_registration():
+    class Unset(Nuisance):
+        name = "unset_gain"
+
+        class Config(NuisanceConfig):
+            gain: Positive  # no default: it could not be a config default
+
+        @staticmethod
+        def kernel(rotors, state, p, noise, intensity, gain):
+            pass
+
+    with pytest.raises(ValueError, match="nuisance 'unset_gain'.*needs a default.*gain"):
+        register(Unset)
+    assert "unset_gain" not in REGISTRY.names("nuisance")

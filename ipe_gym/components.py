@@ -111,6 +111,14 @@ class Registry:
         validate = getattr(component, "validate_component", None)
         if validate is not None:
             validate()
+        blocks = getattr(component, "config_blocks", None)
+        if blocks is not None:  # its defaults become config defaults: every field needs one
+            try:
+                list(blocks())
+            except ValidationError as exc:
+                missing = ", ".join(str(e["loc"][0]) for e in exc.errors() if e["type"] == "missing")
+                raise ValueError(f"{kind} '{name}': every field of its Config needs a default (they are the "
+                                 f"config's defaults); missing for {missing}") from None
         known[key] = component
         return component
 

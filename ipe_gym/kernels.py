@@ -104,62 +104,50 @@ def callback(signature: Any) -> Callable:
 # compiles its kernel to a ``cfunc`` of its family's signature, and compiled loops call the address
 # stored in their parameters. Only the address varies, so the loops compile and cache once for every
 # component, built-in or a user's.
-RATIO_SIGNATURE = numba.types.float64(numba.types.float64, numba.types.CPointer(numba.types.float64))
-PAIR_SIGNATURE = numba.types.void(numba.types.float64, numba.types.CPointer(numba.types.float64),
-                                  numba.types.CPointer(numba.types.float64))
+_double_ptr = numba.types.CPointer(numba.types.float64)
+RATIO_SIGNATURE = numba.types.float64(numba.types.float64, _double_ptr)  # an IPE thrust-ratio model
+PAIR_SIGNATURE = numba.types.void(numba.types.float64, _double_ptr, _double_ptr)  # an in-wall model
+# a nuisance effect's step: (rotors, state, params, noise, intensity, gain), see ipe_gym.physics.nuisance
+NUISANCE_SIGNATURE = numba.types.void(numba.types.int64, _double_ptr, _double_ptr, _double_ptr, _double_ptr, _double_ptr)
 
 
-def _data_pointer(context, builder, array_type, array):
-    return context.make_array(array_type)(context, builder, array).data
+def _pointer_call(return_type):
+    """An intrinsic ``call(address, *arguments)`` that calls the C function at ``address``: scalar
+    arguments (float64, int64) are passed as they are, float64 arrays as their data pointers."""
+
+    def typer(typingctx, address, *arguments):
+        sig = return_type(numba.types.int64, *arguments)
+
+        def codegen(context, builder, signature, args):
+            values, kinds = [], []
+            for value, kind in zip(args[1:], signature.args[1:]):
+                if isinstance(kind, numba.types.Array):
+                    values.append(context.make_array(kind)(context, builder, value).data)
+                else:
+                    values.append(value)
+                kinds.append(values[-1].type)
+            fnty = llvmlite.ir.FunctionType(context.get_value_type(return_type), kinds)
+            result = builder.call(builder.inttoptr(args[0], fnty.as_pointer()), values)
+            return context.get_dummy_value() if return_type == numba.types.void else result
+
+        return sig, codegen
+
+    return typer
 
 
 @numba.extending.intrinsic
 def call_ratio(typingctx, address, x, params):
     """``f(x, params)`` for the ``RATIO_SIGNATURE`` cfunc at ``address``; params a float64 array."""
-    sig = numba.types.float64(numba.types.int64, numba.types.float64, params)
-
-    def codegen(context, builder, signature, args):
-        double = llvmlite.ir.DoubleType()
-        fnty = llvmlite.ir.FunctionType(double, [double, double.as_pointer()])
-        fn = builder.inttoptr(args[0], fnty.as_pointer())
-        return builder.call(fn, [args[1], _data_pointer(context, builder, signature.args[2], args[2])])
-
-    return sig, codegen
+    return _pointer_call(numba.types.float64)(typingctx, address, x, params)
 
 
 @numba.extending.intrinsic
 def call_pair(typingctx, address, x, params, out):
     """``f(x, params, out)`` for the ``PAIR_SIGNATURE`` cfunc at ``address``: writes out[0], out[1]."""
-    sig = numba.types.void(numba.types.int64, numba.types.float64, params, out)
-
-    def codegen(context, builder, signature, args):
-        double = llvmlite.ir.DoubleType()
-        fnty = llvmlite.ir.FunctionType(llvmlite.ir.VoidType(), [double, double.as_pointer(), double.as_pointer()])
-        fn = builder.inttoptr(args[0], fnty.as_pointer())
-        builder.call(fn, [args[1], _data_pointer(context, builder, signature.args[2], args[2]),
-                          _data_pointer(context, builder, signature.args[3], args[3])])
-        return context.get_dummy_value()
-
-    return sig, codegen
-
-
-_double_ptr = numba.types.CPointer(numba.types.float64)
-# a nuisance effect's step: (rotors, state, params, noise, intensity, gain), see ipe_gym.physics.nuisance
-NUISANCE_SIGNATURE = numba.types.void(numba.types.int64, _double_ptr, _double_ptr, _double_ptr, _double_ptr, _double_ptr)
+    return _pointer_call(numba.types.void)(typingctx, address, x, params, out)
 
 
 @numba.extending.intrinsic
 def call_nuisance(typingctx, address, rotors, state, params, noise, intensity, gain):
     """The ``NUISANCE_SIGNATURE`` cfunc at ``address`` on float64 arrays (their data pointers)."""
-    sig = numba.types.void(numba.types.int64, numba.types.int64, state, params, noise, intensity, gain)
-
-    def codegen(context, builder, signature, args):
-        double = llvmlite.ir.DoubleType()
-        pointer = double.as_pointer()
-        fnty = llvmlite.ir.FunctionType(llvmlite.ir.VoidType(), [llvmlite.ir.IntType(64)] + [pointer] * 5)
-        fn = builder.inttoptr(args[0], fnty.as_pointer())
-        arrays = [_data_pointer(context, builder, signature.args[k], args[k]) for k in range(2, 7)]
-        builder.call(fn, [args[1], *arrays])
-        return context.get_dummy_value()
-
-    return sig, codegen
+    return _pointer_call(numba.types.void)(typingctx, address, rotors, state, params, noise, intensity, gain)

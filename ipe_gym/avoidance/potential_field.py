@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from pydantic import create_model
 
 from ipe_gym.asset_files import asset_root
 from ipe_gym.components import ComponentConfig, NonNegative, Positive, validate_config
@@ -46,11 +47,15 @@ class Attraction(ComponentConfig):
     max_speed: Positive  # m/s
 
 
+# eq. (15)'s parameters of every surface, one field each (a missing one is named)
+Repulsions = create_model("Repulsions", __base__=ComponentConfig, **{s: (Repulsion, ...) for s in SURFACES})
+
+
 class AvoidanceConfig(ComponentConfig):
     """``assets/avoidance.yaml`` (see it for units and sources); ``policies`` is each policy's own."""
 
     attraction: Attraction
-    repulsion: dict[Surface, Repulsion]
+    repulsion: Repulsions
     estimate_rate_hz: Positive
     wall_side_lowpass_hz: Positive
     wall_side_threshold: NonNegative
@@ -69,8 +74,6 @@ def load_avoidance_config(config: ConfigSource = None) -> dict[str, Any]:
     merged = merge(load_yaml(asset_root() / "avoidance.yaml"), overrides)
     merged["policies"] = {str(name): dict(settings or {}) for name, settings in policies.items()}
     validate_config(AvoidanceConfig, merged, "")  # errors name the dotted key, e.g. 'repulsion.wall.s'
-    if set(merged["repulsion"]) != set(SURFACES):
-        raise ValueError(f"config key 'repulsion' must give {', '.join(SURFACES)}")
     return merged
 
 

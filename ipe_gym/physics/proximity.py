@@ -95,7 +95,7 @@ class IPEModel(Component):
         if "compiled" not in cls.__dict__:
             raise ValueError(f"IPE model '{cls.name}' needs a static method 'kernel'")
         for field, info in cls.Config.model_fields.items():
-            if info.annotation not in (float, int) and not str(info.annotation).startswith("typing.Annotated[float"):
+            if info.annotation not in (float, int):  # pydantic keeps Annotated's constraints apart
                 raise ValueError(f"IPE model '{cls.name}': parameter '{field}' must be a number (its kernel reads floats)")
 
     @classmethod

@@ -10,13 +10,11 @@ same seed gives the same wake whatever the batching.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
-from ipe_gym.components import NonNegative, Positive, register, validate_config
+from ipe_gym.components import NonNegative, Positive, register
 from ipe_gym.config import checked_noise_scale
 from ipe_gym.physics.nuisance import Nuisance, NuisanceConfig
 
@@ -52,14 +50,6 @@ class WakeConfig(NuisanceConfig):
     correlation_time: Positive = 0.05  # s
 
 
-def make_wake(wake: Mapping[str, Any], noise_scale: float, timestep: float) -> WakeNoise:
-    """The wake process of the config section ``wake`` (all intensities times ``noise_scale``)."""
-    c = validate_config(WakeConfig, wake, "wake")
-    scale = checked_noise_scale(noise_scale) * (1.0 if c.enabled else 0.0)
-    return WakeNoise(base_intensity=scale * c.base_intensity, proximity_gain=scale * c.proximity_gain,
-                     correlation_time=c.correlation_time, timestep=timestep)
-
-
 @register
 class Wake(Nuisance):
     """The rotor wake (module docstring) as the simulator's first nuisance effect. ``wake.enabled:
@@ -70,7 +60,11 @@ class Wake(Nuisance):
 
     def __init__(self, config: WakeConfig, *, noise_scale: float, timestep: float, rotors: int):
         super().__init__(config, noise_scale=noise_scale, timestep=timestep, rotors=rotors)
-        self.process = make_wake(config.model_dump(), noise_scale, timestep)
+        # every intensity times noise_scale; a disabled wake keeps its state but moves nothing
+        scale = checked_noise_scale(noise_scale) * (1.0 if config.enabled else 0.0)
+        self.process = WakeNoise(base_intensity=scale * config.base_intensity,
+                                 proximity_gain=scale * config.proximity_gain,
+                                 correlation_time=config.correlation_time, timestep=timestep)
 
     @property
     def active(self) -> bool:
