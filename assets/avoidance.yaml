@@ -24,3 +24,4 @@ senses:
   wall: [wall]
   course: [ground, ceiling, wall]
   maze: [wall]
+  procedural: [ground, ceiling, wall]

@@ -8,16 +8,11 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from ipe_gym.avoidance import (
-    Distances,
-    PotentialField,
-    WallSide,
-    make_policy,
-    repulsion_speed,
-)
+from ipe_gym.avoidance import Distances, PotentialField, WallSide, make_policy, repulsion_speed
 from ipe_gym.avoidance.benchmark import benchmark, run_episode, wilson
 from ipe_gym.avoidance.models import train_models
 from ipe_gym.avoidance.sources import PowerModelSource
+from ipe_gym.envs import TASK_IDS
 from ipe_gym.learning.power_model import PowerModel
 
 ENV_INFO = {"max_speed": 0.25, "control_hz": 20.0, "d_max": 0.5}
@@ -61,6 +56,17 @@ def test_oracle_field_avoids_the_obstacle_in_every_seed_where_the_blind_attracti
         avoided, _ = run_episode(task, "pf-oracle", 100, episode, _cache=cache)
         assert avoided.success and not avoided.collision
         assert avoided.min_clearance > 0.05
+
+
+@pytest.mark.parametrize("task", list(TASK_IDS))
+def test_every_task_needs_avoidance_on_held_out_seeds(task):
+    """The issue's bar at a small episode count: blind attraction <= 10 % success, oracle field >= 95 %
+    (benchmarks/README.md and docs/avoidance give the measurements at 100 to 200 episodes)."""
+    cache, episodes = {}, 3
+    blind = [run_episode(task, "none", 1000, k, _cache=cache)[0] for k in range(episodes)]
+    oracle = [run_episode(task, "pf-oracle", 1000, k, _cache=cache)[0] for k in range(episodes)]
+    assert sum(r.success for r in blind) == 0 and all(r.collision for r in blind)
+    assert all(r.success and not r.collision for r in oracle)
 
 
 def _hover_pairs(yaw):

@@ -216,10 +216,10 @@ def test_a_signalled_benchmark_ends_its_workers_and_resumes(tmp_path):
     _assert_no_survivor(workers)
     assert rc == 143 and "Traceback" not in stderr, stderr
     kept = len(list(parts.glob("*.npz")))
-    assert 3 <= kept < 41
+    assert 3 <= kept < 80  # 40 episodes, each also flown without the obstacles
     code, err = _spawn(args, tmp_path).finish(120)
     assert code == 0, err
-    assert re.search(rf"\b{kept}/41 \[00:00<\?", err), err  # the stored episodes are not flown again
+    assert re.search(rf"\b{kept}/80 \[00:00<\?", err), err  # the stored episodes are not flown again
     rows = (tmp_path / "bench" / "ground" / "episodes.csv").read_text().splitlines()
     assert len(rows) == 41 and not parts.exists()
 

@@ -8,12 +8,11 @@ import numpy as np
 import pytest
 
 from ipe_gym.asset_files import scene_names
-from ipe_gym.avoidance.benchmark import _obstacle_patches
 from ipe_gym.calibration import hover_geometry
 from ipe_gym.components import REGISTRY
 from ipe_gym.config import build_config
 from ipe_gym.data.trajectories import Surface
-from ipe_gym.obstacles import parse_obstacle, rotate
+from ipe_gym.obstacles import outlines, parse_obstacle, rotate
 from ipe_gym.scene import _obstacle_of_geom, build_scene
 from ipe_gym.vehicles import vehicle
 
@@ -168,7 +167,7 @@ def test_a_rotated_ramp_is_drawn_rotated():
 
 
 def _patches_before_the_registry(config, offsets):
-    """benchmark._obstacle_patches as it was before obstacle types became components."""
+    """the obstacle drawing as it was before obstacle types became components."""
     shapes, m = [], 0
     for obstacle in config["scene"]["obstacles"]:
         kind = obstacle["type"]
@@ -210,7 +209,7 @@ def test_obstacle_patches_match_the_drawing_before_the_registry(scene):
     n_movable = len(build_scene(config).obstacle_jitter)
     rng = np.random.default_rng(0)
     level = rng.uniform(-0.1, 0.1, (n_movable, 3)) * [1.0, 1.0, 0.0]
-    now, before = _obstacle_patches(config, level), _patches_before_the_registry(config, level)
+    now, before = outlines(config["scene"]["obstacles"], level), _patches_before_the_registry(config, level)
     assert [kind for kind, _, _ in now] == [kind for kind, _, _ in before]
     for (kind, top, side), (_, top_before, side_before) in zip(now, before):
         np.testing.assert_allclose(top, top_before, atol=1e-12)
@@ -218,7 +217,7 @@ def test_obstacle_patches_match_the_drawing_before_the_registry(scene):
     # a height offset moves every drawing rigidly, as it moves the mocap body (the old drawing
     # kept a ramp's foot at z = 0)
     dz = rng.uniform(0.01, 0.03, n_movable)
-    lifted = _obstacle_patches(config, level + np.stack([0 * dz, 0 * dz, dz], axis=1))
+    lifted = outlines(config["scene"]["obstacles"], level + np.stack([0 * dz, 0 * dz, dz], axis=1))
     for (_, top, side), (_, top_level, side_level), z in zip(lifted, now, dz):
         np.testing.assert_allclose(top, top_level, atol=1e-12)
         _same_polygon(side, side_level + [0.0, z])

@@ -4,7 +4,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from ipe_gym.envs import TASK_IDS
+from ipe_gym.envs import LAYOUT_TASKS, TASK_IDS
 from ipe_gym.envs.goal_task import REWARD_TERMS, GoalTask, GoalTaskSpec
 
 WEIGHTS = {"progress": 10.0, "collision": -10.0, "success": 10.0, "time": -0.01}
@@ -76,7 +76,7 @@ def test_collision_is_penalised_and_ends_the_episode():
     assert info["reward_collision"] == -10.0
 
 
-@pytest.mark.parametrize("task", sorted(TASK_IDS))
+@pytest.mark.parametrize("task", sorted(set(TASK_IDS) - set(LAYOUT_TASKS)))  # layouts: test_layouts.py
 def test_reset_randomization_is_seeded_and_within_its_bounds(task):
     env = gym.make(TASK_IDS[task])
     sim = env.unwrapped.simulator

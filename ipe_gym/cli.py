@@ -129,9 +129,12 @@ def _benchmark(args: argparse.Namespace) -> int:
     import warnings
 
     from ipe_gym.avoidance.benchmark import benchmark
-    from ipe_gym.envs import TASK_IDS
+    from ipe_gym.envs import LAYOUT_TASKS, TASK_IDS
 
     tasks = list(TASK_IDS) if args.task == "all" else [t.strip() for t in args.task.split(",") if t.strip()]
+    if (args.split is not None or args.difficulty is not None) and not any(task in LAYOUT_TASKS for task in tasks):
+        raise ValueError(f"--split and --difficulty apply to the procedural tasks ({', '.join(LAYOUT_TASKS)}), none of which "
+                         f"is among --task {args.task}")
     policies = [p.strip() for p in args.policies.split(",") if p.strip()]
     with warnings.catch_warnings():
         # a policy's warning (an agent flown on another task, pf-power without a wall model) as one line
@@ -139,7 +142,8 @@ def _benchmark(args: argparse.Namespace) -> int:
         for task in tasks:
             benchmark(task, policies, args.episodes, args.out, seed=args.seed, workers=args.workers,
                       models=args.models or None, agents=args.agents or None, video=args.video,
-                      config=args.config or None)
+                      config=args.config or None,
+                      **({"split": args.split, "difficulty": args.difficulty} if task in LAYOUT_TASKS else {}))
             print(f"wrote {Path(args.out) / task}")
     return 0
 
@@ -294,7 +298,12 @@ def build_parser() -> argparse.ArgumentParser:
     policies_option, policies_listing = _policies_help()
     bench = sub.add_parser("benchmark", help="benchmark avoidance policies on the goal tasks (table, trajectories)",
                            epilog=policies_listing, formatter_class=argparse.RawDescriptionHelpFormatter)
-    bench.add_argument("--task", default="course", help="ground, ceiling, wall, course, maze, a comma list, or all")
+    bench.add_argument("--task", default="course", help="ground, ceiling, wall, course, maze, procedural, a comma list, "
+                                                        "or all")
+    bench.add_argument("--split", choices=("train", "test"), default=None,
+                       help="layouts of the procedural task: test (default, never seen in training) or train")
+    bench.add_argument("--difficulty", type=int, default=None,
+                       help="the procedural task's difficulty, a row of scene.layout.levels (default: the scene's, 1)")
     bench.add_argument("--policies", default="none,pf-oracle", help=policies_option)
     bench.add_argument("--episodes", type=COUNT, default=100)
     bench.add_argument("--models", default="", help="estimators: a folder with ground/, ceiling/, wall/ runs ('ipe-gym models')")

@@ -21,7 +21,7 @@ from ipe_gym.components import REGISTRY
 
 ConfigSource = str | Path | Mapping[str, Any] | None
 # the top-level keys a scene YAML may hold (README, "Configuration")
-SCENE_KEYS = ("vehicle", "arena", "start", "goals", "task", "route", "obstacles")
+SCENE_KEYS = ("vehicle", "arena", "start", "goals", "task", "route", "obstacles", "layout")
 
 
 def _scene_label(scene: ConfigSource) -> str:

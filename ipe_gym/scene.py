@@ -126,6 +126,8 @@ def build_scene(config: Mapping[str, Any]) -> BuiltScene:
 
     arena = config["scene"]["arena"]
     arena_low, arena_high = np.asarray(arena["low"], dtype=float), np.asarray(arena["high"], dtype=float)
+    # a procedural layout draws its goals at each reset, so a fixed marker would mislead
+    markers = config["scene"]["goals"] if config["scene"].get("layout") is None else []
     for k, goal in enumerate(config["scene"]["goals"]):
         goal = np.asarray(goal, dtype=float)
         if goal.shape != (3,) or not np.all(np.isfinite(goal)):
@@ -133,6 +135,8 @@ def build_scene(config: Mapping[str, Any]) -> BuiltScene:
         if np.any(goal < arena_low) or np.any(goal > arena_high):
             raise ValueError(f"config key 'scene.goals[{k}]' = {goal.tolist()} is outside the arena "
                              f"(scene.arena.low {arena_low.tolist()}, scene.arena.high {arena_high.tolist()})")
+        if k >= len(markers):
+            continue
         # a marker only: sites never collide and rays ignore them
         spec.worldbody.add_site(name=f"goal{k + 1}", pos=goal.tolist(), size=[0.02, 0, 0], rgba=[0.2, 0.9, 0.3, 0.8])
 
@@ -187,8 +191,24 @@ def _obstacle_of_geom(name: str) -> tuple[int, str] | None:
     return int(match.group(1)), max(known, key=len) if known else rest
 
 
+def place_obstacles(data: mujoco.MjData, offsets: np.ndarray | None, yaws: np.ndarray | None = None) -> None:
+    """Move (``offsets`` (n_mocap, 3) m) and turn (``yaws`` (n_mocap,) rad, about the world z axis)
+    the movable obstacles of one vehicle's MjData; None leaves them where the model puts them."""
+    if offsets is not None:
+        data.mocap_pos[:] = offsets
+    if yaws is not None:
+        yaws = np.asarray(yaws, dtype=float)
+        data.mocap_quat[:] = np.stack([np.cos(yaws / 2), 0 * yaws, 0 * yaws, np.sin(yaws / 2)], axis=1)
+
+
+def obstacle_geoms(model: mujoco.MjModel) -> list[int]:
+    """Every geom of every obstacle (named ``obstacle{i}_...``), in geom order."""
+    return [g for g in range(model.ngeom) if _obstacle_of_geom(model.geom(g).name) is not None]
+
+
 def check_clear_of_obstacles(model: mujoco.MjModel, body_id: int, position: np.ndarray, yaw: float,
-                             obstacle_offsets: np.ndarray | None, what: str) -> None:
+                             obstacle_offsets: np.ndarray | None, what: str,
+                             obstacle_yaws: np.ndarray | None = None) -> None:
     """ValueError naming the obstacle when the level vehicle at ``position`` (m, centre of mass) and
     ``yaw`` (rad) is inside or touching any obstacle of the compiled scene.
 
@@ -201,14 +221,11 @@ def check_clear_of_obstacles(model: mujoco.MjModel, body_id: int, position: np.n
     data = mujoco.MjData(model)  # scratch: the simulator's own data stays untouched
     data.qpos[:3] = position
     data.qpos[3:7] = quat_yaw(float(yaw))
-    if obstacle_offsets is not None:
-        data.mocap_pos[:] = obstacle_offsets
+    place_obstacles(data, obstacle_offsets, obstacle_yaws)
     mujoco.mj_kinematics(model, data)
     vehicle = [g for g in range(model.ngeom) if model.geom_bodyid[g] == body_id]
     worst: tuple[float, int, int] | None = None  # (signed distance, vehicle geom, obstacle geom)
-    for g in range(model.ngeom):
-        if _obstacle_of_geom(model.geom(g).name) is None:
-            continue
+    for g in obstacle_geoms(model):
         for v in vehicle:
             distance = mujoco.mj_geomDistance(model, data, v, g, 0.01, None)
             if distance <= TOUCH_TOLERANCE and (worst is None or distance < worst[0]):

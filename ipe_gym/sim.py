@@ -46,7 +46,7 @@ from ipe_gym.mujoco_native import USERDATA_MARKER, USERDATA_SIZE, control_callba
 from ipe_gym.physics.effects import ProximityEffects, RotorEffects
 from ipe_gym.physics.motors import make_thrust_curve
 from ipe_gym.physics.nuisance import NuisanceLayout, make_nuisances
-from ipe_gym.scene import BuiltScene, build_scene
+from ipe_gym.scene import BuiltScene, build_scene, place_obstacles
 from ipe_gym.sim_phases import _true_states, finish_control_step, phase_a, phase_b
 from ipe_gym.sim_state import (
     C_RING,
@@ -238,13 +238,13 @@ class FlightSimulator:
             d.userdata[:USERDATA_SIZE] = (USERDATA_MARKER, float(self._context.ctypes.data), float(i))
 
     def reset(self, i: int, position: np.ndarray, yaw: float, rng: np.random.Generator,
-              obstacle_offsets: np.ndarray | None = None) -> None:
+              obstacle_offsets: np.ndarray | None = None, obstacle_yaws: np.ndarray | None = None) -> None:
         """Put vehicle i at rest, hovering at ``position`` (m) with ``yaw`` (rad); ``obstacle_offsets``
-        (n_mocap, 3) m move the scene's movable obstacles for this vehicle (default: none)."""
+        (n_mocap, 3) m move and ``obstacle_yaws`` (n_mocap,) rad turn (about the world z axis) the
+        scene's movable obstacles for this vehicle (default: neither)."""
         model, d, s = self.model, self.datas[i], self.state
         mujoco.mj_resetData(model, d)
-        if obstacle_offsets is not None:
-            d.mocap_pos[:] = obstacle_offsets
+        place_obstacles(d, obstacle_offsets, obstacle_yaws)
         quat = quat_from_euler(np.array([0.0, 0.0, yaw]))
         d.qpos[:3], d.qpos[3:7] = position, quat
         d.act[:] = self.hover_thrust / self.curve.max_thrust

@@ -8,7 +8,7 @@ goals:
 task:
   switch_radius: 0.03
   goal_radius: 0.05
-  weights: {progress: 10.0, collision: -10.0, success: 10.0, time: -0.01}
+  weights: {progress: 10.0, collision: -10.0, success: 10.0, time: -0.01, out_of_arena: -10.0}
 obstacles:
   - {type: ground, height: 0.0}
   - {type: ceiling, center: [0.0, 0.0], height: 1.0, size: [0.5, 0.5], thickness: 0.006, jitter: [0.1, 0.1, 0.03]}

@@ -10,7 +10,7 @@ goals:
 task:
   switch_radius: 0.03       # m, planar error that moves on to the next goal (paper, section VII)
   goal_radius: 0.05         # m, 3-D distance to the last goal that counts as success
-  weights: {progress: 10.0, collision: -10.0, success: 10.0, time: -0.01}   # per m / once / once / per step
+  weights: {progress: 10.0, collision: -10.0, success: 10.0, time: -0.01, out_of_arena: -10.0}   # per m / once / once / per step
 obstacles:
   - {type: ground, height: 0.0}
   # rises 0.2 m over 0.6 m from x = -0.6, then a 0.5 m platform: the top is 0.2 m, the start's height

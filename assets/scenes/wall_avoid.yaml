@@ -11,7 +11,7 @@ goals:
 task:
   switch_radius: 0.03
   goal_radius: 0.05
-  weights: {progress: 10.0, collision: -10.0, success: 10.0, time: -0.01}
+  weights: {progress: 10.0, collision: -10.0, success: 10.0, time: -0.01, out_of_arena: -10.0}
 obstacles:
   - {type: ground, height: 0.0}
   # long axis along (cos 26.6 deg, sin 26.6 deg): from (-0.80, -0.40) to (0.80, 0.40); yaw = 26.6 - 90 deg

@@ -10,10 +10,23 @@ for means):
   distances are the env's, capped at ``proximity.d_max``), mean over episodes;
 - time to goal (s) and path length (m, of the centre of mass), over the successful episodes.
 
+- memorisation: every episode is flown again with the obstacles removed (the same seed: the same
+  start, goals and noise, every movable obstacle parked; reset option ``without_obstacles``).
+  The *path change* is the mean distance (m) from each point of the episode's path to the nearest
+  point of its rerun's. A policy that senses changes its path as much as the oracle field does; one
+  that flies the same detour with nothing there (a memorised route) or flies blind changes it not
+  at all. The memorisation score is ``1 - change / change of pf-oracle`` on the same episodes,
+  clipped to [0, 1]: 0 responds as the oracle does, 1 not at all. pf-oracle is flown as the
+  reference even when not asked for (it is then not a row of the table).
+
+A procedural task (:data:`ipe_gym.envs.LAYOUT_TASKS`) draws every episode's layout from the
+``split`` given (``test`` by default, so a policy trained on ``train`` meets unseen layouts).
+
 Files in ``<out>/<task>/``: ``episodes.csv`` (one row per episode), ``summary.csv``,
-``summary.md``, ``summary.json``, ``trajectories.png`` (top and side views like Fig. 8, each
-policy's first episodes with obstacles, and its episode 0 with the obstacles removed) and, asked
-for, ``episode.gif`` (an ``rgb_array`` video of one episode). Every file is written atomically.
+``summary.md``, ``summary.json``, ``trajectories.png`` (top and side views like Fig. 8: each
+policy's first episodes with obstacles and their reruns without, every obstacle in its pose; a
+procedural task draws the first episodes' layouts one per column) and, asked for, ``episode.gif`` (an
+``rgb_array`` video of one episode). Every file is written atomically.
 """
 
 from __future__ import annotations
@@ -40,9 +53,9 @@ from tqdm import tqdm
 import ipe_gym  # noqa: F401  (registers the env ids)
 from ipe_gym.atomic import write_bytes
 from ipe_gym.avoidance.policies import make_policy
-from ipe_gym.config import build_config
-from ipe_gym.envs import ENV_IDS, TASK_IDS
-from ipe_gym.obstacles import outlines
+from ipe_gym.envs import ENV_IDS, LAYOUT_TASKS, TASK_IDS
+from ipe_gym.layouts import SPLITS, build_env_config
+from ipe_gym.obstacles import outlines, yaw_of_quat
 from ipe_gym.runs import file_sha256, output_lock, read_json, worker_pool
 
 PLOTTED_EPISODES = 5
@@ -60,13 +73,51 @@ class EpisodeResult:
     time_to_goal: float  # s, nan unless success
     path_length: float  # m
     steps: int
-    trajectory: np.ndarray = field(repr=False)  # (steps + 1, 3) m
-    obstacle_offsets: np.ndarray = field(repr=False)  # (n_mocap, 3) m
+    layout: int  # the procedural layout's id, -1 for a fixed scene
+    path_change: float = math.nan  # m, mean distance of the path to its rerun's without obstacles
+    trajectory: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 3)))  # (steps + 1, 3) m
+    obstacle_offsets: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 3)))  # (n_mocap, 3) m
+    obstacle_yaws: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))  # (n_mocap,) rad
+    goals: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 3)))  # (g, 3) m
 
 
-def task_config(task: str) -> dict[str, Any]:
-    """The full configuration of a task's env (vehicle and scene YAML)."""
-    return build_config(ENV_IDS[TASK_IDS[task]][1])
+@dataclass(frozen=True)
+class LayoutChoice:
+    """Which procedural layouts a task's episodes draw: the split, and the difficulty (None: the scene's)."""
+
+    split: str = "test"
+    difficulty: int | None = None
+
+    def label(self) -> str:
+        return f"{self.split} split" + ("" if self.difficulty is None else f", difficulty {self.difficulty}")
+
+
+def layout_choice(task: str, split: str | None = None, difficulty: int | None = None) -> LayoutChoice | None:
+    """The layouts a task's episodes draw from: the ``test`` split by default for a procedural task,
+    None for a fixed one (where giving a split or a difficulty is a ValueError)."""
+    if task not in LAYOUT_TASKS:
+        if split is not None or difficulty is not None:
+            raise ValueError(f"--split and --difficulty apply to the procedural tasks ({', '.join(LAYOUT_TASKS)}); "
+                             f"task {task!r} has a fixed layout")
+        return None
+    split = "test" if split is None else split
+    if split not in SPLITS:
+        raise ValueError(f"split must be one of {', '.join(SPLITS)}, got {split!r}")
+    return LayoutChoice(split, difficulty)
+
+
+def task_config(task: str, layouts: LayoutChoice | None = None) -> dict[str, Any]:
+    """The full configuration of a task's env (vehicle and scene YAML; a procedural task's layouts)."""
+    if task in LAYOUT_TASKS and layouts is None:
+        layouts = LayoutChoice()
+    return build_env_config(ENV_IDS[TASK_IDS[task]][1], None, None if layouts is None else layouts.split,
+                            None if layouts is None else layouts.difficulty)
+
+
+def path_change(path: np.ndarray, rerun: np.ndarray) -> float:
+    """Mean distance (m) from each point of ``path`` (k, 3) to the nearest point of ``rerun`` (j, 3)."""
+    gaps = np.linalg.norm(path[:, None, :] - rerun[None, :, :], axis=2)
+    return float(gaps.min(axis=1).mean())
 
 
 def task_env_info(task: str) -> dict[str, float]:
@@ -76,33 +127,35 @@ def task_env_info(task: str) -> dict[str, float]:
             "d_max": float(config["proximity"]["d_max"])}
 
 
-def _without_obstacles(task: str) -> dict[str, Any]:
-    """A config override keeping only the floor of a task's scene (the paper's red runs)."""
-    obstacles = task_config(task)["scene"]["obstacles"]
-    return {"scene": {"obstacles": [o for o in obstacles if o["type"] == "ground"]}}
-
-
 def run_episode(task: str, policy_spec: str, seed: int, episode: int, models=None, agents=None,
-                obstacles: bool = True, render: bool = False, config=None,
+                obstacles: bool = True, render: bool = False, config=None, layouts: LayoutChoice | None = None,
                 _cache: dict | None = None) -> tuple[EpisodeResult, list]:
     """One episode of ``policy_spec`` on ``task``; returns the result and the frames (if ``render``).
-    ``config`` overrides ``assets/avoidance.yaml`` for the potential-field policies."""
+    ``obstacles=False`` flies it with every movable obstacle removed (the paper's red runs).
+    ``config`` overrides ``assets/avoidance.yaml`` for the potential-field policies; ``layouts`` are
+    a procedural task's (default: the test split)."""
     env_id = TASK_IDS[task]
-    key = (task, policy_spec, obstacles, render)
+    if task in LAYOUT_TASKS and layouts is None:
+        layouts = LayoutChoice()
+    # everything the env and the policy are built from (a worker's cache outlives one benchmark)
+    key = (task, policy_spec, render, layouts, str(models), str(agents), json.dumps(config, sort_keys=True, default=str))
     cache = {} if _cache is None else _cache
     if key not in cache:
         policy = make_policy(policy_spec, task, task_env_info(task), models=models, agents=agents, config=config)
         kwargs: dict[str, Any] = {"oracle": policy.needs_oracle}
-        if not obstacles:
-            kwargs["config"] = _without_obstacles(task)
+        if layouts is not None:
+            kwargs.update(layout_split=layouts.split, difficulty=layouts.difficulty)
         if render:
             kwargs.update(render_mode="rgb_array", camera_name="overview", width=360, height=270)
         cache[key] = (gym.make(env_id, **kwargs), policy)
     env, policy = cache[key]
-    obs, info = env.reset(seed=seed + episode)
+    obs, info = env.reset(seed=seed + episode, options=None if obstacles else {"without_obstacles": True})
     policy.reset(obs, info)
-    sim = env.unwrapped.simulator
-    offsets = sim.datas[0].mocap_pos.copy()
+    base = env.unwrapped
+    sim = base.simulator
+    offsets, yaws = sim.datas[0].mocap_pos.copy(), yaw_of_quat(sim.datas[0].mocap_quat)
+    goals = base.task.goals[0].copy()
+    layout = -1 if base.layout is None else int(base.layout.layout_id)
     positions = [info["position"].copy()]
     clearance = min(info["d_ground"], info["d_ceiling"], info["d_wall"])
     frames = [env.render()] if render else []
@@ -123,7 +176,8 @@ def run_episode(task: str, policy_spec: str, seed: int, episode: int, models=Non
     trajectory = np.array(positions)
     result = EpisodeResult(task, policy.label, episode, seed + episode,
                            success, collision, float(clearance), float(time_to_goal),
-                           float(np.linalg.norm(np.diff(trajectory, axis=0), axis=1).sum()), steps, trajectory, offsets)
+                           float(np.linalg.norm(np.diff(trajectory, axis=0), axis=1).sum()), steps, layout,
+                           trajectory=trajectory, obstacle_offsets=offsets, obstacle_yaws=yaws, goals=goals)
     return result, frames
 
 
@@ -131,8 +185,9 @@ _WORKER_CACHE: dict = {}
 
 
 def _worker(job: tuple) -> EpisodeResult:
-    task, spec, seed, episode, models, agents, obstacles, config = job
-    return run_episode(task, spec, seed, episode, models, agents, obstacles, config=config, _cache=_WORKER_CACHE)[0]
+    task, spec, seed, episode, models, agents, obstacles, config, layouts = job
+    return run_episode(task, spec, seed, episode, models, agents, obstacles, config=config, layouts=layouts,
+                       _cache=_WORKER_CACHE)[0]
 
 
 def _init_worker() -> None:
@@ -163,11 +218,20 @@ def mean_interval(values: Sequence[float]) -> tuple[float, float, float]:
     return (mean, mean - half, mean + half)
 
 
-def summarize(results: Sequence[EpisodeResult]) -> dict[str, Any]:
+def memorisation_score(change: float, oracle_change: float) -> float:
+    """``1 - change / oracle_change`` clipped to [0, 1] (module docstring); nan without a reference."""
+    if not (np.isfinite(change) and np.isfinite(oracle_change)) or oracle_change <= 0:
+        return math.nan
+    return float(np.clip(1.0 - change / oracle_change, 0.0, 1.0))
+
+
+def summarize(results: Sequence[EpisodeResult], oracle_change: float = math.nan) -> dict[str, Any]:
+    """A policy's summary over its episodes; ``oracle_change`` (m) is pf-oracle's mean path change."""
     n = len(results)
     successes = sum(r.success for r in results)
     collisions = sum(r.collision for r in results)
     won = [r for r in results if r.success]
+    change = mean_interval([r.path_change for r in results])
     return {
         "episodes": n,
         "success_rate": successes / n, "success_ci": wilson(successes, n),
@@ -175,6 +239,8 @@ def summarize(results: Sequence[EpisodeResult]) -> dict[str, Any]:
         "min_clearance": mean_interval([r.min_clearance for r in results]),
         "time_to_goal": mean_interval([r.time_to_goal for r in won]),
         "path_length": mean_interval([r.path_length for r in won]),
+        "path_change": change, "oracle_path_change": oracle_change,
+        "memorisation": memorisation_score(change[0], oracle_change),
     }
 
 
@@ -190,56 +256,79 @@ def _fmt_mean(m: tuple[float, float, float], scale: float = 1.0, digits: int = 2
     return f"{scale * m[0]:.{digits}f} [{scale * m[1]:.{digits}f}, {scale * m[2]:.{digits}f}]"
 
 
-HEADER = ("policy", "episodes", "success", "collision", "min clearance (mm)", "time to goal (s)", "path length (m)")
+HEADER = ("policy", "episodes", "success", "collision", "min clearance (mm)", "time to goal (s)", "path length (m)",
+          "path change (mm)", "memorisation")
 
 
 def table_rows(summaries: dict[str, dict[str, Any]]) -> list[tuple[str, ...]]:
     return [(name, str(s["episodes"]), _fmt_rate(s["success_rate"], s["success_ci"]),
              _fmt_rate(s["collision_rate"], s["collision_ci"]), _fmt_mean(s["min_clearance"], 1000, 0),
-             _fmt_mean(s["time_to_goal"], 1, 1), _fmt_mean(s["path_length"], 1, 2)) for name, s in summaries.items()]
+             _fmt_mean(s["time_to_goal"], 1, 1), _fmt_mean(s["path_length"], 1, 2),
+             _fmt_mean(s["path_change"], 1000, 0), "-" if not np.isfinite(s["memorisation"]) else f"{s['memorisation']:.2f}")
+            for name, s in summaries.items()]
 
 
-def format_table(task: str, summaries: dict[str, dict[str, Any]]) -> str:
+def _task_label(task: str, layouts: LayoutChoice | None) -> str:
+    return f"{task} ({TASK_IDS[task]}{'' if layouts is None else f', {layouts.label()}'})"
+
+
+def format_table(task: str, summaries: dict[str, dict[str, Any]], layouts: LayoutChoice | None = None) -> str:
     rows = [HEADER] + table_rows(summaries)
     widths = [max(len(r[k]) for r in rows) for k in range(len(HEADER))]
-    lines = [f"task {task} ({TASK_IDS[task]}); 95 % intervals in brackets"]
+    lines = [f"task {_task_label(task, layouts)}; 95 % intervals in brackets"]
     lines += ["  ".join(cell.ljust(w) for cell, w in zip(row, widths)) for row in rows]
     return "\n".join(lines)
 
 
+REFERENCE = "pf-oracle"  # the policy whose path change the memorisation score compares with
+
+
 def benchmark(task: str, policies: Sequence[str], episodes: int, out: str | Path, seed: int = 0,
               workers: int | None = None, models: str | Path | None = None, agents: str | Path | None = None,
-              video: bool = False, config=None, progress: bool = True) -> dict[str, dict[str, Any]]:
+              video: bool = False, config=None, progress: bool = True,
+              split: str | None = None, difficulty: int | None = None) -> dict[str, dict[str, Any]]:
     """Run every policy for ``episodes`` episodes on ``task``; write the files of the module docstring.
-    ``config`` (mapping or YAML path) overrides ``assets/avoidance.yaml`` (r_o, s_o, beta_o, ...)."""
+    ``config`` (mapping or YAML path) overrides ``assets/avoidance.yaml`` (r_o, s_o, beta_o, ...);
+    ``split`` and ``difficulty`` choose a procedural task's layouts (default the test split at the
+    scene's difficulty; an error for a fixed task)."""
     if task not in TASK_IDS:
         raise ValueError(f"unknown task {task!r}; known: {', '.join(TASK_IDS)}")
     if episodes < 1:
         raise ValueError("episodes must be >= 1")
+    layouts = layout_choice(task, split, difficulty)
     policies = list(dict.fromkeys(policies))
+    flown = policies + ([REFERENCE] if REFERENCE not in policies else [])
     # build each policy once here, so a missing model or agent fails before any worker starts
     env_info = task_env_info(task)
     names = {spec: make_policy(spec, task, env_info, models=models, agents=agents, config=config).label
-             for spec in policies}
+             for spec in flown}
     if len(set(names.values())) != len(names):
-        names = {spec: spec for spec in policies}
-    jobs = [(task, spec, seed, k, models, agents, True, config) for spec in policies for k in range(episodes)]
-    jobs += [(task, spec, seed, 0, models, agents, False, config) for spec in policies]  # without obstacles
+        names = {spec: spec for spec in flown}
+    jobs = [(task, spec, seed, k, models, agents, obstacles, config, layouts)
+            for obstacles in (True, False) for spec in flown for k in range(episodes)]
     folder = Path(out) / task
     with output_lock(folder):
-        results = _run_jobs(folder, jobs, _identity(task, seed, policies, models, agents, config), workers, progress)
+        identity = _identity(task, seed, flown, models, agents, config, layouts)
+        results = _run_jobs(folder, jobs, identity, workers, progress)
         for job, result in zip(jobs, results):
             result.policy = names[job[1]]
-        with_obstacles = results[: len(policies) * episodes]
-        free = results[len(policies) * episodes:]
-        summaries = {names[spec]: summarize([r for r in with_obstacles if r.policy == names[spec]]) for spec in policies}
-        _write_files(folder, task, with_obstacles, summaries, seed)
-        plot_trajectories(folder / "trajectories.png", task, with_obstacles, free)
+        half = len(jobs) // 2
+        with_obstacles, free = results[:half], results[half:]
+        for r, rerun in zip(with_obstacles, free):
+            r.path_change = path_change(r.trajectory, rerun.trajectory)
+        reference = mean_interval([r.path_change for r in with_obstacles if r.policy == names[REFERENCE]])[0]
+        shown = [r for r in with_obstacles if r.policy in {names[spec] for spec in policies}]
+        summaries = {names[spec]: summarize([r for r in shown if r.policy == names[spec]], reference)
+                     for spec in policies}
+        _write_files(folder, task, shown, summaries, seed, layouts)
+        plot_trajectories(folder / "trajectories.png", task, shown,
+                          [r for r in free if r.policy in {names[spec] for spec in policies}], layouts)
         if video:
-            _, frames = run_episode(task, policies[0], seed, 0, models, agents, render=True, config=config)
+            _, frames = run_episode(task, policies[0], seed, 0, models, agents, render=True, config=config,
+                                    layouts=layouts)
             write_gif(folder / "episode.gif", frames, fps=10)  # twice real time
         shutil.rmtree(_parts_folder(folder), ignore_errors=True)  # the files above now hold every episode
-    print(format_table(task, summaries))
+    print(format_table(task, summaries, layouts))
     return summaries
 
 
@@ -262,31 +351,33 @@ def _folder_sha256(path: str | Path | None) -> str | None:
     return digest.hexdigest()
 
 
-def _identity(task: str, seed: int, policies: Sequence[str], models, agents, config) -> dict[str, Any]:
+def _identity(task: str, seed: int, policies: Sequence[str], models, agents, config,
+              layouts: LayoutChoice | None) -> dict[str, Any]:
     """What an episode's result depends on besides its policy and index: a resume reuses stored
     episodes only if all of it is unchanged (an agent named by ``ppo=PATH`` included)."""
     from ipe_gym.avoidance.potential_field import load_avoidance_config
 
     named = {spec: _folder_sha256(spec.partition("=")[2]) for spec in policies if "=" in spec}
-    return json.loads(json.dumps({"task": task, "seed": seed, "models_sha256": _folder_sha256(models),
+    return json.loads(json.dumps({"task": task, "layouts": None if layouts is None else asdict(layouts), "seed": seed, "models_sha256": _folder_sha256(models),
                                   "agents_sha256": _folder_sha256(agents), "named_agents_sha256": named,
                                   "config": load_avoidance_config(config), "package_version": ipe_gym.__version__},
                                  default=str))
 
 
 def _episode_path(parts: Path, job: tuple) -> Path:
-    _, spec, _, episode, _, _, obstacles, _ = job
+    _, spec, _, episode, _, _, obstacles, _, _ = job
     tag = hashlib.sha256(spec.encode()).hexdigest()[:12]  # a spec may hold a path: not a file name
     return parts / f"{tag}_{'obstacles' if obstacles else 'free'}_{episode:05d}.npz"
 
 
 EPISODE_SCALARS = ("task", "policy", "episode", "seed", "success", "collision", "min_clearance", "time_to_goal",
-                   "path_length", "steps")
+                   "path_length", "steps", "layout")
+EPISODE_ARRAYS = ("trajectory", "obstacle_offsets", "obstacle_yaws", "goals")
 
 
 def _save_episode(path: Path, result: EpisodeResult) -> None:
     buffer = io.BytesIO()
-    np.savez(buffer, trajectory=result.trajectory, obstacle_offsets=result.obstacle_offsets,
+    np.savez(buffer, **{k: getattr(result, k) for k in EPISODE_ARRAYS},
              **{k: np.asarray(getattr(result, k)) for k in EPISODE_SCALARS})
     write_bytes(path, buffer.getvalue())
 
@@ -295,7 +386,7 @@ def _load_episode(path: Path) -> EpisodeResult | None:
     try:
         with np.load(path, allow_pickle=False) as saved:
             values = {k: saved[k].item() for k in EPISODE_SCALARS}
-            return EpisodeResult(**values, trajectory=saved["trajectory"], obstacle_offsets=saved["obstacle_offsets"])
+            return EpisodeResult(**values, **{k: saved[k] for k in EPISODE_ARRAYS})
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
         return None  # damaged: fly that episode again
 
@@ -342,9 +433,10 @@ def _run_jobs(folder: Path, jobs: list[tuple], identity: dict[str, Any], workers
     return [results[index] for index in range(len(jobs))]
 
 
-def _write_files(folder: Path, task: str, results: Sequence[EpisodeResult], summaries: dict, seed: int) -> None:
+def _write_files(folder: Path, task: str, results: Sequence[EpisodeResult], summaries: dict, seed: int,
+                 layouts: LayoutChoice | None) -> None:
     text = io.StringIO()
-    fields = [k for k in asdict(results[0]) if k not in ("trajectory", "obstacle_offsets")]
+    fields = [k for k in asdict(results[0]) if k not in EPISODE_ARRAYS]
     writer = csv.DictWriter(text, fieldnames=fields)
     writer.writeheader()
     for r in results:
@@ -356,58 +448,63 @@ def _write_files(folder: Path, task: str, results: Sequence[EpisodeResult], summ
     writer.writerows(table_rows(summaries))
     write_bytes(folder / "summary.csv", text.getvalue().encode())
     rows = [HEADER] + table_rows(summaries)
-    md = [f"# Benchmark: {task} ({TASK_IDS[task]}), seed {seed}", "",
+    md = [f"# Benchmark: {_task_label(task, layouts)}, seed {seed}", "",
           "| " + " | ".join(HEADER) + " |", "|" + " --- |" * len(HEADER)]
     md += ["| " + " | ".join(row) + " |" for row in rows[1:]]
     md += ["", "95 % intervals in brackets (Wilson for rates, Student t for means); time to goal and path length "
-               "over successful episodes; clearance is the smallest rotor-hub distance to any surface."]
+               "over successful episodes; clearance is the smallest rotor-hub distance to any surface.",
+           "Path change: mean distance from each point of an episode's path to its rerun's with the obstacles "
+           "removed; memorisation = 1 - change / pf-oracle's change (0 responds as the oracle does, 1 flies the "
+           "same path with nothing there: a memorised route, or no sensing at all)."]
     write_bytes(folder / "summary.md", ("\n".join(md) + "\n").encode())
-    write_bytes(folder / "summary.json", json.dumps({"task": task, "env_id": TASK_IDS[task], "seed": seed,
-                                                       "policies": summaries}, indent=2).encode())
+    write_bytes(folder / "summary.json", json.dumps({"task": task, "env_id": TASK_IDS[task],
+                                                       "layouts": None if layouts is None else asdict(layouts),
+                                                       "seed": seed, "policies": summaries}, indent=2).encode())
 
 
-def _obstacle_patches(config: dict, offsets: np.ndarray):
-    """(type, top-view polygon (k, 2), side-view polygon (k, 2)) per drawn obstacle, moved by offsets
-    (each type draws itself: :meth:`ipe_gym.obstacles.Obstacle.outline`)."""
-    return outlines(config["scene"]["obstacles"], offsets)
-
-
-def draw_obstacles(top: Any, side: Any, config: dict, offsets: np.ndarray) -> None:
-    """Grey patches of the scene's obstacles, moved by ``offsets`` (n_movable, 3) m, on a top (x-y)
-    and a side (x-z) matplotlib axes."""
+def draw_obstacles(top: Any, side: Any, config: dict, offsets: np.ndarray, yaws: np.ndarray | None = None) -> None:
+    """Grey patches of the scene's obstacles, placed by ``offsets`` (n_movable, 3) m and ``yaws``
+    (n_movable,) rad as the mocap bodies were, on a top (x-y) and a side (x-z) matplotlib axes; each
+    type draws itself (:meth:`ipe_gym.obstacles.Obstacle.outline`)."""
     from matplotlib.patches import Polygon
 
-    for _, poly_top, poly_side in _obstacle_patches(config, offsets):
+    for _, poly_top, poly_side in outlines(config["scene"]["obstacles"], offsets, yaws):
         top.add_patch(Polygon(poly_top, closed=True, color="0.6", alpha=0.5))
         side.add_patch(Polygon(poly_side, closed=True, color="0.6", alpha=0.5))
 
 
-def plot_trajectories(path: Path, task: str, results: Sequence[EpisodeResult], free: Sequence[EpisodeResult]) -> None:
-    """Top (x-y) and side (x-z) views per policy, like Fig. 8: blue with obstacles, red without."""
+def plot_trajectories(path: Path, task: str, results: Sequence[EpisodeResult], free: Sequence[EpisodeResult],
+                      layouts: LayoutChoice | None = None) -> None:
+    """Top (x-y) and side (x-z) views per policy, like Fig. 8: blue with obstacles, red dashed the
+    same episodes without. A fixed task overlays the first episodes; a procedural one draws episode
+    0 alone, since every episode has its own layout."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    config = task_config(task)
-    goals = np.asarray(config["scene"]["goals"], dtype=float)
+    config = task_config(task, layouts)
+    shown = 1 if task in LAYOUT_TASKS else PLOTTED_EPISODES
     policies = list(dict.fromkeys(r.policy for r in results))
     fig, axes = plt.subplots(2, len(policies), figsize=(4.2 * len(policies), 6.5), squeeze=False, constrained_layout=True)
     low, high = config["scene"]["arena"]["low"], config["scene"]["arena"]["high"]
     for col, name in enumerate(policies):
         top, side = axes[0, col], axes[1, col]
         mine = [r for r in results if r.policy == name]
-        draw_obstacles(top, side, config, mine[0].obstacle_offsets)
-        for k, r in enumerate(mine[:PLOTTED_EPISODES]):
+        reruns = {r.episode: r for r in free if r.policy == name}
+        draw_obstacles(top, side, config, mine[0].obstacle_offsets, mine[0].obstacle_yaws)
+        for k, r in enumerate(mine[:shown]):
             style = dict(color="tab:blue", lw=1.2 if k == 0 else 0.6, alpha=1.0 if k == 0 else 0.5)
             top.plot(r.trajectory[:, 0], r.trajectory[:, 1], **style)
             side.plot(r.trajectory[:, 0], r.trajectory[:, 2], **style)
             end = "x" if r.collision else ("o" if r.success else "s")
             top.plot(*r.trajectory[-1, :2], end, color="tab:blue", ms=5)
-        for r in free:
-            if r.policy == name:
-                top.plot(r.trajectory[:, 0], r.trajectory[:, 1], color="tab:red", lw=1.0, ls="--")
-                side.plot(r.trajectory[:, 0], r.trajectory[:, 2], color="tab:red", lw=1.0, ls="--")
+            rerun = reruns.get(r.episode)
+            if rerun is not None:
+                dashed = dict(color="tab:red", lw=1.0 if k == 0 else 0.6, ls="--", alpha=1.0 if k == 0 else 0.5)
+                top.plot(rerun.trajectory[:, 0], rerun.trajectory[:, 1], **dashed)
+                side.plot(rerun.trajectory[:, 0], rerun.trajectory[:, 2], **dashed)
+        goals = mine[0].goals
         top.plot(goals[:, 0], goals[:, 1], "*", color="tab:green", ms=10)
         side.plot(goals[:, 0], goals[:, 2], "*", color="tab:green", ms=10)
         summary = summarize(mine)
@@ -422,8 +519,10 @@ def plot_trajectories(path: Path, task: str, results: Sequence[EpisodeResult], f
         top.set_ylabel("y (m)")
         side.set_xlabel("x (m)")
         side.set_ylabel("z (m)")
-    fig.suptitle(f"{task}: blue with obstacles (first {min(PLOTTED_EPISODES, len(results) // len(policies))} episodes; "
-                 "x collision, o success), red dashed without; goals green", fontsize=10)
+    which = ("episode 0 (its layout)" if shown == 1 else
+             f"first {min(PLOTTED_EPISODES, len(results) // len(policies))} episodes")
+    fig.suptitle(f"{_task_label(task, layouts)}: blue with obstacles ({which}; x collision, o success),\n"
+                 "red dashed the same episodes without obstacles; goals green", fontsize=10)
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=110)
     plt.close(fig)

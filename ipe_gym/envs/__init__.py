@@ -8,6 +8,7 @@ from ipe_gym.envs.course import IPECourseEnv
 from ipe_gym.envs.ground import IPEGroundEnv
 from ipe_gym.envs.ground_avoid import IPEGroundAvoidEnv
 from ipe_gym.envs.maze import IPEMazeEnv
+from ipe_gym.envs.procedural import IPEProceduralEnv
 from ipe_gym.envs.vector import IPEVectorEnv
 from ipe_gym.envs.wall import IPEWallEnv
 from ipe_gym.envs.wall_avoid import IPEWallAvoidEnv
@@ -23,10 +24,13 @@ ENV_IDS: dict[str, tuple[str, str, int]] = {
     "IPEGroundAvoid-v0": ("ipe_gym.envs.ground_avoid:IPEGroundAvoidEnv", "ground_avoid", 1200),
     "IPECeilingAvoid-v0": ("ipe_gym.envs.ceiling_avoid:IPECeilingAvoidEnv", "ceiling_avoid", 1200),
     "IPEWallAvoid-v0": ("ipe_gym.envs.wall_avoid:IPEWallAvoidEnv", "wall_avoid", 1200),
+    "IPEProcedural-v0": ("ipe_gym.envs.procedural:IPEProceduralEnv", "procedural", 1600),
 }
 # ids with a goal task (reward, success): the avoidance benchmark's tasks
 TASK_IDS = {"ground": "IPEGroundAvoid-v0", "ceiling": "IPECeilingAvoid-v0", "wall": "IPEWallAvoid-v0",
-            "course": "IPECourse-v0", "maze": "IPEMaze-v0"}
+            "course": "IPECourse-v0", "maze": "IPEMaze-v0", "procedural": "IPEProcedural-v0"}
+# tasks whose layouts are drawn per episode from a train or a test split (ipe_gym.layouts)
+LAYOUT_TASKS = ("procedural",)
 
 
 def register_envs() -> None:
@@ -51,9 +55,11 @@ __all__ = [
     "IPEGroundAvoidEnv",
     "IPEGroundEnv",
     "IPEMazeEnv",
+    "IPEProceduralEnv",
     "IPEVectorEnv",
     "IPEWallAvoidEnv",
     "IPEWallEnv",
+    "LAYOUT_TASKS",
     "TASK_IDS",
     "register_envs",
 ]

@@ -52,11 +52,12 @@ import numpy as np
 from gymnasium import spaces, utils
 from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 
-from ipe_gym.config import ConfigSource, build_config
+from ipe_gym.config import ConfigSource
 from ipe_gym.envs import interface
 from ipe_gym.envs.channels import make_channels
 from ipe_gym.envs.goal_task import GoalTask, GoalTaskSpec
 from ipe_gym.envs.interface import ACTION_MODES, OBSERVATION_KEYS, EnvSettings, start_pose  # noqa: F401
+from ipe_gym.layouts import Layout, build_env_config, make_layout_generator
 from ipe_gym.sim import FlightSimulator
 from ipe_gym.vehicles import vehicle
 
@@ -101,6 +102,10 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         camera_name: a named camera (``"overview"``, ``"chase"``), an unknown name raises ValueError;
             default a free camera following the vehicle.
         oracle: add the true distances and the wall direction to the observation (reference only).
+        layout_split: ``"train"`` or ``"test"``, the stream of procedural layouts (a scene with
+            ``scene.layout`` only, e.g. IPEProcedural-v0; None keeps the scene's, ``test``).
+        difficulty: the row of ``scene.layout.levels`` (obstacle count, clearances, slopes); None
+            keeps the scene's.
     """
 
     metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 20}
@@ -117,19 +122,23 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         height: int = 480,
         camera_name: str | None = None,
         oracle: bool = False,
+        layout_split: str | None = None,
+        difficulty: int | None = None,
     ):
         scene = self.default_scene if scene is None else scene
         if render_mode == "human":
             check_display()
         utils.EzPickle.__init__(self, scene, config, action_mode, terminate_on_collision, render_mode, width, height,
-                                camera_name, oracle)
-        self.config, self.action_mode = build_config(scene, config), action_mode
+                                camera_name, oracle, layout_split, difficulty)
+        self.config, self.action_mode = build_env_config(scene, config, layout_split, difficulty), action_mode
         settings = EnvSettings.from_config(self.config, action_mode, terminate_on_collision)
         self.max_speed, self.terminate_on_collision = settings.max_speed, settings.terminate_on_collision
         self.arena_low, self.arena_high = settings.arena_low, settings.arena_high
         self._sim = FlightSimulator(self.config, 1)
         spec = GoalTaskSpec.from_config(self.config["scene"])
         self.task = None if spec is None else GoalTask(spec, 1)
+        self._layouts = make_layout_generator(self.config, self._sim.scene)
+        self.layout: Layout | None = None  # the procedural layout of the current episode
         self.oracle = bool(oracle)
         self._task_info: dict[str, Any] = {}
         control_hz = 1.0 / self._sim.control_dt
@@ -218,16 +227,17 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         return super().reset(seed=seed, options=options)
 
     def reset_model(self) -> dict[str, np.ndarray]:
-        position, yaw, offsets = interface.draw_reset(self.config, self._sim, self._reset_options, self.np_random,
-                                                      self.arena_low, self.arena_high)
+        plan = interface.draw_reset(self.config, self._sim, self._reset_options, self.np_random,
+                                    self.arena_low, self.arena_high, self._layouts)
+        self.layout = plan.layout
         self._time = 0.0
-        self._sim.reset(0, position, yaw, self.np_random, offsets)
+        self._sim.reset(0, plan.position, plan.yaw, self.np_random, plan.obstacle_offsets, plan.obstacle_yaws)
         for channel in self._channels:
             channel.reset(0, self.np_random)
         self._task_info = {}
         if self.task is not None:
             start = self._sim.true_state(0)["position"]
-            self.task.reset(0, start)
+            self.task.reset(0, start, plan.goals)
             self._task_info = interface.task_infos(self.task, None, None, start[None])
         return self._observation()
 

@@ -12,6 +12,8 @@ goal, and ends on a collision. Reward per step, every term in ``info`` under ``r
 - ``collision``: ``weights.collision`` on the step of a vehicle-scene contact.
 - ``success``: ``weights.success`` on the step the last goal is reached.
 - ``time``: ``weights.time`` every step (a small negative number rewards getting there sooner).
+- ``out_of_arena``: ``weights.out_of_arena`` on the step the vehicle leaves the arena, which ends
+  the episode.
 """
 
 from __future__ import annotations
@@ -31,9 +33,12 @@ class RewardWeights(ComponentConfig):
     collision: Finite = 0.0  # per step with a contact
     success: Finite = 0.0  # once, on reaching the last goal
     time: Finite = 0.0  # per step
+    # once, on the step the centre of mass leaves the arena (which ends the episode): without it,
+    # flying out is a free way to stop paying the time term
+    out_of_arena: Finite = 0.0
 
 
-REWARD_TERMS = tuple(RewardWeights.model_fields)  # ("progress", "collision", "success", "time")
+REWARD_TERMS = tuple(RewardWeights.model_fields)  # ("progress", "collision", "success", "time", "out_of_arena")
 
 
 class TaskConfig(ComponentConfig):
@@ -66,52 +71,64 @@ class GoalTaskSpec:
 
 
 class GoalTask:
-    """Goal switching, success and reward for ``n`` vehicles (arrays of shape (n, ...))."""
+    """Goal switching, success and reward for ``n`` vehicles (arrays of shape (n, ...)).
+
+    Every vehicle has its own goals (``goals`` (n, g, 3) m): the scene's, unless a reset gives
+    others (a procedural layout draws them per episode)."""
 
     def __init__(self, spec: GoalTaskSpec, n: int):
         self.spec = spec
+        self.goals = np.repeat(spec.goals[None], n, axis=0)
         self.goal_index = np.zeros(n, dtype=np.int64)
         self.reference = np.zeros(n)  # m, distance to the active goal at the last step
         self.succeeded = np.zeros(n, dtype=bool)
 
     def active_goal(self) -> np.ndarray:
         """(n, 3) m, the goal each vehicle is flying to."""
-        return self.spec.goals[self.goal_index]
+        return self.goals[np.arange(len(self.goal_index)), self.goal_index]
 
-    def reset(self, i: int, position: np.ndarray) -> None:
+    def reset(self, i: int, position: np.ndarray, goals: np.ndarray | None = None) -> None:
+        """Restart vehicle i at ``position``; ``goals`` (g, 3) m replace its goals (default: the scene's)."""
+        if goals is not None:
+            goals = np.asarray(goals, dtype=float)
+            if goals.shape != self.spec.goals.shape:
+                raise ValueError(f"goals must have shape {self.spec.goals.shape} (the scene's), got {goals.shape}")
+        self.goals[i] = self.spec.goals if goals is None else goals
         self.goal_index[i] = 0
         self.succeeded[i] = False
         self._advance(i, position)
-        self.reference[i] = np.linalg.norm(self.spec.goals[self.goal_index[i]] - position)
+        self.reference[i] = np.linalg.norm(self.goals[i, self.goal_index[i]] - position)
 
     def _advance(self, i: int, position: np.ndarray) -> bool:
         """Switch vehicle i past every intermediate goal it is within ``switch_radius`` of (planar)."""
-        goals, last, switched = self.spec.goals, len(self.spec.goals) - 1, False
+        goals, last, switched = self.goals[i], self.goals.shape[1] - 1, False
         while self.goal_index[i] < last and np.hypot(*(goals[self.goal_index[i], :2] - position[:2])) < self.spec.switch_radius:
             self.goal_index[i] += 1
             switched = True
         return switched
 
-    def step(self, position: np.ndarray, collision: np.ndarray, active: np.ndarray | None = None
-             ) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
-        """True positions (n, 3) m and collisions (n,) after a step -> reward (n,), the reward terms
-        {name: (n,)} and success (n,). ``active`` (n,) bool limits the update to some vehicles."""
+    def step(self, position: np.ndarray, collision: np.ndarray, active: np.ndarray | None = None,
+             out_of_arena: np.ndarray | None = None) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
+        """True positions (n, 3) m, collisions (n,) and departures from the arena (n,) after a step ->
+        reward (n,), the reward terms {name: (n,)} and success (n,). ``active`` (n,) bool limits the
+        update to some vehicles."""
         n = len(self.goal_index)
         active = np.ones(n, dtype=bool) if active is None else active
         w = self.spec.weights
         terms = {name: np.zeros(n) for name in REWARD_TERMS}
         success = np.zeros(n, dtype=bool)
         for i in np.flatnonzero(active):
-            distance = float(np.linalg.norm(self.spec.goals[self.goal_index[i]] - position[i]))
+            distance = float(np.linalg.norm(self.goals[i, self.goal_index[i]] - position[i]))
             terms["progress"][i] = w["progress"] * (self.reference[i] - distance)
             if self._advance(i, position[i]):
-                distance = float(np.linalg.norm(self.spec.goals[self.goal_index[i]] - position[i]))
+                distance = float(np.linalg.norm(self.goals[i, self.goal_index[i]] - position[i]))
             self.reference[i] = distance
-            last = self.goal_index[i] == len(self.spec.goals) - 1
+            last = self.goal_index[i] == self.goals.shape[1] - 1
             success[i] = bool(last and distance < self.spec.goal_radius and not self.succeeded[i])
             self.succeeded[i] |= success[i]
             terms["collision"][i] = w["collision"] * float(collision[i])
             terms["success"][i] = w["success"] * float(success[i])
             terms["time"][i] = w["time"]
+            terms["out_of_arena"][i] = w["out_of_arena"] * float(out_of_arena is not None and out_of_arena[i])
         reward = sum(terms[name] for name in REWARD_TERMS)
         return reward, terms, success

@@ -4,6 +4,7 @@ and the info. The single env uses it with n = 1, the vector env with n = num_env
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -12,6 +13,8 @@ from gymnasium import spaces
 from ipe_gym.components import ComponentConfig, Positive, validate_config
 from ipe_gym.envs.channels import Channel, channel_names
 from ipe_gym.envs.goal_task import REWARD_TERMS, GoalTask
+from ipe_gym.layouts import LAYOUT_IDS, Layout, LayoutGenerator
+from ipe_gym.obstacles import PARKED_OFFSET
 from ipe_gym.scene import check_clear_of_obstacles
 from ipe_gym.sim import FlightSimulator
 
@@ -22,7 +25,7 @@ INFO_KEYS = ("d_ground", "d_ceiling", "d_wall", "position", "velocity", "attitud
              "thrust_ratio", "time", "out_of_arena")
 TASK_OBSERVATION_KEYS = channel_names("task")
 ORACLE_OBSERVATION_KEYS = channel_names("oracle")
-RESET_OPTIONS = ("position", "yaw")
+RESET_OPTIONS = ("position", "yaw", "layout", "without_obstacles")
 _START_KEYS = ("position", "yaw", "jitter")
 
 
@@ -83,7 +86,8 @@ def task_update(task: GoalTask, info: Mapping[str, np.ndarray], stepped: np.ndar
 
     Returns rewards (n,) (zero where not stepped), success (n,) and the task info arrays. Vehicles
     that neither stepped nor were ``reset`` keep their ``previous`` info."""
-    rewards, terms, success = task.step(info["position"], info["collision"], active=stepped)
+    rewards, terms, success = task.step(info["position"], info["collision"], active=stepped,
+                                        out_of_arena=info["out_of_arena"])
     fresh = task_infos(task, terms, success, info["position"])
     if previous:
         keep = ~(stepped | (np.zeros_like(stepped) if reset is None else reset))
@@ -166,23 +170,56 @@ def start_jitter(config: Mapping[str, Any]) -> np.ndarray:
     return jitter
 
 
-def draw_reset(config: Mapping[str, Any], sim: FlightSimulator, options: Mapping[str, Any], rng: np.random.Generator,
-               arena_low: np.ndarray, arena_high: np.ndarray) -> tuple[np.ndarray, float, np.ndarray | None]:
-    """The reset's start (m), yaw (rad) and movable-obstacle offsets (m, or None), drawn from ``rng``.
+@dataclass(frozen=True)
+class ResetPlan:
+    """What a reset puts a vehicle into: its start (m), yaw (rad), the movable obstacles' offsets
+    (n_mocap, 3) m and yaws (n_mocap,) rad (None: where the model has them), its goals (g, 3) m
+    (None: the scene's) and the procedural layout they came from (None for a fixed scene)."""
 
-    Start jitter applies unless ``options`` fixes the position; nothing is drawn when every jitter
-    is zero, so scenes without randomization keep their random streams."""
+    position: np.ndarray
+    yaw: float
+    obstacle_offsets: np.ndarray | None = None
+    obstacle_yaws: np.ndarray | None = None
+    goals: np.ndarray | None = None
+    layout: Layout | None = None
+
+
+def draw_reset(config: Mapping[str, Any], sim: FlightSimulator, options: Mapping[str, Any], rng: np.random.Generator,
+               arena_low: np.ndarray, arena_high: np.ndarray, layouts: LayoutGenerator | None = None) -> ResetPlan:
+    """The reset's start, yaw, obstacle placement and goals, drawn from ``rng``.
+
+    A scene with a procedural layout (``layouts``) draws one layout id from ``rng`` (or takes reset
+    option ``layout``) and flies that layout. Otherwise start jitter applies unless ``options`` fixes
+    the position, and nothing is drawn when every jitter is zero, so scenes without randomization
+    keep their random streams. Reset option ``without_obstacles=True`` parks every movable obstacle
+    after the draw: the same start, goals and random streams, with nothing to avoid."""
     position, yaw = start_pose(config, options, arena_low, arena_high)
-    jitter = start_jitter(config)
-    if "position" not in options and np.any(jitter > 0):
-        position = np.clip(position + rng.uniform(-jitter, jitter), arena_low, arena_high)
-    obstacle_jitter = sim.scene.obstacle_jitter
-    offsets = rng.uniform(-obstacle_jitter, obstacle_jitter) if np.any(obstacle_jitter > 0) else None
+    yaws = goals = layout = None
+    if layouts is not None:
+        layout_id = options.get("layout")
+        if layout_id is None:
+            layout_id = int(rng.integers(LAYOUT_IDS))
+        elif not isinstance(layout_id, (int, np.integer)) or not 0 <= int(layout_id) < LAYOUT_IDS:
+            raise ValueError(f"reset option 'layout' must be a whole number in [0, 2**62), got {layout_id!r}")
+        layout = layouts.draw(int(layout_id))
+        position = position if "position" in options else layout.start
+        yaw = yaw if "yaw" in options else layout.yaw
+        offsets, yaws, goals = layout.offsets.copy(), layout.yaws.copy(), layout.goals.copy()
+    else:
+        jitter = start_jitter(config)
+        if "position" not in options and np.any(jitter > 0):
+            position = np.clip(position + rng.uniform(-jitter, jitter), arena_low, arena_high)
+        obstacle_jitter = sim.scene.obstacle_jitter
+        offsets = rng.uniform(-obstacle_jitter, obstacle_jitter) if np.any(obstacle_jitter > 0) else None
+    if options.get("without_obstacles", False):
+        offsets = np.tile(np.asarray(PARKED_OFFSET, dtype=float), (len(sim.scene.obstacle_jitter), 1))
     if "position" in options:
         what = "reset option 'position'"
-    elif np.any(jitter > 0):
+    elif layout is not None:
+        what = f"the start of layout {layout.layout_id} ({layout.split} split)"
+    elif np.any(start_jitter(config) > 0):
         what = "the start drawn from 'scene.start.position' and 'scene.start.jitter',"
     else:
         what = "config key 'scene.start.position'"
-    check_clear_of_obstacles(sim.scene.model, sim.scene.body_id, position, yaw, offsets, what)
-    return position, yaw, offsets
+    check_clear_of_obstacles(sim.scene.model, sim.scene.body_id, position, yaw, offsets, what, yaws)
+    return ResetPlan(position, yaw, offsets, yaws, goals, layout)

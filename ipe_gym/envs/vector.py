@@ -17,11 +17,12 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ipe_gym.config import ConfigSource, build_config
+from ipe_gym.config import ConfigSource
 from ipe_gym.envs import interface
 from ipe_gym.envs.channels import make_channels
 from ipe_gym.envs.goal_task import GoalTask, GoalTaskSpec
 from ipe_gym.envs.interface import EnvSettings, start_pose
+from ipe_gym.layouts import Layout, build_env_config, make_layout_generator
 from ipe_gym.sim import FlightSimulator
 
 
@@ -41,12 +42,14 @@ class IPEVectorEnv(VectorEnv):
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
         oracle: bool = False,
+        layout_split: str | None = None,
+        difficulty: int | None = None,
     ):
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be a whole number >= 1, got {num_envs!r}")
         if render_mode is not None:
             raise ValueError("the native vector env does not render; use vectorization_mode='sync' to render")
-        self.config = build_config(scene, config)
+        self.config = build_env_config(scene, config, layout_split, difficulty)
         self.action_mode = action_mode
         self.settings = EnvSettings.from_config(self.config, action_mode, terminate_on_collision)
         self.max_episode_steps = max_episode_steps
@@ -55,6 +58,8 @@ class IPEVectorEnv(VectorEnv):
         self._sim = FlightSimulator(self.config, num_envs)
         spec = GoalTaskSpec.from_config(self.config["scene"])
         self.task = None if spec is None else GoalTask(spec, num_envs)
+        self._layouts = make_layout_generator(self.config, self._sim.scene)
+        self.layouts: list[Layout | None] = [None] * num_envs  # each vehicle's procedural layout
         self.oracle = bool(oracle)
         self._task_info: dict[str, Any] = {}
         self._channels = make_channels(self.config, self._sim, self.task, self.oracle)
@@ -107,12 +112,14 @@ class IPEVectorEnv(VectorEnv):
     def _reset_one(self, i: int, options: Mapping[str, Any]) -> None:
         """Reset vehicle i; an autoreset passes no options, as Gymnasium's vector envs do."""
         s = self.settings
-        position, yaw, offsets = interface.draw_reset(self.config, self._sim, options, self._rngs[i], s.arena_low, s.arena_high)
-        self._sim.reset(i, position, yaw, self._rngs[i], offsets)
+        plan = interface.draw_reset(self.config, self._sim, options, self._rngs[i], s.arena_low, s.arena_high,
+                                    self._layouts)
+        self.layouts[i] = plan.layout
+        self._sim.reset(i, plan.position, plan.yaw, self._rngs[i], plan.obstacle_offsets, plan.obstacle_yaws)
         for channel in self._channels:
             channel.reset(i, self._rngs[i])
         if self.task is not None:
-            self.task.reset(i, self._sim.true_state(i)["position"])
+            self.task.reset(i, self._sim.true_state(i)["position"], plan.goals)
         self._elapsed[i], self._time[i], self._autoreset[i] = 0, 0.0, False
 
     def step(self, actions: np.ndarray):

@@ -26,6 +26,8 @@ from ipe_gym.components import register
 from ipe_gym.obstacles.base import (
     ACRYLIC,
     AXIS_TOLERANCE,
+    PARKED_BELOW,
+    PARKED_OFFSET,
     Face,
     Jitter,
     MovableConfig,
@@ -38,6 +40,7 @@ from ipe_gym.obstacles.base import (
     quat_yaw,
     rectangle,
     rotate,
+    yaw_of_quat,
 )
 from ipe_gym.obstacles.builtin import BUILTIN, Block, Ceiling, CeilingFeature, Ground, Ramp, Wall
 
@@ -56,6 +59,8 @@ __all__ = [
     "Jitter",
     "MovableConfig",
     "Obstacle",
+    "PARKED_BELOW",
+    "PARKED_OFFSET",
     "Ramp",
     "Wall",
     "convex_hull",
@@ -66,4 +71,5 @@ __all__ = [
     "quat_yaw",
     "rectangle",
     "rotate",
+    "yaw_of_quat",
 ]

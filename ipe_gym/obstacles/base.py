@@ -35,6 +35,10 @@ NO_JITTER = (0.0, 0.0, 0.0)  # m
 Jitter = Annotated[tuple[NonNegative, NonNegative, NonNegative], Field(description="m, >= 0")]
 # a face normal within this of an axis (components of a unit vector) counts as lying along it
 AXIS_TOLERANCE = 1e-9
+# m: where a procedural layout parks the movable obstacles it does not use (under the floor, so no
+# ray or rotor reaches them); anything moved below PARKED_BELOW is out of the scene and not drawn
+PARKED_OFFSET = (0.0, 0.0, -50.0)
+PARKED_BELOW = -10.0
 
 
 class MovableConfig(ComponentConfig):
@@ -92,6 +96,17 @@ class Obstacle(Component):
         return None
 
     @classmethod
+    def moved(cls, config: ComponentConfig, offset: np.ndarray, yaw: float) -> tuple[ComponentConfig, np.ndarray]:
+        """(config, offset): the same obstacle described after its mocap body turned by ``yaw`` (rad)
+        about the world z axis and moved by ``offset`` (3,) m, as :meth:`outline` draws it.
+
+        Only a turn needs the type's help: a type that can be turned (it has a ``yaw`` key)
+        overrides this; the others raise ValueError for a nonzero ``yaw``."""
+        if yaw != 0.0:
+            raise ValueError(f"obstacle type '{cls.name}' cannot be turned (it has no yaw), got a turn of {yaw:g} rad")
+        return config, np.asarray(offset, dtype=float)
+
+    @classmethod
     def validate_component(cls) -> None:
         """Checks :func:`ipe_gym.components.register` runs on a new type."""
         if cls.surface is not None and cls.surface not in SURFACES:
@@ -132,22 +147,35 @@ def parse_obstacles(obstacles: Any) -> list[tuple[type[Obstacle], ComponentConfi
     return [parse_obstacle(entry, i) for i, entry in enumerate(obstacles)]
 
 
-def outlines(obstacles: Any, offsets: np.ndarray | None = None) -> list[tuple[str, np.ndarray, np.ndarray]]:
+def outlines(obstacles: Any, offsets: np.ndarray | None = None,
+             yaws: np.ndarray | None = None) -> list[tuple[str, np.ndarray, np.ndarray]]:
     """(type, top view (k, 2), side view (m, 2)) of every drawn obstacle of ``scene.obstacles``.
 
-    ``offsets`` (n_movable, 3) m move the movable obstacles, in their scene order (as
-    ``data.mocap_pos`` does); missing rows mean no offset."""
+    ``offsets`` (n_movable, 3) m and ``yaws`` (n_movable,) rad place the movable obstacles, in their
+    scene order, as ``data.mocap_pos`` and ``data.mocap_quat`` do (a turn about the world z axis,
+    then the offset); missing rows mean no move. Parked obstacles (below ``PARKED_BELOW``) are left out."""
     offsets = np.zeros((0, 3)) if offsets is None else np.asarray(offsets, dtype=float).reshape(-1, 3)
+    yaws = np.zeros(0) if yaws is None else np.asarray(yaws, dtype=float).reshape(-1)
     shapes, m = [], 0
     for cls, config in parse_obstacles(obstacles):
-        offset = np.zeros(3)
+        offset, yaw = np.zeros(3), 0.0
         if cls.movable:
             offset = offsets[m] if m < len(offsets) else offset
+            yaw = float(yaws[m]) if m < len(yaws) else yaw
             m += 1
+            if offset[2] < PARKED_BELOW:
+                continue
+            config, offset = cls.moved(config, offset, yaw)
         drawn = cls.outline(config, offset)
         if drawn is not None:
             shapes.append((cls.name, *drawn))
     return shapes
+
+
+def yaw_of_quat(quat: np.ndarray) -> np.ndarray:
+    """Yaw (rad) of quaternions (..., 4) (w, x, y, z) that turn about z only (mocap bodies here)."""
+    quat = np.asarray(quat, dtype=float)
+    return 2.0 * np.arctan2(quat[..., 3], quat[..., 0])
 
 
 def quat_yaw(yaw: float) -> list[float]:

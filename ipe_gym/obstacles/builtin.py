@@ -113,6 +113,12 @@ class Wall(Obstacle):
         return top, side
 
     @classmethod
+    def moved(cls, config: Config, offset: np.ndarray, yaw: float) -> tuple[Config, np.ndarray]:
+        centre = rotate(np.asarray(config.center, dtype=float), yaw) + offset[:2]
+        turned = config.model_copy(update={"center": tuple(centre), "yaw": float(config.yaw) + yaw})
+        return turned, np.array([0.0, 0.0, offset[2]])
+
+    @classmethod
     def face(cls, config: Config) -> Face:
         """The face on the wall's own -x side (the face a yaw-0 wall turns to the origin)."""
         yaw = float(config.yaw)
@@ -166,6 +172,12 @@ class Ramp(Obstacle):
             parent.add_geom(name=f"{name}_platform", type=mujoco.mjtGeom.mjGEOM_BOX,
                             size=[platform / 2, width / 2, rise / 2], pos=[*centre, rise / 2],
                             quat=quat_yaw(yaw), rgba=ACRYLIC)
+
+    @classmethod
+    def moved(cls, config: Config, offset: np.ndarray, yaw: float) -> tuple[Config, np.ndarray]:
+        start = rotate(np.asarray(config.start, dtype=float), yaw) + offset[:2]
+        turned = config.model_copy(update={"start": tuple(start), "yaw": float(config.yaw) + yaw})
+        return turned, np.array([0.0, 0.0, offset[2]])
 
     @classmethod
     def _corners(cls, config: Config) -> tuple[np.ndarray, np.ndarray]:
