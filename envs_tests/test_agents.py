@@ -16,9 +16,9 @@ import torch  # noqa: E402
 from stable_baselines3 import PPO, SAC  # noqa: E402
 from stable_baselines3.common.save_util import load_from_zip_file  # noqa: E402
 
+from ipe_gym.avoidance.agents import AgentPolicy, convert_trusted_agent  # noqa: E402
 from ipe_gym.avoidance.benchmark import benchmark, task_env_info  # noqa: E402
 from ipe_gym.avoidance.policies import make_policy  # noqa: E402
-from ipe_gym.avoidance.agents import AgentPolicy, convert_trusted_agent  # noqa: E402
 from ipe_gym.avoidance.rl import train_agent  # noqa: E402
 from ipe_gym.cli import main  # noqa: E402
 
@@ -90,6 +90,50 @@ def test_loaded_agent_acts_exactly_like_sb3s_own_loader(ppo_agent):
         expected, _ = model.predict(policy.encoder(obs), deterministic=True)
         np.testing.assert_array_equal(policy.act(obs), expected)
     assert policy.name == "ppo" and policy.needs_oracle is False
+
+
+def test_an_agent_with_a_history_stacks_frames_as_sb3s_vec_frame_stack_does(tmp_path):
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack
+
+    folder = tmp_path / "ppo_procedural"
+    train_agent("ppo", "IPEProcedural-v0", folder, timesteps=512, num_envs=2, hyperparameters=TINY_PPO,
+                progress=False, env_kwargs={"layout_split": "train"}, frames=3)
+    meta = json.loads((folder / "agent.json").read_text())
+    assert meta["frames"] == 3 and meta["env_kwargs"] == {"layout_split": "train"}
+    policy = AgentPolicy(folder)
+    model = PPO.load(folder / "agent.zip", device="cpu")
+    # the reference: SB3's own stacking of the same encoded observations
+    env = gym.make("IPEProcedural-v0")
+    encoded_space = policy.encoder.space
+    first, _ = env.reset(seed=4)
+    frames = [first]
+    stack = VecFrameStack(DummyVecEnv([lambda: _Replay(encoded_space, [policy.encoder(o) for o in frames])]), 3)
+    stacked = stack.reset()
+    policy.reset(first, {})
+    obs = first
+    for step in range(6):
+        expected, _ = model.predict(stacked[0], deterministic=True)
+        action = policy.act(obs)
+        np.testing.assert_array_equal(action, expected)
+        obs, *_ = env.step(action)
+        stack.envs[0].frames.append(policy.encoder(obs))
+        stacked, *_ = stack.step(action[None])
+
+
+class _Replay(gym.Env):
+    """An env that returns the encoded observations it is given, one per step (the frame stack's input)."""
+
+    def __init__(self, space, frames):
+        self.observation_space, self.action_space = space, gym.spaces.Box(-1, 1, (3,), np.float32)
+        self.frames, self.index = frames, 0
+
+    def reset(self, *, seed=None, options=None):
+        self.index = 0
+        return self.frames[0], {}
+
+    def step(self, action):
+        self.index += 1
+        return self.frames[self.index], 0.0, False, False, {}
 
 
 def test_sac_agent_with_a_named_activation_round_trips(tmp_path):

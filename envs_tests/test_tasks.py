@@ -76,6 +76,18 @@ def test_collision_is_penalised_and_ends_the_episode():
     assert info["reward_collision"] == -10.0
 
 
+def test_leaving_the_arena_is_penalised_and_ends_the_episode():
+    env = gym.make("IPEGroundAvoid-v0")
+    env.reset(seed=0, options={"position": (-1.2, 0.0, 1.2)})
+    for _ in range(400):  # straight up at full speed: the arena ends at z = 1.5 m
+        _, reward, terminated, _, info = env.step(np.array([0.0, 0.0, 1.0], np.float32))
+        if terminated:
+            break
+    assert terminated and info["out_of_arena"] and not info["collision"]
+    assert info["reward_out_of_arena"] == -10.0
+    assert reward == pytest.approx(sum(info[f"reward_{name}"] for name in REWARD_TERMS), abs=1e-12)
+
+
 @pytest.mark.parametrize("task", sorted(set(TASK_IDS) - set(LAYOUT_TASKS)))  # layouts: test_layouts.py
 def test_reset_randomization_is_seeded_and_within_its_bounds(task):
     env = gym.make(TASK_IDS[task])

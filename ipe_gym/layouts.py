@@ -15,7 +15,8 @@ At every reset the generator draws a layout from the env's seed:
     short of the end the line leads to;
   - ``corner``: such a wall, with a second one at its far end at a right angle (an L);
 
-- up to ``levels[difficulty].obstacles`` obstacles in all: the rest stand anywhere in the arena.
+- up to ``levels[difficulty].obstacles`` obstacles in all: the rest stand anywhere in the arena
+  (walls among them slanted to the line by the level's ``wall_angle``, as the primary one).
 
 Obstacles of the pool a layout does not use are parked under the floor
 (:data:`ipe_gym.obstacles.PARKED_OFFSET`). A drawn layout is kept only if :meth:`LayoutGenerator.problem`
@@ -233,7 +234,11 @@ class LayoutGenerator:
             elif kind in ("ceiling", "ceiling_feature"):
                 put(slot, (*xy, rng.uniform(0.5, min(1.2, high[2] - 0.2)) - float(slot.config.height)), 0.0, kind, group)
             else:
-                put(slot, (*xy, 0.0), float(rng.uniform(-np.pi, np.pi)), kind, group)
+                # slanted to the line like the primary wall: one across it at a right angle would be a
+                # trap for any field-like policy (attraction and repulsion cancel), not a test of sensing
+                along = rotate((goal_xy - start_xy) / np.linalg.norm(goal_xy - start_xy),
+                               np.radians(rng.uniform(*level.wall_angle)) * rng.choice([-1.0, 1.0]))
+                put(slot, (*xy, 0.0), float(np.arctan2(-along[0], along[1])), kind, group)
         start = np.array([*start_xy, heights[0]])
         goal = np.array([*goal_xy, heights[1]])
         return Layout(layout_id, c.split, start, float(rng.uniform(-np.pi, np.pi)), goal[None], offsets, yaws,

@@ -260,9 +260,14 @@ class AgentPolicy:
         if isinstance(hover, bool) or not isinstance(hover, (int, float)) or not 0 < hover <= 1:
             raise ValueError(f"{meta_path.name}: encoder.hover must be a motor command in (0, 1], got {hover!r}")
         self.encoder = ObservationEncoder.from_description(self._resolve_baseline(encoder_description, folder))
-        if observation_space.shape != self.encoder.space.shape:
+        frames = meta.get("frames", 1)
+        if isinstance(frames, bool) or not isinstance(frames, int) or frames < 1:
+            raise ValueError(f"{meta_path.name}: frames must be a whole number >= 1, got {frames!r}")
+        self.frames = frames
+        if observation_space.shape != (frames * self.encoder.size,):
             raise ValueError(f"{meta_path.name}: observation_space.shape {list(observation_space.shape)} does not "
-                             f"match the encoder's {self.encoder.size} values")
+                             f"match the encoder's {self.encoder.size} values times {frames} frames")
+        self._stack = np.zeros(frames * self.encoder.size, dtype=np.float32)
         weights = meta.get("weights")
         if not isinstance(weights, str) or Path(weights).name != weights:
             raise ValueError(f"{meta_path.name}: weights must name a file beside it, got {weights!r}")
@@ -305,10 +310,16 @@ class AgentPolicy:
                           UserWarning, stacklevel=3)
 
     def reset(self, observation, info) -> None:
-        pass
+        # as SB3's VecFrameStack starts an episode: zeros, the first observation arrives with act()
+        self._stack[:] = 0.0
 
     def act(self, observation) -> np.ndarray:
-        action, _ = self.policy.predict(self.encoder(observation), deterministic=True)
+        encoded = self.encoder(observation)
+        if self.frames > 1:  # the newest frame last, as VecFrameStack stacks a flat Box
+            self._stack = np.roll(self._stack, -encoded.size)
+            self._stack[-encoded.size:] = encoded
+            encoded = self._stack
+        action, _ = self.policy.predict(encoded, deterministic=True)
         return np.asarray(action, dtype=np.float32)
 
 

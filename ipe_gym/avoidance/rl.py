@@ -21,7 +21,14 @@ import numpy as np
 from gymnasium import spaces
 
 from ipe_gym.atomic import write_bytes
-from ipe_gym.avoidance.agents import ALGORITHMS, require_sb3, task_of_env, activation_class, describe_policy, save_safe_agent
+from ipe_gym.avoidance.agents import (
+    ALGORITHMS,
+    activation_class,
+    describe_policy,
+    require_sb3,
+    save_safe_agent,
+    task_of_env,
+)
 from ipe_gym.avoidance.encoding import ObservationEncoder
 
 try:  # the learning extra; without it the encoder still works and the adapter says what to install
@@ -242,14 +249,20 @@ def make_sb3_vec_env(env_id: str, num_envs: int, encoder: ObservationEncoder, se
 
 def train_agent(algorithm: str, env_id: str, out: str | Path, timesteps: int, num_envs: int = 8, seed: int = 0,
                 oracle: bool = False, information_baseline: str | Path | None = None,
-                hyperparameters: dict[str, Any] | None = None, progress: bool = True) -> Path:
+                hyperparameters: dict[str, Any] | None = None, progress: bool = True,
+                env_kwargs: dict[str, Any] | None = None, frames: int = 1) -> Path:
     """Train a PPO or SAC agent; writes ``<out>/agent.zip`` (SB3's archive), ``agent.pt`` and
     ``agent.json`` (the safe pair the benchmark loads: weights, and encoder, policy settings, env,
-    budget), ``learning_curve.csv`` and ``learning_curve.png``. Returns the agent.zip path."""
+    budget), ``learning_curve.csv`` and ``learning_curve.png``. Returns the agent.zip path.
+    ``env_kwargs`` go to the env (e.g. ``layout_split="train"`` for a procedural task). ``frames``
+    > 1 shows the agent the last ``frames`` encoded observations (SB3's ``VecFrameStack``; zeros
+    before an episode's first), a history from which it can read how the signals move."""
     if algorithm not in ALGORITHMS:
         raise ValueError(f"algorithm must be one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
     if not isinstance(timesteps, int) or timesteps < 1:
         raise ValueError(f"timesteps must be a whole number >= 1, got {timesteps!r}")
+    if isinstance(frames, bool) or not isinstance(frames, int) or frames < 1:
+        raise ValueError(f"frames must be a whole number >= 1, got {frames!r}")
     sb3 = require_sb3()
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
@@ -270,7 +283,12 @@ def train_agent(algorithm: str, env_id: str, out: str | Path, timesteps: int, nu
     params["policy_kwargs"] = policy_kwargs
     # checked before training, so an unsaveable setting fails in a second, not after the budget
     policy_settings = describe_policy(algorithm, policy_kwargs, bool(params.get("use_sde", False)))
-    env = make_sb3_vec_env(env_id, num_envs, encoder, seed=seed)
+    env_kwargs = dict(env_kwargs or {})
+    env = make_sb3_vec_env(env_id, num_envs, encoder, seed=seed, **env_kwargs)
+    if frames > 1:
+        from stable_baselines3.common.vec_env import VecFrameStack
+
+        env = VecFrameStack(env, frames)
     out.mkdir(parents=True, exist_ok=True)  # after the checks: a mistake leaves no empty folder
     torch.manual_seed(seed)
     torch.set_num_threads(1)  # small networks: threads cost more than they give, and the env runs beside
@@ -304,7 +322,8 @@ def train_agent(algorithm: str, env_id: str, out: str | Path, timesteps: int, nu
     agent = out / "agent.zip"
     model.save(out / "agent.tmp.zip")
     (out / "agent.tmp.zip").replace(agent)  # atomic: a crash leaves no half-written agent
-    meta = {"algorithm": algorithm, "env_id": env_id, "task": task_of_env(env_id), "timesteps": timesteps,
+    meta = {"algorithm": algorithm, "env_id": env_id, "env_kwargs": env_kwargs, "task": task_of_env(env_id),
+            "frames": frames, "timesteps": timesteps,
             "num_envs": num_envs, "seed": seed, "encoder": encoder.describe(),
             **save_safe_agent(model, out, algorithm, policy_settings),
             "train_seconds": round(elapsed, 1), "episodes": len(episodes),
@@ -362,7 +381,7 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
     """The command line of ``examples/train_ppo.py`` and ``examples/train_sac.py``."""
     import argparse
 
-    from ipe_gym.envs import TASK_IDS
+    from ipe_gym.envs import LAYOUT_TASKS, TASK_IDS
 
     timesteps, envs = BUDGETS[algorithm]
     parser = argparse.ArgumentParser(description=f"Train a {algorithm.upper()} agent on an avoidance task.")
@@ -372,12 +391,29 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--oracle", action="store_true", help="also observe the true distances (reference agent)")
     parser.add_argument("--information", default=None, help="baseline JSON: add the motor commands' information")
+    parser.add_argument("--split", choices=("train", "test"), default="train",
+                        help="a procedural task's layouts to train on (default train; the benchmark tests on test)")
+    parser.add_argument("--difficulty", type=int, default=None, help="a procedural task's difficulty (default the scene's)")
+    parser.add_argument("--frames", type=int, default=1, help="observations the agent sees at once (history; default 1)")
+    parser.add_argument("--net", default="64,64", help="hidden layer widths of the MLP (default 64,64)")
     parser.add_argument("--out", default=None, help=f"default: runs/agents/{algorithm}_<task>[_oracle]")
     args = parser.parse_args(argv)
     out = args.out or f"runs/agents/{algorithm}_{args.task}{'_oracle' if args.oracle else ''}"
     try:
+        net = [int(width) for width in args.net.split(",")]
+        if not net or min(net) < 1:
+            raise ValueError
+    except ValueError:
+        parser.exit(2, f"ipe-gym: error: --net must be a comma list of positive widths, got {args.net!r}\n")
+    env_kwargs = {}
+    if args.task in LAYOUT_TASKS:
+        env_kwargs = {"layout_split": args.split, **({} if args.difficulty is None else {"difficulty": args.difficulty})}
+    elif args.difficulty is not None:
+        parser.exit(2, f"ipe-gym: error: --difficulty applies to the procedural tasks ({', '.join(LAYOUT_TASKS)})\n")
+    try:
         path = train_agent(algorithm, TASK_IDS[args.task], out, args.timesteps, num_envs=args.envs, seed=args.seed,
-                           oracle=args.oracle, information_baseline=args.information)
+                           oracle=args.oracle, information_baseline=args.information, env_kwargs=env_kwargs,
+                           frames=args.frames, hyperparameters={"policy_kwargs": {"net_arch": net}})
     except (ValueError, FileNotFoundError) as exc:  # a user's mistake: one line, like the ipe-gym command
         parser.exit(2, f"ipe-gym: error: {exc}\n")
     print(f"wrote {path}, agent.pt, agent.json and the learning curve beside it")
