@@ -17,7 +17,8 @@ def test_wheel_ships_assets_and_works_from_another_folder(tmp_path):
     names = set(zipfile.ZipFile(wheel).namelist())
     for asset in ("vehicles/base.yaml", "vehicles/cf134.xml", "vehicles/cf134.yaml", "vehicles/quad1250.xml", "vehicles/cf134.md", "inputs.yaml",
                   "scenes/ceiling.yaml", "scenes/course.yaml", "scenes/maze.yaml", "avoidance.yaml",
-                  "scenes/ground_avoid.yaml", "scenes/ceiling_avoid.yaml", "scenes/wall_avoid.yaml"):
+                  "scenes/ground_avoid.yaml", "scenes/ceiling_avoid.yaml", "scenes/wall_avoid.yaml",
+                  "scenes/procedural.yaml"):
         assert f"ipe_gym/assets/{asset}" in names, asset
     site = tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(site), str(wheel)],

@@ -486,7 +486,8 @@ def plot_trajectories(path: Path, task: str, results: Sequence[EpisodeResult], f
     config = task_config(task, layouts)
     shown = 1 if task in LAYOUT_TASKS else PLOTTED_EPISODES
     policies = list(dict.fromkeys(r.policy for r in results))
-    fig, axes = plt.subplots(2, len(policies), figsize=(4.2 * len(policies), 6.5), squeeze=False, constrained_layout=True)
+    fig, axes = plt.subplots(2, len(policies), figsize=(max(7.0, 4.2 * len(policies)), 6.5), squeeze=False,
+                             constrained_layout=True)
     low, high = config["scene"]["arena"]["low"], config["scene"]["arena"]["high"]
     for col, name in enumerate(policies):
         top, side = axes[0, col], axes[1, col]

@@ -274,7 +274,10 @@ def train_agent(algorithm: str, env_id: str, out: str | Path, timesteps: int, nu
         params = {"n_steps": 256, "batch_size": 256, "learning_rate": 3e-4, "gamma": 0.99, "ent_coef": 0.0,
                   "policy_kwargs": {"net_arch": [64, 64]}, **params}
     else:
-        params = {"learning_starts": 2000, "batch_size": 256, "train_freq": 1, "gradient_steps": 1,
+        # gradient_steps -1: one update per transition collected (8 per vector step on 8 vehicles).
+        # With 1, SAC made one update per 8 transitions and at 100k steps still flew out of the arena
+        # on the ground task (0 % success); with one per transition it reaches the goal (96 %).
+        params = {"learning_starts": 2000, "batch_size": 256, "train_freq": 1, "gradient_steps": -1,
                   "policy_kwargs": {"net_arch": [64, 64]}, **params}
     policy_kwargs = dict(params.get("policy_kwargs") or {})
     if isinstance(policy_kwargs.get("activation_fn"), str):  # by name, as agent.json stores it
