@@ -121,6 +121,8 @@ def test_layout_arguments_and_reset_options_are_checked():
     env = gym.make("IPEProcedural-v0")
     with pytest.raises(ValueError, match="reset option 'layout'"):
         env.reset(seed=0, options={"layout": -1})
+    with pytest.raises(ValueError, match="reset option 'layout' applies to a scene with a procedural layout"):
+        gym.make("IPECourse-v0").reset(seed=0, options={"layout": 3})
     moved = build_env_config("procedural", {"scene": {"layout": {"motifs": ["wall"]}, "obstacles": [
         {"type": "ground"}, {"type": "wall", "center": [0.5, 0.0], "size": [0.003, 0.6], "height": 1.8}]}}, "test", None)
     with pytest.raises(ValueError, match=r"scene\.obstacles\[1\]'.*at the origin"):

@@ -195,6 +195,9 @@ def draw_reset(config: Mapping[str, Any], sim: FlightSimulator, options: Mapping
     after the draw: the same start, goals and random streams, with nothing to avoid."""
     position, yaw = start_pose(config, options, arena_low, arena_high)
     yaws = goals = layout = None
+    if layouts is None and options.get("layout") is not None:
+        raise ValueError("reset option 'layout' applies to a scene with a procedural layout ('scene.layout', e.g. "
+                         "IPEProcedural-v0); this scene's obstacles are fixed")
     if layouts is not None:
         layout_id = options.get("layout")
         if layout_id is None:
