@@ -35,7 +35,7 @@ def test_every_layout_is_valid_and_a_function_of_its_id(generator):
         layout = generator.draw(layout_id)
         assert generator.problem(layout) is None
         assert _same(layout, generator.draw(layout_id))
-        used = int(layout.groups.max()) + 1
+        used = len(set(layout.groups[layout.active].tolist()))
         assert level.obstacles[0] <= used <= level.obstacles[1]
         assert np.all(layout.offsets[~layout.active, 2] < PARKED_BELOW)  # the rest of the pool is parked
         assert np.all(layout.offsets[layout.active, 2] > PARKED_BELOW)
@@ -44,11 +44,16 @@ def test_every_layout_is_valid_and_a_function_of_its_id(generator):
 def test_the_validity_test_refuses_what_it_should(generator):
     layout = generator.draw(0)
     primary = np.flatnonzero(layout.groups == 0)
-    # nothing in the way: park the obstacles the line runs into (and every other one)
+    # no obstacle placed at all
     parked = layout.offsets.copy()
     parked[:, 2] = -50.0
     empty = type(layout)(**{**layout.__dict__, "offsets": parked, "groups": np.full_like(layout.groups, -1)})
-    assert "meets no obstacle" in generator.problem(empty)
+    assert "fewer than the level's least" in generator.problem(empty)
+    # nothing in the way: every placed obstacle moved far off the line, each on its own
+    away = layout.offsets.copy()
+    away[layout.active, 1] += 20.0 * (1 + np.arange(int(layout.active.sum())))
+    aside = type(layout)(**{**layout.__dict__, "offsets": away})
+    assert "meets no obstacle" in generator.problem(aside)
     # the goal on top of the primary obstacle's first geom
     model, data = generator.scene.model, mujoco.MjData(generator.scene.model)
     place_obstacles(data, layout.offsets, layout.yaws)
@@ -123,6 +128,18 @@ def test_layout_arguments_and_reset_options_are_checked():
         env.reset(seed=0, options={"layout": -1})
     with pytest.raises(ValueError, match="reset option 'layout' applies to a scene with a procedural layout"):
         gym.make("IPECourse-v0").reset(seed=0, options={"layout": 3})
+    with pytest.raises(ValueError, match="reset option 'layout' must be a whole number"):
+        env.reset(seed=0, options={"layout": True})
+    with pytest.raises(ValueError, match="reset option 'without_obstacles' must be True or False"):
+        env.reset(seed=0, options={"without_obstacles": "no"})
+    with pytest.raises(ValueError, match=r"scene\.layout\.motifs"):
+        gym.make("IPEProcedural-v0", config={"scene": {"layout": {"motifs": []}}})
+    with pytest.raises(ValueError, match=r"scene\.layout\.levels\[0\]\.max_slope"):
+        gym.make("IPEProcedural-v0", difficulty=0, config={"scene": {"layout": {"motifs": ["ramp"], "levels": [
+            {"obstacles": [1, 1], "clearance": 0.3, "max_slope": 0.1, "wall_angle": [20, 30]}]}}})
+    corners_only = gym.make("IPEProcedural-v0", config={"scene": {"layout": {"motifs": ["corner"]}}})
+    corners_only.reset(seed=1)  # the extra obstacles fall back to walls
+    assert "corner" in corners_only.unwrapped.layout.kinds
     moved = build_env_config("procedural", {"scene": {"layout": {"motifs": ["wall"]}, "obstacles": [
         {"type": "ground"}, {"type": "wall", "center": [0.5, 0.0], "size": [0.003, 0.6], "height": 1.8}]}}, "test", None)
     with pytest.raises(ValueError, match=r"scene\.obstacles\[1\]'.*at the origin"):

@@ -13,6 +13,14 @@ from ipe_gym.components import REGISTRY, register
 from ipe_gym.obstacles import obstacle_types
 
 
+def test_a_bad_difficulty_is_refused_before_the_benchmark_starts(tmp_path):
+    with pytest.raises(ValueError, match=r"scene\.layout\.difficulty"):
+        benchmark("procedural", ["none"], 1, tmp_path, difficulty=9, progress=False)
+    with pytest.raises(ValueError, match="--split and --difficulty apply to the procedural tasks"):
+        benchmark("ground", ["none"], 1, tmp_path, split="train", progress=False)
+    assert not any(tmp_path.iterdir())  # no folder, no lock, no worker
+
+
 def test_path_change_is_the_mean_distance_to_the_nearest_point_of_the_rerun():
     straight = np.stack([np.linspace(0, 1, 11), np.zeros(11), np.zeros(11)], axis=1)
     detour = straight + [0.0, 0.1, 0.0]

@@ -295,12 +295,14 @@ def build_parser() -> argparse.ArgumentParser:
                          "deepsig (deepsig's level + (1 - level)/m, for comparison with results computed by deepsig); "
                          "default: bonferroni")
     ev.set_defaults(func=_evaluate)
+    from ipe_gym.envs import TASK_IDS
+    from ipe_gym.layouts import SPLITS
+
     policies_option, policies_listing = _policies_help()
     bench = sub.add_parser("benchmark", help="benchmark avoidance policies on the goal tasks (table, trajectories)",
                            epilog=policies_listing, formatter_class=argparse.RawDescriptionHelpFormatter)
-    bench.add_argument("--task", default="course", help="ground, ceiling, wall, course, maze, procedural, a comma list, "
-                                                        "or all")
-    bench.add_argument("--split", choices=("train", "test"), default=None,
+    bench.add_argument("--task", default="course", help=f"{', '.join(TASK_IDS)}, a comma list, or all")
+    bench.add_argument("--split", choices=SPLITS, default=None,
                        help="layouts of the procedural task: test (default, never seen in training) or train")
     bench.add_argument("--difficulty", type=int, default=None,
                        help="the procedural task's difficulty, a row of scene.layout.levels (default: the scene's, 1)")

@@ -49,9 +49,12 @@ from ipe_gym.obstacles import PARKED_OFFSET, parse_obstacles, quat_yaw, rotate
 from ipe_gym.scene import TOUCH_TOLERANCE, BuiltScene, obstacle_geoms, place_obstacles
 
 SPLITS = ("train", "test")
-MOTIFS = ("ramp", "ceiling", "ceiling_feature", "wall", "corner")
-# the pool's obstacle types each motif uses
-POOL_TYPES = ("ramp", "ceiling", "ceiling_feature", "wall")
+# each motif: the pool's obstacle type it places, and how many of them
+MOTIF_NEEDS = {"ramp": ("ramp", 1), "ceiling": ("ceiling", 1), "ceiling_feature": ("ceiling_feature", 1),
+               "wall": ("wall", 1), "corner": ("wall", 2)}
+MOTIFS = tuple(MOTIF_NEEDS)
+POOL_TYPES = tuple(dict.fromkeys(kind for kind, _ in MOTIF_NEEDS.values()))
+MIN_RAMP_RISE = 0.15  # m: a ramp's top stays this high after the layout sinks it into the floor
 PATH_STEP = 0.02  # m, spacing of the vehicle poses that test the straight start-goal line
 MIN_HEIGHT = 0.1  # m, lowest start or goal (centre of mass above the floor)
 LAYOUT_IDS = 2**62  # layout ids are drawn from [0, LAYOUT_IDS)
@@ -69,9 +72,9 @@ class Level(ComponentConfig):
 class LayoutConfig(ComponentConfig):
     """``scene.layout``."""
 
-    split: Literal["train", "test"] = "test"
+    split: Literal[SPLITS] = "test"
     difficulty: int = Field(1, ge=0)  # index into ``levels``
-    motifs: tuple[Literal["ramp", "ceiling", "ceiling_feature", "wall", "corner"], ...] = MOTIFS
+    motifs: tuple[Literal[MOTIFS], ...] = Field(MOTIFS, min_length=1)
     levels: list[Level]
     margin: Positive = 0.3  # m, start and goal from the arena's ends along x
     lateral: NonNegative = 0.6  # m, start and goal lie within |y| <= lateral
@@ -121,24 +124,36 @@ def _check_pool_entry(index: int, kind: str, config: Any) -> None:
         raise ValueError(f"config key '{key}.jitter': a procedural layout draws the placement; give no jitter")
 
 
+def layout_config(config: Mapping[str, Any]) -> LayoutConfig:
+    """``scene.layout`` of a full config, validated; ValueError naming the key (what the generator
+    checks without building the scene, so a command can refuse a mistake before it starts)."""
+    scene_cfg = config["scene"]
+    c = validate_config(LayoutConfig, scene_cfg["layout"], "scene.layout")
+    if c.difficulty >= len(c.levels):
+        raise ValueError(f"config key 'scene.layout.difficulty' must be below the number of levels "
+                         f"({len(c.levels)}), got {c.difficulty}")
+    for k, level in enumerate(c.levels):
+        low, high = level.obstacles
+        if not 1 <= low <= high <= 4:
+            raise ValueError(f"config key 'scene.layout.levels[{k}].obstacles' must be [least, most] with "
+                             f"1 <= least <= most <= 4, got {[low, high]}")
+        if level.wall_angle[0] > level.wall_angle[1] or level.wall_angle[1] >= 90:
+            raise ValueError(f"config key 'scene.layout.levels[{k}].wall_angle' must be [low, high] degrees "
+                             f"with low <= high < 90, got {list(level.wall_angle)}")
+    low, high = (np.asarray(scene_cfg["arena"][k], dtype=float) for k in ("low", "high"))
+    if 2 * c.margin >= high[0] - low[0] or c.lateral > min(-low[1], high[1]):
+        raise ValueError("config keys 'scene.layout.margin' and 'scene.layout.lateral' must leave room in the arena "
+                         f"(x from {low[0]:g} to {high[0]:g} m, y from {low[1]:g} to {high[1]:g} m), got margin "
+                         f"{c.margin:g} m and lateral {c.lateral:g} m")
+    return c
+
+
 class LayoutGenerator:
     """Draws :class:`Layout` s for one compiled scene (see the module docstring)."""
 
     def __init__(self, config: Mapping[str, Any], scene: BuiltScene):
         scene_cfg = config["scene"]
-        self.config = validate_config(LayoutConfig, scene_cfg["layout"], "scene.layout")
-        c = self.config
-        if c.difficulty >= len(c.levels):
-            raise ValueError(f"config key 'scene.layout.difficulty' must be below the number of levels "
-                             f"({len(c.levels)}), got {c.difficulty}")
-        for k, level in enumerate(c.levels):
-            low, high = level.obstacles
-            if not 1 <= low <= high <= 4:
-                raise ValueError(f"config key 'scene.layout.levels[{k}].obstacles' must be [least, most] with "
-                                 f"1 <= least <= most <= 4, got {[low, high]}")
-            if level.wall_angle[0] > level.wall_angle[1] or level.wall_angle[1] >= 90:
-                raise ValueError(f"config key 'scene.layout.levels[{k}].wall_angle' must be [low, high] degrees "
-                                 f"with low <= high < 90, got {list(level.wall_angle)}")
+        self.config = c = layout_config(config)
         self.level = c.levels[c.difficulty]
         goals = np.asarray(scene_cfg.get("goals") or [], dtype=float)
         if goals.shape != (1, 3):
@@ -156,15 +171,22 @@ class LayoutGenerator:
                 raise ValueError(f"config key 'scene.obstacles[{index}].type': a procedural layout's pool holds "
                                  f"{', '.join(POOL_TYPES)}, got {cls.name!r}")
             _check_pool_entry(index, cls.name, params)
+            if cls.name == "ramp" and "ramp" in c.motifs and params.rise < MIN_RAMP_RISE:
+                raise ValueError(f"config key 'scene.obstacles[{index}].rise': a procedural ramp must rise at least "
+                                 f"{MIN_RAMP_RISE} m (the layout sinks it by up to 0.1 m), got {params.rise:g}")
             self.slots[cls.name].append(Slot(mocap, cls.name, params))
             mocap += 1
         self.n_mocap = mocap
         for motif in c.motifs:
-            needed = {"corner": ("wall", 2), "ceiling": ("ceiling", 1), "ceiling_feature": ("ceiling_feature", 1),
-                      "wall": ("wall", 1), "ramp": ("ramp", 1)}[motif]
-            if len(self.slots[needed[0]]) < needed[1]:
-                raise ValueError(f"config key 'scene.layout.motifs' holds '{motif}', which needs {needed[1]} "
-                                 f"{needed[0]} obstacle(s) in 'scene.obstacles', found {len(self.slots[needed[0]])}")
+            kind, count = MOTIF_NEEDS[motif]
+            if len(self.slots[kind]) < count:
+                raise ValueError(f"config key 'scene.layout.motifs' holds '{motif}', which needs {count} "
+                                 f"{kind} obstacle(s) in 'scene.obstacles', found {len(self.slots[kind])}")
+        if "ramp" in c.motifs and not any(slot.slope <= self.level.max_slope for slot in self.slots["ramp"]):
+            raise ValueError(f"config key 'scene.layout.levels[{c.difficulty}].max_slope' ({self.level.max_slope:g}) "
+                             "is below the slope of every ramp of the pool, so the 'ramp' motif cannot be drawn")
+        # the extra obstacles: any motif but the corner (a primary's), as the obstacle type it places
+        self._extra_kinds = [m for m in c.motifs if m != "corner"] or ["wall"]
         model = scene.model
         self._data = mujoco.MjData(model)  # scratch: the validity tests never touch a vehicle's data
         self._vehicle_geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == scene.body_id]
@@ -186,8 +208,9 @@ class LayoutGenerator:
             layout = self._propose(rng, int(layout_id))
             if layout is not None and self.problem(layout) is None:
                 return layout
-        raise RuntimeError(f"no valid layout in {self.config.attempts} draws for layout id {layout_id} "
-                           f"(difficulty {self.config.difficulty}); widen 'scene.layout' or the arena")
+        raise ValueError(f"no valid layout in {self.config.attempts} draws (config key 'scene.layout.attempts') for "
+                         f"layout id {layout_id} at difficulty {self.config.difficulty}: the arena, the pool or the "
+                         "level's clearance leave too little room")
 
     def _propose(self, rng: np.random.Generator, layout_id: int) -> Layout | None:
         c, level = self.config, self.level
@@ -223,7 +246,7 @@ class LayoutGenerator:
             return None
         count = int(rng.integers(level.obstacles[0], level.obstacles[1] + 1))
         for group in range(1, count):
-            kind = str(rng.choice([m for m in c.motifs if m != "corner"]))
+            kind = str(rng.choice(self._extra_kinds))
             slot = take(kind)
             if slot is None:
                 continue
@@ -255,7 +278,7 @@ class LayoutGenerator:
             if slot is None:
                 return None
             foot = start_xy + rng.uniform(0.45, 0.8) * direction
-            sink = rng.uniform(0.0, min(0.1, float(slot.config.rise) - 0.15))
+            sink = rng.uniform(0.0, min(0.1, float(slot.config.rise) - MIN_RAMP_RISE))
             put(slot, (*foot, -sink), heading + rng.uniform(-0.3, 0.3), motif, 0)
             return rng.uniform(MIN_HEIGHT, 0.15), rng.uniform(MIN_HEIGHT, 0.25)
         if motif in ("ceiling", "ceiling_feature"):
@@ -318,6 +341,9 @@ class LayoutGenerator:
         active = [m for m in range(self.n_mocap) if layout.groups[m] >= 0]
         geoms = [g for m in active for g in self._geoms_of[m]]
         model = self.scene.model
+        placed = len(set(layout.groups[active].tolist()))
+        if placed < level.obstacles[0]:  # an extra obstacle found no free slot of its type
+            return f"{placed} obstacle(s) placed, fewer than the level's least, {level.obstacles[0]}"
         for name, point in (("start", layout.start), *((f"goal {k + 1}", g) for k, g in enumerate(layout.goals))):
             if np.any(point < low) or np.any(point > high) or point[2] < MIN_HEIGHT:
                 return f"the {name} {np.round(point, 3).tolist()} is outside the arena or below {MIN_HEIGHT} m"

@@ -197,8 +197,7 @@ def place_obstacles(data: mujoco.MjData, offsets: np.ndarray | None, yaws: np.nd
     if offsets is not None:
         data.mocap_pos[:] = offsets
     if yaws is not None:
-        yaws = np.asarray(yaws, dtype=float)
-        data.mocap_quat[:] = np.stack([np.cos(yaws / 2), 0 * yaws, 0 * yaws, np.sin(yaws / 2)], axis=1)
+        data.mocap_quat[:] = [quat_yaw(float(yaw)) for yaw in np.asarray(yaws, dtype=float).reshape(-1)]
 
 
 def obstacle_geoms(model: mujoco.MjModel) -> list[int]:

@@ -301,6 +301,11 @@ class AgentPolicy:
     def _warn_if_other_task(self, task: str, folder: Path) -> None:
         from ipe_gym.envs import TASK_IDS
 
+        trained_on = (self.meta.get("env_kwargs") or {}).get("layout_split")
+        if trained_on == "test":
+            warnings.warn(f"agent {folder} was trained on the test split of procedural layouts: its results on that "
+                          "split are not held out (train on layout_split='train')", UserWarning, stacklevel=3)
+
         benchmarked = TASK_IDS.get(task)
         if benchmarked is not None and self.env_id != benchmarked:
             trained = task_of_env(self.env_id) if isinstance(self.env_id, str) else None

@@ -54,7 +54,7 @@ import ipe_gym  # noqa: F401  (registers the env ids)
 from ipe_gym.atomic import write_bytes
 from ipe_gym.avoidance.policies import make_policy
 from ipe_gym.envs import ENV_IDS, LAYOUT_TASKS, TASK_IDS
-from ipe_gym.layouts import SPLITS, build_env_config
+from ipe_gym.layouts import SPLITS, build_env_config, layout_config
 from ipe_gym.obstacles import outlines, yaw_of_quat
 from ipe_gym.runs import file_sha256, output_lock, read_json, worker_pool
 
@@ -103,7 +103,9 @@ def layout_choice(task: str, split: str | None = None, difficulty: int | None = 
     split = "test" if split is None else split
     if split not in SPLITS:
         raise ValueError(f"split must be one of {', '.join(SPLITS)}, got {split!r}")
-    return LayoutChoice(split, difficulty)
+    choice = LayoutChoice(split, difficulty)
+    layout_config(task_config(task, choice))  # a bad difficulty fails here, before any folder or worker
+    return choice
 
 
 def task_config(task: str, layouts: LayoutChoice | None = None) -> dict[str, Any]:
@@ -116,8 +118,9 @@ def task_config(task: str, layouts: LayoutChoice | None = None) -> dict[str, Any
 
 def path_change(path: np.ndarray, rerun: np.ndarray) -> float:
     """Mean distance (m) from each point of ``path`` (k, 3) to the nearest point of ``rerun`` (j, 3)."""
-    gaps = np.linalg.norm(path[:, None, :] - rerun[None, :, :], axis=2)
-    return float(gaps.min(axis=1).mean())
+    from scipy.spatial import cKDTree
+
+    return float(cKDTree(rerun).query(path)[0].mean())
 
 
 def task_env_info(task: str) -> dict[str, float]:

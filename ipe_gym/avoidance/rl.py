@@ -385,6 +385,7 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
     import argparse
 
     from ipe_gym.envs import LAYOUT_TASKS, TASK_IDS
+    from ipe_gym.layouts import SPLITS
 
     timesteps, envs = BUDGETS[algorithm]
     parser = argparse.ArgumentParser(description=f"Train a {algorithm.upper()} agent on an avoidance task.")
@@ -394,7 +395,7 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--oracle", action="store_true", help="also observe the true distances (reference agent)")
     parser.add_argument("--information", default=None, help="baseline JSON: add the motor commands' information")
-    parser.add_argument("--split", choices=("train", "test"), default="train",
+    parser.add_argument("--split", choices=SPLITS, default=None,
                         help="a procedural task's layouts to train on (default train; the benchmark tests on test)")
     parser.add_argument("--difficulty", type=int, default=None, help="a procedural task's difficulty (default the scene's)")
     parser.add_argument("--frames", type=int, default=1, help="observations the agent sees at once (history; default 1)")
@@ -410,9 +411,11 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
         parser.exit(2, f"ipe-gym: error: --net must be a comma list of positive widths, got {args.net!r}\n")
     env_kwargs = {}
     if args.task in LAYOUT_TASKS:
-        env_kwargs = {"layout_split": args.split, **({} if args.difficulty is None else {"difficulty": args.difficulty})}
-    elif args.difficulty is not None:
-        parser.exit(2, f"ipe-gym: error: --difficulty applies to the procedural tasks ({', '.join(LAYOUT_TASKS)})\n")
+        env_kwargs = {"layout_split": args.split or "train",
+                      **({} if args.difficulty is None else {"difficulty": args.difficulty})}
+    elif args.split is not None or args.difficulty is not None:
+        parser.exit(2, f"ipe-gym: error: --split and --difficulty apply to the procedural tasks "
+                       f"({', '.join(LAYOUT_TASKS)})\n")
     try:
         path = train_agent(algorithm, TASK_IDS[args.task], out, args.timesteps, num_envs=args.envs, seed=args.seed,
                            oracle=args.oracle, information_baseline=args.information, env_kwargs=env_kwargs,

@@ -202,8 +202,9 @@ def draw_reset(config: Mapping[str, Any], sim: FlightSimulator, options: Mapping
         layout_id = options.get("layout")
         if layout_id is None:
             layout_id = int(rng.integers(LAYOUT_IDS))
-        elif not isinstance(layout_id, (int, np.integer)) or not 0 <= int(layout_id) < LAYOUT_IDS:
-            raise ValueError(f"reset option 'layout' must be a whole number in [0, 2**62), got {layout_id!r}")
+        elif (isinstance(layout_id, bool) or not isinstance(layout_id, (int, np.integer))
+              or not 0 <= int(layout_id) < LAYOUT_IDS):
+            raise ValueError(f"reset option 'layout' must be a whole number in [0, {LAYOUT_IDS}), got {layout_id!r}")
         layout = layouts.draw(int(layout_id))
         position = position if "position" in options else layout.start
         yaw = yaw if "yaw" in options else layout.yaw
@@ -214,7 +215,10 @@ def draw_reset(config: Mapping[str, Any], sim: FlightSimulator, options: Mapping
             position = np.clip(position + rng.uniform(-jitter, jitter), arena_low, arena_high)
         obstacle_jitter = sim.scene.obstacle_jitter
         offsets = rng.uniform(-obstacle_jitter, obstacle_jitter) if np.any(obstacle_jitter > 0) else None
-    if options.get("without_obstacles", False):
+    without = options.get("without_obstacles", False)
+    if not isinstance(without, (bool, np.bool_)):
+        raise ValueError(f"reset option 'without_obstacles' must be True or False, got {without!r}")
+    if without:
         offsets = np.tile(np.asarray(PARKED_OFFSET, dtype=float), (len(sim.scene.obstacle_jitter), 1))
     if "position" in options:
         what = "reset option 'position'"
