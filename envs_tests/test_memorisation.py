@@ -84,8 +84,8 @@ def test_a_memorised_route_scores_as_memorising_and_the_oracle_does_not(tmp_path
 
 
 def test_trajectories_draw_every_registered_obstacle_type_turned_and_moved(tmp_path, monkeypatch):
-    from ipe_gym.avoidance import benchmark as bench
-    from ipe_gym.avoidance.benchmark import EpisodeResult
+    from ipe_gym.avoidance import report
+    from ipe_gym.avoidance.benchmark import EpisodeResult, task_config
 
     shapes = {"ceiling": {"center": [0.3, 0.0], "height": 1.0, "size": [0.2, 0.2]},
               "ceiling_feature": {"center": [-0.3, 0.0], "height": 0.8, "size": [0.1, 0.1]},
@@ -94,9 +94,9 @@ def test_trajectories_draw_every_registered_obstacle_type_turned_and_moved(tmp_p
               "ramp": {"start": [-0.8, 0.0], "length": 0.4, "width": 0.3, "rise": 0.2, "platform_length": 0.2}}
     assert set(obstacle_types()) == {"ground", *shapes}  # a new built-in type needs a shape here
     obstacles = [{"type": "ground"}] + [{"type": kind, **shape} for kind, shape in shapes.items()]
-    config = bench.task_config("ground")
+    config = task_config("ground")
     config["scene"]["obstacles"] = obstacles
-    monkeypatch.setattr(bench, "task_config", lambda task, layouts=None: config)
+    monkeypatch.setattr(report, "task_config", lambda task, layouts=None: config)
     n = len(shapes)
     yaws = np.array([0.0, 0.0, 0.7, 0.0, -0.4])  # the plates cannot turn; wall and ramp do
     offsets = np.tile([0.1, 0.05, 0.0], (n, 1))
