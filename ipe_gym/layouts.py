@@ -45,8 +45,8 @@ from pydantic import Field
 
 from ipe_gym.components import ComponentConfig, NonNegative, Positive, validate_config
 from ipe_gym.config import ConfigSource, as_mapping, build_config
-from ipe_gym.obstacles import PARKED_OFFSET, parse_obstacles, quat_yaw, rotate
-from ipe_gym.scene import TOUCH_TOLERANCE, BuiltScene, obstacle_geoms, place_obstacles
+from ipe_gym.obstacles import PARKED_OFFSET, parse_obstacles, rotate
+from ipe_gym.scene import TOUCH_TOLERANCE, BuiltScene, nearest_geoms, obstacle_geoms, pose_vehicle
 
 SPLITS = ("train", "test")
 # each motif: the pool's obstacle type it places, and how many of them
@@ -259,13 +259,16 @@ class LayoutGenerator:
             else:
                 # slanted to the line like the primary wall: one across it at a right angle would be a
                 # trap for any field-like policy (attraction and repulsion cancel), not a test of sensing
-                along = rotate((goal_xy - start_xy) / np.linalg.norm(goal_xy - start_xy),
-                               np.radians(rng.uniform(*level.wall_angle)) * rng.choice([-1.0, 1.0]))
+                along = self._slanted((goal_xy - start_xy) / np.linalg.norm(goal_xy - start_xy), rng)
                 put(slot, (*xy, 0.0), float(np.arctan2(-along[0], along[1])), kind, group)
         start = np.array([*start_xy, heights[0]])
         goal = np.array([*goal_xy, heights[1]])
         return Layout(layout_id, c.split, start, float(rng.uniform(-np.pi, np.pi)), goal[None], offsets, yaws,
                       tuple(kinds), groups)
+
+    def _slanted(self, direction: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """``direction`` (2,) turned either way by an angle drawn from the level's ``wall_angle``."""
+        return rotate(direction, np.radians(rng.uniform(*self.level.wall_angle)) * rng.choice([-1.0, 1.0]))
 
     def _place_primary(self, rng, motif, start_xy, goal_xy, take, put) -> tuple[float, float] | None:
         """Place the obstacle the straight line runs into; the start's and goal's heights (m)."""
@@ -300,8 +303,7 @@ class LayoutGenerator:
         slot = take("wall")
         if slot is None:
             return None
-        angle = np.radians(rng.uniform(*self.level.wall_angle)) * rng.choice([-1.0, 1.0])
-        along = rotate(direction, angle)  # the wall's direction, toward the end the vehicle slides to
+        along = self._slanted(direction, rng)  # the wall's direction, toward the end the vehicle slides to
         crossing = start_xy + rng.uniform(0.4, 0.6) * line
         half = float(slot.config.size[1])
         centre = crossing + (rng.uniform(0.25, 0.45) - half) * along
@@ -321,19 +323,11 @@ class LayoutGenerator:
 
     # ---- validity -------------------------------------------------------------------------------
     def _pose(self, layout: Layout, position: np.ndarray) -> None:
-        d = self._data
-        d.qpos[:3], d.qpos[3:7] = position, quat_yaw(layout.yaw)
-        place_obstacles(d, layout.offsets, layout.yaws)
-        mujoco.mj_kinematics(self.scene.model, d)
+        pose_vehicle(self.scene.model, self._data, position, layout.yaw, layout.offsets, layout.yaws)
 
     def _nearest(self, geoms: list[int], reach: float) -> float:
         """Smallest signed distance (m) of the vehicle's geoms to ``geoms``, capped at ``reach``."""
-        model, d = self.scene.model, self._data
-        best = reach
-        for g in geoms:
-            for v in self._vehicle_geoms:
-                best = min(best, mujoco.mj_geomDistance(model, d, v, g, reach, None))
-        return best
+        return nearest_geoms(self.scene.model, self._data, self._vehicle_geoms, geoms, reach)[0]
 
     def problem(self, layout: Layout) -> str | None:
         """What makes ``layout`` invalid (a sentence), None for a valid one (module docstring)."""

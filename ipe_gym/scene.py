@@ -205,6 +205,29 @@ def obstacle_geoms(model: mujoco.MjModel) -> list[int]:
     return [g for g in range(model.ngeom) if _obstacle_of_geom(model.geom(g).name) is not None]
 
 
+def pose_vehicle(model: mujoco.MjModel, data: mujoco.MjData, position: np.ndarray, yaw: float,
+                 obstacle_offsets: np.ndarray | None = None, obstacle_yaws: np.ndarray | None = None) -> None:
+    """Put the level vehicle at ``position`` (m) and ``yaw`` (rad) in a scratch ``data``, the movable
+    obstacles where given, and compute the geoms' poses (``mj_kinematics``, no dynamics)."""
+    data.qpos[:3] = position
+    data.qpos[3:7] = quat_yaw(float(yaw))
+    place_obstacles(data, obstacle_offsets, obstacle_yaws)
+    mujoco.mj_kinematics(model, data)
+
+
+def nearest_geoms(model: mujoco.MjModel, data: mujoco.MjData, vehicle_geoms: list[int], geoms: list[int],
+                  reach: float) -> tuple[float, int, int]:
+    """(signed distance m, vehicle geom, other geom) of the nearest pair, by MuJoCo's
+    ``mj_geomDistance``; (reach, -1, -1) when no pair is nearer than ``reach``."""
+    best = (reach, -1, -1)
+    for g in geoms:
+        for v in vehicle_geoms:
+            distance = mujoco.mj_geomDistance(model, data, v, g, reach, None)
+            if distance < best[0]:
+                best = (distance, v, g)
+    return best
+
+
 def check_clear_of_obstacles(model: mujoco.MjModel, body_id: int, position: np.ndarray, yaw: float,
                              obstacle_offsets: np.ndarray | None, what: str,
                              obstacle_yaws: np.ndarray | None = None) -> None:
@@ -218,20 +241,11 @@ def check_clear_of_obstacles(model: mujoco.MjModel, body_id: int, position: np.n
     from, e.g. "reset option 'position'".
     """
     data = mujoco.MjData(model)  # scratch: the simulator's own data stays untouched
-    data.qpos[:3] = position
-    data.qpos[3:7] = quat_yaw(float(yaw))
-    place_obstacles(data, obstacle_offsets, obstacle_yaws)
-    mujoco.mj_kinematics(model, data)
+    pose_vehicle(model, data, position, yaw, obstacle_offsets, obstacle_yaws)
     vehicle = [g for g in range(model.ngeom) if model.geom_bodyid[g] == body_id]
-    worst: tuple[float, int, int] | None = None  # (signed distance, vehicle geom, obstacle geom)
-    for g in obstacle_geoms(model):
-        for v in vehicle:
-            distance = mujoco.mj_geomDistance(model, data, v, g, 0.01, None)
-            if distance <= TOUCH_TOLERANCE and (worst is None or distance < worst[0]):
-                worst = (distance, v, g)
-    if worst is None:
+    distance, v, g = nearest_geoms(model, data, vehicle, obstacle_geoms(model), 0.01)
+    if distance > TOUCH_TOLERANCE:
         return
-    distance, v, g = worst
     index, kind = _obstacle_of_geom(model.geom(g).name)
     inside = distance < -TOUCH_TOLERANCE
     moved = "" if obstacle_offsets is None else " (at this reset's obstacle placement)"
