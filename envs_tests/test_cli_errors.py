@@ -97,6 +97,14 @@ def test_a_garbage_accuracy_table_is_named(tmp_path, trained, capsys, garbage, c
         read_scores(run)
 
 
+@pytest.mark.parametrize("content", ["{not json", '{"accuracy": 0.8}'])
+def test_a_corrupt_constant_predictor_is_named(tmp_path, trained, capsys, content, cli_error):
+    run = _copy(trained[1], tmp_path)
+    (run / "constant.json").write_text(content)
+    message = cli_error(["evaluate", str(run)])
+    assert str(run / "constant.json") in message and "corrupt" in message
+
+
 @pytest.mark.parametrize("content", ["{not json", "[1, 2]"])
 def test_a_corrupt_run_json_is_named(tmp_path, trained, capsys, content, cli_error):
     run = _copy(trained[1], tmp_path)

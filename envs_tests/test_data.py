@@ -45,6 +45,7 @@ def test_columns_and_metadata(ceiling_data):
     assert meta["env_id"] == "IPECeiling-v0" and meta["vehicle"] == "cf134" and meta["rotor_radius"] == pytest.approx(0.0381)
     assert meta["config"]["motor"]["max_thrust"] == pytest.approx(0.85) and len(meta["trial_seeds"]) == 3
     assert meta["trajectory"] == "sinusoid" and meta["package_version"]
+    assert meta["trajectory_far_ratio"] == 6.3 and meta["d_max"] == 0.5  # the accuracy scale's far bound, the ray cap
     # the sinusoid spans d_c/R in [2, 6.3]
     ratio = data.columns["d_ceiling"] / meta["rotor_radius"]
     assert ratio.min() < 2.3 and ratio.max() > 6.0
@@ -52,8 +53,9 @@ def test_columns_and_metadata(ceiling_data):
 
 def test_a_trial_ends_at_its_collision(tmp_path):
     # a 4 s sinusoid to 1.3 R approaches at 0.15 m/s, and the ceiling's pull finishes the job
+    # (the ideal preset: a crash this test can count on, whatever the physical preset's draws)
     path = collect("IPECeiling-v0", tmp_path / "crash.parquet", workers=1, trials=2, duration=4.0, seed=5,
-                   progress=False, trajectory_params={"period": 4.0, "near": 1.3})
+                   progress=False, trajectory_params={"period": 4.0, "near": 1.3}, config={"realism": "ideal"})
     data = read_dataset(path)
     for trial in (0, 1):
         rows = data.columns["trial"] == trial

@@ -64,9 +64,9 @@ def test_noiseless_mode_is_seed_independent():
 
 
 def test_pickle_round_trip_reproduces_the_rollout():
-    env = gym.make("IPEGround-v0", action_mode="position", config={"wake": {"proximity_gain": 0.3}})
+    env = gym.make("IPEGround-v0", action_mode="position", config={"wake": {"ground": {"gain": 0.3}}})
     clone = pickle.loads(pickle.dumps(env.unwrapped))
-    assert clone.action_mode == "position" and clone.config["wake"]["proximity_gain"] == 0.3
+    assert clone.action_mode == "position" and clone.config["wake"]["ground"]["gain"] == 0.3
     target = np.array([0.05, 0.0, 0.3], np.float32)
     a, _ = _rollout(env.unwrapped, 3, action=target)
     b, _ = _rollout(clone, 3, action=target)

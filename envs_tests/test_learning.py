@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 import torch
 
+from ipe_gym.data.trajectories import far_ratio
 from ipe_gym.learning import Ensemble, PowerModel, TrainSettings, accuracy, split_by_trial, summarize, train_ensemble
+from ipe_gym.learning.accuracy import accuracy_scale, constant_predictor, mean_absolute_error, summarize_errors
 from ipe_gym.learning.ensemble import apply_dropout, draw_masks, init_parameters, keep_threshold
 
 SETTINGS = TrainSettings(hidden=(24, 24, 24), dropout=0.1, epochs=3, batch_size=32, learning_rate=3e-3, mask_chunk=4)
@@ -98,6 +100,81 @@ def test_accuracy_eq_11_and_summary():
     assert summary["median"] == pytest.approx(90.0) and summary["iqr"] == pytest.approx(10.0)
     with pytest.raises(ValueError):
         accuracy(d, d[:2], 0.5)
+
+
+R = 0.0381  # cf134's rotor radius, m
+
+
+def _metadata(**changes):
+    """Dataset metadata as ``collect`` writes them for a ceiling sinusoid over [1.3, 6.3] R."""
+    return {"rotor_radius": R, "d_max": 0.5, "surface": "ceiling", "trajectory": "sinusoid",
+            "trajectory_params": {"near": 1.3, "far": 6.3}, "trajectory_far_ratio": 6.3, **changes}
+
+
+def test_accuracy_scale_is_the_far_end_of_the_training_sinusoid():
+    train = np.array([0.05, 0.2, 0.5])
+    scale = accuracy_scale(_metadata(), "ceiling", train)
+    assert scale.d_max == pytest.approx(6.3 * R) and scale.ratio == pytest.approx(6.3)
+    assert scale.describe() == "d_max = 0.240 m = 6.3 R, the far end of the training sinusoid"
+    # the stored bound is the one used, whatever the params say (a later default change must not move it)
+    assert accuracy_scale(_metadata(trajectory_far_ratio=5.0), "ceiling", train).ratio == pytest.approx(5.0)
+    # a bound beyond the ray cap: cut to the cap, which no label exceeds
+    capped = accuracy_scale(_metadata(trajectory_far_ratio=20.0), "ceiling", train)
+    assert capped.d_max == 0.5 and "ray cap" in capped.source
+
+
+def test_accuracy_scale_of_metadata_written_before_the_far_bound_was_stored():
+    old = _metadata()
+    del old["trajectory_far_ratio"]
+    assert accuracy_scale(old, "ceiling", [0.1]).ratio == pytest.approx(6.3)  # from the stored params
+    # parameters not stored: the trajectory's defaults (sinusoid far 6.3, waypoints far 8, hover max ratio 8)
+    assert accuracy_scale({**old, "trajectory_params": {}}, "ceiling", [0.1]).ratio == pytest.approx(6.3)
+    assert accuracy_scale({**old, "trajectory": "waypoints", "trajectory_params": {}}, "ceiling",
+                          [0.1]).ratio == pytest.approx(8.0)
+    hover = {**old, "trajectory": "hover", "trajectory_params": {"ratios": [1.5, 4.0, 2.0]}}
+    assert accuracy_scale(hover, "ceiling", [0.1]).ratio == pytest.approx(4.0)
+    assert far_ratio("hover", {}) == 8.0 and far_ratio("route", {}) is None and far_ratio("free", {}) is None
+
+
+def test_accuracy_scale_without_a_far_bound_is_the_largest_training_distance_below_the_ray_cap():
+    train = np.array([0.12, 0.31, 0.5, 0.5, 0.07])  # 0.5: capped, the obstacle out of range
+    route = _metadata(trajectory="route", trajectory_params={}, trajectory_far_ratio=None)
+    scale = accuracy_scale(route, "ceiling", train)
+    assert scale.d_max == pytest.approx(0.31) and "largest training ceiling distance" in scale.source
+    assert "route has no far bound" in scale.source
+    # the sinusoid follows the ceiling: its bound says nothing of the wall distance
+    wall = accuracy_scale(_metadata(), "wall", train)
+    assert wall.d_max == pytest.approx(0.31) and "follows the ceiling" in wall.source
+    # old metadata of a route: the same rule
+    old_route = {k: v for k, v in route.items() if k != "trajectory_far_ratio"}
+    assert accuracy_scale(old_route, "ceiling", train).d_max == pytest.approx(0.31)
+    unknown = accuracy_scale({**old_route, "trajectory": "spiral"}, "ceiling", train)
+    assert unknown.d_max == pytest.approx(0.31) and "'spiral' is unknown" in unknown.source
+    # the obstacle never within the ray cap: the cap
+    assert accuracy_scale(route, "ceiling", np.full(4, 0.5)).d_max == 0.5
+
+
+def test_constant_predictor_by_hand():
+    d_train, d_test = np.array([0.1, 0.4, 0.2]), np.array([0.1, 0.3, 0.5])
+    constant = constant_predictor(d_train, d_test, d_max=0.25)
+    # median 0.2; errors 0.1, 0.1, 0.3: MAE 0.5 / 3; accuracy 1 - (0.5 / 3) / 0.25
+    assert constant["prediction_m"] == pytest.approx(0.2)
+    assert constant["mae_m"] == pytest.approx(0.5 / 3)
+    assert constant["accuracy"] == pytest.approx(1 - 2 / 3)
+    np.testing.assert_allclose(mean_absolute_error(d_test, np.stack([d_test, d_test + 0.01])), [0.0, 0.01])
+    errors = summarize_errors(np.array([0.01, 0.03, 0.02]), R)
+    assert errors["mae_mm"] == pytest.approx(20.0) and errors["mae_R"] == pytest.approx(0.02 / R)
+
+
+def test_a_constant_guess_scores_88_percent_on_the_ray_cap_and_75_on_the_training_range():
+    """The reason for the scale: the median of a 1.3-6.3 R sinusoid is off by 2.5 R x 2/pi on average."""
+    ratio = 3.8 + 2.5 * np.sin(np.linspace(0, 2 * np.pi, 20001)[:-1])
+    mae = 2.5 * 2 / np.pi
+    ray_cap = constant_predictor(ratio, ratio, d_max=13.0)
+    training_range = constant_predictor(ratio, ratio, d_max=6.3)
+    assert ray_cap["mae_m"] == pytest.approx(mae, rel=1e-3)
+    assert ray_cap["accuracy"] == pytest.approx(1 - mae / 13.0, rel=1e-4) and 0.87 < ray_cap["accuracy"] < 0.88
+    assert training_range["accuracy"] == pytest.approx(1 - mae / 6.3, rel=1e-4) and training_range["accuracy"] < 0.75
 
 
 def test_split_is_by_whole_trials():

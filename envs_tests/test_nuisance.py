@@ -29,10 +29,10 @@ class ThrustLoss(Nuisance):
         return np.array([self.config.factor, self.config.flutter * self.noise_scale])
 
     @staticmethod
-    def kernel(rotors, state, p, noise, intensity, gain):
+    def kernel(rotors, state, p, noise, inputs, outputs):
         state[0] += 1.0
-        for r in range(rotors):
-            gain[r] = gain[r] * (p[0] + p[1] * noise[r])
+        for r in range(rotors):  # outputs[:rotors]: the thrust factors
+            outputs[r] = outputs[r] * (p[0] + p[1] * noise[r])
 
 
 @pytest.fixture
@@ -52,17 +52,18 @@ def _hover(config, steps=30):
     return obs, info, sim
 
 
-def test_the_wake_is_the_built_in_effect():
-    assert REGISTRY.names("nuisance")[0] == "wake"
-    _, _, sim = _hover({}, steps=1)
+def test_the_wake_is_the_first_built_in_effect_and_ideal_flies_it_alone():
+    assert REGISTRY.names("nuisance")[:6] == ("wake", "battery", "motor_variation", "payload", "air", "imu_vibration")
+    _, _, sim = _hover({"realism": "ideal"}, steps=1)
     assert [e.name for e in sim.nuisances] == ["wake"]
-    assert sim.state.nuisance_state.shape == (1, 4)  # one OU state per rotor
+    assert sim.state.nuisance_state.shape == (1, 8)  # two unit-variance stages per rotor
 
 
 def test_a_users_effect_is_off_until_enabled_then_changes_the_flight(thrust_loss):
-    base, _, sim = _hover({"noise_scale": 0.0})
+    base, _, sim = _hover({"noise_scale": 0.0, "realism": "ideal"})
     assert [e.name for e in sim.nuisances] == ["wake"]  # registered, not enabled
-    lossy, info, sim = _hover({"noise_scale": 0.0, "nuisance": {"thrust_loss": {"enabled": True, "factor": 0.81}}})
+    lossy, info, sim = _hover({"noise_scale": 0.0, "realism": "ideal",
+                               "nuisance": {"thrust_loss": {"enabled": True, "factor": 0.81}}})
     assert [e.name for e in sim.nuisances] == ["wake", "thrust_loss"]
     # the position loop restores the weight: T = T_max u^2 * 0.81, so u grows by 1 / 0.9
     assert lossy["motor"].mean() / base["motor"].mean() == pytest.approx(1 / 0.9, rel=0.01)

@@ -1,6 +1,6 @@
-"""IPE models, wall model, disk coverage, wake noise and thrust curve against hand-computed values."""
+"""IPE models, wall model, disk coverage and thrust curve against hand-computed values (the wake and the other
+nuisance effects: test_realism.py)."""
 
-import ctypes
 
 import numpy as np
 import pytest
@@ -17,7 +17,6 @@ from ipe_gym.physics import (
 )
 from ipe_gym.physics.motors import ThrustCurve
 from ipe_gym.physics.rays import RayLayout
-from ipe_gym.physics.wake import Wake, WakeNoise
 
 
 def test_cheeseman_bennett_hand_values():
@@ -138,51 +137,6 @@ def test_floor_hits_do_not_count_as_walls():
     out = effects.evaluate(_readings(layout, side=side), np.eye(3)[None], np.full((1, 4), 0.33))
     assert out.d_wall[0] == pytest.approx(effects.d_max)
     np.testing.assert_allclose(out.wall_wrench, 0.0)
-
-
-def _pointer(array):
-    return array.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-
-
-def wake_gust(state, drive, decay, sigma, gust):
-    """One step of the simulator's own compiled wake kernel (the cfunc its loop calls), on NumPy arrays:
-    unit drives ``drive`` / drive scale, intensities chosen so that sigma comes out as given."""
-    rotors = state.size
-    params = np.array([decay, 1.0, 0.0, 1.0])  # drive already scaled; sigma = 0 + 1 * intensity
-    gust[:] = 1.0
-    Wake.compiled.ctypes(rotors, _pointer(state), _pointer(params), _pointer(np.ascontiguousarray(drive, float)),
-                         _pointer(np.ascontiguousarray(sigma, float)), _pointer(gust))
-
-
-def test_wake_gust_kernel_is_a_unit_variance_ou_process_scaled_by_sigma():
-    """Run the simulator's own wake kernel and check its statistics against the OU process it should
-    be: stationary variance 1 (gust variance sigma^2) and autocorrelation exp(-k dt / tau)."""
-    dt, tau = 0.002, 0.05
-    wake = WakeNoise(base_intensity=0.01, proximity_gain=0.2, correlation_time=tau, timestep=dt)
-    sigma = wake.sigma(np.array([0.0, 0.1, 0.25, 0.5]))  # one intensity per rotor
-    rng = np.random.default_rng(3)
-    steps = 100_000
-    drives = wake.drive * rng.standard_normal((steps, 4))
-    state = rng.standard_normal(4)  # a stationary start, so no transient
-    gust = np.empty(4)
-    gusts = np.empty((steps, 4))
-    for k in range(steps):
-        wake_gust(state, drives[k], wake.decay, sigma, gust)
-        gusts[k] = gust
-    x = (gusts - 1.0) / sigma  # the unit OU state of each rotor
-    # about steps * dt / (2 tau) independent samples per rotor: the mean is within 4 standard errors
-    assert np.all(np.abs(gusts.mean(axis=0) - 1.0) < 4 * sigma * np.sqrt(2 * tau / dt / steps))
-    np.testing.assert_allclose(x.var(axis=0), 1.0, atol=0.1)
-    np.testing.assert_allclose(gusts.std(axis=0) / sigma, 1.0, atol=0.05)
-    for lag in (5, 25, 75):
-        corr = np.mean([np.corrcoef(x[:-lag, r], x[lag:, r])[0, 1] for r in range(4)])
-        assert corr == pytest.approx(np.exp(-lag * dt / tau), abs=0.04), lag
-    # one step without drive only decays the state by exp(-dt / tau)
-    before = state.copy()
-    wake_gust(state, np.zeros(4), wake.decay, sigma, gust)
-    np.testing.assert_allclose(state, before * np.exp(-dt / tau), rtol=1e-12)
-    np.testing.assert_allclose(gust, 1.0 + sigma * state, rtol=1e-12)
-    np.testing.assert_allclose(wake.sigma(np.array([0.0, 0.5])), [0.01, 0.11])
 
 
 def test_thrust_curve_round_trip():

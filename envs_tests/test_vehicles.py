@@ -12,7 +12,8 @@ from ipe_gym.vehicles import Vehicle, base_config, vehicle
 
 def test_shipped_vehicles_state_only_what_differs_from_the_base():
     assert set(REGISTRY.names("vehicle")) >= {"cf134", "quad1250"}
-    assert vehicle("cf134").overrides() == {}
+    assert vehicle("cf134").overrides() == {"realism": "physical"}  # the base is its own; it flies its preset
+    assert set(vehicle("cf134").presets()) == {"physical"}
     overrides = vehicle("quad1250").overrides()
     assert overrides["motor"]["max_thrust"] == 6.5
     assert "estimator" not in overrides  # inherited whole

@@ -65,7 +65,10 @@ class BatteryVoltage(Channel):
 
 register(BatteryVoltage)
 
-CONFIG = {"observations": {"channels": ["motor", "motor_pairs", "acc", "gyro", "att_err", "battery_voltage"]}}
+# the ideal preset: this pack is the example's own model, so the built-in battery (and the payload, which
+# would change the hover power) of the physical preset stay off
+CONFIG = {"realism": "ideal",
+          "observations": {"channels": ["motor", "motor_pairs", "acc", "gyro", "att_err", "battery_voltage"]}}
 
 
 def hover_voltages(heights=(0.06, 0.5), steps: int = 40) -> dict[float, tuple[np.ndarray, np.ndarray]]:

@@ -1,8 +1,9 @@
 """Why do our input configurations separate so little? A sensitivity study on one dataset.
 
 Trains I1 (alpha only), I4 (+ information) and I5 (+ pseudo-entropy) with and without the 2 Hz
-zero-phase pre-filter, and with the wake noise turned up, and prints the median accuracy and the
-mean absolute error of each. The ASO matrix of each setting tells whether the ordering is
+zero-phase pre-filter, and with the wake noise turned up, and prints the median accuracy (eq. (11)
+on the run's d_max, the far end of the training sinusoid) and the median over networks of each
+network's mean absolute error. The ASO matrix of each setting tells whether the ordering is
 significant.
 
     python examples/separation_study.py --out runs/separation
@@ -11,7 +12,6 @@ Defaults are a medium size (10 trials x 120 s, 32 networks, 15 epochs; a few min
 """
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +20,7 @@ from ipe_gym.data.baseline_flights import make_baseline
 from ipe_gym.data.collection import collect
 from ipe_gym.learning.ensemble import TrainSettings
 from ipe_gym.learning.evaluation import evaluate_run
-from ipe_gym.learning.sweep import read_scores, train_sweep
+from ipe_gym.learning.sweep import read_errors, read_scores, train_sweep
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--out", default="runs/separation")
@@ -34,11 +34,14 @@ out = Path(args.out)
 configs = ["I1", "I4", "I5"]
 params = {"near": 1.3, "far": 8.0, "period": 60.0}
 # name -> (config overrides of the flights, pre-filter cutoff)
+# (the study was measured on the ideal preset: the wake alone, at its intensity or four times it)
+IDEAL = {"realism": "ideal"}
+NOISY = {"realism": "ideal", "wake": {"base_intensity": 0.04, **{s: {"gain": 0.6} for s in ("ground", "ceiling", "wall")}}}
 settings = {
-    "default (2 Hz pre-filter)": ({}, 2.0),
-    "no pre-filter": ({}, None),
-    "wake noise x4, 2 Hz pre-filter": ({"wake": {"base_intensity": 0.04, "proximity_gain": 0.6}}, 2.0),
-    "wake noise x4, no pre-filter": ({"wake": {"base_intensity": 0.04, "proximity_gain": 0.6}}, None),
+    "default (2 Hz pre-filter)": (IDEAL, 2.0),
+    "no pre-filter": (IDEAL, None),
+    "wake noise x4, 2 Hz pre-filter": (NOISY, 2.0),
+    "wake noise x4, no pre-filter": (NOISY, None),
 }
 rows = {}
 for k, (name, (config, lowpass)) in enumerate(settings.items()):
@@ -55,9 +58,8 @@ for k, (name, (config, lowpass)) in enumerate(settings.items()):
     run = train_sweep(data, configs, folder / f"run_lowpass_{lowpass}", networks=args.networks, baseline=baseline,
                       lowpass_hz=lowpass, seed=args.seed, settings=TrainSettings(epochs=args.epochs))
     report = evaluate_run(run, num_bootstrap=500, seed=args.seed)
-    scores = read_scores(run)
-    d_max = json.loads((run / "run.json").read_text())["d_max"]
-    rows[name] = {c: (100 * float(np.median(scores[c])), 1000 * d_max * (1 - float(np.median(scores[c])))) for c in configs}
+    scores, errors = read_scores(run), read_errors(run)
+    rows[name] = {c: (100 * float(np.median(scores[c])), 1000 * float(np.median(errors[c]))) for c in configs}
     rows[name]["aso"] = report["aso"]
 
 lines = ["| setting | " + " | ".join(f"{c}: median % (MAE mm)" for c in configs) + " | eps_min I5 vs I1 | eps_min I4 vs I1 |",

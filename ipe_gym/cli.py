@@ -104,6 +104,7 @@ def _plot(args: argparse.Namespace) -> int:
 
 def _train(args: argparse.Namespace) -> int:
     from ipe_gym.learning.ensemble import TrainSettings
+    from ipe_gym.learning.evaluation import run_accuracy
     from ipe_gym.learning.sweep import expand_windows, train_sweep
 
     windows = _numbers(args.windows, int, "--windows") if args.windows else []
@@ -114,6 +115,7 @@ def _train(args: argparse.Namespace) -> int:
     out = train_sweep(args.data, configs, args.out, networks=args.networks, obstacle=args.obstacle,
                       baseline=args.baseline or None, window=args.window, seed=args.seed, settings=settings)
     print(f"trained {', '.join(configs)} into {out}")
+    print("\n".join(run_accuracy(out).table()))
     return 0
 
 
@@ -150,6 +152,7 @@ def _benchmark(args: argparse.Namespace) -> int:
 
 def _models(args: argparse.Namespace) -> int:
     from ipe_gym.avoidance.models import train_models
+    from ipe_gym.learning.evaluation import run_accuracy
 
     with output_lock(args.out):  # the whole folder: a second run is refused before it flies anything
         runs = train_models(args.out, obstacles=[o.strip() for o in args.obstacles.split(",")], trials=args.trials,
@@ -157,6 +160,7 @@ def _models(args: argparse.Namespace) -> int:
                             workers=args.workers)
     for obstacle, run in runs.items():
         print(f"{obstacle}: {run}")
+        print("\n".join(run_accuracy(run).table()))
     return 0
 
 

@@ -140,8 +140,29 @@ def build_config(scene: ConfigSource, config: ConfigSource = None) -> dict[str, 
     scene_cfg.setdefault("task", None)
     defaults["vehicle"] = vehicle
     defaults["scene"] = {k: v for k, v in scene_cfg.items() if k != "vehicle"}
+    defaults = apply_realism(defaults, vehicle, overrides.get("realism", defaults.get("realism", IDEAL)))
     check_finite(defaults, "defaults")
     return merge(defaults, overrides)
+
+
+IDEAL = "ideal"  # the realism preset that is base.yaml itself: the wake and nothing else
+
+
+def apply_realism(defaults: dict[str, Any], vehicle_name: str, preset: Any) -> dict[str, Any]:
+    """``defaults`` with the vehicle's realism ``preset`` merged in (``ideal``: unchanged)."""
+    from ipe_gym.vehicles import vehicle
+
+    component = vehicle(vehicle_name)
+    presets = component.presets()
+    if preset != IDEAL and preset not in presets:
+        raise ValueError(f"config key 'realism' must be one of {', '.join([IDEAL, *sorted(presets)])} for the "
+                         f"vehicle '{vehicle_name}', got {preset!r}")
+    if preset == IDEAL:
+        return defaults
+    try:
+        return merge(defaults, presets[preset])
+    except ValueError as exc:
+        raise ValueError(f"vehicle '{vehicle_name}', realism preset '{preset}': {exc}") from None
 
 
 def vehicle_defaults(name: Any) -> dict[str, Any]:

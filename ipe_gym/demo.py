@@ -2,8 +2,9 @@
 
 1. Feel it: fly IPECeiling-v0 along a slow sinusoid and plot the mean motor command against d_c/R.
 2. Learn it: fly short training datasets for ground, ceiling and wall, train a small ensemble per
-   obstacle (the paper's best input configuration for each) and print their accuracy (eq. (11))
-   beside the power model's.
+   obstacle (the paper's best input configuration for each) and print their accuracy (eq. (11) on
+   the far end of the training range) and MAE beside the power model's and the constant
+   predictor's (the training median: the accuracy of no skill).
 3. Use it: fly the ground task (Fig. 8(a)) and the course (Fig. 8(d)) with the potential field on
    the DNN estimates, against the obstacle-blind attraction, the oracle and the power model, and
    print the benchmark tables.

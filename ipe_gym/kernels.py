@@ -107,7 +107,7 @@ def callback(signature: Any) -> Callable:
 _double_ptr = numba.types.CPointer(numba.types.float64)
 RATIO_SIGNATURE = numba.types.float64(numba.types.float64, _double_ptr)  # an IPE thrust-ratio model
 PAIR_SIGNATURE = numba.types.void(numba.types.float64, _double_ptr, _double_ptr)  # an in-wall model
-# a nuisance effect's step: (rotors, state, params, noise, intensity, gain), see ipe_gym.physics.nuisance
+# a nuisance effect's step: (rotors, state, params, noise, inputs, outputs), see ipe_gym.physics.nuisance
 NUISANCE_SIGNATURE = numba.types.void(numba.types.int64, _double_ptr, _double_ptr, _double_ptr, _double_ptr, _double_ptr)
 
 
@@ -148,6 +148,6 @@ def call_pair(typingctx, address, x, params, out):
 
 
 @numba.extending.intrinsic
-def call_nuisance(typingctx, address, rotors, state, params, noise, intensity, gain):
+def call_nuisance(typingctx, address, rotors, state, params, noise, inputs, outputs):
     """The ``NUISANCE_SIGNATURE`` cfunc at ``address`` on float64 arrays (their data pointers)."""
-    return _pointer_call(numba.types.void)(typingctx, address, rotors, state, params, noise, intensity, gain)
+    return _pointer_call(numba.types.void)(typingctx, address, rotors, state, params, noise, inputs, outputs)

@@ -8,6 +8,11 @@ our numbers beside the paper's (``assets/paper_results.yaml``).
   power model of section VI-C, and the generalization flights of section VI-D over the multi-obstacle
   scenes, accuracy per zone (Fig. 7).
 
+Every accuracy is eq. (11) on the training run's d_max, the far end of the training sinusoid
+(:func:`ipe_gym.learning.accuracy.accuracy_scale`), and every table carries each configuration's
+mean absolute error in mm and in R and the accuracy of the constant predictor (the training
+split's median distance), so a reader sees how much skill each input set has.
+
 ``quick=True`` runs every step at a small size (minutes; the test suite runs it); the full size
 is the paper's protocol: 20 trials of 5 minutes, 200 networks per configuration.
 """
@@ -27,10 +32,17 @@ from ipe_gym.config import load_yaml
 from ipe_gym.data.baseline_flights import make_baseline
 from ipe_gym.data.collection import collect, read_dataset
 from ipe_gym.data.inputs import load_inputs
-from ipe_gym.learning.accuracy import accuracy
+from ipe_gym.learning.accuracy import AccuracyScale, accuracy, mean_absolute_error
 from ipe_gym.learning.ensemble import Ensemble, TrainSettings
-from ipe_gym.learning.evaluation import evaluate_run
-from ipe_gym.learning.sweep import expand_windows, parse_configuration, train_sweep
+from ipe_gym.learning.evaluation import MAE_NOTE, evaluate_run
+from ipe_gym.learning.sweep import (
+    expand_windows,
+    parse_configuration,
+    read_constant,
+    read_settings,
+    run_scale,
+    train_sweep,
+)
 
 
 @dataclass(frozen=True)
@@ -71,18 +83,30 @@ SIZES = {
 }
 
 
-def _zone_accuracy(run: Path, zone_data: Path, configs, obstacle, baseline, window, d_max) -> dict[str, dict[int, float]]:
-    """Median over members of each member's accuracy per zone, on the generalization flights."""
+def _zone_scores(run: Path, zone_data: Path, configs, obstacle, baseline, window) -> dict[str, dict]:
+    """Per zone of the generalization flights, on the training run's d_max: ``accuracy`` (config ->
+    zone -> median over members of each member's accuracy, %), ``mae_mm`` (config -> zone -> median
+    over members of each member's MAE, mm), ``constant`` and ``constant_mae_mm`` (zone -> the
+    accuracy, %, and MAE, mm, of the run's constant predictor, the training split's median distance)."""
     data = read_dataset(zone_data)
-    out: dict[str, dict[int, float]] = {}
+    d_max, constant = run_scale(run).d_max, read_constant(run)
+    zones = data.columns["zone"][np.argsort(data.columns["trial"], kind="stable")]
+    zone_ids = [int(z) for z in np.unique(zones) if z > 0]
+    out: dict[str, dict] = {"accuracy": {}, "mae_mm": {}}
     for name in configs:
         ensemble, meta = Ensemble.load(run / f"{name}.pt")
         base, w = parse_configuration(name, window)
         arrays = load_inputs(data, base, obstacle, baseline=baseline, window=w, lowpass_hz=meta.get("lowpass_hz"))
         prediction = ensemble.predict(arrays.X)
-        zones = data.columns["zone"][np.argsort(data.columns["trial"], kind="stable")]
-        out[name] = {int(z): float(100 * np.median(accuracy(arrays.y[zones == z], prediction[:, zones == z], d_max)))
-                     for z in np.unique(zones) if z > 0}
+        in_zone = {z: zones == z for z in zone_ids}
+        out["accuracy"][name] = {z: float(100 * np.median(accuracy(arrays.y[m], prediction[:, m], d_max)))
+                                 for z, m in in_zone.items()}
+        out["mae_mm"][name] = {z: float(1000 * np.median(mean_absolute_error(arrays.y[m], prediction[:, m])))
+                               for z, m in in_zone.items()}
+    truth = data.columns[f"d_{obstacle}"][np.argsort(data.columns["trial"], kind="stable")].astype(float)
+    guess = {z: np.full((zones == z).sum(), constant["prediction_m"]) for z in zone_ids}
+    out["constant"] = {z: float(100 * accuracy(truth[zones == z], guess[z], d_max)) for z in zone_ids}
+    out["constant_mae_mm"] = {z: float(1000 * mean_absolute_error(truth[zones == z], guess[z])) for z in zone_ids}
     return out
 
 
@@ -113,10 +137,10 @@ def reproduce(study_name: str, out: str | Path, quick: bool = False, seed: int =
         zone_data = collect(study.env, out / "zones.parquet", trajectory="route", scene=study.zone_scene,
                             trials=size.zone_trials, duration=size.zone_duration, seed=seed + 1, workers=workers,
                             progress=progress)
-        zones = _zone_accuracy(run, zone_data, study.zone_configs, study.obstacle, baseline, 40,
-                               read_dataset(data).metadata["d_max"])
+        zones = _zone_scores(run, zone_data, study.zone_configs, study.obstacle, baseline, 40)
     elapsed = time.perf_counter() - start
-    report = _write_report(out, study_name, study, size, quick, paper, result, zones, elapsed)
+    report = _write_report(out, study_name, study, size, quick, paper, result, zones, elapsed, run_scale(run),
+                           float(read_settings(run)["ray_cap"]))
     return report
 
 
@@ -125,17 +149,29 @@ def _fmt(value: Any) -> str:
 
 
 def _write_report(out: Path, name: str, study: Study, size: Size, quick: bool, paper: dict, result: dict,
-                  zones: dict | None, elapsed: float) -> Path:
+                  zones: dict | None, elapsed: float, scale: AccuracyScale, ray_cap: float) -> Path:
     summary, names = result["summary"], result["configs"]
     lines = [f"# Reproduction: {name} ({'quick' if quick else 'full'} size)", "",
              f"Env `{study.env}`, estimating the {study.obstacle} distance. {size.trials} trials of "
              f"{size.duration:g} s, a 70/30 split by trial, {size.networks} networks per input configuration, "
              f"{size.epochs} epochs. Run time: {elapsed / 60:.1f} min on this machine.", "",
-             "## Accuracy, eq. (11)", "", "| configuration | ours: median % | ours: IQR % | paper: median % | paper: IQR % |",
-             "| --- | --- | --- | --- | --- |"]
+             "## Accuracy, eq. (11)", "", f"Eq. (11) on {scale.describe()}.", "",
+             "| configuration | ours: median % | ours: IQR % | ours: MAE mm | ours: MAE R | paper: median % "
+             "| paper: IQR % |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
     for n in names:
-        lines.append(f"| {n} | {summary[n]['median']:.2f} | {summary[n]['iqr']:.2f} | "
-                     f"{_fmt(paper.get('median', {}).get(n))} | {_fmt(paper.get('iqr', {}).get(n))} |")
+        lines.append(f"| {n} | {summary[n]['median']:.2f} | {summary[n]['iqr']:.2f} | {summary[n]['mae_mm']:.1f} | "
+                     f"{summary[n]['mae_R']:.2f} | {_fmt(paper.get('median', {}).get(n))} | "
+                     f"{_fmt(paper.get('iqr', {}).get(n))} |")
+    for row in result["references"]:
+        lines.append(f"| {row['label']} | {row['accuracy']:.2f} | - | {row['mae_mm']:.1f} | {row['mae_R']:.2f} "
+                     "| - | - |")
+    lines += ["", MAE_NOTE]
+    constant = result.get("constant")
+    if constant is not None:
+        lines += ["", f"Constant: the training split's median distance, {constant['prediction_m']:.3f} m = "
+                      f"{constant['prediction_m'] / scale.rotor_radius:.1f} R, predicted for every test sample: the "
+                      "accuracy an estimator with no skill gets on this scale."]
     power = result.get("power_model") or {}
     if power.get("fitted"):
         lines += ["", f"Power model (Gao et al.) on the same test trials: {100 * power['accuracy']:.2f} % "
@@ -154,22 +190,42 @@ def _write_report(out: Path, name: str, study: Study, size: Size, quick: bool, p
     if (out / "run" / "windows.png").exists():
         lines += ["", f"![window sweep](run/windows.png) (paper: best window {paper.get('best_window')})"]
     if zones:
-        zone_ids = sorted({z for per in zones.values() for z in per})
+        zone_ids = sorted({z for per in zones["accuracy"].values() for z in per})
+        header = "| configuration | " + " | ".join(f"zone {z}" for z in zone_ids) + " |"
+        rule = "|" + " --- |" * (len(zone_ids) + 1)
         lines += ["", "## Generalization flights, median accuracy % per zone (section VI-D, Fig. 7)", "",
-                  "| configuration | " + " | ".join(f"zone {z}" for z in zone_ids) + " |", "|" + " --- |" * (len(zone_ids) + 1)]
-        for n, per in zones.items():
+                  f"Eq. (11) on the training run's {scale.describe()}; constant: the training split's median "
+                  "distance.", "", header, rule]
+        for n, per in zones["accuracy"].items():
             lines.append(f"| {n} | " + " | ".join(f"{per.get(z, float('nan')):.2f}" for z in zone_ids) + " |")
-        lines += ["", f"Paper: the median accuracy falls by {paper.get('generalization_drop')} % on average on these flights."]
+        lines.append("| constant | " + " | ".join(f"{zones['constant'][z]:.2f}" for z in zone_ids) + " |")
+        lines += ["", f"Paper: the median accuracy falls by {paper.get('generalization_drop')} % on average on these "
+                      "flights.",
+                  "", "## Generalization flights, median MAE per zone, mm (R)", "", MAE_NOTE, "", header, rule]
+        for n, per in {**zones["mae_mm"], "constant": zones["constant_mae_mm"]}.items():
+            lines.append(f"| {n} | " + " | ".join(f"{per.get(z, float('nan')):.1f} "
+                                                   f"({per.get(z, float('nan')) / 1000 / scale.rotor_radius:.2f})"
+                                                   for z in zone_ids) + " |")
+    earlier = ""
+    if constant is not None:
+        # the scale of the earlier reports, and what it made of an estimator with no skill
+        earlier = (f"Earlier reports used the env's ray cap instead ({ray_cap:.3f} m = "
+                   f"{ray_cap / scale.rotor_radius:.1f} R here), on which the constant predictor above would score "
+                   f"{100 * (1 - constant['mae_m'] / ray_cap):.2f} %. ")
     lines += ["", "## Why ours differ", "",
               "The vehicle, its IPE and wake models are our calibration to the magnitudes the paper reports, not the "
-              "paper's robot or simulator; the accuracy of eq. (11) is relative to d_max, which the paper takes from "
-              "its Fig. 2(e) and we set to the env's d_max (0.5 m for cf134, 1.0 m for quad1250), so absolute "
-              "percentages are not comparable across the two. The comparison that carries over is the ordering of "
-              "input configurations and their spread."]
+              "paper's robot or simulator. The accuracy of eq. (11) is relative to d_max, which the paper defines as "
+              "an upper bound on its DNNs' prediction range, read from its Fig. 2(e). We take the same bound from our "
+              f"training flights: {scale.describe()}. {earlier}The paper states no number for its d_max, so absolute "
+              "percentages compare only roughly; the MAE in mm and R and the constant predictor say how much skill "
+              "each input set has. The comparison that carries over is the ordering of input configurations and "
+              "their spread."]
     if quick:
         lines += ["", "This is the quick size: a handful of networks trained for a few epochs on little data; its "
                       "numbers show that every step runs, not what the full protocol gives."]
-    (out / "results.json").write_text(json.dumps({"summary": summary, "zones": zones, "elapsed_s": elapsed}, indent=2))
+    (out / "results.json").write_text(json.dumps({"summary": summary, "references": result["references"],
+                                                  "constant": result.get("constant"), "d_max": result["d_max"],
+                                                  "zones": zones, "elapsed_s": elapsed}, indent=2))
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path

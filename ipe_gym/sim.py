@@ -44,8 +44,8 @@ from ipe_gym.flight.rotations import qeuler, quat_from_euler
 from ipe_gym.flight.sensors import make_imu_noise, make_mocap
 from ipe_gym.mujoco_native import USERDATA_MARKER, USERDATA_SIZE, control_callback_installed, native_step_available
 from ipe_gym.physics.effects import ProximityEffects, RotorEffects
-from ipe_gym.physics.motors import make_thrust_curve
-from ipe_gym.physics.nuisance import NuisanceLayout, make_nuisances
+from ipe_gym.physics.motors import MotorConfig, make_thrust_curve
+from ipe_gym.physics.nuisance import NuisanceIO, NuisanceLayout, VehicleContext, make_nuisances, run_nuisances
 from ipe_gym.scene import BuiltScene, build_scene, place_obstacles
 from ipe_gym.sim_phases import _true_states, finish_control_step, phase_a, phase_b
 from ipe_gym.sim_state import (
@@ -132,7 +132,12 @@ class FlightSimulator:
         self.hover_thrust = self.mixer(np.array([self.mass * GRAVITY]), np.zeros((1, 3)))[0]
 
         rotors = self.n_rotors = layout.n_rotors
-        self.nuisances = make_nuisances(config, noise_scale, self.timestep, rotors)
+        self.vehicle_context = VehicleContext(
+            timestep=self.timestep, rotors=rotors, mass=self.mass, gravity=GRAVITY, max_thrust=self.curve.max_thrust,
+            motor_time_constant=validate_config(MotorConfig, config["motor"], "motor").time_constant,
+            hover_fraction=float(np.mean(self.hover_thrust)) / self.curve.max_thrust)
+        self.nuisances = make_nuisances(config, noise_scale, self.vehicle_context)
+        self.io = NuisanceIO(rotors)
         # draws per vehicle and control step: gyro (3) each substep, then the nuisance effects',
         # accelerometer (3) each EKF step, motion-capture position and attitude (6) each sample
         nuisance = NuisanceLayout.of(self.nuisances, self.substeps, first_draw=3 * self.substeps)
@@ -251,13 +256,23 @@ class FlightSimulator:
         effects = self._sense(i)
         for name in ("thrust_ratio", "wall_wrench", "intensity", "distance"):
             getattr(self.effects, name)[i] = getattr(effects, name)[0]
-        # trim: rotor thrusts that hold the weight and cancel the wall torque; the commands that,
-        # times the IPE ratio, give them; integrators preloaded so the controllers keep them
-        wall = effects.wall_wrench[0].sum(axis=0)
+        s.gyro_bias[i] = self.imu.gyro_bias * rng.standard_normal(3)
+        s.acc_bias[i] = self.imu.acc_bias * rng.standard_normal(3)
+        starts = self.params.nuisance_state_start
+        for e, effect in enumerate(self.nuisances):  # in order: each may draw from rng
+            effect.reset(s.nuisance_state[i, starts[e]:starts[e + 1]], rng)
+        # trim: rotor thrusts that hold the weight and cancel the wall torque and the nuisance effects'
+        # steady part (a payload, a mismatched motor, the battery); the commands that, times the IPE
+        # ratio and the effects' factors, give them; integrators preloaded so the controllers keep them
+        outputs = self._effects_now(i, d.act / effects.thrust_ratio[0], d.act)
+        gain, io = outputs[self.io.gain()], self.io
+        wall = (gain[:, None] * effects.wall_wrench[0]).sum(axis=0)
+        wall[:3] += outputs[io.force()]
+        wall[3:] += outputs[io.torque()]
         body_torque = d.xmat[self.body_id].reshape(3, 3).T @ wall[3:]
-        rotor_thrust = self.mixer(np.array([self.mass * GRAVITY]), -body_torque[None])[0]
+        rotor_thrust = self.mixer(np.array([self.mass * GRAVITY - wall[2]]), -body_torque[None])[0]
         d.act[:] = rotor_thrust / self.curve.max_thrust
-        s.fraction[i] = d.act / effects.thrust_ratio[0]
+        s.fraction[i] = d.act / (effects.thrust_ratio[0] * gain)
         s.command[i] = self.curve.command(s.fraction[i])
         d.ctrl[:] = d.act
         total = s.fraction[i].sum() * self.curve.max_thrust
@@ -269,11 +284,7 @@ class FlightSimulator:
         self.position_sp[i], self.velocity_sp[i], self.yaw_sp[i] = position, 0.0, yaw
         s.attitude_sp[i], s.thrust_sp[i] = (0.0, 0.0, yaw), total
         s.estimated_euler[i] = s.measured_euler[i] = (0.0, 0.0, yaw)
-        s.gyro_bias[i] = self.imu.gyro_bias * rng.standard_normal(3)
-        s.acc_bias[i] = self.imu.acc_bias * rng.standard_normal(3)
-        starts = self.params.nuisance_state_start
-        for e, effect in enumerate(self.nuisances):  # in order: each may draw from rng
-            effect.reset(s.nuisance_state[i, starts[e]:starts[e + 1]], rng)
+        s.nuisance_outputs[i] = self.io.neutral_outputs()
         s.gyro[i] = s.gyro_bias[i]
         s.gyro_sum[i] = 0.0
         s.acc[i] = np.array([0.0, 0.0, GRAVITY]) + s.acc_bias[i]
@@ -281,6 +292,21 @@ class FlightSimulator:
         s.pending_pose[i, :, :3] = position  # measurements in flight now describe the reset pose
         s.pending_pose[i, :, 3:] = quat
         self._mark(i, d)
+
+    def _effects_now(self, i: int, fraction: np.ndarray, actuator: np.ndarray) -> np.ndarray:
+        """What vehicle i's nuisance effects do at its current state for these thrust fractions, with
+        no random draw and without changing their state (a copy runs): the outputs block
+        (:class:`ipe_gym.physics.nuisance.NuisanceIO`)."""
+        io, p, s = self.io, self.params, self.state
+        inputs = np.zeros(io.n_inputs)
+        inputs[io.fraction()], inputs[io.actuator()] = fraction, actuator
+        inputs[io.intensity()] = s.intensity[i].ravel()
+        inputs[io.rotation()] = self.datas[i].xmat[self.body_id]
+        outputs = np.zeros(io.n_outputs)
+        run_nuisances(p.nuisance_kernels, self.n_rotors, s.nuisance_state[i].copy(), p.nuisance_state_start,
+                      p.nuisance, p.nuisance_param_start, np.zeros(self._draws), p.nuisance_noise_start,
+                      p.nuisance_noise_count, 0, inputs, outputs)
+        return outputs
 
     def _sense(self, i: int) -> RotorEffects:
         """Ray effects of vehicle i at its current state (forces a full forward pass, rays included)."""

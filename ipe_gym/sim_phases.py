@@ -10,9 +10,10 @@ import numpy as np
 from ipe_gym.flight.control import attitude_rate_torque, mix
 from ipe_gym.flight.estimator import ekf_predict, ekf_update, observer_predict, observer_update
 from ipe_gym.flight.rotations import qeuler, qexp, qmul
-from ipe_gym.kernels import call_nuisance, kernel
+from ipe_gym.kernels import kernel
 from ipe_gym.mujoco_native import float_view, int_view, load_value
 from ipe_gym.physics.effects import rotor_effects
+from ipe_gym.physics.nuisance import run_nuisances
 from ipe_gym.sim_state import (
     A_ACT,
     A_CONTACT,
@@ -61,15 +62,17 @@ def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
     rotation = float_view(addresses[i, A_XMAT], 9)
     for k in range(9):
         s.rotation[i, k] = rotation[k]
+    rotors = s.command.shape[1]
+    effects_out = s.nuisance_outputs[i]  # the nuisance effects of the previous substep (IMU terms)
     qvel = float_view(addresses[i, A_QVEL], 6)
     for k in range(3):  # free joint: qvel[3:6] is the body-frame angular velocity
-        g = qvel[3 + k] + s.gyro_bias[i, k] + sc[P_GYRO_NOISE] * noise[i, p.noise_offsets[0] + 3 * j + k]
+        g = (qvel[3 + k] + s.gyro_bias[i, k] + sc[P_GYRO_NOISE] * noise[i, p.noise_offsets[0] + 3 * j + k]
+             + effects_out[2 * rotors + 9 + k])
         s.gyro[i, k] = g
         s.gyro_sum[i, k] += g
-    rotors = s.command.shape[1]
+    act = float_view(addresses[i, A_ACT], rotors)
     if p.ray_ticks[j]:
         readings = float_view(addresses[i, A_RAYS], p.settings[S_N_VALUES])
-        act = float_view(addresses[i, A_ACT], rotors)
         thrust = np.empty(rotors)
         for r in range(rotors):
             thrust[r] = act[r] * sc[P_MAX_THRUST]
@@ -84,21 +87,26 @@ def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
         for r in range(rotors):
             s.fraction[i, r] = rotor[r] / sc[P_MAX_THRUST]
             s.command[i, r] = s.fraction[i, r] ** (1.0 / sc[P_EXPONENT])
-    gust = np.ones(rotors)  # the nuisance effects' thrust factors, multiplied in effect after effect
-    for e in range(p.nuisance_kernels.shape[0]):
-        draws = p.nuisance_noise_start[e] + p.nuisance_noise_count[e] * j
-        call_nuisance(p.nuisance_kernels[e], rotors,
-                      s.nuisance_state[i, p.nuisance_state_start[e]:p.nuisance_state_start[e + 1]],
-                      p.nuisance[p.nuisance_param_start[e]:p.nuisance_param_start[e + 1]],
-                      noise[i, draws:draws + p.nuisance_noise_count[e]], s.intensity[i], gust)
+    inputs = s.nuisance_inputs[i]
+    for r in range(rotors):
+        inputs[r], inputs[rotors + r] = s.fraction[i, r], act[r]
+        for k in range(3):
+            inputs[2 * rotors + 3 * r + k] = s.intensity[i, r, k]
+    for k in range(9):
+        inputs[5 * rotors + k] = rotation[k]
+    run_nuisances(p.nuisance_kernels, rotors, s.nuisance_state[i], p.nuisance_state_start, p.nuisance,
+                  p.nuisance_param_start, noise[i], p.nuisance_noise_start, p.nuisance_noise_count, j, inputs,
+                  effects_out)
     ctrl = float_view(addresses[i, A_CTRL], rotors)
     for r in range(rotors):
-        ctrl[r] = s.fraction[i, r] * s.thrust_ratio[i, r] * gust[r]
+        # the actuator moves response times its nominal step toward the target (1: MuJoCo's own lag)
+        target = s.fraction[i, r] * s.thrust_ratio[i, r] * effects_out[r]
+        ctrl[r] = act[r] + effects_out[rotors + r] * (target - act[r])
     xfrc = float_view(addresses[i, A_XFRC], 6)
     for k in range(6):
-        total = 0.0
+        total = effects_out[2 * rotors + k]
         for r in range(rotors):
-            total += gust[r] * s.wall_wrench[i, r, k]
+            total += effects_out[r] * s.wall_wrench[i, r, k]
         xfrc[k] = total
 
 
@@ -144,7 +152,8 @@ def phase_b(i, j, addresses, noise, s, p):
             force[k] = qacc[k] - p.gravity[k]
         for k in range(3):  # accelerometer: specific force in the body frame (R^T f)
             s.acc[i, k] = (rot[k] * force[0] + rot[3 + k] * force[1] + rot[6 + k] * force[2]
-                           + s.acc_bias[i, k] + sc[P_ACC_NOISE] * noise[i, base + k])
+                           + s.acc_bias[i, k] + sc[P_ACC_NOISE] * noise[i, base + k]
+                           + s.nuisance_outputs[i, 2 * s.command.shape[1] + 6 + k])
             gyro_mean[k] = s.gyro_sum[i, k] / count
             s.gyro_sum[i, k] = 0.0
         ekf_predict(s.ekf_quat[i], s.ekf_bias[i], s.ekf_cov[i], gyro_mean, sc[P_EKF_DT], p.ekf_process)

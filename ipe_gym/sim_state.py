@@ -53,7 +53,7 @@ class State(NamedTuple):
     fraction: np.ndarray  # (n, rotors) commanded T / T_max before the IPE factor
     thrust_ratio: np.ndarray  # (n, rotors)
     wall_wrench: np.ndarray  # (n, rotors, 6)
-    intensity: np.ndarray  # (n, rotors)
+    intensity: np.ndarray  # (n, rotors, 3) how strongly each rotor feels the ground, ceiling, wall
     distance: np.ndarray  # (n, 3) d_ground, d_ceiling, d_wall
     ekf_quat: np.ndarray  # (n, 4)
     ekf_bias: np.ndarray  # (n, 3)
@@ -62,6 +62,8 @@ class State(NamedTuple):
     observer_velocity: np.ndarray  # (n, 3)
     rotation: np.ndarray  # (n, 9) body-to-world rotation of the current substep, saved by phase A for phase B
     nuisance_state: np.ndarray  # (n, nuisance state) the nuisance effects' memory, effect after effect
+    nuisance_inputs: np.ndarray  # (n, 5 rotors + 9) what the effects read (ipe_gym.physics.nuisance)
+    nuisance_outputs: np.ndarray  # (n, 2 rotors + 12) what they did in the last substep
     pending_pose: np.ndarray  # (n, slots, 7) position and quaternion of motion-capture samples in flight
     pending_deliver: np.ndarray  # (n, slots) int64: step at which a sample arrives, -1 free
     counters: np.ndarray  # (n, 3) int64: step, gyro samples since the EKF step, ring write slot
@@ -96,7 +98,8 @@ class Params(NamedTuple):
 @kernel
 def state_sizes(n, slots, rotors, n_nuisance):
     """Lengths of the float and the integer buffer of a State (the layout of :func:`state_views`)."""
-    return (n * (3 + 1 + 3 * 8 + rotors * 4 + rotors * 6 + 3 + 4 + 3 + 36 + 3 + 3 + 9 + n_nuisance) + n * slots * 7,
+    return (n * (3 + 1 + 3 * 8 + rotors * 6 + rotors * 6 + 3 + 4 + 3 + 36 + 3 + 3 + 9 + n_nuisance
+                 + 5 * rotors + 9 + 2 * rotors + 12) + n * slots * 7,
             n * slots + n * 3 + n)
 
 
@@ -119,7 +122,7 @@ def state_views(f, k, n, slots, rotors, n_nuisance):
     fraction = f[o:o + r * n].reshape((n, r)); o += r * n  # noqa: E702
     thrust_ratio = f[o:o + r * n].reshape((n, r)); o += r * n  # noqa: E702
     wall_wrench = f[o:o + 6 * r * n].reshape((n, r, 6)); o += 6 * r * n  # noqa: E702
-    intensity = f[o:o + r * n].reshape((n, r)); o += r * n  # noqa: E702
+    intensity = f[o:o + 3 * r * n].reshape((n, r, 3)); o += 3 * r * n  # noqa: E702
     distance = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
     ekf_quat = f[o:o + 4 * n].reshape((n, 4)); o += 4 * n  # noqa: E702
     ekf_bias = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
@@ -128,6 +131,8 @@ def state_views(f, k, n, slots, rotors, n_nuisance):
     observer_velocity = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
     rotation = f[o:o + 9 * n].reshape((n, 9)); o += 9 * n  # noqa: E702
     nuisance_state = f[o:o + n_nuisance * n].reshape((n, n_nuisance)); o += n_nuisance * n  # noqa: E702
+    nuisance_inputs = f[o:o + (5 * r + 9) * n].reshape((n, 5 * r + 9)); o += (5 * r + 9) * n  # noqa: E702
+    nuisance_outputs = f[o:o + (2 * r + 12) * n].reshape((n, 2 * r + 12)); o += (2 * r + 12) * n  # noqa: E702
     pending_pose = f[o:o + 7 * n * slots].reshape((n, slots, 7)); o += 7 * n * slots  # noqa: E702
     q = 0
     pending_deliver = k[q:q + n * slots].reshape((n, slots)); q += n * slots  # noqa: E702
@@ -137,7 +142,8 @@ def state_views(f, k, n, slots, rotors, n_nuisance):
         raise ValueError("state buffers do not match the State layout")
     return State(attitude_sp, thrust_sp, estimated_euler, measured_euler, rate_integral, gyro, gyro_sum, acc,
                  gyro_bias, acc_bias, command, fraction, thrust_ratio, wall_wrench, intensity,
-                 distance, ekf_quat, ekf_bias, ekf_cov, observer_position, observer_velocity, rotation, nuisance_state, pending_pose,
+                 distance, ekf_quat, ekf_bias, ekf_cov, observer_position, observer_velocity, rotation, nuisance_state,
+                 nuisance_inputs, nuisance_outputs, pending_pose,
                  pending_deliver, counters, collided)
 
 

@@ -72,6 +72,11 @@ class Vehicle(Component):
         return {}
 
     @classmethod
+    def presets(cls) -> dict[str, dict[str, Any]]:
+        """Its realism presets besides ``ideal`` (the base itself): name -> config overrides."""
+        return {}
+
+    @classmethod
     def validate_component(cls) -> None:
         if cls.mjcf_xml is None and (cls.mjcf is None or not Path(cls.mjcf).is_file()):
             raise ValueError(f"vehicle '{cls.name}': its MJCF {cls.mjcf} does not exist")
@@ -99,11 +104,24 @@ class ShippedVehicle(Vehicle):
     def overrides_file(cls) -> Path:
         return cls.mjcf.with_suffix(".yaml")
 
+    @classmethod
+    def presets_file(cls) -> Path:
+        return cls.mjcf.with_suffix(".realism.yaml")
+
+    @classmethod
+    def presets(cls) -> dict[str, dict[str, Any]]:
+        path = cls.presets_file()
+        presets = load_yaml(path) if path.is_file() else {}
+        for name, block in presets.items():
+            if not isinstance(block, dict):
+                raise ValueError(f"{path}: preset '{name}' must be a mapping of config overrides")
+        return presets
+
 
 def _register_shipped() -> None:
     folder = asset_root() / "vehicles"
     for path in sorted(folder.glob("*.yaml")):
-        if path.stem == BASE_NAME:
+        if path.stem == BASE_NAME or "." in path.stem:  # <name>.realism.yaml holds a vehicle's presets
             continue
         register(type(f"Vehicle_{path.stem}", (ShippedVehicle,), {"name": path.stem, "mjcf": path.with_suffix(".xml"),
                                                                  "__doc__": f"The shipped vehicle {path.stem}."}))

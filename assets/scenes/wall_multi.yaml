@@ -22,8 +22,8 @@ route:
   - {zone: 3, to: [0.366, -0.15, 1.0]}
   - {zone: 3, to: [0.214, -0.15, 1.0]}
   - {zone: 6, to: [0.35, -0.15, 1.0]}
-  - {zone: 6, to: [0.35, 0.0, 1.0]}
-  - {zone: 7, to: [0.18, 0.0, 1.0]}
+  - {zone: 6, to: [0.35, -0.03, 1.0]}   # 3 cm short of y = 0: a room draft must not carry a rotor onto wall B's end
+  - {zone: 7, to: [0.18, -0.03, 1.0]}
   - {zone: 7, to: [0.18, 0.4, 1.0]}
   - {zone: 4, to: [0.216, 0.4, 1.0]}
   - {zone: 4, to: [0.216, 0.6, 1.0]}

@@ -39,14 +39,71 @@ proximity:
     exponential_wall: {force_ratio: 0.03, torque_ratio: 0.287, decay: 0.5}
 
 wake:
-  # Time-correlated (Ornstein-Uhlenbeck) fluctuation of each rotor's thrust and wall force, with
-  # relative intensity base_intensity + proximity_gain * |T/T_inf - 1 + wall term|.
+  # Time-correlated fluctuation of each rotor's thrust and wall force (ipe_gym/physics/wake.py):
+  # relative std base_intensity + sum over surfaces of gain * I_s, bandwidth (1 + sum of
+  # bandwidth_gain * I_s) / correlation_time, where I_s is how strongly the rotor feels surface s
+  # (|T/T_inf - 1| for ground and ceiling, the torque coefficient for the wall). These values are
+  # the `ideal` preset; the `physical` preset of a vehicle (<name>.realism.yaml) calibrates them.
   enabled: true
-  base_intensity: 0.01      # relative thrust std far from any surface
-  proximity_gain: 0.15      # extra relative std per unit of IPE intensity
-  correlation_time: 0.05    # s
+  base_intensity: 0.01      # relative thrust std far from any surface (assumption)
+  correlation_time: 0.05    # s, far from any surface (assumption: a few rotor-wake transit times)
+  order: 1                  # 1: Ornstein-Uhlenbeck (-20 dB/decade); 2: two stages (-40 dB/decade, Dryden-like)
+  ground: {gain: 0.15, bandwidth_gain: 0.0}   # extra relative std and bandwidth per unit of intensity
+  ceiling: {gain: 0.15, bandwidth_gain: 0.0}
+  wall: {gain: 0.15, bandwidth_gain: 0.0}
 
-noise_scale: 1.0            # multiplies every sensor and wake standard deviation; 0 = noiseless
+nuisance:
+  # The other effects of a real small quadrotor (ipe_gym/physics/<name>.py), each off here (the
+  # `ideal` preset) and switched on by a vehicle's `physical` preset. Values are the paper's robot's
+  # (134 g, 3-inch propellers, 2S 1100 mAh, 14 min hover, section VI) where it states them.
+  battery:
+    enabled: false
+    cells: 2                  # paper: 2S pack
+    capacity: 1.1             # Ah, paper: 1100 mAh
+    hover_endurance: 840.0    # s, paper: hovers for 14 min; hover current = capacity / endurance = 4.7 A
+    internal_resistance: 0.06 # ohm, pack and leads (assumption: about 25 mOhm per cell of a 1100 mAh LiPo)
+    reference_voltage: 7.6    # V under hover load at which motor.max_thrust holds (assumption: mid-discharge)
+    initial_charge: [0.4, 1.0]  # state of charge at a reset, drawn uniformly (assumption: a pack is flown from full to 40 %)
+    compensation: false       # Crazyflie-style (V_ref / V_measured) duty scaling; off: the 2S motor pack is not
+                              # the flight controller's 1S supply the firmware measures (assumption)
+    measurement_time_constant: 0.1   # s, low-pass of the firmware's voltage reading (assumption)
+    open_circuit_voltage: [3.27, 3.69, 3.73, 3.77, 3.79, 3.82, 3.87, 3.92, 3.98, 4.06, 4.20]
+                              # V per cell at state of charge 0, 0.1, ..., 1 (typical LiPo curve at low rate)
+  motor_variation:
+    enabled: false
+    thrust_spread: 0.03       # relative std of each rotor's thrust coefficient per episode (assumption:
+                              # unit-to-unit spread of small motors and moulded propellers)
+    time_constant_spread: 0.1 # relative std of each motor's time constant (assumption)
+  payload:
+    enabled: false
+    mass_std: 0.003           # kg per episode (assumption: packs and markers differ by a few grams)
+    offset_std: 0.004         # m, each horizontal coordinate of the centre of mass (assumption: a re-strapped pack)
+    offset_z: 0.0             # m
+  air:
+    enabled: false
+    draft_std: 0.1            # m/s per horizontal axis (assumption: indoor ventilation drafts of 0.05-0.2 m/s)
+    draft_vertical_std: 0.03  # m/s
+    draft_time: 10.0          # s, correlation time of a draft
+    gust_std: 0.05            # m/s per axis
+    gust_time: 0.5            # s
+    drag: 0.035               # N per m/s horizontally (assumption: the Crazyflie's identified rotor drag
+                              # order of magnitude, scaled by mass)
+    vertical_drag: 0.02       # N per m/s
+  imu_vibration:
+    enabled: false
+    max_rotor_speed: 500.0    # rev/s at full thrust (assumption: 30 000 rpm, a 3-inch propeller on 2S)
+    blades: 2                 # blade-pass line at 2/rev
+    acc_imbalance: 0.3        # m/s^2 at hover, 1/rev in the rotor plane, as sampled (assumption: what is left
+                              # of a small airframe's vibration after the sensor's internal filter; larger
+                              # values alias into the position observer and break the 2 cm hover bound)
+    acc_blade_pass: 0.15      # m/s^2 at hover, blades/rev along the thrust axis (assumption, as above)
+    gyro_imbalance: 0.02      # rad/s at hover, 1/rev about body x and y (assumption, as above)
+    amplitude_spread: 0.3     # relative std of each rotor's amplitude per episode (propeller balance)
+
+realism: ideal              # ideal: the wake above and nothing else; physical: the vehicle's preset
+                            # (<name>.realism.yaml; cf134 ships one and makes it its default)
+
+noise_scale: 1.0            # multiplies every sensor and nuisance-effect spread; 0 = noiseless
 
 sensors:
   imu:                      # Crazyflie 2.0 BMI088-class IMU sampled at 500 Hz

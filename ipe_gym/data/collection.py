@@ -20,7 +20,9 @@ element of each sensing channel the env observes (by default the paper's signals
 ``d_wall`` (m, capped at d_max); ``x, y, z`` (m), ``vx, vy, vz`` (m/s), ``roll, pitch, yaw`` (rad);
 ``thrust_ratio_1..N`` (N rotors); ``collision``; ``zone`` (0 where no zone is marked). The schema metadata key
 ``ipe_gym`` holds JSON with the env id, package version, the full config, the trajectory, the
-seeds and the rotor radius.
+seeds, the rotor radius, the env's ray cap ``d_max`` and ``trajectory_far_ratio``, the far end
+(d/R) of the trajectory's distance range with its defaults filled in (null for free and route
+flights): the accuracy scale of eq. (11), :func:`ipe_gym.learning.accuracy.accuracy_scale`.
 """
 
 from __future__ import annotations
@@ -188,7 +190,7 @@ def collect(env_id: str, out: str | Path, trajectory: str = "sinusoid", trials: 
             "trajectory_params": dict(trajectory_params or {}), "surface": surface, "duration": float(duration),
             "seed": int(seed), "trials": trials, "package_version": ipe_gym.__version__}
     spec = json.loads(json.dumps(spec, default=str))  # as stored, so a comparison compares like with like
-    from ipe_gym.data.trajectories import make_trajectory
+    from ipe_gym.data.trajectories import far_ratio, make_trajectory
 
     make_trajectory(trajectory, **spec["trajectory_params"])  # fail early on a bad name or parameter
     with output_lock(out):
@@ -199,7 +201,9 @@ def collect(env_id: str, out: str | Path, trajectory: str = "sinusoid", trials: 
         parts = _parts_folder(out)
         seeds = trial_seeds(seed, trials)
         metadata = {**spec, "trial_seeds": seeds, "vehicle": full_config["vehicle"], "rotor_radius": env.rotor_radius,
-                    "d_max": env.d_max, "control_frequency": env.control_frequency}
+                    "d_max": env.d_max, "control_frequency": env.control_frequency,
+                    # resolved now: a later change of a trajectory's defaults must not move the scale
+                    "trajectory_far_ratio": far_ratio(trajectory, spec["trajectory_params"])}
         env.close()
         table = pa.concat_tables([pq.read_table(_part_path(parts, t)) for t in range(trials)])
         table = table.replace_schema_metadata({METADATA_KEY: json.dumps(metadata, default=str).encode()})

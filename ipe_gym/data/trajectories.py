@@ -20,6 +20,7 @@ Every trajectory returns (setpoints (steps + 1, 3), zones (steps + 1,) int); zon
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -179,3 +180,21 @@ def make_trajectory(name: str, **params: Any) -> Trajectory:
         return TRAJECTORIES[name](**params)
     except TypeError as exc:
         raise ValueError(f"bad parameters for trajectory {name!r}: {exc}") from exc
+
+
+def far_ratio(name: str, params: Mapping[str, Any]) -> float | None:
+    """The far end (d/R) of a trajectory's distances to its surface, its defaults filled in for the
+    parameters not given: ``far`` of sinusoid and waypoints, the largest of hover's ``ratios``;
+    None for free and route, which set no distance range."""
+    if name not in TRAJECTORIES:
+        raise ValueError(f"unknown trajectory {name!r}; known: {', '.join(TRAJECTORIES)}")
+    try:
+        bound = inspect.signature(TRAJECTORIES[name]).bind(**params)
+    except TypeError as exc:
+        raise ValueError(f"bad parameters for trajectory {name!r}: {exc}") from exc
+    bound.apply_defaults()
+    if "far" in bound.arguments:
+        return float(bound.arguments["far"])
+    if "ratios" in bound.arguments:
+        return float(max(bound.arguments["ratios"]))
+    return None

@@ -1,10 +1,14 @@
 """Train and compare input configurations on one dataset (``ipe-gym train`` / ``ipe-gym evaluate``).
 
 A run folder holds, per configuration, the trained ensemble (``<config>.pt``), its test predictions
-(``<config>.npz``) and its per-network accuracies, collected in ``accuracy.csv`` (config, network,
-seed, accuracy, data hash), plus the power-model baseline (``power_model.json``) and the run's
-settings (``run.json``). A configuration whose files exist is not trained again, so an interrupted
-sweep resumes where it stopped. Every file is written atomically. A run is its settings plus the
+(``<config>.npz``) and its per-network accuracies and mean absolute errors, collected in
+``accuracy.csv`` (config, network, seed, accuracy, mae_m, data hash), plus the power-model baseline
+(``power_model.json``), the constant predictor (``constant.json``: the training split's median
+distance, scored on the test split) and the run's settings (``run.json``). Every accuracy of a run
+is eq. (11) on one scale, the run's ``d_max``: the far end of the training range
+(:func:`ipe_gym.learning.accuracy.accuracy_scale`; ``d_max_source`` says which rule gave it, and
+``ray_cap`` keeps the env's cap). A configuration whose files exist is not trained again, so an
+interrupted sweep resumes where it stopped. Every file is written atomically. A run is its settings plus the
 hashes of its dataset and baseline: a resume naming them by other paths is the same run, and one
 with other settings is refused with the settings that differ. A damaged file is named, not a traceback.
 
@@ -31,7 +35,7 @@ from ipe_gym.atomic import write_bytes
 from ipe_gym.data.collection import read_dataset
 from ipe_gym.data.inputs import configuration, load_inputs, load_registry
 from ipe_gym.features.channels import CHANNELS
-from ipe_gym.learning.accuracy import accuracy
+from ipe_gym.learning.accuracy import AccuracyScale, accuracy, accuracy_scale, constant_predictor, mean_absolute_error
 from ipe_gym.learning.ensemble import TrainSettings, train_ensemble
 from ipe_gym.learning.power_model import PowerModel
 from ipe_gym.learning.split import split_by_trial
@@ -91,11 +95,13 @@ def train_sweep(data_path: str | Path, configurations: Sequence[str], out: str |
         raise ValueError("say which obstacle's distance to estimate (obstacle=ground, ceiling or wall)")
     check_dataset(data, data_path, obstacle)
     data_hash = file_sha256(data_path)
+    train, _ = split_by_trial(data.columns["trial"], 0.7, seed)
+    scale = accuracy_scale(data.metadata, obstacle, data.columns[f"d_{obstacle}"][train])
     run = {"data": str(data_path.resolve()), "data_sha256": data_hash, "obstacle": obstacle, "networks": networks,
            "baseline": str(Path(baseline).resolve()) if baseline else None,
            "baseline_sha256": file_sha256(baseline) if baseline else None, "window": window, "lowpass_hz": lowpass_hz,
-           "seed": seed, "settings": asdict(settings), "d_max": data.metadata["d_max"],
-           "rotor_radius": data.metadata["rotor_radius"]}
+           "seed": seed, "settings": asdict(settings), "d_max": scale.d_max, "d_max_source": scale.source,
+           "ray_cap": data.metadata["d_max"], "rotor_radius": data.metadata["rotor_radius"]}
     run = json.loads(json.dumps(run))  # as stored (tuples become lists), so a resume compares like with like
     with output_lock(out):
         out.mkdir(parents=True, exist_ok=True)
@@ -140,11 +146,14 @@ def check_dataset(data, path: Path, obstacle: str) -> None:
 def _train(data, configurations: Sequence[str], out: Path, run: dict[str, Any], registry, progress: bool) -> None:
     obstacle, baseline, window, lowpass_hz, seed = (run[k] for k in ("obstacle", "baseline", "window", "lowpass_hz", "seed"))
     settings = TrainSettings(**{**run["settings"], "hidden": tuple(run["settings"]["hidden"])})
-    networks, data_hash = run["networks"], run["data_sha256"]
+    networks, data_hash, d_max = run["networks"], run["data_sha256"], run["d_max"]
     groups = data.columns["trial"]
     train, test = split_by_trial(groups, 0.7, seed)
+    distance = data.columns[f"d_{obstacle}"].astype(float)
+    constant = {**constant_predictor(distance[train], distance[test], d_max), "d_max": d_max}
+    write_bytes(out / "constant.json", json.dumps(constant).encode())
     if not (out / "power_model.json").exists():
-        summary, estimate = _power_model(data, obstacle, train, test)
+        summary, estimate = _power_model(data, obstacle, train, test, d_max)
         if estimate is not None:
             buffer = io.BytesIO()
             np.savez(buffer, estimate=estimate, trial=groups[test])
@@ -164,20 +173,23 @@ def _train(data, configurations: Sequence[str], out: Path, run: dict[str, Any], 
         order_train, order_test = np.isin(arrays.groups, np.unique(groups[train])), np.isin(arrays.groups, np.unique(groups[test]))
         ensemble = train_ensemble(arrays.X[order_train], arrays.y[order_train], seeds, settings, progress=progress)
         prediction = ensemble.predict(arrays.X[order_test])
-        scores = accuracy(arrays.y[order_test], prediction, run["d_max"])
+        scores = accuracy(arrays.y[order_test], prediction, d_max)
+        errors = mean_absolute_error(arrays.y[order_test], prediction)
         ensemble.save(out / f"{name}.pt", configuration=name, features=list(arrays.feature_names), obstacle=obstacle,
                       lowpass_hz=lowpass_hz)
         buffer = io.BytesIO()
-        np.savez(buffer, accuracy=scores, seeds=np.array(seeds), median_prediction=np.median(prediction, axis=0),
+        np.savez(buffer, accuracy=scores, mae=errors, seeds=np.array(seeds),
+                 median_prediction=np.median(prediction, axis=0),
                  spread=np.percentile(prediction, 75, axis=0) - np.percentile(prediction, 25, axis=0),
                  truth=arrays.y[order_test], trial=arrays.groups[order_test])
         write_bytes(out / f"{name}.npz", buffer.getvalue())
     _write_accuracy_table(out, data_hash)
 
 
-def _power_model(data, obstacle: str, train: np.ndarray, test: np.ndarray) -> tuple[dict[str, Any], np.ndarray | None]:
+def _power_model(data, obstacle: str, train: np.ndarray, test: np.ndarray,
+                 d_max: float) -> tuple[dict[str, Any], np.ndarray | None]:
     """Gao et al.'s power model on the same split (ground and ceiling; the paper compares no wall
-    model): its summary and its estimates on the test rows."""
+    model), scored on the run's ``d_max``: its summary and its estimates on the test rows."""
     if obstacle == "wall":
         return {"obstacle": obstacle, "fitted": False, "reason": "the paper compares no model for the wall"}, None
     c = data.columns
@@ -186,7 +198,8 @@ def _power_model(data, obstacle: str, train: np.ndarray, test: np.ndarray) -> tu
     model = PowerModel.fit(d[train], mean_u[train], float(data.metadata["rotor_radius"]))
     estimate = model.distance(mean_u[test])
     return {"obstacle": obstacle, "fitted": True, **model.summary(),
-            "accuracy": float(accuracy(d[test], estimate, float(data.metadata["d_max"]))),
+            "accuracy": float(accuracy(d[test], estimate, d_max)),
+            "mae_m": float(mean_absolute_error(d[test], estimate)),
             "test_trials": np.unique(c["trial"][test]).tolist()}, estimate
 
 
@@ -196,35 +209,92 @@ def _write_accuracy_table(out: Path, data_hash: str) -> None:
         if path.stem == "power_model":
             continue
         saved = load_npz(path)
-        for k, (score, seed) in enumerate(zip(saved["accuracy"], saved["seeds"])):
+        for k, (score, error, seed) in enumerate(zip(saved["accuracy"], saved["mae"], saved["seeds"])):
             rows.append({"config": path.stem, "network": k, "seed": int(seed), "accuracy": float(score),
-                         "data_sha256": data_hash})
+                         "mae_m": float(error), "data_sha256": data_hash})
     text = io.StringIO()
-    writer = csv.DictWriter(text, fieldnames=["config", "network", "seed", "accuracy", "data_sha256"])
+    writer = csv.DictWriter(text, fieldnames=["config", "network", "seed", "accuracy", "mae_m", "data_sha256"])
     writer.writeheader()
     writer.writerows(rows)
     write_bytes(out / "accuracy.csv", text.getvalue().encode())
 
 
-def read_scores(run: str | Path) -> dict[str, np.ndarray]:
-    run = Path(run)
+def _read_table(run: Path) -> dict[str, dict[str, list[float]]]:
+    """config -> {"accuracy": per-network accuracies, "mae_m": per-network MAE (m), empty in a table
+    written before the column existed}."""
     table = run / "accuracy.csv"
     if not table.is_file():
         raise FileNotFoundError(f"{table} does not exist: train the run first ('ipe-gym train ... --out {run}')")
-    scores: dict[str, list[float]] = {}
+    columns: dict[str, dict[str, list[float]]] = {}
     try:
         with table.open() as stream:
             for row in csv.DictReader(stream):
                 score = float(row["accuracy"])
                 if not math.isfinite(score) or score > 1 or not row["config"]:  # eq. (11) is at most 1
                     raise ValueError(f"row {row}")
-                scores.setdefault(row["config"], []).append(score)
+                config = columns.setdefault(row["config"], {"accuracy": [], "mae_m": []})
+                config["accuracy"].append(score)
+                if row.get("mae_m") is not None:
+                    error = float(row["mae_m"])
+                    if not math.isfinite(error) or error < 0:
+                        raise ValueError(f"row {row}")
+                    config["mae_m"].append(error)
     except (ValueError, KeyError, TypeError, UnicodeDecodeError, csv.Error) as exc:
         raise CorruptFile(f"accuracy table {table} is corrupt ({exc}); delete it and run 'ipe-gym train' "
                           f"with the run's arguments to write it again") from None
-    if not scores:
+    if not columns:
         raise CorruptFile(f"accuracy table {table} holds no scores; train the run first ('ipe-gym train ... --out {run}')")
-    return {name: np.array(values) for name, values in scores.items()}
+    return columns
+
+
+def read_scores(run: str | Path) -> dict[str, np.ndarray]:
+    """config -> per-network accuracies (fractions) of a run's ``accuracy.csv``."""
+    return {name: np.array(values["accuracy"]) for name, values in _read_table(Path(run)).items()}
+
+
+def read_errors(run: str | Path) -> dict[str, np.ndarray]:
+    """config -> per-network mean absolute errors (m) of a run's ``accuracy.csv``. A table written
+    before it had the ``mae_m`` column gives them by eq. (11) from its accuracies and the run's
+    d_max: MAE = (1 - accuracy) d_max."""
+    run = Path(run)
+    columns = _read_table(run)
+    if all(len(values["mae_m"]) == len(values["accuracy"]) for values in columns.values()):
+        return {name: np.array(values["mae_m"]) for name, values in columns.items()}
+    d_max = run_scale(run).d_max
+    return {name: (1.0 - np.array(values["accuracy"])) * d_max for name, values in columns.items()}
+
+
+def read_settings(run: str | Path) -> dict[str, Any]:
+    """A run's ``run.json``; FileNotFoundError if it is not there, :class:`CorruptFile` if it is damaged."""
+    run_file = Path(run) / "run.json"
+    if not run_file.is_file():
+        raise FileNotFoundError(f"{run_file} does not exist: train the run first ('ipe-gym train ... --out {run}')")
+    settings = read_json(run_file, "run settings")
+    if not isinstance(settings, dict) or not {"d_max", "rotor_radius"} <= set(settings):
+        raise CorruptFile(f"run settings {run_file} are corrupt (no d_max and rotor_radius); "
+                          "delete the run to train it again")
+    return settings
+
+
+def run_scale(run: str | Path) -> AccuracyScale:
+    """The d_max every accuracy of a run is scored on. A run trained before ``d_max_source`` existed
+    was scored on the env's ray cap, and says so."""
+    settings = read_settings(run)
+    source = settings.get("d_max_source", "the env's ray cap (a run trained before d_max was the far end of the "
+                                          "training range)")
+    return AccuracyScale(float(settings["d_max"]), float(settings["rotor_radius"]), source)
+
+
+def read_constant(run: str | Path) -> dict[str, float] | None:
+    """A run's constant predictor (``constant.json``); None for a run trained before it was stored."""
+    path = Path(run) / "constant.json"
+    if not path.exists():
+        return None
+    constant = read_json(path, "constant predictor")
+    if not isinstance(constant, dict) or not {"prediction_m", "accuracy", "mae_m"} <= set(constant):
+        raise CorruptFile(f"constant predictor {path} is corrupt; delete it and run 'ipe-gym train' with the run's "
+                          "arguments to write it again")
+    return constant
 
 
 def load_npz(path: str | Path) -> dict[str, np.ndarray]:

@@ -60,7 +60,9 @@ def rotor_effects(ground, ceiling, wall, readings, rotation, thrust, geometry, g
     :class:`RayLayout`; rotation (9,) body to world, row-major; thrust (rotors,) N; geometry
     (4 + rotors*3 + 4*3,) = [radius, samples per disk, d_max, min_distance_ratio, hubs, side
     directions]; outputs:
-    ratio (rotors,), wrench (rotors, 6) world force and torque about the centre of mass, intensity (rotors,),
+    ratio (rotors,), wrench (rotors, 6) world force and torque about the centre of mass, intensity (rotors, 3)
+    = how strongly each rotor feels the ground (|T/T_inf - 1|), the ceiling (same) and the wall (its torque
+    coefficient),
     distance (3,) = d_ground, d_ceiling, d_wall.
     """
     radius, samples, d_max, floor = geometry[0], int(geometry[1]), geometry[2], geometry[3]
@@ -76,7 +78,8 @@ def rotor_effects(ground, ceiling, wall, readings, rotation, thrust, geometry, g
             up = readings[vertical + r * samples + s]
             ground_sum += call_ratio(ground, max(down / radius if down >= 0 else math.inf, floor), ground_p)
             ceiling_sum += call_ratio(ceiling, max(up / radius if up >= 0 else math.inf, floor), ceiling_p)
-        ratio = (ground_sum / samples) * (ceiling_sum / samples)
+        ground_ratio, ceiling_ratio = ground_sum / samples, ceiling_sum / samples
+        ratio = ground_ratio * ceiling_ratio
         hub_down, hub_up = readings[r * samples], readings[vertical + r * samples]
         if 0 <= hub_down < d_ground:
             d_ground = hub_down
@@ -113,7 +116,9 @@ def rotor_effects(ground, ceiling, wall, readings, rotation, thrust, geometry, g
         wrench_out[r, 4] = tau * tx + lz * fx
         wrench_out[r, 5] = lx * fy - ly * fx
         ratio_out[r] = ratio
-        intensity_out[r] = abs(ratio - 1.0) + torque_coef
+        intensity_out[r, 0] = abs(ground_ratio - 1.0)
+        intensity_out[r, 1] = abs(ceiling_ratio - 1.0)
+        intensity_out[r, 2] = torque_coef
         d_wall = min(d_wall, best)
     distance_out[0] = min(d_ground, d_max)
     distance_out[1] = min(d_ceiling, d_max)
@@ -128,7 +133,8 @@ class RotorEffects:
 
     thrust_ratio: (n, rotors) T/T_inf applied to each rotor.
     wall_wrench: (n, rotors, 6) per rotor, world-frame force (N) and torque about the centre of mass (N m).
-    intensity: (n, rotors) how strongly each rotor feels a surface (drives the wake noise).
+    intensity: (n, rotors, 3) how strongly each rotor feels the ground, ceiling and wall (drives the nuisance
+        effects, see ipe_gym.physics.nuisance).
     distance: (n, 3) m, d_ground, d_ceiling, d_wall: nearest rotor hub to the surface below, above
         and beside, capped at d_max.
     """
@@ -140,7 +146,7 @@ class RotorEffects:
 
     @classmethod
     def empty(cls, n: int, rotors: int) -> RotorEffects:
-        return cls(np.ones((n, rotors)), np.zeros((n, rotors, 6)), np.zeros((n, rotors)), np.zeros((n, 3)))
+        return cls(np.ones((n, rotors)), np.zeros((n, rotors, 6)), np.zeros((n, rotors, 3)), np.zeros((n, 3)))
 
     @property
     def d_ground(self) -> np.ndarray:

@@ -5,20 +5,31 @@ config, at ``section``; ``("nuisance", name)`` unless it says otherwise), and a 
 runs every physics substep for each vehicle, compiled (like an IPE model's) to a C function the
 simulator's loop calls through its address::
 
-    kernel(rotors, state, params, noise, intensity, gain)
+    kernel(rotors, state, params, noise, inputs, outputs)
 
 - ``state``: the effect's own per-vehicle memory (``state_size()`` values), kept across substeps;
 - ``params``: :meth:`Nuisance.params` (``noise_scale`` already applied);
 - ``noise``: ``noise_per_substep()`` standard normals drawn for this substep from the env's seeded
   stream (the effect never draws itself, so a seed gives the same flight whatever the batching);
-- ``intensity``: (rotors,) how strongly each rotor feels a surface (|T/T_inf - 1| plus its wall
-  torque coefficient), from the latest ray cast;
-- ``gain``: (rotors,) thrust multipliers, 1 on entry; each effect multiplies its factor in. They
-  scale every rotor's thrust and in-wall force.
+- ``inputs``: what the vehicle is doing, laid out as :class:`NuisanceIO` says (R = rotors):
+  ``[0, R)`` each rotor's commanded thrust fraction T/T_max before any effect; ``[R, 2R)`` its
+  actuator state (the thrust fraction it delivers now); ``[2R, 5R)`` how strongly it feels each
+  surface, ``3 r + k`` for k = ground (|T/T_inf - 1|), ceiling (same), wall (its torque
+  coefficient), from the latest ray cast; ``[5R, 5R + 9)`` the body-to-world rotation, row-major;
+- ``outputs``: what the effects do, reset every substep, each effect composing its part in
+  (multiplying factors, adding the rest): ``[0, R)`` thrust factor per rotor (1; scales the rotor's
+  thrust and in-wall force); ``[R, 2R)`` motor response factor (1; the actuator moves this many
+  times its nominal first-order step toward its target, so 1.2 is a motor 1.2 times as quick);
+  ``[2R, 2R + 3)`` force on the body, world frame, N (0); ``[2R + 3, 2R + 6)`` torque about the
+  centre of mass, world frame, N m (0); ``[2R + 6, 2R + 9)`` added to the accelerometer, body
+  frame, m/s^2 (0); ``[2R + 9, 2R + 12)`` added to the gyro, body frame, rad/s (0). The IMU terms
+  of a substep are what the IMU reads at its next sample.
 
 The simulator runs the active effects in registration order (the wake first), and at each reset
 calls :meth:`Nuisance.reset` with the vehicle's state slice and the env's generator. An effect is
-active when its config says ``enabled: true`` (a user's effect is off until enabled).
+active when its config says ``enabled: true`` (a user's effect is off until enabled). ``noise_scale``
+scales every effect's randomness: each effect applies it in :meth:`Nuisance.params` and
+:meth:`Nuisance.reset` (its spreads and intensities times ``noise_scale``).
 """
 
 from __future__ import annotations
@@ -30,7 +41,71 @@ from typing import Any, Callable, ClassVar
 import numpy as np
 
 from ipe_gym.components import REGISTRY, Component, ComponentConfig, validate_config
-from ipe_gym.kernels import NUISANCE_SIGNATURE, callback
+from ipe_gym.config import checked_noise_scale
+from ipe_gym.kernels import NUISANCE_SIGNATURE, call_nuisance, callback, kernel
+
+
+@dataclass(frozen=True)
+class VehicleContext:
+    """What an effect may need to know of the vehicle it acts on."""
+
+    timestep: float  # s, one physics substep
+    rotors: int
+    mass: float  # kg
+    gravity: float  # m/s^2, magnitude
+    max_thrust: float  # N per rotor
+    motor_time_constant: float  # s, the actuators' nominal first-order lag
+    hover_fraction: float  # T/T_max of each rotor in a level hover
+
+
+@dataclass(frozen=True)
+class NuisanceIO:
+    """Offsets of the ``inputs`` and ``outputs`` blocks of a kernel for ``rotors`` rotors (module docstring)."""
+
+    rotors: int
+
+    @property
+    def n_inputs(self) -> int:
+        return 5 * self.rotors + 9
+
+    @property
+    def n_outputs(self) -> int:
+        return 2 * self.rotors + 12
+
+    def fraction(self) -> slice:
+        return slice(0, self.rotors)
+
+    def actuator(self) -> slice:
+        return slice(self.rotors, 2 * self.rotors)
+
+    def intensity(self) -> slice:  # (rotors, 3) once reshaped
+        return slice(2 * self.rotors, 5 * self.rotors)
+
+    def rotation(self) -> slice:
+        return slice(5 * self.rotors, 5 * self.rotors + 9)
+
+    def gain(self) -> slice:
+        return slice(0, self.rotors)
+
+    def response(self) -> slice:
+        return slice(self.rotors, 2 * self.rotors)
+
+    def force(self) -> slice:
+        return slice(2 * self.rotors, 2 * self.rotors + 3)
+
+    def torque(self) -> slice:
+        return slice(2 * self.rotors + 3, 2 * self.rotors + 6)
+
+    def acc(self) -> slice:
+        return slice(2 * self.rotors + 6, 2 * self.rotors + 9)
+
+    def gyro(self) -> slice:
+        return slice(2 * self.rotors + 9, 2 * self.rotors + 12)
+
+    def neutral_outputs(self) -> np.ndarray:
+        out = np.zeros(self.n_outputs)
+        out[self.gain()] = out[self.response()] = 1.0
+        return out
 
 
 class NuisanceConfig(ComponentConfig):
@@ -69,8 +144,9 @@ class Nuisance(Component):
     def config_blocks(cls):
         yield cls.config_path(), cls.Config().model_dump()
 
-    def __init__(self, config: ComponentConfig, *, noise_scale: float, timestep: float, rotors: int):
-        self.config, self.noise_scale, self.timestep, self.rotors = config, noise_scale, timestep, rotors
+    def __init__(self, config: ComponentConfig, *, noise_scale: float, vehicle: VehicleContext):
+        self.config, self.noise_scale, self.vehicle = config, checked_noise_scale(noise_scale), vehicle
+        self.timestep, self.rotors = vehicle.timestep, vehicle.rotors
 
     @property
     def active(self) -> bool:
@@ -134,13 +210,26 @@ class NuisanceLayout:
         return int(substeps * self.noise_count.sum())
 
 
-def make_nuisances(config: Mapping[str, Any], noise_scale: float, timestep: float, rotors: int) -> list[Nuisance]:
+def make_nuisances(config: Mapping[str, Any], noise_scale: float, vehicle: VehicleContext) -> list[Nuisance]:
     """The active nuisance effects of a full config, in registration order."""
     out = []
     for _, cls in REGISTRY.items("nuisance"):
         path = cls.config_path()
         effect = cls(validate_config(cls.Config, section_of(config, path) or {}, ".".join(path)),
-                     noise_scale=noise_scale, timestep=timestep, rotors=rotors)
+                     noise_scale=noise_scale, vehicle=vehicle)
         if effect.active:
             out.append(effect)
     return out
+
+
+@kernel
+def run_nuisances(kernels, rotors, state, state_start, params, param_start, noise, noise_start, noise_count, j,
+                  inputs, outputs):
+    """One vehicle's effects for substep j: neutral outputs, then each kernel in turn (module docstring)."""
+    for k in range(outputs.shape[0]):
+        outputs[k] = 1.0 if k < 2 * rotors else 0.0
+    for e in range(kernels.shape[0]):
+        draws = noise_start[e] + noise_count[e] * j
+        call_nuisance(kernels[e], rotors, state[state_start[e]:state_start[e + 1]],
+                      params[param_start[e]:param_start[e + 1]], noise[draws:draws + noise_count[e]],
+                      inputs, outputs)

@@ -1,44 +1,36 @@
-"""Stochastic rotor wake: a seeded Ornstein-Uhlenbeck process per rotor.
+"""Stochastic rotor wake: seeded, time-correlated fluctuation of each rotor's thrust that grows, and
+quickens, near a surface.
 
-Each rotor's thrust (and wall force) is multiplied by ``1 + sigma * x`` where ``x`` is a unit-variance
-OU process with correlation time ``correlation_time`` and ``sigma = base_intensity + proximity_gain *
-intensity``; ``intensity`` is how strongly the rotor feels a surface (|T/T_inf - 1| plus its wall
-torque coefficient), so fluctuations grow in proximity, as the paper stresses. The process never
-draws random numbers itself: callers pass standard normals from the env's seeded generator, so the
-same seed gives the same wake whatever the batching.
+Each rotor's thrust (and wall force) is multiplied by ``1 + sigma * y``, where ``y`` is a
+unit-variance Gauss-Markov process and
+
+    sigma = base_intensity + sum_s gain_s * I_s,   bandwidth = (1 + sum_s bandwidth_gain_s * I_s) / tau
+
+over the surfaces s = ground, ceiling, wall, with ``I_s`` how strongly the rotor feels s (|T/T_inf - 1|
+for ground and ceiling, the torque coefficient for the wall) and ``tau`` the correlation time far from
+any surface. ``order: 1`` makes ``y`` an Ornstein-Uhlenbeck process (a first-order spectrum, -20 dB per
+decade above its corner); ``order: 2`` passes it through a second identical stage (-40 dB per decade,
+the roll-off of a Dryden turbulence spectrum), rescaled to unit variance. The process never draws
+random numbers itself: callers pass standard normals from the env's seeded generator, so the same
+seed gives the same wake whatever the batching.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from typing import Literal
 
 import numpy as np
 
-from ipe_gym.components import NonNegative, Positive, register
-from ipe_gym.config import checked_noise_scale
-from ipe_gym.physics.nuisance import Nuisance, NuisanceConfig
+from ipe_gym.components import ComponentConfig, NonNegative, Positive, register
+from ipe_gym.physics.nuisance import Nuisance, NuisanceConfig, VehicleContext
 
 
-@dataclass(frozen=True)
-class WakeNoise:
-    base_intensity: float
-    proximity_gain: float
-    correlation_time: float
-    timestep: float
+class SurfaceTurbulence(ComponentConfig):
+    """How one surface's proximity feeds the wake."""
 
-    @property
-    def decay(self) -> float:
-        """Per-step OU decay exp(-dt / tau)."""
-        return float(np.exp(-self.timestep / self.correlation_time))
-
-    @property
-    def drive(self) -> float:
-        """Per-step innovation scale sqrt(1 - decay^2), which keeps unit variance."""
-        return float(np.sqrt(1.0 - self.decay**2))
-
-    def sigma(self, intensity: np.ndarray) -> np.ndarray:
-        """Relative standard deviation for an IPE intensity."""
-        return self.base_intensity + self.proximity_gain * intensity
+    gain: NonNegative = 0.15  # extra relative thrust std per unit of intensity
+    bandwidth_gain: NonNegative = 0.0  # relative bandwidth increase per unit of intensity
 
 
 class WakeConfig(NuisanceConfig):
@@ -46,48 +38,57 @@ class WakeConfig(NuisanceConfig):
 
     enabled: bool = True
     base_intensity: NonNegative = 0.01  # relative thrust std far from any surface
-    proximity_gain: NonNegative = 0.15  # extra relative std per unit of IPE intensity
-    correlation_time: Positive = 0.05  # s
+    correlation_time: Positive = 0.05  # s, far from any surface
+    order: Literal[1, 2] = 1  # 1: Ornstein-Uhlenbeck; 2: two stages (Dryden-like roll-off)
+    ground: SurfaceTurbulence = SurfaceTurbulence()
+    ceiling: SurfaceTurbulence = SurfaceTurbulence()
+    wall: SurfaceTurbulence = SurfaceTurbulence()
 
 
 @register
 class Wake(Nuisance):
-    """The rotor wake (module docstring) as the simulator's first nuisance effect. ``wake.enabled:
-    false`` zeroes its intensity; it still takes its draws, so the other noise streams of a seed stay
-    where they are."""
+    """The rotor wake (module docstring). ``wake.enabled: false`` zeroes its intensity; it still takes
+    its draws, so the other noise streams of a seed stay where they are."""
 
     name, section, Config = "wake", ("wake",), WakeConfig
 
-    def __init__(self, config: WakeConfig, *, noise_scale: float, timestep: float, rotors: int):
-        super().__init__(config, noise_scale=noise_scale, timestep=timestep, rotors=rotors)
+    def __init__(self, config: WakeConfig, *, noise_scale: float, vehicle: VehicleContext):
+        super().__init__(config, noise_scale=noise_scale, vehicle=vehicle)
         # every intensity times noise_scale; a disabled wake keeps its state but moves nothing
-        scale = checked_noise_scale(noise_scale) * (1.0 if config.enabled else 0.0)
-        self.process = WakeNoise(base_intensity=scale * config.base_intensity,
-                                 proximity_gain=scale * config.proximity_gain,
-                                 correlation_time=config.correlation_time, timestep=timestep)
+        self.scale = self.noise_scale * (1.0 if config.enabled else 0.0)
 
     @property
     def active(self) -> bool:
         return True
 
     def state_size(self) -> int:
-        return self.rotors  # one unit OU state per rotor
+        return 2 * self.rotors  # each rotor's two unit-variance stages
 
     def noise_per_substep(self) -> int:
         return self.rotors
 
     def params(self) -> np.ndarray:
-        w = self.process
-        return np.array([w.decay, w.drive, w.base_intensity, w.proximity_gain])
+        c, k = self.config, self.scale
+        surfaces = (c.ground, c.ceiling, c.wall)
+        return np.array([self.timestep / c.correlation_time, k * c.base_intensity,
+                         *(k * s.gain for s in surfaces), *(s.bandwidth_gain for s in surfaces), float(c.order)])
 
     def reset(self, state: np.ndarray, rng: np.random.Generator) -> None:
-        state[:] = rng.standard_normal(self.rotors)  # start in the stationary distribution
+        state[:] = rng.standard_normal(state.size)  # start in the stationary distribution
 
     @staticmethod
-    def kernel(rotors, state, p, noise, intensity, gain):
-        # p = [decay, drive, base_intensity, proximity_gain]: state <- decay state + drive noise,
-        # thrust factor 1 + sigma state with sigma = base + gain * intensity
+    def kernel(rotors, state, p, noise, inputs, outputs):
+        # p = [dt / tau, base, gain ground, ceiling, wall, bandwidth gain ground, ceiling, wall, order]
         for r in range(rotors):
-            sigma = p[2] + p[3] * intensity[r]
-            state[r] = p[0] * state[r] + p[1] * noise[r]
-            gain[r] = gain[r] * (1.0 + sigma * state[r])
+            i = 2 * rotors + 3 * r
+            sigma = p[1] + p[2] * inputs[i] + p[3] * inputs[i + 1] + p[4] * inputs[i + 2]
+            quicken = 1.0 + p[5] * inputs[i] + p[6] * inputs[i + 1] + p[7] * inputs[i + 2]
+            decay = math.exp(-p[0] * quicken)
+            first = decay * state[2 * r] + math.sqrt(1.0 - decay * decay) * noise[r]
+            state[2 * r] = first
+            y = first
+            if p[8] > 1.5:
+                second = decay * state[2 * r + 1] + (1.0 - decay) * first
+                state[2 * r + 1] = second
+                y = second * (1.0 + decay) / math.sqrt(1.0 + decay * decay)
+            outputs[r] = outputs[r] * (1.0 + sigma * y)
