@@ -19,6 +19,8 @@ ground:
   median: {I1: 81.04, I4: 93.35}
   best: I4
   power_model_trials: 94.5   # section VI-C: DNN 94.0 % vs power model 94.5 % on average
+  power_model_dnn_trials: 94.0
+  iqr_reduction_information: 6.96  # section VI-B: I4-I6 IQR below I1's, on average (points)
   generalization_drop: 1.41  # section VI-D: average decrease of the median accuracy
   aso:  # Table III, ground values
     - [null, 1.00, 1.00, 1.00, 1.00, 0.98]
@@ -32,6 +34,8 @@ ceiling:
   median: {I1: 74.35, I6: 89.22}
   best: I6
   power_model_trials: 82.4   # DNN 91.2 % vs power model 82.4 % on average
+  power_model_dnn_trials: 91.2
+  iqr_reduction_information: 9.84
   generalization_drop: 9.68
   aso:
     - [null, 0.98, 0.99, 0.98, 1.00, 0.98]
@@ -44,6 +48,7 @@ wall:
   configs: [I1, I2, I3, I4, I5, I6]
   median: {I1: 75.51, I5: 90.67}
   best: I5
+  iqr_reduction_information: 0.0   # "approximately 0.00 %"
   generalization_drop: 11.2
   aso:
     - [null, 0.99, 0.99, 1.00, 0.99, 0.99]

@@ -6,7 +6,8 @@
 
 For IPECeiling-v0 and IPECourse-v0 it prints the real-time factor (simulated seconds per second of
 the process's CPU time: stepping is single-threaded, and CPU time keeps other load on this shared
-machine out of the ratios) of one env with every default on (IPE rays, wake noise, sensors, EKF, controllers); of a
+machine out of the ratios) of one env with every default on (IPE rays, the physical preset's nuisance
+effects, sensors, EKF, controllers) and of the same env on the ideal preset (the wake alone), with their ratio; of a
 bare ``mujoco.mj_step(model, data, nstep)`` loop on the same compiled model with the same substeps
 and constant controls (rangefinders cast at their compiled rate); their ratio; and of the native
 vector env at 1, 8, 32 and 128 envs (per env and in total). Each figure is the median of several
@@ -38,8 +39,9 @@ import tempfile
 import time
 from pathlib import Path
 
-# one env: at least 100x real time and 0.5 of bare MuJoCo (issue #11); 32 envs: 0.5 per vehicle-step
-TARGETS = {"single_rtf": 100.0, "single_vs_bare": 0.5, "vector32_vs_bare": 0.5}
+# one env: at least 100x real time and 0.5 of bare MuJoCo (issue #11); 32 envs: 0.5 per vehicle-step;
+# the physical preset (every nuisance effect on, the cf134 default) within 15 % of ideal (issue #13)
+TARGETS = {"single_rtf": 100.0, "single_vs_bare": 0.5, "vector32_vs_bare": 0.5, "physical_vs_ideal": 0.85}
 
 
 def _measure(kind: str, env_id: str, n: int, steps: int, repeats: int) -> dict:
@@ -53,8 +55,9 @@ def _measure(kind: str, env_id: str, n: int, steps: int, repeats: int) -> dict:
     import ipe_gym  # noqa: F401
 
     rates = []
-    if kind == "single":
-        env = gym.make(env_id, max_episode_steps=None)
+    if kind in ("single", "single-ideal"):
+        config = {"realism": "ideal"} if kind == "single-ideal" else None
+        env = gym.make(env_id, max_episode_steps=None, config=config)
         env.reset(seed=0)
         action = np.zeros(env.action_space.shape, np.float32)
         dt = env.unwrapped.simulator.control_dt
@@ -150,6 +153,11 @@ def _report(steps: int, repeats: int, sizes: list[int], old: str | None, revisio
     for env_id in ("IPECeiling-v0", "IPECourse-v0"):
         bare = row(env_id, "bare mj_step", "bare", 1, steps, None)["rate"]
         single = row(env_id, "one env (gym.make)", "single", 1, steps, bare)
+        ideal = row(env_id, "one env, realism ideal", "single-ideal", 1, steps, bare)
+        print(f"{'':<15} {'physical / ideal':<22} {single['rate'] / ideal['rate']:>9.2f}", flush=True)
+        if single["rate"] / ideal["rate"] < TARGETS["physical_vs_ideal"]:
+            failures.append(f"{env_id}: physical preset at {single['rate'] / ideal['rate']:.2f} of ideal "
+                            f"< {TARGETS['physical_vs_ideal']}")
         if single["rate"] < TARGETS["single_rtf"]:
             failures.append(f"{env_id}: one env {single['rate']:.0f}x real time < {TARGETS['single_rtf']:.0f}x")
         if single["vs_bare"] < TARGETS["single_vs_bare"]:

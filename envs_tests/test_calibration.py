@@ -80,3 +80,14 @@ def test_ceiling_calibration_ignores_the_floor():
     rows = calibrate("ceiling", (4.0,), config={"vehicle": "quad1250", "proximity": {"ceiling": {"model": "none"}}},
                      settle=2.0, average=0.5)
     assert rows[0].change_percent == pytest.approx(0.0, abs=1e-6)
+
+
+def test_noisy_calibration_keeps_the_magnitudes_under_the_physical_preset():
+    """With every nuisance effect on, averaged over seeds (each seed's near and far hover share its
+    pack, motors and payload), the ground's change at 1.2 R stays the noiseless one's, about 10 %."""
+    noiseless = calibrate("ground", [1.2], settle=3.0, average=2.0)[0].change_percent
+    noisy = calibrate("ground", [1.2], settle=3.0, average=4.0, seeds=2)[0].change_percent
+    assert noiseless == pytest.approx(-10.0, abs=0.1)
+    assert noisy == pytest.approx(noiseless, abs=0.3)
+    with pytest.raises(ValueError, match="seeds must be"):
+        calibrate("ground", [1.2], seeds=-1)

@@ -1,7 +1,10 @@
 """Hover-command calibration: how much the motor commands change when hovering at d/R from a surface.
 
 The vehicle hovers noiselessly (``noise_scale: 0``) at each distance in position mode until the
-integrators settle, then the commands are averaged. For ground and ceiling the metric is the mean
+integrators settle, then the commands are averaged. With ``seeds`` > 0 it hovers with the config's
+noise and nuisance effects instead, once per seed, and the changes are averaged over the seeds: the
+far and the near hover of a seed share its draws (the same pack, motors and payload), so what
+differs between them is the surface and the noise. For ground and ceiling the metric is the mean
 command of the four motors; for the wall it is the difference between the front pair (M1, M4,
 nearest the wall at +x) and the back pair (M2, M3) as a percentage of the mean command. Each is
 reported as the change from hovering far (``FAR_RATIO`` R, or as far as the scene's arena allows)
@@ -105,11 +108,12 @@ def calibrate(
     config: Mapping[str, Any] | None = None,
     settle: float = 4.0,
     average: float = 2.0,
+    seeds: int = 0,
 ) -> list[CalibrationRow]:
     """Hover-command change at each d/R from ``surface`` (``"ground"``, ``"ceiling"``, ``"wall"``).
 
     ``config`` overrides the vehicle and scene defaults like ``gym.make(config=...)``; noise is
-    always off. ``settle`` and ``average`` are seconds of simulated hover. The scene keeps only the
+    off unless ``seeds`` > 0 (module docstring). ``settle`` and ``average`` are seconds of simulated hover. The scene keeps only the
     calibrated surface's obstacle, so a second surface (the floor below a ceiling) adds nothing to
     the change. The far reference hovers ``FAR_RATIO`` R away, or as far as the arena allows for a
     large vehicle; each row records the ratio used.
@@ -120,7 +124,9 @@ def calibrate(
     for r in ratios:
         if not np.isfinite(r) or r <= 0:
             raise ValueError(f"distance ratios d/R must be > 0, got {r}")
-    overrides = {**dict(config or {}), "noise_scale": 0.0}
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 0:
+        raise ValueError(f"seeds must be a whole number >= 0, got {seeds!r}")
+    overrides = dict(config or {}) if seeds else {**dict(config or {}), "noise_scale": 0.0}
     full = build_config(surface, overrides)
     _, obstacle, _, _ = _surface_obstacle(full, surface)
     overrides["scene"] = {**dict(overrides.get("scene") or {}), "obstacles": [dict(obstacle)]}
@@ -136,25 +142,27 @@ def calibrate(
         settle_steps = int(round(settle * env.control_frequency))
         average_steps = max(1, int(round(average * env.control_frequency)))
 
-        def hover(ratio: float) -> float:
+        def hover(ratio: float, seed: int) -> float:
             position = geometry.position(ratio * radius)
-            env.reset(seed=0, options={"position": tuple(position)})
+            env.reset(seed=seed, options={"position": tuple(position)})
             action = position.astype(np.float32)
             motors = []
             for k in range(settle_steps + average_steps):
                 obs, _, terminated, _, info = env.step(action)
                 if terminated:
-                    raise RuntimeError(f"hover at d/R = {ratio} from the {surface} ended early (collision: {info['collision']})")
+                    raise ValueError(f"hover at d/R = {ratio} from the {surface} ended early (collision: {info['collision']}"
+                                     f"{f', seed {seed}; with noise, ask for larger --ratios' if seeds else ''})")
                 if k >= settle_steps:
                     motors.append(obs["motor"])
             return _metric(surface, np.mean(motors, axis=0))
 
-        far = hover(far_ratio)
+        runs = range(max(1, seeds))
+        far = [hover(far_ratio, seed) for seed in runs]
         rows = []
         for ratio in ratios:
-            value = hover(ratio)
-            change = value - far if surface == "wall" else 100.0 * (value / far - 1.0)
-            rows.append(CalibrationRow(surface, ratio, value, change, far_ratio))
+            values = [hover(ratio, seed) for seed in runs]
+            changes = [v - f if surface == "wall" else 100.0 * (v / f - 1.0) for v, f in zip(values, far)]
+            rows.append(CalibrationRow(surface, ratio, float(np.mean(values)), float(np.mean(changes)), far_ratio))
         return rows
     finally:
         env.close()

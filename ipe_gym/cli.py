@@ -46,7 +46,7 @@ def _calibrate(args: argparse.Namespace) -> int:
     ratios = _numbers(args.ratios, float, "--ratios") if args.ratios else DEFAULT_RATIOS
     config = {"vehicle": args.vehicle} if args.vehicle else None
     for surface in SURFACES if args.surface == "all" else [args.surface]:
-        print(format_table(calibrate(surface, ratios, config=config)))
+        print(format_table(calibrate(surface, ratios, config=config, seeds=args.seeds, average=args.average)))
         print()
     return 0
 
@@ -167,8 +167,19 @@ def _models(args: argparse.Namespace) -> int:
 def _reproduce(args: argparse.Namespace) -> int:
     from ipe_gym.reproduce import reproduce
 
-    report = reproduce(args.study, Path(args.out) / args.study, quick=args.quick, seed=args.seed, workers=args.workers)
+    report = reproduce(args.study, Path(args.out) / args.study, quick=args.quick, seed=args.seed, workers=args.workers,
+                       size=args.size)
     print(f"wrote {report}")
+    return 0
+
+
+def _calibrate_realism(args: argparse.Namespace) -> int:
+    from ipe_gym.realism_calibration import CalibrationSize, calibrate, calibration_table
+
+    size = CalibrationSize(trials=args.trials, duration=args.duration, networks=args.networks, epochs=args.epochs)
+    result = calibrate(args.study, _numbers(args.values, float, "--values"), Path(args.out) / args.study,
+                       parameter=args.parameter, size=size, seed=args.seed, workers=args.workers)
+    print("\n".join(calibration_table(result)))
     return 0
 
 
@@ -242,6 +253,9 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--surface", choices=[*SURFACES, "all"], default="all")
     cal.add_argument("--ratios", default="", help="comma-separated d/R values (default: 1.2,1.5,2,3,4,6,8)")
     cal.add_argument("--vehicle", default="", help="vehicle name (default: the scene's, cf134)")
+    cal.add_argument("--seeds", type=SEED, default=0,
+                     help="0 (default): noiseless; N: with noise and nuisance effects, averaged over N seeds")
+    cal.add_argument("--average", type=_positive, default=2.0, help="seconds of hover averaged per distance")
     cal.set_defaults(func=_calibrate)
     ren = sub.add_parser("render", help="render one frame of an env to PNG")
     ren.add_argument("--env", default="IPECourse-v0")
@@ -332,11 +346,26 @@ def build_parser() -> argparse.ArgumentParser:
     mod.set_defaults(func=_models)
     rep = sub.add_parser("reproduce", help="reproduce a study of the paper in simulation, with a report")
     rep.add_argument("study", choices=["sim-study", *SURFACES])
-    rep.add_argument("--quick", action="store_true", help="a small size that runs in minutes")
+    rep.add_argument("--quick", action="store_true", help="a small size that runs in minutes (= --size quick)")
+    rep.add_argument("--size", choices=["quick", "medium", "full"], default=None,
+                     help="quick: minutes; medium: the paper's flights, 50 networks; full (default): 200 networks")
     rep.add_argument("--out", default="outputs/reproduce")
     rep.add_argument("--seed", type=SEED, default=0)
     rep.add_argument("--workers", type=WORKERS, default=None)
     rep.set_defaults(func=_reproduce)
+    crl = sub.add_parser("calibrate-realism", help="fit a free parameter of the physical preset to the paper's I1 accuracy")
+    crl.add_argument("study", choices=[*SURFACES, "sim-study"])
+    crl.add_argument("--values", required=True, help="candidate values, comma-separated")
+    crl.add_argument("--parameter", default=None,
+                     help="dotted config key (default: wake.<obstacle>.gain; noise_scale for sim-study)")
+    crl.add_argument("--trials", type=COUNT, default=20)
+    crl.add_argument("--duration", type=_positive, default=300.0)
+    crl.add_argument("--networks", type=COUNT, default=50)
+    crl.add_argument("--epochs", type=COUNT, default=30)
+    crl.add_argument("--out", default="outputs/calibrate-realism")
+    crl.add_argument("--seed", type=SEED, default=0)
+    crl.add_argument("--workers", type=WORKERS, default=None)
+    crl.set_defaults(func=_calibrate_realism)
     return parser
 
 

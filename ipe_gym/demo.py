@@ -124,9 +124,12 @@ def run_demo(out: Path, duration: float = 60.0, seed: int = 0, size: DemoSize = 
              workers: int | None = None) -> dict[str, Path]:
     from ipe_gym.avoidance.benchmark import benchmark
     from ipe_gym.avoidance.models import train_models
+    from ipe_gym.config import build_config
     from ipe_gym.learning.evaluation import evaluate_run
 
     out.mkdir(parents=True, exist_ok=True)
+    print(f"realism preset: {build_config('ceiling')['realism']} (cf134's default; config={{'realism': 'ideal'}} "
+          "flies the wake alone)")
     print("[1/4] flying IPECeiling-v0 along a sinusoid")
     flight = fly_ceiling_sinusoid(duration=duration, seed=seed)
     paths = {"plot": out / "ceiling_motor_vs_distance.png"}

@@ -13,7 +13,8 @@ Every accuracy is eq. (11) on the training run's d_max, the far end of the train
 mean absolute error in mm and in R and the accuracy of the constant predictor (the training
 split's median distance), so a reader sees how much skill each input set has.
 
-``quick=True`` runs every step at a small size (minutes; the test suite runs it); the full size
+``size="quick"`` runs every step at a small size (minutes; the test suite runs it); ``"medium"`` flies the
+paper's flights with a quarter of its networks (the physical preset's validation); the full size
 is the paper's protocol: 20 trials of 5 minutes, 200 networks per configuration.
 """
 
@@ -80,6 +81,8 @@ STUDIES = {
 SIZES = {
     "full": Size(20, 300.0, 200, 30, 4, 60.0, (2, 5, 10, 20, 40, 80, 160, 280), 10, 270.0),
     "quick": Size(4, 40.0, 6, 2, 2, 10.0, (2, 40), 1, 110.0),
+    # the paper's flights at full size, a quarter of its networks: the physical preset's validation
+    "medium": Size(20, 300.0, 50, 30, 4, 60.0, (2, 5, 10, 20, 40, 80, 160, 280), 10, 270.0),
 }
 
 
@@ -111,11 +114,16 @@ def _zone_scores(run: Path, zone_data: Path, configs, obstacle, baseline, window
 
 
 def reproduce(study_name: str, out: str | Path, quick: bool = False, seed: int = 0, workers: int | None = None,
-              progress: bool = True) -> Path:
-    """Run a study end to end; returns the path of its Markdown report."""
+              progress: bool = True, size: str | None = None) -> Path:
+    """Run a study end to end; returns the path of its Markdown report. ``size`` is one of
+    :data:`SIZES` (default: ``quick`` if ``quick`` else ``full``)."""
     if study_name not in STUDIES:
         raise ValueError(f"unknown study {study_name!r}; known: {', '.join(STUDIES)}")
-    study, size = STUDIES[study_name], SIZES["quick" if quick else "full"]
+    size_name = size or ("quick" if quick else "full")
+    if size_name not in SIZES:
+        raise ValueError(f"unknown size {size_name!r}; known: {', '.join(SIZES)}")
+    quick = size_name == "quick"
+    study, size = STUDIES[study_name], SIZES[size_name]
     paper = load_yaml(asset_root() / "paper_results.yaml")[study_name]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -139,8 +147,9 @@ def reproduce(study_name: str, out: str | Path, quick: bool = False, seed: int =
                             progress=progress)
         zones = _zone_scores(run, zone_data, study.zone_configs, study.obstacle, baseline, 40)
     elapsed = time.perf_counter() - start
-    report = _write_report(out, study_name, study, size, quick, paper, result, zones, elapsed, run_scale(run),
-                           float(read_settings(run)["ray_cap"]))
+    realism = read_dataset(data).metadata["config"].get("realism", "ideal")
+    report = _write_report(out, study_name, study, size_name, paper, result, zones, elapsed, run_scale(run),
+                           float(read_settings(run)["ray_cap"]), realism)
     return report
 
 
@@ -148,10 +157,11 @@ def _fmt(value: Any) -> str:
     return "-" if value is None else f"{value:.2f}"
 
 
-def _write_report(out: Path, name: str, study: Study, size: Size, quick: bool, paper: dict, result: dict,
-                  zones: dict | None, elapsed: float, scale: AccuracyScale, ray_cap: float) -> Path:
+def _write_report(out: Path, name: str, study: Study, size_name: str, paper: dict, result: dict,
+                  zones: dict | None, elapsed: float, scale: AccuracyScale, ray_cap: float, realism: str) -> Path:
     summary, names = result["summary"], result["configs"]
-    lines = [f"# Reproduction: {name} ({'quick' if quick else 'full'} size)", "",
+    size, quick = SIZES[size_name], size_name == "quick"
+    lines = [f"# Reproduction: {name} ({size_name} size, realism preset `{realism}`)", "",
              f"Env `{study.env}`, estimating the {study.obstacle} distance. {size.trials} trials of "
              f"{size.duration:g} s, a 70/30 split by trial, {size.networks} networks per input configuration, "
              f"{size.epochs} epochs. Run time: {elapsed / 60:.1f} min on this machine.", "",

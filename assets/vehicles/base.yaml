@@ -71,8 +71,10 @@ nuisance:
                               # V per cell at state of charge 0, 0.1, ..., 1 (typical LiPo curve at low rate)
   motor_variation:
     enabled: false
-    thrust_spread: 0.03       # relative std of each rotor's thrust coefficient per episode (assumption:
-                              # unit-to-unit spread of small motors and moulded propellers)
+    thrust_spread: 0.06       # relative std of each rotor's thrust coefficient per episode: calibrated, the one
+                              # free parameter fitted to the paper (ground I1 81.04 %; candidates 0.05-0.07,
+                              # docs/reproduction/physical/report.md); unit-to-unit spread of small motors and
+                              # moulded propellers
     time_constant_spread: 0.1 # relative std of each motor's time constant (assumption)
   payload:
     enabled: false
@@ -82,13 +84,15 @@ nuisance:
   air:
     enabled: false
     draft_std: 0.1            # m/s per horizontal axis (assumption: indoor ventilation drafts of 0.05-0.2 m/s)
-    draft_vertical_std: 0.03  # m/s
+    draft_vertical_std: 0.05  # m/s (assumption)
     draft_time: 10.0          # s, correlation time of a draft
     gust_std: 0.05            # m/s per axis
     gust_time: 0.5            # s
     drag: 0.035               # N per m/s horizontally (assumption: the Crazyflie's identified rotor drag
                               # order of magnitude, scaled by mass)
-    vertical_drag: 0.02       # N per m/s
+    vertical_drag: 0.12       # N per m/s of updraft: a rotor at fixed speed gains about half of T V / v_h
+                              # (blade-element momentum theory, order of magnitude), with T = 1.31 N and
+                              # hover induced velocity v_h = sqrt(T / (2 rho A)) = 5.4 m/s for cf134
   imu_vibration:
     enabled: false
     max_rotor_speed: 500.0    # rev/s at full thrust (assumption: 30 000 rpm, a 3-inch propeller on 2S)

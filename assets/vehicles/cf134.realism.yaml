@@ -1,9 +1,10 @@
 # Realism presets of cf134: config overrides applied over base.yaml when `realism` names them
 # (`ideal` is base.yaml itself). Keys and units as in base.yaml.
 physical:
-  # Every nuisance effect on. The near-surface turbulence (wake gains) and the room air are the
-  # free parameters: calibrated so that the raw-motor DNN (I1) reaches the paper's median accuracy
-  # per obstacle (docs/reproduction/physical/report.md, "Calibration"); the rest is not tuned.
+  # Every nuisance effect on, with base.yaml's values, and a second-order wake that quickens near
+  # surfaces. One parameter is fitted to the paper: nuisance.motor_variation.thrust_spread (base.yaml)
+  # to the ground's I1 median accuracy; ceiling, wall and everything else are validation
+  # (docs/reproduction/physical/report.md).
   wake:
     order: 2
     ground: {gain: 0.15, bandwidth_gain: 2.0}

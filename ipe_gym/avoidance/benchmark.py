@@ -132,7 +132,8 @@ def benchmark(task: str, policies: Sequence[str], episodes: int, out: str | Path
         shown = [r for r in with_obstacles if r.policy in {names[spec] for spec in policies}]
         summaries = {names[spec]: summarize([r for r in shown if r.policy == names[spec]], reference)
                      for spec in policies}
-        write_files(folder, task, shown, summaries, seed, layouts)
+        realism = task_config(task, layouts)["realism"]
+        write_files(folder, task, shown, summaries, seed, layouts, realism)
         plot_trajectories(folder / "trajectories.png", task, shown,
                           [r for r in free if r.policy in {names[spec] for spec in policies}], layouts)
         if video:
@@ -140,7 +141,7 @@ def benchmark(task: str, policies: Sequence[str], episodes: int, out: str | Path
                                     layouts=layouts)
             write_gif(folder / "episode.gif", frames, fps=10)  # twice real time
         shutil.rmtree(_parts_folder(folder), ignore_errors=True)  # the files above now hold every episode
-    print(format_table(task, summaries, layouts))
+    print(format_table(task, summaries, layouts, realism))
     return summaries
 
 
@@ -172,7 +173,9 @@ def _identity(task: str, seed: int, policies: Sequence[str], models, agents, con
     named = {spec: _folder_sha256(spec.partition("=")[2]) for spec in policies if "=" in spec}
     return json.loads(json.dumps({"task": task, "layouts": None if layouts is None else asdict(layouts), "seed": seed, "models_sha256": _folder_sha256(models),
                                   "agents_sha256": _folder_sha256(agents), "named_agents_sha256": named,
-                                  "config": load_avoidance_config(config), "package_version": ipe_gym.__version__},
+                                  "config": load_avoidance_config(config), "package_version": ipe_gym.__version__,
+                                  # the env's own config (vehicle, realism preset, scene): other physics, other episodes
+                                  "env_config": task_config(task, layouts)},
                                  default=str))
 
 

@@ -102,16 +102,18 @@ def _task_label(task: str, layouts: LayoutChoice | None) -> str:
     return f"{task} ({TASK_IDS[task]}{'' if layouts is None else f', {layouts.label()}'})"
 
 
-def format_table(task: str, summaries: dict[str, dict[str, Any]], layouts: LayoutChoice | None = None) -> str:
+def format_table(task: str, summaries: dict[str, dict[str, Any]], layouts: LayoutChoice | None = None,
+                 realism: str | None = None) -> str:
     rows = [HEADER] + table_rows(summaries)
     widths = [max(len(r[k]) for r in rows) for k in range(len(HEADER))]
-    lines = [f"task {_task_label(task, layouts)}; 95 % intervals in brackets"]
+    preset = "" if realism is None else f", realism preset {realism}"
+    lines = [f"task {_task_label(task, layouts)}{preset}; 95 % intervals in brackets"]
     lines += ["  ".join(cell.ljust(w) for cell, w in zip(row, widths)) for row in rows]
     return "\n".join(lines)
 
 
 def write_files(folder: Path, task: str, results: Sequence[EpisodeResult], summaries: dict, seed: int,
-                 layouts: LayoutChoice | None) -> None:
+                 layouts: LayoutChoice | None, realism: str) -> None:
     text = io.StringIO()
     fields = [k for k in asdict(results[0]) if k not in EPISODE_ARRAYS]
     writer = csv.DictWriter(text, fieldnames=fields)
@@ -125,7 +127,7 @@ def write_files(folder: Path, task: str, results: Sequence[EpisodeResult], summa
     writer.writerows(table_rows(summaries))
     write_bytes(folder / "summary.csv", text.getvalue().encode())
     rows = [HEADER] + table_rows(summaries)
-    md = [f"# Benchmark: {_task_label(task, layouts)}, seed {seed}", "",
+    md = [f"# Benchmark: {_task_label(task, layouts)}, seed {seed}, realism preset `{realism}`", "",
           "| " + " | ".join(HEADER) + " |", "|" + " --- |" * len(HEADER)]
     md += ["| " + " | ".join(row) + " |" for row in rows[1:]]
     md += ["", "95 % intervals in brackets (Wilson for rates, Student t for means); time to goal and path length "
@@ -136,7 +138,8 @@ def write_files(folder: Path, task: str, results: Sequence[EpisodeResult], summa
     write_bytes(folder / "summary.md", ("\n".join(md) + "\n").encode())
     write_bytes(folder / "summary.json", json.dumps({"task": task, "env_id": TASK_IDS[task],
                                                        "layouts": None if layouts is None else asdict(layouts),
-                                                       "seed": seed, "policies": summaries}, indent=2).encode())
+                                                       "seed": seed, "realism": realism, "policies": summaries},
+                                                      indent=2).encode())
 
 
 def draw_obstacles(top: Any, side: Any, config: dict, offsets: np.ndarray, yaws: np.ndarray | None = None) -> None:

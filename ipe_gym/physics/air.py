@@ -3,8 +3,8 @@
 The air velocity w (world frame, m/s) is the sum of two Ornstein-Uhlenbeck processes per axis: a draft
 (std ``draft_std`` horizontally, ``draft_vertical_std`` vertically, correlation time ``draft_time``)
 and gusts (std ``gust_std`` on every axis, ``gust_time``). It acts on the vehicle as rotor drag,
-F = drag * w horizontally and vertical_drag * w_z vertically, the force the moving air exerts on a
-vehicle that holds its position (the vehicle's own speed, at most 0.25 m/s in the tasks, is not part
+F = drag * w horizontally, and vertically as the thrust change of a rotor at fixed speed in an
+updraft, vertical_drag * w_z: the forces the moving air exerts on a vehicle that holds its position (the vehicle's own speed, at most 0.25 m/s in the tasks, is not part
 of this effect). ``noise_scale`` scales every std.
 """
 
@@ -22,12 +22,12 @@ class AirConfig(NuisanceConfig):
     """``nuisance.air``: see the vehicle base YAML for units and sources."""
 
     draft_std: NonNegative = 0.1  # m/s, each horizontal axis
-    draft_vertical_std: NonNegative = 0.03  # m/s
+    draft_vertical_std: NonNegative = 0.05  # m/s
     draft_time: Positive = 10.0  # s
     gust_std: NonNegative = 0.05  # m/s, each axis
     gust_time: Positive = 0.5  # s
     drag: NonNegative = 0.035  # N per m/s, horizontal
-    vertical_drag: NonNegative = 0.02  # N per m/s
+    vertical_drag: NonNegative = 0.12  # N per m/s of updraft
 
 
 @register

@@ -19,7 +19,7 @@ from ipe_gym.physics.nuisance import Nuisance, NuisanceConfig
 class MotorVariationConfig(NuisanceConfig):
     """``nuisance.motor_variation``: see the vehicle base YAML for units and sources."""
 
-    thrust_spread: NonNegative = 0.03  # relative std of each rotor's thrust coefficient
+    thrust_spread: NonNegative = 0.06  # relative std of each rotor's thrust coefficient
     time_constant_spread: NonNegative = 0.1  # relative std of each motor's time constant
 
 
