@@ -49,6 +49,15 @@ def drive(effect, steps, seed=0, actuator=None, intensity=None, rotation=None, f
     return out, state
 
 
+def reset_states(effect, times, seed):
+    """The effect's state after each of ``times`` resets from one generator: (times, state size)."""
+    rng = np.random.default_rng(seed)
+    states = np.zeros((times, NuisanceLayout.of([effect], 1, first_draw=0).state_size))
+    for state in states:
+        effect.reset(state, rng)
+    return states
+
+
 def autocorrelation(x, lag):
     return float(np.corrcoef(x[:-lag], x[lag:])[0, 1])
 
@@ -137,13 +146,7 @@ def test_battery_compensation_holds_the_thrust_until_the_duty_saturates():
 
 
 def test_battery_initial_charge_is_uniform_over_its_range():
-    battery = make(Battery, initial_charge=[0.4, 1.0])
-    rng = np.random.default_rng(0)
-    charges = []
-    for _ in range(4000):
-        state = np.zeros(3)
-        battery.reset(state, rng)
-        charges.append(state[0])
+    charges = reset_states(make(Battery, initial_charge=[0.4, 1.0]), 4000, seed=0)[:, 0]
     assert min(charges) >= 0.4 and max(charges) <= 1.0
     assert np.mean(charges) == pytest.approx(0.7, abs=0.01)
     assert np.std(charges) == pytest.approx(0.6 / np.sqrt(12), abs=0.01)
@@ -183,14 +186,7 @@ def test_hover_command_rises_as_the_pack_sags_in_flight():
 # ------------------------------------------------------------------ motors
 def test_motor_variation_draws_match_their_spreads():
     motors = make(MotorVariation, thrust_spread=0.03, time_constant_spread=0.1)
-    rng = np.random.default_rng(1)
-    thrust, response = [], []
-    for _ in range(3000):
-        state = np.zeros(8)
-        motors.reset(state, rng)
-        thrust.append(state[0::2])
-        response.append(state[1::2])
-    thrust = np.concatenate(thrust)
+    thrust = reset_states(motors, 3000, seed=1)[:, 0::2].ravel()
     assert thrust.mean() == pytest.approx(1.0, abs=0.002)
     assert thrust.std() == pytest.approx(0.03, rel=0.05)
     # the response factor of a nominal motor is 1, of a slower one below 1
@@ -226,13 +222,8 @@ def test_each_motor_follows_its_own_time_constant_in_flight():
 # ------------------------------------------------------------------ payload
 def test_payload_weight_and_its_torque_at_the_offset():
     payload = make(Payload, mass_std=0.004, offset_std=0.005)
-    rng = np.random.default_rng(2)
-    masses, offsets = [], []
-    for _ in range(4000):
-        state = np.zeros(4)
-        payload.reset(state, rng)
-        masses.append(state[0])
-        offsets.append(state[1:3].copy())
+    states = reset_states(payload, 4000, seed=2)
+    masses, offsets = states[:, 0], states[:, 1:3]
     assert np.mean(masses) == pytest.approx(0.0, abs=0.0003)
     assert np.std(masses) == pytest.approx(0.004, rel=0.05)
     assert np.std(offsets) == pytest.approx(0.005, rel=0.05)
