@@ -9,7 +9,8 @@ import pytest
 
 from ipe_gym.avoidance.benchmark import task_env_info
 from ipe_gym.avoidance.policies import make_policy, policy_names
-from ipe_gym.cli import main, plugins
+from ipe_gym.cli import main
+from ipe_gym.plugins import plugins
 from ipe_gym.components import REGISTRY
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "extend_policy.py"
