@@ -18,7 +18,7 @@ from ipe_gym.physics.payload import Payload
 from ipe_gym.physics.wake import Wake
 
 DT = 0.002
-VEHICLE = VehicleContext(timestep=DT, rotors=4, mass=0.134, gravity=9.81, max_thrust=0.85,
+VEHICLE = VehicleContext(timestep=DT, rotors=4, mass=0.134, gravity=9.81,
                          motor_time_constant=0.02, hover_fraction=0.3865)
 IO = NuisanceIO(4)
 

@@ -44,8 +44,15 @@ from ipe_gym.flight.rotations import qeuler, quat_from_euler
 from ipe_gym.flight.sensors import make_imu_noise, make_mocap
 from ipe_gym.mujoco_native import USERDATA_MARKER, USERDATA_SIZE, control_callback_installed, native_step_available
 from ipe_gym.physics.effects import ProximityEffects, RotorEffects
-from ipe_gym.physics.motors import MotorConfig, make_thrust_curve
-from ipe_gym.physics.nuisance import NuisanceIO, NuisanceLayout, VehicleContext, make_nuisances, run_nuisances
+from ipe_gym.physics.motors import make_thrust_curve, motor_config
+from ipe_gym.physics.nuisance import (
+    NuisanceIO,
+    NuisanceLayout,
+    VehicleContext,
+    fill_inputs,
+    make_nuisances,
+    run_nuisances,
+)
 from ipe_gym.scene import BuiltScene, build_scene, place_obstacles
 from ipe_gym.sim_phases import _true_states, finish_control_step, phase_a, phase_b
 from ipe_gym.sim_state import (
@@ -133,8 +140,8 @@ class FlightSimulator:
 
         rotors = self.n_rotors = layout.n_rotors
         self.vehicle_context = VehicleContext(
-            timestep=self.timestep, rotors=rotors, mass=self.mass, gravity=GRAVITY, max_thrust=self.curve.max_thrust,
-            motor_time_constant=validate_config(MotorConfig, config["motor"], "motor").time_constant,
+            timestep=self.timestep, rotors=rotors, mass=self.mass, gravity=GRAVITY,
+            motor_time_constant=motor_config(config["motor"]).time_constant,
             hover_fraction=float(np.mean(self.hover_thrust)) / self.curve.max_thrust)
         self.nuisances = make_nuisances(config, noise_scale, self.vehicle_context)
         self.io = NuisanceIO(rotors)
@@ -298,11 +305,9 @@ class FlightSimulator:
         no random draw and without changing their state (a copy runs): the outputs block
         (:class:`ipe_gym.physics.nuisance.NuisanceIO`)."""
         io, p, s = self.io, self.params, self.state
-        inputs = np.zeros(io.n_inputs)
-        inputs[io.fraction()], inputs[io.actuator()] = fraction, actuator
-        inputs[io.intensity()] = s.intensity[i].ravel()
-        inputs[io.rotation()] = self.datas[i].xmat[self.body_id]
-        outputs = np.zeros(io.n_outputs)
+        inputs, outputs = np.zeros(io.n_inputs), np.zeros(io.n_outputs)
+        fill_inputs(self.n_rotors, np.ascontiguousarray(fraction, dtype=float), np.ascontiguousarray(actuator, dtype=float),
+                    s.intensity[i], self.datas[i].xmat[self.body_id], inputs)
         run_nuisances(p.nuisance_kernels, self.n_rotors, s.nuisance_state[i].copy(), p.nuisance_state_start,
                       p.nuisance, p.nuisance_param_start, np.zeros(self._draws), p.nuisance_noise_start,
                       p.nuisance_noise_count, 0, inputs, outputs)

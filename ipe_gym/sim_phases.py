@@ -13,7 +13,7 @@ from ipe_gym.flight.rotations import qeuler, qexp, qmul
 from ipe_gym.kernels import kernel
 from ipe_gym.mujoco_native import float_view, int_view, load_value
 from ipe_gym.physics.effects import rotor_effects
-from ipe_gym.physics.nuisance import run_nuisances
+from ipe_gym.physics.nuisance import fill_inputs, out_acc, out_force, out_gyro, out_response, run_nuisances
 from ipe_gym.sim_state import (
     A_ACT,
     A_CONTACT,
@@ -67,7 +67,7 @@ def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
     qvel = float_view(addresses[i, A_QVEL], 6)
     for k in range(3):  # free joint: qvel[3:6] is the body-frame angular velocity
         g = (qvel[3 + k] + s.gyro_bias[i, k] + sc[P_GYRO_NOISE] * noise[i, p.noise_offsets[0] + 3 * j + k]
-             + effects_out[2 * rotors + 9 + k])
+             + effects_out[out_gyro(rotors) + k])
         s.gyro[i, k] = g
         s.gyro_sum[i, k] += g
     act = float_view(addresses[i, A_ACT], rotors)
@@ -88,12 +88,7 @@ def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
             s.fraction[i, r] = rotor[r] / sc[P_MAX_THRUST]
             s.command[i, r] = s.fraction[i, r] ** (1.0 / sc[P_EXPONENT])
     inputs = s.nuisance_inputs[i]
-    for r in range(rotors):
-        inputs[r], inputs[rotors + r] = s.fraction[i, r], act[r]
-        for k in range(3):
-            inputs[2 * rotors + 3 * r + k] = s.intensity[i, r, k]
-    for k in range(9):
-        inputs[5 * rotors + k] = rotation[k]
+    fill_inputs(rotors, s.fraction[i], act, s.intensity[i], rotation, inputs)
     run_nuisances(p.nuisance_kernels, rotors, s.nuisance_state[i], p.nuisance_state_start, p.nuisance,
                   p.nuisance_param_start, noise[i], p.nuisance_noise_start, p.nuisance_noise_count, j, inputs,
                   effects_out)
@@ -101,10 +96,10 @@ def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
     for r in range(rotors):
         # the actuator moves response times its nominal step toward the target (1: MuJoCo's own lag)
         target = s.fraction[i, r] * s.thrust_ratio[i, r] * effects_out[r]
-        ctrl[r] = act[r] + effects_out[rotors + r] * (target - act[r])
+        ctrl[r] = act[r] + effects_out[out_response(rotors) + r] * (target - act[r])
     xfrc = float_view(addresses[i, A_XFRC], 6)
     for k in range(6):
-        total = effects_out[2 * rotors + k]
+        total = effects_out[out_force(rotors) + k]  # the force block, then the torque block
         for r in range(rotors):
             total += effects_out[r] * s.wall_wrench[i, r, k]
         xfrc[k] = total
@@ -153,7 +148,7 @@ def phase_b(i, j, addresses, noise, s, p):
         for k in range(3):  # accelerometer: specific force in the body frame (R^T f)
             s.acc[i, k] = (rot[k] * force[0] + rot[3 + k] * force[1] + rot[6 + k] * force[2]
                            + s.acc_bias[i, k] + sc[P_ACC_NOISE] * noise[i, base + k]
-                           + s.nuisance_outputs[i, 2 * s.command.shape[1] + 6 + k])
+                           + s.nuisance_outputs[i, out_acc(s.command.shape[1]) + k])
             gyro_mean[k] = s.gyro_sum[i, k] / count
             s.gyro_sum[i, k] = 0.0
         ekf_predict(s.ekf_quat[i], s.ekf_bias[i], s.ekf_cov[i], gyro_mean, sc[P_EKF_DT], p.ekf_process)

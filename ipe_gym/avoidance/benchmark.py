@@ -120,7 +120,8 @@ def benchmark(task: str, policies: Sequence[str], episodes: int, out: str | Path
             for obstacles in (True, False) for spec in flown for k in range(episodes)]
     folder = Path(out) / task
     with output_lock(folder):
-        identity = _identity(task, seed, flown, models, agents, config, layouts)
+        env_config = task_config(task, layouts)
+        identity = _identity(task, seed, flown, models, agents, config, layouts, env_config)
         results = _run_jobs(folder, jobs, identity, workers, progress)
         for job, result in zip(jobs, results):
             result.policy = names[job[1]]
@@ -132,7 +133,7 @@ def benchmark(task: str, policies: Sequence[str], episodes: int, out: str | Path
         shown = [r for r in with_obstacles if r.policy in {names[spec] for spec in policies}]
         summaries = {names[spec]: summarize([r for r in shown if r.policy == names[spec]], reference)
                      for spec in policies}
-        realism = task_config(task, layouts)["realism"]
+        realism = env_config["realism"]
         write_files(folder, task, shown, summaries, seed, layouts, realism)
         plot_trajectories(folder / "trajectories.png", task, shown,
                           [r for r in free if r.policy in {names[spec] for spec in policies}], layouts)
@@ -165,7 +166,7 @@ def _folder_sha256(path: str | Path | None) -> str | None:
 
 
 def _identity(task: str, seed: int, policies: Sequence[str], models, agents, config,
-              layouts: LayoutChoice | None) -> dict[str, Any]:
+              layouts: LayoutChoice | None, env_config: dict[str, Any]) -> dict[str, Any]:
     """What an episode's result depends on besides its policy and index: a resume reuses stored
     episodes only if all of it is unchanged (an agent named by ``ppo=PATH`` included)."""
     from ipe_gym.avoidance.potential_field import load_avoidance_config
@@ -175,7 +176,7 @@ def _identity(task: str, seed: int, policies: Sequence[str], models, agents, con
                                   "agents_sha256": _folder_sha256(agents), "named_agents_sha256": named,
                                   "config": load_avoidance_config(config), "package_version": ipe_gym.__version__,
                                   # the env's own config (vehicle, realism preset, scene): other physics, other episodes
-                                  "env_config": task_config(task, layouts)},
+                                  "env_config": env_config},
                                  default=str))
 
 

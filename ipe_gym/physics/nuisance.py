@@ -53,58 +53,129 @@ class VehicleContext:
     rotors: int
     mass: float  # kg
     gravity: float  # m/s^2, magnitude
-    max_thrust: float  # N per rotor
     motor_time_constant: float  # s, the actuators' nominal first-order lag
     hover_fraction: float  # T/T_max of each rotor in a level hover
 
 
+# The blocks of a kernel's ``inputs`` and ``outputs`` (module docstring), for ``rotors`` rotors: the one
+# layout the simulator's loop, the reset's trim and NuisanceIO read. (An effect's own kernel is a C
+# function that calls nothing compiled elsewhere, so it spells the same offsets in its arithmetic.)
+@kernel(inline="always")
+def in_actuator(rotors):
+    return rotors
+
+
+@kernel(inline="always")
+def in_intensity(rotors):
+    return 2 * rotors
+
+
+@kernel(inline="always")
+def in_rotation(rotors):
+    return 5 * rotors
+
+
+@kernel(inline="always")
+def n_inputs(rotors):
+    return 5 * rotors + 9
+
+
+@kernel(inline="always")
+def out_response(rotors):
+    return rotors
+
+
+@kernel(inline="always")
+def out_force(rotors):
+    return 2 * rotors
+
+
+@kernel(inline="always")
+def out_torque(rotors):
+    return 2 * rotors + 3
+
+
+@kernel(inline="always")
+def out_acc(rotors):
+    return 2 * rotors + 6
+
+
+@kernel(inline="always")
+def out_gyro(rotors):
+    return 2 * rotors + 9
+
+
+@kernel(inline="always")
+def n_outputs(rotors):
+    return 2 * rotors + 12
+
+
+@kernel(inline="always")
+def fill_inputs(rotors, fraction, actuator, intensity, rotation, inputs):
+    """One vehicle's inputs block: thrust fractions (rotors,), actuator states (rotors,), intensities
+    (rotors, 3) and its body-to-world rotation (9,)."""
+    for r in range(rotors):
+        inputs[r], inputs[in_actuator(rotors) + r] = fraction[r], actuator[r]
+        for k in range(3):
+            inputs[in_intensity(rotors) + 3 * r + k] = intensity[r, k]
+    for k in range(9):
+        inputs[in_rotation(rotors) + k] = rotation[k]
+
+
+@kernel(inline="always")
+def neutral_outputs(rotors, outputs):
+    """The outputs of no effect: factors 1, forces, torques and IMU terms 0."""
+    for k in range(outputs.shape[0]):
+        outputs[k] = 1.0 if k < out_force(rotors) else 0.0
+
+
 @dataclass(frozen=True)
 class NuisanceIO:
-    """Offsets of the ``inputs`` and ``outputs`` blocks of a kernel for ``rotors`` rotors (module docstring)."""
+    """The blocks of a kernel's ``inputs`` and ``outputs`` for ``rotors`` rotors, as slices (module docstring)."""
 
     rotors: int
 
     @property
     def n_inputs(self) -> int:
-        return 5 * self.rotors + 9
+        return n_inputs(self.rotors)
 
     @property
     def n_outputs(self) -> int:
-        return 2 * self.rotors + 12
+        return n_outputs(self.rotors)
 
     def fraction(self) -> slice:
-        return slice(0, self.rotors)
+        return slice(0, in_actuator(self.rotors))
 
     def actuator(self) -> slice:
-        return slice(self.rotors, 2 * self.rotors)
+        return slice(in_actuator(self.rotors), in_intensity(self.rotors))
 
     def intensity(self) -> slice:  # (rotors, 3) once reshaped
-        return slice(2 * self.rotors, 5 * self.rotors)
+        return slice(in_intensity(self.rotors), in_rotation(self.rotors))
 
     def rotation(self) -> slice:
-        return slice(5 * self.rotors, 5 * self.rotors + 9)
+        return slice(in_rotation(self.rotors), n_inputs(self.rotors))
 
     def gain(self) -> slice:
-        return slice(0, self.rotors)
+        return slice(0, out_response(self.rotors))
 
     def response(self) -> slice:
-        return slice(self.rotors, 2 * self.rotors)
+        return slice(out_response(self.rotors), out_force(self.rotors))
 
     def force(self) -> slice:
-        return slice(2 * self.rotors, 2 * self.rotors + 3)
+        return slice(out_force(self.rotors), out_torque(self.rotors))
 
     def torque(self) -> slice:
-        return slice(2 * self.rotors + 3, 2 * self.rotors + 6)
+        return slice(out_torque(self.rotors), out_acc(self.rotors))
 
     def acc(self) -> slice:
-        return slice(2 * self.rotors + 6, 2 * self.rotors + 9)
+        return slice(out_acc(self.rotors), out_gyro(self.rotors))
 
     def gyro(self) -> slice:
-        return slice(2 * self.rotors + 9, 2 * self.rotors + 12)
+        return slice(out_gyro(self.rotors), n_outputs(self.rotors))
 
     def neutral_outputs(self) -> np.ndarray:
         out = np.zeros(self.n_outputs)
-        out[self.gain()] = out[self.response()] = 1.0
+        neutral_outputs(self.rotors, out)
         return out
 
 
@@ -226,8 +297,7 @@ def make_nuisances(config: Mapping[str, Any], noise_scale: float, vehicle: Vehic
 def run_nuisances(kernels, rotors, state, state_start, params, param_start, noise, noise_start, noise_count, j,
                   inputs, outputs):
     """One vehicle's effects for substep j: neutral outputs, then each kernel in turn (module docstring)."""
-    for k in range(outputs.shape[0]):
-        outputs[k] = 1.0 if k < 2 * rotors else 0.0
+    neutral_outputs(rotors, outputs)
     for e in range(kernels.shape[0]):
         draws = noise_start[e] + noise_count[e] * j
         call_nuisance(kernels[e], rotors, state[state_start[e]:state_start[e + 1]],
