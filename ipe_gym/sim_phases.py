@@ -13,7 +13,7 @@ from ipe_gym.flight.rotations import qeuler, qexp, qmul
 from ipe_gym.kernels import kernel
 from ipe_gym.mujoco_native import float_view, int_view, load_value
 from ipe_gym.physics.effects import rotor_effects
-from ipe_gym.physics.nuisance import fill_inputs, out_acc, out_force, out_gyro, out_response, run_nuisances
+from ipe_gym.physics.nuisance import OUT_ACC, OUT_FORCE, OUT_GYRO, OUT_RESPONSE, at, fill_inputs, run_nuisances
 from ipe_gym.sim_state import (
     A_ACT,
     A_CONTACT,
@@ -67,7 +67,7 @@ def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
     qvel = float_view(addresses[i, A_QVEL], 6)
     for k in range(3):  # free joint: qvel[3:6] is the body-frame angular velocity
         g = (qvel[3 + k] + s.gyro_bias[i, k] + sc[P_GYRO_NOISE] * noise[i, p.noise_offsets[0] + 3 * j + k]
-             + effects_out[out_gyro(rotors) + k])
+             + effects_out[at(OUT_GYRO, rotors) + k])
         s.gyro[i, k] = g
         s.gyro_sum[i, k] += g
     act = float_view(addresses[i, A_ACT], rotors)
@@ -96,10 +96,10 @@ def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
     for r in range(rotors):
         # the actuator moves response times its nominal step toward the target (1: MuJoCo's own lag)
         target = s.fraction[i, r] * s.thrust_ratio[i, r] * effects_out[r]
-        ctrl[r] = act[r] + effects_out[out_response(rotors) + r] * (target - act[r])
+        ctrl[r] = act[r] + effects_out[at(OUT_RESPONSE, rotors) + r] * (target - act[r])
     xfrc = float_view(addresses[i, A_XFRC], 6)
     for k in range(6):
-        total = effects_out[out_force(rotors) + k]  # the force block, then the torque block
+        total = effects_out[at(OUT_FORCE, rotors) + k]  # the force block, then the torque block
         for r in range(rotors):
             total += effects_out[r] * s.wall_wrench[i, r, k]
         xfrc[k] = total
@@ -148,7 +148,7 @@ def phase_b(i, j, addresses, noise, s, p):
         for k in range(3):  # accelerometer: specific force in the body frame (R^T f)
             s.acc[i, k] = (rot[k] * force[0] + rot[3 + k] * force[1] + rot[6 + k] * force[2]
                            + s.acc_bias[i, k] + sc[P_ACC_NOISE] * noise[i, base + k]
-                           + s.nuisance_outputs[i, out_acc(s.command.shape[1]) + k])
+                           + s.nuisance_outputs[i, at(OUT_ACC, s.command.shape[1]) + k])
             gyro_mean[k] = s.gyro_sum[i, k] / count
             s.gyro_sum[i, k] = 0.0
         ekf_predict(s.ekf_quat[i], s.ekf_bias[i], s.ekf_cov[i], gyro_mean, sc[P_EKF_DT], p.ekf_process)

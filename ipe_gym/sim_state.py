@@ -16,7 +16,7 @@ import numpy as np
 
 from ipe_gym.kernels import kernel
 from ipe_gym.mujoco_native import float_view, int_view, size_of, store_value
-from ipe_gym.physics.nuisance import n_inputs, n_outputs
+from ipe_gym.physics.nuisance import N_INPUTS, N_OUTPUTS, at
 
 # columns of the per-vehicle address table (addresses of MjData arrays, through their NumPy views)
 A_QPOS, A_QVEL, A_QACC, A_CTRL, A_ACT, A_XFRC, A_XMAT, A_RAYS, A_CONTACT, A_COLUMNS = range(10)
@@ -63,8 +63,8 @@ class State(NamedTuple):
     observer_velocity: np.ndarray  # (n, 3)
     rotation: np.ndarray  # (n, 9) body-to-world rotation of the current substep, saved by phase A for phase B
     nuisance_state: np.ndarray  # (n, nuisance state) the nuisance effects' memory, effect after effect
-    nuisance_inputs: np.ndarray  # (n, nuisance.n_inputs(rotors)) what the effects read (ipe_gym.physics.nuisance)
-    nuisance_outputs: np.ndarray  # (n, nuisance.n_outputs(rotors)) what they did in the last substep
+    nuisance_inputs: np.ndarray  # (n, at(N_INPUTS, rotors)) what the effects read (ipe_gym.physics.nuisance)
+    nuisance_outputs: np.ndarray  # (n, at(N_OUTPUTS, rotors)) what they did in the last substep
     pending_pose: np.ndarray  # (n, slots, 7) position and quaternion of motion-capture samples in flight
     pending_deliver: np.ndarray  # (n, slots) int64: step at which a sample arrives, -1 free
     counters: np.ndarray  # (n, 3) int64: step, gyro samples since the EKF step, ring write slot
@@ -100,7 +100,7 @@ class Params(NamedTuple):
 def state_sizes(n, slots, rotors, n_nuisance):
     """Lengths of the float and the integer buffer of a State (the layout of :func:`state_views`)."""
     return (n * (3 + 1 + 3 * 8 + rotors * 6 + rotors * 6 + 3 + 4 + 3 + 36 + 3 + 3 + 9 + n_nuisance
-                 + n_inputs(rotors) + n_outputs(rotors)) + n * slots * 7,
+                 + at(N_INPUTS, rotors) + at(N_OUTPUTS, rotors)) + n * slots * 7,
             n * slots + n * 3 + n)
 
 
@@ -132,7 +132,7 @@ def state_views(f, k, n, slots, rotors, n_nuisance):
     observer_velocity = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
     rotation = f[o:o + 9 * n].reshape((n, 9)); o += 9 * n  # noqa: E702
     nuisance_state = f[o:o + n_nuisance * n].reshape((n, n_nuisance)); o += n_nuisance * n  # noqa: E702
-    n_in, n_out = n_inputs(r), n_outputs(r)
+    n_in, n_out = at(N_INPUTS, r), at(N_OUTPUTS, r)
     nuisance_inputs = f[o:o + n_in * n].reshape((n, n_in)); o += n_in * n  # noqa: E702
     nuisance_outputs = f[o:o + n_out * n].reshape((n, n_out)); o += n_out * n  # noqa: E702
     pending_pose = f[o:o + 7 * n * slots].reshape((n, slots, 7)); o += 7 * n * slots  # noqa: E702

@@ -57,57 +57,18 @@ class VehicleContext:
     hover_fraction: float  # T/T_max of each rotor in a level hover
 
 
-# The blocks of a kernel's ``inputs`` and ``outputs`` (module docstring), for ``rotors`` rotors: the one
-# layout the simulator's loop, the reset's trim and NuisanceIO read. (An effect's own kernel is a C
-# function that calls nothing compiled elsewhere, so it spells the same offsets in its arithmetic.)
-@kernel(inline="always")
-def in_actuator(rotors):
-    return rotors
+# The blocks of a kernel's ``inputs`` and ``outputs`` (module docstring): where each starts, as
+# (per rotor, fixed) so that the offset is per_rotor * rotors + fixed. The one layout the simulator's
+# loop, its state, the reset's trim and NuisanceIO read. (An effect's own kernel is a C function that
+# calls nothing compiled elsewhere, so it spells the same offsets in its arithmetic.)
+IN_ACTUATOR, IN_INTENSITY, IN_ROTATION, N_INPUTS = (1, 0), (2, 0), (5, 0), (5, 9)
+OUT_RESPONSE, OUT_FORCE, OUT_TORQUE, OUT_ACC, OUT_GYRO, N_OUTPUTS = (1, 0), (2, 0), (2, 3), (2, 6), (2, 9), (2, 12)
 
 
 @kernel(inline="always")
-def in_intensity(rotors):
-    return 2 * rotors
-
-
-@kernel(inline="always")
-def in_rotation(rotors):
-    return 5 * rotors
-
-
-@kernel(inline="always")
-def n_inputs(rotors):
-    return 5 * rotors + 9
-
-
-@kernel(inline="always")
-def out_response(rotors):
-    return rotors
-
-
-@kernel(inline="always")
-def out_force(rotors):
-    return 2 * rotors
-
-
-@kernel(inline="always")
-def out_torque(rotors):
-    return 2 * rotors + 3
-
-
-@kernel(inline="always")
-def out_acc(rotors):
-    return 2 * rotors + 6
-
-
-@kernel(inline="always")
-def out_gyro(rotors):
-    return 2 * rotors + 9
-
-
-@kernel(inline="always")
-def n_outputs(rotors):
-    return 2 * rotors + 12
+def at(block, rotors):
+    """Where ``block`` (one of the IN_* and OUT_* pairs) starts for ``rotors`` rotors."""
+    return block[0] * rotors + block[1]
 
 
 @kernel(inline="always")
@@ -115,18 +76,18 @@ def fill_inputs(rotors, fraction, actuator, intensity, rotation, inputs):
     """One vehicle's inputs block: thrust fractions (rotors,), actuator states (rotors,), intensities
     (rotors, 3) and its body-to-world rotation (9,)."""
     for r in range(rotors):
-        inputs[r], inputs[in_actuator(rotors) + r] = fraction[r], actuator[r]
+        inputs[r], inputs[at(IN_ACTUATOR, rotors) + r] = fraction[r], actuator[r]
         for k in range(3):
-            inputs[in_intensity(rotors) + 3 * r + k] = intensity[r, k]
+            inputs[at(IN_INTENSITY, rotors) + 3 * r + k] = intensity[r, k]
     for k in range(9):
-        inputs[in_rotation(rotors) + k] = rotation[k]
+        inputs[at(IN_ROTATION, rotors) + k] = rotation[k]
 
 
 @kernel(inline="always")
 def neutral_outputs(rotors, outputs):
     """The outputs of no effect: factors 1, forces, torques and IMU terms 0."""
     for k in range(outputs.shape[0]):
-        outputs[k] = 1.0 if k < out_force(rotors) else 0.0
+        outputs[k] = 1.0 if k < at(OUT_FORCE, rotors) else 0.0
 
 
 @dataclass(frozen=True)
@@ -137,41 +98,41 @@ class NuisanceIO:
 
     @property
     def n_inputs(self) -> int:
-        return n_inputs(self.rotors)
+        return at(N_INPUTS, self.rotors)
 
     @property
     def n_outputs(self) -> int:
-        return n_outputs(self.rotors)
+        return at(N_OUTPUTS, self.rotors)
 
     def fraction(self) -> slice:
-        return slice(0, in_actuator(self.rotors))
+        return slice(0, at(IN_ACTUATOR, self.rotors))
 
     def actuator(self) -> slice:
-        return slice(in_actuator(self.rotors), in_intensity(self.rotors))
+        return slice(at(IN_ACTUATOR, self.rotors), at(IN_INTENSITY, self.rotors))
 
     def intensity(self) -> slice:  # (rotors, 3) once reshaped
-        return slice(in_intensity(self.rotors), in_rotation(self.rotors))
+        return slice(at(IN_INTENSITY, self.rotors), at(IN_ROTATION, self.rotors))
 
     def rotation(self) -> slice:
-        return slice(in_rotation(self.rotors), n_inputs(self.rotors))
+        return slice(at(IN_ROTATION, self.rotors), at(N_INPUTS, self.rotors))
 
     def gain(self) -> slice:
-        return slice(0, out_response(self.rotors))
+        return slice(0, at(OUT_RESPONSE, self.rotors))
 
     def response(self) -> slice:
-        return slice(out_response(self.rotors), out_force(self.rotors))
+        return slice(at(OUT_RESPONSE, self.rotors), at(OUT_FORCE, self.rotors))
 
     def force(self) -> slice:
-        return slice(out_force(self.rotors), out_torque(self.rotors))
+        return slice(at(OUT_FORCE, self.rotors), at(OUT_TORQUE, self.rotors))
 
     def torque(self) -> slice:
-        return slice(out_torque(self.rotors), out_acc(self.rotors))
+        return slice(at(OUT_TORQUE, self.rotors), at(OUT_ACC, self.rotors))
 
     def acc(self) -> slice:
-        return slice(out_acc(self.rotors), out_gyro(self.rotors))
+        return slice(at(OUT_ACC, self.rotors), at(OUT_GYRO, self.rotors))
 
     def gyro(self) -> slice:
-        return slice(out_gyro(self.rotors), n_outputs(self.rotors))
+        return slice(at(OUT_GYRO, self.rotors), at(N_OUTPUTS, self.rotors))
 
     def neutral_outputs(self) -> np.ndarray:
         out = np.zeros(self.n_outputs)
