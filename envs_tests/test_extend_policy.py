@@ -10,8 +10,8 @@ import pytest
 from ipe_gym.avoidance.benchmark import task_env_info
 from ipe_gym.avoidance.policies import make_policy, policy_names
 from ipe_gym.cli import main
-from ipe_gym.plugins import plugins
 from ipe_gym.components import REGISTRY
+from ipe_gym.plugins import plugins
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "extend_policy.py"
 
@@ -77,10 +77,10 @@ def test_the_help_and_the_unknown_policy_error_list_the_registry(capsys, registr
     def printed(text):
         return "".join(text.split()) in out
 
-    assert printed("comma list of none, pf-oracle, pf-dnn, pf-power, ppo, sac, brake (or ppo=PATH, sac=PATH)")
+    assert printed("comma list of none, pf-oracle, pf-dnn, pf-power, pf-temporal, pf-temporal-mean, ppo, sac, brake (or ppo=PATH, sac=PATH)")
     assert printed("brake the attraction; nearer than policies.brake.distance to a surface, stop and back away")
     message = cli_error(["benchmark", "--task", "ground", "--policies", "pf-magic", "--episodes", "1"])
-    assert "unknown policy 'pf-magic'; known: none, pf-oracle, pf-dnn, pf-power, ppo, sac" in message
+    assert "unknown policy 'pf-magic'; known: none, pf-oracle, pf-dnn, pf-power, pf-temporal, pf-temporal-mean, ppo, sac" in message
 
 
 def test_plugin_mistakes_are_one_line_errors(tmp_path, capsys, registry_as_found, cli_error):

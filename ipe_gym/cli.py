@@ -69,6 +69,16 @@ def _known_env(env_id: str, known) -> None:
 def _collect(args: argparse.Namespace) -> int:
     from ipe_gym.data.collection import collect
 
+    if args.pilot:
+        from ipe_gym.avoidance.flights import collect_guided
+
+        channels = [n.strip() for n in args.channels.split(",") if n.strip()] or None
+        out = collect_guided(args.env, args.out, pilot=args.pilot, episodes=args.trials, seed=args.seed,
+                             split=args.split, channels=channels, overwrite=args.overwrite,
+                             models=args.models or None)
+        print(f"wrote {out}")
+        return 0
+
     try:
         params = json.loads(args.params) if args.params else {}
     except ValueError as exc:
@@ -76,9 +86,14 @@ def _collect(args: argparse.Namespace) -> int:
     if not isinstance(params, dict):
         raise ValueError(f"--params must be a JSON object of trajectory parameters, got {args.params!r}")
     config = args.config or None
+    if args.channels:
+        from ipe_gym.config import as_mapping
+
+        config = as_mapping(config)  # the env's merge checks the names against the registry
+        config.setdefault("observations", {})["channels"] = [n.strip() for n in args.channels.split(",") if n.strip()]
     out = collect(args.env, args.out, trajectory=args.trajectory, trials=args.trials, duration=args.duration,
                   seed=args.seed, workers=args.workers, config=config, trajectory_params=params, surface=args.surface,
-                  scene=args.scene, overwrite=args.overwrite)
+                  scene=args.scene, overwrite=args.overwrite, yaws=_numbers(args.yaws, float, "--yaws") if args.yaws else None)
     print(f"wrote {out}")
     return 0
 
@@ -153,13 +168,28 @@ def _models(args: argparse.Namespace) -> int:
     from ipe_gym.avoidance.models import train_models
     from ipe_gym.learning.evaluation import run_accuracy
 
+    obstacles = [o.strip() for o in args.obstacles.split(",")]
+    if args.temporal and sorted(obstacles) != sorted(SURFACES):
+        # it learns every surface at once, and is tested beside every surface's DNN
+        print(f"the temporal estimator is trained only with all of --obstacles {','.join(SURFACES)}: skipped")
+        args.temporal = False
     with output_lock(args.out):  # the whole folder: a second run is refused before it flies anything
-        runs = train_models(args.out, obstacles=[o.strip() for o in args.obstacles.split(",")], trials=args.trials,
-                            duration=args.duration, networks=args.networks, epochs=args.epochs, seed=args.seed,
-                            workers=args.workers)
+        runs = train_models(args.out, obstacles=obstacles, trials=args.trials, duration=args.duration,
+                            networks=args.networks, epochs=args.epochs, seed=args.seed, workers=args.workers)
+        if args.temporal:
+            from ipe_gym.avoidance.models import train_temporal_model
+            from ipe_gym.learning.temporal import TemporalSettings
+
+            settings = TemporalSettings(epochs=args.temporal_epochs, members=args.temporal_members, seed=args.seed)
+            folder = train_temporal_model(args.out, runs, trials=args.temporal_trials, duration=args.temporal_duration,
+                                          guided_episodes=args.temporal_episodes, seed=args.seed, settings=settings,
+                                          workers=args.workers)
     for obstacle, run in runs.items():
         print(f"{obstacle}: {run}")
         print("\n".join(run_accuracy(run).table()))
+    if args.temporal:
+        print(f"temporal estimator: {folder}")
+        print((folder / "report.md").read_text())
     return 0
 
 
@@ -265,7 +295,7 @@ def build_parser() -> argparse.ArgumentParser:
     ren.set_defaults(func=_render)
     col = sub.add_parser("collect", help="fly trials and write a labelled Parquet dataset")
     col.add_argument("--env", default="IPECeiling-v0")
-    col.add_argument("--trajectory", default="sinusoid", help="sinusoid, hover, waypoints, free or route")
+    col.add_argument("--trajectory", default="sinusoid", help="sinusoid, hover, waypoints, manoeuvre, free or route")
     col.add_argument("--params", default="", help='trajectory parameters as JSON, e.g. \'{"near": 1.2, "far": 6.3}\'')
     col.add_argument("--surface", default=None, help="surface the distances refer to (default: the env's)")
     col.add_argument("--scene", default=None, help="scene name or YAML replacing the env's (e.g. ceiling_multi)")
@@ -274,6 +304,13 @@ def build_parser() -> argparse.ArgumentParser:
     col.add_argument("--seed", type=SEED, default=0)
     col.add_argument("--workers", type=WORKERS, default=None, help="processes (default: all cores)")
     col.add_argument("--config", default="", help="YAML file of config overrides")
+    col.add_argument("--channels", default="",
+                     help="sensing channels to record, comma-separated (default: the config's, the paper's five)")
+    col.add_argument("--pilot", default="",
+                     help="fly a goal-task env's episodes with this policy (e.g. pf-oracle) instead of a trajectory")
+    col.add_argument("--split", default="train", help="with --pilot on IPEProcedural-v0: the layouts' split")
+    col.add_argument("--models", default="", help="with --pilot: the models folder a pf-dnn or pf-temporal pilot needs")
+    col.add_argument("--yaws", default="", help="start yaws in degrees, comma-separated; trial k takes the k-th, cyclically")
     col.add_argument("--out", required=True)
     col.add_argument("--overwrite", action="store_true",
                      help="replace an existing --out (or its unfinished trials) of a different collection")
@@ -333,7 +370,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--config", default="", help="YAML overriding assets/avoidance.yaml (r_o, s_o, beta_o, senses, ...)")
     bench.add_argument("--out", default="outputs/benchmark")
     bench.set_defaults(func=_benchmark)
-    mod = sub.add_parser("models", help="fly training data and train one estimator run per obstacle for pf-dnn")
+    mod = sub.add_parser("models", help="fly training data; train the per-sample DNNs (pf-dnn) and the temporal estimator (pf-temporal)")
     mod.add_argument("--out", required=True)
     mod.add_argument("--obstacles", default=",".join(SURFACES))
     mod.add_argument("--trials", type=COUNT, default=20)
@@ -342,6 +379,15 @@ def build_parser() -> argparse.ArgumentParser:
     mod.add_argument("--epochs", type=COUNT, default=30)
     mod.add_argument("--seed", type=SEED, default=0)
     mod.add_argument("--workers", type=WORKERS, default=None)
+    mod.add_argument("--no-temporal", dest="temporal", action="store_false",
+                     help="train only the per-sample DNNs (by default the temporal estimator for pf-temporal is "
+                          "trained too, when --obstacles names all three)")
+    mod.add_argument("--temporal-trials", type=COUNT, default=400, help="manoeuvre flights per surface")
+    mod.add_argument("--temporal-duration", type=_positive, default=15.0, help="seconds per manoeuvre flight")
+    mod.add_argument("--temporal-episodes", type=COUNT, default=120,
+                     help="pf-oracle episodes on the procedural train split")
+    mod.add_argument("--temporal-epochs", type=COUNT, default=16)
+    mod.add_argument("--temporal-members", type=COUNT, default=4)
     mod.set_defaults(func=_models)
     rep = sub.add_parser("reproduce", help="reproduce a study of the paper in simulation, with a report")
     rep.add_argument("study", choices=["sim-study", *SURFACES])

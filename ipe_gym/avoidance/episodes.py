@@ -111,6 +111,10 @@ def run_episode(task: str, policy_spec: str, seed: int, episode: int, models=Non
     if key not in cache:
         policy = make_policy(policy_spec, task, task_env_info(task), models=models, agents=agents, config=config)
         kwargs: dict[str, Any] = {"oracle": policy.needs_oracle}
+        if policy.sensing_channels:  # what the policy reads beyond the task's channels
+            chosen = list(task_config(task, layouts)["observations"]["channels"])
+            chosen += [name for name in policy.sensing_channels if name not in chosen]
+            kwargs["config"] = {"observations": {"channels": chosen}}
         if layouts is not None:
             kwargs.update(layout_split=layouts.split, difficulty=layouts.difficulty)
         if render:

@@ -1,21 +1,41 @@
-"""Train the estimators the avoidance policies load: one training run per obstacle in a models folder.
+"""Train the estimators the avoidance policies load (``ipe-gym models``): the paper's per-sample
+DNNs for ``pf-dnn`` and ``pf-power``, and the temporal estimator for ``pf-temporal``.
 
 ``train_models(out)`` flies, for ground, ceiling and wall, the baseline flights and the sinusoidal
 training flights of the paper's protocol (the envs and distance ranges of ``ipe-gym reproduce``),
 and trains one input configuration per obstacle: by default the paper's best one (I4 ground, I6
 ceiling, I5 wall, Table III). The layout is the one :func:`ipe_gym.avoidance.policies.model_runs`
-reads: ``<out>/<obstacle>/{baseline.json, data.parquet, run/}``.
+reads: ``<out>/<obstacle>/{baseline.json, data.parquet, run/}``. The sinusoid flights also record
+the flight stack's channels, so both estimators are tested on the same test trials.
+
+``train_temporal_model(out, ...)`` then writes ``<out>/temporal/``. Its recipe, each step an
+``ipe-gym collect`` run (the commands are in the README):
+
+1. per surface, ``trajectory=manoeuvre`` flights (``TEMPORAL_TRIALS`` short trials, random
+   waypoints from near the surface to 12 R at up to 0.2 m/s, pauses, the 1 cm, 0.5 Hz dither) at
+   the yaws of ``YAWS``: many short trials, because with few long ones the network learns each
+   trial's battery and motor spread instead of the surface;
+2. ``pf-oracle`` flying the procedural layouts' **train** split with wander and dither
+   (:mod:`ipe_gym.avoidance.flights`): ramp to platform, plates over ramps, wall corners;
+3. the training trials of the DNNs' sinusoid flights (their test trials stay held out).
+
+Every dataset is split by trial with the sweep's rule (70 % train, ``seed``); the estimator trains
+on the training trials and is evaluated (:mod:`ipe_gym.learning.temporal_evaluation`) on the test
+trials: ``report.json`` and ``report.md``.
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+from ipe_gym.atomic import write_bytes
 from ipe_gym.data.baseline_flights import make_baseline
 from ipe_gym.data.collection import collect
 from ipe_gym.learning.ensemble import TrainSettings
 from ipe_gym.learning.sweep import train_sweep
+from ipe_gym.learning.temporal import DEFAULT_CHANNELS
 from ipe_gym.physics.surfaces import SURFACES
 
 # env id, sinusoid range (d/R), the paper's best input configuration
@@ -24,6 +44,20 @@ TRAINING = {
     "ceiling": ("IPECeiling-v0", {"near": 1.3, "far": 8.0, "period": 60.0}, "I6"),
     "wall": ("IPEWall-v0", {"near": 2.0, "far": 8.0, "period": 60.0}, "I5"),
 }
+
+
+TEMPORAL_CONFIG = {"observations": {"channels": list(DEFAULT_CHANNELS)}}
+# per surface: env id and manoeuvre parameters (d/R); the wall flights start at 2R, as the paper's
+TEMPORAL_FLIGHTS = {
+    "ground": ("IPEGround-v0", {"near": 1.3, "far": 12.0}),
+    "ceiling": ("IPECeiling-v0", {"near": 1.3, "far": 12.0}),
+    "wall": ("IPEWall-v0", {"near": 2.0, "far": 12.0}),
+}
+YAWS = (0.0, 30.0, 60.0, 90.0, 135.0, 180.0, 225.0, 300.0)  # degrees: every side of the body meets the wall
+TEMPORAL_TRIALS, TEMPORAL_DURATION = 400, 15.0
+GUIDED_EPISODES = 120
+# the paper's best accuracy on its physical robot (Table III), %
+PAPER_BEST = {"ground": 93.35, "ceiling": 89.22, "wall": 90.67}
 
 
 def train_models(out: str | Path, obstacles: Sequence[str] = SURFACES, trials: int = 6,
@@ -47,7 +81,79 @@ def train_models(out: str | Path, obstacles: Sequence[str] = SURFACES, trials: i
         data = folder / "data.parquet"
         if not data.exists():
             collect(env_id, data, trajectory="sinusoid", trials=trials, duration=duration, seed=seed, workers=workers,
-                    trajectory_params=params, progress=progress)
+                    trajectory_params=params, progress=progress, config=TEMPORAL_CONFIG)
         runs[obstacle] = train_sweep(data, [config], folder / "run", networks=networks, baseline=baseline, seed=seed,
                                      settings=TrainSettings(epochs=epochs), progress=progress)
     return runs
+
+
+def train_temporal_model(out: str | Path, runs: Mapping[str, Path], trials: int = TEMPORAL_TRIALS,
+                         duration: float = TEMPORAL_DURATION, guided_episodes: int = GUIDED_EPISODES, seed: int = 0,
+                         settings=None, workers: int | None = None, progress: bool = True) -> Path:
+    """Fly the temporal estimator's flights, train it and evaluate it (module docstring).
+
+    ``runs``: surface -> DNN run folder (from :func:`train_models`), whose datasets add their
+    training trials and whose test trials are the accuracy comparison's. Returns the folder.
+    Resumable: finished datasets are kept, and a finished estimator of the same recipe is not retrained.
+    """
+    import numpy as np
+
+    from ipe_gym.avoidance.flights import collect_guided
+    from ipe_gym.avoidance.policies import TEMPORAL_ESTIMATOR, best_configuration
+    from ipe_gym.data.collection import read_dataset
+    from ipe_gym.envs.channels import columns_of
+    from ipe_gym.learning.split import split_by_trial
+    from ipe_gym.learning.sweep import run_scale
+    from ipe_gym.learning.temporal import TemporalEstimator, TemporalSettings, train_temporal, windowed_data
+    from ipe_gym.learning.temporal_evaluation import DNNRun, evaluate_temporal, report_markdown
+
+    settings = settings or TemporalSettings(seed=seed)
+    out = Path(out)
+    folder = out / TEMPORAL_ESTIMATOR.parent
+    (folder / "data").mkdir(parents=True, exist_ok=True)
+    paths, names = [], []
+    for surface, (env_id, params) in TEMPORAL_FLIGHTS.items():
+        path = folder / "data" / f"{surface}.parquet"
+        collect(env_id, path, trajectory="manoeuvre", trials=trials, duration=duration, seed=seed, workers=workers,
+                trajectory_params=params, config=TEMPORAL_CONFIG, yaws=YAWS, progress=progress)
+        paths.append(path)
+        names.append(f"{surface} manoeuvres")
+    guided = folder / "data" / "procedural.parquet"
+    collect_guided("IPEProcedural-v0", guided, episodes=guided_episodes, seed=seed, split="train",
+                   channels=DEFAULT_CHANNELS, progress=progress)
+    paths.append(guided)
+    names.append("pf-oracle on the procedural train split")
+    surface_sets = {}
+    for surface, run in runs.items():
+        surface_sets[surface] = len(paths)
+        paths.append(Path(run).parent / "data.parquet")
+        names.append(f"{surface} sinusoid (the DNN's)")
+    datasets = [read_dataset(p) for p in paths]
+    channels = columns_of(DEFAULT_CHANNELS)
+    data = windowed_data(datasets, channels)
+    test = np.zeros(len(data.group), bool)
+    for k in range(len(datasets)):
+        mine = np.flatnonzero(data.source == k)
+        _, held = split_by_trial(datasets[k].columns["trial"], 0.7, seed)  # the sweep's split of the DNN data
+        test[mine[held]] = True
+    d_cap = float(datasets[0].metadata["d_max"])
+    hz = float(datasets[0].metadata["control_frequency"])
+    recipe = {"settings": settings.model_dump(), "datasets": [str(p.resolve()) for p in paths], "seed": seed,
+              "trials": trials, "duration": duration, "guided_episodes": guided_episodes}
+    recipe = json.loads(json.dumps(recipe))
+    checkpoint = out / TEMPORAL_ESTIMATOR
+    estimator = None
+    if checkpoint.is_file():
+        estimator = TemporalEstimator.load(checkpoint)
+        if estimator.meta.get("recipe") != recipe:
+            estimator = None  # another recipe: train again
+    if estimator is None:
+        estimator = train_temporal(data, np.flatnonzero(~test), channels, d_cap, hz, settings, progress=progress,
+                                   meta={"recipe": recipe})
+        estimator.save(checkpoint)
+    dnn = {surface: DNNRun(surface, Path(run), best_configuration(Path(run)), run_scale(run).d_max)
+           for surface, run in runs.items()}
+    report = evaluate_temporal(estimator, data, test, datasets, names, surface_sets, dnn, seed=seed)
+    write_bytes(folder / "report.json", json.dumps(report, indent=1).encode())
+    write_bytes(folder / "report.md", (report_markdown(report, PAPER_BEST) + "\n").encode())
+    return folder

@@ -9,6 +9,10 @@ Every policy acts in velocity mode. The built-in ones:
   same law; here it shows what happens when the obstacle is there).
 - ``pf-oracle``: the potential field on the true distances (reference).
 - ``pf-dnn``: the potential field on the online DNN ensembles.
+- ``pf-temporal``: the potential field on the temporal estimator's lower confidence bound
+  (mean - k sigma, ``policies.pf-temporal.k``) and its wall side, with a small vertical dither
+  (``dither`` m at ``dither_hz``) that lets it tell a ground from a ceiling;
+  ``pf-temporal-mean``: the same on the mean (the ablation). Both read ``<models>/temporal/estimator.pt``.
 - ``pf-power``: the potential field on the power model (ground and ceiling only: on a wall-only
   task it senses nothing and flies the attraction alone, with a warning).
 - ``ppo`` / ``sac``: a trained stable-baselines3 agent; ``ppo=PATH`` names its folder, plain ``ppo``
@@ -38,7 +42,7 @@ from ipe_gym.avoidance.potential_field import Distances, PotentialField, load_av
 
 # the distance sources are imported where a policy is built: they load PyTorch, which the CLI's
 # help (it lists the registered policies) should not wait for
-from ipe_gym.components import REGISTRY, Component, ComponentConfig, register, validate_config
+from ipe_gym.components import REGISTRY, Component, ComponentConfig, NonNegative, Positive, register, validate_config
 
 
 def find_run(path: str | Path) -> Path:
@@ -137,6 +141,9 @@ class Policy(Component):
     - ``argument``: what ``NAME=VALUE`` takes, e.g. ``"PATH"`` (None: no argument);
     - ``summary``: one line for the help text.
 
+    An instance's ``sensing_channels`` (default none) are the sensing channels it reads beyond
+    the env config's, which the benchmark adds to the env it flies.
+
     ``build(setup)`` makes an instance ready to fly ``setup.task``. An instance has ``label`` (its
     name in tables and files; the registry name unless set), ``reset(observation, info)`` at each
     episode start and ``act(observation) -> action`` (velocity mode, shape (3,), in [-1, 1]).
@@ -148,6 +155,7 @@ class Policy(Component):
     needs_models: ClassVar[bool] = False
     needs_agents: ClassVar[bool] = False
     argument: ClassVar[str | None] = None
+    sensing_channels: tuple[str, ...] = ()
 
     @classmethod
     def build(cls, setup: PolicySetup) -> Policy:
@@ -306,6 +314,68 @@ class PowerPolicy(FieldPolicy):
                                             rate_hz=float(setup.avoidance_config()["estimate_rate_hz"]),
                                             control_hz=setup.control_hz)
         return cls(setup.field(obstacles=fitted), source, setup.max_speed)
+
+
+TEMPORAL_ESTIMATOR = Path("temporal") / "estimator.pt"  # under a models folder
+
+
+class TemporalPolicy(FieldPolicy):
+    """The field on the temporal estimator; ``pf-temporal`` on the bound, ``pf-temporal-mean`` on the mean."""
+
+    needs_models = True
+    use_bound: ClassVar[bool] = True
+
+    class Config(ComponentConfig):
+        # sigmas below the mean the field reacts to: with k = 1 the surface is nearer than the
+        # distance used with about 16 % probability (one-sided, calibrated Gaussian)
+        k: NonNegative = 1.0
+        dither: NonNegative = 0.01  # m, vertical dither amplitude (the dataset's flights use the same)
+        dither_hz: Positive = 0.5  # Hz
+
+    def __init__(self, field: PotentialField, source, max_speed: float, settings: Config, control_hz: float):
+        super().__init__(field, source, max_speed)
+        self.settings, self.dt = settings, 1.0 / control_hz
+        self.sensing_channels = tuple(source.online.keys)
+        self.step = 0
+
+    @classmethod
+    def build(cls, setup: PolicySetup) -> TemporalPolicy:
+        from ipe_gym.avoidance.sources import TemporalSource
+        from ipe_gym.learning.temporal import TemporalEstimator
+
+        settings = setup.settings(cls)
+        path = setup.models / TEMPORAL_ESTIMATOR
+        if not path.is_file():
+            raise FileNotFoundError(f"{setup.models} holds no temporal estimator ({TEMPORAL_ESTIMATOR}): "
+                                    "train one with 'ipe-gym models'")
+        estimator = TemporalEstimator.load(path)
+        source = TemporalSource(estimator, k=settings.k if cls.use_bound else 0.0,
+                                rate_hz=float(setup.avoidance_config()["estimate_rate_hz"]), control_hz=setup.control_hz)
+        return cls(setup.field(), source, setup.max_speed, settings, setup.control_hz)
+
+    def reset(self, observation, info) -> None:
+        super().reset(observation, info)
+        self.step = 0
+
+    def act(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
+        action = super().act(observation)
+        w = 2 * np.pi * self.settings.dither_hz
+        action[2] += self.settings.dither * w * np.cos(w * self.step * self.dt) / self.max_speed
+        self.step += 1
+        return np.clip(action, -1.0, 1.0).astype(np.float32)
+
+
+@register
+class TemporalBoundPolicy(TemporalPolicy):
+    name = "pf-temporal"
+    summary = "the potential field on the temporal estimator's lower confidence bound and wall side"
+
+
+@register
+class TemporalMeanPolicy(TemporalPolicy):
+    name = "pf-temporal-mean"
+    summary = "the same field on the temporal estimator's mean (ablation of the bound)"
+    use_bound = False
 
 
 class SavedAgentPolicy(Policy):

@@ -169,3 +169,45 @@ class PowerModelSource:
                 d[obstacle] = np.inf if estimate >= model.d_max - 1e-9 else estimate
             self.held = Distances(d.get("ground", np.inf), d.get("ceiling", np.inf), np.inf)
         return self.held
+
+
+class TemporalSource:
+    """The temporal estimator (:class:`ipe_gym.learning.temporal.TemporalEstimator`) in the loop.
+
+    Its window takes every 20 Hz observation; the network is evaluated at ``rate_hz`` and held in
+    between. The field gets, per surface, the lower confidence bound: k sigmas below the mean in
+    log distance, d_cap exp(mu - k sigma) (``k`` = 0: the median); a bound at or beyond the
+    estimator's cap means nothing is sensed. The wall's side
+    comes from the estimator (heading frame), turned into the world frame with the EKF's yaw.
+    """
+
+    needs_oracle = False
+
+    def __init__(self, estimator, k: float = 1.0, rate_hz: float = 12.5, control_hz: float = 20.0):
+        from ipe_gym.learning.temporal import OnlineTemporal
+
+        if not (np.isfinite(k) and k >= 0):
+            raise ValueError(f"k must be a finite number >= 0, got {k!r}")
+        self.online, self.k = OnlineTemporal(estimator), float(k)
+        self.schedule = _Schedule(rate_hz, control_hz)
+        self.reset()
+
+    def reset(self) -> None:
+        self.online.reset()
+        self.schedule.reset()
+        self.held = Distances()
+        self.last = None  # the last TemporalEstimate (for logging and tests)
+
+    def update(self, observation: Mapping[str, np.ndarray]) -> Distances:
+        self.online.push(observation)
+        if self.schedule():
+            estimate = self.last = self.online.estimate()
+            cap = self.online.estimator.d_cap
+            bound = estimate.bound(-self.k)[0]
+            d = np.where(bound >= cap - 1e-9, np.inf, bound)
+            forward, left = estimate.wall_side[0]
+            yaw = float(observation["attitude"][2])
+            c, s = np.cos(yaw), np.sin(yaw)
+            direction = np.array([c * forward - s * left, s * forward + c * left, 0.0])
+            self.held = Distances(float(d[0]), float(d[1]), float(d[2]), direction)
+        return self.held

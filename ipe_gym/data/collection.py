@@ -18,7 +18,8 @@ Columns, one row per control step (20 Hz): ``trial``, ``step``, ``time`` (s); on
 element of each sensing channel the env observes (by default the paper's signals,
 :data:`ipe_gym.features.channels.ALL_CHANNELS`); the true ``d_ground``, ``d_ceiling``,
 ``d_wall`` (m, capped at d_max); ``x, y, z`` (m), ``vx, vy, vz`` (m/s), ``roll, pitch, yaw`` (rad);
-``thrust_ratio_1..N`` (N rotors); ``collision``; ``zone`` (0 where no zone is marked). The schema metadata key
+``thrust_ratio_1..N`` (N rotors); ``wall_dir_x, wall_dir_y, wall_dir_z``, the unit vector
+toward the nearest wall (world frame, zero for none); ``collision``; ``zone`` (0 where no zone is marked). The schema metadata key
 ``ipe_gym`` holds JSON with the env id, package version, the full config, the trajectory, the
 seeds, the rotor radius, the env's ray cap ``d_max`` and ``trajectory_far_ratio``, the far end
 (d/R) of the trajectory's distance range with its defaults filled in (null for free and route
@@ -33,7 +34,7 @@ import json
 import math
 import os
 import shutil
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -68,9 +69,61 @@ def trial_seeds(seed: int, trials: int) -> list[tuple[int, int]]:
     return [tuple(int(v) for v in child.generate_state(2, dtype=np.uint32)) for child in children]
 
 
-def _write_atomic(table: pa.Table, path: Path) -> None:
+def write_table(table: pa.Table, path: Path) -> None:
     with atomic_path(path) as tmp:
         pq.write_table(table, tmp)
+
+
+class FlightRecorder:
+    """The dataset columns of the n vehicles of an env, one row per control step (module docstring).
+
+    ``env`` is the unwrapped env (single or vector): every sensing channel it observes is recorded,
+    a user's too, with the channel's own columns, then the labels from ``info``.
+    """
+
+    def __init__(self, env: Any, rows: int):
+        from ipe_gym.components import REGISTRY, ComponentConfig
+
+        sim = env.simulator
+        self.signals = {c.name: c.columns for c in env.channels if c.group == "sensing"}
+        self.ratios = [f"thrust_ratio_{r + 1}" for r in range(sim.n_rotors)]
+        # the true wall direction, a label like the distances: the oracle channel's one formula
+        self.wall_label = REGISTRY.get("channel", "wall_direction")(ComponentConfig(), env.config, sim)
+        n = sim.n
+        self.records = {name: np.zeros((rows, n), np.float32) for names in self.signals.values() for name in names}
+        floats = ["time", "d_ground", "d_ceiling", "d_wall", "x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw",
+                  *self.ratios, *self.wall_label.columns]
+        self.records.update({name: np.zeros((rows, n)) for name in floats})
+        self.records["collision"] = np.zeros((rows, n), bool)
+
+    def record(self, k: int, obs: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> None:
+        """Row k from a step's (batched, or a single env's) observation and info."""
+        records = self.records
+        for key, names in self.signals.items():
+            values = np.atleast_2d(obs[key])
+            for c, name in enumerate(names):
+                records[name][k] = values[:, c]
+        records["time"][k] = info["time"]
+        for key in ("d_ground", "d_ceiling", "d_wall"):
+            records[key][k] = info[key]
+        for group, names in (("position", "xyz"), ("velocity", ("vx", "vy", "vz")),
+                             ("attitude", ("roll", "pitch", "yaw"))):
+            values = np.atleast_2d(info[group])
+            for c, name in enumerate(names):
+                records[name][k] = values[:, c]
+        ratio = np.atleast_2d(info["thrust_ratio"])
+        for r, name in enumerate(self.ratios):
+            records[name][k] = ratio[:, r]
+        for name, value in zip(self.wall_label.columns, self.wall_label.read().T):
+            records[name][k] = value
+        records["collision"][k] = info["collision"]
+
+    def table(self, i: int, rows: int, trial: int, zones: np.ndarray | None = None) -> pa.Table:
+        """Vehicle i's first ``rows`` rows as trial ``trial``."""
+        columns = {"trial": np.full(rows, trial, np.int32), "step": np.arange(rows, dtype=np.int32)}
+        columns.update({name: values[:rows, i] for name, values in self.records.items()})
+        columns["zone"] = (np.zeros(rows) if zones is None else zones[:rows]).astype(np.int16)
+        return pa.table(columns)
 
 
 def _fly(job: Mapping[str, Any]) -> list[tuple[int, pa.Table]]:
@@ -95,55 +148,25 @@ def _fly(job: Mapping[str, Any]) -> list[tuple[int, pa.Table]]:
         raise ValueError(f"the trajectory needs {speed:.3f} m/s per axis, above env.max_speed = {max_speed} m/s")
     for i in range(n):
         mask = np.arange(n) == i
-        obs, info = vec.reset(seed=[seeds[i][0] if m else None for m in mask],
-                              options={"reset_mask": mask, "position": tuple(paths[i, 0])})
-    # every sensing channel the env observes (a user's too), with its own columns
-    signals = {c.name: c.columns for c in env.channels if c.group == "sensing"}
-    records = {name: np.zeros((steps + 1, n), np.float32) for names in signals.values() for name in names}
-    ratios = [f"thrust_ratio_{r + 1}" for r in range(sim.n_rotors)]
-    float_cols = ["time", "d_ground", "d_ceiling", "d_wall", "x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw",
-                  *ratios]
-    records.update({name: np.zeros((steps + 1, n)) for name in float_cols})
-    records["collision"] = np.zeros((steps + 1, n), bool)
-    length = np.full(n, steps + 1)
-
-    def record(k: int, obs: Mapping[str, np.ndarray], info: Mapping[str, np.ndarray]) -> None:
-        for key, names in signals.items():
-            for c, name in enumerate(names):
-                records[name][k] = obs[key][:, c]
-        records["time"][k] = info["time"]
-        for key in ("d_ground", "d_ceiling", "d_wall"):
-            records[key][k] = info[key]
-        for c, name in enumerate(("x", "y", "z")):
-            records[name][k] = info["position"][:, c]
-        for c, name in enumerate(("vx", "vy", "vz")):
-            records[name][k] = info["velocity"][:, c]
-        for c, name in enumerate(("roll", "pitch", "yaw")):
-            records[name][k] = info["attitude"][:, c]
-        for r, name in enumerate(ratios):
-            records[name][k] = info["thrust_ratio"][:, r]
-        records["collision"][k] = info["collision"]
-
-    record(0, obs, info)
+        options = {"reset_mask": mask, "position": tuple(paths[i, 0])}
+        if job["yaws"]:
+            options["yaw"] = math.radians(job["yaws"][trials[i] % len(job["yaws"])])
+        obs, info = vec.reset(seed=[seeds[i][0] if m else None for m in mask], options=options)
+    recorder = FlightRecorder(env, steps + 1)
+    recorder.record(0, obs, info)
     alive = np.ones(n, bool)
+    length = np.full(n, steps + 1)
     for k in range(steps):
         actions = ((paths[:, k + 1] - paths[:, k]) / dt / max_speed).astype(np.float32)
         obs, _, terminated, truncated, info = vec.step(actions)
-        record(k + 1, obs, info)
+        recorder.record(k + 1, obs, info)
         ended = alive & (terminated | truncated)
         length[ended] = k + 2  # the row of the step that ended it is kept
         alive &= ~ended
         if not alive.any():
             break
     vec.close()
-    out = []
-    for i, trial in enumerate(trials):
-        m = int(length[i])
-        columns = {"trial": np.full(m, trial, np.int32), "step": np.arange(m, dtype=np.int32)}
-        columns.update({name: values[:m, i] for name, values in records.items()})
-        columns["zone"] = zones[i, :m].astype(np.int16)
-        out.append((trial, pa.table(columns)))
-    return out
+    return [(trial, recorder.table(i, int(length[i]), trial, zones[i])) for i, trial in enumerate(trials)]
 
 
 def _fingerprint(job_spec: Mapping[str, Any]) -> str:
@@ -153,7 +176,8 @@ def _fingerprint(job_spec: Mapping[str, Any]) -> str:
 def collect(env_id: str, out: str | Path, trajectory: str = "sinusoid", trials: int = 20, duration: float = 300.0,
             seed: int = 0, workers: int | None = None, config: Mapping[str, Any] | None = None,
             trajectory_params: Mapping[str, Any] | None = None, surface: str | None = None,
-            scene: str | None = None, progress: bool = True, overwrite: bool = False) -> Path:
+            scene: str | None = None, progress: bool = True, overwrite: bool = False,
+            yaws: Sequence[float] | None = None) -> Path:
     """Fly ``trials`` trials of ``trajectory`` in ``env_id`` and write them to ``out`` (Parquet).
 
     ``scene`` replaces the env's scene (a shipped name such as ``"ceiling_multi"`` or a YAML path).
@@ -174,6 +198,9 @@ def collect(env_id: str, out: str | Path, trajectory: str = "sinusoid", trials: 
         raise ValueError(f"trials must be a whole number >= 1, got {trials!r}")
     if not duration > 0:
         raise ValueError(f"duration must be > 0 s, got {duration!r}")
+    yaws = [float(y) for y in (yaws or ())]
+    if not all(math.isfinite(y) for y in yaws):
+        raise ValueError(f"yaws must be finite angles in degrees, got {yaws}")
     if env_id not in ipe_gym.ENV_IDS:
         raise ValueError(f"unknown env id {env_id!r}; known: {', '.join(ipe_gym.ENV_IDS)}")
     # the env says which surface it is about, whatever scene it flies
@@ -189,12 +216,14 @@ def collect(env_id: str, out: str | Path, trajectory: str = "sinusoid", trials: 
     spec = {"env_id": env_id, "scene": str(scene), "config": full_config, "trajectory": trajectory,
             "trajectory_params": dict(trajectory_params or {}), "surface": surface, "duration": float(duration),
             "seed": int(seed), "trials": trials, "package_version": ipe_gym.__version__}
+    if yaws:  # stored only when given, so the datasets of earlier versions still match their collection
+        spec["yaws"] = yaws
     spec = json.loads(json.dumps(spec, default=str))  # as stored, so a comparison compares like with like
     from ipe_gym.data.trajectories import far_ratio, make_trajectory
 
     make_trajectory(trajectory, **spec["trajectory_params"])  # fail early on a bad name or parameter
     with output_lock(out):
-        if out.exists() and _finished_matches(out, spec, overwrite):
+        if out.exists() and finished_collection(out, spec, overwrite):
             return out  # this very collection is done: nothing to fly
         _fly_pending(out, spec, config, workers, overwrite, progress)
         env = gym.make(env_id, scene=scene, config=config).unwrapped
@@ -207,7 +236,7 @@ def collect(env_id: str, out: str | Path, trajectory: str = "sinusoid", trials: 
         env.close()
         table = pa.concat_tables([pq.read_table(_part_path(parts, t)) for t in range(trials)])
         table = table.replace_schema_metadata({METADATA_KEY: json.dumps(metadata, default=str).encode()})
-        _write_atomic(table, out)
+        write_table(table, out)
         shutil.rmtree(parts)
     return out
 
@@ -220,7 +249,7 @@ def _part_path(parts: Path, trial: int) -> Path:
     return parts / f"trial_{trial:05d}.parquet"
 
 
-def _finished_matches(out: Path, spec: Mapping[str, Any], overwrite: bool) -> bool:
+def finished_collection(out: Path, spec: Mapping[str, Any], overwrite: bool) -> bool:
     """True if ``out`` is a finished dataset of ``spec``; raise if it is another one, unless ``overwrite``."""
     try:
         stored = read_dataset(out).metadata
@@ -260,14 +289,14 @@ def _fly_pending(out: Path, spec: Mapping[str, Any], config, workers: int, overw
     seeds = trial_seeds(spec["seed"], trials)
     pending = [t for t in range(trials) if not _part_path(parts, t).is_file()]
     chunk = max(1, min(MAX_VEHICLES_PER_ENV, math.ceil(len(pending) / workers))) if pending else 1
-    jobs = [{**spec, "config": config or {}, "trials": pending[i : i + chunk],
+    jobs = [{**spec, "yaws": spec.get("yaws", []), "config": config or {}, "trials": pending[i : i + chunk],
              "seeds": [seeds[t] for t in pending[i : i + chunk]]} for i in range(0, len(pending), chunk)]
     bar = tqdm(total=trials, initial=trials - len(pending), desc=f"collecting {spec['env_id']}", unit="trial",
                disable=not progress)
 
     def save(result: list[tuple[int, pa.Table]]) -> None:
         for trial, table in result:
-            _write_atomic(table, _part_path(parts, trial))
+            write_table(table, _part_path(parts, trial))
         bar.update(len(result))
 
     try:

@@ -9,6 +9,10 @@ d/R, the rotor-to-surface distance over the rotor radius, as in the paper:
 - ``hover``: hold each distance of ``ratios`` for ``dwell`` seconds, moving between them slowly.
 - ``waypoints``: random distances in [near, far] with small random lateral offsets, flown at
   ``speed``.
+- ``manoeuvre``: the temporal estimator's flights: random waypoints at distances in [near, far]
+  with lateral offsets up to ``lateral`` m, each flown at a speed drawn up to ``speed`` (m/s; the
+  goal tasks fly up to 0.25, and the dither's own 0.03 must fit under the env's cap), a pause of up to ``pause`` s at each, and a vertical dither of
+  ``dither`` m at ``dither_hz`` on top (the motion that tells a ground from a ceiling).
 - ``free``: obstacle-free flight for the baseline: hover, then slow random moves (<= 0.0175 m/s, the
   paper's baseline speed) around the start, far from every surface.
 - ``route``: the scene's ``route``, a list of segments ``{zone: k, to: [x, y, z], speed: v}`` flown
@@ -131,6 +135,25 @@ def waypoints(near: float = 1.3, far: float = 8.0, lateral: float = 0.1, speed: 
     return path
 
 
+def manoeuvre(near: float = 1.3, far: float = 10.0, lateral: float = 0.3, speed: float = 0.2,
+              pause: float = 2.0, dither: float = 0.01, dither_hz: float = 0.5) -> Trajectory:
+    @_unlabelled
+    def path(surface, rng, steps, dt):
+        offsets = [a for a in range(3) if a != surface.axis]
+        points = [surface.position(rng.uniform(near, far))]
+        while len(points) <= steps:
+            target = surface.position(rng.uniform(near, far))
+            target[offsets] += rng.uniform(-lateral, lateral, 2)
+            _move(points, target, rng.uniform(0.2, 1.0) * speed, dt)
+            points.extend([target] * int(round(rng.uniform(0.0, pause) / dt)))
+        points = np.array(points[: steps + 1])
+        # the dither's phase differs per trial, so no window sees it at one phase only
+        t = np.arange(len(points)) * dt + rng.uniform(0.0, 1.0 / dither_hz)
+        points[:, 2] += dither * np.sin(2 * np.pi * dither_hz * t)
+        return points
+    return path
+
+
 def free(speed: float = 0.0175, radius: float = 0.1, hold: float = 0.5) -> Trajectory:
     """Obstacle-free baseline flight around the scene's start: ``hold`` of the time hovering."""
     @_unlabelled
@@ -170,7 +193,7 @@ def route(speed: float = 0.05) -> Trajectory:
 
 
 TRAJECTORIES: dict[str, Callable[..., Trajectory]] = {
-    "sinusoid": sinusoid, "hover": hover, "waypoints": waypoints, "free": free, "route": route}
+    "sinusoid": sinusoid, "hover": hover, "waypoints": waypoints, "manoeuvre": manoeuvre, "free": free, "route": route}
 
 
 def make_trajectory(name: str, **params: Any) -> Trajectory:

@@ -230,6 +230,63 @@ class AttitudeError(Channel):
         return out
 
 
+# ------------------------------------------------------------------ the flight stack's own signals
+@kernel
+def _in_heading_frame(world, yaw, out):
+    """out[i] = world[i] turned by -yaw[i] about z: forward, left, up in the vehicle's heading frame."""
+    for i in range(world.shape[0]):
+        c, s = np.cos(yaw[i]), np.sin(yaw[i])
+        out[i, 0] = c * world[i, 0] + s * world[i, 1]
+        out[i, 1] = -s * world[i, 0] + c * world[i, 1]
+        out[i, 2] = world[i, 2]
+
+
+class HeadingFrameChannel(Channel):
+    """A world-frame vector the flight stack holds, read in its heading frame (the EKF's yaw), so it
+    lines up with the body-frame side pairs of ``motor_pairs``. Not observed by default: a temporal
+    estimator asks for these (``observations.channels``) to tell its own manoeuvres from a surface."""
+
+    encoding = None
+
+    def world(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def read(self) -> np.ndarray:
+        out = _new(self.sim, 3)
+        _in_heading_frame(np.clip(self.world(), self.low, self.high), self.sim.state.estimated_euler[:, 2], out)
+        return out
+
+
+@register
+class SetpointError(HeadingFrameChannel):
+    """Position setpoint minus the observer's position, heading frame, m: where the flight is asked to go."""
+
+    name, columns, low, high = "setpoint_error", ("sp_err_fwd", "sp_err_left", "sp_err_up"), -ARENA_SPAN, ARENA_SPAN
+
+    def world(self) -> np.ndarray:
+        return self.sim.position_sp - self.sim.observer.position
+
+
+@register
+class AccelerationCommand(HeadingFrameChannel):
+    """The position loop's commanded acceleration (gravity excluded), heading frame, m/s^2."""
+
+    name, columns, low, high = "acc_command", ("acc_cmd_fwd", "acc_cmd_left", "acc_cmd_up"), -ACC_LIMIT, ACC_LIMIT
+
+    def world(self) -> np.ndarray:
+        return self.sim.position_ctrl.acceleration
+
+
+@register
+class HeadingVelocity(HeadingFrameChannel):
+    """The observer's velocity estimate, heading frame, m/s."""
+
+    name, columns, low, high = "heading_velocity", ("vel_fwd", "vel_left", "vel_up"), -SPEED_LIMIT, SPEED_LIMIT
+
+    def world(self) -> np.ndarray:
+        return self.sim.observer.velocity
+
+
 # ------------------------------------------------------------------ a goal task's channels
 @register
 class GoalDelta(Channel):

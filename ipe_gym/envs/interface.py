@@ -17,10 +17,12 @@ from ipe_gym.layouts import LAYOUT_IDS, Layout, LayoutGenerator
 from ipe_gym.obstacles import PARKED_OFFSET
 from ipe_gym.scene import check_clear_of_obstacles
 from ipe_gym.sim import FlightSimulator
+from ipe_gym.vehicles import base_config
 
 ACTION_MODES = ("velocity", "position", "motors")
-# the built-in channels of each group (ipe_gym.envs.channels); an env's own list is its channels'
-OBSERVATION_KEYS = channel_names("sensing")
+# the sensing channels an env observes by default (base.yaml's observations.channels: the paper's
+# signals), and the built-in channels of the task and oracle groups; an env's own list is its channels'
+OBSERVATION_KEYS = tuple(base_config()["observations"]["channels"])
 INFO_KEYS = ("d_ground", "d_ceiling", "d_wall", "position", "velocity", "attitude", "collision",
              "thrust_ratio", "time", "out_of_arena")
 TASK_OBSERVATION_KEYS = channel_names("task")

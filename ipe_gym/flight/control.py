@@ -57,16 +57,17 @@ class RateConfig(ComponentConfig):
 
 @kernel
 def position_control(position, velocity, position_sp, velocity_sp, attitude, yaw_sp, gains,
-                     limits, integral, attitude_sp, thrust_sp):
+                     limits, integral, attitude_sp, thrust_sp, acceleration_sp):
     """Outer loop for n vehicles: estimated position, velocity and attitude (roll, pitch, yaw)
     -> [phi_d, theta_d, psi_d] (n, 3) and T_d (n,) in N.
 
     gains rows: kp, kd, ki (each 3,); limits = [integral limit (m/s^2), max tilt (rad), mass (kg),
-    max total thrust (N), dt (s)]. ``integral`` (n, 3) is the integral term's acceleration.
+    max total thrust (N), dt (s)]. ``integral`` (n, 3) is the integral term's acceleration;
+    ``acceleration_sp`` (n, 3) receives the commanded acceleration (world frame, m/s^2, gravity excluded).
     """
     limit, max_tilt, mass, max_total, dt = limits[0], limits[1], limits[2], limits[3], limits[4]
-    accel = np.empty(3)
     for i in range(position.shape[0]):
+        accel = acceleration_sp[i]
         for k in range(3):
             error = position_sp[i, k] - position[i, k]
             integral[i, k] = min(max(integral[i, k] + gains[2, k] * error * dt, -limit), limit)
@@ -83,7 +84,9 @@ def position_control(position, velocity, position_sp, velocity_sp, attitude, yaw
 
 
 class PositionController:
-    """Outer loop at ``control.position.rate_hz``; state: ``integral`` (n, 3), m/s^2."""
+    """Outer loop at ``control.position.rate_hz``; state: ``integral`` (n, 3), m/s^2. ``acceleration``
+    (n, 3), m/s^2, is the last commanded acceleration (world frame, without gravity): the flight
+    stack knows it, so an estimator may read it to tell its own manoeuvres from a surface's push."""
 
     def __init__(self, cfg: Mapping[str, Any], mass: float, max_total_thrust: float, n: int):
         c = validate_config(PositionConfig, cfg, "control.position")
@@ -91,18 +94,21 @@ class PositionController:
         self.integral_limit, self.max_tilt, self.dt = c.integral_limit, c.max_tilt, 1.0 / c.rate_hz
         self.limits = np.array([self.integral_limit, self.max_tilt, mass, max_total_thrust, self.dt])
         self.integral = np.zeros((n, 3))
+        self.acceleration = np.zeros((n, 3))
 
     def reset(self, index: int, trim_acceleration: np.ndarray | None = None) -> None:
-        """Zero the integrators of env ``index``, or preload them with ``trim_acceleration`` (m/s^2)."""
+        """Zero the integrators of env ``index``, or preload them with ``trim_acceleration`` (m/s^2);
+        at rest on the setpoint the command is the integral term alone."""
         self.integral[index] = 0.0 if trim_acceleration is None else _clip(
             trim_acceleration, -self.integral_limit, self.integral_limit)
+        self.acceleration[index] = self.integral[index]
 
     def __call__(self, position: np.ndarray, velocity: np.ndarray, position_sp: np.ndarray,
                  velocity_sp: np.ndarray, attitude: np.ndarray, yaw_sp: np.ndarray,
                  attitude_sp: np.ndarray, thrust_sp: np.ndarray) -> None:
         """Write the attitude setpoint (n, 3) and total thrust (n,) into the given arrays."""
         position_control(position, velocity, position_sp, velocity_sp, attitude, yaw_sp,
-                         self.gains, self.limits, self.integral, attitude_sp, thrust_sp)
+                         self.gains, self.limits, self.integral, attitude_sp, thrust_sp, self.acceleration)
 
 
 @kernel

@@ -1,0 +1,265 @@
+"""The temporal estimator: its channels, data, training pieces, online = offline, and pf-temporal."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+import ipe_gym  # noqa: F401
+from ipe_gym.data.collection import FlightRecorder, collect, read_dataset
+from ipe_gym.data.trajectories import Surface, make_trajectory
+from ipe_gym.envs.channels import columns_of
+from ipe_gym.learning.temporal import (
+    DEFAULT_CHANNELS,
+    OnlineTemporal,
+    TemporalEstimate,
+    TemporalEstimator,
+    TemporalNet,
+    TemporalSettings,
+    _loss,
+    coverage,
+    fit_temperature,
+    train_temporal,
+    windowed_data,
+)
+from ipe_gym.learning.temporal_evaluation import CLASSES, confusion, nearest_class
+
+CHANNELS = {"observations": {"channels": list(DEFAULT_CHANNELS)}}
+TINY = TemporalSettings(epochs=1, members=2, hidden=4, kernel=2, window_s=0.5, batch_size=64, stride=3)
+
+
+def _rotate(vector, yaw):
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([c * vector[0] + s * vector[1], -s * vector[0] + c * vector[1], vector[2]])
+
+
+def test_flight_channels_read_the_flight_stack_in_its_heading_frame():
+    env = gym.make("IPEGroundAvoid-v0", config=CHANNELS)
+    obs, _ = env.reset(seed=3, options={"yaw": math.radians(90)})
+    sim = env.unwrapped.simulator
+    np.testing.assert_allclose(obs["setpoint_error"], 0.0, atol=1e-6)  # at rest on the setpoint
+    for _ in range(15):
+        obs, *_ = env.step(np.array([1.0, 0.0, 0.0], np.float32))  # +x in the world: to the vehicle's right
+    yaw = float(obs["attitude"][2])
+    np.testing.assert_allclose(obs["heading_velocity"], _rotate(obs["velocity"], yaw), atol=1e-5)
+    np.testing.assert_allclose(obs["acc_command"], _rotate(sim.position_ctrl.acceleration[0], yaw), atol=1e-4)
+    np.testing.assert_allclose(obs["setpoint_error"], _rotate(sim.position_sp[0] - sim.observer.position[0], yaw),
+                               atol=1e-5)
+    assert obs["heading_velocity"][1] < -0.05  # moving world +x at yaw 90 deg is moving to the right (-left)
+    env.close()
+
+
+def test_manoeuvre_stays_in_its_range_and_speed():
+    radius = 0.0381
+    surface = Surface("ground", 2, 0.0, 1.0, 0.0, radius, np.array([0.0, 0.0, 0.3]))
+    path, zones = make_trajectory("manoeuvre", near=2.0, far=6.0, speed=0.2, dither=0.01)(
+        surface, np.random.default_rng(0), 2000, 0.05)
+    assert path.shape == (2001, 3) and not zones.any()
+    assert path[:, 2].min() >= 2.0 * radius - 0.0101 and path[:, 2].max() <= 6.0 * radius + 0.0101
+    speed = np.abs(np.diff(path, axis=0)).max() / 0.05
+    assert 0.1 < speed <= 0.2 + 2 * np.pi * 0.5 * 0.01 + 1e-9
+    again, _ = make_trajectory("manoeuvre", near=2.0, far=6.0)(surface, np.random.default_rng(0), 2000, 0.05)
+    other, _ = make_trajectory("manoeuvre", near=2.0, far=6.0)(surface, np.random.default_rng(1), 2000, 0.05)
+    np.testing.assert_array_equal(path, again)
+    assert not np.allclose(path, other)
+
+
+@pytest.fixture(scope="module")
+def wall_data(tmp_path_factory):
+    out = tmp_path_factory.mktemp("temporal") / "wall.parquet"
+    collect("IPEWall-v0", out, trajectory="manoeuvre", trials=4, duration=4.0, seed=1, workers=1,
+            trajectory_params={"near": 2.0, "far": 6.0}, config=CHANNELS, yaws=[0.0, 90.0], progress=False)
+    return read_dataset(out)
+
+
+def test_collect_records_the_flight_channels_yaws_and_wall_labels(wall_data):
+    columns = wall_data.columns
+    for names in columns_of(DEFAULT_CHANNELS).values():
+        assert all(name in columns for name in names)
+    first = columns["step"] == 0
+    np.testing.assert_allclose(columns["yaw"][first], np.radians([0.0, 90.0, 0.0, 90.0]), atol=1e-3)
+    assert wall_data.metadata["yaws"] == [0.0, 90.0]
+    direction = np.stack([columns[f"wall_dir_{a}"] for a in "xyz"], axis=1)
+    near = columns["d_wall"] < wall_data.metadata["d_max"] - 1e-6
+    assert near.all()  # the manoeuvre keeps within 6R of the wall
+    np.testing.assert_allclose(np.linalg.norm(direction, axis=1), 1.0, atol=1e-6)
+    data = windowed_data([wall_data], columns_of(DEFAULT_CHANNELS))
+    # the wall side in the heading frame turns with the yaw: the same wall is ahead at yaw 0, to the left at 90
+    rows0, rows90 = np.flatnonzero(columns["trial"] == 0), np.flatnonzero(columns["trial"] == 1)
+    assert np.argmax(np.abs(data.wall_side[rows0].mean(axis=0))) != np.argmax(np.abs(data.wall_side[rows90].mean(axis=0)))
+
+
+def test_a_dataset_without_the_channels_is_refused_with_the_fix(tmp_path):
+    out = tmp_path / "plain.parquet"
+    collect("IPEGround-v0", out, trials=2, duration=1.0, workers=1, progress=False)
+    with pytest.raises(ValueError, match="--channels motor,motor_pairs"):
+        windowed_data([read_dataset(out)], columns_of(DEFAULT_CHANNELS))
+
+
+def test_windows_repeat_a_trials_first_row(wall_data):
+    data = windowed_data([wall_data], columns_of(DEFAULT_CHANNELS))
+    start = np.flatnonzero(wall_data.columns["trial"] == 2)[0]
+    windows = data.windows(np.array([start, start + 2]), 4)
+    np.testing.assert_array_equal(windows[0], np.repeat(data.inputs[start][None], 4, axis=0))
+    np.testing.assert_array_equal(windows[1, :2], np.repeat(data.inputs[start][None], 2, axis=0))
+    np.testing.assert_array_equal(windows[1, 2:], data.inputs[start + 1:start + 3])
+
+
+def test_the_censored_likelihood_pushes_beyond_the_cap():
+    """A target at the cap ('nothing within d_max') rewards a mean beyond it and never a distance below."""
+    sigma = torch.zeros(1, 1, 3)
+    censored, has_wall, side = torch.ones(1, 3, dtype=torch.bool), torch.zeros(1), torch.zeros(1, 1, 2)
+    losses = [_loss(torch.full((1, 1, 3), mu), sigma, side, torch.zeros(1, 3), censored, torch.zeros(1, 2), has_wall)
+              for mu in (-1.0, 0.0, 1.0, 3.0)]
+    assert losses[0] > losses[1] > losses[2] > losses[3]
+    exact = ~censored
+    at = [_loss(torch.full((1, 1, 3), mu), sigma, side, torch.full((1, 3), -1.0), exact, torch.zeros(1, 2), has_wall)
+          for mu in (-2.0, -1.0, 0.0)]
+    assert at[1] < at[0] and at[1] < at[2]
+
+
+def test_the_temperature_recovers_a_misscaled_sigma():
+    rng = np.random.default_rng(0)
+    n, cap = 20000, 0.5
+    truth_log = rng.uniform(-2.5, -0.5, (n, 3))
+    noise = 0.3 * rng.standard_normal((n, 3))
+    estimate = TemporalEstimate(truth_log + noise, np.full((n, 3), 0.15), np.zeros((n, 2)), np.zeros((1, n, 3)),
+                                cap, 1.6448536)
+    distance = cap * np.exp(truth_log)
+    np.testing.assert_allclose(coverage(estimate, distance), 0.59, atol=0.02)  # P(|Z| < 1.645 / 2)
+    temperature = fit_temperature(estimate, distance, 0.9)
+    np.testing.assert_allclose(temperature, 2.0, rtol=0.05)
+    np.testing.assert_allclose(coverage(estimate.scaled(temperature), distance), 0.9, atol=0.01)
+
+
+def test_confusion_counts_nearest_surfaces():
+    distance = np.array([[0.05, 0.5, 0.5], [0.5, 0.05, 0.5], [0.5, 0.5, 0.1], [0.5, 0.5, 0.5], [0.08, 0.06, 0.5]])
+    true = nearest_class(distance, 0.19)
+    np.testing.assert_array_equal(true, [0, 1, 2, 3, 1])
+    matrix = confusion(true, np.array([0, 0, 2, 3, 1]))
+    assert matrix.shape == (len(CLASSES), len(CLASSES))
+    np.testing.assert_allclose(matrix[1], [0.5, 0.5, 0.0, 0.0])
+    np.testing.assert_allclose(matrix[0], [1.0, 0.0, 0.0, 0.0])
+
+
+@pytest.fixture(scope="module")
+def tiny_estimator(wall_data, tmp_path_factory):
+    torch.set_num_threads(1)
+    channels = columns_of(DEFAULT_CHANNELS)
+    data = windowed_data([wall_data], channels)
+    estimator = train_temporal(data, np.arange(len(data.group)), channels, wall_data.metadata["d_max"], 20.0, TINY,
+                               progress=False)
+    path = estimator.save(tmp_path_factory.mktemp("models") / "temporal" / "estimator.pt")
+    return estimator, path
+
+
+def test_a_saved_estimator_predicts_the_same_and_a_damaged_one_is_named(tiny_estimator, wall_data, tmp_path):
+    estimator, path = tiny_estimator
+    loaded = TemporalEstimator.load(path)
+    data = windowed_data([wall_data], columns_of(DEFAULT_CHANNELS))
+    windows = data.windows(np.arange(0, len(data.group), 7), estimator.window)
+    a, b = estimator.predict(windows), loaded.predict(windows)
+    np.testing.assert_array_equal(a.log_mean, b.log_mean)
+    np.testing.assert_array_equal(a.log_sigma, b.log_sigma)
+    np.testing.assert_array_equal(loaded.temperature, estimator.temperature)
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(path.read_bytes()[:100])
+    with pytest.raises(ValueError, match="not a readable temporal estimator"):
+        TemporalEstimator.load(bad)
+    with pytest.raises(FileNotFoundError, match="ipe-gym models"):
+        TemporalEstimator.load(tmp_path / "none.pt")
+
+
+def test_grouped_members_are_independent_networks():
+    """Member m's outputs depend on member m's weights only: the grouped convolutions keep them apart."""
+    torch.manual_seed(0)
+    net = TemporalNet(5, TemporalSettings(members=3, hidden=4, kernel=2))
+    x = torch.randn(2, 5, 20)
+    before = net(x)[0].detach().clone()
+    with torch.no_grad():
+        net.body[0].weight[4:8] += 1.0  # the first layer's filters of member 1 (hidden 4 per member)
+    after = net(x)[0]
+    assert torch.equal(before[0], after[0]) and torch.equal(before[2], after[2])
+    assert not torch.equal(before[1], after[1])
+
+
+def test_online_equals_offline_across_a_vector_env(tiny_estimator):
+    """Estimates in the loop, batched over 3 vehicles, equal the offline path on the recorded data."""
+    estimator, _ = tiny_estimator
+    vec = gym.make_vec("IPEWall-v0", num_envs=3, vectorization_mode="vector_entry_point", config=CHANNELS,
+                       max_episode_steps=None)
+    obs, info = vec.reset(seed=[4, 5, 6])
+    online = OnlineTemporal(estimator, n=3)
+    steps = 30
+    recorder = FlightRecorder(vec.unwrapped, steps + 1)
+    recorder.record(0, obs, info)
+    online.push(obs)
+    live = [online.estimate()]
+    rng = np.random.default_rng(0)
+    for k in range(steps):
+        obs, _, _, _, info = vec.step(rng.uniform(-0.5, 0.5, (3, 3)).astype(np.float32))
+        recorder.record(k + 1, obs, info)
+        online.push(obs)
+        live.append(online.estimate())
+    vec.close()
+
+    import pyarrow as pa
+
+    from ipe_gym.data.collection import Dataset
+
+    tables = pa.concat_tables([recorder.table(i, steps + 1, i) for i in range(3)])
+    dataset = Dataset({name: tables.column(name).to_numpy() for name in tables.column_names}, {})
+    data = windowed_data([dataset], estimator.channels)
+    for i in range(3):
+        rows = np.flatnonzero(dataset.columns["trial"] == i)
+        offline = estimator.predict(data.windows(rows, estimator.window))
+        np.testing.assert_allclose(np.array([e.log_mean[i] for e in live]), offline.log_mean, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(np.array([e.wall_side[i] for e in live]), offline.wall_side, rtol=0, atol=1e-6)
+
+
+def test_online_names_a_missing_channel(tiny_estimator):
+    estimator, _ = tiny_estimator
+    env = gym.make("IPEWall-v0")
+    obs, _ = env.reset(seed=0)
+    with pytest.raises(ValueError, match="setpoint_error"):
+        OnlineTemporal(estimator).push(obs)
+
+
+def test_pf_temporal_flies_with_the_channels_it_needs(tiny_estimator):
+    from ipe_gym.avoidance.episodes import run_episode, task_env_info
+    from ipe_gym.avoidance.policies import make_policy
+
+    _, path = tiny_estimator
+    models = path.parent.parent
+    result, _ = run_episode("wall", "pf-temporal", 0, 0, models=models)
+    assert result.steps > 10
+    policy = make_policy("pf-temporal-mean", "wall", task_env_info("wall"), models=models,
+                         config={"policies": {"pf-temporal-mean": {"dither": 0.0}}})
+    assert policy.source.k == 0.0 and policy.sensing_channels == DEFAULT_CHANNELS
+    with pytest.raises(FileNotFoundError, match="no temporal estimator"):
+        make_policy("pf-temporal", "wall", task_env_info("wall"), models=models.parent)
+    with pytest.raises(ValueError, match="policies.pf-temporal.k"):
+        make_policy("pf-temporal", "wall", task_env_info("wall"), models=models,
+                    config={"policies": {"pf-temporal": {"k": -1}}})
+
+
+def test_guided_flights_record_the_pilots_episodes(tmp_path):
+    from ipe_gym.avoidance.flights import collect_guided
+
+    out = tmp_path / "guided.parquet"
+    collect_guided("IPEProcedural-v0", out, episodes=2, seed=3, channels=DEFAULT_CHANNELS, progress=False)
+    data = read_dataset(out)
+    assert sorted(np.unique(data.columns["trial"])) == [0, 1]
+    assert data.metadata["trajectory"] == "guided:pf-oracle" and data.metadata["layouts"]["split"] == "train"
+    assert "acc_cmd_up" in data.columns and "wall_dir_x" in data.columns
+    stamp = out.stat().st_mtime_ns
+    collect_guided("IPEProcedural-v0", out, episodes=2, seed=3, channels=DEFAULT_CHANNELS, progress=False)
+    assert out.stat().st_mtime_ns == stamp  # the same collection: kept, not flown again
+    with pytest.raises(ValueError, match="different collection"):
+        collect_guided("IPEProcedural-v0", out, episodes=3, seed=3, channels=DEFAULT_CHANNELS, progress=False)
+    with pytest.raises(ValueError, match="a pilot flies a goal task"):
+        collect_guided("IPEGround-v0", tmp_path / "x.parquet", episodes=1)

@@ -1,0 +1,115 @@
+"""Guided training flights: a policy flies a goal task's episodes and the dataset recorder writes
+them, with the columns of ``ipe-gym collect`` (``ipe-gym collect --pilot NAME``).
+
+The temporal estimator needs flights near *combinations* of surfaces: ramp to platform, platform
+under a ceiling, wall corners. A precomputed trajectory cannot fly those without knowing the
+layout, so here a policy flies them (by default ``pf-oracle`` on the procedural layouts' **train**
+split, so no test layout is seen). Its field keeps the vehicle at a few rotor radii from the
+surfaces, the range an estimator must get right. On top of its action the pilot adds:
+
+- a vertical dither of ``dither`` m at ``dither_hz`` (the motion that tells a ground from a
+  ceiling, as in the estimator's other flights);
+- a wander: an Ornstein-Uhlenbeck velocity of ``wander`` m/s standard deviation and 2 s
+  correlation time, drawn from the episode's seed, so flights do not all follow the field's path.
+
+Episode k is reset with seed ``seed + k`` and is trial k of the dataset. The file is written once,
+atomically, when every episode is flown; an existing file of the same collection is kept, one of
+another refused unless ``overwrite``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pyarrow as pa
+from tqdm import tqdm
+
+import ipe_gym
+from ipe_gym.avoidance.episodes import LayoutChoice, task_config, task_env_info
+from ipe_gym.avoidance.policies import make_policy
+from ipe_gym.data.collection import METADATA_KEY, FlightRecorder, finished_collection, write_table
+from ipe_gym.envs import LAYOUT_TASKS, TASK_IDS
+from ipe_gym.runs import output_lock
+
+WANDER_TIME = 2.0  # s, correlation time of the wander
+
+
+def task_of_env(env_id: str) -> str:
+    """The benchmark task whose env is ``env_id``; a ValueError names the goal-task envs otherwise."""
+    for task, task_env in TASK_IDS.items():
+        if task_env == env_id:
+            return task
+    raise ValueError(f"a pilot flies a goal task: --env must be one of {', '.join(TASK_IDS.values())}, got {env_id!r}")
+
+
+def collect_guided(env_id: str, out: str | Path, pilot: str = "pf-oracle", episodes: int = 20, seed: int = 0,
+                   split: str = "train", difficulty: int | None = None, channels: Sequence[str] | None = None,
+                   dither: float = 0.01, dither_hz: float = 0.5, wander: float = 0.05, models=None, agents=None,
+                   progress: bool = True, overwrite: bool = False) -> Path:
+    """Fly ``episodes`` episodes of ``pilot`` (a policy spec) on the goal task of ``env_id`` and write them to ``out``.
+
+    ``channels``: the sensing channels recorded (default: the env config's). ``split`` and
+    ``difficulty`` choose a procedural task's layouts (ignored by a fixed task's).
+    """
+    task = task_of_env(env_id)
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes must be a whole number >= 1, got {episodes!r}")
+    for name, value in (("dither", dither), ("dither_hz", dither_hz), ("wander", wander)):
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    layouts = LayoutChoice(split, difficulty) if task in LAYOUT_TASKS else None
+    env_config = task_config(task, layouts)
+    chosen = list(channels) if channels else list(env_config["observations"]["channels"])
+    out = Path(out)
+    spec = {"env_id": env_id, "pilot": pilot, "episodes": episodes, "seed": int(seed),
+            "layouts": None if layouts is None else {"split": split, "difficulty": difficulty},
+            "channels": chosen, "dither": dither, "dither_hz": dither_hz, "wander": wander,
+            "models": None if models is None else str(models), "package_version": ipe_gym.__version__}
+    spec = json.loads(json.dumps(spec))
+    with output_lock(out):
+        if out.exists() and finished_collection(out, spec, overwrite):
+            return out
+        info_env = task_env_info(task)
+        policy = make_policy(pilot, task, info_env, models=models, agents=agents)
+        kwargs: dict[str, Any] = {"oracle": policy.needs_oracle, "config": {"observations": {"channels": chosen}}}
+        if layouts is not None:
+            kwargs.update(layout_split=split, difficulty=difficulty)
+        env = gym.make(env_id, **kwargs)
+        base = env.unwrapped
+        dt, max_speed = base.simulator.control_dt, info_env["max_speed"]
+        steps = int(env.spec.max_episode_steps or 2000)
+        tables = []
+        for k in tqdm(range(episodes), desc=f"flying {pilot} on {task}", unit="episode", disable=not progress):
+            rng = np.random.default_rng([seed, k])
+            obs, info = env.reset(seed=seed + k)
+            policy.reset(obs, info)
+            recorder = FlightRecorder(base, steps + 1)
+            recorder.record(0, obs, info)
+            phase, drift, rows = rng.uniform(0, 2 * np.pi), np.zeros(3), 1
+            decay = math.exp(-dt / WANDER_TIME)
+            for step in range(steps):
+                drift = decay * drift + wander * math.sqrt(1 - decay ** 2) * rng.standard_normal(3)
+                extra = drift.copy()
+                extra[2] += dither * 2 * np.pi * dither_hz * math.cos(2 * np.pi * dither_hz * step * dt + phase)
+                action = np.clip(policy.act(obs) + extra / max_speed, -1.0, 1.0).astype(np.float32)
+                obs, _, terminated, truncated, info = env.step(action)
+                recorder.record(step + 1, obs, info)
+                rows += 1
+                if terminated or truncated:
+                    break
+            tables.append(recorder.table(0, rows, k))
+        env.close()
+        metadata = {**spec, "trajectory": f"guided:{pilot}", "trials": episodes, "config": base.config,
+                    "vehicle": base.config["vehicle"], "rotor_radius": base.rotor_radius, "d_max": base.d_max,
+                    "control_frequency": base.control_frequency, "trajectory_far_ratio": None}
+        table = pa.concat_tables(tables)
+        table = table.replace_schema_metadata({METADATA_KEY: json.dumps(metadata, default=str).encode()})
+        out.parent.mkdir(parents=True, exist_ok=True)
+        write_table(table, out)
+    return out

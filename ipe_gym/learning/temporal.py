@@ -1,0 +1,395 @@
+"""The temporal estimator: every surface's distance, and the wall's side, from a causal window of
+what the robot feels and what its flight stack commands, with a calibrated 90 % interval.
+
+Why a window. A per-sample DNN sees one instant of the motor commands, and near the ground and
+near a ceiling both lower the command: it cannot tell them apart, and over a ramp the ceiling
+network answers "close" (the aliasing of the temporal-estimator issue). Over a second or two the
+two surfaces differ in sign: thrust grows as the vehicle descends toward a ground (a restoring
+stiffness) and as it climbs toward a ceiling (a destabilising one), and the flight stack's own
+setpoint error, commanded acceleration and velocity say which motion it asked for. The same
+signals explain the side-pair changes of a manoeuvre, which otherwise hide a wall's.
+
+Architecture: a small dilated causal 1-D CNN (kernel 5, dilations 1, 2, 4; receptive field 29
+samples = 1.45 s at 20 Hz) over a window of ``window_s`` seconds (3 s), then the last time step and the
+window mean, then the heads. Chosen over a GRU because a fixed window is the same computation
+offline and online (the online estimator keeps the window and evaluates exactly the offline
+network, no hidden state to carry), and the convolutions train in parallel over time on two CPU
+cores. The ``members`` networks of the ensemble are one module with grouped convolutions
+(``groups=members``), so one forward and backward pass trains them all, as the paper's DNNs are
+trained as one batched ensemble.
+
+Outputs, per member: for each surface (ground, ceiling, wall) a Gaussian mean and log standard
+deviation of the distance (heteroscedastic), and a 2-vector whose direction is the wall's side in
+the heading frame (forward, left). A distance at the env's cap ``d_cap`` (nothing within d_max)
+is a *censored* target: its likelihood is P(d >= d_cap) = Phi((mu - d_cap) / sigma) (a Tobit
+model), never a made-up distance. The wall-direction loss (1 - cos) counts only where a wall lies
+within the cap.
+
+Uncertainty: the members' mixture (mean of the means; variance = mean of the variances plus the
+variance of the means), then one temperature per surface, fitted on validation trials so that the
+central ``interval`` (90 %) interval covers that fraction; coverage is then measured on test trials.
+A censored target counts as covered when the interval's upper end reaches d_cap.
+
+Checkpoints are ``torch.save`` of tensors and plain values, loaded with ``weights_only=True``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from pydantic import Field
+from scipy import stats
+from torch import nn
+from tqdm import tqdm
+
+from ipe_gym.atomic import atomic_path
+from ipe_gym.components import ComponentConfig, Positive, validate_config
+from ipe_gym.physics.surfaces import SURFACES
+
+# the signals a real robot has: what it feels, and what its own flight stack commands and estimates
+DEFAULT_CHANNELS = ("motor", "motor_pairs", "acc", "gyro", "att_err", "setpoint_error", "acc_command",
+                    "heading_velocity")
+CENSOR_TOLERANCE = 1e-6  # m: a distance this close to the cap is the cap
+DILATIONS = (1, 2, 4)
+
+
+class TemporalSettings(ComponentConfig):
+    """How the temporal estimator is built and trained (``ipe-gym models --temporal-*``)."""
+
+    window_s: Positive = 3.0  # s of history per estimate (1.5 periods of the 0.5 Hz dither)
+    members: int = Field(4, ge=1)  # networks in the ensemble
+    hidden: int = Field(32, ge=4)  # convolution channels per member
+    kernel: int = Field(5, ge=2)
+    epochs: int = Field(16, ge=1)
+    batch_size: int = Field(256, ge=8)
+    learning_rate: Positive = 2e-3
+    weight_decay: float = Field(1e-4, ge=0)
+    stride: int = Field(3, ge=1)  # training windows end at every stride-th row (neighbours are near copies)
+    interval: float = Field(0.9, gt=0, lt=1)  # central interval the temperature is fitted to
+    validation_fraction: float = Field(0.2, gt=0, lt=1)  # of the training trials, for the temperature
+    seed: int = 0
+
+
+def window_length(settings: TemporalSettings, control_hz: float) -> int:
+    return max(DILATIONS[-1] * (settings.kernel - 1) + 1, int(round(settings.window_s * control_hz)))
+
+
+class TemporalNet(nn.Module):
+    """``members`` dilated causal CNNs side by side (grouped convolutions): (B, C, W) -> mean and
+    log sigma (M, B, 3) of ln(d / d_cap), and the wall side (M, B, 2)."""
+
+    def __init__(self, n_inputs: int, settings: TemporalSettings):
+        super().__init__()
+        m, h, k = settings.members, settings.hidden, settings.kernel
+        self.members, self.n_inputs = m, n_inputs
+        layers, width = [], n_inputs * m
+        for dilation in DILATIONS:
+            layers += [nn.Conv1d(width, h * m, k, dilation=dilation, groups=m), nn.GELU()]
+            width = h * m
+        self.body = nn.Sequential(*layers)
+        self.mix = nn.Sequential(nn.Conv1d(2 * h * m, h * m, 1, groups=m), nn.GELU())
+        self.head = nn.Conv1d(h * m, 8 * m, 1, groups=m)
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        b = x.shape[0]
+        z = self.body(x.repeat(1, self.members, 1))  # (B, M*H, W')
+        m, h = self.members, z.shape[1] // self.members
+        features = torch.cat([z[:, :, -1].reshape(b, m, h), z.mean(dim=2).reshape(b, m, h)], dim=2)
+        out = self.head(self.mix(features.reshape(b, 2 * h * m, 1)))[:, :, 0].reshape(b, m, 8).transpose(0, 1)
+        return out[..., 0:3] - 1.0, out[..., 3:6].clamp(-5.0, 2.0), out[..., 6:8]  # starts at d_cap / e
+
+
+@dataclass(frozen=True)
+class TemporalEstimate:
+    """Estimates for a batch of windows, in log distance: ``log_mean`` and ``log_sigma`` (N, 3) of
+    ln(d / d_cap) (ground, ceiling, wall), the wall's side in the heading frame (N, 2, unit;
+    forward, left), every member's log mean (M, N, 3), the cap d_cap (m) and the interval's z.
+
+    Log distance makes the uncertainty relative, as the in-ground and in-ceiling effects fade with
+    d/R: an estimate at 2R is sharp, one at 8R vague. The bounds in metres are exp of the log bounds,
+    so an interval's coverage is the same in either unit."""
+
+    log_mean: np.ndarray
+    log_sigma: np.ndarray
+    wall_side: np.ndarray
+    members: np.ndarray
+    d_cap: float
+    z: float
+
+    def bound(self, k: float) -> np.ndarray:
+        """(N, 3) m: d_cap exp(log_mean + k log_sigma); k < 0 gives a lower bound."""
+        return self.d_cap * np.exp(self.log_mean + k * self.log_sigma)
+
+    @property
+    def distance(self) -> np.ndarray:
+        """(N, 3) m, the point estimate: the median, clipped to the cap."""
+        return np.minimum(self.bound(0.0), self.d_cap)
+
+    @property
+    def lower(self) -> np.ndarray:
+        return self.bound(-self.z)
+
+    @property
+    def upper(self) -> np.ndarray:
+        return self.bound(self.z)
+
+    @property
+    def p_none(self) -> np.ndarray:
+        """(N, 3) P(nothing within d_cap)."""
+        return stats.norm.sf(-self.log_mean / self.log_sigma)
+
+    def scaled(self, temperature: np.ndarray) -> TemporalEstimate:
+        return TemporalEstimate(self.log_mean, self.log_sigma * temperature, self.wall_side, self.members,
+                                self.d_cap, self.z)
+
+
+class TemporalEstimator:
+    """A trained temporal estimator: its network, input layout, standardisation and temperatures."""
+
+    def __init__(self, net: TemporalNet, settings: TemporalSettings, channels: Mapping[str, Sequence[str]],
+                 input_mean: np.ndarray, input_std: np.ndarray, d_cap: float, control_hz: float,
+                 temperature: np.ndarray | None = None, meta: Mapping[str, Any] | None = None):
+        self.net, self.settings = net.eval(), settings
+        self.channels = {key: tuple(columns) for key, columns in channels.items()}
+        self.input_mean, self.input_std = np.asarray(input_mean, np.float32), np.asarray(input_std, np.float32)
+        self.d_cap, self.control_hz = float(d_cap), float(control_hz)
+        self.window = window_length(settings, control_hz)
+        self.temperature = np.ones(3) if temperature is None else np.asarray(temperature, dtype=float)
+        self.z = float(stats.norm.ppf(0.5 + settings.interval / 2))
+        self.meta = dict(meta or {})
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        return tuple(c for columns in self.channels.values() for c in columns)
+
+    # ---------------------------------------------------------------- inference
+    def predict(self, windows: np.ndarray, batch: int = 4096) -> TemporalEstimate:
+        """windows (N, W, C) of raw channel values (oldest first) -> :class:`TemporalEstimate`."""
+        windows = np.asarray(windows, np.float32)
+        if windows.ndim != 3 or windows.shape[1:] != (self.window, len(self.input_mean)):
+            raise ValueError(f"windows must be (N, {self.window}, {len(self.input_mean)}), got {windows.shape}")
+        parts = []
+        with torch.no_grad():
+            for start in range(0, len(windows), batch):
+                x = (windows[start:start + batch] - self.input_mean) / self.input_std
+                mu, log_sigma, side = self.net(torch.from_numpy(np.ascontiguousarray(x.transpose(0, 2, 1))))
+                parts.append((mu.numpy(), log_sigma.numpy(), side.numpy()))
+        mu = np.concatenate([p[0] for p in parts], axis=1)  # (M, N, 3) ln(d / d_cap)
+        sigma_m = np.exp(np.concatenate([p[1] for p in parts], axis=1))
+        side = np.concatenate([p[2] for p in parts], axis=1).mean(axis=0)
+        sigma = np.sqrt((sigma_m ** 2).mean(axis=0) + mu.var(axis=0)) * self.temperature
+        norm = np.linalg.norm(side, axis=1, keepdims=True)
+        side = np.where(norm > 0, side / np.maximum(norm, 1e-12), 0.0)
+        return TemporalEstimate(mu.mean(axis=0), sigma, side, mu, self.d_cap, self.z)
+
+    # ---------------------------------------------------------------- files
+    def save(self, path: str | Path) -> Path:
+        path = Path(path)
+        with atomic_path(path) as tmp:
+            torch.save({"format": "ipe-gym temporal estimator 1", "state": self.net.state_dict(),
+                        "settings": self.settings.model_dump(), "channels": {k: list(v) for k, v in self.channels.items()},
+                        "input_mean": torch.from_numpy(self.input_mean), "input_std": torch.from_numpy(self.input_std),
+                        "d_cap": self.d_cap, "control_hz": self.control_hz,
+                        "temperature": torch.from_numpy(self.temperature.astype(np.float64)), "meta": self.meta}, tmp)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> TemporalEstimator:
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"temporal estimator {path} does not exist: train one with 'ipe-gym models'")
+        try:
+            saved = torch.load(path, weights_only=True)
+            if saved.get("format") != "ipe-gym temporal estimator 1":
+                raise ValueError("not a temporal estimator checkpoint")
+            settings = validate_config(TemporalSettings, saved["settings"], "settings")
+            channels = {k: tuple(v) for k, v in saved["channels"].items()}
+            net = TemporalNet(sum(len(v) for v in channels.values()), settings)
+            net.load_state_dict(saved["state"])
+        except (RuntimeError, KeyError, ValueError, TypeError, AttributeError, EOFError) as exc:
+            raise ValueError(f"{path} is not a readable temporal estimator checkpoint ({exc})") from None
+        return cls(net, settings, channels, saved["input_mean"].numpy(), saved["input_std"].numpy(), saved["d_cap"],
+                   saved["control_hz"], saved["temperature"].numpy(), saved.get("meta"))
+
+
+# -------------------------------------------------------------------- data
+@dataclass(frozen=True)
+class WindowedData:
+    """Rows of one or more datasets, and where each row's window starts.
+
+    ``inputs`` (rows, C) raw channel values; ``group`` (rows,) a trial id unique across files;
+    ``first`` (rows,) the row index of its trial's first row; ``distance`` (rows, 3) m and
+    ``wall_side`` (rows, 2) the true heading-frame wall side (zero for none)."""
+
+    inputs: np.ndarray
+    group: np.ndarray
+    first: np.ndarray
+    distance: np.ndarray
+    wall_side: np.ndarray
+    source: np.ndarray  # (rows,) index of the dataset each row came from
+
+    def windows(self, rows: np.ndarray, length: int) -> np.ndarray:
+        """(len(rows), length, C): the rows before each (oldest first), the trial's first row
+        repeated before its start (as the online estimator fills its window at reset)."""
+        back = np.arange(-length + 1, 1)
+        index = np.maximum(rows[:, None] + back[None, :], self.first[rows][:, None])
+        return self.inputs[index]
+
+
+def windowed_data(datasets: Sequence[Any], channels: Mapping[str, Sequence[str]]) -> WindowedData:
+    """Stack datasets (:class:`ipe_gym.data.collection.Dataset`) that all recorded ``channels``."""
+    columns = [c for names in channels.values() for c in names]
+    inputs, group, first, distance, side, source = [], [], [], [], [], []
+    offset = 0
+    for k, data in enumerate(datasets):
+        missing = [c for c in columns if c not in data.columns]
+        if missing:
+            name = data.metadata.get("env_id", f"dataset {k}")
+            raise ValueError(f"{name} did not record {', '.join(missing)}: collect it with "
+                             f"--channels {','.join(channels)}")
+        trial = data.columns["trial"].astype(np.int64)
+        starts = np.r_[0, np.flatnonzero(np.diff(trial)) + 1]
+        run = np.repeat(starts, np.diff(np.r_[starts, len(trial)]))
+        inputs.append(np.stack([data.columns[c] for c in columns], axis=1).astype(np.float32))
+        group.append(trial + 1_000_000 * k)
+        first.append(run + offset)
+        distance.append(np.stack([data.columns[f"d_{s}"] for s in SURFACES], axis=1))
+        yaw = data.columns["yaw"]
+        wx, wy = data.columns["wall_dir_x"], data.columns["wall_dir_y"]
+        side.append(np.stack([np.cos(yaw) * wx + np.sin(yaw) * wy, -np.sin(yaw) * wx + np.cos(yaw) * wy], axis=1))
+        source.append(np.full(len(trial), k))
+        offset += len(trial)
+    return WindowedData(np.concatenate(inputs), np.concatenate(group), np.concatenate(first),
+                        np.concatenate(distance), np.concatenate(side), np.concatenate(source))
+
+
+# -------------------------------------------------------------------- training
+def _loss(mu, log_sigma, side, target, censored, true_side, has_wall):
+    """Tobit negative log-likelihood of ln(d / d_cap) plus the wall side's 1 - cos."""
+    sigma = log_sigma.exp()
+    z = (target - mu) / sigma
+    exact = 0.5 * z ** 2 + log_sigma
+    above = -torch.special.log_ndtr(-z)  # -log P(d >= cap) with z = (cap - mu) / sigma
+    nll = torch.where(censored, above, exact).mean()
+    cos = (side * true_side).sum(-1) / (side.norm(dim=-1) + 1e-6)
+    wall = ((1.0 - cos) * has_wall).sum() / (has_wall.sum() * side.shape[0] + 1e-6)
+    return nll + wall
+
+
+def coverage(estimate: TemporalEstimate, distance: np.ndarray) -> np.ndarray:
+    """(3,) fraction of samples whose true distance (N, 3) m the interval covers; a censored one
+    (at the cap) is covered when the interval reaches the cap."""
+    cap = estimate.d_cap
+    censored = distance >= cap - CENSOR_TOLERANCE
+    inside = (distance >= estimate.lower) & (distance <= estimate.upper)
+    return np.where(censored, estimate.upper >= cap, inside).mean(axis=0)
+
+
+def fit_temperature(estimate: TemporalEstimate, distance: np.ndarray, level: float) -> np.ndarray:
+    """(3,) per-surface factors on sigma that make the central interval cover ``level`` (bisection)."""
+    low, high = np.full(3, 0.05), np.full(3, 50.0)
+    for _ in range(50):
+        t = np.sqrt(low * high)
+        short = coverage(estimate.scaled(t), distance) < level
+        low, high = np.where(short, t, low), np.where(short, high, t)
+    return high
+
+
+def train_temporal(data: WindowedData, train_rows: np.ndarray, channels: Mapping[str, Sequence[str]],
+                   d_cap: float, control_hz: float, settings: TemporalSettings | None = None,
+                   progress: bool = True, meta: Mapping[str, Any] | None = None) -> TemporalEstimator:
+    """Train on the windows ending at ``train_rows`` (whole trials); the temperature is fitted on
+    ``validation_fraction`` of those trials, held out from the gradient steps."""
+    settings = settings or TemporalSettings()
+    torch.manual_seed(settings.seed)
+    rng = np.random.default_rng(settings.seed)
+    trials = np.unique(data.group[train_rows])
+    n_val = max(1, int(round(settings.validation_fraction * len(trials)))) if len(trials) > 1 else 0
+    held = rng.permutation(trials)[:n_val]
+    fit_rows = train_rows[~np.isin(data.group[train_rows], held)]
+    val_rows = train_rows[np.isin(data.group[train_rows], held)]
+    length = window_length(settings, control_hz)
+    mean = data.inputs[fit_rows].mean(axis=0)
+    std = data.inputs[fit_rows].std(axis=0)
+    std = np.where(std > 1e-6, std, 1.0).astype(np.float32)
+    net = TemporalNet(data.inputs.shape[1], settings)
+    optimizer = torch.optim.AdamW(net.parameters(), lr=settings.learning_rate, weight_decay=settings.weight_decay)
+    rows = fit_rows[::settings.stride]
+    steps = settings.epochs * math.ceil(len(rows) / settings.batch_size)
+    schedule = torch.optim.lr_scheduler.OneCycleLR(optimizer, settings.learning_rate, total_steps=steps)
+    target = np.log(np.clip(data.distance, 1e-3, d_cap) / d_cap)  # 0 at the cap
+    censored = data.distance >= d_cap - CENSOR_TOLERANCE
+    has_wall = (~censored[:, 2]) & (np.linalg.norm(data.wall_side, axis=1) > 0.5)
+    bar = tqdm(total=steps, desc="training the temporal estimator", unit="step", disable=not progress)
+    net.train()
+    for _ in range(settings.epochs):
+        order = rng.permutation(rows)
+        for start in range(0, len(order), settings.batch_size):
+            batch = order[start:start + settings.batch_size]
+            x = (data.windows(batch, length) - mean) / std
+            mu, log_sigma, side = net(torch.from_numpy(np.ascontiguousarray(x.transpose(0, 2, 1), np.float32)))
+            loss = _loss(mu, log_sigma, side, torch.from_numpy(target[batch]).float(),
+                         torch.from_numpy(censored[batch]), torch.from_numpy(data.wall_side[batch]).float(),
+                         torch.from_numpy(has_wall[batch]).float())
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            schedule.step()
+            bar.update()
+            bar.set_postfix(loss=f"{loss.item():.3f}", refresh=False)
+    bar.close()
+    estimator = TemporalEstimator(net, settings, channels, mean, std, d_cap, control_hz, meta=meta)
+    if len(val_rows):
+        estimate = estimator.predict(data.windows(val_rows, length))
+        estimator.temperature = fit_temperature(estimate, data.distance[val_rows], settings.interval)
+    return estimator
+
+
+# -------------------------------------------------------------------- online
+class OnlineTemporal:
+    """The estimator in the env loop, causal and batched over the vehicles of a vector env.
+
+    :meth:`push` takes every step's observation (dict of (n, k) arrays, or (k,) for a single env)
+    and slides each vehicle's window; :meth:`estimate` evaluates the network on the current windows,
+    exactly the offline computation (:meth:`TemporalEstimator.predict` on the same windows). A
+    vehicle's first observation after :meth:`reset` fills its whole window, as the offline windows
+    repeat a trial's first row.
+    """
+
+    def __init__(self, estimator: TemporalEstimator, n: int = 1):
+        self.estimator, self.n = estimator, n
+        self.keys = tuple(estimator.channels)
+        self.width = len(estimator.columns)
+        self.buffer = np.zeros((n, estimator.window, self.width), np.float32)
+        self.fresh = np.ones(n, bool)
+
+    def reset(self, index: int | np.ndarray | None = None) -> None:
+        """Forget the windows of the vehicles ``index`` (None: all); their next push fills them."""
+        if index is None:
+            self.fresh[:] = True
+        else:
+            self.fresh[index] = True
+
+    def push(self, observation: Mapping[str, np.ndarray]) -> None:
+        missing = [key for key in self.keys if key not in observation]
+        if missing:
+            raise ValueError(f"the temporal estimator reads {', '.join(missing)}, which the env does not observe: "
+                             f"make it with config={{'observations': {{'channels': {list(self.keys)}}}}}")
+        row = np.concatenate([np.asarray(observation[key], np.float32).reshape(self.n, -1) for key in self.keys], axis=1)
+        if row.shape[1] != self.width:
+            raise ValueError(f"the observation has {row.shape[1]} values in {', '.join(self.keys)}; "
+                             f"the estimator was trained on {self.width}")
+        self.buffer[:, :-1] = self.buffer[:, 1:]
+        self.buffer[:, -1] = row
+        if self.fresh.any():
+            self.buffer[self.fresh] = row[self.fresh, None, :]
+            self.fresh[:] = False
+
+    def estimate(self) -> TemporalEstimate:
+        return self.estimator.predict(self.buffer)
