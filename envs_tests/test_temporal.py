@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import gymnasium as gym
@@ -263,3 +264,40 @@ def test_guided_flights_record_the_pilots_episodes(tmp_path):
         collect_guided("IPEProcedural-v0", out, episodes=3, seed=3, channels=DEFAULT_CHANNELS, progress=False)
     with pytest.raises(ValueError, match="a pilot flies a goal task"):
         collect_guided("IPEGround-v0", tmp_path / "x.parquet", episodes=1)
+
+
+def test_collect_with_a_pilot_refuses_the_trajectory_options(cli_error, tmp_path):
+    message = cli_error(["collect", "--env", "IPEProcedural-v0", "--pilot", "pf-oracle", "--yaws", "0,90",
+                         "--out", str(tmp_path / "x.parquet")])
+    assert "--yaws do not apply with --pilot" in message
+
+
+def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, capsys):
+    """`ipe-gym models` at a tiny size: the DNN runs, then the temporal estimator, evaluated on the
+    DNNs' own test trials; the report's accuracy is the estimator's on those rows."""
+    from ipe_gym.cli import main
+    from ipe_gym.data.collection import read_dataset
+    from ipe_gym.learning.accuracy import accuracy
+    from ipe_gym.learning.split import split_by_trial
+
+    out = tmp_path / "models"
+    assert main(["models", "--out", str(out), "--trials", "3", "--duration", "6", "--networks", "2", "--epochs", "1",
+                 "--workers", "1", "--temporal-trials", "6", "--temporal-duration", "4", "--temporal-episodes", "2",
+                 "--temporal-epochs", "1", "--temporal-members", "2"]) == 0
+    assert "Surface confusion" in capsys.readouterr().out
+    report = json.loads((out / "temporal" / "report.json").read_text())
+    estimator = TemporalEstimator.load(out / "temporal" / "estimator.pt")
+    data = read_dataset(out / "ground" / "data.parquet")
+    _, test = split_by_trial(data.columns["trial"], 0.7, 0)
+    windows = windowed_data([data], estimator.channels)
+    rows = np.flatnonzero(test)
+    estimate = estimator.predict(windows.windows(rows, estimator.window))
+    entry = report["accuracy"]["ground"]
+    assert entry["rows"] == len(rows) and entry["dnn_members"] == 2
+    np.testing.assert_allclose(entry["temporal"], accuracy(data.columns["d_ground"][rows], estimate.distance[:, 0],
+                                                           entry["d_max"]), rtol=1e-9)
+    assert sum(report["class_counts"]) == report["test_rows"]
+    for key in ("confusion_temporal", "confusion_dnn"):
+        matrix = np.array(report[key], dtype=float)
+        filled = np.array(report["class_counts"]) > 0
+        np.testing.assert_allclose(matrix[filled].sum(axis=1), 1.0, atol=1e-3)

@@ -72,6 +72,12 @@ def _collect(args: argparse.Namespace) -> int:
     if args.pilot:
         from ipe_gym.avoidance.flights import collect_guided
 
+        ignored = [flag for flag, given in (("--trajectory", args.trajectory != "sinusoid"), ("--params", args.params),
+                                            ("--yaws", args.yaws), ("--scene", args.scene), ("--surface", args.surface),
+                                            ("--config", args.config)) if given]
+        if ignored:
+            raise ValueError(f"{', '.join(ignored)} do not apply with --pilot: the pilot flies the goal task's episodes")
+
         channels = [n.strip() for n in args.channels.split(",") if n.strip()] or None
         out = collect_guided(args.env, args.out, pilot=args.pilot, episodes=args.trials, seed=args.seed,
                              split=args.split, channels=channels, overwrite=args.overwrite,
@@ -382,9 +388,9 @@ def build_parser() -> argparse.ArgumentParser:
     mod.add_argument("--no-temporal", dest="temporal", action="store_false",
                      help="train only the per-sample DNNs (by default the temporal estimator for pf-temporal is "
                           "trained too, when --obstacles names all three)")
-    mod.add_argument("--temporal-trials", type=COUNT, default=400, help="manoeuvre flights per surface")
+    mod.add_argument("--temporal-trials", type=_whole(2), default=400, help="manoeuvre flights per surface")
     mod.add_argument("--temporal-duration", type=_positive, default=15.0, help="seconds per manoeuvre flight")
-    mod.add_argument("--temporal-episodes", type=COUNT, default=120,
+    mod.add_argument("--temporal-episodes", type=_whole(2), default=120,
                      help="pf-oracle episodes on the procedural train split")
     mod.add_argument("--temporal-epochs", type=COUNT, default=16)
     mod.add_argument("--temporal-members", type=COUNT, default=4)

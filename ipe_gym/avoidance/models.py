@@ -107,6 +107,10 @@ def train_temporal_model(out: str | Path, runs: Mapping[str, Path], trials: int 
     from ipe_gym.learning.temporal import TemporalEstimator, TemporalSettings, train_temporal, windowed_data
     from ipe_gym.learning.temporal_evaluation import DNNRun, evaluate_temporal, report_markdown
 
+    for name, count in (("trials", trials), ("guided_episodes", guided_episodes)):
+        if isinstance(count, bool) or not isinstance(count, int) or count < 2:
+            raise ValueError(f"the temporal estimator's {name} must be a whole number >= 2 (every dataset is "
+                             f"split by trial), got {count!r}")
     settings = settings or TemporalSettings(seed=seed)
     out = Path(out)
     folder = out / TEMPORAL_ESTIMATOR.parent
