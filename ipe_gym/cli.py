@@ -171,29 +171,20 @@ def _benchmark(args: argparse.Namespace) -> int:
 
 
 def _models(args: argparse.Namespace) -> int:
-    from ipe_gym.avoidance.models import train_models
+    from ipe_gym.avoidance.models import train_estimators
     from ipe_gym.learning.evaluation import run_accuracy
 
-    obstacles = [o.strip() for o in args.obstacles.split(",")]
-    if args.temporal and sorted(obstacles) != sorted(SURFACES):
-        # it learns every surface at once, and is tested beside every surface's DNN
-        print(f"the temporal estimator is trained only with all of --obstacles {','.join(SURFACES)}: skipped")
-        args.temporal = False
     with output_lock(args.out):  # the whole folder: a second run is refused before it flies anything
-        runs = train_models(args.out, obstacles=obstacles, trials=args.trials, duration=args.duration,
-                            networks=args.networks, epochs=args.epochs, seed=args.seed, workers=args.workers)
-        if args.temporal:
-            from ipe_gym.avoidance.models import train_temporal_model
-            from ipe_gym.learning.temporal import TemporalSettings
-
-            settings = TemporalSettings(epochs=args.temporal_epochs, members=args.temporal_members, seed=args.seed)
-            folder = train_temporal_model(args.out, runs, trials=args.temporal_trials, duration=args.temporal_duration,
-                                          guided_episodes=args.temporal_episodes, seed=args.seed, settings=settings,
-                                          workers=args.workers)
+        runs, folder = train_estimators(
+            args.out, [o.strip() for o in args.obstacles.split(",")], temporal=args.temporal, trials=args.trials,
+            duration=args.duration, networks=args.networks, epochs=args.epochs, seed=args.seed, workers=args.workers,
+            temporal_trials=args.temporal_trials, temporal_duration=args.temporal_duration,
+            temporal_episodes=args.temporal_episodes, temporal_epochs=args.temporal_epochs,
+            temporal_members=args.temporal_members)
     for obstacle, run in runs.items():
         print(f"{obstacle}: {run}")
         print("\n".join(run_accuracy(run).table()))
-    if args.temporal:
+    if folder is not None:
         print(f"temporal estimator: {folder}")
         print((folder / "report.md").read_text())
     return 0

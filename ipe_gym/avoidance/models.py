@@ -29,6 +29,7 @@ from __future__ import annotations
 import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 from ipe_gym.atomic import write_bytes
 from ipe_gym.data.baseline_flights import make_baseline
@@ -161,3 +162,29 @@ def train_temporal_model(out: str | Path, runs: Mapping[str, Path], trials: int 
     write_bytes(folder / "report.json", json.dumps(report, indent=1).encode())
     write_bytes(folder / "report.md", (report_markdown(report, PAPER_BEST) + "\n").encode())
     return folder
+
+
+def train_estimators(out: str | Path, obstacles: Sequence[str] = SURFACES, temporal: bool = True,
+                     temporal_trials: int = TEMPORAL_TRIALS, temporal_duration: float = TEMPORAL_DURATION,
+                     temporal_episodes: int = GUIDED_EPISODES, temporal_epochs: int = 16, temporal_members: int = 4,
+                     seed: int = 0, workers: int | None = None, progress: bool = True,
+                     **dnn: Any) -> tuple[dict[str, Path], Path | None]:
+    """What ``ipe-gym models`` trains: the DNN runs (:func:`train_models`, ``dnn`` its other
+    arguments), then the temporal estimator's folder, or None. The temporal estimator learns every
+    surface at once and is tested beside every surface's DNN, so with fewer ``obstacles`` it is
+    skipped, with a printed note."""
+    from ipe_gym.learning.temporal import TemporalSettings
+
+    obstacles = list(obstacles)
+    if temporal and sorted(obstacles) != sorted(SURFACES):
+        print(f"the temporal estimator is trained only with all of --obstacles {','.join(SURFACES)}: skipped")
+        temporal = False
+    runs = train_models(out, obstacles=obstacles, seed=seed, workers=workers, progress=progress, **dnn)
+    if not temporal:
+        return runs, None
+    settings = TemporalSettings(epochs=temporal_epochs, members=temporal_members, seed=seed)
+    folder = train_temporal_model(out, runs, trials=temporal_trials, duration=temporal_duration,
+                                  guided_episodes=temporal_episodes, seed=seed, settings=settings, workers=workers,
+                                  progress=progress)
+    return runs, folder
+

@@ -28,6 +28,7 @@ import numpy as np
 
 from ipe_gym.avoidance.potential_field import Distances
 from ipe_gym.features.filters import IIRLowPass
+from ipe_gym.flight.rotations import heading_to_world
 from ipe_gym.learning.power_model import PowerModel
 
 
@@ -86,8 +87,7 @@ class WallSide:
         body = np.zeros(2)
         body[axis] = np.sign(filtered[axis])
         yaw = float(observation["attitude"][2])
-        c, s = np.cos(yaw), np.sin(yaw)
-        return np.array([c * body[0] - s * body[1], s * body[0] + c * body[1], 0.0])
+        return np.array([*heading_to_world(body[0], body[1], yaw), 0.0])
 
 
 class EstimatorSource:
@@ -207,7 +207,6 @@ class TemporalSource:
             d = np.where(bound >= cap - 1e-9, np.inf, bound)
             forward, left = estimate.wall_side[0]
             yaw = float(observation["attitude"][2])
-            c, s = np.cos(yaw), np.sin(yaw)
-            direction = np.array([c * forward - s * left, s * forward + c * left, 0.0])
+            direction = np.array([*heading_to_world(forward, left, yaw), 0.0])
             self.held = Distances(float(d[0]), float(d[1]), float(d[2]), direction)
         return self.held

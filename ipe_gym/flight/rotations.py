@@ -59,3 +59,11 @@ def qeuler(w, x, y, z):
 @kernel
 def wrap(a):
     return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def heading_to_world(forward: np.ndarray, left: np.ndarray, yaw: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    """A horizontal vector given in the heading frame (forward, left) at ``yaw`` rad, in world x, y;
+    ``-yaw`` turns a world vector into the heading frame."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return c * forward - s * left, s * forward + c * left
+

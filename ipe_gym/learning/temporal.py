@@ -50,6 +50,7 @@ from tqdm import tqdm
 
 from ipe_gym.atomic import atomic_path
 from ipe_gym.components import ComponentConfig, Positive, validate_config
+from ipe_gym.flight.rotations import heading_to_world
 from ipe_gym.physics.surfaces import SURFACES
 
 # the signals a real robot has: what it feels, and what its own flight stack commands and estimates
@@ -262,7 +263,7 @@ def windowed_data(datasets: Sequence[Any], channels: Mapping[str, Sequence[str]]
         distance.append(np.stack([data.columns[f"d_{s}"] for s in SURFACES], axis=1))
         yaw = data.columns["yaw"]
         wx, wy = data.columns["wall_dir_x"], data.columns["wall_dir_y"]
-        side.append(np.stack([np.cos(yaw) * wx + np.sin(yaw) * wy, -np.sin(yaw) * wx + np.cos(yaw) * wy], axis=1))
+        side.append(np.stack(heading_to_world(wx, wy, -yaw), axis=1))
         source.append(np.full(len(trial), k))
         offset += len(trial)
     return WindowedData(np.concatenate(inputs), np.concatenate(group), np.concatenate(first),
