@@ -58,20 +58,28 @@ def main() -> None:
     parser.add_argument("--networks", type=int, default=200)
     parser.add_argument("--samples", type=int, default=10_000)
     parser.add_argument("--epochs", type=int, default=1)
-    parser.add_argument("--reproduce", choices=["quick", "full", "none"], default="quick",
-                        help="also time the whole sim-study reproduction at this size")
+    parser.add_argument(
+        "--reproduce",
+        choices=["quick", "full", "none"],
+        default="quick",
+        help="also time the whole sim-study reproduction at this size",
+    )
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     X = rng.normal(size=(args.samples, 14)).astype(np.float32)
     y = (0.2 + 0.05 * np.tanh(X[:, 0] - X[:, 1]) + 0.005 * rng.normal(size=args.samples)).astype(np.float32)
-    print(f"{args.networks} networks, {args.samples} samples, {args.epochs} epoch(s), torch {torch.__version__}, "
-          f"{torch.get_num_threads()} threads")
+    print(
+        f"{args.networks} networks, {args.samples} samples, {args.epochs} epoch(s), torch {torch.__version__}, "
+        f"{torch.get_num_threads()} threads"
+    )
     for batch in (TrainSettings().batch_size, 256):
         settings = TrainSettings(epochs=args.epochs, batch_size=batch)
         t_batched = float(np.median([batched(X, y, args.networks, settings) for _ in range(3)]))  # noisy machine
         t_sequential = sequential(X, y, args.networks, settings)
-        print(f"batch {batch:>4}: batched {t_batched:7.2f} s, one after another {t_sequential:7.2f} s, "
-              f"ratio {t_sequential / t_batched:5.1f}x (target >= 20x)")
+        print(
+            f"batch {batch:>4}: batched {t_batched:7.2f} s, one after another {t_sequential:7.2f} s, "
+            f"ratio {t_sequential / t_batched:5.1f}x (target >= 20x)"
+        )
     if args.reproduce != "none":
         import tempfile
 

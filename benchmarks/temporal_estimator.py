@@ -34,8 +34,13 @@ RATE_PATTERN = (True, False, True, True, False, True, False, True)  # 12.5 Hz of
 
 
 def measure(estimator: TemporalEstimator, n: int, steps: int, repeats: int) -> dict[str, float]:
-    vec = gym.make_vec("IPEWallAvoid-v0", num_envs=n, vectorization_mode="vector_entry_point",
-                       config={"observations": {"channels": list(DEFAULT_CHANNELS)}}, max_episode_steps=None)
+    vec = gym.make_vec(
+        "IPEWallAvoid-v0",
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        config={"observations": {"channels": list(DEFAULT_CHANNELS)}},
+        max_episode_steps=None,
+    )
     obs, _ = vec.reset(seed=list(range(n)))
     online = OnlineTemporal(estimator, n=n)
     online.push(obs)
@@ -57,8 +62,13 @@ def measure(estimator: TemporalEstimator, n: int, steps: int, repeats: int) -> d
         latency.append((time.process_time() - start) / (steps // 4))
     vec.close()
     step, both = statistics.median(plain), statistics.median(full)
-    return {"n": n, "step_ms": 1e3 * step, "with_estimator_ms": 1e3 * both, "share": both / step - 1,
-            "latency_ms": 1e3 * statistics.median(latency)}
+    return {
+        "n": n,
+        "step_ms": 1e3 * step,
+        "with_estimator_ms": 1e3 * both,
+        "share": both / step - 1,
+        "latency_ms": 1e3 * statistics.median(latency),
+    }
 
 
 def main() -> None:
@@ -69,14 +79,18 @@ def main() -> None:
     torch.set_num_threads(1)
     estimator = TemporalEstimator.load(args.models / TEMPORAL_ESTIMATOR)
     steps, repeats = (40, 3) if args.quick else (160, 7)
-    print(f"temporal estimator: {estimator.settings.members} members, window {estimator.window} samples, "
-          f"{sum(p.numel() for p in estimator.net.parameters())} parameters")
+    print(
+        f"temporal estimator: {estimator.settings.members} members, window {estimator.window} samples, "
+        f"{sum(p.numel() for p in estimator.net.parameters())} parameters"
+    )
     print("| vehicles | step (ms) | step + estimator (ms) | estimator share | one batched estimate (ms) |")
     print("| ---: | ---: | ---: | ---: | ---: |")
     for n in (1, 32):
         r = measure(estimator, n, steps, repeats)
-        print(f"| {n} | {r['step_ms']:.2f} | {r['with_estimator_ms']:.2f} | {100 * r['share']:.1f} % | "
-              f"{r['latency_ms']:.2f} |")
+        print(
+            f"| {n} | {r['step_ms']:.2f} | {r['with_estimator_ms']:.2f} | {100 * r['share']:.1f} % | "
+            f"{r['latency_ms']:.2f} |"
+        )
 
 
 if __name__ == "__main__":

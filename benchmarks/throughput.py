@@ -98,8 +98,10 @@ def _measure(kind: str, env_id: str, n: int, steps: int, repeats: int) -> dict:
 
 def _run_child(kind: str, env_id: str, n: int, steps: int, repeats: int, package: str | None = None) -> dict:
     """``_measure`` in a fresh process; ``package``: a folder holding another ``ipe_gym`` to import."""
-    code = (f"import json, sys; sys.path.insert(0, {repr(sys.path[0])}); import throughput; "
-            f"print(json.dumps(throughput._measure({kind!r}, {env_id!r}, {n}, {steps}, {repeats})))")
+    code = (
+        f"import json, sys; sys.path.insert(0, {repr(sys.path[0])}); import throughput; "
+        f"print(json.dumps(throughput._measure({kind!r}, {env_id!r}, {n}, {steps}, {repeats})))"
+    )
     env = dict(os.environ)
     if package is not None:
         env["PYTHONPATH"] = package + os.pathsep + env.get("PYTHONPATH", "")
@@ -113,8 +115,11 @@ def _run_child(kind: str, env_id: str, n: int, steps: int, repeats: int, package
 def _extract_revision(revision: str, folder: Path) -> str:
     """The package at git revision ``revision``, laid out as in the wheel (assets inside ipe_gym)."""
     root = Path(__file__).resolve().parents[1]
-    archive = subprocess.run(["git", "-C", str(root), "archive", "--format=tar", revision, "ipe_gym", "assets"],
-                             capture_output=True, check=True).stdout
+    archive = subprocess.run(
+        ["git", "-C", str(root), "archive", "--format=tar", revision, "ipe_gym", "assets"],
+        capture_output=True,
+        check=True,
+    ).stdout
     with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
         tar.extractall(folder, filter="data")
     (folder / "assets").rename(folder / "ipe_gym" / "assets")
@@ -156,17 +161,23 @@ def _report(steps: int, repeats: int, sizes: list[int], old: str | None, revisio
         ideal = row(env_id, "one env, realism ideal", "single-ideal", 1, steps, bare)
         print(f"{'':<15} {'physical / ideal':<22} {single['rate'] / ideal['rate']:>9.2f}", flush=True)
         if single["rate"] / ideal["rate"] < TARGETS["physical_vs_ideal"]:
-            failures.append(f"{env_id}: physical preset at {single['rate'] / ideal['rate']:.2f} of ideal "
-                            f"< {TARGETS['physical_vs_ideal']}")
+            failures.append(
+                f"{env_id}: physical preset at {single['rate'] / ideal['rate']:.2f} of ideal "
+                f"< {TARGETS['physical_vs_ideal']}"
+            )
         if single["rate"] < TARGETS["single_rtf"]:
             failures.append(f"{env_id}: one env {single['rate']:.0f}x real time < {TARGETS['single_rtf']:.0f}x")
         if single["vs_bare"] < TARGETS["single_vs_bare"]:
-            failures.append(f"{env_id}: one env at {single['vs_bare']:.2f} of bare MuJoCo < {TARGETS['single_vs_bare']}")
+            failures.append(
+                f"{env_id}: one env at {single['vs_bare']:.2f} of bare MuJoCo < {TARGETS['single_vs_bare']}"
+            )
         for n in sizes:
             # keep the simulated time per configuration similar: fewer steps for more envs
             vec = row(env_id, f"vector env, {n} envs", "vector", n, max(20, steps // n), bare)
             if n == 32 and vec["vs_bare"] < TARGETS["vector32_vs_bare"]:
-                failures.append(f"{env_id}: vector env at 32 envs {vec['vs_bare']:.2f} of bare per env < {TARGETS['vector32_vs_bare']}")
+                failures.append(
+                    f"{env_id}: vector env at 32 envs {vec['vs_bare']:.2f} of bare per env < {TARGETS['vector32_vs_bare']}"
+                )
     print("\nRTF: simulated seconds per CPU second, median of", repeats, "repeats; vector RTF is per env.")
     print("targets:", "all met" if not failures else "; ".join(failures))
     return 0 if not failures else 1

@@ -48,7 +48,9 @@ def vector_rollout(env_id: str = "IPECourse-v0", n: int = 3, seed: int = 5) -> d
     obs, info = vec.reset(seed=seed)
     motors, positions = [], []
     for _ in range(STEPS):
-        obs, reward, terminated, truncated, info = vec.step(rng.uniform(-1, 1, vec.action_space.shape).astype(np.float32))
+        obs, reward, terminated, truncated, info = vec.step(
+            rng.uniform(-1, 1, vec.action_space.shape).astype(np.float32)
+        )
         motors.append(obs["motor"].copy())
         positions.append(np.asarray(info["position"]).copy())
     vec.close()

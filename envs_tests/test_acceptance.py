@@ -35,16 +35,31 @@ def test_unknown_top_level_scene_key_names_the_key(tmp_path):
 
 
 def test_every_shipped_scene_uses_only_known_keys():
-    for name in ("ground", "ceiling", "wall", "ceiling_sim", "ground_avoid", "ceiling_avoid", "wall_avoid",
-                 "course", "maze", "ground_multi", "ceiling_multi", "wall_multi"):
+    for name in (
+        "ground",
+        "ceiling",
+        "wall",
+        "ceiling_sim",
+        "ground_avoid",
+        "ceiling_avoid",
+        "wall_avoid",
+        "course",
+        "maze",
+        "ground_multi",
+        "ceiling_multi",
+        "wall_multi",
+    ):
         IPEEnv(scene=name).close()
 
 
-@pytest.mark.parametrize("position, obstacle, state", [
-    ((0.0, 0.0, 1.49), r"scene\.obstacles\[1\]' \(a ceiling\)", "inside"),  # the body pokes 2 mm into the plate
-    ((0.0, 0.0, 1.5 - CF134_DISK_TOP), r"scene\.obstacles\[1\]' \(a ceiling\)", "touching"),  # disk top on the face
-    ((0.0, 0.0, 0.005), r"scene\.obstacles\[0\]' \(a ground\)", "inside"),
-])
+@pytest.mark.parametrize(
+    "position, obstacle, state",
+    [
+        ((0.0, 0.0, 1.49), r"scene\.obstacles\[1\]' \(a ceiling\)", "inside"),  # the body pokes 2 mm into the plate
+        ((0.0, 0.0, 1.5 - CF134_DISK_TOP), r"scene\.obstacles\[1\]' \(a ceiling\)", "touching"),  # disk top on the face
+        ((0.0, 0.0, 0.005), r"scene\.obstacles\[0\]' \(a ground\)", "inside"),
+    ],
+)
 def test_reset_position_in_or_on_an_obstacle_names_it(position, obstacle, state):
     env = gym.make("IPECeiling-v0")
     with pytest.raises(ValueError, match=rf"reset option 'position' .* {state} '{obstacle}"):
@@ -59,9 +74,24 @@ def test_reset_inside_a_wall_and_a_ramp_names_them():
     with pytest.raises(ValueError, match=r"inside 'scene\.obstacles\[1\]' \(a wall\)"):
         env.reset(seed=0, options={"position": (0.5 - CF134_HUB_X - CF134_RADIUS + 0.01, 0.0, 1.0)})
     env.reset(seed=0, options={"position": (0.5 - CF134_HUB_X - CF134_RADIUS - 0.001, 0.0, 1.0)})
-    course = gym.make("IPECourse-v0", config={"scene": {"obstacles": [
-        {"type": "ground", "height": 0.0},
-        {"type": "ramp", "start": [-1.0, 0.0], "length": 0.8, "width": 0.8, "rise": 0.3, "platform_length": 0.8}]}})
+    course = gym.make(
+        "IPECourse-v0",
+        config={
+            "scene": {
+                "obstacles": [
+                    {"type": "ground", "height": 0.0},
+                    {
+                        "type": "ramp",
+                        "start": [-1.0, 0.0],
+                        "length": 0.8,
+                        "width": 0.8,
+                        "rise": 0.3,
+                        "platform_length": 0.8,
+                    },
+                ]
+            }
+        },
+    )
     # over the middle of the slope its surface is 0.15 m up, and the vehicle's body 0.012 m below its centre
     with pytest.raises(ValueError, match=r"scene\.obstacles\[1\]' \(a ramp\)"):
         course.reset(seed=0, options={"position": (-0.6, 0.0, 0.15)})
@@ -79,8 +109,9 @@ def test_vector_env_refuses_a_start_in_an_obstacle():
         envs.reset(seed=0, options={"position": (0.0, 0.0, 1.49)})
 
 
-@pytest.mark.parametrize("env_id", ["IPEGroundAvoid-v0", "IPECeilingAvoid-v0", "IPEWallAvoid-v0", "IPECourse-v0",
-                                    "IPEMaze-v0"])
+@pytest.mark.parametrize(
+    "env_id", ["IPEGroundAvoid-v0", "IPECeilingAvoid-v0", "IPEWallAvoid-v0", "IPECourse-v0", "IPEMaze-v0"]
+)
 def test_jittered_starts_of_the_shipped_tasks_are_clear_of_obstacles(env_id):
     env = gym.make(env_id)
     for seed in range(40):
@@ -89,7 +120,9 @@ def test_jittered_starts_of_the_shipped_tasks_are_clear_of_obstacles(env_id):
 
 
 def test_goal_outside_the_arena_names_the_goal():
-    with pytest.raises(ValueError, match=r"config key 'scene\.goals\[1\]' = \[1\.3, -0\.2, 2\.5\] is outside the arena"):
+    with pytest.raises(
+        ValueError, match=r"config key 'scene\.goals\[1\]' = \[1\.3, -0\.2, 2\.5\] is outside the arena"
+    ):
         gym.make("IPECourse-v0", config={"scene": {"goals": [[0.35, -0.55, 0.45], [1.3, -0.2, 2.5]]}})
 
 
@@ -115,10 +148,13 @@ def test_deepcopy_of_a_reset_env_is_refused_and_of_a_fresh_env_still_works():
         copy.deepcopy(env.unwrapped)
 
 
-@pytest.mark.parametrize("environ, message", [
-    ({"MUJOCO_GL": "egl", "DISPLAY": ":0"}, "MUJOCO_GL='egl'"),
-    ({}, "neither DISPLAY nor WAYLAND_DISPLAY"),
-])
+@pytest.mark.parametrize(
+    "environ, message",
+    [
+        ({"MUJOCO_GL": "egl", "DISPLAY": ":0"}, "MUJOCO_GL='egl'"),
+        ({}, "neither DISPLAY nor WAYLAND_DISPLAY"),
+    ],
+)
 def test_human_rendering_without_a_display_is_a_clear_error(monkeypatch, environ, message):
     for key in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY"):
         monkeypatch.delenv(key, raising=False)
@@ -180,8 +216,12 @@ def test_traces_name_the_obstacle_they_show(obstacle):
 
     trial = np.repeat([3, 5], 50)
     truth = np.tile(np.linspace(0.1, 0.3, 50), 2)
-    fig = traces_figure({"trial": trial, "truth": truth, "median_prediction": truth + 0.01}, "I5", obstacle,
-                        {"trial": trial, "estimate": truth - 0.01})
+    fig = traces_figure(
+        {"trial": trial, "truth": truth, "median_prediction": truth + 0.01},
+        "I5",
+        obstacle,
+        {"trial": trial, "estimate": truth - 0.01},
+    )
     assert f"{obstacle} distance" in fig._suptitle.get_text().lower()
     assert len(fig.axes) == 2
     for ax in fig.axes:

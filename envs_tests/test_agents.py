@@ -38,8 +38,7 @@ class CreatesFile:
 @pytest.fixture(scope="module")
 def ppo_agent(tmp_path_factory):
     folder = tmp_path_factory.mktemp("agents") / "ppo_ground"
-    train_agent("ppo", "IPEGroundAvoid-v0", folder, timesteps=512, num_envs=2, hyperparameters=TINY_PPO,
-                progress=False)
+    train_agent("ppo", "IPEGroundAvoid-v0", folder, timesteps=512, num_envs=2, hyperparameters=TINY_PPO, progress=False)
     return folder
 
 
@@ -96,8 +95,17 @@ def test_an_agent_with_a_history_stacks_frames_as_sb3s_vec_frame_stack_does(tmp_
     from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack
 
     folder = tmp_path / "ppo_procedural"
-    train_agent("ppo", "IPEProcedural-v0", folder, timesteps=512, num_envs=2, hyperparameters=TINY_PPO,
-                progress=False, env_kwargs={"layout_split": "train"}, frames=3)
+    train_agent(
+        "ppo",
+        "IPEProcedural-v0",
+        folder,
+        timesteps=512,
+        num_envs=2,
+        hyperparameters=TINY_PPO,
+        progress=False,
+        env_kwargs={"layout_split": "train"},
+        frames=3,
+    )
     meta = json.loads((folder / "agent.json").read_text())
     assert meta["frames"] == 3 and meta["env_kwargs"] == {"layout_split": "train"}
     policy = AgentPolicy(folder)
@@ -138,9 +146,19 @@ class _Replay(gym.Env):
 
 def test_sac_agent_with_a_named_activation_round_trips(tmp_path):
     folder = tmp_path / "sac_ground"
-    train_agent("sac", "IPEGroundAvoid-v0", folder, timesteps=200, num_envs=2, progress=False,
-                hyperparameters={"learning_starts": 100, "batch_size": 32,
-                                 "policy_kwargs": {"net_arch": [16, 16], "activation_fn": "tanh"}})
+    train_agent(
+        "sac",
+        "IPEGroundAvoid-v0",
+        folder,
+        timesteps=200,
+        num_envs=2,
+        progress=False,
+        hyperparameters={
+            "learning_starts": 100,
+            "batch_size": 32,
+            "policy_kwargs": {"net_arch": [16, 16], "activation_fn": "tanh"},
+        },
+    )
     meta = json.loads((folder / "agent.json").read_text())
     assert meta["policy"]["activation_fn"] == "tanh"
     policy = AgentPolicy(folder)
@@ -172,8 +190,21 @@ def test_crafted_agent_zip_is_never_unpickled(ppo_agent, tmp_path):
         AgentPolicy(old)
     assert not marker.exists()
     # the same through the command line: one error line, no traceback, nothing run
-    code = main(["benchmark", "--task", "ground", "--policies", f"ppo={old}", "--episodes", "1", "--workers", "1",
-                 "--out", str(tmp_path / "bench")])
+    code = main(
+        [
+            "benchmark",
+            "--task",
+            "ground",
+            "--policies",
+            f"ppo={old}",
+            "--episodes",
+            "1",
+            "--workers",
+            "1",
+            "--out",
+            str(tmp_path / "bench"),
+        ]
+    )
     assert code == 2 and not marker.exists()
 
     # a crafted agent.zip beside genuine safe files: it is not opened, and the agent loads and acts
@@ -199,8 +230,21 @@ def test_pickled_payload_in_agent_pt_is_refused(ppo_agent, tmp_path, capsys):
     with pytest.raises(ValueError, match="more than plain weights.*refused"):
         AgentPolicy(folder)
     assert not marker.exists()
-    code = main(["benchmark", "--task", "ground", "--policies", f"ppo={folder}", "--episodes", "1", "--workers", "1",
-                 "--out", str(tmp_path / "bench")])
+    code = main(
+        [
+            "benchmark",
+            "--task",
+            "ground",
+            "--policies",
+            f"ppo={folder}",
+            "--episodes",
+            "1",
+            "--workers",
+            "1",
+            "--out",
+            str(tmp_path / "bench"),
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2 and "ipe-gym: error:" in err and "agent.pt holds more than plain weights" in err
     assert "Traceback" not in err and not marker.exists()
@@ -240,8 +284,9 @@ def test_damaged_or_tampered_files_are_clear_errors(ppo_agent, tmp_path):
 
 
 def test_a_missing_agent_names_its_path(tmp_path, capsys):
-    code = main(["benchmark", "--task", "ground", "--policies", "ppo=/nonexistent", "--episodes", "1",
-                 "--out", str(tmp_path)])
+    code = main(
+        ["benchmark", "--task", "ground", "--policies", "ppo=/nonexistent", "--episodes", "1", "--out", str(tmp_path)]
+    )
     err = capsys.readouterr().err
     assert code == 2 and err.startswith("ipe-gym: error: agent /nonexistent does not exist")
     assert "/ holds" not in err
@@ -250,15 +295,30 @@ def test_a_missing_agent_names_its_path(tmp_path, capsys):
 
 
 def test_an_agent_benchmarked_on_another_task_warns(ppo_agent, tmp_path, capsys):
-    with pytest.warns(UserWarning, match="trained on IPEGroundAvoid-v0 \\(task ground\\) and is benchmarked on "
-                                         "task wall \\(IPEWallAvoid-v0\\)"):
+    with pytest.warns(
+        UserWarning,
+        match="trained on IPEGroundAvoid-v0 \\(task ground\\) and is benchmarked on task wall \\(IPEWallAvoid-v0\\)",
+    ):
         make_policy(f"ppo={ppo_agent}", "wall", task_env_info("wall"))
     agents = ppo_agent.parent
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         make_policy("ppo", "ground", task_env_info("ground"), agents=agents)  # its own task: silent
-    code = main(["benchmark", "--task", "wall", "--policies", f"ppo={ppo_agent}", "--episodes", "1", "--workers", "1",
-                 "--out", str(tmp_path)])
+    code = main(
+        [
+            "benchmark",
+            "--task",
+            "wall",
+            "--policies",
+            f"ppo={ppo_agent}",
+            "--episodes",
+            "1",
+            "--workers",
+            "1",
+            "--out",
+            str(tmp_path),
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 0 and "ipe-gym: warning: agent" in err and "benchmarked on task wall" in err
 
@@ -275,20 +335,36 @@ def test_unsaveable_policy_settings_fail_before_training(tmp_path):
     from stable_baselines3.common.torch_layers import FlattenExtractor
 
     with pytest.raises(ValueError, match="hyperparameters.policy_kwargs.features_extractor_class"):
-        train_agent("ppo", "IPEGroundAvoid-v0", tmp_path, timesteps=10_000_000, num_envs=1, progress=False,
-                    hyperparameters={"policy_kwargs": {"features_extractor_class": FlattenExtractor}})
+        train_agent(
+            "ppo",
+            "IPEGroundAvoid-v0",
+            tmp_path,
+            timesteps=10_000_000,
+            num_envs=1,
+            progress=False,
+            hyperparameters={"policy_kwargs": {"features_extractor_class": FlattenExtractor}},
+        )
     with pytest.raises(ValueError, match="activation_fn must be one of"):
-        train_agent("ppo", "IPEGroundAvoid-v0", tmp_path, timesteps=10_000_000, num_envs=1, progress=False,
-                    hyperparameters={"policy_kwargs": {"activation_fn": "swish2"}})
+        train_agent(
+            "ppo",
+            "IPEGroundAvoid-v0",
+            tmp_path,
+            timesteps=10_000_000,
+            num_envs=1,
+            progress=False,
+            hyperparameters={"policy_kwargs": {"activation_fn": "swish2"}},
+        )
     assert not (tmp_path / "agent.zip").exists()
 
 
 def test_training_script_mistakes_are_one_error_line(tmp_path, capsys):
     from ipe_gym.avoidance.rl import main as train_main
 
-    for argv, message in ((["--timesteps", "0"], "timesteps must be a whole number >= 1, got 0"),
-                          (["--envs", "0"], "num_envs must be a whole number >= 1, got 0"),
-                          (["--information", str(tmp_path / "none.json")], "none.json does not exist")):
+    for argv, message in (
+        (["--timesteps", "0"], "timesteps must be a whole number >= 1, got 0"),
+        (["--envs", "0"], "num_envs must be a whole number >= 1, got 0"),
+        (["--information", str(tmp_path / "none.json")], "none.json does not exist"),
+    ):
         with pytest.raises(SystemExit) as exit_info:
             train_main("ppo", argv + ["--out", str(tmp_path / "agent")])
         err = capsys.readouterr().err

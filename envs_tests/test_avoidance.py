@@ -108,8 +108,15 @@ def test_wilson_interval():
 
 def test_benchmark_takes_avoidance_overrides_and_names_a_bad_key(tmp_path):
     with pytest.raises(ValueError, match="repulsion.wall.radius"):
-        benchmark("wall", ["pf-oracle"], 1, tmp_path, workers=1, config={"repulsion": {"wall": {"radius": 1.0}}},
-                  progress=False)
+        benchmark(
+            "wall",
+            ["pf-oracle"],
+            1,
+            tmp_path,
+            workers=1,
+            config={"repulsion": {"wall": {"radius": 1.0}}},
+            progress=False,
+        )
     # senses: [] switches the wall push off, so the oracle field flies into the wall like the blind attraction
     blind = benchmark("wall", ["pf-oracle"], 1, tmp_path, workers=1, config={"senses": {"wall": []}}, progress=False)
     assert blind["pf-oracle"]["collision_rate"] == 1.0
@@ -184,7 +191,9 @@ def test_benchmark_oracle_beats_the_blind_attraction_on_the_ground_task(tmp_path
     assert summary["pf-oracle"]["min_clearance"][0] > 3 * summary["none"]["min_clearance"][0]
     # the table prints the same rate and Wilson interval
     low, high = wilson(3, 3)
-    oracle_row = next(line for line in (tmp_path / "ground" / "summary.md").read_text().splitlines() if "pf-oracle" in line)
+    oracle_row = next(
+        line for line in (tmp_path / "ground" / "summary.md").read_text().splitlines() if "pf-oracle" in line
+    )
     assert f"100 % [{100 * low:.0f}, {100 * high:.0f}]" in oracle_row
 
 
@@ -217,19 +226,34 @@ def test_dnn_policy_senses_all_three_obstacles_on_the_course(tiny_models):
 
 
 def test_video_of_an_episode(tmp_path):
-    benchmark("ground", ["pf-oracle"], 1, tmp_path, workers=1, video=True, progress=False)
-    from PIL import Image
+    imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")  # the video extra, in the test extra
 
-    gif = Image.open(tmp_path / "ground" / "episode.gif")
-    assert gif.n_frames > 10
+    benchmark("ground", ["pf-oracle"], 1, tmp_path, workers=1, video=True, progress=False)
+    folder = tmp_path / "ground"
+    assert not (folder / "episode.gif").exists()  # MP4 is the default once imageio-ffmpeg is there
+    steps = int(next(csv.DictReader((folder / "episodes.csv").open()))["steps"])
+    reader = imageio_ffmpeg.read_frames(str(folder / "episode.mp4"))
+    meta = next(reader)
+    frames = [np.frombuffer(frame, np.uint8) for frame in reader]
+    # the reset frame, then one every 4 control steps (the episode's rendering), at 10 fps
+    assert len(frames) == 1 + steps // 4 and steps > 40
+    assert meta["size"] == (360, 270) and meta["fps"] == 10
+    assert np.std(frames[0]) > 10  # a rendered scene, not a blank picture
 
 
 def test_saved_ppo_agent_loads_and_acts_in_the_benchmark(tmp_path):
     from ipe_gym.avoidance.agents import AgentPolicy
     from ipe_gym.avoidance.rl import train_agent
 
-    agent = train_agent("ppo", "IPEGroundAvoid-v0", tmp_path / "ppo_ground", timesteps=512, num_envs=2,
-                        hyperparameters={"n_steps": 128, "batch_size": 64, "n_epochs": 2}, progress=False)
+    agent = train_agent(
+        "ppo",
+        "IPEGroundAvoid-v0",
+        tmp_path / "ppo_ground",
+        timesteps=512,
+        num_envs=2,
+        hyperparameters={"n_steps": 128, "batch_size": 64, "n_epochs": 2},
+        progress=False,
+    )
     assert agent.is_file() and (tmp_path / "ppo_ground" / "learning_curve.csv").is_file()
     policy = AgentPolicy(tmp_path / "ppo_ground")
     env = gym.make("IPEGroundAvoid-v0")

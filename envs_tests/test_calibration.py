@@ -9,8 +9,10 @@ from ipe_gym.envs.base import IPEEnv
 
 @pytest.fixture(scope="module")
 def table():
-    return {surface: {row.distance_ratio: row for row in calibrate(surface, (1.2, 8.0), settle=3.0, average=1.0)}
-            for surface in ("ground", "ceiling", "wall")}
+    return {
+        surface: {row.distance_ratio: row for row in calibrate(surface, (1.2, 8.0), settle=3.0, average=1.0)}
+        for surface in ("ground", "ceiling", "wall")
+    }
 
 
 def test_ground_needs_ten_percent_less_command_at_1_2_R(table):
@@ -36,8 +38,10 @@ QUAD1250_RADIUS, QUAD1250_ROTOR_HEIGHT = 0.127, 0.05  # assets/vehicles/quad1250
 
 @pytest.fixture(scope="module")
 def quad1250_table():
-    return {surface: calibrate(surface, (1.2, 4.0), config={"vehicle": "quad1250"}, settle=2.0, average=0.5)
-            for surface in ("ground", "ceiling", "wall")}
+    return {
+        surface: calibrate(surface, (1.2, 4.0), config={"vehicle": "quad1250"}, settle=2.0, average=0.5)
+        for surface in ("ground", "ceiling", "wall")
+    }
 
 
 @pytest.mark.parametrize("surface", ["ground", "ceiling", "wall"])
@@ -60,8 +64,10 @@ def test_quad1250_calibrates_in_every_shipped_scene(quad1250_table, surface):
 
 
 def test_quad1250_far_hover_is_chosen_from_the_arena_and_the_rotor_radius():
-    rows = {s: calibrate(s, (1.2,), config={"vehicle": "quad1250"}, settle=0.5, average=0.1)[0]
-            for s in ("ground", "ceiling")}
+    rows = {
+        s: calibrate(s, (1.2,), config={"vehicle": "quad1250"}, settle=0.5, average=0.1)[0]
+        for s in ("ground", "ceiling")
+    }
     # arena z in [0, 2.1], kept a rotor radius inside; rotor plane 5 cm above the centre of mass
     ground_reach = (2.1 - QUAD1250_RADIUS + QUAD1250_ROTOR_HEIGHT) / QUAD1250_RADIUS
     ceiling_reach = (1.5 - QUAD1250_ROTOR_HEIGHT - QUAD1250_RADIUS) / QUAD1250_RADIUS  # plate's face 1.5 m up
@@ -77,8 +83,13 @@ def test_a_ratio_beyond_the_arena_is_a_clear_error():
 def test_ceiling_calibration_ignores_the_floor():
     """Under the ceiling at d/R = 4 the quad1250's rotors are 1.0 m above the floor, within reach of
     its ground effect; the calibration keeps only the ceiling, so the floor adds nothing."""
-    rows = calibrate("ceiling", (4.0,), config={"vehicle": "quad1250", "proximity": {"ceiling": {"model": "none"}}},
-                     settle=2.0, average=0.5)
+    rows = calibrate(
+        "ceiling",
+        (4.0,),
+        config={"vehicle": "quad1250", "proximity": {"ceiling": {"model": "none"}}},
+        settle=2.0,
+        average=0.5,
+    )
     assert rows[0].change_percent == pytest.approx(0.0, abs=1e-6)
 
 

@@ -17,11 +17,18 @@ TRAIN = ["--configs", "I1", "--networks", "2", "--epochs", "1", "--obstacle", "c
 def trained(tmp_path_factory):
     """A tiny dataset and a run trained on it by the CLI."""
     folder = tmp_path_factory.mktemp("cli")
-    data = collect("IPECeiling-v0", folder / "c.parquet", trials=3, duration=10.0, seed=1, workers=1, progress=False,
-                   trajectory_params={"period": 10.0, "near": 2.0, "far": 6.3})
+    data = collect(
+        "IPECeiling-v0",
+        folder / "c.parquet",
+        trials=3,
+        duration=10.0,
+        seed=1,
+        workers=1,
+        progress=False,
+        trajectory_params={"period": 10.0, "near": 2.0, "far": 6.3},
+    )
     assert main(["train", "--data", str(data), *TRAIN, "--out", str(folder / "run")]) == 0
     return data, folder / "run"
-
 
 
 def test_a_dataset_missing_a_column_is_refused_before_training(tmp_path, trained, capsys, cli_error):
@@ -34,10 +41,15 @@ def test_a_dataset_missing_a_column_is_refused_before_training(tmp_path, trained
     assert not (tmp_path / "run").exists()  # refused before anything was written
 
 
-@pytest.mark.parametrize("option, value, says", [("--obstacle", "floor", "invalid choice: 'floor'"),
-                                                 ("--networks", "0", "must be >= 1"),
-                                                 ("--epochs", "0", "must be >= 1"),
-                                                 ("--window", "-3", "must be >= 1")])
+@pytest.mark.parametrize(
+    "option, value, says",
+    [
+        ("--obstacle", "floor", "invalid choice: 'floor'"),
+        ("--networks", "0", "must be >= 1"),
+        ("--epochs", "0", "must be >= 1"),
+        ("--window", "-3", "must be >= 1"),
+    ],
+)
 def test_bad_training_arguments(tmp_path, trained, capsys, option, value, says, cli_error):
     data, _ = trained
     argv = ["train", "--data", str(data), *TRAIN, option, value, "--out", str(tmp_path / "run")]
@@ -86,8 +98,9 @@ def test_a_truncated_checkpoint_is_named(tmp_path, trained, capsys, cli_error):
         Ensemble.load(run / "I1.pt")
 
 
-@pytest.mark.parametrize("garbage", ["\x00\x01garbage", "config,network,seed,accuracy\nI1,0,1,not-a-number\n",
-                                     "nothing,here\n1,2\n", ""])
+@pytest.mark.parametrize(
+    "garbage", ["\x00\x01garbage", "config,network,seed,accuracy\nI1,0,1,not-a-number\n", "nothing,here\n1,2\n", ""]
+)
 def test_a_garbage_accuracy_table_is_named(tmp_path, trained, capsys, garbage, cli_error):
     run = _copy(trained[1], tmp_path)
     (run / "accuracy.csv").write_text(garbage)
@@ -117,8 +130,9 @@ def test_a_corrupt_collection_manifest_is_named(tmp_path, capsys, cli_error):
     parts = tmp_path / "d.parquet.parts"
     parts.mkdir()
     (parts / "manifest.json").write_text('{"fingerprint": ')
-    message = cli_error(["collect", "--trials", "1", "--duration", "1", "--workers", "1",
-                              "--out", str(tmp_path / "d.parquet")])
+    message = cli_error(
+        ["collect", "--trials", "1", "--duration", "1", "--workers", "1", "--out", str(tmp_path / "d.parquet")]
+    )
     assert str(parts / "manifest.json") in message
 
 
@@ -135,15 +149,18 @@ def test_an_unknown_env_is_named(tmp_path, capsys, cli_error):
     assert "unknown env id 'Nope-v0'" in message and "IPECourse-v0" in message
 
 
-@pytest.mark.parametrize("argv, says", [
-    (["collect", "--trials", "0", "--out", "x.parquet"], "--trials: must be >= 1"),
-    (["collect", "--duration", "-1", "--out", "x.parquet"], "--duration: must be a finite number > 0"),
-    (["collect", "--params", "{near: 1}", "--out", "x.parquet"], "--params must be JSON"),
-    (["benchmark", "--episodes", "0"], "--episodes: must be >= 1"),
-    (["benchmark", "--workers", "0"], "--workers: must be >= 1"),
-    (["calibrate", "--ratios", "1.2,two"], "--ratios must be a comma list"),
-    (["models", "--out", "m", "--networks", "0"], "--networks: must be >= 1"),
-])
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["collect", "--trials", "0", "--out", "x.parquet"], "--trials: must be >= 1"),
+        (["collect", "--duration", "-1", "--out", "x.parquet"], "--duration: must be a finite number > 0"),
+        (["collect", "--params", "{near: 1}", "--out", "x.parquet"], "--params must be JSON"),
+        (["benchmark", "--episodes", "0"], "--episodes: must be >= 1"),
+        (["benchmark", "--workers", "0"], "--workers: must be >= 1"),
+        (["calibrate", "--ratios", "1.2,two"], "--ratios must be a comma list"),
+        (["models", "--out", "m", "--networks", "0"], "--networks: must be >= 1"),
+    ],
+)
 def test_bad_arguments_are_one_line(tmp_path, capsys, monkeypatch, argv, says, cli_error):
     monkeypatch.chdir(tmp_path)
     assert says in cli_error(argv)
@@ -152,8 +169,28 @@ def test_bad_arguments_are_one_line(tmp_path, capsys, monkeypatch, argv, says, c
 @pytest.fixture(scope="module")
 def models(tmp_path_factory):
     folder = tmp_path_factory.mktemp("models") / "models"
-    assert main(["models", "--out", str(folder), "--obstacles", "ground", "--trials", "2", "--duration", "10",
-                 "--networks", "2", "--epochs", "1", "--workers", "1"]) == 0
+    assert (
+        main(
+            [
+                "models",
+                "--out",
+                str(folder),
+                "--obstacles",
+                "ground",
+                "--trials",
+                "2",
+                "--duration",
+                "10",
+                "--networks",
+                "2",
+                "--epochs",
+                "1",
+                "--workers",
+                "1",
+            ]
+        )
+        == 0
+    )
     return folder
 
 
@@ -161,6 +198,21 @@ def models(tmp_path_factory):
 def test_a_corrupt_file_of_a_models_folder_is_named(tmp_path, models, capsys, policy, damaged, cli_error):
     copy = shutil.copytree(models, tmp_path / "models")
     (copy / "ground" / "run" / damaged).write_text("{broken")
-    message = cli_error(["benchmark", "--task", "ground", "--policies", policy, "--episodes", "1", "--workers", "1",
-                              "--models", str(copy), "--out", str(tmp_path / "bench")])
+    message = cli_error(
+        [
+            "benchmark",
+            "--task",
+            "ground",
+            "--policies",
+            policy,
+            "--episodes",
+            "1",
+            "--workers",
+            "1",
+            "--models",
+            str(copy),
+            "--out",
+            str(tmp_path / "bench"),
+        ]
+    )
     assert str(copy / "ground" / "run" / damaged) in message

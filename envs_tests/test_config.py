@@ -60,8 +60,12 @@ def test_vehicle_swap_brings_that_vehicles_defaults():
 def test_unknown_scene_and_user_scene_file(tmp_path):
     with pytest.raises(ValueError, match="unknown scene 'moon'"):
         build_config("moon")
-    scene = {"vehicle": "cf134", "arena": {"low": [-1, -1, 0], "high": [1, 1, 2]},
-             "start": {"position": [0, 0, 0.5], "yaw": 0.0}, "obstacles": [{"type": "ground", "height": 0.0}]}
+    scene = {
+        "vehicle": "cf134",
+        "arena": {"low": [-1, -1, 0], "high": [1, 1, 2]},
+        "start": {"position": [0, 0, 0.5], "yaw": 0.0},
+        "obstacles": [{"type": "ground", "height": 0.0}],
+    }
     path = tmp_path / "mine.yaml"
     path.write_text(yaml.safe_dump(scene))
     cfg = build_config(path)

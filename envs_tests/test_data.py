@@ -39,10 +39,26 @@ def test_columns_and_metadata(ceiling_data):
     data = read_dataset(ceiling_data[0])
     assert len(data) == 3 * 161  # 8 s at 20 Hz, plus the reset row
     assert not data.columns["collision"].any()
-    for name in ("trial", "step", "time", "d_ground", "d_ceiling", "d_wall", "x", "roll", "collision", "zone", *ALL_CHANNELS):
+    for name in (
+        "trial",
+        "step",
+        "time",
+        "d_ground",
+        "d_ceiling",
+        "d_wall",
+        "x",
+        "roll",
+        "collision",
+        "zone",
+        *ALL_CHANNELS,
+    ):
         assert name in data.columns, name
     meta = data.metadata
-    assert meta["env_id"] == "IPECeiling-v0" and meta["vehicle"] == "cf134" and meta["rotor_radius"] == pytest.approx(0.0381)
+    assert (
+        meta["env_id"] == "IPECeiling-v0"
+        and meta["vehicle"] == "cf134"
+        and meta["rotor_radius"] == pytest.approx(0.0381)
+    )
     assert meta["config"]["motor"]["max_thrust"] == pytest.approx(0.85) and len(meta["trial_seeds"]) == 3
     assert meta["trajectory"] == "sinusoid" and meta["package_version"]
     assert meta["trajectory_far_ratio"] == 6.3 and meta["d_max"] == 0.5  # the accuracy scale's far bound, the ray cap
@@ -54,8 +70,17 @@ def test_columns_and_metadata(ceiling_data):
 def test_a_trial_ends_at_its_collision(tmp_path):
     # a 4 s sinusoid to 1.3 R approaches at 0.15 m/s, and the ceiling's pull finishes the job
     # (the ideal preset: a crash this test can count on, whatever the physical preset's draws)
-    path = collect("IPECeiling-v0", tmp_path / "crash.parquet", workers=1, trials=2, duration=4.0, seed=5,
-                   progress=False, trajectory_params={"period": 4.0, "near": 1.3}, config={"realism": "ideal"})
+    path = collect(
+        "IPECeiling-v0",
+        tmp_path / "crash.parquet",
+        workers=1,
+        trials=2,
+        duration=4.0,
+        seed=5,
+        progress=False,
+        trajectory_params={"period": 4.0, "near": 1.3},
+        config={"realism": "ideal"},
+    )
     data = read_dataset(path)
     for trial in (0, 1):
         rows = data.columns["trial"] == trial
@@ -141,18 +166,33 @@ def test_loader_errors(ceiling_data, tmp_path):
 
 def test_bad_collection_arguments(tmp_path):
     with pytest.raises(ValueError, match="unknown trajectory"):
-        collect("IPECeiling-v0", tmp_path / "x.parquet", trajectory="loop", **{k: v for k, v in SMALL.items() if k != "trajectory_params"})
+        collect(
+            "IPECeiling-v0",
+            tmp_path / "x.parquet",
+            trajectory="loop",
+            **{k: v for k, v in SMALL.items() if k != "trajectory_params"},
+        )
     with pytest.raises(ValueError, match="unknown env id"):
         collect("IPEMoon-v0", tmp_path / "x.parquet", **SMALL)
     with pytest.raises(ValueError, match="trials"):
         collect("IPECeiling-v0", tmp_path / "x.parquet", trials=0)
 
 
-@pytest.mark.parametrize("env_id, scene", [("IPEGround-v0", "ground_multi"), ("IPECeiling-v0", "ceiling_multi"),
-                                           ("IPEWall-v0", "wall_multi")])
+@pytest.mark.parametrize(
+    "env_id, scene",
+    [("IPEGround-v0", "ground_multi"), ("IPECeiling-v0", "ceiling_multi"), ("IPEWall-v0", "wall_multi")],
+)
 def test_generalization_routes_label_every_zone_without_collision(env_id, scene, tmp_path):
-    path = collect(env_id, tmp_path / f"{scene}.parquet", trajectory="route", scene=scene, trials=1,
-                   duration=110.0, workers=1, progress=False)
+    path = collect(
+        env_id,
+        tmp_path / f"{scene}.parquet",
+        trajectory="route",
+        scene=scene,
+        trials=1,
+        duration=110.0,
+        workers=1,
+        progress=False,
+    )
     data = read_dataset(path)
     assert set(np.unique(data.columns["zone"])) == set(range(10))
     assert not data.columns["collision"].any()

@@ -125,7 +125,9 @@ def test_motor_pairs_are_side_means():
     for _ in range(10):
         obs, *_ = env.step(np.zeros(3, np.float32))
     u = obs["motor"]
-    np.testing.assert_allclose(obs["motor_pairs"], [(u[0] + u[1]) / 2, (u[2] + u[3]) / 2, (u[0] + u[3]) / 2, (u[1] + u[2]) / 2], rtol=1e-6)
+    np.testing.assert_allclose(
+        obs["motor_pairs"], [(u[0] + u[1]) / 2, (u[2] + u[3]) / 2, (u[0] + u[3]) / 2, (u[1] + u[2]) / 2], rtol=1e-6
+    )
     assert obs["motor_pairs"][2] > obs["motor_pairs"][3]  # the front pair works harder near the wall at +x
 
 

@@ -1,7 +1,6 @@
 """A user's observation channel, added from outside the package with one class and one
 registration call (examples/extend_channel.py), is observed, bounded and configurable."""
 
-
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -19,7 +18,7 @@ def test_voltage_matches_momentum_theory_and_sags_less_in_ground_effect(example)
     # free air: hover thrust m g / 4 per rotor, ideal power T^1.5 / sqrt(2 rho pi R^2) / efficiency
     mass, radius = 0.134, 0.0381  # cf134.xml
     thrust = mass * 9.81 / 4
-    power = 4 * thrust ** 1.5 / np.sqrt(2 * 1.225 * np.pi * radius ** 2) / 0.5
+    power = 4 * thrust**1.5 / np.sqrt(2 * 1.225 * np.pi * radius**2) / 0.5
     expected = 8.4 - power / 8.4 * 0.08
     assert traces[0.5][1] == pytest.approx(expected, abs=0.003)
     # the pack drains by I t / capacity: 40 steps of 50 ms at the hover current

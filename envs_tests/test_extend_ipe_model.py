@@ -1,7 +1,6 @@
 """A user's IPE model, added from outside the package with one class and one registration call
 (examples/extend_ipe_model.py), runs in the compiled simulator like a built-in."""
 
-
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -25,8 +24,10 @@ def test_batch_call_and_bad_parameters_name_the_key(example):
     model = example["LinearGround"](gain=0.3, reach=5.0)
     np.testing.assert_allclose(model(np.array([0.1, 2.5, 10.0, np.inf])), [1.27, 1.15, 1.0, 1.0])  # 0.1 floored to 0.5
     with pytest.raises(ValueError, match=r"proximity\.ground\.linear_ground\.reach"):
-        gym.make("IPEGround-v0", config={"proximity": {"ground": {"model": "linear_ground",
-                                                                 "linear_ground": {"reach": -1.0}}}})
+        gym.make(
+            "IPEGround-v0",
+            config={"proximity": {"ground": {"model": "linear_ground", "linear_ground": {"reach": -1.0}}}},
+        )
     with pytest.raises(ValueError, match=r"unknown config key 'proximity\.ground\.linear_ground\.slope'"):
         gym.make("IPEGround-v0", config={"proximity": {"ground": {"linear_ground": {"slope": 1.0}}}})
 

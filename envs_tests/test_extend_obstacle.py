@@ -94,7 +94,7 @@ def test_a_start_inside_the_pillar_is_refused(example):
 def test_the_pillar_is_drawn_with_the_benchmarks_drawing_code(example, tmp_path):
     config = build_config("wall", example["CONFIG"])
     offset = np.array([[0.1, -0.2, 0.05]])
-    (kind, top, side), = outlines(config["scene"]["obstacles"], offset)
+    ((kind, top, side),) = outlines(config["scene"]["obstacles"], offset)
     assert kind == "pillar"
     np.testing.assert_allclose(np.hypot(top[:, 0] - 0.7, top[:, 1] + 0.2), 0.25)
     np.testing.assert_allclose(side.min(axis=0), [0.7 - 0.25, 0.05])

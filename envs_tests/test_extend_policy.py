@@ -24,10 +24,22 @@ def registry_as_found():
     assert REGISTRY.names("policy") == before
 
 
-
 def test_the_benchmark_flies_a_plugin_policy_beside_the_built_ins(tmp_path, capsys, registry_as_found, cli_error):
-    argv = ["--plugin", str(EXAMPLE), "benchmark", "--task", "ground", "--policies", "none,brake", "--episodes", "1",
-            "--workers", "1", "--out", str(tmp_path)]
+    argv = [
+        "--plugin",
+        str(EXAMPLE),
+        "benchmark",
+        "--task",
+        "ground",
+        "--policies",
+        "none,brake",
+        "--episodes",
+        "1",
+        "--workers",
+        "1",
+        "--out",
+        str(tmp_path),
+    ]
     assert main(argv) == 0
     summary = json.loads((tmp_path / "ground" / "summary.json").read_text())["policies"]
     assert list(summary) == ["none", "brake"]
@@ -49,8 +61,9 @@ def test_the_plugin_policy_acts_as_its_rule_says(registry_as_found):
     goal = np.array([1.0, 0.0, 0.0])
 
     def act(distances, wall_direction=(0.0, 0.0, 0.0)):
-        return policy.act({"true_distance": np.array(distances), "wall_direction": np.array(wall_direction),
-                           "goal_delta": goal})
+        return policy.act(
+            {"true_distance": np.array(distances), "wall_direction": np.array(wall_direction), "goal_delta": goal}
+        )
 
     np.testing.assert_allclose(act([0.3, 0.3, 0.3]), [0.15 / full, 0.0, 0.0], rtol=1e-6)  # the capped attraction
     np.testing.assert_allclose(act([0.19, 0.3, 0.3]), [0.0, 0.0, 0.1 / full], rtol=1e-6)  # up, off the ground
@@ -77,10 +90,15 @@ def test_the_help_and_the_unknown_policy_error_list_the_registry(capsys, registr
     def printed(text):
         return "".join(text.split()) in out
 
-    assert printed("comma list of none, pf-oracle, pf-dnn, pf-power, pf-temporal, pf-temporal-mean, ppo, sac, brake (or ppo=PATH, sac=PATH)")
+    assert printed(
+        "comma list of none, pf-oracle, pf-dnn, pf-power, pf-temporal, pf-temporal-mean, ppo, sac, brake (or ppo=PATH, sac=PATH)"
+    )
     assert printed("brake the attraction; nearer than policies.brake.distance to a surface, stop and back away")
     message = cli_error(["benchmark", "--task", "ground", "--policies", "pf-magic", "--episodes", "1"])
-    assert "unknown policy 'pf-magic'; known: none, pf-oracle, pf-dnn, pf-power, pf-temporal, pf-temporal-mean, ppo, sac" in message
+    assert (
+        "unknown policy 'pf-magic'; known: none, pf-oracle, pf-dnn, pf-power, pf-temporal, pf-temporal-mean, ppo, sac"
+        in message
+    )
 
 
 def test_plugin_mistakes_are_one_line_errors(tmp_path, capsys, registry_as_found, cli_error):
@@ -95,7 +113,9 @@ def test_plugin_mistakes_are_one_line_errors(tmp_path, capsys, registry_as_found
     assert f"plugin {typo} failed: SyntaxError" in cli_error(["--plugin", str(typo), "benchmark"])
     # a second policy of a built-in's name is refused, and the first plugin's registration undone
     clash = tmp_path / "clash.py"
-    clash.write_text("from ipe_gym.avoidance.policies import BlindPolicy\nfrom ipe_gym.components import register\n\n"
-                     "class Other(BlindPolicy):\n    name = 'none'\n\nregister(Other)\n")
+    clash.write_text(
+        "from ipe_gym.avoidance.policies import BlindPolicy\nfrom ipe_gym.components import register\n\n"
+        "class Other(BlindPolicy):\n    name = 'none'\n\nregister(Other)\n"
+    )
     message = cli_error(["--plugin", str(EXAMPLE), "--plugin", str(clash), "benchmark"])
     assert f"plugin {clash} failed: ValueError: a policy named 'none' is already registered" in message

@@ -1,7 +1,6 @@
 """A hexarotor added from user code (examples/extend_vehicle.py): the rotor count comes from its
 MJCF, and the env passes Gymnasium's and stable-baselines3's env checkers."""
 
-
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -52,7 +51,9 @@ def test_the_mixer_allocates_exactly_and_the_side_means_use_hub_positions(exampl
 
 
 def test_the_vector_env_flies_hexarotors(example):
-    vec = gym.make_vec("IPEGround-v0", num_envs=2, vectorization_mode="vector_entry_point", config={"vehicle": "hex200"})
+    vec = gym.make_vec(
+        "IPEGround-v0", num_envs=2, vectorization_mode="vector_entry_point", config={"vehicle": "hex200"}
+    )
     obs, _ = vec.reset(seed=0)
     obs, *_ = vec.step(np.zeros((2, 3), dtype=np.float32))
     assert obs["motor"].shape == (2, 6)

@@ -107,8 +107,11 @@ def test_every_online_use_of_eq_13_is_the_one_filter():
         seen["power"].append(power.filter.value)
         seen["estimator"].append(estimator.filter.value)
     right, left, front, back = u.T
-    for name, raw in (("side", np.stack([front - back, left - right], axis=1)),
-                      ("power", np.array([np.mean(row) for row in channels[:, :4]])), ("estimator", channels)):
+    for name, raw in (
+        ("side", np.stack([front - back, left - right], axis=1)),
+        ("power", np.array([np.mean(row) for row in channels[:, :4]])),
+        ("estimator", channels),
+    ):
         np.testing.assert_array_equal(seen[name][0], raw[0])
         np.testing.assert_array_equal(seen[name][1:], _eq13(raw[1:], alpha, raw[0]), err_msg=name)
     low = _flight(LowPassObservation(gym.make("IPECeiling-v0"), 2.0, keys=("motor",)))

@@ -25,8 +25,13 @@ def generator(request):
 
 
 def _same(a, b) -> bool:
-    return (np.array_equal(a.offsets, b.offsets) and np.array_equal(a.yaws, b.yaws) and np.array_equal(a.start, b.start)
-            and np.array_equal(a.goals, b.goals) and a.yaw == b.yaw)
+    return (
+        np.array_equal(a.offsets, b.offsets)
+        and np.array_equal(a.yaws, b.yaws)
+        and np.array_equal(a.start, b.start)
+        and np.array_equal(a.goals, b.goals)
+        and a.yaw == b.yaw
+    )
 
 
 def test_every_layout_is_valid_and_a_function_of_its_id(generator):
@@ -71,8 +76,9 @@ def test_train_and_test_splits_draw_disjoint_layouts():
         generator = LayoutGenerator(config, build_scene(config))
         layouts[split] = [generator.draw(k) for k in range(100)]
     for test in layouts["test"]:
-        assert not any(np.allclose(test.start, train.start) and np.allclose(test.goals, train.goals)
-                       for train in layouts["train"])
+        assert not any(
+            np.allclose(test.start, train.start) and np.allclose(test.goals, train.goals) for train in layouts["train"]
+        )
     # the same id gives different layouts in the two splits
     assert not any(_same(a, b) for a, b in zip(layouts["train"], layouts["test"]))
 
@@ -135,13 +141,35 @@ def test_layout_arguments_and_reset_options_are_checked():
     with pytest.raises(ValueError, match=r"scene\.layout\.motifs"):
         gym.make("IPEProcedural-v0", config={"scene": {"layout": {"motifs": []}}})
     with pytest.raises(ValueError, match=r"scene\.layout\.levels\[0\]\.max_slope"):
-        gym.make("IPEProcedural-v0", difficulty=0, config={"scene": {"layout": {"motifs": ["ramp"], "levels": [
-            {"obstacles": [1, 1], "clearance": 0.3, "max_slope": 0.1, "wall_angle": [20, 30]}]}}})
+        gym.make(
+            "IPEProcedural-v0",
+            difficulty=0,
+            config={
+                "scene": {
+                    "layout": {
+                        "motifs": ["ramp"],
+                        "levels": [{"obstacles": [1, 1], "clearance": 0.3, "max_slope": 0.1, "wall_angle": [20, 30]}],
+                    }
+                }
+            },
+        )
     corners_only = gym.make("IPEProcedural-v0", config={"scene": {"layout": {"motifs": ["corner"]}}})
     corners_only.reset(seed=1)  # the extra obstacles fall back to walls
     assert "corner" in corners_only.unwrapped.layout.kinds
-    moved = build_env_config("procedural", {"scene": {"layout": {"motifs": ["wall"]}, "obstacles": [
-        {"type": "ground"}, {"type": "wall", "center": [0.5, 0.0], "size": [0.003, 0.6], "height": 1.8}]}}, "test", None)
+    moved = build_env_config(
+        "procedural",
+        {
+            "scene": {
+                "layout": {"motifs": ["wall"]},
+                "obstacles": [
+                    {"type": "ground"},
+                    {"type": "wall", "center": [0.5, 0.0], "size": [0.003, 0.6], "height": 1.8},
+                ],
+            }
+        },
+        "test",
+        None,
+    )
     with pytest.raises(ValueError, match=r"scene\.obstacles\[1\]'.*at the origin"):
         LayoutGenerator(moved, build_scene(moved))
 

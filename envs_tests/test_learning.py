@@ -25,8 +25,10 @@ def _train_alone(X, y, seed, settings):
     """One network trained by an ordinary loop: its own parameters, matmuls and Adam, the same
     initialisation and dropout masks as an ensemble member with this seed, the same batches."""
     g = torch.Generator().manual_seed(seed)
-    layers = [(w.clone().requires_grad_(), b.clone().requires_grad_())
-              for w, b in init_parameters(g, (X.shape[1], *settings.hidden, 1))]
+    layers = [
+        (w.clone().requires_grad_(), b.clone().requires_grad_())
+        for w, b in init_parameters(g, (X.shape[1], *settings.hidden, 1))
+    ]
     Xt, yt = torch.from_numpy(X), torch.from_numpy(y)
     x_mean, x_std, y_mean, y_std = Xt.mean(0), Xt.std(0).clamp_min(1e-8), yt.mean(), yt.std().clamp_min(1e-8)
     Xs, ys = (Xt - x_mean) / x_std, (yt - y_mean) / y_std
@@ -66,7 +68,12 @@ def test_an_ensemble_member_trains_like_the_same_network_alone():
     # members differ (own initialisation and masks), and training helped
     assert not torch.allclose(ensemble.weights[0][0], ensemble.weights[0][1])
     before = Ensemble(X.shape[1], seeds, SETTINGS)
-    before.x_mean, before.x_std, before.y_mean, before.y_std = ensemble.x_mean, ensemble.x_std, ensemble.y_mean, ensemble.y_std
+    before.x_mean, before.x_std, before.y_mean, before.y_std = (
+        ensemble.x_mean,
+        ensemble.x_std,
+        ensemble.y_mean,
+        ensemble.y_std,
+    )
     assert np.all(accuracy(y, ensemble.predict(X), 0.5) > accuracy(y, before.predict(X), 0.5))
 
 
@@ -107,8 +114,15 @@ R = 0.0381  # cf134's rotor radius, m
 
 def _metadata(**changes):
     """Dataset metadata as ``collect`` writes them for a ceiling sinusoid over [1.3, 6.3] R."""
-    return {"rotor_radius": R, "d_max": 0.5, "surface": "ceiling", "trajectory": "sinusoid",
-            "trajectory_params": {"near": 1.3, "far": 6.3}, "trajectory_far_ratio": 6.3, **changes}
+    return {
+        "rotor_radius": R,
+        "d_max": 0.5,
+        "surface": "ceiling",
+        "trajectory": "sinusoid",
+        "trajectory_params": {"near": 1.3, "far": 6.3},
+        "trajectory_far_ratio": 6.3,
+        **changes,
+    }
 
 
 def test_accuracy_scale_is_the_far_end_of_the_training_sinusoid():
@@ -129,8 +143,9 @@ def test_accuracy_scale_of_metadata_written_before_the_far_bound_was_stored():
     assert accuracy_scale(old, "ceiling", [0.1]).ratio == pytest.approx(6.3)  # from the stored params
     # parameters not stored: the trajectory's defaults (sinusoid far 6.3, waypoints far 8, hover max ratio 8)
     assert accuracy_scale({**old, "trajectory_params": {}}, "ceiling", [0.1]).ratio == pytest.approx(6.3)
-    assert accuracy_scale({**old, "trajectory": "waypoints", "trajectory_params": {}}, "ceiling",
-                          [0.1]).ratio == pytest.approx(8.0)
+    assert accuracy_scale(
+        {**old, "trajectory": "waypoints", "trajectory_params": {}}, "ceiling", [0.1]
+    ).ratio == pytest.approx(8.0)
     hover = {**old, "trajectory": "hover", "trajectory_params": {"ratios": [1.5, 4.0, 2.0]}}
     assert accuracy_scale(hover, "ceiling", [0.1]).ratio == pytest.approx(4.0)
     assert far_ratio("hover", {}) == 8.0 and far_ratio("route", {}) is None and far_ratio("free", {}) is None

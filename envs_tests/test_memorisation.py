@@ -87,11 +87,13 @@ def test_trajectories_draw_every_registered_obstacle_type_turned_and_moved(tmp_p
     from ipe_gym.avoidance import report
     from ipe_gym.avoidance.benchmark import EpisodeResult, task_config
 
-    shapes = {"ceiling": {"center": [0.3, 0.0], "height": 1.0, "size": [0.2, 0.2]},
-              "ceiling_feature": {"center": [-0.3, 0.0], "height": 0.8, "size": [0.1, 0.1]},
-              "wall": {"center": [0.0, 0.5], "size": [0.003, 0.3], "height": 1.0},
-              "block": {"center": [0.0, -0.5], "size": [0.1, 0.1], "height": 0.2},
-              "ramp": {"start": [-0.8, 0.0], "length": 0.4, "width": 0.3, "rise": 0.2, "platform_length": 0.2}}
+    shapes = {
+        "ceiling": {"center": [0.3, 0.0], "height": 1.0, "size": [0.2, 0.2]},
+        "ceiling_feature": {"center": [-0.3, 0.0], "height": 0.8, "size": [0.1, 0.1]},
+        "wall": {"center": [0.0, 0.5], "size": [0.003, 0.3], "height": 1.0},
+        "block": {"center": [0.0, -0.5], "size": [0.1, 0.1], "height": 0.2},
+        "ramp": {"start": [-0.8, 0.0], "length": 0.4, "width": 0.3, "rise": 0.2, "platform_length": 0.2},
+    }
     assert set(obstacle_types()) == {"ground", *shapes}  # a new built-in type needs a shape here
     obstacles = [{"type": "ground"}] + [{"type": kind, **shape} for kind, shape in shapes.items()]
     config = task_config("ground")
@@ -101,12 +103,48 @@ def test_trajectories_draw_every_registered_obstacle_type_turned_and_moved(tmp_p
     yaws = np.array([0.0, 0.0, 0.7, 0.0, -0.4])  # the plates cannot turn; wall and ramp do
     offsets = np.tile([0.1, 0.05, 0.0], (n, 1))
     path = np.stack([np.linspace(-1, 1, 5), np.zeros(5), np.full(5, 0.3)], axis=1)
-    episode = EpisodeResult("ground", "p", 0, 0, True, False, 0.1, 1.0, 2.0, 4, -1, trajectory=path,
-                            obstacle_offsets=offsets, obstacle_yaws=yaws, goals=path[-1:])
+    episode = EpisodeResult(
+        "ground",
+        "p",
+        0,
+        0,
+        True,
+        False,
+        0.1,
+        1.0,
+        2.0,
+        4,
+        -1,
+        trajectory=path,
+        obstacle_offsets=offsets,
+        obstacle_yaws=yaws,
+        goals=path[-1:],
+    )
     plot_trajectories(tmp_path / "t.png", "ground", [episode], [episode])
     assert (tmp_path / "t.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # a plate turned by a yaw it cannot take is an error naming the type, not a wrong drawing
     with pytest.raises(ValueError, match="'ceiling' cannot be turned"):
-        plot_trajectories(tmp_path / "u.png", "ground", [EpisodeResult(
-            "ground", "p", 0, 0, True, False, 0.1, 1.0, 2.0, 4, -1, trajectory=path, obstacle_offsets=offsets,
-            obstacle_yaws=np.full(n, 0.3), goals=path[-1:])], [])
+        plot_trajectories(
+            tmp_path / "u.png",
+            "ground",
+            [
+                EpisodeResult(
+                    "ground",
+                    "p",
+                    0,
+                    0,
+                    True,
+                    False,
+                    0.1,
+                    1.0,
+                    2.0,
+                    4,
+                    -1,
+                    trajectory=path,
+                    obstacle_offsets=offsets,
+                    obstacle_yaws=np.full(n, 0.3),
+                    goals=path[-1:],
+                )
+            ],
+            [],
+        )

@@ -44,8 +44,14 @@ except mujoco.FatalError as error:
 
 def _python(code: str, cwd, **env) -> subprocess.CompletedProcess:
     # in a folder of its own: MuJoCo appends its warnings to MUJOCO_LOG.TXT in the working folder
-    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=cwd,
-                          env={**os.environ, "MUJOCO_GL": "egl", **env}, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        env={**os.environ, "MUJOCO_GL": "egl", **env},
+        timeout=300,
+    )
 
 
 @pytest.mark.parametrize("native", ["1", "0"])
@@ -57,11 +63,13 @@ def test_an_engine_error_in_the_loop_raises_fatal_error(native, tmp_path):
 
 
 def test_the_escape_hatch_builds_nothing_native(tmp_path):
-    code = ("import sys, numpy as np, gymnasium as gym, ipe_gym\n"
-            "from ipe_gym import mujoco_native\n"
-            "env = gym.make('IPECeiling-v0'); env.reset(seed=0); env.step(np.zeros(3, np.float32))\n"
-            "print(env.unwrapped.simulator.native, 'ipe_gym.sim_callback' in sys.modules,\n"
-            "      mujoco_native.register_symbols.cache_info().currsize, mujoco_native._library.cache_info().currsize)")
+    code = (
+        "import sys, numpy as np, gymnasium as gym, ipe_gym\n"
+        "from ipe_gym import mujoco_native\n"
+        "env = gym.make('IPECeiling-v0'); env.reset(seed=0); env.step(np.zeros(3, np.float32))\n"
+        "print(env.unwrapped.simulator.native, 'ipe_gym.sim_callback' in sys.modules,\n"
+        "      mujoco_native.register_symbols.cache_info().currsize, mujoco_native._library.cache_info().currsize)"
+    )
     run = _python(code, tmp_path, IPE_GYM_NATIVE="0")
     assert run.returncode == 0, run.stderr
     assert run.stdout.split() == ["False", "False", "0", "0"]
@@ -78,7 +86,9 @@ def test_other_control_callbacks_are_put_back_and_other_models_left_alone():
     env = gym.make("IPECeiling-v0")
     env.reset(seed=0)
     assert env.unwrapped.simulator.native
-    other = mujoco.MjModel.from_xml_string("<mujoco><worldbody><body><freejoint/><geom size='.1'/></body></worldbody></mujoco>")
+    other = mujoco.MjModel.from_xml_string(
+        "<mujoco><worldbody><body><freejoint/><geom size='.1'/></body></worldbody></mujoco>"
+    )
     other_data = mujoco.MjData(other)
     calls = []
     mujoco.set_mjcb_control(lambda m, d: calls.append(1))

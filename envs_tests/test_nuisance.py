@@ -62,8 +62,9 @@ def test_the_wake_is_the_first_built_in_effect_and_ideal_flies_it_alone():
 def test_a_users_effect_is_off_until_enabled_then_changes_the_flight(thrust_loss):
     base, _, sim = _hover({"noise_scale": 0.0, "realism": "ideal"})
     assert [e.name for e in sim.nuisances] == ["wake"]  # registered, not enabled
-    lossy, info, sim = _hover({"noise_scale": 0.0, "realism": "ideal",
-                               "nuisance": {"thrust_loss": {"enabled": True, "factor": 0.81}}})
+    lossy, info, sim = _hover(
+        {"noise_scale": 0.0, "realism": "ideal", "nuisance": {"thrust_loss": {"enabled": True, "factor": 0.81}}}
+    )
     assert [e.name for e in sim.nuisances] == ["wake", "thrust_loss"]
     # the position loop restores the weight: T = T_max u^2 * 0.81, so u grows by 1 / 0.9
     assert lossy["motor"].mean() / base["motor"].mean() == pytest.approx(1 / 0.9, rel=0.01)

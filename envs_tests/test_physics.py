@@ -1,7 +1,6 @@
 """IPE models, wall model, disk coverage and thrust curve against hand-computed values (the wake and the other
 nuisance effects: test_realism.py)."""
 
-
 import numpy as np
 import pytest
 
@@ -67,7 +66,9 @@ def test_model_selection_errors_name_the_key():
 def _effects(proximity_override=None):
     cfg = build_config("ground")["proximity"]
     cfg.update(proximity_override or {})
-    hubs = np.array([[0.0575, -0.0575, 0.02], [-0.0575, -0.0575, 0.02], [-0.0575, 0.0575, 0.02], [0.0575, 0.0575, 0.02]])
+    hubs = np.array(
+        [[0.0575, -0.0575, 0.02], [-0.0575, -0.0575, 0.02], [-0.0575, 0.0575, 0.02], [0.0575, 0.0575, 0.02]]
+    )
     layout = RayLayout(hubs, 0.0381, disk_rays=4, ring_fraction=0.7)
     return ProximityEffects(cfg, layout), layout
 
@@ -109,7 +110,9 @@ def test_wall_force_points_at_the_wall_and_torque_tilts_toward_it():
     side[[0, 3], 0] = [0.04, -1.0, 0.0, 0.0]
     thrust = np.full((1, 4), 0.33)
     out = effects.evaluate(_readings(layout, side=side), np.eye(3)[None], thrust)
-    force_coef, torque_coef = ExponentialWall(force_ratio=0.03, torque_ratio=0.287, decay=0.5)(np.array([0.04 / 0.0381]))
+    force_coef, torque_coef = ExponentialWall(force_ratio=0.03, torque_ratio=0.287, decay=0.5)(
+        np.array([0.04 / 0.0381])
+    )
     wrench = out.wall_wrench[0]
     np.testing.assert_allclose(wrench[[0, 3], 0], force_coef[0] * 0.33, rtol=1e-12)
     np.testing.assert_allclose(wrench[[1, 2]], 0.0)

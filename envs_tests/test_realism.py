@@ -18,14 +18,16 @@ from ipe_gym.physics.payload import Payload
 from ipe_gym.physics.wake import Wake
 
 DT = 0.002
-VEHICLE = VehicleContext(timestep=DT, rotors=4, mass=0.134, gravity=9.81,
-                         motor_time_constant=0.02, hover_fraction=0.3865)
+VEHICLE = VehicleContext(
+    timestep=DT, rotors=4, mass=0.134, gravity=9.81, motor_time_constant=0.02, hover_fraction=0.3865
+)
 IO = NuisanceIO(4)
 
 
 def make(cls, noise_scale=1.0, **config):
-    return cls(validate_config(cls.Config, {"enabled": True, **config}, cls.name), noise_scale=noise_scale,
-               vehicle=VEHICLE)
+    return cls(
+        validate_config(cls.Config, {"enabled": True, **config}, cls.name), noise_scale=noise_scale, vehicle=VEHICLE
+    )
 
 
 def drive(effect, steps, seed=0, actuator=None, intensity=None, rotation=None, fraction=None):
@@ -44,8 +46,20 @@ def drive(effect, steps, seed=0, actuator=None, intensity=None, rotation=None, f
     noise = rng.standard_normal((steps, max(1, effect.noise_per_substep())))
     out = np.empty((steps, IO.n_outputs))
     for k in range(steps):
-        run_nuisances(layout.kernels, 4, state, layout.state_start, layout.params, layout.param_start, noise[k],
-                      layout.noise_start, layout.noise_count, 0, inputs, out[k])
+        run_nuisances(
+            layout.kernels,
+            4,
+            state,
+            layout.state_start,
+            layout.params,
+            layout.param_start,
+            noise[k],
+            layout.noise_start,
+            layout.noise_count,
+            0,
+            inputs,
+            out[k],
+        )
     return out, state
 
 
@@ -74,9 +88,15 @@ def test_wake_intensity_and_bandwidth_follow_each_surface():
     """Rotor r feels one surface each: its thrust factor has std base + gain_s * I and correlation
     time tau / (1 + bandwidth_gain_s * I), per surface's own parameters."""
     tau = 0.05
-    wake = make(Wake, correlation_time=tau, base_intensity=0.01, order=1,
-                ground={"gain": 0.2, "bandwidth_gain": 0.0}, ceiling={"gain": 0.5, "bandwidth_gain": 4.0},
-                wall={"gain": 1.0, "bandwidth_gain": 9.0})
+    wake = make(
+        Wake,
+        correlation_time=tau,
+        base_intensity=0.01,
+        order=1,
+        ground={"gain": 0.2, "bandwidth_gain": 0.0},
+        ceiling={"gain": 0.5, "bandwidth_gain": 4.0},
+        wall={"gain": 1.0, "bandwidth_gain": 9.0},
+    )
     intensity = np.zeros((4, 3))
     intensity[1, 0], intensity[2, 1], intensity[3, 2] = 0.25, 0.25, 0.25  # rotor 0 feels nothing
     out, _ = drive(wake, 200_000, intensity=intensity)
@@ -162,8 +182,12 @@ def test_hover_command_rises_as_the_pack_sags_in_flight():
     drop (thrust ~ (u V)^2 at constant thrust: u ~ 1 / V); with compensation it stays put."""
     results = {}
     for compensate in (False, True):
-        config = {"realism": "ideal", "noise_scale": 1.0, "wake": {"enabled": False},
-                  "nuisance": {"battery": {"enabled": True, "compensation": compensate, "initial_charge": [0.3, 0.3]}}}
+        config = {
+            "realism": "ideal",
+            "noise_scale": 1.0,
+            "wake": {"enabled": False},
+            "nuisance": {"battery": {"enabled": True, "compensation": compensate, "initial_charge": [0.3, 0.3]}},
+        }
         env = gym.make("IPEGround-v0", config=config, action_mode="position")
         obs, _ = env.reset(seed=1, options={"position": (0.0, 0.0, 0.45)})
         sim = env.unwrapped.simulator
@@ -198,13 +222,16 @@ def test_motor_variation_draws_match_their_spreads():
 def test_each_motor_follows_its_own_time_constant_in_flight():
     """A step of the motor command: each rotor's actuator approaches its target as
     1 - exp(-t / tau_r), with tau_r the one the effect drew for it."""
-    config = {"realism": "ideal", "wake": {"enabled": False},
-              "nuisance": {"motor_variation": {"enabled": True, "thrust_spread": 0.05, "time_constant_spread": 0.3}}}
+    config = {
+        "realism": "ideal",
+        "wake": {"enabled": False},
+        "nuisance": {"motor_variation": {"enabled": True, "thrust_spread": 0.05, "time_constant_spread": 0.3}},
+    }
     env = gym.make("IPEGround-v0", config=config, action_mode="motors")
     env.reset(seed=4, options={"position": (0.0, 0.0, 0.45)})
     sim = env.unwrapped.simulator
     start = sim.params.nuisance_state_start[1]
-    state = sim.state.nuisance_state[0, start:start + 8]
+    state = sim.state.nuisance_state[0, start : start + 8]
     thrust_factor, response = state[0::2].copy(), state[1::2].copy()
     assert np.ptp(response) > 0.05  # the rotors really differ
     before = sim.datas[0].act.copy()
@@ -236,8 +263,12 @@ def test_payload_weight_and_its_torque_at_the_offset():
 def test_payload_is_carried_from_the_first_step():
     """The reset trims for the payload: the vehicle holds its height at once, and its thrust is the
     heavier weight."""
-    config = {"realism": "ideal", "noise_scale": 1.0, "wake": {"enabled": False},
-              "nuisance": {"payload": {"enabled": True, "mass_std": 0.01, "offset_std": 0.01}}}
+    config = {
+        "realism": "ideal",
+        "noise_scale": 1.0,
+        "wake": {"enabled": False},
+        "nuisance": {"payload": {"enabled": True, "mass_std": 0.01, "offset_std": 0.01}},
+    }
     env = gym.make("IPEGround-v0", config=config, action_mode="position")
     env.reset(seed=3, options={"position": (0.0, 0.0, 0.45)})
     sim = env.unwrapped.simulator
@@ -256,8 +287,16 @@ def test_payload_is_carried_from_the_first_step():
 
 # ------------------------------------------------------------------ ambient air
 def test_air_force_is_drag_times_two_ou_winds():
-    air = make(Air, draft_std=0.1, draft_vertical_std=0.03, draft_time=2.0, gust_std=0.05, gust_time=0.1,
-               drag=0.04, vertical_drag=0.02)
+    air = make(
+        Air,
+        draft_std=0.1,
+        draft_vertical_std=0.03,
+        draft_time=2.0,
+        gust_std=0.05,
+        gust_time=0.1,
+        drag=0.04,
+        vertical_drag=0.02,
+    )
     out, _ = drive(air, 1_000_000)
     force = out[:, IO.force()]
     expected = np.array([0.04 * np.hypot(0.1, 0.05), 0.04 * np.hypot(0.1, 0.05), 0.02 * np.hypot(0.03, 0.05)])
@@ -275,8 +314,15 @@ def test_imu_vibration_aliases_at_the_sample_rate():
     """At constant thrust the rotor turns at max_speed * sqrt(T / T_max); its 1/rev line, sampled at
     500 Hz, shows at the folded frequency, with the amplitude at hover times T / T_hover."""
     fraction = 0.45
-    vibration = make(ImuVibration, max_rotor_speed=500.0, blades=2, acc_imbalance=1.0, acc_blade_pass=0.5,
-                     gyro_imbalance=0.05, amplitude_spread=0.0)
+    vibration = make(
+        ImuVibration,
+        max_rotor_speed=500.0,
+        blades=2,
+        acc_imbalance=1.0,
+        acc_blade_pass=0.5,
+        gyro_imbalance=0.05,
+        amplitude_spread=0.0,
+    )
     out, _ = drive(vibration, 50_000, actuator=fraction)
     acc_x, acc_z = out[:, IO.acc()][:, 0], out[:, IO.acc()][:, 2]
     rev = 500.0 * np.sqrt(fraction)  # 335.4 Hz
@@ -299,8 +345,11 @@ def test_imu_vibration_aliases_at_the_sample_rate():
 
 
 def test_imu_vibration_reaches_the_observed_imu_and_grows_with_thrust():
-    config = {"realism": "ideal", "noise_scale": 1.0,
-              "nuisance": {"imu_vibration": {"enabled": True, "acc_imbalance": 2.0, "gyro_imbalance": 0.2}}}
+    config = {
+        "realism": "ideal",
+        "noise_scale": 1.0,
+        "nuisance": {"imu_vibration": {"enabled": True, "acc_imbalance": 2.0, "gyro_imbalance": 0.2}},
+    }
     quiet = {"realism": "ideal", "noise_scale": 1.0}
     spreads = []
     for cfg in (quiet, config):
@@ -357,11 +406,14 @@ def test_noise_scale_zero_makes_every_effect_neutral():
     env.close()
 
 
-@pytest.mark.parametrize("env_id,surface,near,axis,sign", [
-    ("IPEGround-v0", "ground", (0.0, 0.0, 0.12), 2, -1.0),
-    ("IPECeiling-v0", "ceiling", (0.0, 0.0, 1.35), 2, 1.0),
-    ("IPEWall-v0", "wall", (0.35, 0.0, 1.0), 0, 1.0),
-])
+@pytest.mark.parametrize(
+    "env_id,surface,near,axis,sign",
+    [
+        ("IPEGround-v0", "ground", (0.0, 0.0, 0.12), 2, -1.0),
+        ("IPECeiling-v0", "ceiling", (0.0, 0.0, 1.35), 2, 1.0),
+        ("IPEWall-v0", "wall", (0.35, 0.0, 1.0), 0, 1.0),
+    ],
+)
 def test_thirty_second_hover_at_three_radii(env_id, surface, near, axis, sign):
     """Every effect on (the default preset): a 30 s position hold 3 R from the surface, no NaN. The
     issue asks for 2 cm; over seeds 11-20 the largest excursion is 2.0 (ground), 2.0 (ceiling) and

@@ -20,7 +20,7 @@ def _table(text, heading):
     lines = text.splitlines()
     start = next(i for i, line in enumerate(lines) if line.startswith(heading))
     rows, header = {}, None
-    for line in lines[start + 1:]:
+    for line in lines[start + 1 :]:
         if line.startswith("#"):
             break
         if not line.startswith("|") or set(line) <= set("|- "):
@@ -49,8 +49,13 @@ def _recomputed_accuracy(run, radius):
     for name, values in scores.items():
         q25, median, q75 = np.percentile(values, [25, 50, 75])
         mae = np.median(errors[name])
-        out[name] = {"median": median, "iqr": q75 - q25, "networks": len(values), "mae_mm": 1000 * mae,
-                     "mae_R": mae / radius}
+        out[name] = {
+            "median": median,
+            "iqr": q75 - q25,
+            "networks": len(values),
+            "mae_mm": 1000 * mae,
+            "mae_R": mae / radius,
+        }
     return out
 
 
@@ -99,11 +104,13 @@ def _assert_report_is_the_runs_numbers(study, report, size):
     # every accuracy row, recomputed from the per-network accuracies and errors of the run's CSV
     recomputed = _recomputed_accuracy(out / "run", radius)
     table = _table(text, "## Accuracy")
-    expected_names = list(spec.configs) + ([f"{spec.window_config}@{w}" for w in size.windows] if spec.window_config else [])
+    expected_names = list(spec.configs) + (
+        [f"{spec.window_config}@{w}" for w in size.windows] if spec.window_config else []
+    )
     power_fitted = spec.obstacle != "wall"  # the paper compares no wall model
     references = (["power model"] if power_fitted else []) + ["constant"]  # after the configurations
     rows = list(table)
-    assert sorted(rows[: -len(references)]) == sorted(expected_names) and rows[-len(references):] == references
+    assert sorted(rows[: -len(references)]) == sorted(expected_names) and rows[-len(references) :] == references
     results = json.loads((out / "results.json").read_text())
     for name in expected_names:
         row = table[name]
@@ -129,8 +136,9 @@ def _assert_report_is_the_runs_numbers(study, report, size):
 
     if spec.zone_scene:
         # per-zone accuracy and MAE, recomputed from the saved ensembles on the generalization flights
-        zones = _zone_scores(out / "run", out / "zones.parquet", spec.zone_configs, spec.obstacle,
-                             out / "baseline.json", 40)
+        zones = _zone_scores(
+            out / "run", out / "zones.parquet", spec.zone_configs, spec.obstacle, out / "baseline.json", 40
+        )
         zone_table = _table(text, "## Generalization flights, median accuracy")
         mae_table = _table(text, "## Generalization flights, median MAE")
         assert list(zone_table) == list(spec.zone_configs) + ["constant"]

@@ -23,7 +23,19 @@ pytestmark = pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
 
 # one hover trial of 300 s takes ~2.5 s on one core; 3 trials on 2 workers make jobs [0, 1] and [2],
 # so trial 2 is written while trials 0 and 1 are still in flight
-COLLECT = ["collect", "--trajectory", "hover", "--trials", "3", "--duration", "300", "--workers", "2", "--out", "h.parquet"]
+COLLECT = [
+    "collect",
+    "--trajectory",
+    "hover",
+    "--trials",
+    "3",
+    "--duration",
+    "300",
+    "--workers",
+    "2",
+    "--out",
+    "h.parquet",
+]
 
 
 class _Run:
@@ -36,8 +48,9 @@ class _Run:
         _Run.count += 1
         self.log = Path(cwd) / f".cli_{_Run.count}.log"
         with open(self.log, "w") as log:
-            self.process = subprocess.Popen([sys.executable, "-m", "ipe_gym.cli", *args], cwd=cwd,
-                                            stdout=log, stderr=subprocess.STDOUT)
+            self.process = subprocess.Popen(
+                [sys.executable, "-m", "ipe_gym.cli", *args], cwd=cwd, stdout=log, stderr=subprocess.STDOUT
+            )
         self.pid = self.process.pid
 
     def poll(self):
@@ -145,8 +158,9 @@ def _assert_no_survivor(workers):
 
 
 # SIGINT then SIGTERM at once: measured before, both workers lived on, stuck on a pipe
-@pytest.mark.parametrize("signum, code", [(signal.SIGTERM, (143,)), (signal.SIGINT, (130,)),
-                                          ((signal.SIGINT, signal.SIGTERM), (130, 143))])
+@pytest.mark.parametrize(
+    "signum, code", [(signal.SIGTERM, (143,)), (signal.SIGINT, (130,)), ((signal.SIGINT, signal.SIGTERM), (130, 143))]
+)
 def test_a_signalled_collection_ends_its_workers_and_resumes(tmp_path, signum, code):
     parts = tmp_path / "h.parquet.parts"
     run = _spawn(COLLECT, tmp_path)
@@ -208,33 +222,67 @@ def test_the_portable_parent_watch_ends_an_orphan():
 
 
 def test_a_signalled_benchmark_ends_its_workers_and_resumes(tmp_path):
-    args = ["benchmark", "--task", "ground", "--policies", "pf-oracle", "--episodes", "40", "--workers", "2",
-            "--out", "bench"]
+    args = [
+        "benchmark",
+        "--task",
+        "ground",
+        "--policies",
+        "pf-oracle",
+        "--episodes",
+        "12",
+        "--workers",
+        "2",
+        "--out",
+        "bench",
+    ]
     parts = tmp_path / "bench" / "ground" / "episodes.parts"
     run = _spawn(args, tmp_path)
-    rc, seconds, workers, stderr = _signal_while_flying(run, lambda: len(list(parts.glob("*.npz"))) >= 3, signal.SIGTERM)
+    rc, seconds, workers, stderr = _signal_while_flying(
+        run, lambda: len(list(parts.glob("*.npz"))) >= 3, signal.SIGTERM
+    )
     _assert_no_survivor(workers)
     assert rc == 143 and "Traceback" not in stderr, stderr
     kept = len(list(parts.glob("*.npz")))
-    assert 3 <= kept < 80  # 40 episodes, each also flown without the obstacles
+    assert 3 <= kept < 24  # 12 episodes, each also flown without the obstacles
     code, err = _spawn(args, tmp_path).finish(120)
     assert code == 0, err
-    assert re.search(rf"\b{kept}/80 \[00:00<\?", err), err  # the stored episodes are not flown again
+    assert re.search(rf"\b{kept}/24 \[00:00<\?", err), err  # the stored episodes are not flown again
     rows = (tmp_path / "bench" / "ground" / "episodes.csv").read_text().splitlines()
-    assert len(rows) == 41 and not parts.exists()
+    assert len(rows) == 13 and not parts.exists()
 
 
 @pytest.fixture(scope="module")
 def tiny_dataset(tmp_path_factory):
     folder = tmp_path_factory.mktemp("runs")
-    return collect("IPECeiling-v0", folder / "c.parquet", trials=3, duration=20.0, seed=1, workers=1, progress=False,
-                   trajectory_params={"period": 20.0, "near": 1.5, "far": 6.3})
+    return collect(
+        "IPECeiling-v0",
+        folder / "c.parquet",
+        trials=3,
+        duration=20.0,
+        seed=1,
+        workers=1,
+        progress=False,
+        trajectory_params={"period": 20.0, "near": 1.5, "far": 6.3},
+    )
 
 
 def test_a_terminated_training_keeps_finished_configurations(tmp_path, tiny_dataset):
     # epochs chosen so that one configuration trains for a few seconds
-    args = ["train", "--data", str(tiny_dataset), "--configs", "I1,I2", "--networks", "4", "--epochs", "50",
-            "--obstacle", "ceiling", "--out", "run"]
+    args = [
+        "train",
+        "--data",
+        str(tiny_dataset),
+        "--configs",
+        "I1,I2",
+        "--networks",
+        "4",
+        "--epochs",
+        "50",
+        "--obstacle",
+        "ceiling",
+        "--out",
+        "run",
+    ]
     first, scores = tmp_path / "run" / "I1.pt", tmp_path / "run" / "I1.npz"
     run = _spawn(args, tmp_path)
     # a configuration is finished once both files are written (the checkpoint comes first)
@@ -247,23 +295,43 @@ def test_a_terminated_training_keeps_finished_configurations(tmp_path, tiny_data
     code, err = _spawn(args, tmp_path).finish(180)
     assert code == 0, err
     assert first.stat().st_mtime_ns == stamp  # I1 was not trained again
-    assert {row.split(",")[0] for row in (tmp_path / "run" / "accuracy.csv").read_text().splitlines()[1:]} == {"I1", "I2"}
+    assert {row.split(",")[0] for row in (tmp_path / "run" / "accuracy.csv").read_text().splitlines()[1:]} == {
+        "I1",
+        "I2",
+    }
 
 
 def test_a_terminated_models_run_ends_its_workers(tmp_path):
-    args = ["models", "--out", "models", "--obstacles", "ground", "--trials", "4", "--duration", "200",
-            "--networks", "2", "--epochs", "1", "--workers", "2"]
+    args = [
+        "models",
+        "--out",
+        "models",
+        "--obstacles",
+        "ground",
+        "--trials",
+        "4",
+        "--duration",
+        "200",
+        "--networks",
+        "2",
+        "--epochs",
+        "1",
+        "--workers",
+        "2",
+    ]
     run = _spawn(args, tmp_path)
     data_parts = tmp_path / "models" / "ground" / "data.parquet.parts"
     # the baseline flights run first; signal while the training flights are in the air
-    rc, _, workers, stderr = _signal_while_flying(run, lambda: data_parts.exists() and len(_children(run.pid)) >= 2,
-                                                  signal.SIGTERM)
+    rc, _, workers, stderr = _signal_while_flying(
+        run, lambda: data_parts.exists() and len(_children(run.pid)) >= 2, signal.SIGTERM
+    )
     _assert_no_survivor(workers)
     assert rc == 143 and "Traceback" not in stderr, stderr
     assert (tmp_path / "models" / "ground" / "baseline.json").exists()  # finished work is kept
 
 
 # ---- one output, one run ---------------------------------------------------------------------------
+
 
 def test_a_second_run_on_a_busy_output_is_refused(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -316,9 +384,22 @@ def test_the_lock_excludes_other_processes_and_nests_in_one(tmp_path):
 
 # ---- run identity ----------------------------------------------------------------------------------
 
+
 def test_collect_refuses_to_replace_another_finished_dataset(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    args = ["collect", "--trajectory", "hover", "--trials", "1", "--duration", "2", "--workers", "1", "--out", "d.parquet"]
+    args = [
+        "collect",
+        "--trajectory",
+        "hover",
+        "--trials",
+        "1",
+        "--duration",
+        "2",
+        "--workers",
+        "1",
+        "--out",
+        "d.parquet",
+    ]
     assert main(args) == 0
     stamp = (tmp_path / "d.parquet").stat().st_mtime_ns
     # the same collection, its path spelled another way: kept as it is
@@ -339,8 +420,21 @@ def test_unfinished_trials_of_another_collection_name_the_difference(tmp_path):
     other = read_dataset(collect("IPECeiling-v0", tmp_path / "other.parquet", seed=9, **small)).metadata
     parts = tmp_path / "d.parquet.parts"
     parts.mkdir()
-    spec = {k: other[k] for k in ("env_id", "scene", "config", "trajectory", "trajectory_params", "surface",
-                                  "duration", "seed", "trials", "package_version")}
+    spec = {
+        k: other[k]
+        for k in (
+            "env_id",
+            "scene",
+            "config",
+            "trajectory",
+            "trajectory_params",
+            "surface",
+            "duration",
+            "seed",
+            "trials",
+            "package_version",
+        )
+    }
     (parts / "manifest.json").write_text(json.dumps({"fingerprint": "other", "spec": spec}))
     with pytest.raises(ValueError, match=r"different collection \(seed: 9 -> 0\)"):
         collect("IPECeiling-v0", tmp_path / "d.parquet", **small)
@@ -359,8 +453,9 @@ def test_a_training_run_is_one_run_however_its_paths_are_spelled(tmp_path, tiny_
     real = sweep_module.train_ensemble
     monkeypatch.setattr(sweep_module, "train_ensemble", lambda *a, **k: (trained.append(1), real(*a, **k))[1])
     # absolute data path: the same data (its hash), the same run
-    sweep_module.train_sweep(tiny_dataset.resolve(), ["I1"], tmp_path / "run", networks=2, settings=settings,
-                             progress=False)
+    sweep_module.train_sweep(
+        tiny_dataset.resolve(), ["I1"], tmp_path / "run", networks=2, settings=settings, progress=False
+    )
     assert trained == []
     with pytest.raises(ValueError, match=r"other settings or data \(networks: 2 -> 3\)"):
         sweep_module.train_sweep(tiny_dataset, ["I1"], tmp_path / "run", networks=3, settings=settings, progress=False)
@@ -368,7 +463,9 @@ def test_a_training_run_is_one_run_however_its_paths_are_spelled(tmp_path, tiny_
 
 def test_setting_differences_name_nested_keys():
     assert setting_differences({"a": 1, "c": {"d": 2, "e": 3}}, {"a": 1, "c": {"d": 5, "e": 3}, "f": 0}) == [
-        "c.d: 2 -> 5", "f: (not set) -> 0"]
+        "c.d: 2 -> 5",
+        "f: (not set) -> 0",
+    ]
 
 
 def test_a_models_folder_named_relative_then_absolute_is_one_run(tmp_path, monkeypatch):

@@ -168,8 +168,9 @@ def test_vec_monitor_keeps_the_episode_statistics():
 
 def test_ppo_learns_briefly_on_the_adapter():
     venv = make_sb3_vec_env(ENV_ID, 2, ObservationEncoder(), seed=0, max_episode_steps=40)
-    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu",
-                policy_kwargs={"net_arch": [16]})
+    model = PPO(
+        "MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu", policy_kwargs={"net_arch": [16]}
+    )
     before = [p.detach().clone() for p in model.policy.parameters()]
     model.learn(total_timesteps=256)
     assert model.num_timesteps == 256
@@ -179,8 +180,16 @@ def test_ppo_learns_briefly_on_the_adapter():
 
 
 # the encoding every saved agent so far was trained with (cf134): (key, offset, scale)
-CF134_ENCODING = [("motor", 0.62, 0.1), ("motor_pairs", 0.62, 0.1), ("acc", (0.0, 0.0, 9.81), 2.0), ("gyro", 0.0, 1.0),
-                  ("att_err", 0.0, 0.02), ("goal_delta", 0.0, 1.0), ("velocity", 0.0, 0.25), ("attitude", 0.0, 0.5)]
+CF134_ENCODING = [
+    ("motor", 0.62, 0.1),
+    ("motor_pairs", 0.62, 0.1),
+    ("acc", (0.0, 0.0, 9.81), 2.0),
+    ("gyro", 0.0, 1.0),
+    ("att_err", 0.0, 0.02),
+    ("goal_delta", 0.0, 1.0),
+    ("velocity", 0.0, 0.25),
+    ("attitude", 0.0, 0.5),
+]
 
 
 def _hovering(vehicle):
@@ -195,8 +204,9 @@ def _hovering(vehicle):
 def test_the_encoder_centres_the_motor_commands_on_the_vehicles_own_hover():
     env, obs = _hovering("cf134")
     assert hover_command(env) == 0.62
-    expected = np.clip(np.concatenate([(obs[k] - np.asarray(offset)) / scale for k, offset, scale in CF134_ENCODING]),
-                       -10, 10).astype(np.float32)
+    expected = np.clip(
+        np.concatenate([(obs[k] - np.asarray(offset)) / scale for k, offset, scale in CF134_ENCODING]), -10, 10
+    ).astype(np.float32)
     np.testing.assert_array_equal(ObservationEncoder().bind(env)(obs), expected)  # cf134: as before
     venv = SB3VectorEnv(ENV_ID, 2)
     assert venv.encoder.hover == 0.62 and venv.encoder.describe()["hover"] == 0.62

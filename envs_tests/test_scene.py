@@ -27,7 +27,10 @@ def _scene_with(obstacles):
     "obstacle, message",
     [
         ({"type": "volcano"}, r"obstacles\[0\]\.type"),
-        ({"type": "wall", "center": [0, 0], "size": [0.01, 1], "height": 1, "colour": "red"}, r"obstacles\[0\]\.colour"),
+        (
+            {"type": "wall", "center": [0, 0], "size": [0.01, 1], "height": 1, "colour": "red"},
+            r"obstacles\[0\]\.colour",
+        ),
         ({"type": "wall", "center": [0, 0], "size": [0.01, 1]}, r"obstacles\[0\]\.height"),
         ({"type": "ceiling", "center": [0, 0], "height": 1, "size": [0.0, 1]}, r"obstacles\[0\]\.size"),
         ({"type": "ceiling", "center": [0, 0, 0], "height": 1, "size": [1, 1]}, r"obstacles\[0\]\.center"),
@@ -42,7 +45,9 @@ def test_every_rotor_has_its_rays_and_motor_params_come_from_yaml():
     cfg = build_config("wall", {"motor": {"time_constant": 0.05, "max_thrust": 0.9}, "proximity": {"disk_rays": 6}})
     built = build_scene(cfg)
     assert built.layout.samples_per_disk == 7
-    n_range = sum(1 for i in range(built.model.nsensor) if built.model.sensor_type[i] == mujoco.mjtSensor.mjSENS_RANGEFINDER)
+    n_range = sum(
+        1 for i in range(built.model.nsensor) if built.model.sensor_type[i] == mujoco.mjtSensor.mjSENS_RANGEFINDER
+    )
     assert n_range == 4 * 7 * 2 + 4 * 4
     np.testing.assert_allclose(built.model.actuator_dynprm[:, 0], 0.05)
     np.testing.assert_allclose(built.model.actuator_gainprm[:, 0], 0.9)
@@ -119,7 +124,15 @@ ONE_OF_EACH = [
     {"type": "ceiling_feature", "center": [0.8, 0.8], "height": 1.5, "size": [0.1, 0.1], "thickness": 0.01},
     {"type": "wall", "center": [1.5, 0.0], "size": [0.003, 0.5], "height": 1.0, "yaw": 0.3},
     {"type": "block", "center": [-1.2, 1.0], "size": [0.2, 0.2], "height": 0.2},
-    {"type": "ramp", "start": [-1.0, -1.0], "length": 0.6, "width": 0.5, "rise": 0.2, "platform_length": 0.4, "yaw": 0.7},
+    {
+        "type": "ramp",
+        "start": [-1.0, -1.0],
+        "length": 0.6,
+        "width": 0.5,
+        "rise": 0.2,
+        "platform_length": 0.4,
+        "yaw": 0.7,
+    },
 ]
 
 
@@ -131,16 +144,23 @@ def test_every_builtin_type_is_registered_and_builds_its_named_geoms():
     assert names == expected
     assert [_obstacle_of_geom(n) for n in names] == [(i, o["type"]) for i, o in enumerate(ONE_OF_EACH)] + [(5, "ramp")]
     # every type but the ground is a mocap body, numbered in scene order
-    mocap = [model.body_mocapid[model.geom_bodyid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n)]] for n in expected]
+    mocap = [
+        model.body_mocapid[model.geom_bodyid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n)]] for n in expected
+    ]
     assert mocap == [-1, 0, 1, 2, 3, 4, 4]
 
 
 def test_an_unknown_type_names_the_registered_choices():
-    with pytest.raises(ValueError, match=r"'scene\.obstacles\[0\]\.type' must be one of block, ceiling, "
-                                         r"ceiling_feature, ground, ramp, wall.*got 'volcano'"):
+    with pytest.raises(
+        ValueError,
+        match=r"'scene\.obstacles\[0\]\.type' must be one of block, ceiling, "
+        r"ceiling_feature, ground, ramp, wall.*got 'volcano'",
+    ):
         build_scene(_scene_with([{"type": "volcano"}]))
     with pytest.raises(ValueError, match=r"config key 'scene\.obstacles\[1\]\.size\[1\]'.*greater than 0"):
-        build_scene(_scene_with([{"type": "ground"}, {"type": "block", "center": [0, 0], "size": [0.1, -0.1], "height": 1}]))
+        build_scene(
+            _scene_with([{"type": "ground"}, {"type": "block", "center": [0, 0], "size": [0.1, -0.1], "height": 1}])
+        )
 
 
 def test_a_rotated_ramp_is_drawn_rotated():
@@ -176,23 +196,45 @@ def _patches_before_the_registry(config, offsets):
         dx, dy, dz = offsets[m] if m < len(offsets) else (0.0, 0.0, 0.0)
         m += 1
         if kind in ("wall", "block"):
-            c, (hx, hy), yaw, h = np.array(obstacle["center"]), obstacle["size"], obstacle.get("yaw", 0.0), obstacle["height"]
+            c, (hx, hy), yaw, h = (
+                np.array(obstacle["center"]),
+                obstacle["size"],
+                obstacle.get("yaw", 0.0),
+                obstacle["height"],
+            )
             corners = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])
             rot = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
             top = corners @ rot.T + c + (dx, dy)
             xs = top[:, 0]
             side = np.array([[xs.min(), dz], [xs.max(), dz], [xs.max(), h + dz], [xs.min(), h + dz]])
         elif kind in ("ceiling", "ceiling_feature"):
-            c, (hx, hy), z, t = np.array(obstacle["center"]), obstacle["size"], obstacle["height"], obstacle.get("thickness", 0.006)
+            c, (hx, hy), z, t = (
+                np.array(obstacle["center"]),
+                obstacle["size"],
+                obstacle["height"],
+                obstacle.get("thickness", 0.006),
+            )
             top = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]]) + c + (dx, dy)
-            side = np.array([[c[0] - hx + dx, z + dz], [c[0] + hx + dx, z + dz], [c[0] + hx + dx, z + t + dz],
-                             [c[0] - hx + dx, z + t + dz]])
+            side = np.array(
+                [
+                    [c[0] - hx + dx, z + dz],
+                    [c[0] + hx + dx, z + dz],
+                    [c[0] + hx + dx, z + t + dz],
+                    [c[0] - hx + dx, z + t + dz],
+                ]
+            )
         else:  # ramp (drawn unrotated: every shipped ramp has yaw 0)
             (sx, sy), length, width = obstacle["start"], obstacle["length"], obstacle["width"]
             rise, platform = obstacle["rise"], obstacle.get("platform_length", 0.0)
             x0, x1, x2 = sx + dx, sx + length + dx, sx + length + platform + dx
-            top = np.array([[x0, sy - width / 2 + dy], [x2, sy - width / 2 + dy], [x2, sy + width / 2 + dy],
-                            [x0, sy + width / 2 + dy]])
+            top = np.array(
+                [
+                    [x0, sy - width / 2 + dy],
+                    [x2, sy - width / 2 + dy],
+                    [x2, sy + width / 2 + dy],
+                    [x0, sy + width / 2 + dy],
+                ]
+            )
             side = np.array([[x0, 0.0], [x1, rise + dz], [x2, rise + dz], [x2, 0.0]])
         shapes.append((kind, top, side))
     return shapes
@@ -224,7 +266,9 @@ def test_obstacle_patches_match_the_drawing_before_the_registry(scene):
 
 
 def test_trajectories_and_calibration_fly_against_the_types_face():
-    hubs = np.array([[0.0575, -0.0575, 0.02], [-0.0575, -0.0575, 0.02], [-0.0575, 0.0575, 0.02], [0.0575, 0.0575, 0.02]])
+    hubs = np.array(
+        [[0.0575, -0.0575, 0.02], [-0.0575, -0.0575, 0.02], [-0.0575, 0.0575, 0.02], [0.0575, 0.0575, 0.02]]
+    )
     # a ceiling feature presents a ceiling, a block's top a ground
     config = _scene_with([ONE_OF_EACH[2]])
     ceiling = Surface.from_config(config, "ceiling", 0.0235, hubs)

@@ -69,13 +69,17 @@ def test_bonferroni_is_alpha_over_m_and_deepsig_rule_is_an_option():
     # the definition: m tests, each at alpha / m
     assert corrected_confidence(0.95, 15) == pytest.approx(1 - 0.05 / 15)
     assert corrected_confidence(0.95, 15, "deepsig") == pytest.approx(0.95 + 0.05 / 15)
-    assert corrected_confidence(0.95, 2) == pytest.approx(corrected_confidence(0.95, 2, "deepsig"))  # equal at m = 2 only
+    assert corrected_confidence(0.95, 2) == pytest.approx(
+        corrected_confidence(0.95, 2, "deepsig")
+    )  # equal at m = 2 only
     assert corrected_confidence(0.95, 1) == 0.95
     rng = np.random.default_rng(11)
     a, b = rng.normal(0.805, 0.03, 150), rng.normal(0.8, 0.03, 150)
     # same seed, same bootstrap: the corrected test is the uncorrected one at the corrected confidence
     assert aso(a, b, num_comparisons=15, seed=4) == aso(a, b, confidence_level=1 - 0.05 / 15, seed=4)
-    assert aso(a, b, num_comparisons=15, seed=4, correction="deepsig") == aso(a, b, confidence_level=0.95 + 0.05 / 15, seed=4)
+    assert aso(a, b, num_comparisons=15, seed=4, correction="deepsig") == aso(
+        a, b, confidence_level=0.95 + 0.05 / 15, seed=4
+    )
     # Bonferroni is the stricter one for m > 2: a larger eps_min, i.e. harder to claim dominance
     assert aso(a, b, num_comparisons=15, seed=4) > aso(a, b, num_comparisons=15, seed=4, correction="deepsig")
     names, strict = aso_matrix({"A": a, "B": b, "C": b + 0.002}, num_bootstrap=300, seed=1)
@@ -93,9 +97,12 @@ def test_both_corrections_agree_with_deepsig_at_their_own_confidence():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         # deepsig's own rule for 15 comparisons, and true Bonferroni passed to deepsig as a confidence
-        reference_rule = deepsig.aso(a, b, num_comparisons=15, num_bootstrap_iterations=300, seed=3, show_progress=False)
-        reference_bonferroni = deepsig.aso(a, b, confidence_level=1 - 0.05 / 15, num_bootstrap_iterations=300,
-                                           seed=3, show_progress=False)
+        reference_rule = deepsig.aso(
+            a, b, num_comparisons=15, num_bootstrap_iterations=300, seed=3, show_progress=False
+        )
+        reference_bonferroni = deepsig.aso(
+            a, b, confidence_level=1 - 0.05 / 15, num_bootstrap_iterations=300, seed=3, show_progress=False
+        )
     assert aso(a, b, num_comparisons=15, seed=3, correction="deepsig") == pytest.approx(reference_rule, abs=0.06)
     assert aso(a, b, num_comparisons=15, seed=3) == pytest.approx(reference_bonferroni, abs=0.06)
     assert reference_bonferroni > reference_rule  # deepsig agrees that alpha / m is the stricter test

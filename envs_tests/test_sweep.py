@@ -27,8 +27,16 @@ SETTINGS = TrainSettings(epochs=2, batch_size=64)
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
     folder = tmp_path_factory.mktemp("sweep")
-    path = collect("IPECeiling-v0", folder / "c.parquet", trials=4, duration=20.0, seed=1, workers=1,
-                   progress=False, trajectory_params={"period": 20.0, "near": 1.5, "far": 6.3})
+    path = collect(
+        "IPECeiling-v0",
+        folder / "c.parquet",
+        trials=4,
+        duration=20.0,
+        seed=1,
+        workers=1,
+        progress=False,
+        trajectory_params={"period": 20.0, "near": 1.5, "far": 6.3},
+    )
     baseline = make_baseline("IPECeiling-v0", folder / "b.json", trials=2, duration=5.0, workers=1, progress=False)
     return path, folder / "b.json", baseline
 
@@ -45,8 +53,9 @@ def _constant_by_hand(data_path, seed, d_max):
 
 def test_sweep_writes_the_table_and_resumes(dataset, tmp_path, monkeypatch):
     data, baseline_path, _ = dataset
-    out = train_sweep(data, ["I1", "I4"], tmp_path / "run", networks=6, baseline=baseline_path,
-                      settings=SETTINGS, progress=False)
+    out = train_sweep(
+        data, ["I1", "I4"], tmp_path / "run", networks=6, baseline=baseline_path, settings=SETTINGS, progress=False
+    )
     with (out / "accuracy.csv").open() as stream:
         rows = list(csv.DictReader(stream))
     assert len(rows) == 12 and {r["config"] for r in rows} == {"I1", "I4"}
@@ -75,7 +84,11 @@ def test_sweep_writes_the_table_and_resumes(dataset, tmp_path, monkeypatch):
     # resume: finished configurations are not trained again, a new one is
     trained = []
     real = sweep_module.train_ensemble
-    monkeypatch.setattr(sweep_module, "train_ensemble", lambda X, y, seeds, s, progress: (trained.append(len(seeds)), real(X, y, seeds, s, progress=False))[1])
+    monkeypatch.setattr(
+        sweep_module,
+        "train_ensemble",
+        lambda X, y, seeds, s, progress: (trained.append(len(seeds)), real(X, y, seeds, s, progress=False))[1],
+    )
     train_sweep(data, ["I1", "I4", "I6"], out, networks=6, baseline=baseline_path, settings=SETTINGS, progress=False)
     assert trained == [6] and set(read_scores(out)) == {"I1", "I4", "I6"}
     with pytest.raises(ValueError, match="other settings"):
@@ -84,8 +97,9 @@ def test_sweep_writes_the_table_and_resumes(dataset, tmp_path, monkeypatch):
 
 def test_evaluate_reports_table_aso_and_plots(dataset, tmp_path, capsys):
     data, baseline_path, _ = dataset
-    out = train_sweep(data, ["I1", "I6"], tmp_path / "run", networks=8, baseline=baseline_path,
-                      settings=SETTINGS, progress=False)
+    out = train_sweep(
+        data, ["I1", "I6"], tmp_path / "run", networks=8, baseline=baseline_path, settings=SETTINGS, progress=False
+    )
     report = evaluate_run(out, num_bootstrap=200)
     printed = capsys.readouterr().out
     assert "I1" in printed and "eps_min" in printed and "power model" in printed
@@ -123,8 +137,10 @@ def test_the_train_command_prints_the_table_with_mae_and_the_constant(dataset, t
 
     data, baseline_path, _ = dataset
     out = tmp_path / "run"
-    assert main(["train", "--data", str(data), "--configs", "I1", "--networks", "2", "--epochs", "1",
-                 "--out", str(out)]) == 0
+    assert (
+        main(["train", "--data", str(data), "--configs", "I1", "--networks", "2", "--epochs", "1", "--out", str(out)])
+        == 0
+    )
     printed = capsys.readouterr().out
     d_max = json.loads((out / "run.json").read_text())["d_max"]
     constant = json.loads((out / "constant.json").read_text())
@@ -146,7 +162,8 @@ def test_a_run_on_the_old_ray_cap_scale_is_refused_and_still_reported(dataset, t
         rows = list(csv.DictReader(stream))
     old_scores = [1 - float(r["mae_m"]) / 0.5 for r in rows]
     lines = ["config,network,seed,accuracy,data_sha256"] + [
-        f"{r['config']},{r['network']},{r['seed']},{score!r},{r['data_sha256']}" for r, score in zip(rows, old_scores)]
+        f"{r['config']},{r['network']},{r['seed']},{score!r},{r['data_sha256']}" for r, score in zip(rows, old_scores)
+    ]
     (out / "accuracy.csv").write_text("\n".join(lines) + "\n")
     (out / "constant.json").unlink()
     with pytest.raises(ValueError, match="other settings.*d_max"):  # a resume would mix two scales
@@ -166,7 +183,9 @@ def test_window_sweep(dataset, tmp_path):
     assert names == ["sim_a_H@2", "sim_a_H@40"] and parse_configuration("I5@80", 40) == ("I5", 80)
     with pytest.raises(ValueError, match="whole number"):
         parse_configuration("I5@x", 40)
-    out = train_sweep(data, names, tmp_path / "run", networks=4, baseline=baseline_path, settings=SETTINGS, progress=False)
+    out = train_sweep(
+        data, names, tmp_path / "run", networks=4, baseline=baseline_path, settings=SETTINGS, progress=False
+    )
     evaluate_run(out, num_bootstrap=100)
     assert (out / "windows.png").stat().st_size > 10_000
     short, long = np.load(out / "sim_a_H@2.npz"), np.load(out / "sim_a_H@40.npz")
@@ -188,8 +207,16 @@ def test_online_estimator_matches_the_offline_features(dataset, tmp_path):
     from ipe_gym.learning.estimator import DistanceEstimator
 
     data, baseline_path, baseline = dataset
-    out = train_sweep(data, ["I5@6"], tmp_path / "run", networks=5, baseline=baseline_path,
-                      lowpass_hz=None, settings=SETTINGS, progress=False)
+    out = train_sweep(
+        data,
+        ["I5@6"],
+        tmp_path / "run",
+        networks=5,
+        baseline=baseline_path,
+        lowpass_hz=None,
+        settings=SETTINGS,
+        progress=False,
+    )
     estimator = DistanceEstimator({"ceiling": out / "I5@6.pt"}, baseline=baseline, lowpass_hz=None)
     env = gym.make("IPECeiling-v0")
     obs, info = env.reset(seed=0)
@@ -204,6 +231,7 @@ def test_online_estimator_matches_the_offline_features(dataset, tmp_path):
     from ipe_gym.data.collection import Dataset
     from ipe_gym.features.channels import CHANNELS as CH
     from ipe_gym.learning.ensemble import Ensemble
+
     columns = {"trial": np.zeros(len(rows), np.int32), "d_ceiling": np.zeros(len(rows))}
     for key, names in CH.items():
         for i, name in enumerate(names):

@@ -11,8 +11,9 @@ WEIGHTS = {"progress": 10.0, "collision": -10.0, "success": 10.0, "time": -0.01}
 
 
 def _task(goals, n=1):
-    spec = GoalTaskSpec.from_config({"goals": goals, "task": {"switch_radius": 0.03, "goal_radius": 0.05,
-                                                               "weights": WEIGHTS}})
+    spec = GoalTaskSpec.from_config(
+        {"goals": goals, "task": {"switch_radius": 0.03, "goal_radius": 0.05, "weights": WEIGHTS}}
+    )
     return GoalTask(spec, n)
 
 
@@ -46,8 +47,23 @@ def test_bad_task_keys_are_named():
     with pytest.raises(ValueError, match="scene.goals"):
         GoalTaskSpec.from_config({"goals": [], "task": {}})
     with pytest.raises(ValueError, match="scene.obstacles\\[1\\].jitter"):
-        gym.make("IPEWallAvoid-v0", config={"scene": {"obstacles": [
-            {"type": "ground"}, {"type": "wall", "center": [0, 0], "size": [0.003, 0.5], "height": 1.0, "jitter": [0.1, -0.1, 0]}]}})
+        gym.make(
+            "IPEWallAvoid-v0",
+            config={
+                "scene": {
+                    "obstacles": [
+                        {"type": "ground"},
+                        {
+                            "type": "wall",
+                            "center": [0, 0],
+                            "size": [0.003, 0.5],
+                            "height": 1.0,
+                            "jitter": [0.1, -0.1, 0],
+                        },
+                    ]
+                }
+            },
+        )
 
 
 @pytest.mark.parametrize("task", sorted(TASK_IDS))
@@ -60,7 +76,9 @@ def test_reward_is_the_sum_of_its_terms_and_every_term_is_in_info(task):
         obs, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, 3).astype(np.float32))
         assert reward == pytest.approx(sum(info[f"reward_{name}"] for name in REWARD_TERMS), abs=1e-12)
         assert info["reward_time"] == pytest.approx(-0.01)
-        np.testing.assert_allclose(obs["goal_delta"], info["goal"] - env.unwrapped.simulator.observer.position[0], atol=1e-6)
+        np.testing.assert_allclose(
+            obs["goal_delta"], info["goal"] - env.unwrapped.simulator.observer.position[0], atol=1e-6
+        )
         if terminated or truncated:
             break
 
@@ -123,8 +141,9 @@ def test_moved_obstacle_moves_what_the_rays_see():
 
 def test_vector_task_env_equals_single_envs():
     n, steps = 3, 80
-    vec = gym.make_vec("IPEWallAvoid-v0", num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=50,
-                       oracle=True)
+    vec = gym.make_vec(
+        "IPEWallAvoid-v0", num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=50, oracle=True
+    )
     singles = [gym.make("IPEWallAvoid-v0", max_episode_steps=50, oracle=True) for _ in range(n)]
     obs, infos = vec.reset(seed=5)
     single_obs = [env.reset(seed=5 + i)[0] for i, env in enumerate(singles)]

@@ -48,8 +48,9 @@ def test_flight_channels_read_the_flight_stack_in_its_heading_frame():
     yaw = float(obs["attitude"][2])
     np.testing.assert_allclose(obs["heading_velocity"], _rotate(obs["velocity"], yaw), atol=1e-5)
     np.testing.assert_allclose(obs["acc_command"], _rotate(sim.position_ctrl.acceleration[0], yaw), atol=1e-4)
-    np.testing.assert_allclose(obs["setpoint_error"], _rotate(sim.position_sp[0] - sim.observer.position[0], yaw),
-                               atol=1e-5)
+    np.testing.assert_allclose(
+        obs["setpoint_error"], _rotate(sim.position_sp[0] - sim.observer.position[0], yaw), atol=1e-5
+    )
     assert obs["heading_velocity"][1] < -0.05  # moving world +x at yaw 90 deg is moving to the right (-left)
     env.close()
 
@@ -58,7 +59,8 @@ def test_manoeuvre_stays_in_its_range_and_speed():
     radius = 0.0381
     surface = Surface("ground", 2, 0.0, 1.0, 0.0, radius, np.array([0.0, 0.0, 0.3]))
     path, zones = make_trajectory("manoeuvre", near=2.0, far=6.0, speed=0.2, dither=0.01)(
-        surface, np.random.default_rng(0), 2000, 0.05)
+        surface, np.random.default_rng(0), 2000, 0.05
+    )
     assert path.shape == (2001, 3) and not zones.any()
     assert path[:, 2].min() >= 2.0 * radius - 0.0101 and path[:, 2].max() <= 6.0 * radius + 0.0101
     speed = np.abs(np.diff(path, axis=0)).max() / 0.05
@@ -72,8 +74,19 @@ def test_manoeuvre_stays_in_its_range_and_speed():
 @pytest.fixture(scope="module")
 def wall_data(tmp_path_factory):
     out = tmp_path_factory.mktemp("temporal") / "wall.parquet"
-    collect("IPEWall-v0", out, trajectory="manoeuvre", trials=4, duration=4.0, seed=1, workers=1,
-            trajectory_params={"near": 2.0, "far": 6.0}, config=CHANNELS, yaws=[0.0, 90.0], progress=False)
+    collect(
+        "IPEWall-v0",
+        out,
+        trajectory="manoeuvre",
+        trials=4,
+        duration=4.0,
+        seed=1,
+        workers=1,
+        trajectory_params={"near": 2.0, "far": 6.0},
+        config=CHANNELS,
+        yaws=[0.0, 90.0],
+        progress=False,
+    )
     return read_dataset(out)
 
 
@@ -91,7 +104,9 @@ def test_collect_records_the_flight_channels_yaws_and_wall_labels(wall_data):
     data = windowed_data([wall_data], columns_of(DEFAULT_CHANNELS))
     # the wall side in the heading frame turns with the yaw: the same wall is ahead at yaw 0, to the left at 90
     rows0, rows90 = np.flatnonzero(columns["trial"] == 0), np.flatnonzero(columns["trial"] == 1)
-    assert np.argmax(np.abs(data.wall_side[rows0].mean(axis=0))) != np.argmax(np.abs(data.wall_side[rows90].mean(axis=0)))
+    assert np.argmax(np.abs(data.wall_side[rows0].mean(axis=0))) != np.argmax(
+        np.abs(data.wall_side[rows90].mean(axis=0))
+    )
 
 
 def test_a_dataset_without_the_channels_is_refused_with_the_fix(tmp_path):
@@ -107,19 +122,23 @@ def test_windows_repeat_a_trials_first_row(wall_data):
     windows = data.windows(np.array([start, start + 2]), 4)
     np.testing.assert_array_equal(windows[0], np.repeat(data.inputs[start][None], 4, axis=0))
     np.testing.assert_array_equal(windows[1, :2], np.repeat(data.inputs[start][None], 2, axis=0))
-    np.testing.assert_array_equal(windows[1, 2:], data.inputs[start + 1:start + 3])
+    np.testing.assert_array_equal(windows[1, 2:], data.inputs[start + 1 : start + 3])
 
 
 def test_the_censored_likelihood_pushes_beyond_the_cap():
     """A target at the cap ('nothing within d_max') rewards a mean beyond it and never a distance below."""
     sigma = torch.zeros(1, 1, 3)
     censored, has_wall, side = torch.ones(1, 3, dtype=torch.bool), torch.zeros(1), torch.zeros(1, 1, 2)
-    losses = [_loss(torch.full((1, 1, 3), mu), sigma, side, torch.zeros(1, 3), censored, torch.zeros(1, 2), has_wall)
-              for mu in (-1.0, 0.0, 1.0, 3.0)]
+    losses = [
+        _loss(torch.full((1, 1, 3), mu), sigma, side, torch.zeros(1, 3), censored, torch.zeros(1, 2), has_wall)
+        for mu in (-1.0, 0.0, 1.0, 3.0)
+    ]
     assert losses[0] > losses[1] > losses[2] > losses[3]
     exact = ~censored
-    at = [_loss(torch.full((1, 1, 3), mu), sigma, side, torch.full((1, 3), -1.0), exact, torch.zeros(1, 2), has_wall)
-          for mu in (-2.0, -1.0, 0.0)]
+    at = [
+        _loss(torch.full((1, 1, 3), mu), sigma, side, torch.full((1, 3), -1.0), exact, torch.zeros(1, 2), has_wall)
+        for mu in (-2.0, -1.0, 0.0)
+    ]
     assert at[1] < at[0] and at[1] < at[2]
 
 
@@ -128,8 +147,9 @@ def test_the_temperature_recovers_a_misscaled_sigma():
     n, cap = 20000, 0.5
     truth_log = rng.uniform(-2.5, -0.5, (n, 3))
     noise = 0.3 * rng.standard_normal((n, 3))
-    estimate = TemporalEstimate(truth_log + noise, np.full((n, 3), 0.15), np.zeros((n, 2)), np.zeros((1, n, 3)),
-                                cap, 1.6448536)
+    estimate = TemporalEstimate(
+        truth_log + noise, np.full((n, 3), 0.15), np.zeros((n, 2)), np.zeros((1, n, 3)), cap, 1.6448536
+    )
     distance = cap * np.exp(truth_log)
     np.testing.assert_allclose(coverage(estimate, distance), 0.59, atol=0.02)  # P(|Z| < 1.645 / 2)
     temperature = fit_temperature(estimate, distance, 0.9)
@@ -152,8 +172,9 @@ def tiny_estimator(wall_data, tmp_path_factory):
     torch.set_num_threads(1)
     channels = columns_of(DEFAULT_CHANNELS)
     data = windowed_data([wall_data], channels)
-    estimator = train_temporal(data, np.arange(len(data.group)), channels, wall_data.metadata["d_max"], 20.0, TINY,
-                               progress=False)
+    estimator = train_temporal(
+        data, np.arange(len(data.group)), channels, wall_data.metadata["d_max"], 20.0, TINY, progress=False
+    )
     path = estimator.save(tmp_path_factory.mktemp("models") / "temporal" / "estimator.pt")
     return estimator, path
 
@@ -191,8 +212,9 @@ def test_grouped_members_are_independent_networks():
 def test_online_equals_offline_across_a_vector_env(tiny_estimator):
     """Estimates in the loop, batched over 3 vehicles, equal the offline path on the recorded data."""
     estimator, _ = tiny_estimator
-    vec = gym.make_vec("IPEWall-v0", num_envs=3, vectorization_mode="vector_entry_point", config=CHANNELS,
-                       max_episode_steps=None)
+    vec = gym.make_vec(
+        "IPEWall-v0", num_envs=3, vectorization_mode="vector_entry_point", config=CHANNELS, max_episode_steps=None
+    )
     obs, info = vec.reset(seed=[4, 5, 6])
     online = OnlineTemporal(estimator, n=3)
     steps = 30
@@ -238,14 +260,20 @@ def test_pf_temporal_flies_with_the_channels_it_needs(tiny_estimator):
     models = path.parent.parent
     result, _ = run_episode("wall", "pf-temporal", 0, 0, models=models)
     assert result.steps > 10
-    policy = make_policy("pf-temporal-mean", "wall", task_env_info("wall"), models=models,
-                         config={"policies": {"pf-temporal-mean": {"dither": 0.0}}})
+    policy = make_policy(
+        "pf-temporal-mean",
+        "wall",
+        task_env_info("wall"),
+        models=models,
+        config={"policies": {"pf-temporal-mean": {"dither": 0.0}}},
+    )
     assert policy.source.k == 0.0 and policy.sensing_channels == DEFAULT_CHANNELS
     with pytest.raises(FileNotFoundError, match="no temporal estimator"):
         make_policy("pf-temporal", "wall", task_env_info("wall"), models=models.parent)
     with pytest.raises(ValueError, match="policies.pf-temporal.k"):
-        make_policy("pf-temporal", "wall", task_env_info("wall"), models=models,
-                    config={"policies": {"pf-temporal": {"k": -1}}})
+        make_policy(
+            "pf-temporal", "wall", task_env_info("wall"), models=models, config={"policies": {"pf-temporal": {"k": -1}}}
+        )
 
 
 def test_guided_flights_record_the_pilots_episodes(tmp_path):
@@ -267,8 +295,19 @@ def test_guided_flights_record_the_pilots_episodes(tmp_path):
 
 
 def test_collect_with_a_pilot_refuses_the_trajectory_options(cli_error, tmp_path):
-    message = cli_error(["collect", "--env", "IPEProcedural-v0", "--pilot", "pf-oracle", "--yaws", "0,90",
-                         "--out", str(tmp_path / "x.parquet")])
+    message = cli_error(
+        [
+            "collect",
+            "--env",
+            "IPEProcedural-v0",
+            "--pilot",
+            "pf-oracle",
+            "--yaws",
+            "0,90",
+            "--out",
+            str(tmp_path / "x.parquet"),
+        ]
+    )
     assert "--yaws do not apply with --pilot" in message
 
 
@@ -281,9 +320,36 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
     from ipe_gym.learning.split import split_by_trial
 
     out = tmp_path / "models"
-    assert main(["models", "--out", str(out), "--trials", "3", "--duration", "6", "--networks", "2", "--epochs", "1",
-                 "--workers", "1", "--temporal-trials", "6", "--temporal-duration", "4", "--temporal-episodes", "2",
-                 "--temporal-epochs", "1", "--temporal-members", "2"]) == 0
+    assert (
+        main(
+            [
+                "models",
+                "--out",
+                str(out),
+                "--trials",
+                "3",
+                "--duration",
+                "6",
+                "--networks",
+                "2",
+                "--epochs",
+                "1",
+                "--workers",
+                "1",
+                "--temporal-trials",
+                "6",
+                "--temporal-duration",
+                "4",
+                "--temporal-episodes",
+                "2",
+                "--temporal-epochs",
+                "1",
+                "--temporal-members",
+                "2",
+            ]
+        )
+        == 0
+    )
     assert "Surface confusion" in capsys.readouterr().out
     report = json.loads((out / "temporal" / "report.json").read_text())
     estimator = TemporalEstimator.load(out / "temporal" / "estimator.pt")
@@ -294,8 +360,9 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
     estimate = estimator.predict(windows.windows(rows, estimator.window))
     entry = report["accuracy"]["ground"]
     assert entry["rows"] == len(rows) and entry["dnn_members"] == 2
-    np.testing.assert_allclose(entry["temporal"], accuracy(data.columns["d_ground"][rows], estimate.distance[:, 0],
-                                                           entry["d_max"]), rtol=1e-9)
+    np.testing.assert_allclose(
+        entry["temporal"], accuracy(data.columns["d_ground"][rows], estimate.distance[:, 0], entry["d_max"]), rtol=1e-9
+    )
     assert sum(report["class_counts"]) == report["test_rows"]
     for key in ("confusion_temporal", "confusion_dnn"):
         matrix = np.array(report[key], dtype=float)

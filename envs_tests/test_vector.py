@@ -6,7 +6,17 @@ import pytest
 
 from ipe_gym.envs import OBSERVATION_KEYS
 
-COMPARED_INFO = ("d_ground", "d_ceiling", "d_wall", "position", "velocity", "attitude", "collision", "thrust_ratio", "time")
+COMPARED_INFO = (
+    "d_ground",
+    "d_ceiling",
+    "d_wall",
+    "position",
+    "velocity",
+    "attitude",
+    "collision",
+    "thrust_ratio",
+    "time",
+)
 
 
 def _singles_step(singles, needs_reset, actions):
@@ -81,12 +91,13 @@ def test_vector_env_errors():
 
 def test_native_loop_equals_the_python_loop(monkeypatch):
     """MuJoCo called from compiled code (ctypes) and from Python give the same trajectory."""
+
     def rollout():
         env = gym.make("IPECourse-v0")
         env.reset(seed=3)
         trace = []
         for k in range(20):
-            obs, *_ , info = env.step(np.array([0.5, 0.2 * (-1) ** k, 0.1], np.float32))
+            obs, *_, info = env.step(np.array([0.5, 0.2 * (-1) ** k, 0.1], np.float32))
             trace.append(np.concatenate([obs["motor"], obs["acc"], info["position"], info["thrust_ratio"]]))
         return env.unwrapped.simulator.native, np.array(trace)
 

@@ -17,18 +17,28 @@ from ipe_gym.data.baseline_flights import make_baseline
 from ipe_gym.data.plots import plot_dataset
 
 
-
 def main() -> None:
     out = Path("outputs/example_data")
     baseline = make_baseline("IPECeiling-v0", out / "cf134_baseline.json", trials=2, duration=60.0)
-    print(f"baseline of {baseline.vehicle}: {len(baseline.channels)} channels, {baseline.provenance['samples']} samples")
+    print(
+        f"baseline of {baseline.vehicle}: {len(baseline.channels)} channels, {baseline.provenance['samples']} samples"
+    )
 
-    path = collect("IPECeiling-v0", out / "ceiling.parquet", trajectory="sinusoid", trials=6, duration=120.0, seed=0,
-                   trajectory_params={"near": 1.3, "far": 6.3, "period": 60.0})
+    path = collect(
+        "IPECeiling-v0",
+        out / "ceiling.parquet",
+        trajectory="sinusoid",
+        trials=6,
+        duration=120.0,
+        seed=0,
+        trajectory_params={"near": 1.3, "far": 6.3, "period": 60.0},
+    )
     data = read_dataset(path)
     radius = data.metadata["rotor_radius"]
-    print(f"{len(data)} samples in {len(np.unique(data.columns['trial']))} trials; "
-          f"d_c/R from {data.columns['d_ceiling'].min() / radius:.2f} to {data.columns['d_ceiling'].max() / radius:.2f}")
+    print(
+        f"{len(data)} samples in {len(np.unique(data.columns['trial']))} trials; "
+        f"d_c/R from {data.columns['d_ceiling'].min() / radius:.2f} to {data.columns['d_ceiling'].max() / radius:.2f}"
+    )
 
     for name in ("I1", "I4", "I6", "sim_a_I_H"):
         arrays = load_inputs(path, name, "ceiling", baseline=baseline, window=40, lowpass_hz=2.0)

@@ -37,7 +37,7 @@ class BatteryVoltage(Channel):
 
     def __init__(self, config, env_config, sim, task=None):
         super().__init__(config, env_config, sim, task)
-        self.disk_area = np.pi * sim.rotor_radius ** 2  # m^2
+        self.disk_area = np.pi * sim.rotor_radius**2  # m^2
         self.charge = np.ones(sim.n)  # state of charge, 0..1
         self.last_time = np.zeros(sim.n)  # s, simulation time of the last read
 
@@ -67,8 +67,10 @@ register(BatteryVoltage)
 
 # the ideal preset: this pack is the example's own model, so the built-in battery (and the payload, which
 # would change the hover power) of the physical preset stay off
-CONFIG = {"realism": "ideal",
-          "observations": {"channels": ["motor", "motor_pairs", "acc", "gyro", "att_err", "battery_voltage"]}}
+CONFIG = {
+    "realism": "ideal",
+    "observations": {"channels": ["motor", "motor_pairs", "acc", "gyro", "att_err", "battery_voltage"]},
+}
 
 
 def hover_voltages(heights=(0.06, 0.5), steps: int = 40) -> dict[float, tuple[np.ndarray, np.ndarray]]:
@@ -90,5 +92,7 @@ def hover_voltages(heights=(0.06, 0.5), steps: int = 40) -> dict[float, tuple[np
 
 if __name__ == "__main__":
     for z, (voltage, charge) in hover_voltages().items():
-        print(f"hover at z = {z:.2f} m: {voltage[1]:.4f} V after one step, {voltage[-1]:.4f} V and "
-              f"{100 * charge[-1]:.3f} % charge after {len(voltage) - 1} steps")
+        print(
+            f"hover at z = {z:.2f} m: {voltage[1]:.4f} V after one step, {voltage[-1]:.4f} V and "
+            f"{100 * charge[-1]:.3f} % charge after {len(voltage) - 1} steps"
+        )

@@ -39,8 +39,13 @@ class Pillar(Obstacle):
     @classmethod
     def build(cls, parent, config, name):
         half_height = config.height / 2
-        parent.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[config.radius, half_height, 0.0],
-                        pos=[*config.center, half_height], rgba=ACRYLIC)
+        parent.add_geom(
+            name=name,
+            type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+            size=[config.radius, half_height, 0.0],
+            pos=[*config.center, half_height],
+            rgba=ACRYLIC,
+        )
 
     @classmethod
     def outline(cls, config, offset):

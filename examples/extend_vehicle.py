@@ -23,19 +23,23 @@ ANGLES = np.radians([-30.0, -90.0, -150.0, 150.0, 90.0, 30.0])
 # point masses: 6 x 12.5 g (motor and propeller) at the hubs, the rest (125 g) a 7 x 3.5 x 2 cm box
 _HUBS = np.stack([ARM * np.cos(ANGLES), ARM * np.sin(ANGLES)], axis=1)
 _ROTOR_MASS, _BODY = 0.0125, (0.07, 0.035, 0.02)
-_INERTIA = (6 * _ROTOR_MASS * np.array([np.mean(_HUBS[:, 1] ** 2), np.mean(_HUBS[:, 0] ** 2), ARM ** 2])
-            + (MASS - 6 * _ROTOR_MASS) / 12 * np.array([_BODY[1] ** 2 + _BODY[2] ** 2, _BODY[0] ** 2 + _BODY[2] ** 2,
-                                                       _BODY[0] ** 2 + _BODY[1] ** 2]))
+_INERTIA = 6 * _ROTOR_MASS * np.array([np.mean(_HUBS[:, 1] ** 2), np.mean(_HUBS[:, 0] ** 2), ARM**2]) + (
+    MASS - 6 * _ROTOR_MASS
+) / 12 * np.array([_BODY[1] ** 2 + _BODY[2] ** 2, _BODY[0] ** 2 + _BODY[2] ** 2, _BODY[0] ** 2 + _BODY[1] ** 2])
 
 
 def _mjcf() -> str:
     rotors, actuators = [], []
     for i, ((x, y), spin) in enumerate(zip(_HUBS, [-1, 1, -1, 1, -1, 1])):
-        rotors.append(f'<geom name="rotor_disk{i + 1}" class="rotor_disk" pos="{x:.6f} {y:.6f} {ROTOR_HEIGHT}"/>'
-                      f'<site name="rotor{i + 1}" pos="{x:.6f} {y:.6f} {ROTOR_HEIGHT}"/>'
-                      f'<geom name="arm{i + 1}" class="arm" fromto="0 0 0.008 {x:.6f} {y:.6f} 0.008"/>')
+        rotors.append(
+            f'<geom name="rotor_disk{i + 1}" class="rotor_disk" pos="{x:.6f} {y:.6f} {ROTOR_HEIGHT}"/>'
+            f'<site name="rotor{i + 1}" pos="{x:.6f} {y:.6f} {ROTOR_HEIGHT}"/>'
+            f'<geom name="arm{i + 1}" class="arm" fromto="0 0 0.008 {x:.6f} {y:.6f} 0.008"/>'
+        )
         # alternate spins cancel the reaction torques; the magnitude is written from the config
-        actuators.append(f'<general name="motor{i + 1}" class="rotor" site="rotor{i + 1}" gear="0 0 1 0 0 {spin * 0.006}"/>')
+        actuators.append(
+            f'<general name="motor{i + 1}" class="rotor" site="rotor{i + 1}" gear="0 0 1 0 0 {spin * 0.006}"/>'
+        )
     return f"""
 <mujoco model="hex200">
   <compiler angle="radian" autolimits="true"/>
@@ -56,11 +60,11 @@ def _mjcf() -> str:
       <freejoint name="root"/>
       <inertial pos="0 0 0" mass="{MASS}" diaginertia="{_INERTIA[0]:.4e} {_INERTIA[1]:.4e} {_INERTIA[2]:.4e}"/>
       <geom name="body" type="box" size="{_BODY[0] / 2} {_BODY[1] / 2} 0.012" mass="0"/>
-      {''.join(rotors)}
+      {"".join(rotors)}
       <site name="imu" pos="0 0 0"/>
     </body>
   </worldbody>
-  <actuator>{''.join(actuators)}</actuator>
+  <actuator>{"".join(actuators)}</actuator>
 </mujoco>"""
 
 
@@ -95,5 +99,7 @@ if __name__ == "__main__":
     env, infos = fly()
     print(f"rotors: {env.unwrapped.simulator.n_rotors}, motor observation {env.observation_space['motor'].shape}")
     drift = np.linalg.norm(infos[-1]["position"] - infos[0]["position"])
-    print(f"hovered {len(infos) - 1} steps: drift {1000 * drift:.1f} mm, d_ground {infos[-1]['d_ground']:.3f} m, "
-          f"thrust ratio {np.round(infos[-1]['thrust_ratio'], 4)}")
+    print(
+        f"hovered {len(infos) - 1} steps: drift {1000 * drift:.1f} mm, d_ground {infos[-1]['d_ground']:.3f} m, "
+        f"thrust ratio {np.round(infos[-1]['thrust_ratio'], 4)}"
+    )

@@ -36,7 +36,10 @@ params = {"near": 1.3, "far": 8.0, "period": 60.0}
 # name -> (config overrides of the flights, pre-filter cutoff)
 # (the study was measured on the ideal preset: the wake alone, at its intensity or four times it)
 IDEAL = {"realism": "ideal"}
-NOISY = {"realism": "ideal", "wake": {"base_intensity": 0.04, **{s: {"gain": 0.6} for s in ("ground", "ceiling", "wall")}}}
+NOISY = {
+    "realism": "ideal",
+    "wake": {"base_intensity": 0.04, **{s: {"gain": 0.6} for s in ("ground", "ceiling", "wall")}},
+}
 settings = {
     "default (2 Hz pre-filter)": (IDEAL, 2.0),
     "no pre-filter": (IDEAL, None),
@@ -53,21 +56,44 @@ for k, (name, (config, lowpass)) in enumerate(settings.items()):
         make_baseline("IPEGround-v0", baseline, trials=2, duration=30.0, seed=args.seed, config=config)
     data = folder / "data.parquet"
     if not data.exists():
-        collect("IPEGround-v0", data, trajectory="sinusoid", trials=args.trials, duration=args.duration,
-                seed=args.seed, config=config, trajectory_params=params)
-    run = train_sweep(data, configs, folder / f"run_lowpass_{lowpass}", networks=args.networks, baseline=baseline,
-                      lowpass_hz=lowpass, seed=args.seed, settings=TrainSettings(epochs=args.epochs))
+        collect(
+            "IPEGround-v0",
+            data,
+            trajectory="sinusoid",
+            trials=args.trials,
+            duration=args.duration,
+            seed=args.seed,
+            config=config,
+            trajectory_params=params,
+        )
+    run = train_sweep(
+        data,
+        configs,
+        folder / f"run_lowpass_{lowpass}",
+        networks=args.networks,
+        baseline=baseline,
+        lowpass_hz=lowpass,
+        seed=args.seed,
+        settings=TrainSettings(epochs=args.epochs),
+    )
     report = evaluate_run(run, num_bootstrap=500, seed=args.seed)
     scores, errors = read_scores(run), read_errors(run)
     rows[name] = {c: (100 * float(np.median(scores[c])), 1000 * float(np.median(errors[c]))) for c in configs}
     rows[name]["aso"] = report["aso"]
 
-lines = ["| setting | " + " | ".join(f"{c}: median % (MAE mm)" for c in configs) + " | eps_min I5 vs I1 | eps_min I4 vs I1 |",
-         "|" + " --- |" * (len(configs) + 3)]
+lines = [
+    "| setting | "
+    + " | ".join(f"{c}: median % (MAE mm)" for c in configs)
+    + " | eps_min I5 vs I1 | eps_min I4 vs I1 |",
+    "|" + " --- |" * (len(configs) + 3),
+]
 for name, row in rows.items():
     aso = row["aso"]
-    lines.append(f"| {name} | " + " | ".join(f"{row[c][0]:.2f} ({row[c][1]:.1f})" for c in configs)
-                 + f" | {aso[2][0]:.2f} | {aso[1][0]:.2f} |")
+    lines.append(
+        f"| {name} | "
+        + " | ".join(f"{row[c][0]:.2f} ({row[c][1]:.1f})" for c in configs)
+        + f" | {aso[2][0]:.2f} | {aso[1][0]:.2f} |"
+    )
 table = "\n".join(lines)
 (out / "separation.md").write_text(table + "\n")
 print(table)

@@ -8,7 +8,8 @@ adds the Shannon information of each motor command; ``--oracle`` trains the refe
 also sees the true distances. Writes agent.zip (SB3's archive), agent.pt (weights), agent.json
 (plain settings) and learning_curve.csv/.png; the benchmark loads the folder as ``ppo`` (``--agents
 runs/agents``) or ``ppo=runs/agents/ppo_ground``, reading only agent.json and agent.pt, so it runs no
-code from the folder (``ipe_gym.avoidance.agents.AgentPolicy``).
+code from the folder (``ipe_gym.avoidance.agents.AgentPolicy``). ``--tensorboard DIR`` also logs
+the training to TensorBoard through SB3's own logger, into ``DIR/<out's name>_<n>/``.
 
 Budget (``ipe_gym.avoidance.rl.BUDGETS``): 300k steps on 16 vehicles, 256 steps per rollout,
 64-64 MLP; about 3 minutes on a 2-core machine.

@@ -63,21 +63,27 @@ def _surface_obstacle(config: Mapping[str, Any], surface: str) -> tuple[int, Map
     found = [i for i, (obstacle, _) in enumerate(parsed) if obstacle.surface == surface]
     if len(found) != 1:
         where = ", ".join(f"'scene.obstacles[{i}]' (a {parsed[i][0].name})" for i in found)
-        raise ValueError(f"calibrating the {surface} needs exactly one obstacle presenting it in 'scene.obstacles', "
-                         f"found {len(found)}{': ' + where if where else ''}")
+        raise ValueError(
+            f"calibrating the {surface} needs exactly one obstacle presenting it in 'scene.obstacles', "
+            f"found {len(found)}{': ' + where if where else ''}"
+        )
     index = found[0]
     return index, config["scene"]["obstacles"][index], *parsed[index]
 
 
-def hover_geometry(config: Mapping[str, Any], surface: str, rotor_positions: np.ndarray, radius: float) -> HoverGeometry:
+def hover_geometry(
+    config: Mapping[str, Any], surface: str, rotor_positions: np.ndarray, radius: float
+) -> HoverGeometry:
     """The hover line of ``surface`` in the scene of ``config``, from its obstacle's face and the arena."""
     index, _, obstacle, params = _surface_obstacle(config, surface)
     key = f"scene.obstacles[{index}]"
     face = obstacle.face(params)
     direction = np.array(AWAY_FROM[surface])
     if face is None or not np.allclose(face.normal, direction, rtol=0.0, atol=AXIS_TOLERANCE):
-        raise ValueError(f"calibrating the {surface} needs a flat face whose normal is {direction.tolist()}, and "
-                         f"'{key}' (a {obstacle.name}) has none (a wall needs '{key}.yaw' = 0, its face across +x)")
+        raise ValueError(
+            f"calibrating the {surface} needs a flat face whose normal is {direction.tolist()}, and "
+            f"'{key}' (a {obstacle.name}) has none (a wall needs '{key}.yaw' = 0, its face across +x)"
+        )
     axis = int(np.flatnonzero(direction)[0])
     origin = face.point.astype(float)
     if axis == 2:
@@ -113,7 +119,8 @@ def calibrate(
     """Hover-command change at each d/R from ``surface`` (``"ground"``, ``"ceiling"``, ``"wall"``).
 
     ``config`` overrides the vehicle and scene defaults like ``gym.make(config=...)``; noise is
-    off unless ``seeds`` > 0 (module docstring). ``settle`` and ``average`` are seconds of simulated hover. The scene keeps only the
+    off unless ``seeds`` > 0 (module docstring). ``settle`` and ``average`` are seconds of simulated
+    hover. The scene keeps only the
     calibrated surface's obstacle, so a second surface (the floor below a ceiling) adds nothing to
     the change. The far reference hovers ``FAR_RATIO`` R away, or as far as the arena allows for a
     large vehicle; each row records the ratio used.
@@ -137,8 +144,10 @@ def calibrate(
         reach = geometry.max_distance / radius
         far_ratio = min(FAR_RATIO, reach)
         if ratios and far_ratio <= max(ratios):
-            raise ValueError(f"the {env.config['vehicle']} can hover at most {reach:.2f} R from the {surface} inside "
-                             f"'scene.arena', not beyond the largest requested d/R = {max(ratios)}")
+            raise ValueError(
+                f"the {env.config['vehicle']} can hover at most {reach:.2f} R from the {surface} inside "
+                f"'scene.arena', not beyond the largest requested d/R = {max(ratios)}"
+            )
         settle_steps = int(round(settle * env.control_frequency))
         average_steps = max(1, int(round(average * env.control_frequency)))
 
@@ -150,8 +159,10 @@ def calibrate(
             for k in range(settle_steps + average_steps):
                 obs, _, terminated, _, info = env.step(action)
                 if terminated:
-                    raise ValueError(f"hover at d/R = {ratio} from the {surface} ended early (collision: {info['collision']}"
-                                     f"{f', seed {seed}; with noise, ask for larger --ratios' if seeds else ''})")
+                    raise ValueError(
+                        f"hover at d/R = {ratio} from the {surface} ended early (collision: {info['collision']}"
+                        f"{f', seed {seed}; with noise, ask for larger --ratios' if seeds else ''})"
+                    )
                 if k >= settle_steps:
                     motors.append(obs["motor"])
             return _metric(surface, np.mean(motors, axis=0))
@@ -161,7 +172,7 @@ def calibrate(
         rows = []
         for ratio in ratios:
             values = [hover(ratio, seed) for seed in runs]
-            changes = [v - f if surface == "wall" else 100.0 * (v / f - 1.0) for v, f in zip(values, far)]
+            changes = [v - f if surface == "wall" else 100.0 * (v / f - 1.0) for v, f in zip(values, far, strict=True)]
             rows.append(CalibrationRow(surface, ratio, float(np.mean(values)), float(np.mean(changes)), far_ratio))
         return rows
     finally:

@@ -24,6 +24,7 @@ from typing import Annotated, Any, ClassVar, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+#: the component kinds, each with its base class
 KINDS = ("vehicle", "obstacle", "ipe_model", "channel", "nuisance", "policy")
 # besides identifiers, names as a command line spells them (the policy 'pf-oracle')
 _CLI_NAME = re.compile(r"[a-z][a-z0-9_-]*")
@@ -42,7 +43,8 @@ class ComponentConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, arbitrary_types_allowed=True)
 
 
-C = TypeVar("C", bound=ComponentConfig)
+#: The Config of one component type, which validate_config returns and generic bases take as parameter.
+ConfigT = TypeVar("ConfigT", bound=ComponentConfig)
 
 
 def _dotted(key: str, loc: tuple[Any, ...]) -> str:
@@ -52,7 +54,7 @@ def _dotted(key: str, loc: tuple[Any, ...]) -> str:
     return out
 
 
-def validate_config(model: type[C], data: Any, key: str) -> C:
+def validate_config(model: type[ConfigT], data: Any, key: str) -> ConfigT:
     """``data`` validated by ``model``; a ValueError naming the dotted config key otherwise.
 
     ``key`` is where ``data`` sits in the full config (``"proximity.ground.exponential"``); the
@@ -96,8 +98,10 @@ class Registry:
         if kind not in self._by_kind:
             raise ValueError(f"{component!r} needs a class attribute 'kind', one of {', '.join(KINDS)}; got {kind!r}")
         if not isinstance(name, str) or not (name.isidentifier() or _CLI_NAME.fullmatch(name)):
-            raise ValueError(f"{component!r} needs a class attribute 'name' that is an identifier or lower-case "
-                             f"words joined by '-' (like 'pf-oracle'), got {name!r}")
+            raise ValueError(
+                f"{component!r} needs a class attribute 'name' that is an identifier or lower-case "
+                f"words joined by '-' (like 'pf-oracle'), got {name!r}"
+            )
         config = getattr(component, "Config", None)
         if not (isinstance(config, type) and issubclass(config, ComponentConfig)):
             raise ValueError(f"{kind} '{name}' needs a class attribute 'Config', a subclass of ComponentConfig")
@@ -106,8 +110,10 @@ class Registry:
         # family and name, so two families can each have e.g. a "none"
         key = getattr(component, "registry_key", None) or name
         if key in known and known[key] is not component and not replace:
-            raise ValueError(f"a {kind} named '{key}' is already registered ({known[key].__module__}."
-                             f"{known[key].__qualname__}); pass replace=True to swap it")
+            raise ValueError(
+                f"a {kind} named '{key}' is already registered ({known[key].__module__}."
+                f"{known[key].__qualname__}); pass replace=True to swap it"
+            )
         validate = getattr(component, "validate_component", None)
         if validate is not None:
             validate()
@@ -117,13 +123,17 @@ class Registry:
                 list(blocks())
             except ValidationError as exc:
                 missing = ", ".join(str(e["loc"][0]) for e in exc.errors() if e["type"] == "missing")
-                raise ValueError(f"{kind} '{name}': every field of its Config needs a default (they are the "
-                                 f"config's defaults); missing for {missing}") from None
+                raise ValueError(
+                    f"{kind} '{name}': every field of its Config needs a default (they are the "
+                    f"config's defaults); missing for {missing}"
+                ) from None
         known[key] = component
         return component
 
-    def get(self, kind: str, name: Any, key: str | None = None) -> type:
-        """The component ``name`` of ``kind``; ValueError naming ``key`` and the choices otherwise."""
+    def get(self, kind: str, name: Any, key: str | None = None) -> type[Any]:
+        """The component ``name`` of ``kind``; ValueError naming ``key`` and the choices otherwise.
+
+        Typed ``type[Any]``: the kinds' base classes differ, so the caller names the one it expects."""
         known = self._known(kind)
         if name not in known:
             where = f"config key '{key}'" if key else f"{kind}"
@@ -134,7 +144,8 @@ class Registry:
         """Names of the registered components of ``kind``, in registration order."""
         return tuple(self._known(kind))
 
-    def items(self, kind: str) -> Iterator[tuple[str, type]]:
+    def items(self, kind: str) -> Iterator[tuple[str, type[Any]]]:
+        """(name, component) of every registered component of ``kind``, in registration order."""
         return iter(list(self._known(kind).items()))
 
     def config_blocks(self) -> Iterator[tuple[tuple[str, ...], dict[str, Any]]]:
@@ -158,6 +169,7 @@ class Registry:
         return self._by_kind[kind]
 
 
+#: the registry of the whole package
 REGISTRY = Registry()
 register = REGISTRY.register
 get = REGISTRY.get

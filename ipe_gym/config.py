@@ -25,6 +25,8 @@ SCENE_KEYS = ("vehicle", "arena", "start", "goals", "task", "route", "obstacles"
 
 
 def _scene_label(scene: ConfigSource) -> str:
+    if scene is None:
+        return "none given"
     return "given as a mapping" if isinstance(scene, Mapping) else str(scene_file(scene))
 
 
@@ -121,6 +123,8 @@ def build_config(scene: ConfigSource, config: ConfigSource = None) -> dict[str, 
         config: overrides as a mapping or a YAML path. ``{"vehicle": "quad1250"}`` swaps the vehicle
             (and with it every vehicle default); ``{"scene": {...}}`` overrides scene keys.
     """
+    if scene is None:
+        raise ValueError("no scene: give a shipped scene name, a path to a scene YAML or a mapping")
     scene_cfg = as_mapping(scene if isinstance(scene, Mapping) else scene_file(scene))
     overrides = as_mapping(config)
     vehicle = overrides.pop("vehicle", None) or scene_cfg.get("vehicle")
@@ -133,8 +137,10 @@ def build_config(scene: ConfigSource, config: ConfigSource = None) -> dict[str, 
             raise ValueError(f"scene is missing the key 'scene.{required}'")
     for key in scene_cfg:
         if key not in SCENE_KEYS:
-            raise ValueError(f"unknown config key 'scene.{key}' in the scene {_scene_label(scene)} "
-                             f"(known keys here: {', '.join(SCENE_KEYS)})")
+            raise ValueError(
+                f"unknown config key 'scene.{key}' in the scene {_scene_label(scene)} "
+                f"(known keys here: {', '.join(SCENE_KEYS)})"
+            )
     scene_cfg.setdefault("goals", [])
     scene_cfg.setdefault("route", [])
     scene_cfg.setdefault("task", None)
@@ -155,8 +161,10 @@ def apply_realism(defaults: dict[str, Any], vehicle_name: str, preset: Any) -> d
     component = vehicle(vehicle_name)
     presets = component.presets()
     if preset != IDEAL and preset not in presets:
-        raise ValueError(f"config key 'realism' must be one of {', '.join([IDEAL, *sorted(presets)])} for the "
-                         f"vehicle '{vehicle_name}', got {preset!r}")
+        raise ValueError(
+            f"config key 'realism' must be one of {', '.join([IDEAL, *sorted(presets)])} for the "
+            f"vehicle '{vehicle_name}', got {preset!r}"
+        )
     if preset == IDEAL:
         return defaults
     try:

@@ -15,12 +15,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import gymnasium as gym
 import numpy as np
 from tqdm import tqdm
 
 import ipe_gym  # noqa: F401  (registers the env ids)
+from ipe_gym.envs.base import ipe_env
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 
 @dataclass(frozen=True)
@@ -31,41 +36,47 @@ class SinusoidFlight:
     height: np.ndarray  # m, centre of mass
 
 
-def fly_ceiling_sinusoid(duration: float = 60.0, period: float = 20.0, seed: int = 0,
-                         near_ratio: float = 1.3, far_ratio: float = 6.3) -> SinusoidFlight:
+def fly_ceiling_sinusoid(
+    duration: float = 60.0, period: float = 20.0, seed: int = 0, near_ratio: float = 1.3, far_ratio: float = 6.3
+) -> SinusoidFlight:
     """Flight whose rotor-to-ceiling distance setpoint follows a sinusoid between ``near_ratio``
     and ``far_ratio`` rotor radii, as in the paper's training flights. Velocity mode, so the
     setpoint's velocity is fed forward; the ceiling's pull still makes the vehicle overshoot a little."""
     env = gym.make("IPECeiling-v0", action_mode="velocity", max_episode_steps=None)
-    sim = env.unwrapped.simulator
-    radius = env.unwrapped.rotor_radius
-    ceiling = env.unwrapped.config["scene"]["obstacles"][1]["height"]
+    base = ipe_env(env)
+    sim = base.simulator
+    radius = base.rotor_radius
+    ceiling = base.config["scene"]["obstacles"][1]["height"]
     rotor_height = float(sim.scene.layout.rotor_positions[:, 2].mean())
     z_near = ceiling - rotor_height - near_ratio * radius
     z_far = ceiling - rotor_height - far_ratio * radius
     mid, amplitude = (z_near + z_far) / 2, (z_near - z_far) / 2
     start = np.array([0.0, 0.0, mid])
     env.reset(seed=seed, options={"position": tuple(start)})
-    steps = int(round(duration * env.unwrapped.control_frequency))
+    steps = int(round(duration * base.control_frequency))
     rows = []
-    dt, max_speed = sim.control_dt, env.unwrapped.max_speed
+    dt, max_speed = sim.control_dt, base.max_speed
     omega = 2 * np.pi / period
     if amplitude * omega > max_speed:
-        raise ValueError(f"a {period} s period needs {amplitude * omega:.3f} m/s, above env.max_speed = {max_speed} m/s")
+        raise ValueError(
+            f"a {period} s period needs {amplitude * omega:.3f} m/s, above env.max_speed = {max_speed} m/s"
+        )
     for k in tqdm(range(steps), desc="flying IPECeiling-v0", unit="step"):
         # the setpoint moves by the sinusoid's exact increment over this step
         dz = amplitude * (np.sin(omega * (k + 1) * dt) - np.sin(omega * k * dt))
         action = np.array([0.0, 0.0, dz / dt / max_speed], dtype=np.float32)
         obs, _, terminated, _, info = env.step(action)
         if terminated:
-            raise RuntimeError(f"the demo flight ended early at t = {info['time']:.2f} s (collision: {info['collision']})")
+            raise RuntimeError(
+                f"the demo flight ended early at t = {info['time']:.2f} s (collision: {info['collision']})"
+            )
         rows.append((info["time"], info["d_ceiling"] / radius, float(obs["motor"].mean()), info["position"][2]))
     env.close()
     data = np.array(rows)
     return SinusoidFlight(data[:, 0], data[:, 1], data[:, 2], data[:, 3])
 
 
-def flight_figure(flight: SinusoidFlight):
+def flight_figure(flight: SinusoidFlight) -> Figure:
     """The demo's two panels: mean command against d_c/R, and d_c/R against time."""
     import matplotlib
 
@@ -107,7 +118,7 @@ def render_frame(env_id: str, path: Path, camera: str = "overview", width: int =
 
     env = gym.make(env_id, render_mode="rgb_array", camera_name=camera, width=width, height=height)
     env.reset(seed=0)
-    Image.fromarray(env.render()).save(path)
+    Image.fromarray(np.asarray(env.render())).save(path)
     env.close()
 
 
@@ -120,29 +131,43 @@ class DemoSize:
     episodes: int = 10  # benchmark episodes per policy
 
 
-def run_demo(out: Path, duration: float = 60.0, seed: int = 0, size: DemoSize = DemoSize(),
-             workers: int | None = None) -> dict[str, Path]:
+def run_demo(
+    out: Path, duration: float = 60.0, seed: int = 0, size: DemoSize = DemoSize(), workers: int | None = None
+) -> dict[str, Path]:
     from ipe_gym.avoidance.benchmark import benchmark
     from ipe_gym.avoidance.models import train_models
     from ipe_gym.config import build_config
     from ipe_gym.learning.evaluation import evaluate_run
 
     out.mkdir(parents=True, exist_ok=True)
-    print(f"realism preset: {build_config('ceiling')['realism']} (cf134's default; config={{'realism': 'ideal'}} "
-          "flies the wake alone)")
+    print(
+        f"realism preset: {build_config('ceiling')['realism']} (cf134's default; config={{'realism': 'ideal'}} "
+        "flies the wake alone)"
+    )
     print("[1/4] flying IPECeiling-v0 along a sinusoid")
     flight = fly_ceiling_sinusoid(duration=duration, seed=seed)
     paths = {"plot": out / "ceiling_motor_vs_distance.png"}
     plot_flight(flight, paths["plot"])
     near = flight.mean_command[flight.distance_ratio < 1.6].mean()
     far = flight.mean_command[flight.distance_ratio > 5.5].mean()
-    print(f"mean motor command: {near:.4f} at d_c/R < 1.6, {far:.4f} at d_c/R > 5.5 "
-          f"({100 * (near / far - 1):+.1f} % near the ceiling)")
+    print(
+        f"mean motor command: {near:.4f} at d_c/R < 1.6, {far:.4f} at d_c/R > 5.5 "
+        f"({100 * (near / far - 1):+.1f} % near the ceiling)"
+    )
 
-    print(f"[2/4] training distance estimators: {size.trials} flights x {size.trial_duration:g} s and "
-          f"{size.networks} networks per obstacle")
-    runs = train_models(out / "models", trials=size.trials, duration=size.trial_duration, networks=size.networks,
-                        epochs=size.epochs, seed=seed, workers=workers)
+    print(
+        f"[2/4] training distance estimators: {size.trials} flights x {size.trial_duration:g} s and "
+        f"{size.networks} networks per obstacle"
+    )
+    runs = train_models(
+        out / "models",
+        trials=size.trials,
+        duration=size.trial_duration,
+        networks=size.networks,
+        epochs=size.epochs,
+        seed=seed,
+        workers=workers,
+    )
     for obstacle, run in runs.items():
         print(f"--- {obstacle} ({run})")
         evaluate_run(run, num_bootstrap=200, seed=seed)
@@ -150,8 +175,15 @@ def run_demo(out: Path, duration: float = 60.0, seed: int = 0, size: DemoSize = 
 
     print(f"[3/4] flying the ground task and the course, {size.episodes} episodes per policy")
     for task in ("ground", "course"):
-        benchmark(task, ["none", "pf-oracle", "pf-dnn", "pf-power"], size.episodes, out / "benchmark", seed=seed,
-                  workers=workers, models=out / "models")
+        benchmark(
+            task,
+            ["none", "pf-oracle", "pf-dnn", "pf-power"],
+            size.episodes,
+            out / "benchmark",
+            seed=seed,
+            workers=workers,
+            models=out / "models",
+        )
         paths[f"{task}_trajectories"] = out / "benchmark" / task / "trajectories.png"
         paths[f"{task}_benchmark"] = out / "benchmark" / task / "summary.md"
 

@@ -33,6 +33,7 @@ import llvmlite.ir
 import mujoco
 import numba
 import numba.extending
+import numpy as np
 
 PACKAGE_ROOT = Path(__file__).resolve().parent
 
@@ -70,12 +71,13 @@ def cache_directory() -> Path:
 def _caching_into_our_directory() -> Iterator[None]:
     # numba picks a function's cache folder when caching is enabled, i.e. while it is decorated;
     # the global setting is changed for that moment only, so user code keeps numba's default
-    previous = numba.config.CACHE_DIR
-    numba.config.CACHE_DIR = str(cache_directory())
+    settings: Any = numba.config  # options read from the environment at import; numba's stubs omit them
+    previous = settings.CACHE_DIR
+    settings.CACHE_DIR = str(cache_directory())
     try:
         yield
     finally:
-        numba.config.CACHE_DIR = previous
+        settings.CACHE_DIR = previous
 
 
 def kernel(function: Callable | None = None, **options: Any):
@@ -105,10 +107,21 @@ def callback(signature: Any) -> Callable:
 # stored in their parameters. Only the address varies, so the loops compile and cache once for every
 # component, built-in or a user's.
 _double_ptr = numba.types.CPointer(numba.types.float64)
+# The annotation of a kernel's float64* argument: numba indexes the pointer like a 1-D float64 array
+# (no shape, no bounds check).
+Float64Pointer = np.ndarray
 RATIO_SIGNATURE = numba.types.float64(numba.types.float64, _double_ptr)  # an IPE thrust-ratio model
 PAIR_SIGNATURE = numba.types.void(numba.types.float64, _double_ptr, _double_ptr)  # an in-wall model
 # a nuisance effect's step: (rotors, state, params, noise, inputs, outputs), see ipe_gym.physics.nuisance
-NUISANCE_SIGNATURE = numba.types.void(numba.types.int64, _double_ptr, _double_ptr, _double_ptr, _double_ptr, _double_ptr)
+NUISANCE_SIGNATURE = numba.types.void(
+    numba.types.int64, _double_ptr, _double_ptr, _double_ptr, _double_ptr, _double_ptr
+)
+
+
+def intrinsic(typer: Callable[..., Any]) -> Callable[..., Any]:
+    """``numba.extending.intrinsic``, typed as compiled code calls the result: numba's stubs give it
+    the typer's signature, typing context first, which no call site passes."""
+    return numba.extending.intrinsic(typer)
 
 
 def _pointer_call(return_type):
@@ -120,7 +133,7 @@ def _pointer_call(return_type):
 
         def codegen(context, builder, signature, args):
             values, kinds = [], []
-            for value, kind in zip(args[1:], signature.args[1:]):
+            for value, kind in zip(args[1:], signature.args[1:], strict=True):
                 if isinstance(kind, numba.types.Array):
                     values.append(context.make_array(kind)(context, builder, value).data)
                 else:
@@ -135,19 +148,19 @@ def _pointer_call(return_type):
     return typer
 
 
-@numba.extending.intrinsic
+@intrinsic
 def call_ratio(typingctx, address, x, params):
     """``f(x, params)`` for the ``RATIO_SIGNATURE`` cfunc at ``address``; params a float64 array."""
     return _pointer_call(numba.types.float64)(typingctx, address, x, params)
 
 
-@numba.extending.intrinsic
+@intrinsic
 def call_pair(typingctx, address, x, params, out):
     """``f(x, params, out)`` for the ``PAIR_SIGNATURE`` cfunc at ``address``: writes out[0], out[1]."""
     return _pointer_call(numba.types.void)(typingctx, address, x, params, out)
 
 
-@numba.extending.intrinsic
+@intrinsic
 def call_nuisance(typingctx, address, rotors, state, params, noise, inputs, outputs):
     """The ``NUISANCE_SIGNATURE`` cfunc at ``address`` on float64 arrays (their data pointers)."""
     return _pointer_call(numba.types.void)(typingctx, address, rotors, state, params, noise, inputs, outputs)

@@ -19,7 +19,7 @@ At every reset the generator draws a layout from the env's seed:
   (walls among them slanted to the line by the level's ``wall_angle``, as the primary one).
 
 Obstacles of the pool a layout does not use are parked under the floor
-(:data:`ipe_gym.obstacles.PARKED_OFFSET`). A drawn layout is kept only if :meth:`LayoutGenerator.problem`
+(:data:`ipe_gym.obstacles.base.PARKED_OFFSET`). A drawn layout is kept only if :meth:`LayoutGenerator.problem`
 finds nothing wrong: start and goal inside the arena and at least ``clearance`` from every
 obstacle, obstacles at least ``spacing`` apart, and the vehicle, carried along the straight line
 from start to goal, touching an obstacle somewhere (so a blind flight collides). Otherwise the
@@ -35,24 +35,33 @@ of a vector env flies its own layout.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
 from pydantic import Field
 
 from ipe_gym.components import ComponentConfig, NonNegative, Positive, validate_config
 from ipe_gym.config import ConfigSource, as_mapping, build_config
 from ipe_gym.obstacles import PARKED_OFFSET, parse_obstacles, rotate
+from ipe_gym.obstacles.builtin import Ramp
 from ipe_gym.scene import TOUCH_TOLERANCE, BuiltScene, nearest_geoms, obstacle_geoms, pose_vehicle
 
-SPLITS = ("train", "test")
+Split = Literal["train", "test"]
+SPLITS: tuple[str, ...] = get_args(Split)
+Motif = Literal["ramp", "ceiling", "ceiling_feature", "wall", "corner"]
+MOTIFS: tuple[Motif, ...] = get_args(Motif)
 # each motif: the pool's obstacle type it places, and how many of them
-MOTIF_NEEDS = {"ramp": ("ramp", 1), "ceiling": ("ceiling", 1), "ceiling_feature": ("ceiling_feature", 1),
-               "wall": ("wall", 1), "corner": ("wall", 2)}
-MOTIFS = tuple(MOTIF_NEEDS)
+MOTIF_NEEDS: dict[Motif, tuple[str, int]] = {
+    "ramp": ("ramp", 1),
+    "ceiling": ("ceiling", 1),
+    "ceiling_feature": ("ceiling_feature", 1),
+    "wall": ("wall", 1),
+    "corner": ("wall", 2),
+}
 POOL_TYPES = tuple(dict.fromkeys(kind for kind, _ in MOTIF_NEEDS.values()))
 MIN_RAMP_RISE = 0.15  # m: a ramp's top stays this high after the layout sinks it into the floor
 PATH_STEP = 0.02  # m, spacing of the vehicle poses that test the straight start-goal line
@@ -72,9 +81,9 @@ class Level(ComponentConfig):
 class LayoutConfig(ComponentConfig):
     """``scene.layout``."""
 
-    split: Literal[SPLITS] = "test"
+    split: Split = "test"
     difficulty: int = Field(1, ge=0)  # index into ``levels``
-    motifs: tuple[Literal[MOTIFS], ...] = Field(MOTIFS, min_length=1)
+    motifs: tuple[Motif, ...] = Field(MOTIFS, min_length=1)
     levels: list[Level]
     margin: Positive = 0.3  # m, start and goal from the arena's ends along x
     lateral: NonNegative = 0.6  # m, start and goal lie within |y| <= lateral
@@ -98,7 +107,7 @@ class Layout:
 
     @property
     def active(self) -> np.ndarray:
-        """(n_mocap,) bool: the obstacles this layout uses."""
+        """The obstacles this layout uses, (n_mocap,) bool."""
         return self.groups >= 0
 
 
@@ -118,8 +127,10 @@ def _check_pool_entry(index: int, kind: str, config: Any) -> None:
     anchor = config.start if kind == "ramp" else config.center
     if np.any(np.abs(np.asarray(anchor, dtype=float)) > 1e-12) or float(getattr(config, "yaw", 0.0)) != 0.0:
         where = "start" if kind == "ramp" else "center"
-        raise ValueError(f"config key '{key}': a procedural layout places its obstacles itself, so each must be "
-                         f"given at the origin ({where} [0, 0], yaw 0)")
+        raise ValueError(
+            f"config key '{key}': a procedural layout places its obstacles itself, so each must be "
+            f"given at the origin ({where} [0, 0], yaw 0)"
+        )
     if any(config.jitter):
         raise ValueError(f"config key '{key}.jitter': a procedural layout draws the placement; give no jitter")
 
@@ -130,21 +141,30 @@ def layout_config(config: Mapping[str, Any]) -> LayoutConfig:
     scene_cfg = config["scene"]
     c = validate_config(LayoutConfig, scene_cfg["layout"], "scene.layout")
     if c.difficulty >= len(c.levels):
-        raise ValueError(f"config key 'scene.layout.difficulty' must be below the number of levels "
-                         f"({len(c.levels)}), got {c.difficulty}")
+        raise ValueError(
+            f"config key 'scene.layout.difficulty' must be below the number of levels "
+            f"({len(c.levels)}), got {c.difficulty}"
+        )
     for k, level in enumerate(c.levels):
         low, high = level.obstacles
         if not 1 <= low <= high <= 4:
-            raise ValueError(f"config key 'scene.layout.levels[{k}].obstacles' must be [least, most] with "
-                             f"1 <= least <= most <= 4, got {[low, high]}")
+            raise ValueError(
+                f"config key 'scene.layout.levels[{k}].obstacles' must be [least, most] with "
+                f"1 <= least <= most <= 4, got {[low, high]}"
+            )
         if level.wall_angle[0] > level.wall_angle[1] or level.wall_angle[1] >= 90:
-            raise ValueError(f"config key 'scene.layout.levels[{k}].wall_angle' must be [low, high] degrees "
-                             f"with low <= high < 90, got {list(level.wall_angle)}")
-    low, high = (np.asarray(scene_cfg["arena"][k], dtype=float) for k in ("low", "high"))
-    if 2 * c.margin >= high[0] - low[0] or c.lateral > min(-low[1], high[1]):
-        raise ValueError("config keys 'scene.layout.margin' and 'scene.layout.lateral' must leave room in the arena "
-                         f"(x from {low[0]:g} to {high[0]:g} m, y from {low[1]:g} to {high[1]:g} m), got margin "
-                         f"{c.margin:g} m and lateral {c.lateral:g} m")
+            raise ValueError(
+                f"config key 'scene.layout.levels[{k}].wall_angle' must be [low, high] degrees "
+                f"with low <= high < 90, got {list(level.wall_angle)}"
+            )
+    arena_low, arena_high = (np.asarray(scene_cfg["arena"][k], dtype=float) for k in ("low", "high"))
+    if 2 * c.margin >= arena_high[0] - arena_low[0] or c.lateral > min(-arena_low[1], arena_high[1]):
+        raise ValueError(
+            "config keys 'scene.layout.margin' and 'scene.layout.lateral' must leave room in the arena "
+            f"(x from {arena_low[0]:g} to {arena_high[0]:g} m, y from {arena_low[1]:g} to "
+            f"{arena_high[1]:g} m), got margin "
+            f"{c.margin:g} m and lateral {c.lateral:g} m"
+        )
     return c
 
 
@@ -157,8 +177,10 @@ class LayoutGenerator:
         self.level = c.levels[c.difficulty]
         goals = np.asarray(scene_cfg.get("goals") or [], dtype=float)
         if goals.shape != (1, 3):
-            raise ValueError("a scene with 'scene.layout' needs exactly one entry in 'scene.goals' (the layout "
-                             "replaces it at every reset)")
+            raise ValueError(
+                "a scene with 'scene.layout' needs exactly one entry in 'scene.goals' (the layout "
+                "replaces it at every reset)"
+            )
         self.scene = scene
         self.arena_low = np.asarray(scene_cfg["arena"]["low"], dtype=float)
         self.arena_high = np.asarray(scene_cfg["arena"]["high"], dtype=float)
@@ -168,23 +190,36 @@ class LayoutGenerator:
             if not cls.movable:
                 continue
             if cls.name not in POOL_TYPES:
-                raise ValueError(f"config key 'scene.obstacles[{index}].type': a procedural layout's pool holds "
-                                 f"{', '.join(POOL_TYPES)}, got {cls.name!r}")
+                raise ValueError(
+                    f"config key 'scene.obstacles[{index}].type': a procedural layout's pool holds "
+                    f"{', '.join(POOL_TYPES)}, got {cls.name!r}"
+                )
             _check_pool_entry(index, cls.name, params)
-            if cls.name == "ramp" and "ramp" in c.motifs and params.rise < MIN_RAMP_RISE:
-                raise ValueError(f"config key 'scene.obstacles[{index}].rise': a procedural ramp must rise at least "
-                                 f"{MIN_RAMP_RISE} m (the layout sinks it by up to 0.1 m), got {params.rise:g}")
+            if (
+                cls.name == "ramp"
+                and "ramp" in c.motifs
+                and isinstance(params, Ramp.Config)
+                and params.rise < MIN_RAMP_RISE
+            ):
+                raise ValueError(
+                    f"config key 'scene.obstacles[{index}].rise': a procedural ramp must rise at least "
+                    f"{MIN_RAMP_RISE} m (the layout sinks it by up to 0.1 m), got {params.rise:g}"
+                )
             self.slots[cls.name].append(Slot(mocap, cls.name, params))
             mocap += 1
         self.n_mocap = mocap
         for motif in c.motifs:
             kind, count = MOTIF_NEEDS[motif]
             if len(self.slots[kind]) < count:
-                raise ValueError(f"config key 'scene.layout.motifs' holds '{motif}', which needs {count} "
-                                 f"{kind} obstacle(s) in 'scene.obstacles', found {len(self.slots[kind])}")
+                raise ValueError(
+                    f"config key 'scene.layout.motifs' holds '{motif}', which needs {count} "
+                    f"{kind} obstacle(s) in 'scene.obstacles', found {len(self.slots[kind])}"
+                )
         if "ramp" in c.motifs and not any(slot.slope <= self.level.max_slope for slot in self.slots["ramp"]):
-            raise ValueError(f"config key 'scene.layout.levels[{c.difficulty}].max_slope' ({self.level.max_slope:g}) "
-                             "is below the slope of every ramp of the pool, so the 'ramp' motif cannot be drawn")
+            raise ValueError(
+                f"config key 'scene.layout.levels[{c.difficulty}].max_slope' ({self.level.max_slope:g}) "
+                "is below the slope of every ramp of the pool, so the 'ramp' motif cannot be drawn"
+            )
         # the extra obstacles: any motif but the corner (a primary's), as the obstacle type it places
         self._extra_kinds = [m for m in c.motifs if m != "corner"] or ["wall"]
         model = scene.model
@@ -199,7 +234,9 @@ class LayoutGenerator:
     # ---- drawing ---------------------------------------------------------------------------------
     def stream(self, layout_id: int) -> np.random.Generator:
         """The generator of layout ``layout_id`` in this split (disjoint from the other split's)."""
-        return np.random.default_rng(np.random.SeedSequence(int(layout_id), spawn_key=(SPLITS.index(self.config.split),)))
+        return np.random.default_rng(
+            np.random.SeedSequence(int(layout_id), spawn_key=(SPLITS.index(self.config.split),))
+        )
 
     def draw(self, layout_id: int) -> Layout:
         """The layout ``layout_id`` of this split: the first valid draw of its stream."""
@@ -208,15 +245,21 @@ class LayoutGenerator:
             layout = self._propose(rng, int(layout_id))
             if layout is not None and self.problem(layout) is None:
                 return layout
-        raise ValueError(f"no valid layout in {self.config.attempts} draws (config key 'scene.layout.attempts') for "
-                         f"layout id {layout_id} at difficulty {self.config.difficulty}: the arena, the pool or the "
-                         "level's clearance leave too little room")
+        raise ValueError(
+            f"no valid layout in {self.config.attempts} draws (config key 'scene.layout.attempts') for "
+            f"layout id {layout_id} at difficulty {self.config.difficulty}: the arena, the pool or the "
+            "level's clearance leave too little room"
+        )
 
     def _propose(self, rng: np.random.Generator, layout_id: int) -> Layout | None:
         c, level = self.config, self.level
         low, high = self.arena_low, self.arena_high
-        ends = np.array([[low[0] + c.margin, rng.uniform(-c.lateral, c.lateral)],
-                         [high[0] - c.margin, rng.uniform(-c.lateral, c.lateral)]])
+        ends = np.array(
+            [
+                [low[0] + c.margin, rng.uniform(-c.lateral, c.lateral)],
+                [high[0] - c.margin, rng.uniform(-c.lateral, c.lateral)],
+            ]
+        )
         if rng.random() < 0.5:  # fly either way along x
             ends = ends[::-1]
         start_xy, goal_xy = ends
@@ -236,7 +279,7 @@ class LayoutGenerator:
             free[kind].remove(k)
             return self.slots[kind][k]
 
-        def put(slot: Slot, offset, yaw: float, motif: str, group: int) -> None:
+        def put(slot: Slot, offset: ArrayLike, yaw: float, motif: str, group: int) -> None:
             offsets[slot.mocap], yaws[slot.mocap] = offset, yaw
             kinds[slot.mocap], groups[slot.mocap] = motif, group
 
@@ -255,7 +298,9 @@ class LayoutGenerator:
                 sink = rng.uniform(0.0, max(0.0, float(slot.config.rise) - 0.1))
                 put(slot, (*xy, -sink), float(rng.uniform(-np.pi, np.pi)), kind, group)
             elif kind in ("ceiling", "ceiling_feature"):
-                put(slot, (*xy, rng.uniform(0.5, min(1.2, high[2] - 0.2)) - float(slot.config.height)), 0.0, kind, group)
+                put(
+                    slot, (*xy, rng.uniform(0.5, min(1.2, high[2] - 0.2)) - float(slot.config.height)), 0.0, kind, group
+                )
             else:
                 # slanted to the line like the primary wall: one across it at a right angle would be a
                 # trap for any field-like policy (attraction and repulsion cancel), not a test of sensing
@@ -263,14 +308,31 @@ class LayoutGenerator:
                 put(slot, (*xy, 0.0), float(np.arctan2(-along[0], along[1])), kind, group)
         start = np.array([*start_xy, heights[0]])
         goal = np.array([*goal_xy, heights[1]])
-        return Layout(layout_id, c.split, start, float(rng.uniform(-np.pi, np.pi)), goal[None], offsets, yaws,
-                      tuple(kinds), groups)
+        return Layout(
+            layout_id,
+            c.split,
+            start,
+            float(rng.uniform(-np.pi, np.pi)),
+            goal[None],
+            offsets,
+            yaws,
+            tuple(kinds),
+            groups,
+        )
 
     def _slanted(self, direction: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """``direction`` (2,) turned either way by an angle drawn from the level's ``wall_angle``."""
         return rotate(direction, np.radians(rng.uniform(*self.level.wall_angle)) * rng.choice([-1.0, 1.0]))
 
-    def _place_primary(self, rng, motif, start_xy, goal_xy, take, put) -> tuple[float, float] | None:
+    def _place_primary(
+        self,
+        rng: np.random.Generator,
+        motif: str,
+        start_xy: np.ndarray,
+        goal_xy: np.ndarray,
+        take: Callable[[str], Slot | None],
+        put: Callable[[Slot, ArrayLike, float, str, int], None],
+    ) -> tuple[float, float] | None:
         """Place the obstacle the straight line runs into; the start's and goal's heights (m)."""
         line = goal_xy - start_xy
         length = float(np.linalg.norm(line))
@@ -316,8 +378,13 @@ class LayoutGenerator:
             normal = np.array([-along[1], along[0]])
             if normal @ (goal_xy - crossing) < 0:
                 normal = -normal
-            put(second, (*(back + float(second.config.size[1]) * normal), 0.0),
-                float(np.arctan2(-normal[0], normal[1])), motif, 0)
+            put(
+                second,
+                (*(back + float(second.config.size[1]) * normal), 0.0),
+                float(np.arctan2(-normal[0], normal[1])),
+                motif,
+                0,
+            )
         z = rng.uniform(0.35, 1.0)
         return z, float(np.clip(z + rng.uniform(-0.1, 0.1), 0.3, 1.05))
 
@@ -346,15 +413,18 @@ class LayoutGenerator:
                 return f"the {name} is nearer than {level.clearance} m to an obstacle"
         self._pose(layout, layout.start)
         for i, a in enumerate(active):
-            for b in active[i + 1:]:
+            for b in active[i + 1 :]:
                 if layout.groups[a] == layout.groups[b]:
                     continue
-                gap = min(mujoco.mj_geomDistance(model, self._data, ga, gb, self.config.spacing, None)
-                          for ga in self._geoms_of[a] for gb in self._geoms_of[b])
+                gap = min(
+                    mujoco.mj_geomDistance(model, self._data, ga, gb, self.config.spacing, None)
+                    for ga in self._geoms_of[a]
+                    for gb in self._geoms_of[b]
+                )
                 if gap < self.config.spacing:
                     return f"obstacles {a} and {b} of the pool are nearer than {self.config.spacing} m"
         points = np.vstack([layout.start, layout.goals])
-        for p, q in zip(points[:-1], points[1:]):
+        for p, q in zip(points[:-1], points[1:], strict=True):
             samples = max(2, int(np.ceil(np.linalg.norm(q - p) / PATH_STEP)) + 1)
             for t in np.linspace(0.0, 1.0, samples):
                 self._pose(layout, p + t * (q - p))
@@ -363,16 +433,19 @@ class LayoutGenerator:
         return "the straight line from start to goal meets no obstacle"
 
 
-def build_env_config(scene: ConfigSource, config: ConfigSource, layout_split: str | None,
-                     difficulty: int | None) -> dict[str, Any]:
+def build_env_config(
+    scene: ConfigSource, config: ConfigSource, layout_split: str | None, difficulty: int | None
+) -> dict[str, Any]:
     """:func:`ipe_gym.config.build_config` with the env arguments ``layout_split`` and ``difficulty``
     written into ``scene.layout``; ValueError if they are given for a scene without a layout."""
     built = build_config(scene, config)
     if layout_split is None and difficulty is None:
         return built
     if built["scene"].get("layout") is None:
-        raise ValueError("layout_split and difficulty apply to a scene with a procedural layout ('scene.layout', "
-                         "e.g. IPEProcedural-v0); this scene has none")
+        raise ValueError(
+            "layout_split and difficulty apply to a scene with a procedural layout ('scene.layout', "
+            "e.g. IPEProcedural-v0); this scene has none"
+        )
     if layout_split is not None and layout_split not in SPLITS:
         raise ValueError(f"layout_split must be one of {', '.join(SPLITS)}, got {layout_split!r}")
     choice = {k: v for k, v in (("split", layout_split), ("difficulty", difficulty)) if v is not None}

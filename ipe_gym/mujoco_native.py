@@ -1,7 +1,7 @@
 """The compiled control step's way into MuJoCo, through documented interfaces only.
 
 The simulator's 500 Hz loop (controller, IPE forces, wake, estimator) runs compiled. MuJoCo calls
-it back: :func:`install_control_callback` installs a numba ``cfunc`` as ``mjcb_control`` with
+it back: :func:`control_callback_installed` installs a numba ``cfunc`` as ``mjcb_control`` with
 ``mujoco.set_mjcb_control`` (the bindings take a ctypes function pointer and do not take the GIL
 per call), and the simulator steps each vehicle with ``mujoco.mj_step(model, data, nstep)``. So
 MuJoCo runs entirely inside its own bindings: an engine error raises ``mujoco.FatalError`` as
@@ -28,7 +28,7 @@ import functools
 import glob
 import os
 import threading
-from typing import Iterator
+from collections.abc import Iterator
 
 import mujoco
 import numba
@@ -37,9 +37,8 @@ from llvmlite import binding as llvm
 from llvmlite import ir
 from numba import types
 from numba.core import cgutils
-from numba.extending import intrinsic
 
-from ipe_gym.kernels import kernel
+from ipe_gym.kernels import intrinsic, kernel
 
 NATIVE_ENV_VAR = "IPE_GYM_NATIVE"  # "0" forces the Python loop (tests compare the two)
 USERDATA_MARKER = 7.0216e11  # userdata[0] of data stepped by an ipe-gym simulator (any unlikely float)

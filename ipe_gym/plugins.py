@@ -12,6 +12,7 @@ import contextlib
 import runpy
 from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import NoReturn
 
 
 class _NoPlugins(Exception):
@@ -21,7 +22,7 @@ class _NoPlugins(Exception):
 class _PluginParser(argparse.ArgumentParser):
     """Finds the top-level ``--plugin`` options; a mistake in them is left to the full parser."""
 
-    def error(self, message: str):
+    def error(self, message: str) -> NoReturn:
         raise _NoPlugins(message)
 
 

@@ -57,9 +57,17 @@ def override(dotted: str, value: float) -> dict[str, Any]:
     return node
 
 
-def calibrate(study_name: str, values: list[float], out: str | Path, parameter: str | None = None,
-              size: CalibrationSize = CalibrationSize(), seed: int = 0,
-              tolerance: float = 3.0, workers: int | None = None, progress: bool = True) -> dict[str, Any]:
+def calibrate(
+    study_name: str,
+    values: list[float],
+    out: str | Path,
+    parameter: str | None = None,
+    size: CalibrationSize = CalibrationSize(),
+    seed: int = 0,
+    tolerance: float = 3.0,
+    workers: int | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
     """Run the calibration (module docstring); writes ``calibration.json`` and ``calibration.md`` in ``out``."""
     if study_name not in STUDIES:
         raise ValueError(f"study must be one of {', '.join(STUDIES)}, got {study_name!r}")
@@ -74,22 +82,53 @@ def calibrate(study_name: str, values: list[float], out: str | Path, parameter: 
     for value in values:
         overrides = override(parameter, float(value))
         folder = out / f"{parameter}={value:g}"
-        data = collect(study.env, folder / "data.parquet", trials=size.trials, duration=size.duration, seed=seed,
-                       workers=workers, config=overrides, trajectory_params=study.trajectory_params, progress=progress)
-        run = train_sweep(data, [configuration], folder / "run", networks=size.networks, seed=seed,
-                          settings=TrainSettings(epochs=size.epochs), progress=progress)
+        data = collect(
+            study.env,
+            folder / "data.parquet",
+            trials=size.trials,
+            duration=size.duration,
+            seed=seed,
+            workers=workers,
+            config=overrides,
+            trajectory_params=study.trajectory_params,
+            progress=progress,
+        )
+        run = train_sweep(
+            data,
+            [configuration],
+            folder / "run",
+            networks=size.networks,
+            seed=seed,
+            settings=TrainSettings(epochs=size.epochs),
+            progress=progress,
+        )
         scores, errors, scale = read_scores(run)[configuration], read_errors(run)[configuration], run_scale(run)
         constant = read_constant(run) or {}
-        rows.append({"value": float(value), "median": 100 * float(np.median(scores)),
-                     "iqr": 100 * float(np.subtract(*np.percentile(scores, [75, 25]))),
-                     "mae_mm": 1000 * float(np.median(errors)), "constant": 100 * float(constant.get("accuracy", np.nan)),
-                     "d_max_m": scale.d_max})
+        rows.append(
+            {
+                "value": float(value),
+                "median": 100 * float(np.median(scores)),
+                "iqr": 100 * float(np.subtract(*np.percentile(scores, [75, 25]))),
+                "mae_mm": 1000 * float(np.median(errors)),
+                "constant": 100 * float(constant.get("accuracy", np.nan)),
+                "d_max_m": scale.d_max,
+            }
+        )
     best = min(rows, key=lambda row: abs(row["median"] - target))
-    result = {"study": study_name, "obstacle": study.obstacle, "configuration": configuration, "parameter": parameter,
-              "paper": target, "tolerance": tolerance,
-              "chosen": best["value"], "chosen_median": best["median"],
-              "calibrated": abs(best["median"] - target) <= tolerance, "size": asdict(size), "seed": seed,
-              "rows": rows}
+    result = {
+        "study": study_name,
+        "obstacle": study.obstacle,
+        "configuration": configuration,
+        "parameter": parameter,
+        "paper": target,
+        "tolerance": tolerance,
+        "chosen": best["value"],
+        "chosen_median": best["median"],
+        "calibrated": abs(best["median"] - target) <= tolerance,
+        "size": asdict(size),
+        "seed": seed,
+        "rows": rows,
+    }
     out.mkdir(parents=True, exist_ok=True)
     write_bytes(out / "calibration.json", json.dumps(result, indent=2).encode())
     write_bytes(out / "calibration.md", "\n".join(calibration_table(result)).encode() + b"\n")
@@ -100,16 +139,24 @@ def calibration_table(result: dict[str, Any]) -> list[str]:
     """The candidates of a calibration as a Markdown table, with the verdict."""
     size = result["size"]
     c = result["configuration"]
-    lines = [f"Calibration of `{result['parameter']}` for the study `{result['study']}` ({result['obstacle']}): "
-             f"{size['trials']} trials of {size['duration']:g} s, {size['networks']} networks of {c}, "
-             f"{size['epochs']} epochs, seed {result['seed']}; d_max = {result['rows'][0]['d_max_m']:.3f} m.", "",
-             f"| {result['parameter']} | {c} median % | IQR % | MAE mm | constant predictor % | paper {c} % |",
-             "| --- | --- | --- | --- | --- | --- |"]
+    lines = [
+        f"Calibration of `{result['parameter']}` for the study `{result['study']}` ({result['obstacle']}): "
+        f"{size['trials']} trials of {size['duration']:g} s, {size['networks']} networks of {c}, "
+        f"{size['epochs']} epochs, seed {result['seed']}; d_max = {result['rows'][0]['d_max_m']:.3f} m.",
+        "",
+        f"| {result['parameter']} | {c} median % | IQR % | MAE mm | constant predictor % | paper {c} % |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
     for row in result["rows"]:
         mark = " (chosen)" if row["value"] == result["chosen"] else ""
-        lines.append(f"| {row['value']:g}{mark} | {row['median']:.2f} | {row['iqr']:.2f} | {row['mae_mm']:.1f} | "
-                     f"{row['constant']:.2f} | {result['paper']:.2f} |")
+        lines.append(
+            f"| {row['value']:g}{mark} | {row['median']:.2f} | {row['iqr']:.2f} | {row['mae_mm']:.1f} | "
+            f"{row['constant']:.2f} | {result['paper']:.2f} |"
+        )
     verdict = "within" if result["calibrated"] else "NOT within"
-    lines += ["", f"Chosen {result['chosen']:g}: {c} {result['chosen_median']:.2f} %, {verdict} "
-                  f"{result['tolerance']:g} points of the paper's {result['paper']:.2f} %."]
+    lines += [
+        "",
+        f"Chosen {result['chosen']:g}: {c} {result['chosen_median']:.2f} %, {verdict} "
+        f"{result['tolerance']:g} points of the paper's {result['paper']:.2f} %.",
+    ]
     return lines

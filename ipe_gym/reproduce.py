@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -33,6 +34,7 @@ from ipe_gym.config import load_yaml
 from ipe_gym.data.baseline_flights import make_baseline
 from ipe_gym.data.collection import collect, read_dataset
 from ipe_gym.data.inputs import load_inputs
+from ipe_gym.features.baseline import GaussianBaseline
 from ipe_gym.learning.accuracy import AccuracyScale, accuracy, mean_absolute_error
 from ipe_gym.learning.ensemble import Ensemble, TrainSettings
 from ipe_gym.learning.evaluation import MAE_NOTE, evaluate_run
@@ -72,12 +74,22 @@ class Size:
 
 SIX = ("I1", "I2", "I3", "I4", "I5", "I6")
 STUDIES = {
-    "sim-study": Study("IPECeilingSim-v0", "ceiling", ("sim_a", "sim_a_I", "sim_a_H", "sim_a_I_H"),
-                       {"near": 1.2, "far": 6.3, "period": 60.0}, window_config="sim_a_H"),
-    "ground": Study("IPEGround-v0", "ground", SIX, {"near": 1.3, "far": 8.0, "period": 60.0}, zone_scene="ground_multi"),
-    "ceiling": Study("IPECeiling-v0", "ceiling", SIX, {"near": 1.3, "far": 8.0, "period": 60.0}, zone_scene="ceiling_multi"),
+    "sim-study": Study(
+        "IPECeilingSim-v0",
+        "ceiling",
+        ("sim_a", "sim_a_I", "sim_a_H", "sim_a_I_H"),
+        {"near": 1.2, "far": 6.3, "period": 60.0},
+        window_config="sim_a_H",
+    ),
+    "ground": Study(
+        "IPEGround-v0", "ground", SIX, {"near": 1.3, "far": 8.0, "period": 60.0}, zone_scene="ground_multi"
+    ),
+    "ceiling": Study(
+        "IPECeiling-v0", "ceiling", SIX, {"near": 1.3, "far": 8.0, "period": 60.0}, zone_scene="ceiling_multi"
+    ),
     "wall": Study("IPEWall-v0", "wall", SIX, {"near": 2.0, "far": 8.0, "period": 60.0}, zone_scene="wall_multi"),
 }
+#: The sizes a study runs at (flights, networks, epochs, windows), by name.
 SIZES = {
     "full": Size(20, 300.0, 200, 30, 4, 60.0, (2, 5, 10, 20, 40, 80, 160, 280), 10, 270.0),
     "quick": Size(4, 40.0, 6, 2, 2, 10.0, (2, 40), 1, 110.0),
@@ -86,13 +98,17 @@ SIZES = {
 }
 
 
-def _zone_scores(run: Path, zone_data: Path, configs, obstacle, baseline, window) -> dict[str, dict]:
+def _zone_scores(
+    run: Path, zone_data: Path, configs: Sequence[str], obstacle: str, baseline: GaussianBaseline, window: int
+) -> dict[str, dict]:
     """Per zone of the generalization flights, on the training run's d_max: ``accuracy`` (config ->
     zone -> median over members of each member's accuracy, %), ``mae_mm`` (config -> zone -> median
     over members of each member's MAE, mm), ``constant`` and ``constant_mae_mm`` (zone -> the
     accuracy, %, and MAE, mm, of the run's constant predictor, the training split's median distance)."""
     data = read_dataset(zone_data)
     d_max, constant = run_scale(run).d_max, read_constant(run)
+    if constant is None:
+        raise ValueError(f"run {run} has no constant predictor (constant.json): train it again")
     zones = data.columns["zone"][np.argsort(data.columns["trial"], kind="stable")]
     zone_ids = [int(z) for z in np.unique(zones) if z > 0]
     out: dict[str, dict] = {"accuracy": {}, "mae_mm": {}}
@@ -102,10 +118,12 @@ def _zone_scores(run: Path, zone_data: Path, configs, obstacle, baseline, window
         arrays = load_inputs(data, base, obstacle, baseline=baseline, window=w, lowpass_hz=meta.get("lowpass_hz"))
         prediction = ensemble.predict(arrays.X)
         in_zone = {z: zones == z for z in zone_ids}
-        out["accuracy"][name] = {z: float(100 * np.median(accuracy(arrays.y[m], prediction[:, m], d_max)))
-                                 for z, m in in_zone.items()}
-        out["mae_mm"][name] = {z: float(1000 * np.median(mean_absolute_error(arrays.y[m], prediction[:, m])))
-                               for z, m in in_zone.items()}
+        out["accuracy"][name] = {
+            z: float(100 * np.median(accuracy(arrays.y[m], prediction[:, m], d_max))) for z, m in in_zone.items()
+        }
+        out["mae_mm"][name] = {
+            z: float(1000 * np.median(mean_absolute_error(arrays.y[m], prediction[:, m]))) for z, m in in_zone.items()
+        }
     truth = data.columns[f"d_{obstacle}"][np.argsort(data.columns["trial"], kind="stable")].astype(float)
     guess = {z: np.full((zones == z).sum(), constant["prediction_m"]) for z in zone_ids}
     out["constant"] = {z: float(100 * accuracy(truth[zones == z], guess[z], d_max)) for z in zone_ids}
@@ -113,8 +131,15 @@ def _zone_scores(run: Path, zone_data: Path, configs, obstacle, baseline, window
     return out
 
 
-def reproduce(study_name: str, out: str | Path, quick: bool = False, seed: int = 0, workers: int | None = None,
-              progress: bool = True, size: str | None = None) -> Path:
+def reproduce(
+    study_name: str,
+    out: str | Path,
+    quick: bool = False,
+    seed: int = 0,
+    workers: int | None = None,
+    progress: bool = True,
+    size: str | None = None,
+) -> Path:
     """Run a study end to end; returns the path of its Markdown report. ``size`` is one of
     :data:`SIZES` (default: ``quick`` if ``quick`` else ``full``)."""
     if study_name not in STUDIES:
@@ -128,28 +153,71 @@ def reproduce(study_name: str, out: str | Path, quick: bool = False, seed: int =
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    baseline = make_baseline(study.env, out / "baseline.json", trials=size.baseline_trials,
-                             duration=size.baseline_duration, seed=seed, workers=workers, progress=progress)
-    data = collect(study.env, out / "data.parquet", trajectory="sinusoid", trials=size.trials, duration=size.duration,
-                   seed=seed, workers=workers, trajectory_params=study.trajectory_params, progress=progress)
+    baseline = make_baseline(
+        study.env,
+        out / "baseline.json",
+        trials=size.baseline_trials,
+        duration=size.baseline_duration,
+        seed=seed,
+        workers=workers,
+        progress=progress,
+    )
+    data = collect(
+        study.env,
+        out / "data.parquet",
+        trajectory="sinusoid",
+        trials=size.trials,
+        duration=size.duration,
+        seed=seed,
+        workers=workers,
+        trajectory_params=study.trajectory_params,
+        progress=progress,
+    )
     configs = list(study.configs)
     if study.window_config:
         configs += expand_windows([study.window_config], size.windows)
     settings = TrainSettings(epochs=size.epochs)
-    run = train_sweep(data, configs, out / "run", networks=size.networks, baseline=out / "baseline.json",
-                      seed=seed, settings=settings, progress=progress)
+    run = train_sweep(
+        data,
+        configs,
+        out / "run",
+        networks=size.networks,
+        baseline=out / "baseline.json",
+        seed=seed,
+        settings=settings,
+        progress=progress,
+    )
     # the paper's tables compare the study's own configurations, so the Bonferroni count is theirs
     result = evaluate_run(run, seed=seed, compare=paper["configs"])
     zones = None
     if study.zone_scene:
-        zone_data = collect(study.env, out / "zones.parquet", trajectory="route", scene=study.zone_scene,
-                            trials=size.zone_trials, duration=size.zone_duration, seed=seed + 1, workers=workers,
-                            progress=progress)
+        zone_data = collect(
+            study.env,
+            out / "zones.parquet",
+            trajectory="route",
+            scene=study.zone_scene,
+            trials=size.zone_trials,
+            duration=size.zone_duration,
+            seed=seed + 1,
+            workers=workers,
+            progress=progress,
+        )
         zones = _zone_scores(run, zone_data, study.zone_configs, study.obstacle, baseline, 40)
     elapsed = time.perf_counter() - start
     realism = read_dataset(data).metadata["config"].get("realism", "ideal")
-    report = _write_report(out, study_name, study, size_name, paper, result, zones, elapsed, run_scale(run),
-                           float(read_settings(run)["ray_cap"]), realism)
+    report = _write_report(
+        out,
+        study_name,
+        study,
+        size_name,
+        paper,
+        result,
+        zones,
+        elapsed,
+        run_scale(run),
+        float(read_settings(run)["ray_cap"]),
+        realism,
+    )
     return report
 
 
@@ -157,44 +225,79 @@ def _fmt(value: Any) -> str:
     return "-" if value is None else f"{value:.2f}"
 
 
-def _write_report(out: Path, name: str, study: Study, size_name: str, paper: dict, result: dict,
-                  zones: dict | None, elapsed: float, scale: AccuracyScale, ray_cap: float, realism: str) -> Path:
+def _write_report(
+    out: Path,
+    name: str,
+    study: Study,
+    size_name: str,
+    paper: dict,
+    result: dict,
+    zones: dict | None,
+    elapsed: float,
+    scale: AccuracyScale,
+    ray_cap: float,
+    realism: str,
+) -> Path:
     summary, names = result["summary"], result["configs"]
     size, quick = SIZES[size_name], size_name == "quick"
-    lines = [f"# Reproduction: {name} ({size_name} size, realism preset `{realism}`)", "",
-             f"Env `{study.env}`, estimating the {study.obstacle} distance. {size.trials} trials of "
-             f"{size.duration:g} s, a 70/30 split by trial, {size.networks} networks per input configuration, "
-             f"{size.epochs} epochs. Run time: {elapsed / 60:.1f} min on this machine.", "",
-             "## Accuracy, eq. (11)", "", f"Eq. (11) on {scale.describe()}.", "",
-             "| configuration | ours: median % | ours: IQR % | ours: MAE mm | ours: MAE R | paper: median % "
-             "| paper: IQR % |",
-             "| --- | --- | --- | --- | --- | --- | --- |"]
+    lines = [
+        f"# Reproduction: {name} ({size_name} size, realism preset `{realism}`)",
+        "",
+        f"Env `{study.env}`, estimating the {study.obstacle} distance. {size.trials} trials of "
+        f"{size.duration:g} s, a 70/30 split by trial, {size.networks} networks per input configuration, "
+        f"{size.epochs} epochs. Run time: {elapsed / 60:.1f} min on this machine.",
+        "",
+        "## Accuracy, eq. (11)",
+        "",
+        f"Eq. (11) on {scale.describe()}.",
+        "",
+        "| configuration | ours: median % | ours: IQR % | ours: MAE mm | ours: MAE R | paper: median % "
+        "| paper: IQR % |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for n in names:
-        lines.append(f"| {n} | {summary[n]['median']:.2f} | {summary[n]['iqr']:.2f} | {summary[n]['mae_mm']:.1f} | "
-                     f"{summary[n]['mae_R']:.2f} | {_fmt(paper.get('median', {}).get(n))} | "
-                     f"{_fmt(paper.get('iqr', {}).get(n))} |")
+        lines.append(
+            f"| {n} | {summary[n]['median']:.2f} | {summary[n]['iqr']:.2f} | {summary[n]['mae_mm']:.1f} | "
+            f"{summary[n]['mae_R']:.2f} | {_fmt(paper.get('median', {}).get(n))} | "
+            f"{_fmt(paper.get('iqr', {}).get(n))} |"
+        )
     for row in result["references"]:
-        lines.append(f"| {row['label']} | {row['accuracy']:.2f} | - | {row['mae_mm']:.1f} | {row['mae_R']:.2f} "
-                     "| - | - |")
+        lines.append(
+            f"| {row['label']} | {row['accuracy']:.2f} | - | {row['mae_mm']:.1f} | {row['mae_R']:.2f} | - | - |"
+        )
     lines += ["", MAE_NOTE]
     constant = result.get("constant")
     if constant is not None:
-        lines += ["", f"Constant: the training split's median distance, {constant['prediction_m']:.3f} m = "
-                      f"{constant['prediction_m'] / scale.rotor_radius:.1f} R, predicted for every test sample: the "
-                      "accuracy an estimator with no skill gets on this scale."]
+        lines += [
+            "",
+            f"Constant: the training split's median distance, {constant['prediction_m']:.3f} m = "
+            f"{constant['prediction_m'] / scale.rotor_radius:.1f} R, predicted for every test sample: the "
+            "accuracy an estimator with no skill gets on this scale.",
+        ]
     power = result.get("power_model") or {}
     if power.get("fitted"):
-        lines += ["", f"Power model (Gao et al.) on the same test trials: {100 * power['accuracy']:.2f} % "
-                      f"(paper, as the average over its trials: {_fmt(paper.get('power_model_trials'))} %)."]
+        lines += [
+            "",
+            f"Power model (Gao et al.) on the same test trials: {100 * power['accuracy']:.2f} % "
+            f"(paper, as the average over its trials: {_fmt(paper.get('power_model_trials'))} %).",
+        ]
     core, ours = result["compared"], result["aso"]
     if len(core) >= 2:
         position = {n: k for k, n in enumerate(paper["configs"])}
-        lines += ["", "## ASO eps_min (row vs column; < 0.2: the row dominates), ours / paper", "",
-                  f"Bonferroni-corrected over the {len(core) * (len(core) - 1) // 2} pairs, alpha = 0.05.", "",
-                  "| | " + " | ".join(core) + " |", "|" + " --- |" * (len(core) + 1)]
+        lines += [
+            "",
+            "## ASO eps_min (row vs column; < 0.2: the row dominates), ours / paper",
+            "",
+            f"Bonferroni-corrected over the {len(core) * (len(core) - 1) // 2} pairs, alpha = 0.05.",
+            "",
+            "| | " + " | ".join(core) + " |",
+            "|" + " --- |" * (len(core) + 1),
+        ]
         for r, row in enumerate(core):
-            cells = ["-" if r == c else f"{_fmt(ours[r][c])} / {_fmt(paper['aso'][position[row]][position[col]])}"
-                     for c, col in enumerate(core)]
+            cells = [
+                "-" if r == c else f"{_fmt(ours[r][c])} / {_fmt(paper['aso'][position[row]][position[col]])}"
+                for c, col in enumerate(core)
+            ]
             lines.append(f"| {row} | " + " | ".join(cells) + " |")
     lines += ["", "![accuracy per configuration](run/boxplot.png)", "", "![distance traces](run/traces.png)"]
     if (out / "run" / "windows.png").exists():
@@ -203,39 +306,77 @@ def _write_report(out: Path, name: str, study: Study, size_name: str, paper: dic
         zone_ids = sorted({z for per in zones["accuracy"].values() for z in per})
         header = "| configuration | " + " | ".join(f"zone {z}" for z in zone_ids) + " |"
         rule = "|" + " --- |" * (len(zone_ids) + 1)
-        lines += ["", "## Generalization flights, median accuracy % per zone (section VI-D, Fig. 7)", "",
-                  f"Eq. (11) on the training run's {scale.describe()}; constant: the training split's median "
-                  "distance.", "", header, rule]
+        lines += [
+            "",
+            "## Generalization flights, median accuracy % per zone (section VI-D, Fig. 7)",
+            "",
+            f"Eq. (11) on the training run's {scale.describe()}; constant: the training split's median distance.",
+            "",
+            header,
+            rule,
+        ]
         for n, per in zones["accuracy"].items():
             lines.append(f"| {n} | " + " | ".join(f"{per.get(z, float('nan')):.2f}" for z in zone_ids) + " |")
         lines.append("| constant | " + " | ".join(f"{zones['constant'][z]:.2f}" for z in zone_ids) + " |")
-        lines += ["", f"Paper: the median accuracy falls by {paper.get('generalization_drop')} % on average on these "
-                      "flights.",
-                  "", "## Generalization flights, median MAE per zone, mm (R)", "", MAE_NOTE, "", header, rule]
+        lines += [
+            "",
+            f"Paper: the median accuracy falls by {paper.get('generalization_drop')} % on average on these flights.",
+            "",
+            "## Generalization flights, median MAE per zone, mm (R)",
+            "",
+            MAE_NOTE,
+            "",
+            header,
+            rule,
+        ]
         for n, per in {**zones["mae_mm"], "constant": zones["constant_mae_mm"]}.items():
-            lines.append(f"| {n} | " + " | ".join(f"{per.get(z, float('nan')):.1f} "
-                                                   f"({per.get(z, float('nan')) / 1000 / scale.rotor_radius:.2f})"
-                                                   for z in zone_ids) + " |")
+            lines.append(
+                f"| {n} | "
+                + " | ".join(
+                    f"{per.get(z, float('nan')):.1f} ({per.get(z, float('nan')) / 1000 / scale.rotor_radius:.2f})"
+                    for z in zone_ids
+                )
+                + " |"
+            )
     earlier = ""
     if constant is not None:
         # the scale of the earlier reports, and what it made of an estimator with no skill
-        earlier = (f"Earlier reports used the env's ray cap instead ({ray_cap:.3f} m = "
-                   f"{ray_cap / scale.rotor_radius:.1f} R here), on which the constant predictor above would score "
-                   f"{100 * (1 - constant['mae_m'] / ray_cap):.2f} %. ")
-    lines += ["", "## Why ours differ", "",
-              "The vehicle, its IPE and wake models are our calibration to the magnitudes the paper reports, not the "
-              "paper's robot or simulator. The accuracy of eq. (11) is relative to d_max, which the paper defines as "
-              "an upper bound on its DNNs' prediction range, read from its Fig. 2(e). We take the same bound from our "
-              f"training flights: {scale.describe()}. {earlier}The paper states no number for its d_max, so absolute "
-              "percentages compare only roughly; the MAE in mm and R and the constant predictor say how much skill "
-              "each input set has. The comparison that carries over is the ordering of input configurations and "
-              "their spread."]
+        earlier = (
+            f"Earlier reports used the env's ray cap instead ({ray_cap:.3f} m = "
+            f"{ray_cap / scale.rotor_radius:.1f} R here), on which the constant predictor above would score "
+            f"{100 * (1 - constant['mae_m'] / ray_cap):.2f} %. "
+        )
+    lines += [
+        "",
+        "## Why ours differ",
+        "",
+        "The vehicle, its IPE and wake models are our calibration to the magnitudes the paper reports, not the "
+        "paper's robot or simulator. The accuracy of eq. (11) is relative to d_max, which the paper defines as "
+        "an upper bound on its DNNs' prediction range, read from its Fig. 2(e). We take the same bound from our "
+        f"training flights: {scale.describe()}. {earlier}The paper states no number for its d_max, so absolute "
+        "percentages compare only roughly; the MAE in mm and R and the constant predictor say how much skill "
+        "each input set has. The comparison that carries over is the ordering of input configurations and "
+        "their spread.",
+    ]
     if quick:
-        lines += ["", "This is the quick size: a handful of networks trained for a few epochs on little data; its "
-                      "numbers show that every step runs, not what the full protocol gives."]
-    (out / "results.json").write_text(json.dumps({"summary": summary, "references": result["references"],
-                                                  "constant": result.get("constant"), "d_max": result["d_max"],
-                                                  "zones": zones, "elapsed_s": elapsed}, indent=2))
+        lines += [
+            "",
+            "This is the quick size: a handful of networks trained for a few epochs on little data; its "
+            "numbers show that every step runs, not what the full protocol gives.",
+        ]
+    (out / "results.json").write_text(
+        json.dumps(
+            {
+                "summary": summary,
+                "references": result["references"],
+                "constant": result.get("constant"),
+                "d_max": result["d_max"],
+                "zones": zones,
+                "elapsed_s": elapsed,
+            },
+            indent=2,
+        )
+    )
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path

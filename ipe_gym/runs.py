@@ -23,8 +23,10 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
-from typing import Any, Callable, Iterator, Mapping
+from types import FrameType
+from typing import IO, Any
 
 PARENT_POLL_SECONDS = 0.5
 
@@ -46,6 +48,7 @@ EXIT_INTERRUPTED, EXIT_TERMINATED = 128 + signal.SIGINT, 128 + signal.SIGTERM  #
 
 # ---- locks -------------------------------------------------------------------------------------
 
+
 def lock_path(output: str | Path) -> Path:
     """The lock file of an output file or folder: a hidden file beside it (not inside, so a folder's
     listing and a file's name stay as they are)."""
@@ -57,9 +60,9 @@ _held: dict[Path, list] = {}  # lock path -> [open file, depth]: re-entrant with
 _held_guard = threading.Lock()
 
 
-def _try_lock(stream) -> bool:
+def _try_lock(stream: IO[Any]) -> bool:
     try:
-        if os.name == "nt":
+        if sys.platform == "win32":
             import msvcrt
 
             stream.seek(0)
@@ -98,8 +101,10 @@ def output_lock(output: str | Path) -> Iterator[Path]:
             stream = open(path, "a+")
             if not _try_lock(stream):
                 stream.close()
-                raise OutputBusy(f"{output} is being written by another ipe-gym run ({_holder(path)}); "
-                                 "wait for it to finish, or use another --out")
+                raise OutputBusy(
+                    f"{output} is being written by another ipe-gym run ({_holder(path)}); "
+                    "wait for it to finish, or use another --out"
+                )
             # a releasing holder unlinks the file before unlocking: if ours was unlinked, lock the new one
             try:
                 same = os.path.samestat(os.fstat(stream.fileno()), os.stat(path))
@@ -130,6 +135,7 @@ def output_lock(output: str | Path) -> Iterator[Path]:
 
 
 # ---- identity ----------------------------------------------------------------------------------
+
 
 def setting_differences(stored: Mapping[str, Any], current: Mapping[str, Any], prefix: str = "") -> list[str]:
     """``"key: stored -> current"`` for every (dotted, nested) key whose value differs."""
@@ -178,7 +184,7 @@ _handler_owner: int | None = None
 _interrupted_by: int | None = None
 
 
-def _interrupt(signum, frame):
+def _interrupt(signum: int, frame: FrameType | None) -> None:
     global _interrupted_by
     if os.getpid() != _handler_owner:
         # a process forked from the run, not yet past its own set-up: die as the signal means by default
@@ -212,6 +218,7 @@ def termination_as_exception() -> Iterator[None]:
 
 
 # ---- workers -----------------------------------------------------------------------------------
+
 
 def die_with_parent(parent_pid: int) -> None:
     """Make this process exit when ``parent_pid`` (its parent) dies, however it dies.
@@ -259,8 +266,9 @@ def _end_workers(pool: concurrent.futures.ProcessPoolExecutor) -> None:
 
 
 @contextlib.contextmanager
-def worker_pool(workers: int, initializer: Callable[[], None] | None = None
-                ) -> Iterator[concurrent.futures.ProcessPoolExecutor]:
+def worker_pool(
+    workers: int, initializer: Callable[[], None] | None = None
+) -> Iterator[concurrent.futures.ProcessPoolExecutor]:
     """A ``ProcessPoolExecutor`` of ``workers`` processes that never outlives the block.
 
     Fork where there is one: workers then start without re-importing the caller's script (spawn
@@ -268,8 +276,12 @@ def worker_pool(workers: int, initializer: Callable[[], None] | None = None
     :class:`Terminated`, a failed job), pending jobs are cancelled and the workers killed, instead of
     the executor's default of waiting for every queued job."""
     method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-    pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(method),
-                                                  initializer=_start_worker, initargs=(os.getpid(), initializer))
+    pool = concurrent.futures.ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=multiprocessing.get_context(method),
+        initializer=_start_worker,
+        initargs=(os.getpid(), initializer),
+    )
     try:
         yield pool
     except BaseException:

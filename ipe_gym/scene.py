@@ -54,15 +54,31 @@ def _add_visuals(spec: mujoco.MjSpec) -> None:
     # a brighter headlight, so surfaces lit only from above (a ceiling's underside) stay visible
     spec.visual.headlight.ambient = [0.3, 0.3, 0.3]
     spec.visual.headlight.diffuse = [0.5, 0.5, 0.5]
-    spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
-                     rgb1=[0.55, 0.65, 0.8], rgb2=[0.1, 0.12, 0.16], width=256, height=256)
-    spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
-                     rgb1=[0.32, 0.34, 0.36], rgb2=[0.24, 0.26, 0.28], width=300, height=300)
+    spec.add_texture(
+        name="sky",
+        type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+        rgb1=[0.55, 0.65, 0.8],
+        rgb2=[0.1, 0.12, 0.16],
+        width=256,
+        height=256,
+    )
+    spec.add_texture(
+        name="grid",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        rgb1=[0.32, 0.34, 0.36],
+        rgb2=[0.24, 0.26, 0.28],
+        width=300,
+        height=300,
+    )
     floor = spec.add_material(name="floor", texrepeat=[8, 8], reflectance=0.1)
     floor.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
     spec.worldbody.add_light(pos=[0, 0, 4], dir=[0, 0, -1], diffuse=[0.8, 0.8, 0.8], castshadow=True)
     spec.worldbody.add_light(pos=[2, -2, 3], dir=[-0.5, 0.5, -0.7], diffuse=[0.35, 0.35, 0.35], castshadow=False)
-    spec.worldbody.add_camera(name="overview", pos=[1.7, -1.9, 1.25], xyaxes=[0.726, 0.688, -0.000, -0.245, 0.259, 0.934])
+    spec.worldbody.add_camera(
+        name="overview", pos=[1.7, -1.9, 1.25], xyaxes=[0.726, 0.688, -0.000, -0.245, 0.259, 0.934]
+    )
 
 
 def ray_period_substeps(config: Mapping[str, Any], timestep: float) -> int:
@@ -76,9 +92,11 @@ def ray_period_substeps(config: Mapping[str, Any], timestep: float) -> int:
         raise ValueError(f"config key 'control.position.rate_hz' must divide the physics rate {1 / timestep:g} Hz")
     if abs(period - round(period)) > 1e-6 or round(period) < 1 or round(substeps) % round(period):
         rates = [f"{1 / (p * timestep):g}" for p in range(1, int(round(substeps)) + 1) if int(round(substeps)) % p == 0]
-        raise ValueError(f"config key 'proximity.ray_rate_hz' must split a control step into equal parts; with "
-                         f"{int(round(substeps))} substeps per control step that is one of {', '.join(rates)} Hz, "
-                         f"got {ray_hz:g}")
+        raise ValueError(
+            f"config key 'proximity.ray_rate_hz' must split a control step into equal parts; with "
+            f"{int(round(substeps))} substeps per control step that is one of {', '.join(rates)} Hz, "
+            f"got {ray_hz:g}"
+        )
     return int(round(period))
 
 
@@ -90,8 +108,10 @@ def rotor_count(spec: mujoco.MjSpec) -> int:
     while f"motor{n + 1}" in names:
         n += 1
     if n < 4 or len(names) != n:
-        raise ValueError(f"the vehicle MJCF must have actuators motor1..motorN (N >= 4) and no others, found "
-                         f"{', '.join(sorted(names)) or 'none'}")
+        raise ValueError(
+            f"the vehicle MJCF must have actuators motor1..motorN (N >= 4) and no others, found "
+            f"{', '.join(sorted(names)) or 'none'}"
+        )
     sites = {s.name for s in spec.sites}
     missing = [f"rotor{i + 1}" for i in range(n) if f"rotor{i + 1}" not in sites]
     if missing:
@@ -121,7 +141,7 @@ def build_scene(config: Mapping[str, Any]) -> BuiltScene:
         if obstacle.movable:
             # at the origin, so its geoms' scene coordinates stay exact; mocap_pos is the reset offset
             parent = spec.worldbody.add_body(name=f"obstacle{i}", mocap=True)
-            jitter.append(params.jitter)
+            jitter.append(params.model_dump()["jitter"])  # every movable type's Config has it
         obstacle.build(parent, params, f"obstacle{i}_{obstacle.name}")
 
     arena = config["scene"]["arena"]
@@ -133,8 +153,10 @@ def build_scene(config: Mapping[str, Any]) -> BuiltScene:
         if goal.shape != (3,) or not np.all(np.isfinite(goal)):
             raise ValueError(f"config key 'scene.goals[{k}]' must be 3 finite numbers")
         if np.any(goal < arena_low) or np.any(goal > arena_high):
-            raise ValueError(f"config key 'scene.goals[{k}]' = {goal.tolist()} is outside the arena "
-                             f"(scene.arena.low {arena_low.tolist()}, scene.arena.high {arena_high.tolist()})")
+            raise ValueError(
+                f"config key 'scene.goals[{k}]' = {goal.tolist()} is outside the arena "
+                f"(scene.arena.low {arena_low.tolist()}, scene.arena.high {arena_high.tolist()})"
+            )
         if k >= len(markers):
             continue
         # a marker only: sites never collide and rays ignore them
@@ -151,8 +173,12 @@ def build_scene(config: Mapping[str, Any]) -> BuiltScene:
     period = ray_period_substeps(config, float(spec.option.timestep))
     for ray in layout.sites():
         body.add_site(name=ray.name, pos=list(ray.position), quat=list(ray.quat), group=5)
-        sensor = spec.add_sensor(name=f"{ray.name}_range", type=mujoco.mjtSensor.mjSENS_RANGEFINDER,
-                                 objtype=mujoco.mjtObj.mjOBJ_SITE, objname=ray.name)
+        sensor = spec.add_sensor(
+            name=f"{ray.name}_range",
+            type=mujoco.mjtSensor.mjSENS_RANGEFINDER,
+            objtype=mujoco.mjtObj.mjOBJ_SITE,
+            objname=ray.name,
+        )
         sensor.intprm[0] = dist | (normal if ray.with_normal else 0)
         if period > 1:
             # MuJoCo casts the rays only every `period` substeps, on the last substep of each group:
@@ -175,8 +201,9 @@ def build_scene(config: Mapping[str, Any]) -> BuiltScene:
         raise RuntimeError("ray sensors were not laid out contiguously")
     body_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, VEHICLE_BODY)
     contact_offset = int(model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, "contacts")])
-    return BuiltScene(model, layout, offset, body_id, gear_yaw, np.array(jitter, dtype=float).reshape(-1, 3),
-                      contact_offset)
+    return BuiltScene(
+        model, layout, offset, body_id, gear_yaw, np.array(jitter, dtype=float).reshape(-1, 3), contact_offset
+    )
 
 
 def _obstacle_of_geom(name: str) -> tuple[int, str] | None:
@@ -205,8 +232,14 @@ def obstacle_geoms(model: mujoco.MjModel) -> list[int]:
     return [g for g in range(model.ngeom) if _obstacle_of_geom(model.geom(g).name) is not None]
 
 
-def pose_vehicle(model: mujoco.MjModel, data: mujoco.MjData, position: np.ndarray, yaw: float,
-                 obstacle_offsets: np.ndarray | None = None, obstacle_yaws: np.ndarray | None = None) -> None:
+def pose_vehicle(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    position: np.ndarray,
+    yaw: float,
+    obstacle_offsets: np.ndarray | None = None,
+    obstacle_yaws: np.ndarray | None = None,
+) -> None:
     """Put the level vehicle at ``position`` (m) and ``yaw`` (rad) in a scratch ``data``, the movable
     obstacles where given, and compute the geoms' poses (``mj_kinematics``, no dynamics)."""
     data.qpos[:3] = position
@@ -215,8 +248,9 @@ def pose_vehicle(model: mujoco.MjModel, data: mujoco.MjData, position: np.ndarra
     mujoco.mj_kinematics(model, data)
 
 
-def nearest_geoms(model: mujoco.MjModel, data: mujoco.MjData, vehicle_geoms: list[int], geoms: list[int],
-                  reach: float) -> tuple[float, int, int]:
+def nearest_geoms(
+    model: mujoco.MjModel, data: mujoco.MjData, vehicle_geoms: list[int], geoms: list[int], reach: float
+) -> tuple[float, int, int]:
     """(signed distance m, vehicle geom, other geom) of the nearest pair, by MuJoCo's
     ``mj_geomDistance``; (reach, -1, -1) when no pair is nearer than ``reach``."""
     best = (reach, -1, -1)
@@ -228,9 +262,15 @@ def nearest_geoms(model: mujoco.MjModel, data: mujoco.MjData, vehicle_geoms: lis
     return best
 
 
-def check_clear_of_obstacles(model: mujoco.MjModel, body_id: int, position: np.ndarray, yaw: float,
-                             obstacle_offsets: np.ndarray | None, what: str,
-                             obstacle_yaws: np.ndarray | None = None) -> None:
+def check_clear_of_obstacles(
+    model: mujoco.MjModel,
+    body_id: int,
+    position: np.ndarray,
+    yaw: float,
+    obstacle_offsets: np.ndarray | None,
+    what: str,
+    obstacle_yaws: np.ndarray | None = None,
+) -> None:
     """ValueError naming the obstacle when the level vehicle at ``position`` (m, centre of mass) and
     ``yaw`` (rad) is inside or touching any obstacle of the compiled scene.
 
@@ -246,11 +286,14 @@ def check_clear_of_obstacles(model: mujoco.MjModel, body_id: int, position: np.n
     distance, v, g = nearest_geoms(model, data, vehicle, obstacle_geoms(model), 0.01)
     if distance > TOUCH_TOLERANCE:
         return
-    index, kind = _obstacle_of_geom(model.geom(g).name)
+    found = _obstacle_of_geom(model.geom(g).name)
+    assert found is not None  # g is one of obstacle_geoms(model)
+    index, kind = found
     inside = distance < -TOUCH_TOLERANCE
     moved = "" if obstacle_offsets is None else " (at this reset's obstacle placement)"
     depth = f"reaches {1000 * -distance:.1f} mm into it" if inside else "touches it"
     raise ValueError(
         f"{what} {np.round(position, 6).tolist()} puts the vehicle {'inside' if inside else 'touching'} "
         f"'scene.obstacles[{index}]' (a {kind}){moved}: its geom '{model.geom(v).name}' {depth}; start clear "
-        "of every obstacle")
+        "of every obstacle"
+    )

@@ -111,10 +111,14 @@ class FlightSimulator:
         control_hz = validate_config(PositionConfig, config["control"]["position"], "control.position").rate_hz
         substeps = 1.0 / (control_hz * self.timestep)
         if abs(substeps - round(substeps)) > 1e-6:
-            raise ValueError(f"config key 'control.position.rate_hz' must divide the physics rate {1 / self.timestep:g} Hz")
+            raise ValueError(
+                f"config key 'control.position.rate_hz' must divide the physics rate {1 / self.timestep:g} Hz"
+            )
         self.substeps = int(round(substeps))
         self.control_dt = self.substeps * self.timestep
-        ray_ticks = tick_substeps(config["proximity"]["ray_rate_hz"], control_hz, self.substeps, "proximity.ray_rate_hz")
+        ray_ticks = tick_substeps(
+            config["proximity"]["ray_rate_hz"], control_hz, self.substeps, "proximity.ray_rate_hz"
+        )
         ekf_ticks = tick_substeps(config["estimator"]["rate_hz"], control_hz, self.substeps, "estimator.rate_hz")
         noise_scale = config["noise_scale"]
         self.mocap = make_mocap(config["sensors"]["mocap"], noise_scale)
@@ -129,8 +133,9 @@ class FlightSimulator:
         layout = self.scene.layout
         self.rotor_radius = layout.rotor_radius
         self.mixer = Mixer(layout.rotor_positions, self.scene.rotor_gear_yaw, self.curve.max_thrust)
-        self.position_ctrl = PositionController(config["control"]["position"], self.mass,
-                                                layout.n_rotors * self.curve.max_thrust, n)
+        self.position_ctrl = PositionController(
+            config["control"]["position"], self.mass, layout.n_rotors * self.curve.max_thrust, n
+        )
         self.attitude_ctrl = AttitudeRateController(
             config["control"]["attitude"], config["control"]["rate"], self.inertia, n
         )
@@ -140,9 +145,13 @@ class FlightSimulator:
 
         rotors = self.n_rotors = layout.n_rotors
         self.vehicle_context = VehicleContext(
-            timestep=self.timestep, rotors=rotors, mass=self.mass, gravity=GRAVITY,
+            timestep=self.timestep,
+            rotors=rotors,
+            mass=self.mass,
+            gravity=GRAVITY,
             motor_time_constant=motor_config(config["motor"]).time_constant,
-            hover_fraction=float(np.mean(self.hover_thrust)) / self.curve.max_thrust)
+            hover_fraction=float(np.mean(self.hover_thrust)) / self.curve.max_thrust,
+        )
         self.nuisances = make_nuisances(config, noise_scale, self.vehicle_context)
         self.io = NuisanceIO(rotors)
         # draws per vehicle and control step: gyro (3) each substep, then the nuisance effects',
@@ -152,18 +161,35 @@ class FlightSimulator:
         nuisance_end = 3 * self.substeps + nuisance.draws(self.substeps)
         self._draws = nuisance_end + n_ekf * 3 + n_mocap * 6
         geometry = self.effects_model
-        sizes = (self.substeps, geometry.geometry.size, geometry.ground_params.size, geometry.ceiling_params.size,
-                 geometry.wall_params.size, rotors, len(self.nuisances), nuisance.params.size)
+        sizes = (
+            self.substeps,
+            geometry.geometry.size,
+            geometry.ground_params.size,
+            geometry.ceiling_params.size,
+            geometry.wall_params.size,
+            rotors,
+            len(self.nuisances),
+            nuisance.params.size,
+        )
         n_float, n_int = params_sizes(*sizes)
         self._params_f, self._params_i = np.zeros(n_float), np.zeros(n_int, dtype=np.int64)
         self.params = params_views(self._params_f, self._params_i, *sizes)
         p = self.params
-        fill_scalars(p.scalars, rate_limit=self.attitude_ctrl.integral_limit, dt=self.timestep,
-                     max_thrust=self.curve.max_thrust, exponent=self.curve.exponent, gyro_noise=self.imu.gyro_noise,
-                     acc_noise=self.imu.acc_noise, mocap_position_noise=self.mocap.position_noise,
-                     mocap_attitude_noise=self.mocap.attitude_noise, ekf_dt=self.ekf.dt,
-                     measurement_var=self.ekf.measurement_var, observer_kp=self.observer.position_gain,
-                     observer_kv=self.observer.velocity_gain)
+        fill_scalars(
+            p.scalars,
+            rate_limit=self.attitude_ctrl.integral_limit,
+            dt=self.timestep,
+            max_thrust=self.curve.max_thrust,
+            exponent=self.curve.exponent,
+            gyro_noise=self.imu.gyro_noise,
+            acc_noise=self.imu.acc_noise,
+            mocap_position_noise=self.mocap.position_noise,
+            mocap_attitude_noise=self.mocap.attitude_noise,
+            ekf_dt=self.ekf.dt,
+            measurement_var=self.ekf.measurement_var,
+            observer_kp=self.observer.position_gain,
+            observer_kv=self.observer.velocity_gain,
+        )
         p.settings[S_LATENCY], p.settings[S_MOTOR_MODE], p.settings[S_N_VALUES] = self.latency_steps, 0, layout.n_values
         p.gains[:], p.inverse_t[:] = self.attitude_ctrl.gains, self.mixer.inverse_t
         p.geometry[:], p.ground[:] = geometry.geometry, geometry.ground_params
@@ -179,12 +205,23 @@ class FlightSimulator:
         self._check_ray_schedule()
         self.effects = RotorEffects.empty(n, rotors)
         self.state = self._allocate_state(n)
-        self._addresses = address_table(self.datas, self.body_id, self.scene.ray_sensor_offset,
-                                        self.scene.contact_sensor_offset)
+        self._addresses = address_table(
+            self.datas, self.body_id, self.scene.ray_sensor_offset, self.scene.contact_sensor_offset
+        )
         self._noise = np.zeros((n, self._draws))
         self._context, self._views_block = make_context(
-            n, self._slots, self.substeps, rotors, (self._state_f, self._state_i), (self._params_f, self._params_i),
-            self.params, self._addresses, self._noise, self.effects_model.kernels, self._nuisance_state_size)
+            n,
+            self._slots,
+            self.substeps,
+            rotors,
+            (self._state_f, self._state_i),
+            (self._params_f, self._params_i),
+            self.params,
+            self._addresses,
+            self._noise,
+            self.effects_model.kernels,
+            self._nuisance_state_size,
+        )
         self.native = native_step_available()
         if self.native:
             from ipe_gym.sim_callback import control_callback  # compiled once per machine, then cached
@@ -241,7 +278,9 @@ class FlightSimulator:
         period = self.model.sensor_interval[rays, 0] / self.timestep if rays.size else np.ones(1)
         ticks = np.flatnonzero(self.params.ray_ticks)
         expected = max(1.0, float(np.round(period[0])))
-        if not np.allclose(period, period[0]) or not np.array_equal(ticks, np.arange(expected - 1, self.substeps, expected)):
+        if not np.allclose(period, period[0]) or not np.array_equal(
+            ticks, np.arange(expected - 1, self.substeps, expected)
+        ):
             raise ValueError("the scene's rangefinder interval does not match 'proximity.ray_rate_hz'")
 
     def _mark(self, i: int, d: mujoco.MjData) -> None:
@@ -249,8 +288,15 @@ class FlightSimulator:
         if self.native:
             d.userdata[:USERDATA_SIZE] = (USERDATA_MARKER, float(self._context.ctypes.data), float(i))
 
-    def reset(self, i: int, position: np.ndarray, yaw: float, rng: np.random.Generator,
-              obstacle_offsets: np.ndarray | None = None, obstacle_yaws: np.ndarray | None = None) -> None:
+    def reset(
+        self,
+        i: int,
+        position: np.ndarray,
+        yaw: float,
+        rng: np.random.Generator,
+        obstacle_offsets: np.ndarray | None = None,
+        obstacle_yaws: np.ndarray | None = None,
+    ) -> None:
         """Put vehicle i at rest, hovering at ``position`` (m) with ``yaw`` (rad); ``obstacle_offsets``
         (n_mocap, 3) m move and ``obstacle_yaws`` (n_mocap,) rad turn (about the world z axis) the
         scene's movable obstacles for this vehicle (default: neither)."""
@@ -267,7 +313,7 @@ class FlightSimulator:
         s.acc_bias[i] = self.imu.acc_bias * rng.standard_normal(3)
         starts = self.params.nuisance_state_start
         for e, effect in enumerate(self.nuisances):  # in order: each may draw from rng
-            effect.reset(s.nuisance_state[i, starts[e]:starts[e + 1]], rng)
+            effect.reset(s.nuisance_state[i, starts[e] : starts[e + 1]], rng)
         # trim: rotor thrusts that hold the weight and cancel the wall torque and the nuisance effects'
         # steady part (a payload, a mismatched motor, the battery); the commands that, times the IPE
         # ratio and the effects' factors, give them; integrators preloaded so the controllers keep them
@@ -306,11 +352,28 @@ class FlightSimulator:
         (:class:`ipe_gym.physics.nuisance.NuisanceIO`)."""
         io, p, s = self.io, self.params, self.state
         inputs, outputs = np.zeros(io.n_inputs), np.zeros(io.n_outputs)
-        fill_inputs(self.n_rotors, np.ascontiguousarray(fraction, dtype=float), np.ascontiguousarray(actuator, dtype=float),
-                    s.intensity[i], self.datas[i].xmat[self.body_id], inputs)
-        run_nuisances(p.nuisance_kernels, self.n_rotors, s.nuisance_state[i].copy(), p.nuisance_state_start,
-                      p.nuisance, p.nuisance_param_start, np.zeros(self._draws), p.nuisance_noise_start,
-                      p.nuisance_noise_count, 0, inputs, outputs)
+        fill_inputs(
+            self.n_rotors,
+            np.ascontiguousarray(fraction, dtype=float),
+            np.ascontiguousarray(actuator, dtype=float),
+            s.intensity[i],
+            self.datas[i].xmat[self.body_id],
+            inputs,
+        )
+        run_nuisances(
+            p.nuisance_kernels,
+            self.n_rotors,
+            s.nuisance_state[i].copy(),
+            p.nuisance_state_start,
+            p.nuisance,
+            p.nuisance_param_start,
+            np.zeros(self._draws),
+            p.nuisance_noise_start,
+            p.nuisance_noise_count,
+            0,
+            inputs,
+            outputs,
+        )
         return outputs
 
     def _sense(self, i: int) -> RotorEffects:
@@ -322,13 +385,18 @@ class FlightSimulator:
             mujoco.mj_forward(model, d)
         finally:
             model.sensor_interval[:] = interval
-        readings = d.sensordata[self.scene.ray_sensor_offset:][None, : self.scene.layout.n_values]
-        return self.effects_model.evaluate(readings, d.xmat[self.body_id].reshape(1, 3, 3),
-                                           (d.act * self.curve.max_thrust)[None])
+        readings = d.sensordata[self.scene.ray_sensor_offset :][None, : self.scene.layout.n_values]
+        return self.effects_model.evaluate(
+            readings, d.xmat[self.body_id].reshape(1, 3, 3), (d.act * self.curve.max_thrust)[None]
+        )
 
     # ------------------------------------------------------------------ step
-    def step(self, rngs: Sequence[np.random.Generator], motor_command: np.ndarray | None = None,
-             active: np.ndarray | None = None) -> None:
+    def step(
+        self,
+        rngs: Sequence[np.random.Generator],
+        motor_command: np.ndarray | None = None,
+        active: np.ndarray | None = None,
+    ) -> None:
         """Advance every vehicle one control step toward ``position_sp``/``velocity_sp``/``yaw_sp``,
         or hold ``motor_command`` (n, rotors) in [0, 1] when given (the controllers are bypassed).
 
@@ -343,8 +411,16 @@ class FlightSimulator:
                 noise[i] = 0.0
         if motor_command is None:
             p.settings[S_MOTOR_MODE] = 0
-            self.position_ctrl(self.observer.position, self.observer.velocity, self.position_sp, self.velocity_sp,
-                               s.estimated_euler, self.yaw_sp, s.attitude_sp, s.thrust_sp)
+            self.position_ctrl(
+                self.observer.position,
+                self.observer.velocity,
+                self.position_sp,
+                self.velocity_sp,
+                s.estimated_euler,
+                self.yaw_sp,
+                s.attitude_sp,
+                s.thrust_sp,
+            )
         else:
             p.settings[S_MOTOR_MODE] = 1
             s.command[:] = np.clip(motor_command, 0.0, 1.0)
@@ -388,7 +464,9 @@ class FlightSimulator:
     def _check_finite(self) -> None:
         for i, d in enumerate(self.datas):
             if d.warning[_BAD_QACC].number > 0 or not np.isfinite(d.qpos).all():
-                raise RuntimeError(f"vehicle {i}: the simulation became unstable (non-finite state at t = {d.time:.3f} s)")
+                raise RuntimeError(
+                    f"vehicle {i}: the simulation became unstable (non-finite state at t = {d.time:.3f} s)"
+                )
 
     # ------------------------------------------------------------------ readouts
     def true_states(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -400,5 +478,8 @@ class FlightSimulator:
     def true_state(self, i: int) -> dict[str, np.ndarray]:
         d = self.datas[i]
         quat = d.qpos[3:7].copy()
-        return {"position": d.qpos[:3].copy(), "velocity": d.qvel[:3].copy(),
-                "attitude": np.array(qeuler(quat[0], quat[1], quat[2], quat[3]))}
+        return {
+            "position": d.qpos[:3].copy(),
+            "velocity": d.qvel[:3].copy(),
+            "attitude": np.array(qeuler(quat[0], quat[1], quat[2], quat[3])),
+        }

@@ -55,7 +55,10 @@ from ipe_gym.sim_state import (
 
 @kernel(inline="always")
 def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
-    """Vehicle i at substep j, between mj_step1 and mj_step2; ground, ceiling, wall: the IPE models' kernel addresses."""
+    """Vehicle i at substep j, between mj_step1 and mj_step2.
+
+    ground, ceiling, wall: the IPE models' kernel addresses.
+    """
     sc = p.scalars
     if float_view(addresses[i, A_CONTACT], 1)[0] > 0:  # the contact sensor: contacts found this substep
         s.collided[i] = 1
@@ -66,8 +69,12 @@ def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
     effects_out = s.nuisance_outputs[i]  # the nuisance effects of the previous substep (IMU terms)
     qvel = float_view(addresses[i, A_QVEL], 6)
     for k in range(3):  # free joint: qvel[3:6] is the body-frame angular velocity
-        g = (qvel[3 + k] + s.gyro_bias[i, k] + sc[P_GYRO_NOISE] * noise[i, p.noise_offsets[0] + 3 * j + k]
-             + effects_out[at(OUT_GYRO, rotors) + k])
+        g = (
+            qvel[3 + k]
+            + s.gyro_bias[i, k]
+            + sc[P_GYRO_NOISE] * noise[i, p.noise_offsets[0] + 3 * j + k]
+            + effects_out[at(OUT_GYRO, rotors) + k]
+        )
         s.gyro[i, k] = g
         s.gyro_sum[i, k] += g
     act = float_view(addresses[i, A_ACT], rotors)
@@ -76,22 +83,55 @@ def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
         thrust = np.empty(rotors)
         for r in range(rotors):
             thrust[r] = act[r] * sc[P_MAX_THRUST]
-        rotor_effects(ground, ceiling, wall, readings, rotation, thrust, p.geometry, p.ground, p.ceiling,
-                      p.wall, s.thrust_ratio[i], s.wall_wrench[i], s.intensity[i], s.distance[i])
+        rotor_effects(
+            ground,
+            ceiling,
+            wall,
+            readings,
+            rotation,
+            thrust,
+            p.geometry,
+            p.ground,
+            p.ceiling,
+            p.wall,
+            s.thrust_ratio[i],
+            s.wall_wrench[i],
+            s.intensity[i],
+            s.distance[i],
+        )
     if p.settings[S_MOTOR_MODE] == 0:
         torque = np.empty(3)
         rotor = np.empty(rotors)
-        attitude_rate_torque(s.attitude_sp[i], s.estimated_euler[i], s.gyro[i], s.rate_integral[i],
-                             p.gains, sc[P_RATE_LIMIT], sc[P_DT], torque)
+        attitude_rate_torque(
+            s.attitude_sp[i],
+            s.estimated_euler[i],
+            s.gyro[i],
+            s.rate_integral[i],
+            p.gains,
+            sc[P_RATE_LIMIT],
+            sc[P_DT],
+            torque,
+        )
         mix(s.thrust_sp[i], torque, p.inverse_t, sc[P_MAX_THRUST], rotor)
         for r in range(rotors):
             s.fraction[i, r] = rotor[r] / sc[P_MAX_THRUST]
             s.command[i, r] = s.fraction[i, r] ** (1.0 / sc[P_EXPONENT])
     inputs = s.nuisance_inputs[i]
     fill_inputs(rotors, s.fraction[i], act, s.intensity[i], rotation, inputs)
-    run_nuisances(p.nuisance_kernels, rotors, s.nuisance_state[i], p.nuisance_state_start, p.nuisance,
-                  p.nuisance_param_start, noise[i], p.nuisance_noise_start, p.nuisance_noise_count, j, inputs,
-                  effects_out)
+    run_nuisances(
+        p.nuisance_kernels,
+        rotors,
+        s.nuisance_state[i],
+        p.nuisance_state_start,
+        p.nuisance,
+        p.nuisance_param_start,
+        noise[i],
+        p.nuisance_noise_start,
+        p.nuisance_noise_count,
+        j,
+        inputs,
+        effects_out,
+    )
     ctrl = float_view(addresses[i, A_CTRL], rotors)
     for r in range(rotors):
         # the actuator moves response times its nominal step toward the target (1: MuJoCo's own lag)
@@ -124,8 +164,13 @@ def phase_b(i, j, addresses, noise, s, p):
         for k in range(3):
             poses[slot, k] = qpos[k] + sc[P_MOCAP_POS_NOISE] * noise[i, base + k]
         a = sc[P_MOCAP_ATT_NOISE]
-        q = qmul(qpos[3], qpos[4], qpos[5], qpos[6],
-                 *qexp(a * noise[i, base + 3], a * noise[i, base + 4], a * noise[i, base + 5]))
+        q = qmul(
+            qpos[3],
+            qpos[4],
+            qpos[5],
+            qpos[6],
+            *qexp(a * noise[i, base + 3], a * noise[i, base + 4], a * noise[i, base + 5]),
+        )
         for k in range(4):
             poses[slot, 3 + k] = q[k]
     if p.ekf_ticks[j]:
@@ -146,9 +191,14 @@ def phase_b(i, j, addresses, noise, s, p):
         for k in range(3):
             force[k] = qacc[k] - p.gravity[k]
         for k in range(3):  # accelerometer: specific force in the body frame (R^T f)
-            s.acc[i, k] = (rot[k] * force[0] + rot[3 + k] * force[1] + rot[6 + k] * force[2]
-                           + s.acc_bias[i, k] + sc[P_ACC_NOISE] * noise[i, base + k]
-                           + s.nuisance_outputs[i, at(OUT_ACC, s.command.shape[1]) + k])
+            s.acc[i, k] = (
+                rot[k] * force[0]
+                + rot[3 + k] * force[1]
+                + rot[6 + k] * force[2]
+                + s.acc_bias[i, k]
+                + sc[P_ACC_NOISE] * noise[i, base + k]
+                + s.nuisance_outputs[i, at(OUT_ACC, s.command.shape[1]) + k]
+            )
             gyro_mean[k] = s.gyro_sum[i, k] / count
             s.gyro_sum[i, k] = 0.0
         ekf_predict(s.ekf_quat[i], s.ekf_bias[i], s.ekf_cov[i], gyro_mean, sc[P_EKF_DT], p.ekf_process)
@@ -156,8 +206,7 @@ def phase_b(i, j, addresses, noise, s, p):
         if due >= 0:
             pose = poses[due]
             ekf_update(s.ekf_quat[i], s.ekf_bias[i], s.ekf_cov[i], pose[3:7].copy(), sc[P_MEAS_VAR])
-            observer_update(s.observer_position[i], s.observer_velocity[i], pose[:3].copy(),
-                            sc[P_OBS_KP], sc[P_OBS_KV])
+            observer_update(s.observer_position[i], s.observer_velocity[i], pose[:3].copy(), sc[P_OBS_KP], sc[P_OBS_KV])
             e = qeuler(pose[3], pose[4], pose[5], pose[6])
             for k in range(3):
                 s.measured_euler[i, k] = e[k]

@@ -22,19 +22,57 @@ from ipe_gym.physics.nuisance import N_INPUTS, N_OUTPUTS, at
 A_QPOS, A_QVEL, A_QACC, A_CTRL, A_ACT, A_XFRC, A_XMAT, A_RAYS, A_CONTACT, A_COLUMNS = range(10)
 # entries of the float parameter vector ``scalars`` (each a physical quantity; the simulator fills
 # it by these names, see FlightSimulator._scalars) and of the integer vector ``settings``
-(P_RATE_LIMIT, P_DT, P_MAX_THRUST, P_EXPONENT, P_GYRO_NOISE, P_ACC_NOISE, P_MOCAP_POS_NOISE, P_MOCAP_ATT_NOISE,
- P_EKF_DT, P_MEAS_VAR, P_OBS_KP, P_OBS_KV) = range(12)
+(
+    P_RATE_LIMIT,
+    P_DT,
+    P_MAX_THRUST,
+    P_EXPONENT,
+    P_GYRO_NOISE,
+    P_ACC_NOISE,
+    P_MOCAP_POS_NOISE,
+    P_MOCAP_ATT_NOISE,
+    P_EKF_DT,
+    P_MEAS_VAR,
+    P_OBS_KP,
+    P_OBS_KV,
+) = range(12)
 N_SCALARS = 12
 S_LATENCY, S_MOTOR_MODE, S_N_VALUES = range(3)  # substeps of motion-capture delay; 1 = motors action; ray values
 N_SETTINGS = 3
 # entries of each vehicle's integer counters
 C_STEP, C_GYRO_COUNT, C_RING = range(3)
 # entries of the context array through which the compiled callback finds a simulator
-(CTX_SUBSTEP, CTX_N, CTX_SLOTS, CTX_SUBSTEPS, CTX_STATE_F, CTX_STATE_F_LEN, CTX_STATE_I, CTX_STATE_I_LEN,
- CTX_PARAMS_F, CTX_PARAMS_F_LEN, CTX_PARAMS_I, CTX_PARAMS_I_LEN, CTX_N_GEOMETRY, CTX_N_GROUND, CTX_N_CEILING,
- CTX_N_WALL, CTX_ADDRESSES, CTX_NOISE, CTX_NOISE_COLUMNS, CTX_IPE_GROUND, CTX_IPE_CEILING, CTX_IPE_WALL,
- CTX_VIEWS, CTX_STEPPING, CTX_ROTORS, CTX_N_EFFECTS, CTX_N_NUISANCE_STATE, CTX_N_NUISANCE_PARAMS,
- CTX_LEN) = range(29)
+(
+    CTX_SUBSTEP,
+    CTX_N,
+    CTX_SLOTS,
+    CTX_SUBSTEPS,
+    CTX_STATE_F,
+    CTX_STATE_F_LEN,
+    CTX_STATE_I,
+    CTX_STATE_I_LEN,
+    CTX_PARAMS_F,
+    CTX_PARAMS_F_LEN,
+    CTX_PARAMS_I,
+    CTX_PARAMS_I_LEN,
+    CTX_N_GEOMETRY,
+    CTX_N_GROUND,
+    CTX_N_CEILING,
+    CTX_N_WALL,
+    CTX_ADDRESSES,
+    CTX_NOISE,
+    CTX_NOISE_COLUMNS,
+    CTX_IPE_GROUND,
+    CTX_IPE_CEILING,
+    CTX_IPE_WALL,
+    CTX_VIEWS,
+    CTX_STEPPING,
+    CTX_ROTORS,
+    CTX_N_EFFECTS,
+    CTX_N_NUISANCE_STATE,
+    CTX_N_NUISANCE_PARAMS,
+    CTX_LEN,
+) = range(29)
 
 
 class State(NamedTuple):
@@ -99,15 +137,36 @@ class Params(NamedTuple):
 @kernel
 def state_sizes(n, slots, rotors, n_nuisance):
     """Lengths of the float and the integer buffer of a State (the layout of :func:`state_views`)."""
-    return (n * (3 + 1 + 3 * 8 + rotors * 6 + rotors * 6 + 3 + 4 + 3 + 36 + 3 + 3 + 9 + n_nuisance
-                 + at(N_INPUTS, rotors) + at(N_OUTPUTS, rotors)) + n * slots * 7,
-            n * slots + n * 3 + n)
+    return (
+        n
+        * (
+            3
+            + 1
+            + 3 * 8
+            + rotors * 6
+            + rotors * 6
+            + 3
+            + 4
+            + 3
+            + 36
+            + 3
+            + 3
+            + 9
+            + n_nuisance
+            + at(N_INPUTS, rotors)
+            + at(N_OUTPUTS, rotors)
+        )
+        + n * slots * 7,
+        n * slots + n * 3 + n,
+    )
 
 
 @kernel
 def state_views(f, k, n, slots, rotors, n_nuisance):
     """The State of n vehicles over a float buffer f and an integer buffer k (no copies)."""
     o = 0
+    # one line per field, so the layout reads as a table
+    # fmt: off
     attitude_sp = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
     thrust_sp = f[o:o + n]; o += n  # noqa: E702
     estimated_euler = f[o:o + 3 * n].reshape((n, 3)); o += 3 * n  # noqa: E702
@@ -140,26 +199,57 @@ def state_views(f, k, n, slots, rotors, n_nuisance):
     pending_deliver = k[q:q + n * slots].reshape((n, slots)); q += n * slots  # noqa: E702
     counters = k[q:q + 3 * n].reshape((n, 3)); q += 3 * n  # noqa: E702
     collided = k[q:q + n]; q += n  # noqa: E702
+    # fmt: on
     if o != f.shape[0] or q != k.shape[0]:
         raise ValueError("state buffers do not match the State layout")
-    return State(attitude_sp, thrust_sp, estimated_euler, measured_euler, rate_integral, gyro, gyro_sum, acc,
-                 gyro_bias, acc_bias, command, fraction, thrust_ratio, wall_wrench, intensity,
-                 distance, ekf_quat, ekf_bias, ekf_cov, observer_position, observer_velocity, rotation, nuisance_state,
-                 nuisance_inputs, nuisance_outputs, pending_pose,
-                 pending_deliver, counters, collided)
+    return State(
+        attitude_sp,
+        thrust_sp,
+        estimated_euler,
+        measured_euler,
+        rate_integral,
+        gyro,
+        gyro_sum,
+        acc,
+        gyro_bias,
+        acc_bias,
+        command,
+        fraction,
+        thrust_ratio,
+        wall_wrench,
+        intensity,
+        distance,
+        ekf_quat,
+        ekf_bias,
+        ekf_cov,
+        observer_position,
+        observer_velocity,
+        rotation,
+        nuisance_state,
+        nuisance_inputs,
+        nuisance_outputs,
+        pending_pose,
+        pending_deliver,
+        counters,
+        collided,
+    )
 
 
 @kernel
 def params_sizes(substeps, n_geometry, n_ground, n_ceiling, n_wall, rotors, n_effects, n_nuisance):
     """Lengths of the float and the integer buffer of a Params (the layout of :func:`params_views`)."""
-    return (N_SCALARS + 15 + 4 * rotors + n_geometry + n_ground + n_ceiling + n_wall + 6 + 3 + n_nuisance,
-            5 * substeps + 4 + N_SETTINGS + 5 * n_effects + 2)
+    return (
+        N_SCALARS + 15 + 4 * rotors + n_geometry + n_ground + n_ceiling + n_wall + 6 + 3 + n_nuisance,
+        5 * substeps + 4 + N_SETTINGS + 5 * n_effects + 2,
+    )
 
 
 @kernel
 def params_views(f, k, substeps, n_geometry, n_ground, n_ceiling, n_wall, rotors, n_effects, n_nuisance):
     """The Params over a float buffer f and an integer buffer k (no copies)."""
     o = 0
+    # one line per field, so the layout reads as a table
+    # fmt: off
     scalars = f[o:o + N_SCALARS]; o += N_SCALARS  # noqa: E702
     gains = f[o:o + 15].reshape((5, 3)); o += 15  # noqa: E702
     inverse_t = f[o:o + 4 * rotors].reshape((4, rotors)); o += 4 * rotors  # noqa: E702
@@ -184,12 +274,33 @@ def params_views(f, k, substeps, n_geometry, n_ground, n_ceiling, n_wall, rotors
     nuisance_param_start = k[q:q + e + 1]; q += e + 1  # noqa: E702
     nuisance_noise_start = k[q:q + e]; q += e  # noqa: E702
     nuisance_noise_count = k[q:q + e]; q += e  # noqa: E702
+    # fmt: on
     if o != f.shape[0] or q != k.shape[0]:
         raise ValueError("parameter buffers do not match the Params layout")
-    return Params(scalars, gains, inverse_t, geometry, ground, ceiling, wall, ekf_process, gravity, ray_ticks,
-                  ekf_ticks, mocap_ticks, ekf_index, mocap_index, noise_offsets, settings, nuisance,
-                  nuisance_kernels, nuisance_state_start, nuisance_param_start, nuisance_noise_start,
-                  nuisance_noise_count)
+    return Params(
+        scalars,
+        gains,
+        inverse_t,
+        geometry,
+        ground,
+        ceiling,
+        wall,
+        ekf_process,
+        gravity,
+        ray_ticks,
+        ekf_ticks,
+        mocap_ticks,
+        ekf_index,
+        mocap_index,
+        noise_offsets,
+        settings,
+        nuisance,
+        nuisance_kernels,
+        nuisance_state_start,
+        nuisance_param_start,
+        nuisance_noise_start,
+        nuisance_noise_count,
+    )
 
 
 @kernel
@@ -198,12 +309,26 @@ def _build_views(ctx_address):
     ``ctx_address``, as views of its buffers."""
     ctx = int_view(ctx_address, CTX_LEN)
     n, slots, substeps, rotors = ctx[CTX_N], ctx[CTX_SLOTS], ctx[CTX_SUBSTEPS], ctx[CTX_ROTORS]
-    s = state_views(float_view(ctx[CTX_STATE_F], ctx[CTX_STATE_F_LEN]),
-                    int_view(ctx[CTX_STATE_I], ctx[CTX_STATE_I_LEN]), n, slots, rotors, ctx[CTX_N_NUISANCE_STATE])
-    p = params_views(float_view(ctx[CTX_PARAMS_F], ctx[CTX_PARAMS_F_LEN]),
-                     int_view(ctx[CTX_PARAMS_I], ctx[CTX_PARAMS_I_LEN]), substeps,
-                     ctx[CTX_N_GEOMETRY], ctx[CTX_N_GROUND], ctx[CTX_N_CEILING], ctx[CTX_N_WALL], rotors,
-                     ctx[CTX_N_EFFECTS], ctx[CTX_N_NUISANCE_PARAMS])
+    s = state_views(
+        float_view(ctx[CTX_STATE_F], ctx[CTX_STATE_F_LEN]),
+        int_view(ctx[CTX_STATE_I], ctx[CTX_STATE_I_LEN]),
+        n,
+        slots,
+        rotors,
+        ctx[CTX_N_NUISANCE_STATE],
+    )
+    p = params_views(
+        float_view(ctx[CTX_PARAMS_F], ctx[CTX_PARAMS_F_LEN]),
+        int_view(ctx[CTX_PARAMS_I], ctx[CTX_PARAMS_I_LEN]),
+        substeps,
+        ctx[CTX_N_GEOMETRY],
+        ctx[CTX_N_GROUND],
+        ctx[CTX_N_CEILING],
+        ctx[CTX_N_WALL],
+        rotors,
+        ctx[CTX_N_EFFECTS],
+        ctx[CTX_N_NUISANCE_PARAMS],
+    )
     addresses = int_view(ctx[CTX_ADDRESSES], n * A_COLUMNS).reshape((n, A_COLUMNS))
     noise = float_view(ctx[CTX_NOISE], n * ctx[CTX_NOISE_COLUMNS]).reshape((n, ctx[CTX_NOISE_COLUMNS]))
     return s, p, addresses, noise
@@ -222,17 +347,25 @@ def context_views_bytes():
 
 @kernel
 def prepare_context(ctx_address):
-    """Store the simulator's views in its context's views block, for :func:`control_substep`."""
+    """Store the simulator's views in its context's views block, for :func:`ipe_gym.sim_phases.control_substep`."""
     ctx = int_view(ctx_address, CTX_LEN)
     store_value(ctx[CTX_VIEWS], _build_views(ctx_address))
 
 
 # ------------------------------------------------------------------ filled from Python, by name
 _SCALAR_ENTRIES = {
-    "rate_limit": P_RATE_LIMIT, "dt": P_DT, "max_thrust": P_MAX_THRUST, "exponent": P_EXPONENT,
-    "gyro_noise": P_GYRO_NOISE, "acc_noise": P_ACC_NOISE, "mocap_position_noise": P_MOCAP_POS_NOISE,
-    "mocap_attitude_noise": P_MOCAP_ATT_NOISE, "ekf_dt": P_EKF_DT, "measurement_var": P_MEAS_VAR,
-    "observer_kp": P_OBS_KP, "observer_kv": P_OBS_KV,
+    "rate_limit": P_RATE_LIMIT,
+    "dt": P_DT,
+    "max_thrust": P_MAX_THRUST,
+    "exponent": P_EXPONENT,
+    "gyro_noise": P_GYRO_NOISE,
+    "acc_noise": P_ACC_NOISE,
+    "mocap_position_noise": P_MOCAP_POS_NOISE,
+    "mocap_attitude_noise": P_MOCAP_ATT_NOISE,
+    "ekf_dt": P_EKF_DT,
+    "measurement_var": P_MEAS_VAR,
+    "observer_kp": P_OBS_KP,
+    "observer_kv": P_OBS_KV,
 }
 
 
@@ -240,8 +373,9 @@ def fill_scalars(scalars: np.ndarray, **values: float) -> None:
     """Write the P_* entries of ``scalars`` by name; each must be given exactly once."""
     if set(values) != set(_SCALAR_ENTRIES) or len(_SCALAR_ENTRIES) != N_SCALARS:
         missing, extra = set(_SCALAR_ENTRIES) - set(values), set(values) - set(_SCALAR_ENTRIES)
-        raise RuntimeError(f"scalar parameters do not match the P_* entries (missing {sorted(missing)}, "
-                           f"unknown {sorted(extra)})")
+        raise RuntimeError(
+            f"scalar parameters do not match the P_* entries (missing {sorted(missing)}, unknown {sorted(extra)})"
+        )
     for name, value in values.items():
         scalars[_SCALAR_ENTRIES[name]] = value
 
@@ -262,22 +396,40 @@ def address_table(datas, body: int, ray_offset: int, contact_offset: int) -> np.
     return table
 
 
-def make_context(n: int, slots: int, substeps: int, rotors: int, state_buffers, params_buffers, params: Params,
-                 addresses: np.ndarray, noise: np.ndarray, ipe_kernels, n_nuisance_state: int
-                 ) -> tuple[np.ndarray, np.ndarray]:
+def make_context(
+    n: int,
+    slots: int,
+    substeps: int,
+    rotors: int,
+    state_buffers,
+    params_buffers,
+    params: Params,
+    addresses: np.ndarray,
+    noise: np.ndarray,
+    ipe_kernels,
+    n_nuisance_state: int,
+) -> tuple[np.ndarray, np.ndarray]:
     """The context array of a simulator and the block its views are stored in (keep both alive):
     the buffers' addresses and sizes, the layout's sizes, the IPE kernels' addresses."""
     ctx = np.zeros(CTX_LEN, dtype=np.int64)
     ctx[CTX_N], ctx[CTX_SLOTS], ctx[CTX_SUBSTEPS], ctx[CTX_ROTORS] = n, slots, substeps, rotors
-    slots_of = ((CTX_STATE_F, CTX_STATE_F_LEN), (CTX_STATE_I, CTX_STATE_I_LEN), (CTX_PARAMS_F, CTX_PARAMS_F_LEN),
-                (CTX_PARAMS_I, CTX_PARAMS_I_LEN))
-    for (address, length), buffer in zip(slots_of, (*state_buffers, *params_buffers)):
+    slots_of = (
+        (CTX_STATE_F, CTX_STATE_F_LEN),
+        (CTX_STATE_I, CTX_STATE_I_LEN),
+        (CTX_PARAMS_F, CTX_PARAMS_F_LEN),
+        (CTX_PARAMS_I, CTX_PARAMS_I_LEN),
+    )
+    for (address, length), buffer in zip(slots_of, (*state_buffers, *params_buffers), strict=True):
         ctx[address], ctx[length] = buffer.ctypes.data, buffer.size
     ctx[CTX_N_GEOMETRY], ctx[CTX_N_GROUND] = params.geometry.size, params.ground.size
     ctx[CTX_N_CEILING], ctx[CTX_N_WALL] = params.ceiling.size, params.wall.size
     ctx[CTX_N_EFFECTS], ctx[CTX_N_NUISANCE_PARAMS] = params.nuisance_kernels.size, params.nuisance.size
     ctx[CTX_N_NUISANCE_STATE] = n_nuisance_state
-    ctx[CTX_ADDRESSES], ctx[CTX_NOISE], ctx[CTX_NOISE_COLUMNS] = addresses.ctypes.data, noise.ctypes.data, noise.shape[1]
+    ctx[CTX_ADDRESSES], ctx[CTX_NOISE], ctx[CTX_NOISE_COLUMNS] = (
+        addresses.ctypes.data,
+        noise.ctypes.data,
+        noise.shape[1],
+    )
     ctx[CTX_IPE_GROUND], ctx[CTX_IPE_CEILING], ctx[CTX_IPE_WALL] = ipe_kernels
     views_block = np.zeros(context_views_bytes() // 8 + 1)
     ctx[CTX_VIEWS] = views_block.ctypes.data

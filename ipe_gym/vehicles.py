@@ -96,6 +96,8 @@ def base_config() -> dict[str, Any]:
 class ShippedVehicle(Vehicle):
     """A vehicle of ``assets/vehicles``: ``<name>.xml``, ``<name>.yaml`` (overrides), ``<name>.md``."""
 
+    mjcf: ClassVar[Path]  # always a file: _register_shipped sets it
+
     @classmethod
     def overrides(cls) -> dict[str, Any]:
         return load_yaml(cls.overrides_file())
@@ -123,8 +125,13 @@ def _register_shipped() -> None:
     for path in sorted(folder.glob("*.yaml")):
         if path.stem == BASE_NAME or "." in path.stem:  # <name>.realism.yaml holds a vehicle's presets
             continue
-        register(type(f"Vehicle_{path.stem}", (ShippedVehicle,), {"name": path.stem, "mjcf": path.with_suffix(".xml"),
-                                                                 "__doc__": f"The shipped vehicle {path.stem}."}))
+        register(
+            type(
+                f"Vehicle_{path.stem}",
+                (ShippedVehicle,),
+                {"name": path.stem, "mjcf": path.with_suffix(".xml"), "__doc__": f"The shipped vehicle {path.stem}."},
+            )
+        )
 
 
 def vehicle(name: Any) -> type[Vehicle]:

@@ -1,6 +1,8 @@
 """Collision avoidance from felt distances: the potential field of eq. (15), its distance sources,
 the policies and the benchmark (paper section VII)."""
 
+from typing import Any
+
 from ipe_gym.avoidance.policies import FieldPolicy, Policy, PolicySetup, make_policy, policy_names
 from ipe_gym.avoidance.potential_field import Distances, PotentialField, load_avoidance_config, repulsion_speed
 
@@ -8,7 +10,7 @@ from ipe_gym.avoidance.potential_field import Distances, PotentialField, load_av
 _SOURCES = ("EstimatorSource", "OracleSource", "PowerModelSource", "WallSide")
 
 
-def __getattr__(name: str):
+def __getattr__(name: str) -> Any:
     if name in _SOURCES:
         from ipe_gym.avoidance import sources
 

@@ -16,8 +16,10 @@ import json
 import math
 import pickle
 import warnings
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from types import ModuleType
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from gymnasium import spaces
@@ -25,11 +27,15 @@ from gymnasium import spaces
 from ipe_gym.atomic import write_bytes
 from ipe_gym.avoidance.encoding import SAVED_WITHOUT_HOVER, ObservationEncoder
 
+if TYPE_CHECKING:  # annotations only: stable-baselines3 is optional
+    from stable_baselines3.common.base_class import BaseAlgorithm
+    from stable_baselines3.common.policies import BasePolicy
+
 ALGORITHMS = ("ppo", "sac")
 AGENT_FORMAT = "ipe-gym agent 2"
 
 
-def require_sb3():
+def require_sb3() -> ModuleType:
     """stable-baselines3, or an ImportError that says how to install it."""
     try:
         import stable_baselines3
@@ -42,10 +48,27 @@ def require_sb3():
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu", "gelu", "silu")
 # policy keyword arguments that agent.json may hold, per algorithm, with their plain JSON type
 POLICY_SETTINGS: dict[str, dict[str, type]] = {
-    "ppo": {"net_arch": object, "activation_fn": str, "use_sde": bool, "log_std_init": float, "ortho_init": bool,
-            "full_std": bool, "use_expln": bool, "squash_output": bool, "share_features_extractor": bool},
-    "sac": {"net_arch": object, "activation_fn": str, "use_sde": bool, "log_std_init": float, "use_expln": bool,
-            "clip_mean": float, "n_critics": int, "share_features_extractor": bool},
+    "ppo": {
+        "net_arch": object,
+        "activation_fn": str,
+        "use_sde": bool,
+        "log_std_init": float,
+        "ortho_init": bool,
+        "full_std": bool,
+        "use_expln": bool,
+        "squash_output": bool,
+        "share_features_extractor": bool,
+    },
+    "sac": {
+        "net_arch": object,
+        "activation_fn": str,
+        "use_sde": bool,
+        "log_std_init": float,
+        "use_expln": bool,
+        "clip_mean": float,
+        "n_critics": int,
+        "share_features_extractor": bool,
+    },
 }
 NET_ARCH_KEYS = {"ppo": ("pi", "vf"), "sac": ("pi", "qf")}
 
@@ -53,8 +76,14 @@ NET_ARCH_KEYS = {"ppo": ("pi", "vf"), "sac": ("pi", "qf")}
 def _activation_classes() -> dict[str, type]:
     from torch import nn
 
-    return {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU, "gelu": nn.GELU,
-            "silu": nn.SiLU}
+    return {
+        "tanh": nn.Tanh,
+        "relu": nn.ReLU,
+        "elu": nn.ELU,
+        "leaky_relu": nn.LeakyReLU,
+        "gelu": nn.GELU,
+        "silu": nn.SiLU,
+    }
 
 
 def activation_class(name: Any, key: str) -> type:
@@ -120,8 +149,10 @@ def describe_policy(algorithm: str, policy_kwargs: dict[str, Any], use_sde: bool
     for name, value in (policy_kwargs or {}).items():
         if name == "activation_fn" and not isinstance(value, str):
             if value not in names:
-                raise ValueError(f"hyperparameters.policy_kwargs.activation_fn {value!r} cannot be saved by name "
-                                 f"(known: {', '.join(ACTIVATIONS)})")
+                raise ValueError(
+                    f"hyperparameters.policy_kwargs.activation_fn {value!r} cannot be saved by name "
+                    f"(known: {', '.join(ACTIVATIONS)})"
+                )
             value = names[value]
         plain[name] = value
     try:
@@ -130,7 +161,10 @@ def describe_policy(algorithm: str, policy_kwargs: dict[str, Any], use_sde: bool
         raise ValueError(f"{exc}; the safe agent format saves only these plain settings") from None
 
 
-def _box_description(space: spaces.Box) -> dict[str, Any]:
+def _box_description(space: spaces.Space) -> dict[str, Any]:
+    if not isinstance(space, spaces.Box):
+        raise TypeError(f"a saved agent's spaces are Boxes, got {type(space).__name__}")
+
     def bound(values: np.ndarray) -> float | list:
         return float(values.flat[0]) if np.all(values == values.flat[0]) else values.tolist()  # one number if uniform
 
@@ -162,29 +196,37 @@ def _no_learning_rate(progress_remaining: float) -> float:
     return 0.0  # a loaded policy only acts; its optimizer is never stepped
 
 
-def build_policy(algorithm: str, observation_space: spaces.Box, action_space: spaces.Box, settings: dict[str, Any]):
+def build_policy(
+    algorithm: str, observation_space: spaces.Box, action_space: spaces.Box, settings: dict[str, Any]
+) -> BasePolicy:
     """SB3's policy of ``algorithm`` (PPO's ActorCriticPolicy, SAC's SACPolicy) from plain settings."""
     require_sb3()
-    if algorithm == "ppo":
-        from stable_baselines3.common.policies import ActorCriticPolicy as policy_class
-    else:
-        from stable_baselines3.sac.policies import SACPolicy as policy_class
+    from stable_baselines3.common.policies import ActorCriticPolicy
+    from stable_baselines3.sac.policies import SACPolicy
+
+    policy_class: Callable[..., BasePolicy] = ActorCriticPolicy if algorithm == "ppo" else SACPolicy
     kwargs = dict(settings)
     if "activation_fn" in kwargs:
         kwargs["activation_fn"] = activation_class(kwargs["activation_fn"], "policy.activation_fn")
     return policy_class(observation_space, action_space, _no_learning_rate, **kwargs)
 
 
-def save_safe_agent(model, folder: Path, algorithm: str, policy_settings: dict[str, Any]) -> dict[str, Any]:
+def save_safe_agent(
+    model: BaseAlgorithm, folder: Path, algorithm: str, policy_settings: dict[str, Any]
+) -> dict[str, Any]:
     """Write ``agent.pt`` (the policy's tensors only) atomically; returns the settings ``agent.json`` needs."""
     import torch
 
     buffer = io.BytesIO()
     torch.save({name: tensor.detach().cpu() for name, tensor in model.policy.state_dict().items()}, buffer)
     write_bytes(folder / "agent.pt", buffer.getvalue())
-    return {"format": AGENT_FORMAT, "weights": "agent.pt", "policy": policy_settings,
-            "observation_space": _box_description(model.observation_space),
-            "action_space": _box_description(model.action_space)}
+    return {
+        "format": AGENT_FORMAT,
+        "weights": "agent.pt",
+        "policy": policy_settings,
+        "observation_space": _box_description(model.observation_space),
+        "action_space": _box_description(model.action_space),
+    }
 
 
 def task_of_env(env_id: str) -> str | None:
@@ -203,12 +245,14 @@ def _load_weights(path: Path) -> dict[str, Any]:
     except pickle.UnpicklingError as exc:
         # weights_only refuses every global outside torch's tensor types, i.e. any code the pickle would call
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ValueError(f"{path} holds more than plain weights (loading it would run code), refused: "
-                         f"{first}") from None
-    except Exception as exc:  # a truncated or foreign file: torch raises RuntimeError, EOFError, zip errors, ...
+        raise ValueError(
+            f"{path} holds more than plain weights (loading it would run code), refused: {first}"
+        ) from None
+    except Exception as exc:  # noqa: BLE001  (a truncated or foreign file: torch raises RuntimeError, EOFError, zip errors, ...)
         raise ValueError(f"{path} is not a readable weights file ({type(exc).__name__}: {exc})") from None
-    if not isinstance(state, dict) or not all(isinstance(k, str) and isinstance(v, torch.Tensor)
-                                              for k, v in state.items()):
+    if not isinstance(state, dict) or not all(
+        isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in state.items()
+    ):
         raise ValueError(f"{path} is not a state dict of tensors")
     return state
 
@@ -225,14 +269,17 @@ class AgentPolicy:
     def __init__(self, path: str | Path, name: str | None = None, task: str | None = None):
         path = Path(path)
         if not path.exists():
-            raise FileNotFoundError(f"agent {path} does not exist, so it holds no trained agent: pass the folder a "
-                                    "training run wrote (agent.json and agent.pt, e.g. runs/agents/ppo_ground from "
-                                    "examples/train_ppo.py)")
+            raise FileNotFoundError(
+                f"agent {path} does not exist, so it holds no trained agent: pass the folder a "
+                "training run wrote (agent.json and agent.pt, e.g. runs/agents/ppo_ground from "
+                "examples/train_ppo.py)"
+            )
         folder = path if path.is_dir() else path.parent
         meta_path = folder / "agent.json"
         if not meta_path.is_file():
-            raise FileNotFoundError(f"{folder} holds no trained agent (agent.json and agent.pt): "
-                                    "train one with examples/train_ppo.py")
+            raise FileNotFoundError(
+                f"{folder} holds no trained agent (agent.json and agent.pt): train one with examples/train_ppo.py"
+            )
         try:
             self.meta = json.loads(meta_path.read_text())
         except (UnicodeDecodeError, json.JSONDecodeError) as exc:
@@ -246,10 +293,12 @@ class AgentPolicy:
         if "format" in meta and meta["format"] != AGENT_FORMAT:
             raise ValueError(f"{meta_path}: 'format' must be {AGENT_FORMAT!r}, got {meta['format']!r}")
         if "format" not in meta:
-            raise ValueError(f"{folder} holds an agent in an older format (agent.zip only): the benchmark does not "
-                             "open agent.zip, whose loading can run code. Retrain it with examples/train_ppo.py, or, "
-                             "if you made it yourself, add the safe files with "
-                             f"ipe_gym.avoidance.agents.convert_trusted_agent('{folder}')")
+            raise ValueError(
+                f"{folder} holds an agent in an older format (agent.zip only): the benchmark does not "
+                "open agent.zip, whose loading can run code. Retrain it with examples/train_ppo.py, or, "
+                "if you made it yourself, add the safe files with "
+                f"ipe_gym.avoidance.agents.convert_trusted_agent('{folder}')"
+            )
         settings = check_policy_settings(algorithm, meta.get("policy"), key=f"{meta_path.name}: policy")
         observation_space = _box_from_description(meta.get("observation_space"), f"{meta_path.name}: observation_space")
         action_space = _box_from_description(meta.get("action_space"), f"{meta_path.name}: action_space")
@@ -265,8 +314,10 @@ class AgentPolicy:
             raise ValueError(f"{meta_path.name}: frames must be a whole number >= 1, got {frames!r}")
         self.frames = frames
         if observation_space.shape != (frames * self.encoder.size,):
-            raise ValueError(f"{meta_path.name}: observation_space.shape {list(observation_space.shape)} does not "
-                             f"match the encoder's {self.encoder.size} values times {frames} frames")
+            raise ValueError(
+                f"{meta_path.name}: observation_space.shape {list(observation_space.shape)} does not "
+                f"match the encoder's {self.encoder.size} values times {frames} frames"
+            )
         self._stack = np.zeros(frames * self.encoder.size, dtype=np.float32)
         weights = meta.get("weights")
         if not isinstance(weights, str) or Path(weights).name != weights:
@@ -278,8 +329,9 @@ class AgentPolicy:
         try:
             self.policy.load_state_dict(state, strict=True)
         except RuntimeError as exc:
-            raise ValueError(f"{folder / weights} does not fit the policy {meta_path.name} describes: "
-                             f"{str(exc).splitlines()[0]}") from None
+            raise ValueError(
+                f"{folder / weights} does not fit the policy {meta_path.name} describes: {str(exc).splitlines()[0]}"
+            ) from None
         self.policy.set_training_mode(False)
         self.needs_oracle = self.encoder.oracle
         self.name = name or algorithm
@@ -303,26 +355,33 @@ class AgentPolicy:
 
         trained_on = (self.meta.get("env_kwargs") or {}).get("layout_split")
         if trained_on == "test":
-            warnings.warn(f"agent {folder} was trained on the test split of procedural layouts: its results on that "
-                          "split are not held out (train on layout_split='train')", UserWarning, stacklevel=3)
+            warnings.warn(
+                f"agent {folder} was trained on the test split of procedural layouts: its results on that "
+                "split are not held out (train on layout_split='train')",
+                UserWarning,
+                stacklevel=3,
+            )
 
         benchmarked = TASK_IDS.get(task)
         if benchmarked is not None and self.env_id != benchmarked:
             trained = task_of_env(self.env_id) if isinstance(self.env_id, str) else None
-            warnings.warn(f"agent {folder} was trained on {self.env_id}"
-                          + (f" (task {trained})" if trained else "")
-                          + f" and is benchmarked on task {task} ({benchmarked}): its results measure transfer",
-                          UserWarning, stacklevel=3)
+            warnings.warn(
+                f"agent {folder} was trained on {self.env_id}"
+                + (f" (task {trained})" if trained else "")
+                + f" and is benchmarked on task {task} ({benchmarked}): its results measure transfer",
+                UserWarning,
+                stacklevel=3,
+            )
 
-    def reset(self, observation, info) -> None:
+    def reset(self, observation: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> None:
         # as SB3's VecFrameStack starts an episode: zeros, the first observation arrives with act()
         self._stack[:] = 0.0
 
-    def act(self, observation) -> np.ndarray:
+    def act(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
         encoded = self.encoder(observation)
         if self.frames > 1:  # the newest frame last, as VecFrameStack stacks a flat Box
             self._stack = np.roll(self._stack, -encoded.size)
-            self._stack[-encoded.size:] = encoded
+            self._stack[-encoded.size :] = encoded
             encoded = self._stack
         action, _ = self.policy.predict(encoded, deterministic=True)
         return np.asarray(action, dtype=np.float32)

@@ -24,8 +24,9 @@ A procedural task (:data:`ipe_gym.envs.LAYOUT_TASKS`) draws every episode's layo
 Files in ``<out>/<task>/``: ``episodes.csv`` (one row per episode), ``summary.csv``,
 ``summary.md``, ``summary.json``, ``trajectories.png`` (top and side views like Fig. 8: each
 policy's first episodes with obstacles and their reruns without, every obstacle in its pose; a
-procedural task draws episode 0 and its layout) and, asked for, ``episode.gif`` (an ``rgb_array``
-video of one episode). Every file is written atomically.
+procedural task draws episode 0 and its layout) and, asked for, ``episode.mp4`` or ``episode.gif``
+(an ``rgb_array`` video of one episode: MP4 when imageio-ffmpeg is installed, :mod:`ipe_gym.video`).
+Every file is written atomically.
 
 This module spreads the episodes over workers and keeps finished ones across an interruption;
 :mod:`ipe_gym.avoidance.episodes` flies one episode, :mod:`ipe_gym.avoidance.report` summarises,
@@ -34,11 +35,9 @@ tabulates and draws them.
 
 from __future__ import annotations
 
-import concurrent.futures
 import hashlib
 import io
 import json
-import os
 import shutil
 import zipfile
 from collections.abc import Sequence
@@ -51,7 +50,7 @@ from tqdm import tqdm
 
 import ipe_gym
 from ipe_gym.atomic import write_bytes
-from ipe_gym.avoidance.episodes import (  # noqa: F401  (run_episode, path_change, task_config: the benchmark's API)
+from ipe_gym.avoidance.episodes import (
     EPISODE_ARRAYS,
     EPISODE_SCALARS,
     EpisodeResult,
@@ -72,18 +71,21 @@ from ipe_gym.avoidance.report import (  # noqa: F401  (wilson, draw_obstacles, .
     summarize,
     wilson,
     write_files,
-    write_gif,
 )
+from ipe_gym.backends import default_workers, parallel_map
+from ipe_gym.config import ConfigSource
 from ipe_gym.envs import TASK_IDS
-from ipe_gym.runs import file_sha256, output_lock, read_json, worker_pool
+from ipe_gym.runs import file_sha256, output_lock, read_json
+from ipe_gym.video import resolve_video_format, write_video
 
 _WORKER_CACHE: dict = {}
 
 
 def _worker(job: tuple) -> EpisodeResult:
     task, spec, seed, episode, models, agents, obstacles, config, layouts = job
-    return run_episode(task, spec, seed, episode, models, agents, obstacles, config=config, layouts=layouts,
-                       _cache=_WORKER_CACHE)[0]
+    return run_episode(
+        task, spec, seed, episode, models, agents, obstacles, config=config, layouts=layouts, _cache=_WORKER_CACHE
+    )[0]
 
 
 def _init_worker() -> None:
@@ -95,58 +97,85 @@ def _init_worker() -> None:
 REFERENCE = "pf-oracle"  # the policy whose path change the memorisation score compares with
 
 
-def benchmark(task: str, policies: Sequence[str], episodes: int, out: str | Path, seed: int = 0,
-              workers: int | None = None, models: str | Path | None = None, agents: str | Path | None = None,
-              video: bool = False, config=None, progress: bool = True,
-              split: str | None = None, difficulty: int | None = None) -> dict[str, dict[str, Any]]:
+def benchmark(
+    task: str,
+    policies: Sequence[str],
+    episodes: int,
+    out: str | Path,
+    seed: int = 0,
+    workers: int | None = None,
+    models: str | Path | None = None,
+    agents: str | Path | None = None,
+    video: bool | str = False,
+    config: ConfigSource = None,
+    progress: bool = True,
+    split: str | None = None,
+    difficulty: int | None = None,
+) -> dict[str, dict[str, Any]]:
     """Run every policy for ``episodes`` episodes on ``task``; write the files of the module docstring.
     ``config`` (mapping or YAML path) overrides ``assets/avoidance.yaml`` (r_o, s_o, beta_o, ...);
     ``split`` and ``difficulty`` choose a procedural task's layouts (default the test split at the
-    scene's difficulty; an error for a fixed task)."""
+    scene's difficulty; an error for a fixed task). ``video`` True writes ``episode.mp4`` when
+    imageio-ffmpeg is installed, else ``episode.gif``; ``"mp4"`` or ``"gif"`` asks for one."""
     if task not in TASK_IDS:
         raise ValueError(f"unknown task {task!r}; known: {', '.join(TASK_IDS)}")
     if episodes < 1:
         raise ValueError("episodes must be >= 1")
     layouts = layout_choice(task, split, difficulty)
+    # checked before any episode flies: MP4 asked for without imageio-ffmpeg fails now, not at the end
+    video_format = resolve_video_format(None if video is True else video) if video else None
     policies = list(dict.fromkeys(policies))
     flown = policies + ([REFERENCE] if REFERENCE not in policies else [])
     # build each policy once here, so a missing model or agent fails before any worker starts
     env_info = task_env_info(task)
-    names = {spec: make_policy(spec, task, env_info, models=models, agents=agents, config=config).label
-             for spec in flown}
+    names = {
+        spec: make_policy(spec, task, env_info, models=models, agents=agents, config=config).label for spec in flown
+    }
     if len(set(names.values())) != len(names):
         names = {spec: spec for spec in flown}
-    jobs = [(task, spec, seed, k, models, agents, obstacles, config, layouts)
-            for obstacles in (True, False) for spec in flown for k in range(episodes)]
+    jobs = [
+        (task, spec, seed, k, models, agents, obstacles, config, layouts)
+        for obstacles in (True, False)
+        for spec in flown
+        for k in range(episodes)
+    ]
     folder = Path(out) / task
     with output_lock(folder):
         env_config = task_config(task, layouts)
         identity = _identity(task, seed, flown, models, agents, config, layouts, env_config)
         results = _run_jobs(folder, jobs, identity, workers, progress)
-        for job, result in zip(jobs, results):
+        for job, result in zip(jobs, results, strict=True):
             result.policy = names[job[1]]
         half = len(jobs) // 2
         with_obstacles, free = results[:half], results[half:]
-        for r, rerun in zip(with_obstacles, free):
+        for r, rerun in zip(with_obstacles, free, strict=True):
             r.path_change = path_change(r.trajectory, rerun.trajectory)
         reference = mean_interval([r.path_change for r in with_obstacles if r.policy == names[REFERENCE]])[0]
         shown = [r for r in with_obstacles if r.policy in {names[spec] for spec in policies}]
-        summaries = {names[spec]: summarize([r for r in shown if r.policy == names[spec]], reference)
-                     for spec in policies}
+        summaries = {
+            names[spec]: summarize([r for r in shown if r.policy == names[spec]], reference) for spec in policies
+        }
         realism = env_config["realism"]
         write_files(folder, task, shown, summaries, seed, layouts, realism)
-        plot_trajectories(folder / "trajectories.png", task, shown,
-                          [r for r in free if r.policy in {names[spec] for spec in policies}], layouts)
-        if video:
-            _, frames = run_episode(task, policies[0], seed, 0, models, agents, render=True, config=config,
-                                    layouts=layouts)
-            write_gif(folder / "episode.gif", frames, fps=10)  # twice real time
+        plot_trajectories(
+            folder / "trajectories.png",
+            task,
+            shown,
+            [r for r in free if r.policy in {names[spec] for spec in policies}],
+            layouts,
+        )
+        if video_format:
+            _, frames = run_episode(
+                task, policies[0], seed, 0, models, agents, render=True, config=config, layouts=layouts
+            )
+            write_video(folder / f"episode.{video_format}", frames, fps=10)  # twice real time
         shutil.rmtree(_parts_folder(folder), ignore_errors=True)  # the files above now hold every episode
     print(format_table(task, summaries, layouts, realism))
     return summaries
 
 
 # ---- finished episodes survive an interruption ---------------------------------------------------
+
 
 def _parts_folder(folder: Path) -> Path:
     return folder / "episodes.parts"
@@ -165,19 +194,38 @@ def _folder_sha256(path: str | Path | None) -> str | None:
     return digest.hexdigest()
 
 
-def _identity(task: str, seed: int, policies: Sequence[str], models, agents, config,
-              layouts: LayoutChoice | None, env_config: dict[str, Any]) -> dict[str, Any]:
+def _identity(
+    task: str,
+    seed: int,
+    policies: Sequence[str],
+    models: str | Path | None,
+    agents: str | Path | None,
+    config: ConfigSource,
+    layouts: LayoutChoice | None,
+    env_config: dict[str, Any],
+) -> dict[str, Any]:
     """What an episode's result depends on besides its policy and index: a resume reuses stored
     episodes only if all of it is unchanged (an agent named by ``ppo=PATH`` included)."""
     from ipe_gym.avoidance.potential_field import load_avoidance_config
 
     named = {spec: _folder_sha256(spec.partition("=")[2]) for spec in policies if "=" in spec}
-    return json.loads(json.dumps({"task": task, "layouts": None if layouts is None else asdict(layouts), "seed": seed, "models_sha256": _folder_sha256(models),
-                                  "agents_sha256": _folder_sha256(agents), "named_agents_sha256": named,
-                                  "config": load_avoidance_config(config), "package_version": ipe_gym.__version__,
-                                  # the env's own config (vehicle, realism preset, scene): other physics, other episodes
-                                  "env_config": env_config},
-                                 default=str))
+    return json.loads(
+        json.dumps(
+            {
+                "task": task,
+                "layouts": None if layouts is None else asdict(layouts),
+                "seed": seed,
+                "models_sha256": _folder_sha256(models),
+                "agents_sha256": _folder_sha256(agents),
+                "named_agents_sha256": named,
+                "config": load_avoidance_config(config),
+                "package_version": ipe_gym.__version__,
+                # the env's own config (vehicle, realism preset, scene): other physics, other episodes
+                "env_config": env_config,
+            },
+            default=str,
+        )
+    )
 
 
 def _episode_path(parts: Path, job: tuple) -> Path:
@@ -188,8 +236,10 @@ def _episode_path(parts: Path, job: tuple) -> Path:
 
 def _save_episode(path: Path, result: EpisodeResult) -> None:
     buffer = io.BytesIO()
-    np.savez(buffer, **{k: getattr(result, k) for k in EPISODE_ARRAYS},
-             **{k: np.asarray(getattr(result, k)) for k in EPISODE_SCALARS})
+    # values typed Any: numpy's stubs take a mapping of arrays for one that may name savez's allow_pickle
+    arrays: dict[str, Any] = {k: getattr(result, k) for k in EPISODE_ARRAYS}
+    arrays.update({k: np.asarray(getattr(result, k)) for k in EPISODE_SCALARS})
+    np.savez(buffer, **arrays)
     write_bytes(path, buffer.getvalue())
 
 
@@ -202,8 +252,9 @@ def _load_episode(path: Path) -> EpisodeResult | None:
         return None  # damaged: fly that episode again
 
 
-def _run_jobs(folder: Path, jobs: list[tuple], identity: dict[str, Any], workers: int | None,
-              progress: bool) -> list[EpisodeResult]:
+def _run_jobs(
+    folder: Path, jobs: list[tuple], identity: dict[str, Any], workers: int | None, progress: bool
+) -> list[EpisodeResult]:
     """Every job's result, in job order. Each episode is stored in ``episodes.parts/`` as it
     finishes, so an interrupted benchmark resumes without flying finished episodes again."""
     parts = _parts_folder(folder)
@@ -221,26 +272,19 @@ def _run_jobs(folder: Path, jobs: list[tuple], identity: dict[str, Any], workers
         if stored is not None:
             results[index] = stored
     pending = [index for index in range(len(jobs)) if index not in results]
-    bar = tqdm(total=len(jobs), initial=len(results), desc=f"benchmark {jobs[0][0]}", unit="episode", disable=not progress)
+    bar = tqdm(
+        total=len(jobs), initial=len(results), desc=f"benchmark {jobs[0][0]}", unit="episode", disable=not progress
+    )
 
     def save(index: int, result: EpisodeResult) -> None:
         _save_episode(_episode_path(parts, jobs[index]), result)
         results[index] = result
         bar.update()
 
-    workers = max(1, min(workers or os.cpu_count() or 1, len(pending) or 1))
+    workers = max(1, min(workers or default_workers(), len(pending) or 1))
     try:
-        if workers == 1:
-            _init_worker()
-            for index in pending:
-                save(index, _worker(jobs[index]))
-        else:
-            with worker_pool(workers, initializer=_init_worker) as pool:
-                futures = {pool.submit(_worker, jobs[index]): index for index in pending}
-                for future in concurrent.futures.as_completed(futures):
-                    save(futures[future], future.result())
+        for position, result in parallel_map(_worker, [jobs[index] for index in pending], workers, _init_worker):
+            save(pending[position], result)
     finally:
         bar.close()
     return [results[index] for index in range(len(jobs))]
-
-

@@ -10,6 +10,7 @@ vehicle the env flies (:func:`hover_command`), which a saved agent stores.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -35,10 +36,11 @@ SAVED_WITHOUT_HOVER = 0.62
 CLIP = 10.0
 
 
-def hover_command(env: gym.Env) -> float:
+def hover_command(env: gym.Env | gym.vector.VectorEnv) -> float:
     """The motor command at which the vehicle of ``env`` (a single or vector env) hovers, mean over
     its rotors, to 0.01: the precision the encoding needs (its scale is 0.1)."""
-    simulator = env.unwrapped.simulator
+    inner: Any = env.unwrapped  # an IPEEnv or IPEVectorEnv: each has its simulator
+    simulator = inner.simulator
     fraction = simulator.hover_thrust / simulator.curve.max_thrust
     return round(float(np.mean(simulator.curve.command(fraction))), 2)
 
@@ -53,8 +55,9 @@ class ObservationEncoder:
             encoder is bound to (:meth:`bind`, which :class:`ipe_gym.avoidance.rl.SB3VectorEnv` calls).
     """
 
-    def __init__(self, oracle: bool = False, baseline: GaussianBaseline | str | Path | None = None,
-                 hover: float | None = None):
+    def __init__(
+        self, oracle: bool = False, baseline: GaussianBaseline | str | Path | None = None, hover: float | None = None
+    ):
         self.keys = IPE_KEYS + (ORACLE_KEYS if oracle else ())
         self.oracle = oracle
         self.hover = hover
@@ -66,7 +69,7 @@ class ObservationEncoder:
         self.size = sum(SIZES[k] for k in self.keys) + information_size
         self.space = spaces.Box(-CLIP, CLIP, (self.size,), np.float32)
 
-    def bind(self, env: gym.Env) -> ObservationEncoder:
+    def bind(self, env: gym.Env | gym.vector.VectorEnv) -> ObservationEncoder:
         """Take the hover command from ``env``'s vehicle, unless it is set already; returns self.
 
         A set one is kept: an agent is fed the encoding it was trained on, whatever it flies."""
@@ -74,15 +77,18 @@ class ObservationEncoder:
             self.hover = hover_command(env)
         return self
 
-    def __call__(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+    def __call__(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
         if self.hover is None:
-            raise ValueError("the encoder does not know the vehicle's hover command: bind(env) it to the env, "
-                             "or pass hover=")
+            raise ValueError(
+                "the encoder does not know the vehicle's hover command: bind(env) it to the env, or pass hover="
+            )
         parts = []
         for key in self.keys:
             if key not in observation:
-                raise ValueError(f"the observation has no {key!r}: use a task env"
-                                 + (" made with oracle=True" if key in ORACLE_KEYS else ""))
+                raise ValueError(
+                    f"the observation has no {key!r}: use a task env"
+                    + (" made with oracle=True" if key in ORACLE_KEYS else "")
+                )
             offset, scale = SCALES[key]
             offset = self.hover if offset == HOVER else offset
             parts.append((np.asarray(observation[key], dtype=float) - np.asarray(offset)) / scale)
@@ -93,10 +99,17 @@ class ObservationEncoder:
         return np.clip(np.concatenate(parts, axis=-1), -CLIP, CLIP).astype(np.float32)
 
     def describe(self) -> dict[str, Any]:
-        return {"keys": list(self.keys), "oracle": self.oracle, "information_baseline": self.baseline_path,
-                "hover": self.hover}
+        return {
+            "keys": list(self.keys),
+            "oracle": self.oracle,
+            "information_baseline": self.baseline_path,
+            "hover": self.hover,
+        }
 
     @classmethod
     def from_description(cls, description: dict[str, Any]) -> ObservationEncoder:
-        return cls(oracle=bool(description["oracle"]), baseline=description.get("information_baseline"),
-                   hover=description.get("hover", SAVED_WITHOUT_HOVER))
+        return cls(
+            oracle=bool(description["oracle"]),
+            baseline=description.get("information_baseline"),
+            hover=description.get("hover", SAVED_WITHOUT_HOVER),
+        )

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -21,8 +22,19 @@ from ipe_gym.envs import ENV_IDS, LAYOUT_TASKS, TASK_IDS
 from ipe_gym.layouts import SPLITS, build_env_config, layout_config
 from ipe_gym.obstacles import yaw_of_quat
 
-EPISODE_SCALARS = ("task", "policy", "episode", "seed", "success", "collision", "min_clearance", "time_to_goal",
-                   "path_length", "steps", "layout")
+EPISODE_SCALARS = (
+    "task",
+    "policy",
+    "episode",
+    "seed",
+    "success",
+    "collision",
+    "min_clearance",
+    "time_to_goal",
+    "path_length",
+    "steps",
+    "layout",
+)
 EPISODE_ARRAYS = ("trajectory", "obstacle_offsets", "obstacle_yaws", "goals")
 
 
@@ -62,8 +74,10 @@ def layout_choice(task: str, split: str | None = None, difficulty: int | None = 
     None for a fixed one (where giving a split or a difficulty is a ValueError)."""
     if task not in LAYOUT_TASKS:
         if split is not None or difficulty is not None:
-            raise ValueError(f"--split and --difficulty apply to the procedural tasks ({', '.join(LAYOUT_TASKS)}); "
-                             f"task {task!r} has a fixed layout")
+            raise ValueError(
+                f"--split and --difficulty apply to the procedural tasks ({', '.join(LAYOUT_TASKS)}); "
+                f"task {task!r} has a fixed layout"
+            )
         return None
     split = "test" if split is None else split
     if split not in SPLITS:
@@ -77,27 +91,44 @@ def task_config(task: str, layouts: LayoutChoice | None = None) -> dict[str, Any
     """The full configuration of a task's env (vehicle and scene YAML; a procedural task's layouts)."""
     if task in LAYOUT_TASKS and layouts is None:
         layouts = LayoutChoice()
-    return build_env_config(ENV_IDS[TASK_IDS[task]][1], None, None if layouts is None else layouts.split,
-                            None if layouts is None else layouts.difficulty)
+    return build_env_config(
+        ENV_IDS[TASK_IDS[task]][1],
+        None,
+        None if layouts is None else layouts.split,
+        None if layouts is None else layouts.difficulty,
+    )
 
 
 def path_change(path: np.ndarray, rerun: np.ndarray) -> float:
     """Mean distance (m) from each point of ``path`` (k, 3) to the nearest point of ``rerun`` (j, 3)."""
     from scipy.spatial import cKDTree
 
-    return float(cKDTree(rerun).query(path)[0].mean())
+    return float(np.mean(cKDTree(rerun).query(path)[0]))
 
 
 def task_env_info(task: str) -> dict[str, float]:
     """What the policies need to know of a task's env: ``max_speed`` (m/s), ``control_hz``, ``d_max`` (m)."""
     config = task_config(task)
-    return {"max_speed": float(config["env"]["max_speed"]), "control_hz": float(config["control"]["position"]["rate_hz"]),
-            "d_max": float(config["proximity"]["d_max"])}
+    return {
+        "max_speed": float(config["env"]["max_speed"]),
+        "control_hz": float(config["control"]["position"]["rate_hz"]),
+        "d_max": float(config["proximity"]["d_max"]),
+    }
 
 
-def run_episode(task: str, policy_spec: str, seed: int, episode: int, models=None, agents=None,
-                obstacles: bool = True, render: bool = False, config=None, layouts: LayoutChoice | None = None,
-                _cache: dict | None = None) -> tuple[EpisodeResult, list]:
+def run_episode(
+    task: str,
+    policy_spec: str,
+    seed: int,
+    episode: int,
+    models: str | Path | None = None,
+    agents: str | Path | None = None,
+    obstacles: bool = True,
+    render: bool = False,
+    config: Any = None,
+    layouts: LayoutChoice | None = None,
+    _cache: dict | None = None,
+) -> tuple[EpisodeResult, list]:
     """One episode of ``policy_spec`` on ``task``; returns the result and the frames (if ``render``).
     ``obstacles=False`` flies it with every movable obstacle removed (the paper's red runs).
     ``config`` overrides ``assets/avoidance.yaml`` for the potential-field policies; ``layouts`` are
@@ -106,7 +137,15 @@ def run_episode(task: str, policy_spec: str, seed: int, episode: int, models=Non
     if task in LAYOUT_TASKS and layouts is None:
         layouts = LayoutChoice()
     # everything the env and the policy are built from (a worker's cache outlives one benchmark)
-    key = (task, policy_spec, render, layouts, str(models), str(agents), json.dumps(config, sort_keys=True, default=str))
+    key = (
+        task,
+        policy_spec,
+        render,
+        layouts,
+        str(models),
+        str(agents),
+        json.dumps(config, sort_keys=True, default=str),
+    )
     cache = {} if _cache is None else _cache
     if key not in cache:
         policy = make_policy(policy_spec, task, task_env_info(task), models=models, agents=agents, config=config)
@@ -146,8 +185,21 @@ def run_episode(task: str, policy_spec: str, seed: int, episode: int, models=Non
         if terminated or truncated:
             break
     trajectory = np.array(positions)
-    result = EpisodeResult(task, policy.label, episode, seed + episode,
-                           success, collision, float(clearance), float(time_to_goal),
-                           float(np.linalg.norm(np.diff(trajectory, axis=0), axis=1).sum()), steps, layout,
-                           trajectory=trajectory, obstacle_offsets=offsets, obstacle_yaws=yaws, goals=goals)
+    result = EpisodeResult(
+        task,
+        policy.label,
+        episode,
+        seed + episode,
+        success,
+        collision,
+        float(clearance),
+        float(time_to_goal),
+        float(np.linalg.norm(np.diff(trajectory, axis=0), axis=1).sum()),
+        steps,
+        layout,
+        trajectory=trajectory,
+        obstacle_offsets=offsets,
+        obstacle_yaws=yaws,
+        goals=goals,
+    )
     return result, frames

@@ -35,6 +35,7 @@ from ipe_gym.avoidance.episodes import LayoutChoice, task_config, task_env_info
 from ipe_gym.avoidance.policies import make_policy
 from ipe_gym.data.collection import METADATA_KEY, FlightRecorder, finished_collection, write_table
 from ipe_gym.envs import LAYOUT_TASKS, TASK_IDS
+from ipe_gym.envs.base import ipe_env
 from ipe_gym.runs import output_lock
 
 WANDER_TIME = 2.0  # s, correlation time of the wander
@@ -48,10 +49,23 @@ def task_of_env(env_id: str) -> str:
     raise ValueError(f"a pilot flies a goal task: --env must be one of {', '.join(TASK_IDS.values())}, got {env_id!r}")
 
 
-def collect_guided(env_id: str, out: str | Path, pilot: str = "pf-oracle", episodes: int = 20, seed: int = 0,
-                   split: str = "train", difficulty: int | None = None, channels: Sequence[str] | None = None,
-                   dither: float = 0.01, dither_hz: float = 0.5, wander: float = 0.05, models=None, agents=None,
-                   progress: bool = True, overwrite: bool = False) -> Path:
+def collect_guided(
+    env_id: str,
+    out: str | Path,
+    pilot: str = "pf-oracle",
+    episodes: int = 20,
+    seed: int = 0,
+    split: str = "train",
+    difficulty: int | None = None,
+    channels: Sequence[str] | None = None,
+    dither: float = 0.01,
+    dither_hz: float = 0.5,
+    wander: float = 0.05,
+    models: str | Path | None = None,
+    agents: str | Path | None = None,
+    progress: bool = True,
+    overwrite: bool = False,
+) -> Path:
     """Fly ``episodes`` episodes of ``pilot`` (a policy spec) on the goal task of ``env_id`` and write them to ``out``.
 
     ``channels``: the sensing channels recorded (default: the env config's). ``split`` and
@@ -67,10 +81,19 @@ def collect_guided(env_id: str, out: str | Path, pilot: str = "pf-oracle", episo
     env_config = task_config(task, layouts)
     chosen = list(channels) if channels else list(env_config["observations"]["channels"])
     out = Path(out)
-    spec = {"env_id": env_id, "pilot": pilot, "episodes": episodes, "seed": int(seed),
-            "layouts": None if layouts is None else {"split": split, "difficulty": difficulty},
-            "channels": chosen, "dither": dither, "dither_hz": dither_hz, "wander": wander,
-            "models": None if models is None else str(models), "package_version": ipe_gym.__version__}
+    spec = {
+        "env_id": env_id,
+        "pilot": pilot,
+        "episodes": episodes,
+        "seed": int(seed),
+        "layouts": None if layouts is None else {"split": split, "difficulty": difficulty},
+        "channels": chosen,
+        "dither": dither,
+        "dither_hz": dither_hz,
+        "wander": wander,
+        "models": None if models is None else str(models),
+        "package_version": ipe_gym.__version__,
+    }
     spec = json.loads(json.dumps(spec))
     with output_lock(out):
         if out.exists() and finished_collection(out, spec, overwrite):
@@ -81,9 +104,9 @@ def collect_guided(env_id: str, out: str | Path, pilot: str = "pf-oracle", episo
         if layouts is not None:
             kwargs.update(layout_split=split, difficulty=difficulty)
         env = gym.make(env_id, **kwargs)
-        base = env.unwrapped
+        base = ipe_env(env)
         dt, max_speed = base.simulator.control_dt, info_env["max_speed"]
-        steps = int(env.spec.max_episode_steps or 2000)
+        steps = int((env.spec and env.spec.max_episode_steps) or 2000)
         tables = []
         for k in tqdm(range(episodes), desc=f"flying {pilot} on {task}", unit="episode", disable=not progress):
             rng = np.random.default_rng([seed, k])
@@ -94,20 +117,28 @@ def collect_guided(env_id: str, out: str | Path, pilot: str = "pf-oracle", episo
             phase, drift, rows = rng.uniform(0, 2 * np.pi), np.zeros(3), 1
             decay = math.exp(-dt / WANDER_TIME)
             for step in range(steps):
-                drift = decay * drift + wander * math.sqrt(1 - decay ** 2) * rng.standard_normal(3)
+                drift = decay * drift + wander * math.sqrt(1 - decay**2) * rng.standard_normal(3)
                 extra = drift.copy()
                 extra[2] += dither * 2 * np.pi * dither_hz * math.cos(2 * np.pi * dither_hz * step * dt + phase)
                 action = np.clip(policy.act(obs) + extra / max_speed, -1.0, 1.0).astype(np.float32)
-                obs, _, terminated, truncated, info = env.step(action)
-                recorder.record(step + 1, obs, info)
+                obs, reward, terminated, truncated, info = env.step(action)
+                recorder.record(step + 1, obs, info, action, float(reward), terminated)
                 rows += 1
                 if terminated or truncated:
                     break
             tables.append(recorder.table(0, rows, k))
         env.close()
-        metadata = {**spec, "trajectory": f"guided:{pilot}", "trials": episodes, "config": base.config,
-                    "vehicle": base.config["vehicle"], "rotor_radius": base.rotor_radius, "d_max": base.d_max,
-                    "control_frequency": base.control_frequency, "trajectory_far_ratio": None}
+        metadata = {
+            **spec,
+            "trajectory": f"guided:{pilot}",
+            "trials": episodes,
+            "config": base.config,
+            "vehicle": base.config["vehicle"],
+            "rotor_radius": base.rotor_radius,
+            "d_max": base.d_max,
+            "control_frequency": base.control_frequency,
+            "trajectory_far_ratio": None,
+        }
         table = pa.concat_tables(tables)
         table = table.replace_schema_metadata({METADATA_KEY: json.dumps(metadata, default=str).encode()})
         out.parent.mkdir(parents=True, exist_ok=True)

@@ -36,7 +36,7 @@ from ipe_gym.data.baseline_flights import make_baseline
 from ipe_gym.data.collection import collect
 from ipe_gym.learning.ensemble import TrainSettings
 from ipe_gym.learning.sweep import train_sweep
-from ipe_gym.learning.temporal import DEFAULT_CHANNELS
+from ipe_gym.learning.temporal import DEFAULT_CHANNELS, TemporalSettings
 from ipe_gym.physics.surfaces import SURFACES
 
 # env id, sinusoid range (d/R), the paper's best input configuration
@@ -61,10 +61,18 @@ GUIDED_EPISODES = 120
 PAPER_BEST = {"ground": 93.35, "ceiling": 89.22, "wall": 90.67}
 
 
-def train_models(out: str | Path, obstacles: Sequence[str] = SURFACES, trials: int = 6,
-                 duration: float = 60.0, networks: int = 16, epochs: int = 10, seed: int = 0,
-                 configurations: Mapping[str, str] | None = None, workers: int | None = None,
-                 progress: bool = True) -> dict[str, Path]:
+def train_models(
+    out: str | Path,
+    obstacles: Sequence[str] = SURFACES,
+    trials: int = 6,
+    duration: float = 60.0,
+    networks: int = 16,
+    epochs: int = 10,
+    seed: int = 0,
+    configurations: Mapping[str, str] | None = None,
+    workers: int | None = None,
+    progress: bool = True,
+) -> dict[str, Path]:
     """Fly and train one run per obstacle; returns obstacle -> run folder. Resumable like its parts."""
     out = Path(out)
     runs = {}
@@ -77,20 +85,47 @@ def train_models(out: str | Path, obstacles: Sequence[str] = SURFACES, trials: i
         folder.mkdir(parents=True, exist_ok=True)
         baseline = folder / "baseline.json"
         if not baseline.exists():
-            make_baseline(env_id, baseline, trials=2, duration=min(duration, 30.0), seed=seed, workers=workers,
-                          progress=progress)
+            make_baseline(
+                env_id, baseline, trials=2, duration=min(duration, 30.0), seed=seed, workers=workers, progress=progress
+            )
         data = folder / "data.parquet"
         if not data.exists():
-            collect(env_id, data, trajectory="sinusoid", trials=trials, duration=duration, seed=seed, workers=workers,
-                    trajectory_params=params, progress=progress, config=TEMPORAL_CONFIG)
-        runs[obstacle] = train_sweep(data, [config], folder / "run", networks=networks, baseline=baseline, seed=seed,
-                                     settings=TrainSettings(epochs=epochs), progress=progress)
+            collect(
+                env_id,
+                data,
+                trajectory="sinusoid",
+                trials=trials,
+                duration=duration,
+                seed=seed,
+                workers=workers,
+                trajectory_params=params,
+                progress=progress,
+                config=TEMPORAL_CONFIG,
+            )
+        runs[obstacle] = train_sweep(
+            data,
+            [config],
+            folder / "run",
+            networks=networks,
+            baseline=baseline,
+            seed=seed,
+            settings=TrainSettings(epochs=epochs),
+            progress=progress,
+        )
     return runs
 
 
-def train_temporal_model(out: str | Path, runs: Mapping[str, Path], trials: int = TEMPORAL_TRIALS,
-                         duration: float = TEMPORAL_DURATION, guided_episodes: int = GUIDED_EPISODES, seed: int = 0,
-                         settings=None, workers: int | None = None, progress: bool = True) -> Path:
+def train_temporal_model(
+    out: str | Path,
+    runs: Mapping[str, Path],
+    trials: int = TEMPORAL_TRIALS,
+    duration: float = TEMPORAL_DURATION,
+    guided_episodes: int = GUIDED_EPISODES,
+    seed: int = 0,
+    settings: TemporalSettings | None = None,
+    workers: int | None = None,
+    progress: bool = True,
+) -> Path:
     """Fly the temporal estimator's flights, train it and evaluate it (module docstring).
 
     ``runs``: surface -> DNN run folder (from :func:`train_models`), whose datasets add their
@@ -110,8 +145,10 @@ def train_temporal_model(out: str | Path, runs: Mapping[str, Path], trials: int 
 
     for name, count in (("trials", trials), ("guided_episodes", guided_episodes)):
         if isinstance(count, bool) or not isinstance(count, int) or count < 2:
-            raise ValueError(f"the temporal estimator's {name} must be a whole number >= 2 (every dataset is "
-                             f"split by trial), got {count!r}")
+            raise ValueError(
+                f"the temporal estimator's {name} must be a whole number >= 2 (every dataset is "
+                f"split by trial), got {count!r}"
+            )
     settings = settings or TemporalSettings(seed=seed)
     out = Path(out)
     folder = out / TEMPORAL_ESTIMATOR.parent
@@ -119,13 +156,31 @@ def train_temporal_model(out: str | Path, runs: Mapping[str, Path], trials: int 
     paths, names = [], []
     for surface, (env_id, params) in TEMPORAL_FLIGHTS.items():
         path = folder / "data" / f"{surface}.parquet"
-        collect(env_id, path, trajectory="manoeuvre", trials=trials, duration=duration, seed=seed, workers=workers,
-                trajectory_params=params, config=TEMPORAL_CONFIG, yaws=YAWS, progress=progress)
+        collect(
+            env_id,
+            path,
+            trajectory="manoeuvre",
+            trials=trials,
+            duration=duration,
+            seed=seed,
+            workers=workers,
+            trajectory_params=params,
+            config=TEMPORAL_CONFIG,
+            yaws=YAWS,
+            progress=progress,
+        )
         paths.append(path)
         names.append(f"{surface} manoeuvres")
     guided = folder / "data" / "procedural.parquet"
-    collect_guided("IPEProcedural-v0", guided, episodes=guided_episodes, seed=seed, split="train",
-                   channels=DEFAULT_CHANNELS, progress=progress)
+    collect_guided(
+        "IPEProcedural-v0",
+        guided,
+        episodes=guided_episodes,
+        seed=seed,
+        split="train",
+        channels=DEFAULT_CHANNELS,
+        progress=progress,
+    )
     paths.append(guided)
     names.append("pf-oracle on the procedural train split")
     surface_sets = {}
@@ -143,8 +198,14 @@ def train_temporal_model(out: str | Path, runs: Mapping[str, Path], trials: int 
         test[mine[held]] = True
     d_cap = float(datasets[0].metadata["d_max"])
     hz = float(datasets[0].metadata["control_frequency"])
-    recipe = {"settings": settings.model_dump(), "datasets": [str(p.resolve()) for p in paths], "seed": seed,
-              "trials": trials, "duration": duration, "guided_episodes": guided_episodes}
+    recipe = {
+        "settings": settings.model_dump(),
+        "datasets": [str(p.resolve()) for p in paths],
+        "seed": seed,
+        "trials": trials,
+        "duration": duration,
+        "guided_episodes": guided_episodes,
+    }
     recipe = json.loads(json.dumps(recipe))
     checkpoint = out / TEMPORAL_ESTIMATOR
     estimator = None
@@ -153,22 +214,34 @@ def train_temporal_model(out: str | Path, runs: Mapping[str, Path], trials: int 
         if estimator.meta.get("recipe") != recipe:
             estimator = None  # another recipe: train again
     if estimator is None:
-        estimator = train_temporal(data, np.flatnonzero(~test), channels, d_cap, hz, settings, progress=progress,
-                                   meta={"recipe": recipe})
+        estimator = train_temporal(
+            data, np.flatnonzero(~test), channels, d_cap, hz, settings, progress=progress, meta={"recipe": recipe}
+        )
         estimator.save(checkpoint)
-    dnn = {surface: DNNRun(surface, Path(run), best_configuration(Path(run)), run_scale(run).d_max)
-           for surface, run in runs.items()}
+    dnn = {
+        surface: DNNRun(surface, Path(run), best_configuration(Path(run)), run_scale(run).d_max)
+        for surface, run in runs.items()
+    }
     report = evaluate_temporal(estimator, data, test, datasets, names, surface_sets, dnn, seed=seed)
     write_bytes(folder / "report.json", json.dumps(report, indent=1).encode())
     write_bytes(folder / "report.md", (report_markdown(report, PAPER_BEST) + "\n").encode())
     return folder
 
 
-def train_estimators(out: str | Path, obstacles: Sequence[str] = SURFACES, temporal: bool = True,
-                     temporal_trials: int = TEMPORAL_TRIALS, temporal_duration: float = TEMPORAL_DURATION,
-                     temporal_episodes: int = GUIDED_EPISODES, temporal_epochs: int = 16, temporal_members: int = 4,
-                     seed: int = 0, workers: int | None = None, progress: bool = True,
-                     **dnn: Any) -> tuple[dict[str, Path], Path | None]:
+def train_estimators(
+    out: str | Path,
+    obstacles: Sequence[str] = SURFACES,
+    temporal: bool = True,
+    temporal_trials: int = TEMPORAL_TRIALS,
+    temporal_duration: float = TEMPORAL_DURATION,
+    temporal_episodes: int = GUIDED_EPISODES,
+    temporal_epochs: int = 16,
+    temporal_members: int = 4,
+    seed: int = 0,
+    workers: int | None = None,
+    progress: bool = True,
+    **dnn: Any,
+) -> tuple[dict[str, Path], Path | None]:
     """What ``ipe-gym models`` trains: the DNN runs (:func:`train_models`, ``dnn`` its other
     arguments), then the temporal estimator's folder, or None. The temporal estimator learns every
     surface at once and is tested beside every surface's DNN, so with fewer ``obstacles`` it is
@@ -183,8 +256,15 @@ def train_estimators(out: str | Path, obstacles: Sequence[str] = SURFACES, tempo
     if not temporal:
         return runs, None
     settings = TemporalSettings(epochs=temporal_epochs, members=temporal_members, seed=seed)
-    folder = train_temporal_model(out, runs, trials=temporal_trials, duration=temporal_duration,
-                                  guided_episodes=temporal_episodes, seed=seed, settings=settings, workers=workers,
-                                  progress=progress)
+    folder = train_temporal_model(
+        out,
+        runs,
+        trials=temporal_trials,
+        duration=temporal_duration,
+        guided_episodes=temporal_episodes,
+        seed=seed,
+        settings=settings,
+        workers=workers,
+        progress=progress,
+    )
     return runs, folder
-

@@ -34,7 +34,7 @@ import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol
 
 import numpy as np
 
@@ -43,6 +43,10 @@ from ipe_gym.avoidance.potential_field import Distances, PotentialField, load_av
 # the distance sources are imported where a policy is built: they load PyTorch, which the CLI's
 # help (it lists the registered policies) should not wait for
 from ipe_gym.components import REGISTRY, Component, ComponentConfig, NonNegative, Positive, register, validate_config
+
+if TYPE_CHECKING:  # for annotations only: these load PyTorch
+    from ipe_gym.avoidance.agents import AgentPolicy
+    from ipe_gym.avoidance.sources import TemporalSource
 
 
 def find_run(path: str | Path) -> Path:
@@ -125,8 +129,29 @@ class PolicySetup:
 
     def settings(self, policy: type[Policy]) -> ComponentConfig:
         """``policy``'s ``Config`` from the ``policies.<name>`` section of the avoidance config."""
-        return validate_config(policy.Config, self.avoidance_config()["policies"].get(policy.name),
-                               f"policies.{policy.name}")
+        return validate_config(
+            policy.Config, self.avoidance_config()["policies"].get(policy.name), f"policies.{policy.name}"
+        )
+
+    def models_folder(self) -> Path:
+        """``models``; make_policy refuses a policy that needs models without one."""
+        if self.models is None:
+            raise ValueError(f"task {self.task!r}: this policy needs a models folder")
+        return self.models
+
+    def agents_folder(self) -> Path:
+        """``agents``; make_policy refuses a policy that needs agents without one."""
+        if self.agents is None:
+            raise ValueError(f"task {self.task!r}: this policy needs an agents folder")
+        return self.agents
+
+
+class DistanceSource(Protocol):
+    """What a field policy reads distances from (the classes of :mod:`ipe_gym.avoidance.sources`)."""
+
+    def reset(self) -> None: ...
+
+    def update(self, observation: Mapping[str, np.ndarray]) -> Distances: ...
 
 
 class Policy(Component):
@@ -151,7 +176,7 @@ class Policy(Component):
 
     kind: ClassVar[str] = "policy"
     summary: ClassVar[str] = ""
-    needs_oracle: ClassVar[bool] = False
+    needs_oracle: bool = False  # a class default an instance may override
     needs_models: ClassVar[bool] = False
     needs_agents: ClassVar[bool] = False
     argument: ClassVar[str | None] = None
@@ -170,7 +195,7 @@ class Policy(Component):
 
     @property
     def label(self) -> str:
-        return self.__dict__.get("_label") or getattr(type(self), "name", type(self).__name__)
+        return str(self.__dict__.get("_label") or getattr(type(self), "name", type(self).__name__))
 
     @label.setter
     def label(self, value: str) -> None:
@@ -194,8 +219,14 @@ def known_specs() -> str:
     return ", ".join(policy_names()) + (f" (or {', '.join(takes)})" if takes else "")
 
 
-def make_policy(spec: str, task: str, env_info: Mapping[str, float], models: str | Path | None = None,
-                agents: str | Path | None = None, config: Any = None) -> Policy:
+def make_policy(
+    spec: str,
+    task: str,
+    env_info: Mapping[str, float],
+    models: str | Path | None = None,
+    agents: str | Path | None = None,
+    config: Any = None,
+) -> Policy:
     """A policy from its spec, ``NAME`` or ``NAME=VALUE`` (see module docstring).
 
     Args:
@@ -218,8 +249,14 @@ def make_policy(spec: str, task: str, env_info: Mapping[str, float], models: str
         raise ValueError(f"policy {name!r} needs trained estimators: pass models=DIR (one run per obstacle)")
     if cls.needs_agents and agents is None and not argument:
         raise ValueError(f"policy {name!r} needs a trained agent: pass agents=DIR or {name}={cls.argument}")
-    setup = PolicySetup(task, env_info, None if models is None else Path(models),
-                        None if agents is None else Path(agents), argument, config)
+    setup = PolicySetup(
+        task,
+        env_info,
+        None if models is None else Path(models),
+        None if agents is None else Path(agents),
+        argument,
+        config,
+    )
     unknown = sorted(set(setup.avoidance_config()["policies"]) - set(policy_names()))
     if unknown:
         raise ValueError(f"unknown config key 'policies.{unknown[0]}' (known keys here: {', '.join(policy_names())})")
@@ -228,14 +265,15 @@ def make_policy(spec: str, task: str, env_info: Mapping[str, float], models: str
 
 # ---- the built-in policies -------------------------------------------------------------------------
 
+
 class FieldPolicy(Policy):
     """The potential field of eq. (15) fed by a distance source (None: the attraction alone)."""
 
-    def __init__(self, field: PotentialField, source, max_speed: float):
+    def __init__(self, field: PotentialField, source: DistanceSource | None, max_speed: float):
         self.field, self.source, self.max_speed = field, source, max_speed
         self.last = Distances()
 
-    def reset(self, observation, info) -> None:
+    def reset(self, observation: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> None:
         if self.source is not None:
             self.source.reset()
 
@@ -281,16 +319,26 @@ class DNNPolicy(FieldPolicy):
 
         cfg = setup.avoidance_config()
         estimators = []
-        for obstacle, run in model_runs(setup.models, setup.senses()).items():
+        for obstacle, run in model_runs(setup.models_folder(), setup.senses()).items():
             settings = read_json(run / "run.json", "run settings")  # a corrupt file is named
             checkpoint = run / f"{best_configuration(run)}.pt"
             # one estimator per run: each run has its own baseline flights and filter setting
             baseline = _baseline_of(run, settings.get("baseline"))
-            estimators.append(DistanceEstimator({obstacle: checkpoint}, baseline=baseline,
-                                                lowpass_hz=settings.get("lowpass_hz"), control_hz=setup.control_hz))
-        source = EstimatorSource(estimators, rate_hz=float(cfg["estimate_rate_hz"]), control_hz=setup.control_hz,
-                                 wall_lowpass_hz=float(cfg["wall_side_lowpass_hz"]),
-                                 wall_threshold=float(cfg["wall_side_threshold"]))
+            estimators.append(
+                DistanceEstimator(
+                    {obstacle: checkpoint},
+                    baseline=baseline,
+                    lowpass_hz=settings.get("lowpass_hz"),
+                    control_hz=setup.control_hz,
+                )
+            )
+        source = EstimatorSource(
+            estimators,
+            rate_hz=float(cfg["estimate_rate_hz"]),
+            control_hz=setup.control_hz,
+            wall_lowpass_hz=float(cfg["wall_side_lowpass_hz"]),
+            wall_threshold=float(cfg["wall_side_threshold"]),
+        )
         return cls(setup.field(), source, setup.max_speed)
 
 
@@ -307,12 +355,15 @@ class PowerPolicy(FieldPolicy):
         fitted = tuple(o for o in setup.senses() if o != "wall")
         if not fitted:
             # the paper fits no power model for the wall: on a wall-only task pf-power senses nothing
-            warnings.warn(f"pf-power has no wall model: on task {setup.task!r} it flies the attraction alone",
-                          stacklevel=3)
+            warnings.warn(
+                f"pf-power has no wall model: on task {setup.task!r} it flies the attraction alone", stacklevel=3
+            )
             return cls(setup.field(obstacles=()), None, setup.max_speed)
-        source = PowerModelSource.from_runs(model_runs(setup.models, fitted),
-                                            rate_hz=float(setup.avoidance_config()["estimate_rate_hz"]),
-                                            control_hz=setup.control_hz)
+        source = PowerModelSource.from_runs(
+            model_runs(setup.models_folder(), fitted),
+            rate_hz=float(setup.avoidance_config()["estimate_rate_hz"]),
+            control_hz=setup.control_hz,
+        )
         return cls(setup.field(obstacles=fitted), source, setup.max_speed)
 
 
@@ -332,7 +383,14 @@ class TemporalPolicy(FieldPolicy):
         dither: NonNegative = 0.01  # m, vertical dither amplitude (the dataset's flights use the same)
         dither_hz: Positive = 0.5  # Hz
 
-    def __init__(self, field: PotentialField, source, max_speed: float, settings: Config, control_hz: float):
+    def __init__(
+        self,
+        field: PotentialField,
+        source: TemporalSource,
+        max_speed: float,
+        settings: TemporalPolicy.Config,
+        control_hz: float,
+    ):
         super().__init__(field, source, max_speed)
         self.settings, self.dt = settings, 1.0 / control_hz
         self.sensing_channels = tuple(source.online.keys)
@@ -344,16 +402,22 @@ class TemporalPolicy(FieldPolicy):
         from ipe_gym.learning.temporal import TemporalEstimator
 
         settings = setup.settings(cls)
-        path = setup.models / TEMPORAL_ESTIMATOR
+        assert isinstance(settings, TemporalPolicy.Config)  # the class's own Config, validated
+        path = setup.models_folder() / TEMPORAL_ESTIMATOR
         if not path.is_file():
-            raise FileNotFoundError(f"{setup.models} holds no temporal estimator ({TEMPORAL_ESTIMATOR}): "
-                                    "train one with 'ipe-gym models'")
+            raise FileNotFoundError(
+                f"{setup.models} holds no temporal estimator ({TEMPORAL_ESTIMATOR}): train one with 'ipe-gym models'"
+            )
         estimator = TemporalEstimator.load(path)
-        source = TemporalSource(estimator, k=settings.k if cls.use_bound else 0.0,
-                                rate_hz=float(setup.avoidance_config()["estimate_rate_hz"]), control_hz=setup.control_hz)
+        source = TemporalSource(
+            estimator,
+            k=settings.k if cls.use_bound else 0.0,
+            rate_hz=float(setup.avoidance_config()["estimate_rate_hz"]),
+            control_hz=setup.control_hz,
+        )
         return cls(setup.field(), source, setup.max_speed, settings, setup.control_hz)
 
-    def reset(self, observation, info) -> None:
+    def reset(self, observation: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> None:
         super().reset(observation, info)
         self.step = 0
 
@@ -385,7 +449,7 @@ class SavedAgentPolicy(Policy):
     needs_agents = True
     argument = "PATH"
 
-    def __init__(self, agent):
+    def __init__(self, agent: AgentPolicy):
         self.agent = agent
         self.needs_oracle = agent.needs_oracle  # as the agent was trained
 
@@ -398,9 +462,9 @@ class SavedAgentPolicy(Policy):
             # named by its folder, so several agents of one algorithm tell apart in a table
             policy.label = f"{cls.name}:{Path(setup.argument).name}"
             return policy
-        return cls(AgentPolicy(setup.agents / f"{cls.name}_{setup.task}", task=setup.task))
+        return cls(AgentPolicy(setup.agents_folder() / f"{cls.name}_{setup.task}", task=setup.task))
 
-    def reset(self, observation, info) -> None:
+    def reset(self, observation: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> None:
         self.agent.reset(observation, info)
 
     def act(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:

@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from pydantic import create_model
 
 from ipe_gym.asset_files import asset_root
 from ipe_gym.components import ComponentConfig, NonNegative, Positive, validate_config
@@ -47,8 +46,12 @@ class Attraction(ComponentConfig):
     max_speed: Positive  # m/s
 
 
-# eq. (15)'s parameters of every surface, one field each (a missing one is named)
-Repulsions = create_model("Repulsions", __base__=ComponentConfig, **{s: (Repulsion, ...) for s in SURFACES})
+class Repulsions(ComponentConfig):
+    """eq. (15)'s parameters of every surface of SURFACES, one field each (a missing one is named)."""
+
+    ground: Repulsion
+    ceiling: Repulsion
+    wall: Repulsion
 
 
 class AvoidanceConfig(ComponentConfig):

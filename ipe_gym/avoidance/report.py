@@ -38,13 +38,13 @@ def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
 
 def mean_interval(values: Sequence[float]) -> tuple[float, float, float]:
     """Mean and its 95 % Student-t interval (nan bounds below two values)."""
-    values = np.asarray([v for v in values if np.isfinite(v)], dtype=float)
-    if values.size == 0:
+    finite = np.asarray([v for v in values if np.isfinite(v)], dtype=float)
+    if finite.size == 0:
         return (math.nan, math.nan, math.nan)
-    mean = float(values.mean())
-    if values.size < 2:
+    mean = float(finite.mean())
+    if finite.size < 2:
         return (mean, math.nan, math.nan)
-    half = float(stats.t.ppf(0.975, values.size - 1) * values.std(ddof=1) / math.sqrt(values.size))
+    half = float(stats.t.ppf(0.975, finite.size - 1) * finite.std(ddof=1) / math.sqrt(finite.size))
     return (mean, mean - half, mean + half)
 
 
@@ -64,12 +64,15 @@ def summarize(results: Sequence[EpisodeResult], oracle_change: float = math.nan)
     change = mean_interval([r.path_change for r in results])
     return {
         "episodes": n,
-        "success_rate": successes / n, "success_ci": wilson(successes, n),
-        "collision_rate": collisions / n, "collision_ci": wilson(collisions, n),
+        "success_rate": successes / n,
+        "success_ci": wilson(successes, n),
+        "collision_rate": collisions / n,
+        "collision_ci": wilson(collisions, n),
         "min_clearance": mean_interval([r.min_clearance for r in results]),
         "time_to_goal": mean_interval([r.time_to_goal for r in won]),
         "path_length": mean_interval([r.path_length for r in won]),
-        "path_change": change, "oracle_path_change": oracle_change,
+        "path_change": change,
+        "oracle_path_change": oracle_change,
         "memorisation": memorisation_score(change[0], oracle_change),
     }
 
@@ -86,34 +89,60 @@ def _fmt_mean(m: tuple[float, float, float], scale: float = 1.0, digits: int = 2
     return f"{scale * m[0]:.{digits}f} [{scale * m[1]:.{digits}f}, {scale * m[2]:.{digits}f}]"
 
 
-HEADER = ("policy", "episodes", "success", "collision", "min clearance (mm)", "time to goal (s)", "path length (m)",
-          "path change (mm)", "memorisation")
+HEADER = (
+    "policy",
+    "episodes",
+    "success",
+    "collision",
+    "min clearance (mm)",
+    "time to goal (s)",
+    "path length (m)",
+    "path change (mm)",
+    "memorisation",
+)
 
 
 def table_rows(summaries: dict[str, dict[str, Any]]) -> list[tuple[str, ...]]:
-    return [(name, str(s["episodes"]), _fmt_rate(s["success_rate"], s["success_ci"]),
-             _fmt_rate(s["collision_rate"], s["collision_ci"]), _fmt_mean(s["min_clearance"], 1000, 0),
-             _fmt_mean(s["time_to_goal"], 1, 1), _fmt_mean(s["path_length"], 1, 2),
-             _fmt_mean(s["path_change"], 1000, 0), "-" if not np.isfinite(s["memorisation"]) else f"{s['memorisation']:.2f}")
-            for name, s in summaries.items()]
+    return [
+        (
+            name,
+            str(s["episodes"]),
+            _fmt_rate(s["success_rate"], s["success_ci"]),
+            _fmt_rate(s["collision_rate"], s["collision_ci"]),
+            _fmt_mean(s["min_clearance"], 1000, 0),
+            _fmt_mean(s["time_to_goal"], 1, 1),
+            _fmt_mean(s["path_length"], 1, 2),
+            _fmt_mean(s["path_change"], 1000, 0),
+            "-" if not np.isfinite(s["memorisation"]) else f"{s['memorisation']:.2f}",
+        )
+        for name, s in summaries.items()
+    ]
 
 
 def _task_label(task: str, layouts: LayoutChoice | None) -> str:
     return f"{task} ({TASK_IDS[task]}{'' if layouts is None else f', {layouts.label()}'})"
 
 
-def format_table(task: str, summaries: dict[str, dict[str, Any]], layouts: LayoutChoice | None = None,
-                 realism: str | None = None) -> str:
+def format_table(
+    task: str, summaries: dict[str, dict[str, Any]], layouts: LayoutChoice | None = None, realism: str | None = None
+) -> str:
     rows = [HEADER] + table_rows(summaries)
     widths = [max(len(r[k]) for r in rows) for k in range(len(HEADER))]
     preset = "" if realism is None else f", realism preset {realism}"
     lines = [f"task {_task_label(task, layouts)}{preset}; 95 % intervals in brackets"]
-    lines += ["  ".join(cell.ljust(w) for cell, w in zip(row, widths)) for row in rows]
+    lines += ["  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)) for row in rows]
     return "\n".join(lines)
 
 
-def write_files(folder: Path, task: str, results: Sequence[EpisodeResult], summaries: dict, seed: int,
-                 layouts: LayoutChoice | None, realism: str) -> None:
+def write_files(
+    folder: Path,
+    task: str,
+    results: Sequence[EpisodeResult],
+    summaries: dict,
+    seed: int,
+    layouts: LayoutChoice | None,
+    realism: str,
+) -> None:
     text = io.StringIO()
     fields = [k for k in asdict(results[0]) if k not in EPISODE_ARRAYS]
     writer = csv.DictWriter(text, fieldnames=fields)
@@ -122,30 +151,47 @@ def write_files(folder: Path, task: str, results: Sequence[EpisodeResult], summa
         writer.writerow({k: getattr(r, k) for k in fields})
     write_bytes(folder / "episodes.csv", text.getvalue().encode())
     text = io.StringIO()
-    writer = csv.writer(text)
-    writer.writerow(HEADER)
-    writer.writerows(table_rows(summaries))
+    table = csv.writer(text)
+    table.writerow(HEADER)
+    table.writerows(table_rows(summaries))
     write_bytes(folder / "summary.csv", text.getvalue().encode())
     rows = [HEADER] + table_rows(summaries)
-    md = [f"# Benchmark: {_task_label(task, layouts)}, seed {seed}, realism preset `{realism}`", "",
-          "| " + " | ".join(HEADER) + " |", "|" + " --- |" * len(HEADER)]
+    md = [
+        f"# Benchmark: {_task_label(task, layouts)}, seed {seed}, realism preset `{realism}`",
+        "",
+        "| " + " | ".join(HEADER) + " |",
+        "|" + " --- |" * len(HEADER),
+    ]
     md += ["| " + " | ".join(row) + " |" for row in rows[1:]]
-    md += ["", "95 % intervals in brackets (Wilson for rates, Student t for means); time to goal and path length "
-               "over successful episodes; clearance is the smallest rotor-hub distance to any surface.",
-           "Path change: mean distance from each point of an episode's path to its rerun's with the obstacles "
-           "removed; memorisation = 1 - change / pf-oracle's change (0 responds as the oracle does, 1 flies the "
-           "same path with nothing there: a memorised route, or no sensing at all)."]
+    md += [
+        "",
+        "95 % intervals in brackets (Wilson for rates, Student t for means); time to goal and path length "
+        "over successful episodes; clearance is the smallest rotor-hub distance to any surface.",
+        "Path change: mean distance from each point of an episode's path to its rerun's with the obstacles "
+        "removed; memorisation = 1 - change / pf-oracle's change (0 responds as the oracle does, 1 flies the "
+        "same path with nothing there: a memorised route, or no sensing at all).",
+    ]
     write_bytes(folder / "summary.md", ("\n".join(md) + "\n").encode())
-    write_bytes(folder / "summary.json", json.dumps({"task": task, "env_id": TASK_IDS[task],
-                                                       "layouts": None if layouts is None else asdict(layouts),
-                                                       "seed": seed, "realism": realism, "policies": summaries},
-                                                      indent=2).encode())
+    write_bytes(
+        folder / "summary.json",
+        json.dumps(
+            {
+                "task": task,
+                "env_id": TASK_IDS[task],
+                "layouts": None if layouts is None else asdict(layouts),
+                "seed": seed,
+                "realism": realism,
+                "policies": summaries,
+            },
+            indent=2,
+        ).encode(),
+    )
 
 
 def draw_obstacles(top: Any, side: Any, config: dict, offsets: np.ndarray, yaws: np.ndarray | None = None) -> None:
     """Grey patches of the scene's obstacles, placed by ``offsets`` (n_movable, 3) m and ``yaws``
     (n_movable,) rad as the mocap bodies were, on a top (x-y) and a side (x-z) matplotlib axes; each
-    type draws itself (:meth:`ipe_gym.obstacles.Obstacle.outline`)."""
+    type draws itself (:meth:`ipe_gym.obstacles.base.Obstacle.outline`)."""
     from matplotlib.patches import Polygon
 
     for _, poly_top, poly_side in outlines(config["scene"]["obstacles"], offsets, yaws):
@@ -153,8 +199,13 @@ def draw_obstacles(top: Any, side: Any, config: dict, offsets: np.ndarray, yaws:
         side.add_patch(Polygon(poly_side, closed=True, color="0.6", alpha=0.5))
 
 
-def plot_trajectories(path: Path, task: str, results: Sequence[EpisodeResult], free: Sequence[EpisodeResult],
-                      layouts: LayoutChoice | None = None) -> None:
+def plot_trajectories(
+    path: Path,
+    task: str,
+    results: Sequence[EpisodeResult],
+    free: Sequence[EpisodeResult],
+    layouts: LayoutChoice | None = None,
+) -> None:
     """Top (x-y) and side (x-z) views per policy, like Fig. 8: blue with obstacles, red dashed the
     same episodes without. A fixed task overlays the first episodes; a procedural one draws episode
     0 alone, since every episode has its own layout."""
@@ -166,8 +217,9 @@ def plot_trajectories(path: Path, task: str, results: Sequence[EpisodeResult], f
     config = task_config(task, layouts)
     shown = 1 if task in LAYOUT_TASKS else PLOTTED_EPISODES
     policies = list(dict.fromkeys(r.policy for r in results))
-    fig, axes = plt.subplots(2, len(policies), figsize=(max(7.0, 4.2 * len(policies)), 6.5), squeeze=False,
-                             constrained_layout=True)
+    fig, axes = plt.subplots(
+        2, len(policies), figsize=(max(7.0, 4.2 * len(policies)), 6.5), squeeze=False, constrained_layout=True
+    )
     low, high = config["scene"]["arena"]["low"], config["scene"]["arena"]["high"]
     for col, name in enumerate(policies):
         top, side = axes[0, col], axes[1, col]
@@ -189,8 +241,10 @@ def plot_trajectories(path: Path, task: str, results: Sequence[EpisodeResult], f
         top.plot(goals[:, 0], goals[:, 1], "*", color="tab:green", ms=10)
         side.plot(goals[:, 0], goals[:, 2], "*", color="tab:green", ms=10)
         summary = summarize(mine)
-        top.set_title(f"{name}: success {100 * summary['success_rate']:.0f} %, collision {100 * summary['collision_rate']:.0f} %",
-                      fontsize=9)
+        top.set_title(
+            f"{name}: success {100 * summary['success_rate']:.0f} %, collision {100 * summary['collision_rate']:.0f} %",
+            fontsize=9,
+        )
         top.set_xlim(low[0], high[0])
         top.set_ylim(low[1], high[1])
         top.set_aspect("equal")
@@ -200,23 +254,17 @@ def plot_trajectories(path: Path, task: str, results: Sequence[EpisodeResult], f
         top.set_ylabel("y (m)")
         side.set_xlabel("x (m)")
         side.set_ylabel("z (m)")
-    which = ("episode 0 (its layout)" if shown == 1 else
-             f"first {min(PLOTTED_EPISODES, len(results) // len(policies))} episodes")
-    fig.suptitle(f"{_task_label(task, layouts)}: blue with obstacles ({which}; x collision, o success),\n"
-                 "red dashed the same episodes without obstacles; goals green", fontsize=10)
+    which = (
+        "episode 0 (its layout)"
+        if shown == 1
+        else f"first {min(PLOTTED_EPISODES, len(results) // len(policies))} episodes"
+    )
+    fig.suptitle(
+        f"{_task_label(task, layouts)}: blue with obstacles ({which}; x collision, o success),\n"
+        "red dashed the same episodes without obstacles; goals green",
+        fontsize=10,
+    )
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=110)
     plt.close(fig)
-    write_bytes(path, buffer.getvalue())
-
-
-def write_gif(path: Path, frames: Sequence[np.ndarray], fps: int = 10) -> None:
-    """An animated GIF of ``rgb_array`` frames, written atomically."""
-    from PIL import Image
-
-    if not frames:
-        raise ValueError("no frames to write")
-    images = [Image.fromarray(np.asarray(f)) for f in frames]
-    buffer = io.BytesIO()
-    images[0].save(buffer, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
     write_bytes(path, buffer.getvalue())

@@ -12,9 +12,10 @@ import csv
 import io
 import json
 import time
+from collections import deque
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -30,11 +31,18 @@ from ipe_gym.avoidance.agents import (
     task_of_env,
 )
 from ipe_gym.avoidance.encoding import ObservationEncoder
+from ipe_gym.envs.vector import IPEVectorEnv
 
-try:  # the learning extra; without it the encoder still works and the adapter says what to install
-    from stable_baselines3.common.vec_env import VecEnv, VecMonitor
-except ImportError:  # pragma: no cover - depends on the install
-    VecEnv = VecMonitor = None
+if TYPE_CHECKING:
+    from stable_baselines3.common.vec_env import VecEnv as _VecEnvBase
+    from stable_baselines3.common.vec_env import VecMonitor
+    from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices
+else:
+    try:  # the learning extra; without it the encoder still works and the adapter says what to install
+        from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+    except ImportError:  # pragma: no cover - depends on the install
+        VecEnv = VecMonitor = None
+    _VecEnvBase = VecEnv if VecEnv is not None else object
 
 
 def _infos_of(infos: dict[str, Any], num_envs: int) -> list[dict[str, Any]]:
@@ -50,8 +58,11 @@ def _infos_of(infos: dict[str, Any], num_envs: int) -> list[dict[str, Any]]:
 
 def _info_of(infos: dict[str, Any], i: int) -> dict[str, Any]:
     """Vehicle i's info from the vector env's batched infos."""
-    return {key: (value[i].item() if np.ndim(value[i]) == 0 else np.array(value[i]))
-            for key, value in infos.items() if not key.startswith("_")}
+    return {
+        key: (value[i].item() if np.ndim(value[i]) == 0 else np.array(value[i]))
+        for key, value in infos.items()
+        if not key.startswith("_")
+    }
 
 
 class VehicleView:
@@ -68,8 +79,10 @@ class VehicleView:
         object.__setattr__(self, "index", index)
 
     @property
-    def _native(self):
-        return self._adapter.env.unwrapped
+    def _native(self) -> IPEVectorEnv:
+        native = self._adapter.env.unwrapped
+        assert isinstance(native, IPEVectorEnv)  # gym.make_vec of an ipe-gym id, vector_entry_point mode
+        return native
 
     @property
     def np_random(self) -> np.random.Generator | None:
@@ -84,7 +97,8 @@ class VehicleView:
         return float(self._native._time[self.index])
 
     @property
-    def data(self):
+    def data(self) -> Any:
+        """The vehicle's ``mujoco.MjData``."""
         return self._native.simulator.datas[self.index]
 
     @property
@@ -92,7 +106,7 @@ class VehicleView:
         return self._adapter.observation_space  # what SB3 sees: the encoded vector
 
     @property
-    def action_space(self) -> spaces.Box:
+    def action_space(self) -> spaces.Space:
         return self._native.single_action_space
 
     def true_state(self) -> dict[str, np.ndarray]:
@@ -118,7 +132,7 @@ class VehicleView:
         object.__setattr__(self, name, value)
 
 
-class SB3VectorEnv(VecEnv if VecEnv is not None else object):
+class SB3VectorEnv(_VecEnvBase):
     """The native vector env of ``env_id`` behind SB3's ``VecEnv`` API.
 
     Observations are ``encoder``'s flat vectors; a finished vehicle is reset within the step that
@@ -132,13 +146,20 @@ class SB3VectorEnv(VecEnv if VecEnv is not None else object):
     a fresh env, which needs ``reset()`` like a new one (flight state is not carried over).
     """
 
-    def __init__(self, env_id: str, num_envs: int, encoder: ObservationEncoder | None = None,
-                 seed: int | None = None, **env_kwargs: Any):
+    def __init__(
+        self,
+        env_id: str,
+        num_envs: int,
+        encoder: ObservationEncoder | None = None,
+        seed: int | None = None,
+        **env_kwargs: Any,
+    ):
         require_sb3()
         self.env_id, self.encoder, self.env_kwargs = env_id, encoder or ObservationEncoder(), dict(env_kwargs)
         env_kwargs.setdefault("max_episode_steps", gym.spec(env_id).max_episode_steps)
-        self.env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
-                                oracle=self.encoder.oracle, **env_kwargs)
+        self.env = gym.make_vec(
+            env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", oracle=self.encoder.oracle, **env_kwargs
+        )
         self.encoder.bind(self.env)
         self.vehicles = [VehicleView(self, i) for i in range(num_envs)]
         super().__init__(num_envs, self.encoder.space, self.env.single_action_space)  # reads render_mode via get_attr
@@ -149,37 +170,40 @@ class SB3VectorEnv(VecEnv if VecEnv is not None else object):
     def reset(self) -> np.ndarray:
         seeds, options = list(self._seeds), self._options
         if len(options) != self.num_envs:
-            raise ValueError(f"set_options takes one dict or a list of {self.num_envs} (one per vehicle), "
-                             f"got {len(options)}")
+            raise ValueError(
+                f"set_options takes one dict or a list of {self.num_envs} (one per vehicle), got {len(options)}"
+            )
         encoded = np.empty((self.num_envs, self.encoder.size), dtype=np.float32)
         # one native reset for all vehicles, unless they were given different options
         if all(not o for o in options):
-            groups = [(np.ones(self.num_envs, dtype=bool), {})]
+            groups: list[tuple[np.ndarray, dict[str, Any]]] = [(np.ones(self.num_envs, dtype=bool), {})]
         else:
             groups = [(np.arange(self.num_envs) == i, dict(options[i])) for i in range(self.num_envs)]
         for mask, opts in groups:
-            obs, infos = self.env.reset(seed=seeds, options={**opts, "reset_mask": mask})
+            # VectorEnv types the seed as one int; the native env takes one per vehicle
+            obs, infos = self.env.reset(seed=seeds, options={**opts, "reset_mask": mask})  # type: ignore[arg-type]
             encoded[mask] = self.encoder(obs)[mask]
             for i in np.flatnonzero(mask):
-                self.reset_infos[i] = _info_of(infos, i)
+                self.reset_infos[i] = _info_of(infos, int(i))
         self._reset_seeds()
         self._reset_options()
         self._actions = None
         return encoded
 
-    def reset_vehicle(self, index: int, seed: int | None = None,
-                      options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+    def reset_vehicle(
+        self, index: int, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         """Reset vehicle ``index`` alone; returns its encoded observation and info."""
         seeds = [seed if i == index else None for i in range(self.num_envs)]
         mask = np.arange(self.num_envs) == index
-        obs, infos = self.env.reset(seed=seeds, options={**(options or {}), "reset_mask": mask})
+        obs, infos = self.env.reset(seed=seeds, options={**(options or {}), "reset_mask": mask})  # type: ignore[arg-type]
         self.reset_infos[index] = _info_of(infos, index)
         return self.encoder(obs)[index], self.reset_infos[index]
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions, dtype=np.float32)
 
-    def step_wait(self):
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         if self._actions is None:
             raise RuntimeError("call reset() and then step_async(actions) before step_wait()")
         obs, reward, terminated, truncated, infos = self.env.step(self._actions)
@@ -195,68 +219,97 @@ class SB3VectorEnv(VecEnv if VecEnv is not None else object):
             for i in np.flatnonzero(done):
                 out_infos[i]["terminal_observation"] = encoded[i].copy()
                 encoded[i] = fresh_encoded[i]
-                self.reset_infos[i] = _info_of(fresh_infos, i)
+                self.reset_infos[i] = _info_of(fresh_infos, int(i))
         return encoded, reward.astype(np.float32), done.astype(bool), out_infos
 
     def close(self) -> None:
         self.env.close()
 
-    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         return [getattr(self.vehicles[i], attr_name) for i in self._get_indices(indices)]
 
-    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
         targets = list(self._get_indices(indices))
         view = self.vehicles[0]
         shared = attr_name not in view.__dict__ and not hasattr(type(view), attr_name)
         if shared and hasattr(self.env.unwrapped, attr_name):
             # a setting of the vector env itself: it cannot differ between vehicles
             if sorted(targets) != list(range(self.num_envs)):
-                raise ValueError(f"{attr_name!r} is shared by all vehicles of the native vector env: "
-                                 "set it for all of them (indices=None)")
+                raise ValueError(
+                    f"{attr_name!r} is shared by all vehicles of the native vector env: "
+                    "set it for all of them (indices=None)"
+                )
             setattr(self.env.unwrapped, attr_name, value)
             return
         for i in targets:
             setattr(self.vehicles[i], attr_name, value)
 
-    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> list[Any]:
         if not callable(getattr(VehicleView, method_name, None)) or method_name.startswith("_"):
-            raise AttributeError(f"a vehicle of the native vector env has no method {method_name!r} "
-                                 "(it has reset, true_state, get_wrapper_attr)")
-        return [getattr(self.vehicles[i], method_name)(*method_args, **method_kwargs)
-                for i in self._get_indices(indices)]
+            raise AttributeError(
+                f"a vehicle of the native vector env has no method {method_name!r} "
+                "(it has reset, true_state, get_wrapper_attr)"
+            )
+        return [
+            getattr(self.vehicles[i], method_name)(*method_args, **method_kwargs) for i in self._get_indices(indices)
+        ]
 
-    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
         return [False] * len(list(self._get_indices(indices)))
 
-    def get_images(self):
+    def get_images(self) -> Sequence[np.ndarray | None]:
         raise NotImplementedError("the native vector env does not render")
 
     def __getstate__(self) -> dict[str, Any]:
-        return {"env_id": self.env_id, "num_envs": self.num_envs, "encoder": self.encoder,
-                "env_kwargs": self.env_kwargs,
-                "seeds": list(self._seeds), "options": self._options}
+        return {
+            "env_id": self.env_id,
+            "num_envs": self.num_envs,
+            "encoder": self.encoder,
+            "env_kwargs": self.env_kwargs,
+            "seeds": list(self._seeds),
+            "options": self._options,
+        }
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__init__(state["env_id"], state["num_envs"], state["encoder"], **state["env_kwargs"])
+        type(self).__init__(self, state["env_id"], state["num_envs"], state["encoder"], **state["env_kwargs"])
         self._seeds, self._options = list(state["seeds"]), state["options"]
 
 
-def make_sb3_vec_env(env_id: str, num_envs: int, encoder: ObservationEncoder, seed: int = 0, **env_kwargs):
+def make_sb3_vec_env(
+    env_id: str, num_envs: int, encoder: ObservationEncoder, seed: int = 0, **env_kwargs: Any
+) -> VecMonitor:
     """:class:`SB3VectorEnv` of ``env_id`` wrapped in SB3's ``VecMonitor`` (``info["episode"]``)."""
     require_sb3()
     return VecMonitor(SB3VectorEnv(env_id, num_envs, encoder, seed=seed, **env_kwargs))
 
 
-def train_agent(algorithm: str, env_id: str, out: str | Path, timesteps: int, num_envs: int = 8, seed: int = 0,
-                oracle: bool = False, information_baseline: str | Path | None = None,
-                hyperparameters: dict[str, Any] | None = None, progress: bool = True,
-                env_kwargs: dict[str, Any] | None = None, frames: int = 1) -> Path:
+def train_agent(
+    algorithm: str,
+    env_id: str,
+    out: str | Path,
+    timesteps: int,
+    num_envs: int = 8,
+    seed: int = 0,
+    oracle: bool = False,
+    information_baseline: str | Path | None = None,
+    hyperparameters: dict[str, Any] | None = None,
+    progress: bool = True,
+    env_kwargs: dict[str, Any] | None = None,
+    frames: int = 1,
+    tensorboard: str | Path | None = None,
+) -> Path:
     """Train a PPO or SAC agent; writes ``<out>/agent.zip`` (SB3's archive), ``agent.pt`` and
     ``agent.json`` (the safe pair the benchmark loads: weights, and encoder, policy settings, env,
     budget), ``learning_curve.csv`` and ``learning_curve.png``. Returns the agent.zip path.
     ``env_kwargs`` go to the env (e.g. ``layout_split="train"`` for a procedural task). ``frames``
     > 1 shows the agent the last ``frames`` encoded observations (SB3's ``VecFrameStack``; zeros
-    before an episode's first), a history from which it can read how the signals move."""
+    before an episode's first), a history from which it can read how the signals move.
+    ``tensorboard`` is a folder for SB3's own TensorBoard logger: each run writes
+    ``<tensorboard>/<out's name>_<n>/`` (n counts up from 1 per run) with SB3's ``rollout/``
+    (``ep_rew_mean``, ``ep_len_mean``, ``success_rate``), ``train/`` and ``time/`` scalars, and
+    ``rollout/collision_rate``; all but ``train/`` are over the last 100 episodes."""
     if algorithm not in ALGORITHMS:
         raise ValueError(f"algorithm must be one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
     if not isinstance(timesteps, int) or timesteps < 1:
@@ -267,22 +320,46 @@ def train_agent(algorithm: str, env_id: str, out: str | Path, timesteps: int, nu
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
 
+    if tensorboard is not None:
+        try:  # what SB3's logger writes with; checked before training, not after the budget
+            from torch.utils.tensorboard import SummaryWriter  # noqa: F401
+        except ImportError:
+            raise ValueError(
+                'logging to TensorBoard needs the tensorboard package: pip install "ipe-gym[learning]"'
+            ) from None
+
     out = Path(out)
     encoder = ObservationEncoder(oracle=oracle, baseline=information_baseline)
     params = {"seed": seed, "device": "cpu", "verbose": 0, **(hyperparameters or {})}
+    if tensorboard is not None:
+        params["tensorboard_log"] = str(tensorboard)
     if algorithm == "ppo":
-        params = {"n_steps": 256, "batch_size": 256, "learning_rate": 3e-4, "gamma": 0.99, "ent_coef": 0.0,
-                  "policy_kwargs": {"net_arch": [64, 64]}, **params}
+        params = {
+            "n_steps": 256,
+            "batch_size": 256,
+            "learning_rate": 3e-4,
+            "gamma": 0.99,
+            "ent_coef": 0.0,
+            "policy_kwargs": {"net_arch": [64, 64]},
+            **params,
+        }
     else:
         # gradient_steps -1: one update per transition collected (8 per vector step on 8 vehicles).
         # With 1, SAC made one update per 8 transitions and at 100k steps still flew out of the arena
         # on the ground task (0 % success); with one per transition it reaches the goal (96 %).
-        params = {"learning_starts": 2000, "batch_size": 256, "train_freq": 1, "gradient_steps": -1,
-                  "policy_kwargs": {"net_arch": [64, 64]}, **params}
+        params = {
+            "learning_starts": 2000,
+            "batch_size": 256,
+            "train_freq": 1,
+            "gradient_steps": -1,
+            "policy_kwargs": {"net_arch": [64, 64]},
+            **params,
+        }
     policy_kwargs = dict(params.get("policy_kwargs") or {})
     if isinstance(policy_kwargs.get("activation_fn"), str):  # by name, as agent.json stores it
-        policy_kwargs["activation_fn"] = activation_class(policy_kwargs["activation_fn"],
-                                                          "hyperparameters.policy_kwargs.activation_fn")
+        policy_kwargs["activation_fn"] = activation_class(
+            policy_kwargs["activation_fn"], "hyperparameters.policy_kwargs.activation_fn"
+        )
     params["policy_kwargs"] = policy_kwargs
     # checked before training, so an unsaveable setting fails in a second, not after the budget
     policy_settings = describe_policy(algorithm, policy_kwargs, bool(params.get("use_sde", False)))
@@ -300,6 +377,8 @@ def train_agent(algorithm: str, env_id: str, out: str | Path, timesteps: int, nu
 
     from tqdm import tqdm
 
+    recent_collisions: deque[float] = deque(maxlen=100)  # the window of SB3's own rollout/ statistics
+
     class Curve(BaseCallback):
         """Collects finished episodes (VecMonitor's ``episode`` infos) for the learning curve; drives a progress bar."""
 
@@ -310,27 +389,47 @@ def train_agent(algorithm: str, env_id: str, out: str | Path, timesteps: int, nu
             self.bar.close()
 
         def _on_step(self) -> bool:
-            self.bar.update(min(self.training_env.num_envs, self.bar.total - self.bar.n))
+            self.bar.update(min(self.training_env.num_envs, timesteps - self.bar.n))  # the bar's total
+            ended = False
             for info in self.locals["infos"]:
                 if "episode" in info:
-                    episodes.append({"timestep": self.num_timesteps, "return": float(info["episode"]["r"]),
-                                     "length": int(info["episode"]["l"]), "success": float(info["is_success"]),
-                                     "collision": float(info["collision"])})
+                    episodes.append(
+                        {
+                            "timestep": self.num_timesteps,
+                            "return": float(info["episode"]["r"]),
+                            "length": int(info["episode"]["l"]),
+                            "success": float(info["is_success"]),
+                            "collision": float(info["collision"]),
+                        }
+                    )
+                    recent_collisions.append(float(info["collision"]))
+                    ended = True
+            if ended:  # SB3 logs the success rate; the collision rate beside it (kept until the next dump)
+                self.logger.record("rollout/collision_rate", float(np.mean(recent_collisions)))
             return True
 
     started = time.perf_counter()
-    model.learn(total_timesteps=timesteps, callback=Curve())
+    model.learn(total_timesteps=timesteps, callback=Curve(), tb_log_name=out.name or algorithm)
     elapsed = time.perf_counter() - started
     env.close()
     agent = out / "agent.zip"
     model.save(out / "agent.tmp.zip")
     (out / "agent.tmp.zip").replace(agent)  # atomic: a crash leaves no half-written agent
-    meta = {"algorithm": algorithm, "env_id": env_id, "env_kwargs": env_kwargs, "task": task_of_env(env_id),
-            "frames": frames, "timesteps": timesteps,
-            "num_envs": num_envs, "seed": seed, "encoder": encoder.describe(),
-            **save_safe_agent(model, out, algorithm, policy_settings),
-            "train_seconds": round(elapsed, 1), "episodes": len(episodes),
-            "hyperparameters": {k: v for k, v in params.items() if k != "policy_kwargs"}}
+    meta = {
+        "algorithm": algorithm,
+        "env_id": env_id,
+        "env_kwargs": env_kwargs,
+        "task": task_of_env(env_id),
+        "frames": frames,
+        "timesteps": timesteps,
+        "num_envs": num_envs,
+        "seed": seed,
+        "encoder": encoder.describe(),
+        **save_safe_agent(model, out, algorithm, policy_settings),
+        "train_seconds": round(elapsed, 1),
+        "episodes": len(episodes),
+        "hyperparameters": {k: v for k, v in params.items() if k != "policy_kwargs"},
+    }
     write_bytes(out / "agent.json", json.dumps(meta, indent=2, default=str).encode())
     _write_curve(out, episodes, f"{algorithm.upper()} on {env_id} ({timesteps} steps, {num_envs} envs)")
     return agent
@@ -352,7 +451,7 @@ def _write_curve(out: Path, episodes: Sequence[dict[str, float]], title: str) ->
     steps = np.array([e["timestep"] for e in episodes])
     window = max(1, len(episodes) // 20)
 
-    def trailing_mean(values):
+    def trailing_mean(values: np.ndarray) -> np.ndarray:
         """Mean of the last ``window`` episodes (fewer at the start), one value per episode."""
         total = np.cumsum(np.concatenate([[0.0], values]))
         k = np.arange(1, len(values) + 1)
@@ -389,18 +488,39 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
 
     timesteps, envs = BUDGETS[algorithm]
     parser = argparse.ArgumentParser(description=f"Train a {algorithm.upper()} agent on an avoidance task.")
-    parser.add_argument("--task", default="ground", choices=sorted(TASK_IDS))
-    parser.add_argument("--timesteps", type=int, default=timesteps)
-    parser.add_argument("--envs", type=int, default=envs, help="vehicles in the vector env")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--oracle", action="store_true", help="also observe the true distances (reference agent)")
-    parser.add_argument("--information", default=None, help="baseline JSON: add the motor commands' information")
-    parser.add_argument("--split", choices=SPLITS, default=None,
-                        help="a procedural task's layouts to train on (default train; the benchmark tests on test)")
-    parser.add_argument("--difficulty", type=int, default=None, help="a procedural task's difficulty (default the scene's)")
-    parser.add_argument("--frames", type=int, default=1, help="observations the agent sees at once (history; default 1)")
+    parser.add_argument("--task", default="ground", choices=sorted(TASK_IDS), help="avoidance task (default: ground)")
+    parser.add_argument(
+        "--timesteps", type=int, default=timesteps, help=f"environment steps to train for (default: {timesteps})"
+    )
+    parser.add_argument("--envs", type=int, default=envs, help=f"vehicles in the vector env (default: {envs})")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the vehicles and the networks (default: 0)")
+    parser.add_argument(
+        "--oracle", action="store_true", help="also observe the true distances (reference agent; default: off)"
+    )
+    parser.add_argument(
+        "--information", default=None, help="baseline JSON: add the motor commands' information (default: none)"
+    )
+    parser.add_argument(
+        "--split",
+        choices=SPLITS,
+        default=None,
+        help="a procedural task's layouts to train on (default train; the benchmark tests on test)",
+    )
+    parser.add_argument(
+        "--difficulty", type=int, default=None, help="a procedural task's difficulty (default the scene's)"
+    )
+    parser.add_argument(
+        "--frames", type=int, default=1, help="observations the agent sees at once (history; default 1)"
+    )
     parser.add_argument("--net", default="64,64", help="hidden layer widths of the MLP (default 64,64)")
     parser.add_argument("--out", default=None, help=f"default: runs/agents/{algorithm}_<task>[_oracle]")
+    parser.add_argument(
+        "--tensorboard",
+        default=None,
+        metavar="DIR",
+        help="also log training to TensorBoard through SB3's logger, into DIR/<out's name>_<n>/ "
+        "(view with: tensorboard --logdir DIR; default: no TensorBoard log)",
+    )
     args = parser.parse_args(argv)
     out = args.out or f"runs/agents/{algorithm}_{args.task}{'_oracle' if args.oracle else ''}"
     try:
@@ -411,16 +531,32 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
         parser.exit(2, f"ipe-gym: error: --net must be a comma list of positive widths, got {args.net!r}\n")
     env_kwargs = {}
     if args.task in LAYOUT_TASKS:
-        env_kwargs = {"layout_split": args.split or "train",
-                      **({} if args.difficulty is None else {"difficulty": args.difficulty})}
+        env_kwargs = {
+            "layout_split": args.split or "train",
+            **({} if args.difficulty is None else {"difficulty": args.difficulty}),
+        }
     elif args.split is not None or args.difficulty is not None:
-        parser.exit(2, f"ipe-gym: error: --split and --difficulty apply to the procedural tasks "
-                       f"({', '.join(LAYOUT_TASKS)})\n")
+        parser.exit(
+            2, f"ipe-gym: error: --split and --difficulty apply to the procedural tasks ({', '.join(LAYOUT_TASKS)})\n"
+        )
     try:
-        path = train_agent(algorithm, TASK_IDS[args.task], out, args.timesteps, num_envs=args.envs, seed=args.seed,
-                           oracle=args.oracle, information_baseline=args.information, env_kwargs=env_kwargs,
-                           frames=args.frames, hyperparameters={"policy_kwargs": {"net_arch": net}})
+        path = train_agent(
+            algorithm,
+            TASK_IDS[args.task],
+            out,
+            args.timesteps,
+            num_envs=args.envs,
+            seed=args.seed,
+            oracle=args.oracle,
+            information_baseline=args.information,
+            env_kwargs=env_kwargs,
+            frames=args.frames,
+            hyperparameters={"policy_kwargs": {"net_arch": net}},
+            tensorboard=args.tensorboard,
+        )
     except (ValueError, FileNotFoundError) as exc:  # a user's mistake: one line, like the ipe-gym command
         parser.exit(2, f"ipe-gym: error: {exc}\n")
     print(f"wrote {path}, agent.pt, agent.json and the learning curve beside it")
+    if args.tensorboard:
+        print(f"TensorBoard log under {args.tensorboard} (tensorboard --logdir {args.tensorboard})")
     return path

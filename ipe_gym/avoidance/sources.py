@@ -2,7 +2,7 @@
 ``update(observation) -> Distances``, called once per env step.
 
 - :class:`OracleSource`: the true distances and wall direction (an ``oracle=True`` env), reference only.
-- :class:`EstimatorSource`: the online DNN ensembles (:class:`ipe_gym.learning.DistanceEstimator`).
+- :class:`EstimatorSource`: the online DNN ensembles (:class:`ipe_gym.learning.estimator.DistanceEstimator`).
 - :class:`PowerModelSource`: Gao et al.'s power model inverted on the mean motor command (ground
   and ceiling; the paper fits none for the wall).
 
@@ -12,7 +12,7 @@ avoidance ran) and hold it in between; their filters still see every 20 Hz sampl
 Wall side. The wall DNN gives a distance, not a direction. In our in-wall model the rotors nearest
 the wall need the most command (the wall tilts the thrust toward itself and the attitude loop
 answers with the near side), so of the four side-pair means of eq. (5) the pair facing the wall is
-the highest: the larger of |tau_14 - tau_23| (front minus back, body x) and |tau_34 - tau_12|
+the highest: the larger of ``|tau_14 - tau_23|`` (front minus back, body x) and ``|tau_34 - tau_12|``
 (left minus right, body y) picks the axis, its sign the side, after eq. (13)'s low-pass. The EKF
 yaw turns that body direction into the world frame. A difference at or below
 ``wall_side_threshold`` gives no direction, hence no wall push: the wall DNNs, trained on 2R-8R,
@@ -21,8 +21,9 @@ never answer "no wall", and this gate keeps their far-field answers from pushing
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -30,6 +31,10 @@ from ipe_gym.avoidance.potential_field import Distances
 from ipe_gym.features.filters import IIRLowPass
 from ipe_gym.flight.rotations import heading_to_world
 from ipe_gym.learning.power_model import PowerModel
+
+if TYPE_CHECKING:  # annotations only: these load PyTorch
+    from ipe_gym.learning.estimator import DistanceEstimator
+    from ipe_gym.learning.temporal import TemporalEstimate, TemporalEstimator
 
 
 class _Schedule:
@@ -94,7 +99,7 @@ class EstimatorSource:
     """DNN estimates (median of each ensemble's members) held at ``rate_hz``.
 
     Args:
-        estimators: :class:`ipe_gym.learning.DistanceEstimator` objects (or one), each with
+        estimators: :class:`ipe_gym.learning.estimator.DistanceEstimator` objects (or one), each with
             ensembles for some obstacles.
         rate_hz, control_hz: refresh rate of the output and the env's step rate.
         wall_lowpass_hz: cutoff of the side-pair filter that gives the wall's side.
@@ -102,9 +107,15 @@ class EstimatorSource:
 
     needs_oracle = False
 
-    def __init__(self, estimators, rate_hz: float = 12.5, control_hz: float = 20.0, wall_lowpass_hz: float = 2.0,
-                 wall_threshold: float = 0.0):
-        self.estimators = list(estimators) if isinstance(estimators, (list, tuple)) else [estimators]
+    def __init__(
+        self,
+        estimators: DistanceEstimator | Sequence[DistanceEstimator],
+        rate_hz: float = 12.5,
+        control_hz: float = 20.0,
+        wall_lowpass_hz: float = 2.0,
+        wall_threshold: float = 0.0,
+    ):
+        self.estimators = list(estimators) if isinstance(estimators, Sequence) else [estimators]
         self.schedule = _Schedule(rate_hz, control_hz)
         self.wall_side = WallSide(wall_lowpass_hz, control_hz, wall_threshold)
         self.reset()
@@ -117,7 +128,7 @@ class EstimatorSource:
         self.held = Distances()
 
     def update(self, observation: Mapping[str, np.ndarray]) -> Distances:
-        estimates = {}
+        estimates: dict[str, tuple[float, float]] = {}
         for estimator in self.estimators:  # every step: the causal filters need each sample
             estimates.update(estimator.update(observation))
         direction = self.wall_side.update(observation)
@@ -128,21 +139,23 @@ class EstimatorSource:
 
 
 class PowerModelSource:
-    """Distances from power models (obstacle -> :class:`PowerModel`) on the low-passed mean command.
+    """Distances from power models (obstacle -> :class:`~ipe_gym.learning.power_model.PowerModel`) on
+    the low-passed mean command.
 
     An estimate at the top of a model's fitted range counts as none (the inverse clips there)."""
 
     needs_oracle = False
 
-    def __init__(self, models: Mapping[str, PowerModel], rate_hz: float = 12.5, control_hz: float = 20.0,
-                 lowpass_hz: float = 2.0):
+    def __init__(
+        self, models: Mapping[str, PowerModel], rate_hz: float = 12.5, control_hz: float = 20.0, lowpass_hz: float = 2.0
+    ):
         self.models = dict(models)
         self.filter = IIRLowPass.at_cutoff(lowpass_hz, control_hz)
         self.schedule = _Schedule(rate_hz, control_hz)
         self.reset()
 
     @classmethod
-    def from_runs(cls, runs: Mapping[str, str | Path], **kwargs) -> PowerModelSource:
+    def from_runs(cls, runs: Mapping[str, str | Path], **kwargs: Any) -> PowerModelSource:
         """Power models of training runs (``<run>/power_model.json``), obstacle -> run folder."""
         models = {}
         for obstacle, run in runs.items():
@@ -183,7 +196,7 @@ class TemporalSource:
 
     needs_oracle = False
 
-    def __init__(self, estimator, k: float = 1.0, rate_hz: float = 12.5, control_hz: float = 20.0):
+    def __init__(self, estimator: TemporalEstimator, k: float = 1.0, rate_hz: float = 12.5, control_hz: float = 20.0):
         from ipe_gym.learning.temporal import OnlineTemporal
 
         if not (np.isfinite(k) and k >= 0):
@@ -196,7 +209,7 @@ class TemporalSource:
         self.online.reset()
         self.schedule.reset()
         self.held = Distances()
-        self.last = None  # the last TemporalEstimate (for logging and tests)
+        self.last: TemporalEstimate | None = None  # the last estimate (for logging and tests)
 
     def update(self, observation: Mapping[str, np.ndarray]) -> Distances:
         self.online.push(observation)

@@ -2,7 +2,9 @@
 
 The flights hover and move slowly (at most 0.0175 m/s, the paper's baseline speed) in the env's
 arena with every obstacle but the floor removed, 30 R above the floor (or as high as the arena
-allows), where no in-proximity effect reaches.
+allows), where no in-proximity effect reaches. ``ipe-gym baseline --data`` fits on a dataset's
+flights instead (:func:`baseline_of_dataset`), e.g. real obstacle-free flights from ``ipe-gym
+import crazyflie``.
 """
 
 from __future__ import annotations
@@ -10,8 +12,9 @@ from __future__ import annotations
 import hashlib
 import json
 import tempfile
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -19,14 +22,18 @@ from ipe_gym.features.baseline import GaussianBaseline, fit_baseline
 from ipe_gym.features.channels import ALL_CHANNELS
 from ipe_gym.features.filters import zero_phase_lowpass
 
+if TYPE_CHECKING:
+    from ipe_gym.data.collection import Dataset
+
 
 def obstacle_free_config(env_id: str, config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """``config`` with the env's scene reduced to its floor and the start raised out of reach of it."""
     import gymnasium as gym
 
     import ipe_gym  # noqa: F401
+    from ipe_gym.envs.base import ipe_env
 
-    env = gym.make(env_id, config=config).unwrapped
+    env = ipe_env(gym.make(env_id, config=config))
     arena_top = float(env.config["scene"]["arena"]["high"][2])
     height = min(30.0 * env.rotor_radius, arena_top - 0.3)
     env.close()
@@ -38,28 +45,103 @@ def obstacle_free_config(env_id: str, config: Mapping[str, Any] | None = None) -
     return overrides
 
 
-def make_baseline(env_id: str, out: str | Path, trials: int = 4, duration: float = 60.0, seed: int = 0,
-                  workers: int | None = None, config: Mapping[str, Any] | None = None,
-                  lowpass_hz: float | None = None, progress: bool = True) -> GaussianBaseline:
+def make_baseline(
+    env_id: str,
+    out: str | Path,
+    trials: int = 4,
+    duration: float = 60.0,
+    seed: int = 0,
+    workers: int | None = None,
+    config: Mapping[str, Any] | None = None,
+    lowpass_hz: float | None = None,
+    progress: bool = True,
+) -> GaussianBaseline:
     """Fly obstacle-free trials of ``env_id``'s vehicle, fit N(mu, sigma) to every channel, save."""
     from ipe_gym.data.collection import collect, read_dataset
 
     free = obstacle_free_config(env_id, config)
     with tempfile.TemporaryDirectory() as tmp:
-        path = collect(env_id, Path(tmp) / "free.parquet", trajectory="free", trials=trials, duration=duration,
-                       seed=seed, workers=workers, config=free, surface="ground", progress=progress)
+        path = collect(
+            env_id,
+            Path(tmp) / "free.parquet",
+            trajectory="free",
+            trials=trials,
+            duration=duration,
+            seed=seed,
+            workers=workers,
+            config=free,
+            surface="ground",
+            progress=progress,
+        )
         data = read_dataset(path)
+    provenance = {
+        "env_id": env_id,
+        "trajectory": "free",
+        "trials": trials,
+        "duration": duration,
+        "seed": seed,
+        "trial_seeds": data.metadata["trial_seeds"],
+        "lowpass_hz": lowpass_hz,
+        "package_version": data.metadata["package_version"],
+        "config_sha256": hashlib.sha256(json.dumps(data.metadata["config"], sort_keys=True).encode()).hexdigest(),
+    }
+    baseline = fit_baseline(_channel_samples(data, lowpass_hz), ALL_CHANNELS, data.metadata["vehicle"], provenance)
+    baseline.save(out)
+    return baseline
+
+
+def _channel_samples(data: Dataset, lowpass_hz: float | None) -> np.ndarray:
+    """(samples, channels) of every trial's signals, each trial low-passed on its own when asked."""
     trial = data.columns["trial"]
     blocks = []
     for t in np.unique(trial):
         block = np.stack([data.columns[c][trial == t] for c in ALL_CHANNELS], axis=1).astype(float)
-        blocks.append(zero_phase_lowpass(block, lowpass_hz, data.metadata["control_frequency"]) if lowpass_hz else block)
+        if lowpass_hz:
+            block = zero_phase_lowpass(block, lowpass_hz, data.metadata["control_frequency"])
+        blocks.append(block)
+    return np.concatenate(blocks)
+
+
+def baseline_of_dataset(path: str | Path, out: str | Path, lowpass_hz: float | None = None) -> GaussianBaseline:
+    """Fit the baseline on the flights of a dataset (``ipe-gym baseline --data``), e.g. real flights
+    imported with ``ipe-gym import crazyflie``, and save it.
+
+    The flights must be obstacle-free: every row's distances at the ray cap ``d_max``, where no
+    surface is in range; ValueError naming the nearest surface otherwise."""
+    from ipe_gym.data.collection import read_dataset
+    from ipe_gym.physics.surfaces import SURFACES
+    from ipe_gym.runs import file_sha256
+
+    data = read_dataset(path)
+    missing = [
+        *sorted({"trial", *ALL_CHANNELS, *(f"d_{s}" for s in SURFACES)} - set(data.columns)),
+        *(f"metadata '{key}'" for key in ("control_frequency", "vehicle", "d_max") if key not in data.metadata),
+    ]
+    if missing:
+        raise ValueError(
+            f"dataset {path} lacks {', '.join(missing)} (write datasets with 'ipe-gym collect' or 'ipe-gym import')"
+        )
+    if len(data) < 2:
+        raise ValueError(f"dataset {path} holds {len(data)} row(s): a baseline needs at least 2")
+    cap = float(data.metadata["d_max"])
+    for surface in SURFACES:
+        distance = data.columns[f"d_{surface}"]
+        if distance.min() < cap - 1e-9:
+            raise ValueError(
+                f"dataset {path} comes within {distance.min():.3f} m of the {surface} (trial "
+                f"{int(data.columns['trial'][np.argmin(distance)])}): a baseline needs flights where no "
+                f"surface is within the ray cap d_max = {cap:g} m"
+            )
     provenance = {
-        "env_id": env_id, "trajectory": "free", "trials": trials, "duration": duration, "seed": seed,
-        "trial_seeds": data.metadata["trial_seeds"], "lowpass_hz": lowpass_hz,
-        "package_version": data.metadata["package_version"],
-        "config_sha256": hashlib.sha256(json.dumps(data.metadata["config"], sort_keys=True).encode()).hexdigest(),
+        "data": str(Path(path).resolve()),
+        "data_sha256": file_sha256(path),
+        "source": data.metadata.get("source"),
+        "env_id": data.metadata.get("env_id"),
+        "trials": int(len(np.unique(data.columns["trial"]))),
+        "lowpass_hz": lowpass_hz,
+        "package_version": data.metadata.get("package_version"),
+        "config_sha256": hashlib.sha256(json.dumps(data.metadata.get("config"), sort_keys=True).encode()).hexdigest(),
     }
-    baseline = fit_baseline(np.concatenate(blocks), ALL_CHANNELS, data.metadata["vehicle"], provenance)
+    baseline = fit_baseline(_channel_samples(data, lowpass_hz), ALL_CHANNELS, data.metadata["vehicle"], provenance)
     baseline.save(out)
     return baseline

@@ -19,7 +19,10 @@ element of each sensing channel the env observes (by default the paper's signals
 :data:`ipe_gym.features.channels.ALL_CHANNELS`); the true ``d_ground``, ``d_ceiling``,
 ``d_wall`` (m, capped at d_max); ``x, y, z`` (m), ``vx, vy, vz`` (m/s), ``roll, pitch, yaw`` (rad);
 ``thrust_ratio_1..N`` (N rotors); ``wall_dir_x, wall_dir_y, wall_dir_z``, the unit vector
-toward the nearest wall (world frame, zero for none); ``collision``; ``zone`` (0 where no zone is marked). The schema metadata key
+toward the nearest wall (world frame, zero for none); ``collision``; the step that produced the
+row: ``action_1..K`` (float32, the velocity action sent, NaN on a trial's reset row), ``reward``
+(the env's, 0 in the sensing envs) and ``terminated`` (the env ended the trial there); ``zone`` (0
+where no zone is marked). The schema metadata key
 ``ipe_gym`` holds JSON with the env id, package version, the full config, the trajectory, the
 seeds, the rotor radius, the env's ray cap ``d_max`` and ``trajectory_far_ratio``, the far end
 (d/R) of the trajectory's distance range with its defaults filled in (null for free and route
@@ -28,11 +31,9 @@ flights): the accuracy scale of eq. (11), :func:`ipe_gym.learning.accuracy.accur
 
 from __future__ import annotations
 
-import concurrent.futures
 import hashlib
 import json
 import math
-import os
 import shutil
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -45,8 +46,9 @@ import pyarrow.parquet as pq
 from tqdm import tqdm
 
 from ipe_gym.atomic import atomic_path, write_bytes
+from ipe_gym.backends import default_workers, parallel_map
 from ipe_gym.physics.surfaces import SURFACES
-from ipe_gym.runs import CorruptFile, describe_differences, output_lock, read_json, worker_pool
+from ipe_gym.runs import CorruptFile, describe_differences, output_lock, read_json
 
 METADATA_KEY = b"ipe_gym"
 # the surface a scene's distances refer to: each surface's own scene, and the simulation study's ceiling
@@ -65,8 +67,8 @@ class Dataset:
 
 def trial_seeds(seed: int, trials: int) -> list[tuple[int, int]]:
     """(env seed, trajectory seed) of each trial."""
-    children = np.random.SeedSequence(seed).spawn(trials)
-    return [tuple(int(v) for v in child.generate_state(2, dtype=np.uint32)) for child in children]
+    states = [child.generate_state(2, dtype=np.uint32) for child in np.random.SeedSequence(seed).spawn(trials)]
+    return [(int(state[0]), int(state[1])) for state in states]
 
 
 def write_table(table: pa.Table, path: Path) -> None:
@@ -78,7 +80,8 @@ class FlightRecorder:
     """The dataset columns of the n vehicles of an env, one row per control step (module docstring).
 
     ``env`` is the unwrapped env (single or vector): every sensing channel it observes is recorded,
-    a user's too, with the channel's own columns, then the labels from ``info``.
+    a user's too, with the channel's own columns, then the labels from ``info``, then the step's
+    ``action_1..K``, ``reward`` and ``terminated`` (what an offline-RL export needs, e.g. Minari's).
     """
 
     def __init__(self, env: Any, rows: int):
@@ -91,14 +94,50 @@ class FlightRecorder:
         self.wall_label = REGISTRY.get("channel", "wall_direction")(ComponentConfig(), env.config, sim)
         n = sim.n
         self.records = {name: np.zeros((rows, n), np.float32) for names in self.signals.values() for name in names}
-        floats = ["time", "d_ground", "d_ceiling", "d_wall", "x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw",
-                  *self.ratios, *self.wall_label.columns]
+        floats = [
+            "time",
+            "d_ground",
+            "d_ceiling",
+            "d_wall",
+            "x",
+            "y",
+            "z",
+            "vx",
+            "vy",
+            "vz",
+            "roll",
+            "pitch",
+            "yaw",
+            *self.ratios,
+            *self.wall_label.columns,
+        ]
         self.records.update({name: np.zeros((rows, n)) for name in floats})
         self.records["collision"] = np.zeros((rows, n), bool)
+        action_space = getattr(env, "single_action_space", None) or env.action_space
+        self.actions = [f"action_{a + 1}" for a in range(action_space.shape[0])]
+        # NaN: no action led to the row (the reset row, or a caller that does not pass it)
+        self.records.update({name: np.full((rows, n), np.nan, np.float32) for name in self.actions})
+        self.records["reward"] = np.zeros((rows, n))
+        self.records["terminated"] = np.zeros((rows, n), bool)
 
-    def record(self, k: int, obs: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> None:
-        """Row k from a step's (batched, or a single env's) observation and info."""
+    def record(
+        self,
+        k: int,
+        obs: Mapping[str, np.ndarray],
+        info: Mapping[str, Any],
+        action: np.ndarray | None = None,
+        reward: float | np.ndarray = 0.0,
+        terminated: bool | np.ndarray = False,
+    ) -> None:
+        """Row k from a step's (batched, or a single env's) observation and info, and the action,
+        reward and termination of the step that produced it (none for the reset row)."""
         records = self.records
+        if action is not None:
+            values = np.atleast_2d(action)
+            for c, name in enumerate(self.actions):
+                records[name][k] = values[:, c]
+        records["reward"][k] = reward
+        records["terminated"][k] = terminated
         for key, names in self.signals.items():
             values = np.atleast_2d(obs[key])
             for c, name in enumerate(names):
@@ -106,15 +145,18 @@ class FlightRecorder:
         records["time"][k] = info["time"]
         for key in ("d_ground", "d_ceiling", "d_wall"):
             records[key][k] = info[key]
-        for group, names in (("position", "xyz"), ("velocity", ("vx", "vy", "vz")),
-                             ("attitude", ("roll", "pitch", "yaw"))):
+        for group, names in (
+            ("position", "xyz"),
+            ("velocity", ("vx", "vy", "vz")),
+            ("attitude", ("roll", "pitch", "yaw")),
+        ):
             values = np.atleast_2d(info[group])
             for c, name in enumerate(names):
                 records[name][k] = values[:, c]
         ratio = np.atleast_2d(info["thrust_ratio"])
         for r, name in enumerate(self.ratios):
             records[name][k] = ratio[:, r]
-        for name, value in zip(self.wall_label.columns, self.wall_label.read().T):
+        for name, value in zip(self.wall_label.columns, self.wall_label.read().T, strict=True):
             records[name][k] = value
         records["collision"][k] = info["collision"]
 
@@ -132,11 +174,20 @@ def _fly(job: Mapping[str, Any]) -> list[tuple[int, pa.Table]]:
 
     import ipe_gym  # noqa: F401
     from ipe_gym.data.trajectories import Surface, make_trajectory
+    from ipe_gym.envs.vector import IPEVectorEnv
 
     trials, seeds, n = job["trials"], job["seeds"], len(job["trials"])
-    vec = gym.make_vec(job["env_id"], num_envs=n, vectorization_mode="vector_entry_point",
-                       scene=job["scene"], config=job["config"], max_episode_steps=None)
-    env, sim = vec.unwrapped, vec.unwrapped.simulator
+    vec = gym.make_vec(
+        job["env_id"],
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        scene=job["scene"],
+        config=job["config"],
+        max_episode_steps=None,
+    )
+    env = vec.unwrapped
+    assert isinstance(env, IPEVectorEnv)  # an ipe-gym id in vector_entry_point mode
+    sim = env.simulator
     dt, max_speed = sim.control_dt, env.settings.max_speed
     surface = Surface.from_config(env.config, job["surface"], sim.rotor_radius, sim.scene.layout.rotor_positions)
     steps = int(round(job["duration"] / dt))
@@ -151,15 +202,16 @@ def _fly(job: Mapping[str, Any]) -> list[tuple[int, pa.Table]]:
         options = {"reset_mask": mask, "position": tuple(paths[i, 0])}
         if job["yaws"]:
             options["yaw"] = math.radians(job["yaws"][trials[i] % len(job["yaws"])])
-        obs, info = vec.reset(seed=[seeds[i][0] if m else None for m in mask], options=options)
+        # VectorEnv types the seed as one int; the native env takes one per vehicle
+        obs, info = vec.reset(seed=[seeds[i][0] if m else None for m in mask], options=options)  # type: ignore[arg-type]
     recorder = FlightRecorder(env, steps + 1)
     recorder.record(0, obs, info)
     alive = np.ones(n, bool)
     length = np.full(n, steps + 1)
     for k in range(steps):
         actions = ((paths[:, k + 1] - paths[:, k]) / dt / max_speed).astype(np.float32)
-        obs, _, terminated, truncated, info = vec.step(actions)
-        recorder.record(k + 1, obs, info)
+        obs, reward, terminated, truncated, info = vec.step(actions)
+        recorder.record(k + 1, obs, info, actions, reward, terminated)
         ended = alive & (terminated | truncated)
         length[ended] = k + 2  # the row of the step that ended it is kept
         alive &= ~ended
@@ -173,11 +225,22 @@ def _fingerprint(job_spec: Mapping[str, Any]) -> str:
     return hashlib.sha256(json.dumps(job_spec, sort_keys=True, default=str).encode()).hexdigest()
 
 
-def collect(env_id: str, out: str | Path, trajectory: str = "sinusoid", trials: int = 20, duration: float = 300.0,
-            seed: int = 0, workers: int | None = None, config: Mapping[str, Any] | None = None,
-            trajectory_params: Mapping[str, Any] | None = None, surface: str | None = None,
-            scene: str | None = None, progress: bool = True, overwrite: bool = False,
-            yaws: Sequence[float] | None = None) -> Path:
+def collect(
+    env_id: str,
+    out: str | Path,
+    trajectory: str = "sinusoid",
+    trials: int = 20,
+    duration: float = 300.0,
+    seed: int = 0,
+    workers: int | None = None,
+    config: Mapping[str, Any] | None = None,
+    trajectory_params: Mapping[str, Any] | None = None,
+    surface: str | None = None,
+    scene: str | None = None,
+    progress: bool = True,
+    overwrite: bool = False,
+    yaws: Sequence[float] | None = None,
+) -> Path:
     """Fly ``trials`` trials of ``trajectory`` in ``env_id`` and write them to ``out`` (Parquet).
 
     ``scene`` replaces the env's scene (a shipped name such as ``"ceiling_multi"`` or a YAML path).
@@ -193,6 +256,7 @@ def collect(env_id: str, out: str | Path, trajectory: str = "sinusoid", trials: 
 
     import ipe_gym
     from ipe_gym.config import build_config
+    from ipe_gym.envs.base import ipe_env
 
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise ValueError(f"trials must be a whole number >= 1, got {trials!r}")
@@ -208,14 +272,23 @@ def collect(env_id: str, out: str | Path, trajectory: str = "sinusoid", trials: 
     scene = scene or ipe_gym.ENV_IDS[env_id][1]
     if surface is None:
         raise ValueError(f"{env_id} has several surfaces: say which one the trajectory follows (surface=...)")
-    workers = workers or os.cpu_count() or 1
+    workers = workers or default_workers()
     out = Path(out)
     if Path(str(scene)).suffix in (".yaml", ".yml") and Path(str(scene)).is_file():
         scene = str(Path(scene).resolve())  # one scene file, however its path is spelled
     full_config = build_config(scene, config)
-    spec = {"env_id": env_id, "scene": str(scene), "config": full_config, "trajectory": trajectory,
-            "trajectory_params": dict(trajectory_params or {}), "surface": surface, "duration": float(duration),
-            "seed": int(seed), "trials": trials, "package_version": ipe_gym.__version__}
+    spec = {
+        "env_id": env_id,
+        "scene": str(scene),
+        "config": full_config,
+        "trajectory": trajectory,
+        "trajectory_params": dict(trajectory_params or {}),
+        "surface": surface,
+        "duration": float(duration),
+        "seed": int(seed),
+        "trials": trials,
+        "package_version": ipe_gym.__version__,
+    }
     if yaws:  # stored only when given, so the datasets of earlier versions still match their collection
         spec["yaws"] = yaws
     spec = json.loads(json.dumps(spec, default=str))  # as stored, so a comparison compares like with like
@@ -226,13 +299,19 @@ def collect(env_id: str, out: str | Path, trajectory: str = "sinusoid", trials: 
         if out.exists() and finished_collection(out, spec, overwrite):
             return out  # this very collection is done: nothing to fly
         _fly_pending(out, spec, config, workers, overwrite, progress)
-        env = gym.make(env_id, scene=scene, config=config).unwrapped
+        env = ipe_env(gym.make(env_id, scene=scene, config=config))
         parts = _parts_folder(out)
         seeds = trial_seeds(seed, trials)
-        metadata = {**spec, "trial_seeds": seeds, "vehicle": full_config["vehicle"], "rotor_radius": env.rotor_radius,
-                    "d_max": env.d_max, "control_frequency": env.control_frequency,
-                    # resolved now: a later change of a trajectory's defaults must not move the scale
-                    "trajectory_far_ratio": far_ratio(trajectory, spec["trajectory_params"])}
+        metadata = {
+            **spec,
+            "trial_seeds": seeds,
+            "vehicle": full_config["vehicle"],
+            "rotor_radius": env.rotor_radius,
+            "d_max": env.d_max,
+            "control_frequency": env.control_frequency,
+            # resolved now: a later change of a trajectory's defaults must not move the scale
+            "trajectory_far_ratio": far_ratio(trajectory, spec["trajectory_params"]),
+        }
         env.close()
         table = pa.concat_tables([pq.read_table(_part_path(parts, t)) for t in range(trials)])
         table = table.replace_schema_metadata({METADATA_KEY: json.dumps(metadata, default=str).encode()})
@@ -256,17 +335,23 @@ def finished_collection(out: Path, spec: Mapping[str, Any], overwrite: bool) -> 
     except (ValueError, OSError, pa.ArrowException) as exc:
         if overwrite:
             return False
-        raise ValueError(f"{out} exists and is not an ipe-gym dataset ({exc}); pass --overwrite to replace it") from None
+        raise ValueError(
+            f"{out} exists and is not an ipe-gym dataset ({exc}); pass --overwrite to replace it"
+        ) from None
     stored = {key: stored.get(key, "(not set)") for key in spec}
     if stored == dict(spec):
         return True
     if overwrite:
         return False
-    raise ValueError(f"{out} holds a finished dataset of a different collection ({describe_differences(stored, spec)}); "
-                     "pass --overwrite to replace it, or use another --out")
+    raise ValueError(
+        f"{out} holds a finished dataset of a different collection ({describe_differences(stored, spec)}); "
+        "pass --overwrite to replace it, or use another --out"
+    )
 
 
-def _fly_pending(out: Path, spec: Mapping[str, Any], config, workers: int, overwrite: bool, progress: bool) -> None:
+def _fly_pending(
+    out: Path, spec: Mapping[str, Any], config: Mapping[str, Any] | None, workers: int, overwrite: bool, progress: bool
+) -> None:
     """Fly the trials that have no part file yet, writing each job's trials as it finishes."""
     out.parent.mkdir(parents=True, exist_ok=True)
     parts = _parts_folder(out)
@@ -275,12 +360,16 @@ def _fly_pending(out: Path, spec: Mapping[str, Any], config, workers: int, overw
     if parts.exists():
         stored = read_json(manifest, "collection manifest") if manifest.is_file() else {}
         if not isinstance(stored, dict):
-            raise CorruptFile(f"collection manifest {manifest} is corrupt (not a JSON object); delete {parts} to start again")
+            raise CorruptFile(
+                f"collection manifest {manifest} is corrupt (not a JSON object); delete {parts} to start again"
+            )
         if stored.get("fingerprint") != fingerprint:
             if not overwrite:
                 theirs = stored.get("spec") or {}
-                raise ValueError(f"{parts} holds trials of a different collection ({describe_differences(theirs, spec)}); "
-                                 "delete it, repeat that collection's arguments, or pass --overwrite")
+                raise ValueError(
+                    f"{parts} holds trials of a different collection ({describe_differences(theirs, spec)}); "
+                    "delete it, repeat that collection's arguments, or pass --overwrite"
+                )
             shutil.rmtree(parts)
     if not parts.exists():
         parts.mkdir()
@@ -289,10 +378,23 @@ def _fly_pending(out: Path, spec: Mapping[str, Any], config, workers: int, overw
     seeds = trial_seeds(spec["seed"], trials)
     pending = [t for t in range(trials) if not _part_path(parts, t).is_file()]
     chunk = max(1, min(MAX_VEHICLES_PER_ENV, math.ceil(len(pending) / workers))) if pending else 1
-    jobs = [{**spec, "yaws": spec.get("yaws", []), "config": config or {}, "trials": pending[i : i + chunk],
-             "seeds": [seeds[t] for t in pending[i : i + chunk]]} for i in range(0, len(pending), chunk)]
-    bar = tqdm(total=trials, initial=trials - len(pending), desc=f"collecting {spec['env_id']}", unit="trial",
-               disable=not progress)
+    jobs = [
+        {
+            **spec,
+            "yaws": spec.get("yaws", []),
+            "config": config or {},
+            "trials": pending[i : i + chunk],
+            "seeds": [seeds[t] for t in pending[i : i + chunk]],
+        }
+        for i in range(0, len(pending), chunk)
+    ]
+    bar = tqdm(
+        total=trials,
+        initial=trials - len(pending),
+        desc=f"collecting {spec['env_id']}",
+        unit="trial",
+        disable=not progress,
+    )
 
     def save(result: list[tuple[int, pa.Table]]) -> None:
         for trial, table in result:
@@ -300,13 +402,8 @@ def _fly_pending(out: Path, spec: Mapping[str, Any], config, workers: int, overw
         bar.update(len(result))
 
     try:
-        if workers == 1 or len(jobs) <= 1:
-            for job in jobs:
-                save(_fly(job))
-        else:
-            with worker_pool(workers) as pool:
-                for future in concurrent.futures.as_completed([pool.submit(_fly, job) for job in jobs]):
-                    save(future.result())
+        for _, result in parallel_map(_fly, jobs, workers):
+            save(result)
     finally:
         bar.close()
 

@@ -105,22 +105,31 @@ def term_baseline(term: Term, baseline: GaussianBaseline | None, vehicle: str | 
     return baseline.select(term.channels, vehicle)
 
 
-def _evaluate(term: Term, trial: Mapping[str, np.ndarray], baseline, window, vehicle):
+def _evaluate(
+    term: Term, trial: Mapping[str, np.ndarray], baseline: GaussianBaseline | None, window: int, vehicle: str | None
+) -> tuple[np.ndarray, list[str]]:
     """(values (T, k), names) of one parsed term on one trial's columns."""
-    if term.function is None:
+    if term.function is None or term.inner is None:
         return np.stack([trial[n] for n in term.channels], axis=1).astype(float), list(term.channels)
     values, names = _evaluate(term.inner, trial, baseline, window, vehicle)
     if term.function == "mean":
         return values.mean(axis=1, keepdims=True), [f"mean({term.inner.text})"]
     selected = term_baseline(term, baseline, vehicle)
+    assert selected is not None  # information and entropy terms have one (term_baseline raises otherwise)
     if term.function == "information":
         return information(values, selected), [f"information({n})" for n in names]
     return pseudo_entropy(values, selected, window), [f"entropy({n})" for n in names]
 
 
-def load_inputs(dataset: str | Path | Dataset, configuration_name: str, obstacle: str,
-                baseline: GaussianBaseline | str | Path | None = None, window: int = 40,
-                lowpass_hz: float | None = None, registry: Mapping[str, Any] | str | Path | None = None) -> InputArrays:
+def load_inputs(
+    dataset: str | Path | Dataset,
+    configuration_name: str,
+    obstacle: str,
+    baseline: GaussianBaseline | str | Path | None = None,
+    window: int = 40,
+    lowpass_hz: float | None = None,
+    registry: Mapping[str, Any] | str | Path | None = None,
+) -> InputArrays:
     """Training arrays of one input configuration for one obstacle type.
 
     The target ``y`` is the dataset's ``d_<obstacle>``; ``groups`` the trial of each row (split by
@@ -142,13 +151,16 @@ def load_inputs(dataset: str | Path | Dataset, configuration_name: str, obstacle
         raise ValueError(f"the dataset lacks column(s) {', '.join(missing)}")
     terms = [parse_term(t, registry, obstacle) for t in config.terms]
     trials = data.columns["trial"]
-    blocks, names = [], None
+    blocks: list[np.ndarray] = []
+    names: list[str] = []
     for trial in np.unique(trials):
         rows = trials == trial
         columns = {name: data.columns[name][rows] for name in needed}
         if lowpass_hz is not None:
             for name in needed - {"trial", target}:
-                columns[name] = zero_phase_lowpass(columns[name], lowpass_hz, data.metadata.get("control_frequency", 20.0))
+                columns[name] = zero_phase_lowpass(
+                    columns[name], lowpass_hz, data.metadata.get("control_frequency", 20.0)
+                )
         parts = [_evaluate(t, columns, baseline, window, data.metadata.get("vehicle")) for t in terms]
         blocks.append(np.concatenate([values for values, _ in parts], axis=1))
         names = [n for _, term_names in parts for n in term_names]

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ipe_gym.data.collection import read_dataset
 from ipe_gym.physics.surfaces import SURFACES
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 
 def plot_dataset(path: str | Path, out: str | Path, bins: int = 20) -> Path:
@@ -33,21 +37,22 @@ def plot_dataset(path: str | Path, out: str | Path, bins: int = 20) -> Path:
     if not panels:
         raise ValueError(f"{path}: no flight comes within d_max = {d_max} m of any surface")
     fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4), constrained_layout=True, squeeze=False)
-    for ax, (surface, x, y) in zip(axes[0], panels):
+    for ax, (surface, x, y) in zip(axes[0], panels, strict=True):
         edges = np.linspace(x.min(), x.max(), bins + 1)
         which = np.clip(np.digitize(x, edges) - 1, 0, bins - 1)
-        centres, means, stds = [], [], []
+        binned = []  # (centre, mean, std) of each bin with 3 samples or more
         for b in range(bins):
             sel = which == b
             if sel.sum() >= 3:
-                centres.append(x[sel].mean()), means.append(y[sel].mean()), stds.append(y[sel].std())
-        centres, means, stds = map(np.array, (centres, means, stds))
+                binned.append((x[sel].mean(), y[sel].mean(), y[sel].std()))
+        centres, means, stds = np.array(binned, dtype=float).reshape(-1, 3).T
         ax.scatter(x, y, s=2, alpha=0.15, color="tab:blue", label="samples")
         ax.fill_between(centres, means - stds, means + stds, alpha=0.3, color="tab:orange", label="mean +- 1 std")
         ax.plot(centres, means, color="tab:red", lw=2, label="bin mean")
         ax.set_xlabel(f"$d_{{{surface[0]}}}/R$")
         ax.set_ylabel("front - back pair difference (% of mean)" if surface == "wall" else "mean motor command")
-        ax.set_title(f"in-{surface} effect ({data.metadata['env_id']}, {len(np.unique(c['trial']))} trials)")
+        origin = data.metadata.get("env_id") or data.metadata.get("source")  # an imported real flight has no env
+        ax.set_title(f"in-{surface} effect ({origin}, {len(np.unique(c['trial']))} trials)")
         ax.legend(loc="best", fontsize=8)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -56,8 +61,14 @@ def plot_dataset(path: str | Path, out: str | Path, bins: int = 20) -> Path:
     return out
 
 
-def traces_figure(saved: dict, configuration: str, obstacle: str | None, power_trace: dict | None = None,
-                  control_hz: float = 20.0, max_trials: int = 3):
+def traces_figure(
+    saved: dict,
+    configuration: str,
+    obstacle: str | None,
+    power_trace: dict | None = None,
+    control_hz: float = 20.0,
+    max_trials: int = 3,
+) -> Figure:
     """True against estimated distance over the first test trials of a run, one panel each (Fig. 5).
 
     ``saved`` holds the run's per-sample ``trial``, ``truth`` and ``median_prediction`` of
@@ -70,16 +81,26 @@ def traces_figure(saved: dict, configuration: str, obstacle: str | None, power_t
 
     what = f"{obstacle} distance" if obstacle else "distance"
     trials = np.unique(saved["trial"])[:max_trials]
-    fig, axes = plt.subplots(len(trials), 1, figsize=(9, 0.6 + 2.4 * len(trials)), constrained_layout=True, squeeze=False)
+    fig, axes = plt.subplots(
+        len(trials), 1, figsize=(9, 0.6 + 2.4 * len(trials)), constrained_layout=True, squeeze=False
+    )
     fig.suptitle(f"{what[0].upper()}{what[1:]}: true and estimated on the test trials ({configuration})")
-    for ax, trial in zip(axes[:, 0], trials):
+    for ax, trial in zip(axes[:, 0], trials, strict=True):
         rows = saved["trial"] == trial
         t = np.arange(rows.sum()) / control_hz
         ax.plot(t, saved["truth"][rows], "k", lw=1.5, label=f"true {what}")
-        ax.plot(t, saved["median_prediction"][rows], "tab:blue", lw=1, label=f"DNN ({configuration}, median of members)")
+        ax.plot(
+            t, saved["median_prediction"][rows], "tab:blue", lw=1, label=f"DNN ({configuration}, median of members)"
+        )
         if power_trace is not None:
-            ax.plot(t, power_trace["estimate"][power_trace["trial"] == trial], "tab:red", lw=1, alpha=0.8,
-                    label="power model")
+            ax.plot(
+                t,
+                power_trace["estimate"][power_trace["trial"] == trial],
+                "tab:red",
+                lw=1,
+                alpha=0.8,
+                label="power model",
+            )
         ax.set_ylabel(f"{what} (m)")
         ax.set_title(f"test trial {int(trial)}")
     axes[0, 0].legend(loc="upper right")

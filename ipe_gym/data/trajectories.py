@@ -11,7 +11,8 @@ d/R, the rotor-to-surface distance over the rotor radius, as in the paper:
   ``speed``.
 - ``manoeuvre``: the temporal estimator's flights: random waypoints at distances in [near, far]
   with lateral offsets up to ``lateral`` m, each flown at a speed drawn up to ``speed`` (m/s; the
-  goal tasks fly up to 0.25, and the dither's own 0.03 must fit under the env's cap), a pause of up to ``pause`` s at each, and a vertical dither of
+  goal tasks fly up to 0.25, and the dither's own 0.03 must fit under the env's cap), a pause of up
+  to ``pause`` s at each, and a vertical dither of
   ``dither`` m at ``dither_hz`` on top (the motion that tells a ground from a ceiling).
 - ``free``: obstacle-free flight for the baseline: hover, then slow random moves (<= 0.0175 m/s, the
   paper's baseline speed) around the start, far from every surface.
@@ -52,7 +53,7 @@ class Surface:
     home: np.ndarray
     route: tuple = ()
 
-    def position(self, ratio: np.ndarray) -> np.ndarray:
+    def position(self, ratio: float | np.ndarray) -> np.ndarray:
         ratio = np.asarray(ratio, dtype=float)
         points = np.tile(self.home, ratio.shape + (1,)).astype(float)
         points[..., self.axis] = self.surface + self.direction * (ratio * self.radius + self.rotor_offset)
@@ -61,7 +62,7 @@ class Surface:
     @classmethod
     def from_config(cls, config: Mapping[str, Any], surface: str, radius: float, hubs: np.ndarray) -> Surface:
         """The first obstacle of the config's scene that presents ``surface`` (ground, ceiling,
-        wall; :attr:`ipe_gym.obstacles.Obstacle.surface`), flown at along its face's normal."""
+        wall; :attr:`ipe_gym.obstacles.base.Obstacle.surface`), flown at along its face's normal."""
         home = np.asarray(config["scene"]["start"]["position"], dtype=float)
         route = tuple(config["scene"].get("route") or ())
         if surface not in SURFACES:
@@ -71,9 +72,11 @@ class Surface:
                 continue
             face = obstacle.face(params)
             axis = None if face is None else face.axis
-            if axis is None:
-                raise ValueError(f"{surface} trajectories need a flat face across a coordinate axis, and "
-                                 f"'scene.obstacles[{index}]' (a {obstacle.name}) has none (a wall needs yaw 0)")
+            if face is None or axis is None:
+                raise ValueError(
+                    f"{surface} trajectories need a flat face across a coordinate axis, and "
+                    f"'scene.obstacles[{index}]' (a {obstacle.name}) has none (a wall needs yaw 0)"
+                )
             direction = float(face.normal[axis])
             # the hub nearest the surface: the rotor plane for ground and ceiling, the hubs'
             # farthest reach along the axis for a wall
@@ -86,18 +89,20 @@ Trajectory = Callable[[Surface, np.random.Generator, int, float], tuple[np.ndarr
 
 
 def _unlabelled(path: Callable[[Surface, np.random.Generator, int, float], np.ndarray]) -> Trajectory:
-    def labelled(surface, rng, steps, dt):
+    def labelled(surface: Surface, rng: np.random.Generator, steps: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
         points = path(surface, rng, steps, dt)
         return points, np.zeros(len(points), dtype=np.int16)
+
     return labelled
 
 
 def sinusoid(near: float = 1.3, far: float = 6.3, period: float = 60.0) -> Trajectory:
     @_unlabelled
-    def path(surface, rng, steps, dt):
+    def path(surface: Surface, rng: np.random.Generator, steps: int, dt: float) -> np.ndarray:
         t = np.arange(steps + 1) * dt
         mid, amp = (near + far) / 2, (far - near) / 2
         return surface.position(mid + amp * np.sin(2 * np.pi * t / period))
+
     return path
 
 
@@ -107,10 +112,11 @@ def _move(points: list[np.ndarray], target: np.ndarray, speed: float, dt: float)
     points.extend(start + (target - start) * (k / n) for k in range(1, n + 1))
 
 
-def hover(ratios: tuple[float, ...] = (1.2, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0), dwell: float = 10.0,
-          speed: float = 0.05) -> Trajectory:
+def hover(
+    ratios: tuple[float, ...] = (1.2, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0), dwell: float = 10.0, speed: float = 0.05
+) -> Trajectory:
     @_unlabelled
-    def path(surface, rng, steps, dt):
+    def path(surface: Surface, rng: np.random.Generator, steps: int, dt: float) -> np.ndarray:
         points = [surface.position(ratios[0])]
         k = 0
         while len(points) <= steps:
@@ -119,12 +125,13 @@ def hover(ratios: tuple[float, ...] = (1.2, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0), dwell
             points.extend([target] * int(round(dwell / dt)))
             k += 1
         return np.array(points[: steps + 1])
+
     return path
 
 
 def waypoints(near: float = 1.3, far: float = 8.0, lateral: float = 0.1, speed: float = 0.05) -> Trajectory:
     @_unlabelled
-    def path(surface, rng, steps, dt):
+    def path(surface: Surface, rng: np.random.Generator, steps: int, dt: float) -> np.ndarray:
         points = [surface.position(rng.uniform(near, far))]
         while len(points) <= steps:
             target = surface.position(rng.uniform(near, far))
@@ -132,13 +139,21 @@ def waypoints(near: float = 1.3, far: float = 8.0, lateral: float = 0.1, speed: 
             target[offsets] += rng.uniform(-lateral, lateral, 2)
             _move(points, target, speed, dt)
         return np.array(points[: steps + 1])
+
     return path
 
 
-def manoeuvre(near: float = 1.3, far: float = 10.0, lateral: float = 0.3, speed: float = 0.2,
-              pause: float = 2.0, dither: float = 0.01, dither_hz: float = 0.5) -> Trajectory:
+def manoeuvre(
+    near: float = 1.3,
+    far: float = 10.0,
+    lateral: float = 0.3,
+    speed: float = 0.2,
+    pause: float = 2.0,
+    dither: float = 0.01,
+    dither_hz: float = 0.5,
+) -> Trajectory:
     @_unlabelled
-    def path(surface, rng, steps, dt):
+    def path(surface: Surface, rng: np.random.Generator, steps: int, dt: float) -> np.ndarray:
         offsets = [a for a in range(3) if a != surface.axis]
         points = [surface.position(rng.uniform(near, far))]
         while len(points) <= steps:
@@ -146,18 +161,20 @@ def manoeuvre(near: float = 1.3, far: float = 10.0, lateral: float = 0.3, speed:
             target[offsets] += rng.uniform(-lateral, lateral, 2)
             _move(points, target, rng.uniform(0.2, 1.0) * speed, dt)
             points.extend([target] * int(round(rng.uniform(0.0, pause) / dt)))
-        points = np.array(points[: steps + 1])
+        flown = np.array(points[: steps + 1])
         # the dither's phase differs per trial, so no window sees it at one phase only
-        t = np.arange(len(points)) * dt + rng.uniform(0.0, 1.0 / dither_hz)
-        points[:, 2] += dither * np.sin(2 * np.pi * dither_hz * t)
-        return points
+        t = np.arange(len(flown)) * dt + rng.uniform(0.0, 1.0 / dither_hz)
+        flown[:, 2] += dither * np.sin(2 * np.pi * dither_hz * t)
+        return flown
+
     return path
 
 
 def free(speed: float = 0.0175, radius: float = 0.1, hold: float = 0.5) -> Trajectory:
     """Obstacle-free baseline flight around the scene's start: ``hold`` of the time hovering."""
+
     @_unlabelled
-    def path(surface, rng, steps, dt):
+    def path(surface: Surface, rng: np.random.Generator, steps: int, dt: float) -> np.ndarray:
         home = surface.home.astype(float)
         points = [home]
         hover_steps = int(round(hold * steps))
@@ -165,20 +182,24 @@ def free(speed: float = 0.0175, radius: float = 0.1, hold: float = 0.5) -> Traje
         while len(points) <= steps:
             _move(points, home + rng.uniform(-radius, radius, 3), speed, dt)
         return np.array(points[: steps + 1])
+
     return path
 
 
 def route(speed: float = 0.05) -> Trajectory:
     """The scene's labelled route; a segment without ``speed`` flies at ``speed``. After the last
     segment the vehicle holds its position (zone of the last segment)."""
-    def path(surface, rng, steps, dt):
+
+    def path(surface: Surface, rng: np.random.Generator, steps: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
         if not surface.route:
             raise ValueError("the scene has no 'route' (a list of {zone, to, speed} segments)")
         points, zones = [surface.home.astype(float)], [0]
         for k, segment in enumerate(surface.route):
             unknown = set(segment) - {"zone", "to", "speed"}
             if unknown or "to" not in segment or "zone" not in segment:
-                raise ValueError(f"config key 'scene.route[{k}]' needs zone and to (and optionally speed), got {sorted(segment)}")
+                raise ValueError(
+                    f"config key 'scene.route[{k}]' needs zone and to (and optionally speed), got {sorted(segment)}"
+                )
             target = np.asarray(segment["to"], dtype=float)
             if target.shape != (3,) or not np.all(np.isfinite(target)):
                 raise ValueError(f"config key 'scene.route[{k}].to' must be 3 finite numbers")
@@ -189,11 +210,18 @@ def route(speed: float = 0.05) -> Trajectory:
             points.append(points[-1])
             zones.append(zones[-1])
         return np.array(points[: steps + 1]), np.array(zones[: steps + 1], dtype=np.int16)
+
     return path
 
 
 TRAJECTORIES: dict[str, Callable[..., Trajectory]] = {
-    "sinusoid": sinusoid, "hover": hover, "waypoints": waypoints, "manoeuvre": manoeuvre, "free": free, "route": route}
+    "sinusoid": sinusoid,
+    "hover": hover,
+    "waypoints": waypoints,
+    "manoeuvre": manoeuvre,
+    "free": free,
+    "route": route,
+}
 
 
 def make_trajectory(name: str, **params: Any) -> Trajectory:

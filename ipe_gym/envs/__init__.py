@@ -27,9 +27,15 @@ ENV_IDS: dict[str, tuple[str, str, int]] = {
     "IPEProcedural-v0": ("ipe_gym.envs.procedural:IPEProceduralEnv", "procedural", 1600),
 }
 # ids with a goal task (reward, success): the avoidance benchmark's tasks
-TASK_IDS = {"ground": "IPEGroundAvoid-v0", "ceiling": "IPECeilingAvoid-v0", "wall": "IPEWallAvoid-v0",
-            "course": "IPECourse-v0", "maze": "IPEMaze-v0", "procedural": "IPEProcedural-v0"}
-# tasks whose layouts are drawn per episode from a train or a test split (ipe_gym.layouts)
+TASK_IDS = {
+    "ground": "IPEGroundAvoid-v0",
+    "ceiling": "IPECeilingAvoid-v0",
+    "wall": "IPEWallAvoid-v0",
+    "course": "IPECourse-v0",
+    "maze": "IPEMaze-v0",
+    "procedural": "IPEProcedural-v0",
+}
+#: tasks whose layouts are drawn per episode from a train or a test split (ipe_gym.layouts)
 LAYOUT_TASKS = ("procedural",)
 
 
@@ -39,8 +45,13 @@ def register_envs() -> None:
 
     for env_id, (entry_point, scene, steps) in ENV_IDS.items():
         if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point=entry_point, max_episode_steps=steps,
-                         vector_entry_point="ipe_gym.envs.vector:IPEVectorEnv", kwargs={"scene": scene})
+            gym.register(
+                id=env_id,
+                entry_point=entry_point,
+                max_episode_steps=steps,
+                vector_entry_point="ipe_gym.envs.vector:IPEVectorEnv",
+                kwargs={"scene": scene},
+            )
 
 
 __all__ = [

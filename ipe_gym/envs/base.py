@@ -72,19 +72,23 @@ def check_display() -> None:
         raise RuntimeError(
             f"render_mode='human' opens a window through GLFW, but MUJOCO_GL={backend!r} selects headless "
             "rendering; unset MUJOCO_GL (or set it to 'glfw') on a machine with a display, or use "
-            "render_mode='rgb_array'")
+            "render_mode='rgb_array'"
+        )
     if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise RuntimeError(
             "render_mode='human' needs a display, and neither DISPLAY nor WAYLAND_DISPLAY is set; "
-            "use render_mode='rgb_array' (headless, MUJOCO_GL=egl) and save the frames instead")
+            "use render_mode='rgb_array' (headless, MUJOCO_GL=egl) and save the frames instead"
+        )
 
 
 def check_camera(model: mujoco.MjModel, camera_name: str) -> None:
     """ValueError naming the known cameras when ``camera_name`` is not a camera of ``model``."""
     if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera_name) < 0:
         known = [model.camera(i).name for i in range(model.ncam)]
-        raise ValueError(f"unknown camera_name {camera_name!r}; this scene's cameras are {', '.join(known)} "
-                         "(or None for the free camera that follows the vehicle)")
+        raise ValueError(
+            f"unknown camera_name {camera_name!r}; this scene's cameras are {', '.join(known)} "
+            "(or None for the free camera that follows the vehicle)"
+        )
 
 
 class IPEEnv(MujocoEnv, utils.EzPickle):
@@ -128,8 +132,20 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         scene = self.default_scene if scene is None else scene
         if render_mode == "human":
             check_display()
-        utils.EzPickle.__init__(self, scene, config, action_mode, terminate_on_collision, render_mode, width, height,
-                                camera_name, oracle, layout_split, difficulty)
+        utils.EzPickle.__init__(
+            self,
+            scene,
+            config,
+            action_mode,
+            terminate_on_collision,
+            render_mode,
+            width,
+            height,
+            camera_name,
+            oracle,
+            layout_split,
+            difficulty,
+        )
         self.config, self.action_mode = build_env_config(scene, config, layout_split, difficulty), action_mode
         settings = EnvSettings.from_config(self.config, action_mode, terminate_on_collision)
         self.max_speed, self.terminate_on_collision = settings.max_speed, settings.terminate_on_collision
@@ -147,8 +163,11 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         observation_space = interface.observation_space(self._channels)
         if camera_name is not None:
             check_camera(self._sim.model, camera_name)
-        camera_config = None if camera_name else {"trackbodyid": self._sim.body_id, "distance": 1.2,
-                                                  "elevation": -20.0, "azimuth": 135.0}
+        camera_config = (
+            None
+            if camera_name
+            else {"trackbodyid": self._sim.body_id, "distance": 1.2, "elevation": -20.0, "azimuth": 135.0}
+        )
         MujocoEnv.__init__(
             self,
             str(vehicle(self.config["vehicle"]).source()),  # informational: the model is the simulator's
@@ -173,8 +192,11 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
                 f"copy.deepcopy of this {type(self).__name__} is not supported once it has been reset: its "
                 "simulator state (MuJoCo data, flight stack, noise streams) is not copied. For a "
                 "reproducible copy, make a new env with gym.make and the same arguments and call "
-                "reset(seed=...) with the same seed and options, then replay the same actions.")
-        clone = type(self)(*copy.deepcopy(self._ezpickle_args, memo), **copy.deepcopy(self._ezpickle_kwargs, memo))
+                "reset(seed=...) with the same seed and options, then replay the same actions."
+            )
+        args: Any = copy.deepcopy(self._ezpickle_args, memo)  # EzPickle types them as plain objects
+        kwargs: Any = copy.deepcopy(self._ezpickle_kwargs, memo)
+        clone = type(self)(*args, **kwargs)
         memo[id(self)] = clone
         return clone
 
@@ -186,7 +208,9 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         return model, self._sim.datas[0]
 
     def _set_action_space(self) -> spaces.Box:
-        self.action_space = interface.action_space(self.action_mode, self.arena_low, self.arena_high, self._sim.n_rotors)
+        self.action_space = interface.action_space(
+            self.action_mode, self.arena_low, self.arena_high, self._sim.n_rotors
+        )
         return self.action_space
 
     # public properties ----------------------------------------------------------------
@@ -220,15 +244,19 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         return tuple(self._channels)
 
     # Gymnasium API --------------------------------------------------------------------
-    def reset(self, *, seed: int | None = None, options: Mapping[str, Any] | None = None):
+    def reset(
+        self, *, seed: int | None = None, options: Mapping[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         self._reset_options = dict(options or {})
         start_pose(self.config, self._reset_options, self.arena_low, self.arena_high)  # validate before resetting
         self._was_reset = True
-        return super().reset(seed=seed, options=options)
+        return super().reset(seed=seed, options=None if options is None else dict(options))
 
-    def reset_model(self) -> dict[str, np.ndarray]:
-        plan = interface.draw_reset(self.config, self._sim, self._reset_options, self.np_random,
-                                    self.arena_low, self.arena_high, self._layouts)
+    # MujocoEnv types the observation as one array; this env's is a Dict space
+    def reset_model(self) -> dict[str, np.ndarray]:  # type: ignore[override]
+        plan = interface.draw_reset(
+            self.config, self._sim, self._reset_options, self.np_random, self.arena_low, self.arena_high, self._layouts
+        )
         self.layout = plan.layout
         self._time = 0.0
         self._sim.reset(0, plan.position, plan.yaw, self.np_random, plan.obstacle_offsets, plan.obstacle_yaws)
@@ -244,14 +272,16 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
     def _get_reset_info(self) -> dict[str, Any]:
         return self._info()
 
-    def step(self, action: np.ndarray):
+    def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:  # type: ignore[override]
         action = np.asarray(action, dtype=np.float64)
         if action.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
         if not np.isfinite(action).all():
             raise ValueError(f"action must be finite, got {action.tolist()}")
         sim = self._sim
-        motors = interface.apply_actions(sim, self.action_mode, action[None], self.max_speed, self.arena_low, self.arena_high)
+        motors = interface.apply_actions(
+            sim, self.action_mode, action[None], self.max_speed, self.arena_low, self.arena_high
+        )
         sim.step([self.np_random], motors)
         self._time += sim.control_dt
         batch = interface.infos(sim, np.array([self._time]), self.arena_low, self.arena_high)
@@ -274,7 +304,14 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
             batch = interface.infos(self._sim, np.array([self._time]), self.arena_low, self.arena_high)
         batch.update(self._task_info)
         info = {key: value[0] for key, value in batch.items()}
-        for key in ("d_ground", "d_ceiling", "d_wall", "time", "goal_distance", *(f"reward_{n}" for n in interface.REWARD_TERMS)):
+        for key in (
+            "d_ground",
+            "d_ceiling",
+            "d_wall",
+            "time",
+            "goal_distance",
+            *(f"reward_{n}" for n in interface.REWARD_TERMS),
+        ):
             if key in info:
                 info[key] = float(info[key])
         for key in ("collision", "out_of_arena", "is_success"):
@@ -283,3 +320,12 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         if "goal_index" in info:
             info["goal_index"] = int(info["goal_index"])
         return info
+
+
+def ipe_env(env: Any) -> IPEEnv:
+    """The :class:`IPEEnv` under ``env``'s wrappers (``gym.make`` adds some); TypeError for an env of
+    another suite, whose attributes the caller would otherwise miss one by one."""
+    inner = env.unwrapped
+    if not isinstance(inner, IPEEnv):
+        raise TypeError(f"expected an ipe-gym env, got {type(inner).__name__}")
+    return inner

@@ -1,4 +1,7 @@
-"""IPECeilingAvoid: start to goal past one ceiling obstacle (paper Fig. 8(b)), a goal task. Scene: ``assets/scenes/ceiling_avoid.yaml``."""
+"""IPECeilingAvoid: start to goal past one ceiling obstacle (paper Fig. 8(b)), a goal task.
+
+Scene: ``assets/scenes/ceiling_avoid.yaml``.
+"""
 
 from ipe_gym.envs.base import IPEEnv
 

@@ -19,7 +19,7 @@ A user's channel is one class plus ``register(...)``; then ``config={"observatio
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any, ClassVar
 
 import numpy as np
@@ -42,7 +42,7 @@ class Channel(Component):
 
     kind: ClassVar[str] = "channel"
     group: ClassVar[str] = "sensing"
-    columns: ClassVar[tuple[str, ...]]
+    columns: tuple[str, ...]  # a class default; a channel may set its own per instance (the motors)
     low: ClassVar[float] = -np.inf
     high: ClassVar[float] = np.inf
     # how an RL encoder normalises it: (value - offset) / scale; offset HOVER is the hover command of
@@ -62,7 +62,7 @@ class Channel(Component):
             raise ValueError(f"channel '{cls.name}' needs 'columns', a tuple of identifiers (one per element)")
 
     @classmethod
-    def config_blocks(cls):
+    def config_blocks(cls) -> Iterator[tuple[tuple[str, ...], dict[str, Any]]]:
         if cls.Config.model_fields:
             yield ("observations", cls.name), cls.Config().model_dump()
 
@@ -97,11 +97,16 @@ def make_channels(env_config: Mapping[str, Any], sim: Any, task: Any, oracle: bo
     sensing = channel_names("sensing")
     for k, name in enumerate(chosen):
         if name not in sensing:
-            raise ValueError(f"config key 'observations.channels[{k}]' must be one of {', '.join(sensing)}, got {name!r}")
+            raise ValueError(
+                f"config key 'observations.channels[{k}]' must be one of {', '.join(sensing)}, got {name!r}"
+            )
     if len(set(chosen)) != len(chosen):
         raise ValueError("config key 'observations.channels' names a channel twice")
-    names = list(chosen) + (list(channel_names("task")) if task is not None else []) + (
-        list(channel_names("oracle")) if oracle else [])
+    names = (
+        list(chosen)
+        + (list(channel_names("task")) if task is not None else [])
+        + (list(channel_names("oracle")) if oracle else [])
+    )
     out = []
     for name in names:
         cls = REGISTRY.get("channel", name)
@@ -112,14 +117,14 @@ def make_channels(env_config: Mapping[str, Any], sim: Any, task: Any, oracle: bo
 
 # ------------------------------------------------------------------ compiled readouts
 @kernel
-def _copy_clipped(values, limit, out):
+def _copy_clipped(values: np.ndarray, limit: float, out: np.ndarray) -> None:
     for i in range(values.shape[0]):
         for k in range(values.shape[1]):
             out[i, k] = min(max(values[i, k], -limit), limit)
 
 
 @kernel
-def _side_means(command, members, out):
+def _side_means(command: np.ndarray, members: np.ndarray, out: np.ndarray) -> None:
     """out[i, g] = mean of vehicle i's commands over the rotors ``members[g]`` lists (-1 pads)."""
     for i in range(command.shape[0]):
         for g in range(members.shape[0]):
@@ -133,7 +138,7 @@ def _side_means(command, members, out):
 
 
 @kernel
-def _wrapped_difference(a, b, out):
+def _wrapped_difference(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     for i in range(a.shape[0]):
         for k in range(a.shape[1]):
             out[i, k] = wrap(a[i, k] - b[i, k])
@@ -148,10 +153,16 @@ def _new(sim: Any, k: int) -> np.ndarray:
 class Motor(Channel):
     """Normalised motor commands u1..uN in [0, 1] (rotor numbering in the vehicle's MJCF)."""
 
-    name, columns, low, high = "motor", ("motor_1", "motor_2", "motor_3", "motor_4"), 0.0, 1.0
+    name, low, high = "motor", 0.0, 1.0
+    columns: tuple[str, ...] = (
+        "motor_1",
+        "motor_2",
+        "motor_3",
+        "motor_4",
+    )  # a quadrotor's; __init__ sets the vehicle's
     encoding = (HOVER, 0.1)
 
-    def __init__(self, config, env_config, sim, task=None):
+    def __init__(self, config: ComponentConfig, env_config: Mapping[str, Any], sim: Any, task: Any = None) -> None:
         super().__init__(config, env_config, sim, task)
         self.columns = tuple(f"motor_{r + 1}" for r in range(sim.n_rotors))
 
@@ -173,17 +184,21 @@ class MotorPairs(Channel):
     name, columns, low, high = "motor_pairs", ("pair_12", "pair_34", "pair_14", "pair_23"), 0.0, 1.0
     encoding = (HOVER, 0.1)
 
-    def __init__(self, config, env_config, sim, task=None):
+    def __init__(self, config: ComponentConfig, env_config: Mapping[str, Any], sim: Any, task: Any = None) -> None:
         super().__init__(config, env_config, sim, task)
         hubs = sim.scene.layout.rotor_positions
-        sides = [hubs[:, 1] < -SIDE_TOLERANCE, hubs[:, 1] > SIDE_TOLERANCE,  # right (-y), left (+y)
-                 hubs[:, 0] > SIDE_TOLERANCE, hubs[:, 0] < -SIDE_TOLERANCE]  # front (+x), back (-x)
+        sides = [
+            hubs[:, 1] < -SIDE_TOLERANCE,
+            hubs[:, 1] > SIDE_TOLERANCE,  # right (-y), left (+y)
+            hubs[:, 0] > SIDE_TOLERANCE,
+            hubs[:, 0] < -SIDE_TOLERANCE,
+        ]  # front (+x), back (-x)
         if not all(side.any() for side in sides):
             raise ValueError("channel 'motor_pairs' needs rotors on every side of the body axes")
         self.members = np.full((4, len(hubs)), -1, dtype=np.int64)
         for g, side in enumerate(sides):
             rotors = np.flatnonzero(side)
-            self.members[g, :len(rotors)] = rotors
+            self.members[g, : len(rotors)] = rotors
 
     def read(self) -> np.ndarray:
         out = _new(self.sim, 4)
@@ -232,7 +247,7 @@ class AttitudeError(Channel):
 
 # ------------------------------------------------------------------ the flight stack's own signals
 @kernel
-def _in_heading_frame(world, yaw, out):
+def _in_heading_frame(world: np.ndarray, yaw: np.ndarray, out: np.ndarray) -> None:
     """out[i] = world[i] turned by -yaw[i] about z: forward, left, up in the vehicle's heading frame."""
     for i in range(world.shape[0]):
         c, s = np.cos(yaw[i]), np.sin(yaw[i])
@@ -346,5 +361,9 @@ class WallDirection(Channel):
     def read(self) -> np.ndarray:
         sim = self.sim
         layout, offset = sim.scene.layout, sim.scene.ray_sensor_offset
-        return np.array([nearest_wall_direction(d.sensordata[offset:offset + layout.n_values], d.xmat[sim.body_id], layout)
-                         for d in sim.datas]).astype(np.float32)
+        return np.array(
+            [
+                nearest_wall_direction(d.sensordata[offset : offset + layout.n_values], d.xmat[sim.body_id], layout)
+                for d in sim.datas
+            ]
+        ).astype(np.float32)

@@ -18,8 +18,9 @@ goal, and ends on a collision. Reward per step, every term in ``info`` under ``r
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -57,7 +58,7 @@ class GoalTaskSpec:
     weights: dict[str, float]
 
     @classmethod
-    def from_config(cls, scene: Mapping[str, Any]) -> "GoalTaskSpec | None":
+    def from_config(cls, scene: Mapping[str, Any]) -> GoalTaskSpec | None:
         """The task of a scene config, or None for a sensing scene (no ``task`` key)."""
         task = scene.get("task")
         if task is None:
@@ -102,13 +103,21 @@ class GoalTask:
     def _advance(self, i: int, position: np.ndarray) -> bool:
         """Switch vehicle i past every intermediate goal it is within ``switch_radius`` of (planar)."""
         goals, last, switched = self.goals[i], self.goals.shape[1] - 1, False
-        while self.goal_index[i] < last and np.hypot(*(goals[self.goal_index[i], :2] - position[:2])) < self.spec.switch_radius:
+        while (
+            self.goal_index[i] < last
+            and np.hypot(*(goals[self.goal_index[i], :2] - position[:2])) < self.spec.switch_radius
+        ):
             self.goal_index[i] += 1
             switched = True
         return switched
 
-    def step(self, position: np.ndarray, collision: np.ndarray, active: np.ndarray | None = None,
-             out_of_arena: np.ndarray | None = None) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
+    def step(
+        self,
+        position: np.ndarray,
+        collision: np.ndarray,
+        active: np.ndarray | None = None,
+        out_of_arena: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
         """True positions (n, 3) m, collisions (n,) and departures from the arena (n,) after a step ->
         reward (n,), the reward terms {name: (n,)} and success (n,). ``active`` (n,) bool limits the
         update to some vehicles."""
@@ -120,7 +129,7 @@ class GoalTask:
         for i in np.flatnonzero(active):
             distance = float(np.linalg.norm(self.goals[i, self.goal_index[i]] - position[i]))
             terms["progress"][i] = w["progress"] * (self.reference[i] - distance)
-            if self._advance(i, position[i]):
+            if self._advance(int(i), position[i]):
                 distance = float(np.linalg.norm(self.goals[i, self.goal_index[i]] - position[i]))
             self.reference[i] = distance
             last = self.goal_index[i] == self.goals.shape[1] - 1
@@ -130,5 +139,5 @@ class GoalTask:
             terms["success"][i] = w["success"] * float(success[i])
             terms["time"][i] = w["time"]
             terms["out_of_arena"][i] = w["out_of_arena"] * float(out_of_arena is not None and out_of_arena[i])
-        reward = sum(terms[name] for name in REWARD_TERMS)
+        reward = sum((terms[name] for name in REWARD_TERMS), np.zeros(n))
         return reward, terms, success

@@ -1,4 +1,7 @@
-"""IPEGroundAvoid: start to goal past one ground obstacle (paper Fig. 8(a)), a goal task. Scene: ``assets/scenes/ground_avoid.yaml``."""
+"""IPEGroundAvoid: start to goal past one ground obstacle (paper Fig. 8(a)), a goal task.
+
+Scene: ``assets/scenes/ground_avoid.yaml``.
+"""
 
 from ipe_gym.envs.base import IPEEnv
 

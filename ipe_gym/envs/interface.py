@@ -23,8 +23,18 @@ ACTION_MODES = ("velocity", "position", "motors")
 # the sensing channels an env observes by default (base.yaml's observations.channels: the paper's
 # signals), and the built-in channels of the task and oracle groups; an env's own list is its channels'
 OBSERVATION_KEYS = tuple(base_config()["observations"]["channels"])
-INFO_KEYS = ("d_ground", "d_ceiling", "d_wall", "position", "velocity", "attitude", "collision",
-             "thrust_ratio", "time", "out_of_arena")
+INFO_KEYS = (
+    "d_ground",
+    "d_ceiling",
+    "d_wall",
+    "position",
+    "velocity",
+    "attitude",
+    "collision",
+    "thrust_ratio",
+    "time",
+    "out_of_arena",
+)
 TASK_OBSERVATION_KEYS = channel_names("task")
 ORACLE_OBSERVATION_KEYS = channel_names("oracle")
 RESET_OPTIONS = ("position", "yaw", "layout", "without_obstacles")
@@ -46,8 +56,14 @@ def action_space(mode: str, arena_low: np.ndarray, arena_high: np.ndarray, rotor
     return spaces.Box(0.0, 1.0, (rotors,), np.float32)
 
 
-def apply_actions(sim: FlightSimulator, mode: str, actions: np.ndarray, max_speed: float,
-                  arena_low: np.ndarray, arena_high: np.ndarray) -> np.ndarray | None:
+def apply_actions(
+    sim: FlightSimulator,
+    mode: str,
+    actions: np.ndarray,
+    max_speed: float,
+    arena_low: np.ndarray,
+    arena_high: np.ndarray,
+) -> np.ndarray | None:
     """Turn actions (n, k) into setpoints; returns the motor commands in ``motors`` mode, else None."""
     dt = sim.control_dt
     # np.minimum(np.maximum(...)) is np.clip for the finite actions the envs accept, at a third of its cost
@@ -69,27 +85,39 @@ def observations(channels: Sequence[Channel]) -> dict[str, np.ndarray]:
     return {channel.name: channel.read() for channel in channels}
 
 
-def task_infos(task: GoalTask, terms: dict[str, np.ndarray] | None, success: np.ndarray | None,
-               position: np.ndarray) -> dict[str, Any]:
+def task_infos(
+    task: GoalTask, terms: dict[str, np.ndarray] | None, success: np.ndarray | None, position: np.ndarray
+) -> dict[str, Any]:
     """(n, ...) task info arrays: ``reward_<term>``, ``is_success``, ``goal_index``, ``goal``,
     ``goal_distance``; no terms and no success (a reset) give zeros."""
     n = len(position)
     goal = task.active_goal()
-    out: dict[str, Any] = {f"reward_{name}": np.zeros(n) if terms is None else terms[name].copy() for name in REWARD_TERMS}
-    out.update(is_success=np.zeros(n, dtype=bool) if success is None else success.copy(), goal_index=task.goal_index.copy(),
-               goal=goal.copy(), goal_distance=np.linalg.norm(goal - position, axis=1))
+    out: dict[str, Any] = {
+        f"reward_{name}": np.zeros(n) if terms is None else terms[name].copy() for name in REWARD_TERMS
+    }
+    out.update(
+        is_success=np.zeros(n, dtype=bool) if success is None else success.copy(),
+        goal_index=task.goal_index.copy(),
+        goal=goal.copy(),
+        goal_distance=np.linalg.norm(goal - position, axis=1),
+    )
     return out
 
 
-def task_update(task: GoalTask, info: Mapping[str, np.ndarray], stepped: np.ndarray,
-                previous: Mapping[str, np.ndarray] | None = None, reset: np.ndarray | None = None
-                ) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+def task_update(
+    task: GoalTask,
+    info: Mapping[str, np.ndarray],
+    stepped: np.ndarray,
+    previous: Mapping[str, np.ndarray] | None = None,
+    reset: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
     """Step the task of the vehicles that ``stepped``, from their ``infos`` (true position, collision).
 
     Returns rewards (n,) (zero where not stepped), success (n,) and the task info arrays. Vehicles
     that neither stepped nor were ``reset`` keep their ``previous`` info."""
-    rewards, terms, success = task.step(info["position"], info["collision"], active=stepped,
-                                        out_of_arena=info["out_of_arena"])
+    rewards, terms, success = task.step(
+        info["position"], info["collision"], active=stepped, out_of_arena=info["out_of_arena"]
+    )
     fresh = task_infos(task, terms, success, info["position"])
     if previous:
         keep = ~(stepped | (np.zeros_like(stepped) if reset is None else reset))
@@ -131,7 +159,9 @@ class EnvSettings:
         self.arena_low, self.arena_high = arena_low, arena_high
 
     @classmethod
-    def from_config(cls, config: Mapping[str, Any], action_mode: str, terminate_on_collision: bool | None) -> EnvSettings:
+    def from_config(
+        cls, config: Mapping[str, Any], action_mode: str, terminate_on_collision: bool | None
+    ) -> EnvSettings:
         if action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode must be one of {', '.join(ACTION_MODES)}, got {action_mode!r}")
         env_cfg = validate_config(EnvConfig, config["env"], "env")
@@ -143,8 +173,9 @@ class EnvSettings:
         return cls(env_cfg.max_speed, terminate, low, high)
 
 
-def start_pose(config: Mapping[str, Any], options: Mapping[str, Any], arena_low: np.ndarray,
-               arena_high: np.ndarray) -> tuple[np.ndarray, float]:
+def start_pose(
+    config: Mapping[str, Any], options: Mapping[str, Any], arena_low: np.ndarray, arena_high: np.ndarray
+) -> tuple[np.ndarray, float]:
     """The reset position (m) and yaw (rad) from reset options or the scene's start; clear errors."""
     for key in options:
         if key not in RESET_OPTIONS:
@@ -158,7 +189,9 @@ def start_pose(config: Mapping[str, Any], options: Mapping[str, Any], arena_low:
     if position.shape != (3,) or not np.all(np.isfinite(position)):
         raise ValueError(f"reset option 'position' must be 3 finite numbers, got {position.tolist()}")
     if np.any(position < arena_low) or np.any(position > arena_high):
-        raise ValueError(f"reset position {position.tolist()} is outside the arena {arena_low.tolist()}..{arena_high.tolist()}")
+        raise ValueError(
+            f"reset position {position.tolist()} is outside the arena {arena_low.tolist()}..{arena_high.tolist()}"
+        )
     if not np.isfinite(yaw):
         raise ValueError("reset option 'yaw' must be finite")
     return position, yaw
@@ -186,8 +219,15 @@ class ResetPlan:
     layout: Layout | None = None
 
 
-def draw_reset(config: Mapping[str, Any], sim: FlightSimulator, options: Mapping[str, Any], rng: np.random.Generator,
-               arena_low: np.ndarray, arena_high: np.ndarray, layouts: LayoutGenerator | None = None) -> ResetPlan:
+def draw_reset(
+    config: Mapping[str, Any],
+    sim: FlightSimulator,
+    options: Mapping[str, Any],
+    rng: np.random.Generator,
+    arena_low: np.ndarray,
+    arena_high: np.ndarray,
+    layouts: LayoutGenerator | None = None,
+) -> ResetPlan:
     """The reset's start, yaw, obstacle placement and goals, drawn from ``rng``.
 
     A scene with a procedural layout (``layouts``) draws one layout id from ``rng`` (or takes reset
@@ -198,14 +238,19 @@ def draw_reset(config: Mapping[str, Any], sim: FlightSimulator, options: Mapping
     position, yaw = start_pose(config, options, arena_low, arena_high)
     yaws = goals = layout = None
     if layouts is None and options.get("layout") is not None:
-        raise ValueError("reset option 'layout' applies to a scene with a procedural layout ('scene.layout', e.g. "
-                         "IPEProcedural-v0); this scene's obstacles are fixed")
+        raise ValueError(
+            "reset option 'layout' applies to a scene with a procedural layout ('scene.layout', e.g. "
+            "IPEProcedural-v0); this scene's obstacles are fixed"
+        )
     if layouts is not None:
         layout_id = options.get("layout")
         if layout_id is None:
             layout_id = int(rng.integers(LAYOUT_IDS))
-        elif (isinstance(layout_id, bool) or not isinstance(layout_id, (int, np.integer))
-              or not 0 <= int(layout_id) < LAYOUT_IDS):
+        elif (
+            isinstance(layout_id, bool)
+            or not isinstance(layout_id, (int, np.integer))
+            or not 0 <= int(layout_id) < LAYOUT_IDS
+        ):
             raise ValueError(f"reset option 'layout' must be a whole number in [0, {LAYOUT_IDS}), got {layout_id!r}")
         layout = layouts.draw(int(layout_id))
         position = position if "position" in options else layout.start

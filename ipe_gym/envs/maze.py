@@ -1,4 +1,7 @@
-"""IPEMaze: the quadrotor near the three-wall maze of Fig. 1(a) (cf134), a zigzag through four goals. Scene: ``assets/scenes/maze.yaml``."""
+"""IPEMaze: the quadrotor near the three-wall maze of Fig. 1(a) (cf134), a zigzag through four goals.
+
+Scene: ``assets/scenes/maze.yaml``.
+"""
 
 from ipe_gym.envs.base import IPEEnv
 

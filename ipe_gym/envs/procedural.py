@@ -1,4 +1,7 @@
-"""IPEProcedural: a new obstacle layout at every reset (:mod:`ipe_gym.layouts`), a one-goal task. Scene: ``assets/scenes/procedural.yaml``."""
+"""IPEProcedural: a new obstacle layout at every reset (:mod:`ipe_gym.layouts`), a one-goal task.
+
+Scene: ``assets/scenes/procedural.yaml``.
+"""
 
 from ipe_gym.envs.base import IPEEnv
 

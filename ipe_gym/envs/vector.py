@@ -64,8 +64,9 @@ class IPEVectorEnv(VectorEnv):
         self._task_info: dict[str, Any] = {}
         self._channels = make_channels(self.config, self._sim, self.task, self.oracle)
         self.single_observation_space = interface.observation_space(self._channels)
-        self.single_action_space = interface.action_space(action_mode, self.settings.arena_low, self.settings.arena_high,
-                                                        self._sim.n_rotors)
+        self.single_action_space = interface.action_space(
+            action_mode, self.settings.arena_low, self.settings.arena_high, self._sim.n_rotors
+        )
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self._rngs: list[np.random.Generator | None] = [None] * num_envs
@@ -82,7 +83,9 @@ class IPEVectorEnv(VectorEnv):
         """The observation channels (:mod:`ipe_gym.envs.channels`), in observation order."""
         return tuple(self._channels)
 
-    def reset(self, *, seed: int | Sequence[int | None] | None = None, options: Mapping[str, Any] | None = None):
+    def reset(
+        self, *, seed: int | Sequence[int | None] | None = None, options: Mapping[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         options = dict(options or {})
         mask = np.asarray(options.pop("reset_mask", np.ones(self.num_envs, dtype=bool)), dtype=bool)
         if mask.shape != (self.num_envs,):
@@ -99,7 +102,7 @@ class IPEVectorEnv(VectorEnv):
         for i in np.flatnonzero(mask):
             if seeds[i] is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(seeds[i])
-            self._reset_one(i, options)
+            self._reset_one(int(i), options)
         infos = interface.infos(self._sim, self._time, self.settings.arena_low, self.settings.arena_high)
         if self.task is not None:
             fresh = interface.task_infos(self.task, None, None, infos["position"])
@@ -111,19 +114,22 @@ class IPEVectorEnv(VectorEnv):
 
     def _reset_one(self, i: int, options: Mapping[str, Any]) -> None:
         """Reset vehicle i; an autoreset passes no options, as Gymnasium's vector envs do."""
-        s = self.settings
-        plan = interface.draw_reset(self.config, self._sim, options, self._rngs[i], s.arena_low, s.arena_high,
-                                    self._layouts)
+        s, rng = self.settings, self._rngs[i]
+        assert rng is not None  # reset() seeds a vehicle before its first reset
+        plan = interface.draw_reset(self.config, self._sim, options, rng, s.arena_low, s.arena_high, self._layouts)
         self.layouts[i] = plan.layout
-        self._sim.reset(i, plan.position, plan.yaw, self._rngs[i], plan.obstacle_offsets, plan.obstacle_yaws)
+        self._sim.reset(i, plan.position, plan.yaw, rng, plan.obstacle_offsets, plan.obstacle_yaws)
         for channel in self._channels:
-            channel.reset(i, self._rngs[i])
+            channel.reset(i, rng)
         if self.task is not None:
             self.task.reset(i, self._sim.true_state(i)["position"], plan.goals)
         self._elapsed[i], self._time[i], self._autoreset[i] = 0, 0.0, False
 
-    def step(self, actions: np.ndarray):
-        if any(rng is None for rng in self._rngs):
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        rngs = [rng for rng in self._rngs if rng is not None]
+        if len(rngs) != self.num_envs:
             raise RuntimeError("call reset() before step()")
         actions = np.asarray(actions, dtype=np.float64)
         if actions.shape != self.action_space.shape:
@@ -133,17 +139,18 @@ class IPEVectorEnv(VectorEnv):
         stepping = ~self._autoreset
         s = self.settings
         motors = interface.apply_actions(self._sim, self.action_mode, actions, s.max_speed, s.arena_low, s.arena_high)
-        self._sim.step(self._rngs, motors, active=stepping)
+        self._sim.step(rngs, motors, active=stepping)
         restarted = np.flatnonzero(self._autoreset)
         for i in restarted:
-            self._reset_one(i, {})
+            self._reset_one(int(i), {})
         self._elapsed[stepping] += 1
         self._time[stepping] += self._sim.control_dt
         infos = interface.infos(self._sim, self._time, s.arena_low, s.arena_high)
         rewards, success = np.zeros(self.num_envs), np.zeros(self.num_envs, dtype=bool)
         if self.task is not None:
             rewards, success, self._task_info = interface.task_update(
-                self.task, infos, stepping, previous=self._task_info, reset=np.isin(np.arange(self.num_envs), restarted))
+                self.task, infos, stepping, previous=self._task_info, reset=np.isin(np.arange(self.num_envs), restarted)
+            )
         infos = self._infos(infos)
         terminated = stepping & (infos["out_of_arena"] | (infos["collision"] & s.terminate_on_collision) | success)
         truncated = stepping & ~terminated

@@ -1,4 +1,7 @@
-"""IPEWallAvoid: start to goal past one wall obstacle (paper Fig. 8(c)), a goal task. Scene: ``assets/scenes/wall_avoid.yaml``."""
+"""IPEWallAvoid: start to goal past one wall obstacle (paper Fig. 8(c)), a goal task.
+
+Scene: ``assets/scenes/wall_avoid.yaml``.
+"""
 
 from ipe_gym.envs.base import IPEEnv
 

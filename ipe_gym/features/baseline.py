@@ -4,9 +4,10 @@ with the provenance of the flights it was fitted on."""
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -27,7 +28,7 @@ class GaussianBaseline:
     std: np.ndarray
     provenance: Mapping[str, Any] = field(default_factory=dict)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         mean, std = np.asarray(self.mean, dtype=float), np.asarray(self.std, dtype=float)
         if mean.shape != (len(self.channels),) or std.shape != mean.shape:
             raise ValueError("baseline mean and std need one value per channel")
@@ -37,7 +38,7 @@ class GaussianBaseline:
         object.__setattr__(self, "std", std)
         object.__setattr__(self, "channels", tuple(self.channels))
 
-    def select(self, channels: Sequence[str], vehicle: str | None = None) -> "GaussianBaseline":
+    def select(self, channels: Sequence[str], vehicle: str | None = None) -> GaussianBaseline:
         """The baseline of ``channels`` (in that order); ValueError for another vehicle or a channel
         the baseline does not have."""
         if vehicle is not None and vehicle != self.vehicle:
@@ -51,28 +52,45 @@ class GaussianBaseline:
     def save(self, path: str | Path) -> Path:
         """Write JSON atomically (a temporary file renamed into place)."""
         path = Path(path)
-        payload = {"format": "ipe-gym baseline 1", "vehicle": self.vehicle, "channels": list(self.channels),
-                   "mean": self.mean.tolist(), "std": self.std.tolist(), "provenance": dict(self.provenance)}
+        payload = {
+            "format": "ipe-gym baseline 1",
+            "vehicle": self.vehicle,
+            "channels": list(self.channels),
+            "mean": self.mean.tolist(),
+            "std": self.std.tolist(),
+            "provenance": dict(self.provenance),
+        }
         write_bytes(path, json.dumps(payload, indent=2).encode())
         return path
 
     @classmethod
-    def load(cls, path: str | Path) -> "GaussianBaseline":
+    def load(cls, path: str | Path) -> GaussianBaseline:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"baseline file {path} does not exist (make one with 'ipe-gym baseline')")
         payload = json.loads(path.read_text())
         if payload.get("format") != "ipe-gym baseline 1":
             raise ValueError(f"{path} is not an ipe-gym baseline file")
-        return cls(payload["vehicle"], tuple(payload["channels"]), np.array(payload["mean"]),
-                   np.array(payload["std"]), payload.get("provenance", {}))
+        return cls(
+            payload["vehicle"],
+            tuple(payload["channels"]),
+            np.array(payload["mean"]),
+            np.array(payload["std"]),
+            payload.get("provenance", {}),
+        )
 
 
-def fit_baseline(values: np.ndarray, channels: Sequence[str], vehicle: str,
-                 provenance: Mapping[str, Any] | None = None) -> GaussianBaseline:
+def fit_baseline(
+    values: np.ndarray, channels: Sequence[str], vehicle: str, provenance: Mapping[str, Any] | None = None
+) -> GaussianBaseline:
     """Fit N(mu, sigma) per channel to obstacle-free samples ``values`` (n_samples, k)."""
     values = np.asarray(values, dtype=float)
     if values.ndim != 2 or values.shape[1] != len(channels) or values.shape[0] < 2:
         raise ValueError(f"fit_baseline needs (n >= 2, {len(channels)}) samples, got {values.shape}")
-    return GaussianBaseline(vehicle, tuple(channels), values.mean(axis=0), values.std(axis=0, ddof=1),
-                            dict(provenance or {}, samples=int(values.shape[0])))
+    return GaussianBaseline(
+        vehicle,
+        tuple(channels),
+        values.mean(axis=0),
+        values.std(axis=0, ddof=1),
+        dict(provenance or {}, samples=int(values.shape[0])),
+    )

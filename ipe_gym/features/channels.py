@@ -12,4 +12,5 @@ from ipe_gym.envs.channels import columns_of
 from ipe_gym.vehicles import base_config
 
 CHANNELS: dict[str, tuple[str, ...]] = columns_of(base_config()["observations"]["channels"])
+#: every signal column, in observation order
 ALL_CHANNELS: tuple[str, ...] = tuple(name for names in CHANNELS.values() for name in names)

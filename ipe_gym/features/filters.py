@@ -13,11 +13,15 @@
 
 from __future__ import annotations
 
+from typing import overload
+
 import numpy as np
 from scipy import signal
 
 
-def zero_phase_lowpass(values: np.ndarray, cutoff_hz: float = 2.0, sample_hz: float = 20.0, order: int = 2) -> np.ndarray:
+def zero_phase_lowpass(
+    values: np.ndarray, cutoff_hz: float = 2.0, sample_hz: float = 20.0, order: int = 2
+) -> np.ndarray:
     """Zero-phase Butterworth low-pass of ``values`` along axis 0 (time)."""
     if not 0 < cutoff_hz < sample_hz / 2:
         raise ValueError(f"cutoff must be in (0, {sample_hz / 2}) Hz (the Nyquist rate), got {cutoff_hz}")
@@ -56,11 +60,16 @@ class IIRLowPass:
         """The filter of a cutoff, alpha by eq. (14)."""
         return cls(iir_alpha(cutoff_hz, sample_hz))
 
-    def reset(self, initial=None) -> None:
+    def reset(self, initial: float | np.ndarray | None = None) -> None:
         """Forget the past; ``initial`` is y[-1] (None: start at the first sample)."""
         self.value = initial
 
-    def __call__(self, sample):
+    @overload
+    def __call__(self, sample: float) -> float: ...
+    @overload
+    def __call__(self, sample: np.ndarray) -> np.ndarray: ...
+
+    def __call__(self, sample: float | np.ndarray) -> float | np.ndarray:
         """Filter one sample; returns y[k] (also kept as ``value``)."""
         if self.value is None:
             self.value = sample

@@ -56,8 +56,20 @@ class RateConfig(ComponentConfig):
 
 
 @kernel
-def position_control(position, velocity, position_sp, velocity_sp, attitude, yaw_sp, gains,
-                     limits, integral, attitude_sp, thrust_sp, acceleration_sp):
+def position_control(
+    position,
+    velocity,
+    position_sp,
+    velocity_sp,
+    attitude,
+    yaw_sp,
+    gains,
+    limits,
+    integral,
+    attitude_sp,
+    thrust_sp,
+    acceleration_sp,
+):
     """Outer loop for n vehicles: estimated position, velocity and attitude (roll, pitch, yaw)
     -> [phi_d, theta_d, psi_d] (n, 3) and T_d (n,) in N.
 
@@ -99,16 +111,37 @@ class PositionController:
     def reset(self, index: int, trim_acceleration: np.ndarray | None = None) -> None:
         """Zero the integrators of env ``index``, or preload them with ``trim_acceleration`` (m/s^2);
         at rest on the setpoint the command is the integral term alone."""
-        self.integral[index] = 0.0 if trim_acceleration is None else _clip(
-            trim_acceleration, -self.integral_limit, self.integral_limit)
+        self.integral[index] = (
+            0.0 if trim_acceleration is None else _clip(trim_acceleration, -self.integral_limit, self.integral_limit)
+        )
         self.acceleration[index] = self.integral[index]
 
-    def __call__(self, position: np.ndarray, velocity: np.ndarray, position_sp: np.ndarray,
-                 velocity_sp: np.ndarray, attitude: np.ndarray, yaw_sp: np.ndarray,
-                 attitude_sp: np.ndarray, thrust_sp: np.ndarray) -> None:
+    def __call__(
+        self,
+        position: np.ndarray,
+        velocity: np.ndarray,
+        position_sp: np.ndarray,
+        velocity_sp: np.ndarray,
+        attitude: np.ndarray,
+        yaw_sp: np.ndarray,
+        attitude_sp: np.ndarray,
+        thrust_sp: np.ndarray,
+    ) -> None:
         """Write the attitude setpoint (n, 3) and total thrust (n,) into the given arrays."""
-        position_control(position, velocity, position_sp, velocity_sp, attitude, yaw_sp,
-                         self.gains, self.limits, self.integral, attitude_sp, thrust_sp, self.acceleration)
+        position_control(
+            position,
+            velocity,
+            position_sp,
+            velocity_sp,
+            attitude,
+            yaw_sp,
+            self.gains,
+            self.limits,
+            self.integral,
+            attitude_sp,
+            thrust_sp,
+            self.acceleration,
+        )
 
 
 @kernel
@@ -128,7 +161,12 @@ def attitude_rate_torque(attitude_sp, attitude, gyro, integral, gains, integral_
 def mix(thrust, torque, inverse_t, max_thrust, rotor):
     """Total thrust (N) and body torques (3,) -> rotor thrusts (rotors,) clipped to [0, max_thrust]."""
     for r in range(rotor.shape[0]):
-        f = thrust * inverse_t[0, r] + torque[0] * inverse_t[1, r] + torque[1] * inverse_t[2, r] + torque[2] * inverse_t[3, r]
+        f = (
+            thrust * inverse_t[0, r]
+            + torque[0] * inverse_t[1, r]
+            + torque[1] * inverse_t[2, r]
+            + torque[2] * inverse_t[3, r]
+        )
         rotor[r] = min(max(f, 0.0), max_thrust)
 
 
@@ -166,8 +204,10 @@ class Mixer:
     def __init__(self, rotor_positions: np.ndarray, gear_yaw: np.ndarray, max_thrust: float):
         allocation = np.vstack([np.ones(len(gear_yaw)), rotor_positions[:, 1], -rotor_positions[:, 0], gear_yaw])
         if allocation.shape[1] < 4 or np.linalg.matrix_rank(allocation) < 4:
-            raise ValueError(f"the rotor layout cannot produce thrust and all three torques independently "
-                             f"({allocation.shape[1]} rotors, allocation rank {np.linalg.matrix_rank(allocation)})")
+            raise ValueError(
+                f"the rotor layout cannot produce thrust and all three torques independently "
+                f"({allocation.shape[1]} rotors, allocation rank {np.linalg.matrix_rank(allocation)})"
+            )
         inverse = np.linalg.inv(allocation) if allocation.shape[1] == 4 else np.linalg.pinv(allocation)
         self.inverse_t = np.ascontiguousarray(inverse.T)  # (4, rotors), rows: [T, tau_x, tau_y, tau_z] -> f
         self.max_thrust = max_thrust
@@ -175,5 +215,11 @@ class Mixer:
     def __call__(self, thrust: np.ndarray, torque: np.ndarray) -> np.ndarray:
         rotor = np.empty((thrust.shape[0], self.inverse_t.shape[1]))
         for i in range(thrust.shape[0]):
-            mix(float(thrust[i]), np.ascontiguousarray(torque[i], dtype=float), self.inverse_t, self.max_thrust, rotor[i])
+            mix(
+                float(thrust[i]),
+                np.ascontiguousarray(torque[i], dtype=float),
+                self.inverse_t,
+                self.max_thrust,
+                rotor[i],
+            )
         return rotor

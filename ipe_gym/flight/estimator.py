@@ -108,7 +108,7 @@ class AttitudeEKF:
         c = validate_config(EstimatorConfig, cfg, "estimator")
         self.dt = 1.0 / c.rate_hz
         gyro, walk, meas = c.gyro_noise, c.bias_random_walk, c.attitude_measurement_noise
-        self.initial_var = np.r_[[c.initial_attitude_std ** 2] * 3, [c.initial_bias_std ** 2] * 3]
+        self.initial_var = np.r_[[c.initial_attitude_std**2] * 3, [c.initial_bias_std**2] * 3]
         # gyro white noise integrated over one prediction step; bias random walk
         self.process = np.r_[[gyro**2 * self.dt] * 3, [walk**2 * self.dt] * 3]
         self.measurement_var = meas**2
@@ -120,7 +120,6 @@ class AttitudeEKF:
         self.quat[index] = quat
         self.bias[index] = 0.0
         self.cov[index] = np.diag(self.initial_var)
-
 
 
 class TranslationObserver:

@@ -33,8 +33,12 @@ def wrap_angle(a: np.ndarray) -> np.ndarray:
 
 @kernel
 def qmul(aw, ax, ay, az, bw, bx, by, bz):
-    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    )
 
 
 @kernel
@@ -52,8 +56,11 @@ def qexp(vx, vy, vz):
 def qeuler(w, x, y, z):
     """ZYX Euler angles (roll, pitch, yaw) of a unit quaternion."""
     sp = min(max(2 * (w * y - z * x), -1.0), 1.0)
-    return (math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)), math.asin(sp),
-            math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+    return (
+        math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
+        math.asin(sp),
+        math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)),
+    )
 
 
 @kernel
@@ -66,4 +73,3 @@ def heading_to_world(forward: np.ndarray, left: np.ndarray, yaw: np.ndarray | fl
     ``-yaw`` turns a world vector into the heading frame."""
     c, s = np.cos(yaw), np.sin(yaw)
     return c * forward - s * left, s * forward + c * left
-

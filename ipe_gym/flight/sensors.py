@@ -53,5 +53,6 @@ def make_imu_noise(imu: Mapping[str, Any], scale: float) -> ImuNoise:
 
 def make_mocap(mocap: Mapping[str, Any], scale: float) -> MocapModel:
     k, c = checked_noise_scale(scale), validate_config(MocapConfig, mocap, "sensors.mocap")
-    return MocapModel(rate_hz=c.rate_hz, latency=c.latency, position_noise=k * c.position_noise,
-                      attitude_noise=k * c.attitude_noise)
+    return MocapModel(
+        rate_hz=c.rate_hz, latency=c.latency, position_noise=k * c.position_noise, attitude_noise=k * c.attitude_noise
+    )

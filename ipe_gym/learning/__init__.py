@@ -15,6 +15,17 @@ from ipe_gym.learning.ensemble import Ensemble, TrainSettings, train_ensemble
 from ipe_gym.learning.power_model import PowerModel
 from ipe_gym.learning.split import split_by_trial
 
-__all__ = ["AccuracyScale", "Ensemble", "PowerModel", "TrainSettings", "accuracy", "accuracy_scale",
-           "constant_predictor", "mean_absolute_error", "split_by_trial", "summarize", "summarize_errors",
-           "train_ensemble"]
+__all__ = [
+    "AccuracyScale",
+    "Ensemble",
+    "PowerModel",
+    "TrainSettings",
+    "accuracy",
+    "accuracy_scale",
+    "constant_predictor",
+    "mean_absolute_error",
+    "split_by_trial",
+    "summarize",
+    "summarize_errors",
+    "train_ensemble",
+]

@@ -1,4 +1,4 @@
-"""The paper's accuracy, eq. (11): the mean over test samples of 1 - |d - d_hat| / d_max, its scale
+"""The paper's accuracy, eq. (11): the mean over test samples of 1 - ``|d - d_hat|`` / d_max, its scale
 d_max, and the numbers that say how much of an accuracy is skill: the mean absolute error and the
 accuracy of a constant predictor.
 
@@ -29,7 +29,7 @@ def accuracy(d_true: np.ndarray, d_pred: np.ndarray, d_max: float) -> np.ndarray
 
 
 def mean_absolute_error(d_true: np.ndarray, d_pred: np.ndarray) -> np.ndarray:
-    """Mean |d - d_hat| (m) of each estimator: d_true (N,), d_pred (N,) or (members, N)."""
+    """Mean ``|d - d_hat|`` (m) of each estimator: d_true (N,), d_pred (N,) or (members, N)."""
     d_true, d_pred = np.asarray(d_true, dtype=float), np.asarray(d_pred, dtype=float)
     if d_true.size == 0 or d_pred.shape[-1] != d_true.shape[-1]:
         raise ValueError(f"need predictions for every one of the {d_true.size} test samples, got shape {d_pred.shape}")
@@ -87,8 +87,9 @@ def accuracy_scale(metadata: Mapping[str, Any], obstacle: str, train_distances: 
     if far is not None:
         far = float(far)
         if far * radius >= ray_cap:
-            return AccuracyScale(ray_cap, radius, f"the env's ray cap, below the far end of the training {trajectory} "
-                                                  f"({far:g} R)")
+            return AccuracyScale(
+                ray_cap, radius, f"the env's ray cap, below the far end of the training {trajectory} ({far:g} R)"
+            )
         return AccuracyScale(far * radius, radius, f"the far end of the training {trajectory}")
     distances = np.asarray(train_distances, dtype=float)
     in_range = distances[distances < ray_cap - RAY_CAP_TOLERANCE]
@@ -102,8 +103,9 @@ def accuracy_scale(metadata: Mapping[str, Any], obstacle: str, train_distances: 
         why = f"the training {trajectory} has no far bound"
     if in_range.size == 0:
         return AccuracyScale(ray_cap, radius, f"the env's ray cap: no training {obstacle} distance is below it ({why})")
-    return AccuracyScale(float(in_range.max()), radius, f"the largest training {obstacle} distance below the ray cap "
-                                                        f"({why})")
+    return AccuracyScale(
+        float(in_range.max()), radius, f"the largest training {obstacle} distance below the ray cap ({why})"
+    )
 
 
 def constant_predictor(d_train: np.ndarray, d_test: np.ndarray, d_max: float) -> dict[str, float]:
@@ -114,16 +116,24 @@ def constant_predictor(d_train: np.ndarray, d_test: np.ndarray, d_max: float) ->
         raise ValueError("the constant predictor needs training distances")
     prediction = float(np.median(d_train))
     guess = np.full(np.shape(d_test), prediction)
-    return {"prediction_m": prediction, "accuracy": float(accuracy(d_test, guess, d_max)),
-            "mae_m": float(mean_absolute_error(d_test, guess))}
+    return {
+        "prediction_m": prediction,
+        "accuracy": float(accuracy(d_test, guess, d_max)),
+        "mae_m": float(mean_absolute_error(d_test, guess)),
+    }
 
 
 def summarize(scores: np.ndarray) -> dict[str, float]:
     """Median, interquartile range, min and max of per-network accuracies, in percent."""
     scores = 100.0 * np.asarray(scores, dtype=float)
     q25, median, q75 = np.percentile(scores, [25, 50, 75])
-    return {"median": float(median), "iqr": float(q75 - q25), "min": float(scores.min()), "max": float(scores.max()),
-            "networks": int(scores.size)}
+    return {
+        "median": float(median),
+        "iqr": float(q75 - q25),
+        "min": float(scores.min()),
+        "max": float(scores.max()),
+        "networks": int(scores.size),
+    }
 
 
 def summarize_errors(errors: np.ndarray, rotor_radius: float) -> dict[str, float]:

@@ -17,11 +17,13 @@ the paper gives no stopping rule, and a fixed budget keeps 200 members comparabl
 
 from __future__ import annotations
 
+import io
 import math
 import pickle
+from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -45,7 +47,7 @@ def init_parameters(generator: torch.Generator, sizes: Sequence[int]) -> list[tu
     """One network's (weight (in, out), bias (out,)) per layer, uniform in +-1/sqrt(fan_in) (the
     range of torch.nn.Linear's default), drawn from ``generator`` layer by layer."""
     layers = []
-    for fan_in, fan_out in zip(sizes[:-1], sizes[1:]):
+    for fan_in, fan_out in zip(sizes[:-1], sizes[1:], strict=True):
         bound = 1.0 / math.sqrt(fan_in)
         weight = (torch.rand(fan_in, fan_out, generator=generator) * 2 - 1) * bound
         bias = (torch.rand(fan_out, generator=generator) * 2 - 1) * bound
@@ -61,8 +63,14 @@ def keep_threshold(dropout: float) -> tuple[int, float]:
     return dropped - 128, 1.0 - dropped / 256
 
 
-def draw_masks(generator: torch.Generator, hidden: Sequence[int], batches: int, batch_size: int,
-               dropout: float, out: torch.Tensor | None = None) -> torch.Tensor:
+def draw_masks(
+    generator: torch.Generator,
+    hidden: Sequence[int],
+    batches: int,
+    batch_size: int,
+    dropout: float,
+    out: torch.Tensor | None = None,
+) -> torch.Tensor:
     """One network's keep-masks for ``batches`` batches, boolean (batches, batch_size, sum(hidden)):
     the hidden layers' units side by side. Random 64-bit words read as eight 8-bit chunks cost far
     less than one random float per mask element, which matters: 200 networks need millions per step.
@@ -92,8 +100,9 @@ class Ensemble:
         self.generators = [torch.Generator().manual_seed(s) for s in self.seeds]
         members = [init_parameters(g, self.sizes) for g in self.generators]
         self.weights = [torch.stack([m[k][0] for m in members]).requires_grad_() for k in range(len(self.sizes) - 1)]
-        self.biases = [torch.stack([m[k][1] for m in members])[:, None, :].requires_grad_()
-                       for k in range(len(self.sizes) - 1)]
+        self.biases = [
+            torch.stack([m[k][1] for m in members])[:, None, :].requires_grad_() for k in range(len(self.sizes) - 1)
+        ]
         self.x_mean = torch.zeros(n_inputs)
         self.x_std = torch.ones(n_inputs)
         self.y_mean, self.y_std = torch.zeros(()), torch.ones(())
@@ -123,10 +132,13 @@ class Ensemble:
         total = batches * self.settings.batch_size * sum(self.settings.hidden)
         words = torch.empty((self.members, (total + 7) // 8), dtype=torch.int64)
         for e, generator in enumerate(self.generators):
-            draw_masks(generator, self.settings.hidden, batches, self.settings.batch_size, self.settings.dropout, words[e])
+            draw_masks(
+                generator, self.settings.hidden, batches, self.settings.batch_size, self.settings.dropout, words[e]
+            )
         threshold, _ = keep_threshold(self.settings.dropout)
         return (words.view(torch.int8)[:, :total] >= threshold).view(
-            self.members, batches, self.settings.batch_size, sum(self.settings.hidden))
+            self.members, batches, self.settings.batch_size, sum(self.settings.hidden)
+        )
 
     def scaled_masks(self, batches: int) -> torch.Tensor:
         """:meth:`draw_masks` as floats scaled by 1 / keep, converted once for all their batches
@@ -147,10 +159,17 @@ class Ensemble:
         return torch.cat(out, dim=1).numpy() if out else np.zeros((self.members, 0), np.float32)
 
     def state(self) -> dict[str, Any]:
-        return {"weights": [w.detach().clone() for w in self.weights],
-                "biases": [b.detach().clone() for b in self.biases],
-                "x_mean": self.x_mean, "x_std": self.x_std, "y_mean": self.y_mean, "y_std": self.y_std,
-                "seeds": list(self.seeds), "n_inputs": self.n_inputs, "settings": asdict(self.settings)}
+        return {
+            "weights": [w.detach().clone() for w in self.weights],
+            "biases": [b.detach().clone() for b in self.biases],
+            "x_mean": self.x_mean,
+            "x_std": self.x_std,
+            "y_mean": self.y_mean,
+            "y_std": self.y_std,
+            "seeds": list(self.seeds),
+            "n_inputs": self.n_inputs,
+            "settings": asdict(self.settings),
+        }
 
     def save(self, path: str | Path, **meta: Any) -> Path:
         path = Path(path)
@@ -158,8 +177,14 @@ class Ensemble:
             torch.save({**self.state(), "meta": meta}, tmp)
         return path
 
+    def checkpoint_bytes(self, **meta: Any) -> bytes:
+        """What :meth:`save` writes, as bytes (for a unit computed elsewhere and written by the parent)."""
+        buffer = io.BytesIO()
+        torch.save({**self.state(), "meta": meta}, buffer)
+        return buffer.getvalue()
+
     @classmethod
-    def load(cls, path: str | Path) -> tuple["Ensemble", dict[str, Any]]:
+    def load(cls, path: str | Path) -> tuple[Ensemble, dict[str, Any]]:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"checkpoint {path} does not exist")
@@ -175,12 +200,13 @@ class Ensemble:
                 setattr(ensemble, key, saved[key])
         # torch reports a truncated zip as RuntimeError, a foreign pickle as UnpicklingError
         except (RuntimeError, EOFError, OSError, KeyError, TypeError, ValueError, pickle.UnpicklingError) as exc:
-            raise ValueError(f"checkpoint {path} is corrupt or not an ipe-gym ensemble ({exc}); "
-                             "delete it and train again") from None
+            raise ValueError(
+                f"checkpoint {path} is corrupt or not an ipe-gym ensemble ({exc}); delete it and train again"
+            ) from None
         return ensemble, saved.get("meta", {})
 
 
-def _batches(n: int, settings: TrainSettings, generator: torch.Generator):
+def _batches(n: int, settings: TrainSettings, generator: torch.Generator) -> Iterator[list[torch.Tensor]]:
     """Per epoch, the chunks of batches: (chunk index range, list of sample-index tensors)."""
     size = settings.batch_size
     n_batches = math.ceil(n / size)
@@ -190,8 +216,9 @@ def _batches(n: int, settings: TrainSettings, generator: torch.Generator):
         yield [order[b * size : (b + 1) * size] for b in range(start, stop)]
 
 
-def train_ensemble(X: np.ndarray, y: np.ndarray, seeds: Sequence[int], settings: TrainSettings = TrainSettings(),
-                   progress: bool = True) -> Ensemble:
+def train_ensemble(
+    X: np.ndarray, y: np.ndarray, seeds: Sequence[int], settings: TrainSettings = TrainSettings(), progress: bool = True
+) -> Ensemble:
     """Train one network per seed on (X (samples, inputs), y (samples,)), all in one batched loop."""
     X, y = np.asarray(X, dtype=np.float32), np.asarray(y, dtype=np.float32)
     if X.ndim != 2 or y.shape != (X.shape[0],) or X.shape[0] == 0:
@@ -205,7 +232,9 @@ def train_ensemble(X: np.ndarray, y: np.ndarray, seeds: Sequence[int], settings:
     Xs, ys = (Xt - ensemble.x_mean) / ensemble.x_std, (yt - ensemble.y_mean) / ensemble.y_std
     optimizer = torch.optim.Adam(ensemble.parameters(), lr=settings.learning_rate)
     shuffle = torch.Generator().manual_seed(settings.shuffle_seed)
-    for _ in tqdm(range(settings.epochs), desc=f"training {ensemble.members} networks", unit="epoch", disable=not progress):
+    for _ in tqdm(
+        range(settings.epochs), desc=f"training {ensemble.members} networks", unit="epoch", disable=not progress
+    ):
         for chunk in _batches(len(Xs), settings, shuffle):
             masks = ensemble.scaled_masks(len(chunk))
             for c, index in enumerate(chunk):

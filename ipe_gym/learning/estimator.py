@@ -40,7 +40,7 @@ class _OnlineTerm:
         if self.inner is not None:
             self.inner.reset()
         self.terms: deque = deque()
-        self.total = None
+        self.total: np.ndarray | None = None
 
     def __call__(self, channels: Mapping[str, float]) -> np.ndarray:
         if self.inner is None:
@@ -48,6 +48,7 @@ class _OnlineTerm:
         values = self.inner(channels)
         if self.term.function == "mean":
             return np.array([values.mean()])
+        assert self.baseline is not None  # information and entropy terms have one (term_baseline)
         info = information(values[None], self.baseline)[0]
         if self.term.function == "information":
             return info
@@ -69,9 +70,15 @@ class DistanceEstimator:
         control_hz: the env's step rate.
     """
 
-    def __init__(self, checkpoints: Mapping[str, str | Path], baseline: GaussianBaseline | str | Path | None = None,
-                 lowpass_hz: float | None = 2.0, control_hz: float = 20.0, vehicle: str | None = None,
-                 registry: Mapping[str, Any] | str | Path | None = None):
+    def __init__(
+        self,
+        checkpoints: Mapping[str, str | Path],
+        baseline: GaussianBaseline | str | Path | None = None,
+        lowpass_hz: float | None = 2.0,
+        control_hz: float = 20.0,
+        vehicle: str | None = None,
+        registry: Mapping[str, Any] | str | Path | None = None,
+    ):
         if isinstance(baseline, (str, Path)):
             baseline = GaussianBaseline.load(baseline)
         registry = registry if isinstance(registry, Mapping) else load_registry(registry)
@@ -86,8 +93,10 @@ class DistanceEstimator:
             if terms is None:
                 raise ValueError(f"{path}: unknown input configuration {base!r}")
             vehicle_name = vehicle or (baseline.vehicle if baseline else None)
-            self.models[obstacle] = (ensemble, [_OnlineTerm(parse_term(t, registry, obstacle), baseline, window, vehicle_name)
-                                                for t in terms])
+            self.models[obstacle] = (
+                ensemble,
+                [_OnlineTerm(parse_term(t, registry, obstacle), baseline, window, vehicle_name) for t in terms],
+            )
         self.reset()
 
     def reset(self) -> None:
@@ -102,7 +111,7 @@ class DistanceEstimator:
         """One env observation -> {obstacle: (estimated distance m, members' IQR m)}."""
         raw = np.concatenate([np.asarray(observation[key], dtype=float) for key in CHANNELS])
         values = raw if self.filter is None else self.filter(raw)
-        channels = dict(zip(ALL_CHANNELS, values.tolist()))
+        channels = dict(zip(ALL_CHANNELS, values.tolist(), strict=True))
         estimates = {}
         for obstacle, (ensemble, terms) in self.models.items():
             features = np.concatenate([term(channels) for term in terms])[None]

@@ -8,9 +8,10 @@ predictor (the training split's median distance), the skill floor."""
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -18,6 +19,7 @@ from ipe_gym.learning.accuracy import AccuracyScale, summarize, summarize_errors
 from ipe_gym.learning.sweep import load_npz, read_constant, read_errors, read_scores, run_scale
 from ipe_gym.runs import read_json
 from ipe_gym.stats import aso_matrix
+from ipe_gym.stats.aso import Correction
 
 TAU = 0.2  # the paper's threshold on eps_min
 MAE_NOTE = "MAE: the median over networks of each network's mean absolute error on the test trials."
@@ -49,8 +51,9 @@ class RunAccuracy:
         if self.power_model.get("fitted"):
             # a power model fitted before mae_m was stored: its MAE by eq. (11)
             error = self.power_model.get("mae_m", (1 - self.power_model["accuracy"]) * self.scale.d_max)
-            rows.append(ReferenceEstimator("power model", 100 * self.power_model["accuracy"], 1000 * error,
-                                           error / radius))
+            rows.append(
+                ReferenceEstimator("power model", 100 * self.power_model["accuracy"], 1000 * error, error / radius)
+            )
         if self.constant is not None:
             error = self.constant["mae_m"]
             rows.append(ReferenceEstimator("constant", 100 * self.constant["accuracy"], 1000 * error, error / radius))
@@ -60,24 +63,34 @@ class RunAccuracy:
         """What the table's numbers are relative to, one sentence a line."""
         lines = [f"Eq. (11) on {self.scale.describe()}.", MAE_NOTE]
         if self.constant is None:
-            lines.append("Constant predictor: not stored in this run (trained before constant.json existed); "
-                         "train it again into a new folder for it.")
+            lines.append(
+                "Constant predictor: not stored in this run (trained before constant.json existed); "
+                "train it again into a new folder for it."
+            )
         else:
             prediction = self.constant["prediction_m"]
-            lines.append(f"Constant: the training split's median distance, {prediction:.3f} m = "
-                         f"{prediction / self.scale.rotor_radius:.1f} R, predicted for every test sample.")
+            lines.append(
+                f"Constant: the training split's median distance, {prediction:.3f} m = "
+                f"{prediction / self.scale.rotor_radius:.1f} R, predicted for every test sample."
+            )
         return lines
 
     def table(self) -> list[str]:
         """The accuracy table as printed lines, with its notes."""
-        lines = [f"{'config':<12} {'networks':>8} {'median %':>9} {'IQR %':>7} {'min %':>7} {'max %':>7} "
-                 f"{'MAE mm':>7} {'MAE R':>6}"]
+        lines = [
+            f"{'config':<12} {'networks':>8} {'median %':>9} {'IQR %':>7} {'min %':>7} {'max %':>7} "
+            f"{'MAE mm':>7} {'MAE R':>6}"
+        ]
         for name, s in self.summary.items():
-            lines.append(f"{name:<12} {s['networks']:>8} {s['median']:>9.2f} {s['iqr']:>7.2f} {s['min']:>7.2f} "
-                         f"{s['max']:>7.2f} {s['mae_mm']:>7.1f} {s['mae_R']:>6.2f}")
+            lines.append(
+                f"{name:<12} {s['networks']:>8} {s['median']:>9.2f} {s['iqr']:>7.2f} {s['min']:>7.2f} "
+                f"{s['max']:>7.2f} {s['mae_mm']:>7.1f} {s['mae_R']:>6.2f}"
+            )
         for row in self.references():
-            lines.append(f"{row.label:<12} {1:>8} {row.accuracy:>9.2f} {'':>7} {'':>7} {'':>7} {row.mae_mm:>7.1f} "
-                         f"{row.mae_R:>6.2f}")
+            lines.append(
+                f"{row.label:<12} {1:>8} {row.accuracy:>9.2f} {'':>7} {'':>7} {'':>7} {row.mae_mm:>7.1f} "
+                f"{row.mae_R:>6.2f}"
+            )
         return lines + self.notes()
 
 
@@ -85,14 +98,21 @@ def run_accuracy(run: str | Path) -> RunAccuracy:
     """The accuracies of a trained run, their MAE, scale and reference estimators."""
     run = Path(run)
     scores, errors, scale = read_scores(run), read_errors(run), run_scale(run)
-    summary = {name: {**summarize(values), **summarize_errors(errors[name], scale.rotor_radius)}
-               for name, values in scores.items()}
+    summary = {
+        name: {**summarize(values), **summarize_errors(errors[name], scale.rotor_radius)}
+        for name, values in scores.items()
+    }
     power = read_json(run / "power_model.json", "power model") if (run / "power_model.json").exists() else {}
     return RunAccuracy(scores, summary, scale, power, read_constant(run))
 
 
-def evaluate_run(run: str | Path, num_bootstrap: int = 1000, seed: int = 0, compare: Sequence[str] | None = None,
-                 correction: str = "bonferroni") -> dict:
+def evaluate_run(
+    run: str | Path,
+    num_bootstrap: int = 1000,
+    seed: int = 0,
+    compare: Sequence[str] | None = None,
+    correction: Correction = "bonferroni",
+) -> dict:
     """Print the table and the ASO matrix; write ``boxplot.png``, ``traces.png`` and ``report.json``.
 
     ``compare`` picks the configurations of the ASO matrix (default: all); the correction for
@@ -111,16 +131,21 @@ def evaluate_run(run: str | Path, num_bootstrap: int = 1000, seed: int = 0, comp
     matrix = None
     compared = [n for n in (compare or names) if n in scores]
     if len(compared) >= 2:
-        _, matrix = aso_matrix({n: scores[n] for n in compared}, num_bootstrap=num_bootstrap, seed=seed,
-                               correction=correction)
+        _, matrix = aso_matrix(
+            {n: scores[n] for n in compared}, num_bootstrap=num_bootstrap, seed=seed, correction=correction
+        )
         width = max(10, max(len(n) for n in compared) + 2)
         pairs = len(compared) * (len(compared) - 1) // 2
-        print(f"\neps_min (row vs column; < {TAU} means the row almost stochastically dominates; "
-              f"{correction} correction over {pairs} pairs at alpha = 0.05)")
+        print(
+            f"\neps_min (row vs column; < {TAU} means the row almost stochastically dominates; "
+            f"{correction} correction over {pairs} pairs at alpha = 0.05)"
+        )
         print(" " * width + "".join(f"{n:>{width}}" for n in compared))
         for i, name in enumerate(compared):
-            print(f"{name:<{width}}" + "".join(f"{'-':>{width}}" if i == j else f"{matrix[i, j]:>{width}.2f}"
-                                               for j in range(len(compared))))
+            print(
+                f"{name:<{width}}"
+                + "".join(f"{'-':>{width}}" if i == j else f"{matrix[i, j]:>{width}.2f}" for j in range(len(compared)))
+            )
 
     fig, ax = plt.subplots(figsize=(1.6 * len(names) + 2, 4), constrained_layout=True)
     ax.boxplot([100 * scores[n] for n in names], tick_labels=names)
@@ -162,10 +187,16 @@ def evaluate_run(run: str | Path, num_bootstrap: int = 1000, seed: int = 0, comp
     fig.savefig(run / "traces.png", dpi=120)
     plt.close(fig)
     scale = measured.scale
-    report = {"summary": summary, "power_model": power, "constant": constant, "configs": names, "compared": compared,
-              "d_max": {"m": scale.d_max, "R": scale.ratio, "source": scale.source, "text": scale.describe()},
-              "references": [asdict(row) for row in measured.references()],
-              "aso": None if matrix is None else np.where(np.isnan(matrix), None, matrix).tolist(),
-              "aso_correction": correction}
+    report = {
+        "summary": summary,
+        "power_model": power,
+        "constant": constant,
+        "configs": names,
+        "compared": compared,
+        "d_max": {"m": scale.d_max, "R": scale.ratio, "source": scale.source, "text": scale.describe()},
+        "references": [asdict(row) for row in measured.references()],
+        "aso": None if matrix is None else [[None if np.isnan(v) else float(v) for v in row] for row in matrix],
+        "aso_correction": correction,
+    }
     (run / "report.json").write_text(json.dumps(report, indent=2))
     return report

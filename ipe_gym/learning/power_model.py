@@ -9,7 +9,7 @@ import numpy as np
 from scipy.optimize import curve_fit
 
 
-def _power(x, a, b, c):
+def _power(x: np.ndarray, a: float, b: float, c: float) -> np.ndarray:
     return a * np.power(x, b) + c
 
 
@@ -23,7 +23,7 @@ class PowerModel:
     d_max: float
 
     @classmethod
-    def fit(cls, distance: np.ndarray, mean_command: np.ndarray, radius: float) -> "PowerModel":
+    def fit(cls, distance: np.ndarray, mean_command: np.ndarray, radius: float) -> PowerModel:
         """Least-squares fit to distances (m) and mean motor commands of the training samples."""
         distance, mean_command = np.asarray(distance, float), np.asarray(mean_command, float)
         if distance.size < 3:
@@ -37,7 +37,7 @@ class PowerModel:
         return {"a": self.a, "b": self.b, "c": self.c, "radius": self.radius, "d_min": self.d_min, "d_max": self.d_max}
 
     @classmethod
-    def from_summary(cls, summary: dict) -> "PowerModel":
+    def from_summary(cls, summary: dict) -> PowerModel:
         """The model of a :meth:`summary` (as a run's ``power_model.json`` stores it)."""
         missing = [k for k in ("a", "b", "c", "radius", "d_min", "d_max") if k not in summary]
         if missing:

@@ -30,9 +30,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm.auto import tqdm
 
 from ipe_gym.atomic import write_bytes
-from ipe_gym.data.collection import read_dataset
+from ipe_gym.backends import current_backend, default_workers, parallel_map, resolved, shared
+from ipe_gym.data.collection import Dataset, read_dataset
 from ipe_gym.data.inputs import configuration, load_inputs, load_registry
 from ipe_gym.features.channels import CHANNELS
 from ipe_gym.learning.accuracy import AccuracyScale, accuracy, accuracy_scale, constant_predictor, mean_absolute_error
@@ -64,10 +66,19 @@ def member_seeds(seed: int, configuration: str, networks: int) -> list[int]:
     return [int(s) for s in sequence.generate_state(networks, dtype=np.uint32)]
 
 
-def train_sweep(data_path: str | Path, configurations: Sequence[str], out: str | Path, networks: int = 200,
-                obstacle: str | None = None, baseline: str | Path | None = None, window: int = 40,
-                lowpass_hz: float | None = 2.0, seed: int = 0, settings: TrainSettings = TrainSettings(),
-                progress: bool = True) -> Path:
+def train_sweep(
+    data_path: str | Path,
+    configurations: Sequence[str],
+    out: str | Path,
+    networks: int = 200,
+    obstacle: str | None = None,
+    baseline: str | Path | None = None,
+    window: int = 40,
+    lowpass_hz: float | None = 2.0,
+    seed: int = 0,
+    settings: TrainSettings = TrainSettings(),
+    progress: bool = True,
+) -> Path:
     """Train ``networks`` networks per configuration on a 70/30 split by trial; resumable.
 
     A run is identified by its settings and the hashes of its data and baseline, not by how their
@@ -97,11 +108,22 @@ def train_sweep(data_path: str | Path, configurations: Sequence[str], out: str |
     data_hash = file_sha256(data_path)
     train, _ = split_by_trial(data.columns["trial"], 0.7, seed)
     scale = accuracy_scale(data.metadata, obstacle, data.columns[f"d_{obstacle}"][train])
-    run = {"data": str(data_path.resolve()), "data_sha256": data_hash, "obstacle": obstacle, "networks": networks,
-           "baseline": str(Path(baseline).resolve()) if baseline else None,
-           "baseline_sha256": file_sha256(baseline) if baseline else None, "window": window, "lowpass_hz": lowpass_hz,
-           "seed": seed, "settings": asdict(settings), "d_max": scale.d_max, "d_max_source": scale.source,
-           "ray_cap": data.metadata["d_max"], "rotor_radius": data.metadata["rotor_radius"]}
+    run = {
+        "data": str(data_path.resolve()),
+        "data_sha256": data_hash,
+        "obstacle": obstacle,
+        "networks": networks,
+        "baseline": str(Path(baseline).resolve()) if baseline else None,
+        "baseline_sha256": file_sha256(baseline) if baseline else None,
+        "window": window,
+        "lowpass_hz": lowpass_hz,
+        "seed": seed,
+        "settings": asdict(settings),
+        "d_max": scale.d_max,
+        "d_max_source": scale.source,
+        "ray_cap": data.metadata["d_max"],
+        "rotor_radius": data.metadata["rotor_radius"],
+    }
     run = json.loads(json.dumps(run))  # as stored (tuples become lists), so a resume compares like with like
     with output_lock(out):
         out.mkdir(parents=True, exist_ok=True)
@@ -124,11 +146,13 @@ def _check_identity(run_file: Path, run: dict[str, Any]) -> None:
     mine = {k: v for k, v in run.items() if k not in PATH_KEYS}
     theirs = {k: previous.get(k, "(not set)") for k in mine}
     if theirs != mine:
-        raise ValueError(f"{run_file.parent} holds a run with other settings or data ({describe_differences(theirs, mine)}); "
-                         "use another folder")
+        raise ValueError(
+            f"{run_file.parent} holds a run with other settings or data ({describe_differences(theirs, mine)}); "
+            "use another folder"
+        )
 
 
-def check_dataset(data, path: Path, obstacle: str) -> None:
+def check_dataset(data: Dataset, path: Path, obstacle: str) -> None:
     """Fail before any training on a dataset that lacks a column or metadata the run reads."""
     needed = {"trial", f"d_{obstacle}"} | {n for names in CHANNELS.values() for n in names}
     missing = sorted(needed - set(data.columns))
@@ -143,10 +167,15 @@ def check_dataset(data, path: Path, obstacle: str) -> None:
         raise ValueError(f"dataset {path} holds one trial: the train/test split by trial needs at least 2")
 
 
-def _train(data, configurations: Sequence[str], out: Path, run: dict[str, Any], registry, progress: bool) -> None:
-    obstacle, baseline, window, lowpass_hz, seed = (run[k] for k in ("obstacle", "baseline", "window", "lowpass_hz", "seed"))
-    settings = TrainSettings(**{**run["settings"], "hidden": tuple(run["settings"]["hidden"])})
-    networks, data_hash, d_max = run["networks"], run["data_sha256"], run["d_max"]
+def _train(
+    data: Dataset,
+    configurations: Sequence[str],
+    out: Path,
+    run: dict[str, Any],
+    registry: dict[str, Any],
+    progress: bool,
+) -> None:
+    obstacle, seed, data_hash, d_max = run["obstacle"], run["seed"], run["data_sha256"], run["d_max"]
     groups = data.columns["trial"]
     train, test = split_by_trial(groups, 0.7, seed)
     distance = data.columns[f"d_{obstacle}"].astype(float)
@@ -159,35 +188,75 @@ def _train(data, configurations: Sequence[str], out: Path, run: dict[str, Any], 
             np.savez(buffer, estimate=estimate, trial=groups[test])
             write_bytes(out / "power_model.npz", buffer.getvalue())
         write_bytes(out / "power_model.json", json.dumps(summary).encode())
+    pending = []
     for name in configurations:
         if (out / f"{name}.npz").exists() and (out / f"{name}.pt").exists():
             # a damaged file is named now, not after the other configurations trained
             load_npz(out / f"{name}.npz")
             check_checkpoint(out / f"{name}.pt")
             continue  # finished before: resume
-        base, name_window = parse_configuration(name, window)
-        arrays = load_inputs(data, base, obstacle, baseline=baseline, window=name_window, lowpass_hz=lowpass_hz,
-                             registry=registry)
-        seeds = member_seeds(seed, name, networks)
-        # load_inputs orders rows by trial; the masks follow the same order
-        order_train, order_test = np.isin(arrays.groups, np.unique(groups[train])), np.isin(arrays.groups, np.unique(groups[test]))
-        ensemble = train_ensemble(arrays.X[order_train], arrays.y[order_train], seeds, settings, progress=progress)
-        prediction = ensemble.predict(arrays.X[order_test])
-        scores = accuracy(arrays.y[order_test], prediction, d_max)
-        errors = mean_absolute_error(arrays.y[order_test], prediction)
-        ensemble.save(out / f"{name}.pt", configuration=name, features=list(arrays.feature_names), obstacle=obstacle,
-                      lowpass_hz=lowpass_hz)
-        buffer = io.BytesIO()
-        np.savez(buffer, accuracy=scores, mae=errors, seeds=np.array(seeds),
-                 median_prediction=np.median(prediction, axis=0),
-                 spread=np.percentile(prediction, 75, axis=0) - np.percentile(prediction, 25, axis=0),
-                 truth=arrays.y[order_test], trial=arrays.groups[order_test])
-        write_bytes(out / f"{name}.npz", buffer.getvalue())
+        pending.append(name)
+    # each configuration is one unit: here, one after another (torch already uses every core), or
+    # side by side on a Ray cluster's workers; either way this process writes its files
+    remote = current_backend().kind != "local"
+    shared_data = shared(data)
+    jobs = [(shared_data, name, run, registry, progress and not remote) for name in pending]
+    bar = tqdm(total=len(pending), desc="configurations", unit="config", disable=not (progress and remote))
+    try:
+        workers = min(default_workers(), len(pending)) if remote else 1
+        for index, (checkpoint, arrays) in parallel_map(_train_configuration, jobs, workers):
+            write_bytes(out / f"{pending[index]}.pt", checkpoint)
+            write_bytes(out / f"{pending[index]}.npz", arrays)
+            bar.update()
+    finally:
+        bar.close()
     _write_accuracy_table(out, data_hash)
 
 
-def _power_model(data, obstacle: str, train: np.ndarray, test: np.ndarray,
-                 d_max: float) -> tuple[dict[str, Any], np.ndarray | None]:
+def _train_configuration(job: tuple) -> tuple[bytes, bytes]:
+    """One configuration's ensemble, trained and scored: the bytes of its ``.pt`` and ``.npz`` files."""
+    data, name, run, registry, progress = job
+    data = resolved(data)
+    obstacle, baseline, window, lowpass_hz, seed = (
+        run[k] for k in ("obstacle", "baseline", "window", "lowpass_hz", "seed")
+    )
+    settings = TrainSettings(**{**run["settings"], "hidden": tuple(run["settings"]["hidden"])})
+    groups = data.columns["trial"]
+    train, test = split_by_trial(groups, 0.7, seed)
+    base, name_window = parse_configuration(name, window)
+    arrays = load_inputs(
+        data, base, obstacle, baseline=baseline, window=name_window, lowpass_hz=lowpass_hz, registry=registry
+    )
+    seeds = member_seeds(seed, name, run["networks"])
+    # load_inputs orders rows by trial; the masks follow the same order
+    order_train, order_test = (
+        np.isin(arrays.groups, np.unique(groups[train])),
+        np.isin(arrays.groups, np.unique(groups[test])),
+    )
+    ensemble = train_ensemble(arrays.X[order_train], arrays.y[order_train], seeds, settings, progress=progress)
+    prediction = ensemble.predict(arrays.X[order_test])
+    scores = accuracy(arrays.y[order_test], prediction, run["d_max"])
+    errors = mean_absolute_error(arrays.y[order_test], prediction)
+    checkpoint = ensemble.checkpoint_bytes(
+        configuration=name, features=list(arrays.feature_names), obstacle=obstacle, lowpass_hz=lowpass_hz
+    )
+    buffer = io.BytesIO()
+    np.savez(
+        buffer,
+        accuracy=scores,
+        mae=errors,
+        seeds=np.array(seeds),
+        median_prediction=np.median(prediction, axis=0),
+        spread=np.percentile(prediction, 75, axis=0) - np.percentile(prediction, 25, axis=0),
+        truth=arrays.y[order_test],
+        trial=arrays.groups[order_test],
+    )
+    return checkpoint, buffer.getvalue()
+
+
+def _power_model(
+    data: Dataset, obstacle: str, train: np.ndarray, test: np.ndarray, d_max: float
+) -> tuple[dict[str, Any], np.ndarray | None]:
     """Gao et al.'s power model on the same split (ground and ceiling; the paper compares no wall
     model), scored on the run's ``d_max``: its summary and its estimates on the test rows."""
     if obstacle == "wall":
@@ -197,10 +266,14 @@ def _power_model(data, obstacle: str, train: np.ndarray, test: np.ndarray,
     d = c[f"d_{obstacle}"].astype(float)
     model = PowerModel.fit(d[train], mean_u[train], float(data.metadata["rotor_radius"]))
     estimate = model.distance(mean_u[test])
-    return {"obstacle": obstacle, "fitted": True, **model.summary(),
-            "accuracy": float(accuracy(d[test], estimate, d_max)),
-            "mae_m": float(mean_absolute_error(d[test], estimate)),
-            "test_trials": np.unique(c["trial"][test]).tolist()}, estimate
+    return {
+        "obstacle": obstacle,
+        "fitted": True,
+        **model.summary(),
+        "accuracy": float(accuracy(d[test], estimate, d_max)),
+        "mae_m": float(mean_absolute_error(d[test], estimate)),
+        "test_trials": np.unique(c["trial"][test]).tolist(),
+    }, estimate
 
 
 def _write_accuracy_table(out: Path, data_hash: str) -> None:
@@ -209,9 +282,17 @@ def _write_accuracy_table(out: Path, data_hash: str) -> None:
         if path.stem == "power_model":
             continue
         saved = load_npz(path)
-        for k, (score, error, seed) in enumerate(zip(saved["accuracy"], saved["mae"], saved["seeds"])):
-            rows.append({"config": path.stem, "network": k, "seed": int(seed), "accuracy": float(score),
-                         "mae_m": float(error), "data_sha256": data_hash})
+        for k, (score, error, seed) in enumerate(zip(saved["accuracy"], saved["mae"], saved["seeds"], strict=True)):
+            rows.append(
+                {
+                    "config": path.stem,
+                    "network": k,
+                    "seed": int(seed),
+                    "accuracy": float(score),
+                    "mae_m": float(error),
+                    "data_sha256": data_hash,
+                }
+            )
     text = io.StringIO()
     writer = csv.DictWriter(text, fieldnames=["config", "network", "seed", "accuracy", "mae_m", "data_sha256"])
     writer.writeheader()
@@ -240,10 +321,14 @@ def _read_table(run: Path) -> dict[str, dict[str, list[float]]]:
                         raise ValueError(f"row {row}")
                     config["mae_m"].append(error)
     except (ValueError, KeyError, TypeError, UnicodeDecodeError, csv.Error) as exc:
-        raise CorruptFile(f"accuracy table {table} is corrupt ({exc}); delete it and run 'ipe-gym train' "
-                          f"with the run's arguments to write it again") from None
+        raise CorruptFile(
+            f"accuracy table {table} is corrupt ({exc}); delete it and run 'ipe-gym train' "
+            f"with the run's arguments to write it again"
+        ) from None
     if not columns:
-        raise CorruptFile(f"accuracy table {table} holds no scores; train the run first ('ipe-gym train ... --out {run}')")
+        raise CorruptFile(
+            f"accuracy table {table} holds no scores; train the run first ('ipe-gym train ... --out {run}')"
+        )
     return columns
 
 
@@ -265,14 +350,16 @@ def read_errors(run: str | Path) -> dict[str, np.ndarray]:
 
 
 def read_settings(run: str | Path) -> dict[str, Any]:
-    """A run's ``run.json``; FileNotFoundError if it is not there, :class:`CorruptFile` if it is damaged."""
+    """A run's ``run.json``; FileNotFoundError if it is not there, :class:`~ipe_gym.runs.CorruptFile` if
+    it is damaged."""
     run_file = Path(run) / "run.json"
     if not run_file.is_file():
         raise FileNotFoundError(f"{run_file} does not exist: train the run first ('ipe-gym train ... --out {run}')")
     settings = read_json(run_file, "run settings")
     if not isinstance(settings, dict) or not {"d_max", "rotor_radius"} <= set(settings):
-        raise CorruptFile(f"run settings {run_file} are corrupt (no d_max and rotor_radius); "
-                          "delete the run to train it again")
+        raise CorruptFile(
+            f"run settings {run_file} are corrupt (no d_max and rotor_radius); delete the run to train it again"
+        )
     return settings
 
 
@@ -280,8 +367,9 @@ def run_scale(run: str | Path) -> AccuracyScale:
     """The d_max every accuracy of a run is scored on. A run trained before ``d_max_source`` existed
     was scored on the env's ray cap, and says so."""
     settings = read_settings(run)
-    source = settings.get("d_max_source", "the env's ray cap (a run trained before d_max was the far end of the "
-                                          "training range)")
+    source = settings.get(
+        "d_max_source", "the env's ray cap (a run trained before d_max was the far end of the training range)"
+    )
     return AccuracyScale(float(settings["d_max"]), float(settings["rotor_radius"]), source)
 
 
@@ -292,13 +380,15 @@ def read_constant(run: str | Path) -> dict[str, float] | None:
         return None
     constant = read_json(path, "constant predictor")
     if not isinstance(constant, dict) or not {"prediction_m", "accuracy", "mae_m"} <= set(constant):
-        raise CorruptFile(f"constant predictor {path} is corrupt; delete it and run 'ipe-gym train' with the run's "
-                          "arguments to write it again")
+        raise CorruptFile(
+            f"constant predictor {path} is corrupt; delete it and run 'ipe-gym train' with the run's "
+            "arguments to write it again"
+        )
     return constant
 
 
 def load_npz(path: str | Path) -> dict[str, np.ndarray]:
-    """The arrays of a run's ``.npz``; :class:`CorruptFile` naming it if it is truncated or damaged."""
+    """The arrays of a run's ``.npz``; :class:`~ipe_gym.runs.CorruptFile` naming it if it is truncated or damaged."""
     path = Path(path)
     try:
         with np.load(path, allow_pickle=False) as saved:
@@ -308,13 +398,15 @@ def load_npz(path: str | Path) -> dict[str, np.ndarray]:
 
 
 def check_checkpoint(path: str | Path) -> None:
-    """:class:`CorruptFile` naming ``path`` unless it is an intact checkpoint (``torch.save`` writes
+    """:class:`~ipe_gym.runs.CorruptFile` naming ``path`` unless it is an intact checkpoint (``torch.save`` writes
     a zip: its CRCs catch truncation and damage without loading torch)."""
     path = Path(path)
     try:
         with zipfile.ZipFile(path) as archive:
             bad = archive.testzip()
     except (OSError, zipfile.BadZipFile) as exc:
-        raise CorruptFile(f"checkpoint {path} is corrupt ({exc}); delete it to train that configuration again") from None
+        raise CorruptFile(
+            f"checkpoint {path} is corrupt ({exc}); delete it to train that configuration again"
+        ) from None
     if bad is not None:
         raise CorruptFile(f"checkpoint {path} is corrupt (member {bad}); delete it to train that configuration again")

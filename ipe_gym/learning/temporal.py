@@ -54,8 +54,16 @@ from ipe_gym.flight.rotations import heading_to_world
 from ipe_gym.physics.surfaces import SURFACES
 
 # the signals a real robot has: what it feels, and what its own flight stack commands and estimates
-DEFAULT_CHANNELS = ("motor", "motor_pairs", "acc", "gyro", "att_err", "setpoint_error", "acc_command",
-                    "heading_velocity")
+DEFAULT_CHANNELS = (
+    "motor",
+    "motor_pairs",
+    "acc",
+    "gyro",
+    "att_err",
+    "setpoint_error",
+    "acc_command",
+    "heading_velocity",
+)
 CENSOR_TOLERANCE = 1e-6  # m: a distance this close to the cap is the cap
 DILATIONS = (1, 2, 4)
 
@@ -129,7 +137,7 @@ class TemporalEstimate:
 
     @property
     def distance(self) -> np.ndarray:
-        """(N, 3) m, the point estimate: the median, clipped to the cap."""
+        """The point estimate (N, 3) m, the median clipped to the cap."""
         return np.minimum(self.bound(0.0), self.d_cap)
 
     @property
@@ -146,16 +154,26 @@ class TemporalEstimate:
         return stats.norm.sf(-self.log_mean / self.log_sigma)
 
     def scaled(self, temperature: np.ndarray) -> TemporalEstimate:
-        return TemporalEstimate(self.log_mean, self.log_sigma * temperature, self.wall_side, self.members,
-                                self.d_cap, self.z)
+        return TemporalEstimate(
+            self.log_mean, self.log_sigma * temperature, self.wall_side, self.members, self.d_cap, self.z
+        )
 
 
 class TemporalEstimator:
     """A trained temporal estimator: its network, input layout, standardisation and temperatures."""
 
-    def __init__(self, net: TemporalNet, settings: TemporalSettings, channels: Mapping[str, Sequence[str]],
-                 input_mean: np.ndarray, input_std: np.ndarray, d_cap: float, control_hz: float,
-                 temperature: np.ndarray | None = None, meta: Mapping[str, Any] | None = None):
+    def __init__(
+        self,
+        net: TemporalNet,
+        settings: TemporalSettings,
+        channels: Mapping[str, Sequence[str]],
+        input_mean: np.ndarray,
+        input_std: np.ndarray,
+        d_cap: float,
+        control_hz: float,
+        temperature: np.ndarray | None = None,
+        meta: Mapping[str, Any] | None = None,
+    ):
         self.net, self.settings = net.eval(), settings
         self.channels = {key: tuple(columns) for key, columns in channels.items()}
         self.input_mean, self.input_std = np.asarray(input_mean, np.float32), np.asarray(input_std, np.float32)
@@ -178,13 +196,13 @@ class TemporalEstimator:
         parts = []
         with torch.no_grad():
             for start in range(0, len(windows), batch):
-                x = (windows[start:start + batch] - self.input_mean) / self.input_std
+                x = (windows[start : start + batch] - self.input_mean) / self.input_std
                 mu, log_sigma, side = self.net(torch.from_numpy(np.ascontiguousarray(x.transpose(0, 2, 1))))
                 parts.append((mu.numpy(), log_sigma.numpy(), side.numpy()))
         mu = np.concatenate([p[0] for p in parts], axis=1)  # (M, N, 3) ln(d / d_cap)
         sigma_m = np.exp(np.concatenate([p[1] for p in parts], axis=1))
         side = np.concatenate([p[2] for p in parts], axis=1).mean(axis=0)
-        sigma = np.sqrt((sigma_m ** 2).mean(axis=0) + mu.var(axis=0)) * self.temperature
+        sigma = np.sqrt((sigma_m**2).mean(axis=0) + mu.var(axis=0)) * self.temperature
         norm = np.linalg.norm(side, axis=1, keepdims=True)
         side = np.where(norm > 0, side / np.maximum(norm, 1e-12), 0.0)
         return TemporalEstimate(mu.mean(axis=0), sigma, side, mu, self.d_cap, self.z)
@@ -193,11 +211,21 @@ class TemporalEstimator:
     def save(self, path: str | Path) -> Path:
         path = Path(path)
         with atomic_path(path) as tmp:
-            torch.save({"format": "ipe-gym temporal estimator 1", "state": self.net.state_dict(),
-                        "settings": self.settings.model_dump(), "channels": {k: list(v) for k, v in self.channels.items()},
-                        "input_mean": torch.from_numpy(self.input_mean), "input_std": torch.from_numpy(self.input_std),
-                        "d_cap": self.d_cap, "control_hz": self.control_hz,
-                        "temperature": torch.from_numpy(self.temperature.astype(np.float64)), "meta": self.meta}, tmp)
+            torch.save(
+                {
+                    "format": "ipe-gym temporal estimator 1",
+                    "state": self.net.state_dict(),
+                    "settings": self.settings.model_dump(),
+                    "channels": {k: list(v) for k, v in self.channels.items()},
+                    "input_mean": torch.from_numpy(self.input_mean),
+                    "input_std": torch.from_numpy(self.input_std),
+                    "d_cap": self.d_cap,
+                    "control_hz": self.control_hz,
+                    "temperature": torch.from_numpy(self.temperature.astype(np.float64)),
+                    "meta": self.meta,
+                },
+                tmp,
+            )
         return path
 
     @classmethod
@@ -215,8 +243,17 @@ class TemporalEstimator:
             net.load_state_dict(saved["state"])
         except (RuntimeError, KeyError, ValueError, TypeError, AttributeError, EOFError) as exc:
             raise ValueError(f"{path} is not a readable temporal estimator checkpoint ({exc})") from None
-        return cls(net, settings, channels, saved["input_mean"].numpy(), saved["input_std"].numpy(), saved["d_cap"],
-                   saved["control_hz"], saved["temperature"].numpy(), saved.get("meta"))
+        return cls(
+            net,
+            settings,
+            channels,
+            saved["input_mean"].numpy(),
+            saved["input_std"].numpy(),
+            saved["d_cap"],
+            saved["control_hz"],
+            saved["temperature"].numpy(),
+            saved.get("meta"),
+        )
 
 
 # -------------------------------------------------------------------- data
@@ -252,8 +289,9 @@ def windowed_data(datasets: Sequence[Any], channels: Mapping[str, Sequence[str]]
         missing = [c for c in columns if c not in data.columns]
         if missing:
             name = data.metadata.get("env_id", f"dataset {k}")
-            raise ValueError(f"{name} did not record {', '.join(missing)}: collect it with "
-                             f"--channels {','.join(channels)}")
+            raise ValueError(
+                f"{name} did not record {', '.join(missing)}: collect it with --channels {','.join(channels)}"
+            )
         trial = data.columns["trial"].astype(np.int64)
         starts = np.r_[0, np.flatnonzero(np.diff(trial)) + 1]
         run = np.repeat(starts, np.diff(np.r_[starts, len(trial)]))
@@ -266,16 +304,30 @@ def windowed_data(datasets: Sequence[Any], channels: Mapping[str, Sequence[str]]
         side.append(np.stack(heading_to_world(wx, wy, -yaw), axis=1))
         source.append(np.full(len(trial), k))
         offset += len(trial)
-    return WindowedData(np.concatenate(inputs), np.concatenate(group), np.concatenate(first),
-                        np.concatenate(distance), np.concatenate(side), np.concatenate(source))
+    return WindowedData(
+        np.concatenate(inputs),
+        np.concatenate(group),
+        np.concatenate(first),
+        np.concatenate(distance),
+        np.concatenate(side),
+        np.concatenate(source),
+    )
 
 
 # -------------------------------------------------------------------- training
-def _loss(mu, log_sigma, side, target, censored, true_side, has_wall):
+def _loss(
+    mu: torch.Tensor,
+    log_sigma: torch.Tensor,
+    side: torch.Tensor,
+    target: torch.Tensor,
+    censored: torch.Tensor,
+    true_side: torch.Tensor,
+    has_wall: torch.Tensor,
+) -> torch.Tensor:
     """Tobit negative log-likelihood of ln(d / d_cap) plus the wall side's 1 - cos."""
     sigma = log_sigma.exp()
     z = (target - mu) / sigma
-    exact = 0.5 * z ** 2 + log_sigma
+    exact = 0.5 * z**2 + log_sigma
     above = -torch.special.log_ndtr(-z)  # -log P(d >= cap) with z = (cap - mu) / sigma
     nll = torch.where(censored, above, exact).mean()
     cos = (side * true_side).sum(-1) / (side.norm(dim=-1) + 1e-6)
@@ -302,9 +354,16 @@ def fit_temperature(estimate: TemporalEstimate, distance: np.ndarray, level: flo
     return high
 
 
-def train_temporal(data: WindowedData, train_rows: np.ndarray, channels: Mapping[str, Sequence[str]],
-                   d_cap: float, control_hz: float, settings: TemporalSettings | None = None,
-                   progress: bool = True, meta: Mapping[str, Any] | None = None) -> TemporalEstimator:
+def train_temporal(
+    data: WindowedData,
+    train_rows: np.ndarray,
+    channels: Mapping[str, Sequence[str]],
+    d_cap: float,
+    control_hz: float,
+    settings: TemporalSettings | None = None,
+    progress: bool = True,
+    meta: Mapping[str, Any] | None = None,
+) -> TemporalEstimator:
     """Train on the windows ending at ``train_rows`` (whole trials); the temperature is fitted on
     ``validation_fraction`` of those trials, held out from the gradient steps."""
     settings = settings or TemporalSettings()
@@ -321,7 +380,7 @@ def train_temporal(data: WindowedData, train_rows: np.ndarray, channels: Mapping
     std = np.where(std > 1e-6, std, 1.0).astype(np.float32)
     net = TemporalNet(data.inputs.shape[1], settings)
     optimizer = torch.optim.AdamW(net.parameters(), lr=settings.learning_rate, weight_decay=settings.weight_decay)
-    rows = fit_rows[::settings.stride]
+    rows = fit_rows[:: settings.stride]
     steps = settings.epochs * math.ceil(len(rows) / settings.batch_size)
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimizer, settings.learning_rate, total_steps=steps)
     target = np.log(np.clip(data.distance, 1e-3, d_cap) / d_cap)  # 0 at the cap
@@ -332,12 +391,18 @@ def train_temporal(data: WindowedData, train_rows: np.ndarray, channels: Mapping
     for _ in range(settings.epochs):
         order = rng.permutation(rows)
         for start in range(0, len(order), settings.batch_size):
-            batch = order[start:start + settings.batch_size]
+            batch = order[start : start + settings.batch_size]
             x = (data.windows(batch, length) - mean) / std
             mu, log_sigma, side = net(torch.from_numpy(np.ascontiguousarray(x.transpose(0, 2, 1), np.float32)))
-            loss = _loss(mu, log_sigma, side, torch.from_numpy(target[batch]).float(),
-                         torch.from_numpy(censored[batch]), torch.from_numpy(data.wall_side[batch]).float(),
-                         torch.from_numpy(has_wall[batch]).float())
+            loss = _loss(
+                mu,
+                log_sigma,
+                side,
+                torch.from_numpy(target[batch]).float(),
+                torch.from_numpy(censored[batch]),
+                torch.from_numpy(data.wall_side[batch]).float(),
+                torch.from_numpy(has_wall[batch]).float(),
+            )
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
@@ -380,12 +445,18 @@ class OnlineTemporal:
     def push(self, observation: Mapping[str, np.ndarray]) -> None:
         missing = [key for key in self.keys if key not in observation]
         if missing:
-            raise ValueError(f"the temporal estimator reads {', '.join(missing)}, which the env does not observe: "
-                             f"make it with config={{'observations': {{'channels': {list(self.keys)}}}}}")
-        row = np.concatenate([np.asarray(observation[key], np.float32).reshape(self.n, -1) for key in self.keys], axis=1)
+            raise ValueError(
+                f"the temporal estimator reads {', '.join(missing)}, which the env does not observe: "
+                f"make it with config={{'observations': {{'channels': {list(self.keys)}}}}}"
+            )
+        row = np.concatenate(
+            [np.asarray(observation[key], np.float32).reshape(self.n, -1) for key in self.keys], axis=1
+        )
         if row.shape[1] != self.width:
-            raise ValueError(f"the observation has {row.shape[1]} values in {', '.join(self.keys)}; "
-                             f"the estimator was trained on {self.width}")
+            raise ValueError(
+                f"the observation has {row.shape[1]} values in {', '.join(self.keys)}; "
+                f"the estimator was trained on {self.width}"
+            )
         self.buffer[:, :-1] = self.buffer[:, 1:]
         self.buffer[:, -1] = row
         if self.fresh.any():

@@ -67,16 +67,24 @@ class DNNRun:
         baseline = settings.get("baseline")
         if baseline and not Path(baseline).is_file():
             baseline = self.run.parent / "baseline.json"
-        arrays = load_inputs(dataset, base, self.surface, baseline=baseline, window=window,
-                             lowpass_hz=settings.get("lowpass_hz"))
+        arrays = load_inputs(
+            dataset, base, self.surface, baseline=baseline, window=window, lowpass_hz=settings.get("lowpass_hz")
+        )
         ensemble, _ = Ensemble.load(self.run / f"{self.configuration}.pt")
         return np.median(ensemble.predict(arrays.X), axis=0)
 
 
-def evaluate_temporal(estimator: TemporalEstimator, data: WindowedData, test: np.ndarray,
-                      datasets: Sequence[Any], names: Sequence[str], surface_sets: Mapping[str, int],
-                      dnn: Mapping[str, DNNRun] | None = None, near: float | None = None,
-                      seed: int = 0) -> dict[str, Any]:
+def evaluate_temporal(
+    estimator: TemporalEstimator,
+    data: WindowedData,
+    test: np.ndarray,
+    datasets: Sequence[Any],
+    names: Sequence[str],
+    surface_sets: Mapping[str, int],
+    dnn: Mapping[str, DNNRun] | None = None,
+    near: float | None = None,
+    seed: int = 0,
+) -> dict[str, Any]:
     """The report's numbers (module docstring) as a JSON-ready dict.
 
     ``test`` (rows,) bool marks the test rows of ``data`` (whole trials); ``datasets`` and
@@ -89,10 +97,15 @@ def evaluate_temporal(estimator: TemporalEstimator, data: WindowedData, test: np
     rows = np.flatnonzero(test)
     estimate = estimator.predict(data.windows(rows, estimator.window))
     truth = data.distance[rows]
-    report: dict[str, Any] = {"near_m": near, "rotor_radius": radius, "d_cap": estimator.d_cap,
-                              "interval": estimator.settings.interval,
-                              "coverage": dict(zip(SURFACES, coverage(estimate, truth).round(4).tolist())),
-                              "test_rows": int(len(rows)), "datasets": list(names)}
+    report: dict[str, Any] = {
+        "near_m": near,
+        "rotor_radius": radius,
+        "d_cap": estimator.d_cap,
+        "interval": estimator.settings.interval,
+        "coverage": dict(zip(SURFACES, coverage(estimate, truth).round(4).tolist(), strict=True)),
+        "test_rows": int(len(rows)),
+        "datasets": list(names),
+    }
     accuracy_table: dict[str, Any] = {}
     for surface, k in surface_sets.items():
         s = SURFACES.index(surface)
@@ -102,17 +115,25 @@ def evaluate_temporal(estimator: TemporalEstimator, data: WindowedData, test: np
         d_max = run.d_max if run is not None else float(d_true.max())
         member_points = np.minimum(estimator.d_cap * np.exp(estimate.members[:, mine, s]), estimator.d_cap)
         members = accuracy(d_true, member_points, d_max)
-        entry = {"d_max": d_max, "rows": int(mine.sum()),
-                 "temporal": float(accuracy(d_true, estimate.distance[mine, s], d_max)),
-                 "temporal_members": members.round(5).tolist()}
+        entry = {
+            "d_max": d_max,
+            "rows": int(mine.sum()),
+            "temporal": float(accuracy(d_true, estimate.distance[mine, s], d_max)),
+            "temporal_members": members.round(5).tolist(),
+        }
         train_rows = (data.source == k) & ~test
         entry["constant"] = constant_predictor(data.distance[train_rows, s], d_true, d_max)["accuracy"]
         if run is not None:
             scores = run.scores()
-            entry.update({"dnn_configuration": run.configuration, "dnn_median": float(np.median(scores)),
-                          "dnn_members": int(len(scores)),
-                          "aso_temporal_over_dnn": aso(members, scores, seed=seed),
-                          "aso_dnn_over_temporal": aso(scores, members, seed=seed)})
+            entry.update(
+                {
+                    "dnn_configuration": run.configuration,
+                    "dnn_median": float(np.median(scores)),
+                    "dnn_members": int(len(scores)),
+                    "aso_temporal_over_dnn": aso(members, scores, seed=seed),
+                    "aso_dnn_over_temporal": aso(scores, members, seed=seed),
+                }
+            )
         accuracy_table[surface] = entry
     report["accuracy"] = accuracy_table
     true_class = nearest_class(truth, near)
@@ -134,20 +155,33 @@ def evaluate_temporal(estimator: TemporalEstimator, data: WindowedData, test: np
 
 def report_markdown(report: Mapping[str, Any], paper: Mapping[str, float]) -> str:
     """The report's tables in Markdown; ``paper`` holds the paper's best physical accuracy per surface (%)."""
-    lines = ["| surface | paper, best physical (%) | temporal (%) | DNN median (%) | constant (%) | "
-             "ASO eps_min temporal over DNN | 90 % interval coverage (%) |", "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    lines = [
+        "| surface | paper, best physical (%) | temporal (%) | DNN median (%) | constant (%) | "
+        "ASO eps_min temporal over DNN | 90 % interval coverage (%) |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
     for surface, entry in report["accuracy"].items():
         dnn = entry.get("dnn_median")
-        lines.append(f"| {surface} | {paper.get(surface, float('nan')):.2f} | {100 * entry['temporal']:.2f} | "
-                     f"{'-' if dnn is None else f'{100 * dnn:.2f}'} | {100 * entry['constant']:.2f} | "
-                     f"{entry.get('aso_temporal_over_dnn', float('nan')):.3f} | {100 * report['coverage'][surface]:.1f} |")
-    lines += ["", f"Surface confusion on {report['test_rows']} test rows (row: true nearest surface within "
-              f"{report['near_m'] * 1000:.0f} mm, column: estimated; rows sum to 1):", ""]
+        lines.append(
+            f"| {surface} | {paper.get(surface, float('nan')):.2f} | {100 * entry['temporal']:.2f} | "
+            f"{'-' if dnn is None else f'{100 * dnn:.2f}'} | {100 * entry['constant']:.2f} | "
+            f"{entry.get('aso_temporal_over_dnn', float('nan')):.3f} | {100 * report['coverage'][surface]:.1f} |"
+        )
+    lines += [
+        "",
+        f"Surface confusion on {report['test_rows']} test rows (row: true nearest surface within "
+        f"{report['near_m'] * 1000:.0f} mm, column: estimated; rows sum to 1):",
+        "",
+    ]
     for key, title in (("confusion_temporal", "temporal estimator"), ("confusion_dnn", "paper's per-sample DNNs")):
         if key not in report:
             continue
-        lines += [f"**{title}**", "", "| true \\ estimated | " + " | ".join(CLASSES) + " | rows |",
-                  "| --- |" + " ---: |" * (len(CLASSES) + 1)]
+        lines += [
+            f"**{title}**",
+            "",
+            "| true \\ estimated | " + " | ".join(CLASSES) + " | rows |",
+            "| --- |" + " ---: |" * (len(CLASSES) + 1),
+        ]
         for c, row in enumerate(report[key]):
             cells = " | ".join("-" if v != v else f"{v:.2f}" for v in row)
             lines.append(f"| {CLASSES[c]} | {cells} | {report['class_counts'][c]} |")

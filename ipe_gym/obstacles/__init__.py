@@ -1,4 +1,4 @@
-"""Obstacle types of ``scene.obstacles``: one component class each (:class:`Obstacle`).
+"""Obstacle types of ``scene.obstacles``: one component class each (:class:`~ipe_gym.obstacles.base.Obstacle`).
 
 Importing this package registers the built-ins (:mod:`ipe_gym.obstacles.builtin`: ground,
 ceiling, ceiling_feature, wall, block, ramp). A user's type is one class and one call::

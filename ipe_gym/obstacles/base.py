@@ -19,14 +19,15 @@ This module imports nothing of ipe_gym above :mod:`ipe_gym.components` and
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Annotated, Any, ClassVar
+from typing import Annotated, Any, ClassVar, Generic
 
 import numpy as np
+from numpy.typing import ArrayLike
 from pydantic import Field
 
-from ipe_gym.components import REGISTRY, Component, ComponentConfig, NonNegative, validate_config
+from ipe_gym.components import REGISTRY, Component, ComponentConfig, ConfigT, NonNegative, validate_config
 from ipe_gym.physics.surfaces import SURFACES
 
 ACRYLIC = (0.62, 0.82, 0.95, 0.45)  # rgba: the paper's obstacles are acrylic sheets
@@ -35,8 +36,8 @@ NO_JITTER = (0.0, 0.0, 0.0)  # m
 Jitter = Annotated[tuple[NonNegative, NonNegative, NonNegative], Field(description="m, >= 0")]
 # a face normal within this of an axis (components of a unit vector) counts as lying along it
 AXIS_TOLERANCE = 1e-9
-# m: where a procedural layout parks the movable obstacles it does not use (under the floor, so no
-# ray or rotor reaches them); anything moved below PARKED_BELOW is out of the scene and not drawn
+#: Where (m) a procedural layout parks the movable obstacles it does not use, under the floor so no
+#: ray or rotor reaches them; anything moved below PARKED_BELOW is out of the scene and not drawn.
 PARKED_OFFSET = (0.0, 0.0, -50.0)
 PARKED_BELOW = -10.0
 
@@ -67,16 +68,17 @@ class Face:
         return axis if np.all(np.abs(off_axis) <= AXIS_TOLERANCE) else None
 
 
-class Obstacle(Component):
+class Obstacle(Component, Generic[ConfigT]):
     """Base of every obstacle type (module docstring). All methods are classmethods of the type;
-    ``config`` is always an instance of the type's ``Config``."""
+    ``config`` is always an instance of the type's ``Config``, which a typed subclass names as the
+    parameter: ``class Pillar(Obstacle["Pillar.Config"])`` (a plain ``Obstacle`` base works too)."""
 
     kind: ClassVar[str] = "obstacle"
     movable: ClassVar[bool] = True
     surface: ClassVar[str | None] = None
 
     @classmethod
-    def build(cls, parent: Any, config: ComponentConfig, name: str) -> None:
+    def build(cls, parent: Any, config: ConfigT, name: str) -> None:
         """Add the obstacle's geoms to ``parent`` (an ``mujoco.MjsBody``: the world body for a fixed
         type, else a mocap body at the origin, so geoms take scene coordinates either way).
 
@@ -85,18 +87,18 @@ class Obstacle(Component):
         raise NotImplementedError(f"obstacle type '{cls.name}' must define build()")
 
     @classmethod
-    def outline(cls, config: ComponentConfig, offset: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    def outline(cls, config: ConfigT, offset: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """(top view (k, 2) x-y, side view (m, 2) x-z) polygons in metres of the obstacle moved by
         ``offset`` (3,) m; None for a type that is not drawn (the ground is the plots' floor)."""
         return None
 
     @classmethod
-    def face(cls, config: ComponentConfig) -> Face | None:
+    def face(cls, config: ConfigT) -> Face | None:
         """The flat face that presents :attr:`surface` to a vehicle, None if there is none."""
         return None
 
     @classmethod
-    def moved(cls, config: ComponentConfig, offset: np.ndarray, yaw: float) -> tuple[ComponentConfig, np.ndarray]:
+    def moved(cls, config: ConfigT, offset: np.ndarray, yaw: float) -> tuple[ConfigT, np.ndarray]:
         """(config, offset): the same obstacle described after its mocap body turned by ``yaw`` (rad)
         about the world z axis and moved by ``offset`` (3,) m, as :meth:`outline` draws it.
 
@@ -110,14 +112,17 @@ class Obstacle(Component):
     def validate_component(cls) -> None:
         """Checks :func:`ipe_gym.components.register` runs on a new type."""
         if cls.surface is not None and cls.surface not in SURFACES:
-            raise ValueError(f"obstacle '{cls.name}': surface must be None or one of {', '.join(SURFACES)}, "
-                             f"got {cls.surface!r}")
+            raise ValueError(
+                f"obstacle '{cls.name}': surface must be None or one of {', '.join(SURFACES)}, got {cls.surface!r}"
+            )
         if cls.movable and "jitter" not in cls.Config.model_fields:
-            raise ValueError(f"obstacle '{cls.name}' is movable, so its Config needs 'jitter' "
-                             "(derive it from ipe_gym.obstacles.MovableConfig)")
+            raise ValueError(
+                f"obstacle '{cls.name}' is movable, so its Config needs 'jitter' "
+                "(derive it from ipe_gym.obstacles.MovableConfig)"
+            )
         if not cls.movable and "jitter" in cls.Config.model_fields:
             raise ValueError(f"obstacle '{cls.name}' is not movable, so its Config must not have 'jitter'")
-        if cls.build.__func__ is Obstacle.build.__func__:
+        if next(k for k in cls.__mro__ if "build" in vars(k)) is Obstacle:
             raise ValueError(f"obstacle '{cls.name}' must define build()")
 
 
@@ -147,8 +152,9 @@ def parse_obstacles(obstacles: Any) -> list[tuple[type[Obstacle], ComponentConfi
     return [parse_obstacle(entry, i) for i, entry in enumerate(obstacles)]
 
 
-def outlines(obstacles: Any, offsets: np.ndarray | None = None,
-             yaws: np.ndarray | None = None) -> list[tuple[str, np.ndarray, np.ndarray]]:
+def outlines(
+    obstacles: Any, offsets: np.ndarray | None = None, yaws: np.ndarray | None = None
+) -> list[tuple[str, np.ndarray, np.ndarray]]:
     """(type, top view (k, 2), side view (m, 2)) of every drawn obstacle of ``scene.obstacles``.
 
     ``offsets`` (n_movable, 3) m and ``yaws`` (n_movable,) rad place the movable obstacles, in their
@@ -195,18 +201,21 @@ def rectangle(half_x: float, half_y: float) -> np.ndarray:
     return np.array([[-half_x, -half_y], [half_x, -half_y], [half_x, half_y], [-half_x, half_y]])
 
 
-def convex_hull(points: Sequence[Sequence[float]]) -> np.ndarray:
+def convex_hull(points: ArrayLike) -> np.ndarray:
     """(k, 2) convex hull of 2-D points, counter-clockwise from the lowest-x (then lowest-y)
     point, without repeated or collinear vertices (Andrew's monotone chain)."""
     pts = sorted({(float(x), float(y)) for x, y in np.asarray(points, dtype=float)})
     if len(pts) <= 2:
         return np.array(pts)
 
-    def half(chain):
+    def half(chain: Iterable[tuple[float, float]]) -> list[tuple[float, float]]:
         out: list[tuple[float, float]] = []
         for p in chain:
-            while len(out) >= 2 and ((out[-1][0] - out[-2][0]) * (p[1] - out[-2][1])
-                                     - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0])) <= 0:
+            while (
+                len(out) >= 2
+                and ((out[-1][0] - out[-2][0]) * (p[1] - out[-2][1]) - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0]))
+                <= 0
+            ):
                 out.pop()
             out.append(p)
         return out

@@ -28,7 +28,7 @@ RAMP_HALF_THICKNESS = 0.005  # m, half the thickness of the thin box that makes 
 GROUND_PLANE_SIZE = [0, 0, 0.05]  # MuJoCo plane size: infinite extent, 0.05 m grid spacing when drawn
 
 
-class Ground(Obstacle):
+class Ground(Obstacle["Ground.Config"]):
     """An infinite floor plane at ``height``."""
 
     name: ClassVar[str] = "ground"
@@ -40,15 +40,20 @@ class Ground(Obstacle):
 
     @classmethod
     def build(cls, parent: Any, config: Config, name: str) -> None:
-        parent.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_PLANE, size=GROUND_PLANE_SIZE,
-                        pos=[0, 0, float(config.height)], material="floor")
+        parent.add_geom(
+            name=name,
+            type=mujoco.mjtGeom.mjGEOM_PLANE,
+            size=GROUND_PLANE_SIZE,
+            pos=[0, 0, float(config.height)],
+            material="floor",
+        )
 
     @classmethod
     def face(cls, config: Config) -> Face:
         return Face(np.array([0.0, 0.0, float(config.height)]), np.array([0.0, 0.0, 1.0]))
 
 
-class Ceiling(Obstacle):
+class Ceiling(Obstacle["Ceiling.Config"]):
     """A horizontal plate whose lower face is at ``height``."""
 
     name: ClassVar[str] = "ceiling"
@@ -63,16 +68,22 @@ class Ceiling(Obstacle):
     @classmethod
     def build(cls, parent: Any, config: Config, name: str) -> None:
         half_t = float(config.thickness) / 2
-        parent.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=[*config.size, half_t],
-                        pos=[*config.center, float(config.height) + half_t], rgba=ACRYLIC)
+        parent.add_geom(
+            name=name,
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[*config.size, half_t],
+            pos=[*config.center, float(config.height) + half_t],
+            rgba=ACRYLIC,
+        )
 
     @classmethod
     def outline(cls, config: Config, offset: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         (cx, cy), (hx, hy), dx, dz = config.center, config.size, offset[0], offset[2]
         top = rectangle(hx, hy) + (cx, cy) + offset[:2]
         z, t = config.height, config.thickness
-        side = np.array([[cx - hx + dx, z + dz], [cx + hx + dx, z + dz], [cx + hx + dx, z + t + dz],
-                         [cx - hx + dx, z + t + dz]])
+        side = np.array(
+            [[cx - hx + dx, z + dz], [cx + hx + dx, z + dz], [cx + hx + dx, z + t + dz], [cx - hx + dx, z + t + dz]]
+        )
         return top, side
 
     @classmethod
@@ -87,7 +98,7 @@ class CeilingFeature(Ceiling):
     name: ClassVar[str] = "ceiling_feature"
 
 
-class Wall(Obstacle):
+class Wall(Obstacle["Wall.Config"]):
     """A vertical plate standing on z = 0, turned by ``yaw`` about z."""
 
     name: ClassVar[str] = "wall"
@@ -102,8 +113,14 @@ class Wall(Obstacle):
     @classmethod
     def build(cls, parent: Any, config: Config, name: str) -> None:
         half_h = float(config.height) / 2
-        parent.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=[*config.size, half_h],
-                        pos=[*config.center, half_h], quat=quat_yaw(float(config.yaw)), rgba=ACRYLIC)
+        parent.add_geom(
+            name=name,
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[*config.size, half_h],
+            pos=[*config.center, half_h],
+            quat=quat_yaw(float(config.yaw)),
+            rgba=ACRYLIC,
+        )
 
     @classmethod
     def outline(cls, config: Config, offset: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -138,7 +155,7 @@ class Block(Wall):
         return Face(np.array([*config.center, float(config.height)]), np.array([0.0, 0.0, 1.0]))
 
 
-class Ramp(Obstacle):
+class Ramp(Obstacle["Ramp.Config"]):
     """A slope rising ``rise`` over ``length`` along its own +x from ``start``, then a level
     platform; turned by ``yaw`` about z at ``start``."""
 
@@ -164,14 +181,25 @@ class Ramp(Obstacle):
         pitch_quat = np.array([np.cos(-slope / 2), 0.0, np.sin(-slope / 2), 0.0])
         quat = np.empty(4)
         mujoco.mju_mulQuat(quat, np.array(quat_yaw(yaw)), pitch_quat)
-        parent.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=[half_len, width / 2, half_t],
-                        pos=[*mid, rise / 2 - drop], quat=quat.tolist(), rgba=ACRYLIC)
+        parent.add_geom(
+            name=name,
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[half_len, width / 2, half_t],
+            pos=[*mid, rise / 2 - drop],
+            quat=quat.tolist(),
+            rgba=ACRYLIC,
+        )
         platform = float(config.platform_length)
         if platform > 0:
             centre = np.array(config.start) + rotate(np.array([length + platform / 2, 0.0]), yaw)
-            parent.add_geom(name=f"{name}_platform", type=mujoco.mjtGeom.mjGEOM_BOX,
-                            size=[platform / 2, width / 2, rise / 2], pos=[*centre, rise / 2],
-                            quat=quat_yaw(yaw), rgba=ACRYLIC)
+            parent.add_geom(
+                name=f"{name}_platform",
+                type=mujoco.mjtGeom.mjGEOM_BOX,
+                size=[platform / 2, width / 2, rise / 2],
+                pos=[*centre, rise / 2],
+                quat=quat_yaw(yaw),
+                rgba=ACRYLIC,
+            )
 
     @classmethod
     def moved(cls, config: Config, offset: np.ndarray, yaw: float) -> tuple[Config, np.ndarray]:

@@ -31,6 +31,7 @@ from ipe_gym.physics.motor_variation import MotorVariation
 from ipe_gym.physics.payload import Payload
 from ipe_gym.physics.air import Air
 from ipe_gym.physics.imu_vibration import ImuVibration
+
 # isort: on
 from ipe_gym.physics.wall import ExponentialWall, NoWallEffect
 

@@ -4,7 +4,8 @@ The air velocity w (world frame, m/s) is the sum of two Ornstein-Uhlenbeck proce
 (std ``draft_std`` horizontally, ``draft_vertical_std`` vertically, correlation time ``draft_time``)
 and gusts (std ``gust_std`` on every axis, ``gust_time``). It acts on the vehicle as rotor drag,
 F = drag * w horizontally, and vertically as the thrust change of a rotor at fixed speed in an
-updraft, vertical_drag * w_z: the forces the moving air exerts on a vehicle that holds its position (the vehicle's own speed, at most 0.25 m/s in the tasks, is not part
+updraft, vertical_drag * w_z: the forces the moving air exerts on a vehicle that holds its position
+(the vehicle's own speed, at most 0.25 m/s in the tasks, is not part
 of this effect). ``noise_scale`` scales every std.
 """
 
@@ -15,6 +16,7 @@ import math
 import numpy as np
 
 from ipe_gym.components import NonNegative, Positive, register
+from ipe_gym.kernels import Float64Pointer
 from ipe_gym.physics.nuisance import Nuisance, NuisanceConfig
 
 
@@ -31,7 +33,7 @@ class AirConfig(NuisanceConfig):
 
 
 @register
-class Air(Nuisance):
+class Air(Nuisance[AirConfig]):
     """Room drafts and gusts (module docstring)."""
 
     name, Config = "air", AirConfig
@@ -45,15 +47,34 @@ class Air(Nuisance):
     def params(self) -> np.ndarray:
         c, k, dt = self.config, self.noise_scale, self.timestep
         draft, gust = math.exp(-dt / c.draft_time), math.exp(-dt / c.gust_time)
-        return np.array([draft, math.sqrt(1 - draft**2), gust, math.sqrt(1 - gust**2),
-                         k * c.draft_std, k * c.draft_std, k * c.draft_vertical_std,
-                         k * c.gust_std, c.drag, c.drag, c.vertical_drag])
+        return np.array(
+            [
+                draft,
+                math.sqrt(1 - draft**2),
+                gust,
+                math.sqrt(1 - gust**2),
+                k * c.draft_std,
+                k * c.draft_std,
+                k * c.draft_vertical_std,
+                k * c.gust_std,
+                c.drag,
+                c.drag,
+                c.vertical_drag,
+            ]
+        )
 
     def reset(self, state: np.ndarray, rng: np.random.Generator) -> None:
         state[:] = rng.standard_normal(6)
 
     @staticmethod
-    def kernel(rotors, state, p, noise, inputs, outputs):
+    def kernel(
+        rotors: int,
+        state: Float64Pointer,
+        p: Float64Pointer,
+        noise: Float64Pointer,
+        inputs: Float64Pointer,
+        outputs: Float64Pointer,
+    ) -> None:
         # p = [draft decay, draft drive, gust decay, gust drive, draft std x, y, z, gust std, drag x, y, z]
         f = 2 * rotors
         for k in range(3):

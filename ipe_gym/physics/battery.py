@@ -17,12 +17,13 @@ momentum-theory power law. The state of charge at a reset is drawn uniformly fro
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 from pydantic import Field
 
 from ipe_gym.components import NonNegative, Positive, register
+from ipe_gym.kernels import Float64Pointer
 from ipe_gym.physics.nuisance import Nuisance, NuisanceConfig
 
 CURVE_POINTS = 11  # open-circuit voltage at state of charge 0, 0.1, ..., 1
@@ -42,21 +43,34 @@ class BatteryConfig(NuisanceConfig):
     compensation: bool = False
     measurement_time_constant: Positive = 0.1  # s, low-pass of the firmware's voltage reading
     open_circuit_voltage: Annotated[list[Positive], Field(min_length=CURVE_POINTS, max_length=CURVE_POINTS)] = [
-        3.27, 3.69, 3.73, 3.77, 3.79, 3.82, 3.87, 3.92, 3.98, 4.06, 4.20]
+        3.27,
+        3.69,
+        3.73,
+        3.77,
+        3.79,
+        3.82,
+        3.87,
+        3.92,
+        3.98,
+        4.06,
+        4.20,
+    ]
 
 
 @register
-class Battery(Nuisance):
+class Battery(Nuisance[BatteryConfig]):
     """The pack's discharge (module docstring)."""
 
     name, Config = "battery", BatteryConfig
 
-    def __init__(self, config: BatteryConfig, **kwargs):
+    def __init__(self, config: BatteryConfig, **kwargs: Any) -> None:
         super().__init__(config, **kwargs)
         low, high = config.initial_charge
         if low > high:
-            raise ValueError("config key 'nuisance.battery.initial_charge' must be [low, high] with low <= high, "
-                             f"got {config.initial_charge}")
+            raise ValueError(
+                "config key 'nuisance.battery.initial_charge' must be [low, high] with low <= high, "
+                f"got {config.initial_charge}"
+            )
         if np.any(np.diff(config.open_circuit_voltage) < 0):
             raise ValueError("config key 'nuisance.battery.open_circuit_voltage' must not fall with the charge")
 
@@ -75,10 +89,20 @@ class Battery(Nuisance):
 
     def params(self) -> np.ndarray:
         c, v = self.config, self.vehicle
-        return np.array([v.timestep, c.capacity * 3600.0, self.hover_current(), v.rotors * v.hover_fraction,
-                         c.internal_resistance, float(c.compensation), c.reference_voltage,
-                         float(np.exp(-v.timestep / c.measurement_time_constant)), self.noise_scale,
-                         *(c.cells * np.asarray(c.open_circuit_voltage))])
+        return np.array(
+            [
+                v.timestep,
+                c.capacity * 3600.0,
+                self.hover_current(),
+                v.rotors * v.hover_fraction,
+                c.internal_resistance,
+                float(c.compensation),
+                c.reference_voltage,
+                float(np.exp(-v.timestep / c.measurement_time_constant)),
+                self.noise_scale,
+                *(c.cells * np.asarray(c.open_circuit_voltage)),
+            ]
+        )
 
     def reset(self, state: np.ndarray, rng: np.random.Generator) -> None:
         low, high = self.config.initial_charge
@@ -88,7 +112,14 @@ class Battery(Nuisance):
         state[:] = (charge, voltage, voltage)
 
     @staticmethod
-    def kernel(rotors, state, p, noise, inputs, outputs):
+    def kernel(
+        rotors: int,
+        state: Float64Pointer,
+        p: Float64Pointer,
+        noise: Float64Pointer,
+        inputs: Float64Pointer,
+        outputs: Float64Pointer,
+    ) -> None:
         # p = [dt, capacity (A s), hover current (A), hover thrust fraction summed over rotors,
         #      resistance (ohm), compensation, V_ref, measurement decay, scale, pack OCV curve (11)]
         total = 0.0

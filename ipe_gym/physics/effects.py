@@ -52,16 +52,30 @@ def proximity_config(section: Mapping[str, Any]) -> ProximityConfig:
 
 
 @kernel
-def rotor_effects(ground, ceiling, wall, readings, rotation, thrust, geometry, ground_p, ceiling_p, wall_p,
-                  ratio_out, wrench_out, intensity_out, distance_out):
+def rotor_effects(
+    ground,
+    ceiling,
+    wall,
+    readings,
+    rotation,
+    thrust,
+    geometry,
+    ground_p,
+    ceiling_p,
+    wall_p,
+    ratio_out,
+    wrench_out,
+    intensity_out,
+    distance_out,
+):
     """Effects on one vehicle's rotors (as many as ``thrust`` has).
 
     ground, ceiling, wall: the models' kernel addresses; readings (n_values,) as laid out by
-    :class:`RayLayout`; rotation (9,) body to world, row-major; thrust (rotors,) N; geometry
+    :class:`~ipe_gym.physics.rays.RayLayout`; rotation (9,) body to world, row-major; thrust (rotors,) N; geometry
     (4 + rotors*3 + 4*3,) = [radius, samples per disk, d_max, min_distance_ratio, hubs, side
     directions]; outputs:
     ratio (rotors,), wrench (rotors, 6) world force and torque about the centre of mass, intensity (rotors, 3)
-    = how strongly each rotor feels the ground (|T/T_inf - 1|), the ceiling (same) and the wall (its torque
+    = how strongly each rotor feels the ground (``|T/T_inf - 1|``), the ceiling (same) and the wall (its torque
     coefficient),
     distance (3,) = d_ground, d_ceiling, d_wall.
     """
@@ -125,18 +139,16 @@ def rotor_effects(ground, ceiling, wall, readings, rotation, thrust, geometry, g
     distance_out[2] = min(d_wall, d_max)
 
 
-
-
 @dataclass
 class RotorEffects:
     """What the surfaces do to each rotor, for n envs.
 
     thrust_ratio: (n, rotors) T/T_inf applied to each rotor.
     wall_wrench: (n, rotors, 6) per rotor, world-frame force (N) and torque about the centre of mass (N m).
-    intensity: (n, rotors, 3) how strongly each rotor feels the ground, ceiling and wall (drives the nuisance
-        effects, see ipe_gym.physics.nuisance).
+    intensity: (n, rotors, 3) how strongly each rotor feels the ground, ceiling and wall (drives
+    the nuisance effects, see ipe_gym.physics.nuisance).
     distance: (n, 3) m, d_ground, d_ceiling, d_wall: nearest rotor hub to the surface below, above
-        and beside, capped at d_max.
+    and beside, capped at d_max.
     """
 
     thrust_ratio: np.ndarray
@@ -175,13 +187,18 @@ class ProximityEffects:
         self.ceiling = make_ipe_model(c.ceiling, "ceiling", floor)
         self.wall = make_ipe_model(c.wall, "wall", floor)
         self.kernels = (self.ground.address, self.ceiling.address, self.wall.address)
-        self.geometry = np.concatenate([
-            [self.radius, layout.samples_per_disk, self.d_max, floor],
-            layout.rotor_positions.ravel(),
-            HORIZONTAL_DIRECTIONS.ravel(),
-        ])
+        self.geometry = np.concatenate(
+            [
+                [self.radius, layout.samples_per_disk, self.d_max, floor],
+                layout.rotor_positions.ravel(),
+                HORIZONTAL_DIRECTIONS.ravel(),
+            ]
+        )
         self.ground_params, self.ceiling_params, self.wall_params = (
-            self.ground.params, self.ceiling.params, self.wall.params)
+            self.ground.params,
+            self.ceiling.params,
+            self.wall.params,
+        )
 
     def evaluate(self, readings: np.ndarray, rotation: np.ndarray, rotor_thrust: np.ndarray) -> RotorEffects:
         """Effects for readings (n, layout.n_values), body-to-world rotations (n, 3, 3) and the
@@ -189,10 +206,20 @@ class ProximityEffects:
         n = readings.shape[0]
         out = RotorEffects.empty(n, self.layout.n_rotors)
         for i in range(n):
-            rotor_effects(*self.kernels, np.ascontiguousarray(readings[i], dtype=float), np.ascontiguousarray(rotation[i], dtype=float).ravel(),
-                        np.ascontiguousarray(rotor_thrust[i], dtype=float), self.geometry, self.ground_params,
-                        self.ceiling_params, self.wall_params, out.thrust_ratio[i], out.wall_wrench[i],
-                        out.intensity[i], out.distance[i])
+            rotor_effects(
+                *self.kernels,
+                np.ascontiguousarray(readings[i], dtype=float),
+                np.ascontiguousarray(rotation[i], dtype=float).ravel(),
+                np.ascontiguousarray(rotor_thrust[i], dtype=float),
+                self.geometry,
+                self.ground_params,
+                self.ceiling_params,
+                self.wall_params,
+                out.thrust_ratio[i],
+                out.wall_wrench[i],
+                out.intensity[i],
+                out.distance[i],
+            )
         return out
 
 

@@ -6,7 +6,7 @@ square of speed), its phase integrated substep by substep. Its imbalance force g
 so every amplitude is given at hover and scales with T_r / T_hover: the 1/rev force rotates in the rotor
 plane (``acc_imbalance`` on body x and y, ``gyro_imbalance`` on the body rates about x and y), the
 blade-pass line acts along the thrust axis (``acc_blade_pass`` on body z). Each rotor's amplitude is
-scaled at a reset by |1 + amplitude_spread * z| and its phase drawn uniformly.
+scaled at a reset by ``|1 + amplitude_spread * z|`` and its phase drawn uniformly.
 
 Aliasing is honest: the vibration is evaluated only at the sample instants, and no anti-aliasing
 filter is modelled (an assumption; the BMI088's digital filters are configurable). A 620 Hz blade
@@ -23,6 +23,7 @@ import numpy as np
 from pydantic import Field
 
 from ipe_gym.components import NonNegative, Positive, register
+from ipe_gym.kernels import Float64Pointer
 from ipe_gym.physics.nuisance import Nuisance, NuisanceConfig
 
 
@@ -38,7 +39,7 @@ class ImuVibrationConfig(NuisanceConfig):
 
 
 @register
-class ImuVibration(Nuisance):
+class ImuVibration(Nuisance[ImuVibrationConfig]):
     """Rotor vibration sampled by the IMU (module docstring)."""
 
     name, Config = "imu_vibration", ImuVibrationConfig
@@ -48,8 +49,17 @@ class ImuVibration(Nuisance):
 
     def params(self) -> np.ndarray:
         c, k = self.config, self.noise_scale
-        return np.array([self.timestep, c.max_rotor_speed, float(c.blades), k * c.acc_imbalance,
-                         k * c.acc_blade_pass, k * c.gyro_imbalance, self.vehicle.hover_fraction])
+        return np.array(
+            [
+                self.timestep,
+                c.max_rotor_speed,
+                float(c.blades),
+                k * c.acc_imbalance,
+                k * c.acc_blade_pass,
+                k * c.gyro_imbalance,
+                self.vehicle.hover_fraction,
+            ]
+        )
 
     def reset(self, state: np.ndarray, rng: np.random.Generator) -> None:
         phase = rng.uniform(0.0, 2.0 * np.pi, self.rotors)
@@ -57,7 +67,14 @@ class ImuVibration(Nuisance):
         state[0::2], state[1::2] = phase, amplitude
 
     @staticmethod
-    def kernel(rotors, state, p, noise, inputs, outputs):
+    def kernel(
+        rotors: int,
+        state: Float64Pointer,
+        p: Float64Pointer,
+        noise: Float64Pointer,
+        inputs: Float64Pointer,
+        outputs: Float64Pointer,
+    ) -> None:
         # p = [dt, max rev/s, blades, acc 1/rev, acc blade pass, gyro 1/rev, hover fraction]
         acc, gyro = 2 * rotors + 6, 2 * rotors + 9
         for r in range(rotors):

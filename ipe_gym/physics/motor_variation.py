@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ipe_gym.components import NonNegative, register
+from ipe_gym.kernels import Float64Pointer
 from ipe_gym.physics.nuisance import Nuisance, NuisanceConfig
 
 
@@ -24,7 +25,7 @@ class MotorVariationConfig(NuisanceConfig):
 
 
 @register
-class MotorVariation(Nuisance):
+class MotorVariation(Nuisance[MotorVariationConfig]):
     """Per-rotor thrust and time-constant mismatch (module docstring)."""
 
     name, Config = "motor_variation", MotorVariationConfig
@@ -46,7 +47,14 @@ class MotorVariation(Nuisance):
         state[0::2], state[1::2] = thrust, response
 
     @staticmethod
-    def kernel(rotors, state, p, noise, inputs, outputs):
+    def kernel(
+        rotors: int,
+        state: Float64Pointer,
+        p: Float64Pointer,
+        noise: Float64Pointer,
+        inputs: Float64Pointer,
+        outputs: Float64Pointer,
+    ) -> None:
         for r in range(rotors):
             outputs[r] = outputs[r] * state[2 * r]
             outputs[rotors + r] = outputs[rotors + r] * state[2 * r + 1]

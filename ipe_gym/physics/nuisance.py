@@ -14,7 +14,7 @@ simulator's loop calls through its address::
 - ``inputs``: what the vehicle is doing, laid out as :class:`NuisanceIO` says (R = rotors):
   ``[0, R)`` each rotor's commanded thrust fraction T/T_max before any effect; ``[R, 2R)`` its
   actuator state (the thrust fraction it delivers now); ``[2R, 5R)`` how strongly it feels each
-  surface, ``3 r + k`` for k = ground (|T/T_inf - 1|), ceiling (same), wall (its torque
+  surface, ``3 r + k`` for k = ground (``|T/T_inf - 1|``), ceiling (same), wall (its torque
   coefficient), from the latest ray cast; ``[5R, 5R + 9)`` the body-to-world rotation, row-major;
 - ``outputs``: what the effects do, reset every substep, each effect composing its part in
   (multiplying factors, adding the rest): ``[0, R)`` thrust factor per rotor (1; scales the rotor's
@@ -34,9 +34,9 @@ scales every effect's randomness: each effect applies it in :meth:`Nuisance.para
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
-from typing import Any, Callable, ClassVar
+from typing import Any, ClassVar, Generic, TypeVar
 
 import numpy as np
 
@@ -66,13 +66,20 @@ OUT_RESPONSE, OUT_FORCE, OUT_TORQUE, OUT_ACC, OUT_GYRO, N_OUTPUTS = (1, 0), (2, 
 
 
 @kernel(inline="always")
-def at(block, rotors):
+def at(block: tuple[int, int], rotors: int) -> int:
     """Where ``block`` (one of the IN_* and OUT_* pairs) starts for ``rotors`` rotors."""
     return block[0] * rotors + block[1]
 
 
 @kernel(inline="always")
-def fill_inputs(rotors, fraction, actuator, intensity, rotation, inputs):
+def fill_inputs(
+    rotors: int,
+    fraction: np.ndarray,
+    actuator: np.ndarray,
+    intensity: np.ndarray,
+    rotation: np.ndarray,
+    inputs: np.ndarray,
+) -> None:
     """One vehicle's inputs block: thrust fractions (rotors,), actuator states (rotors,), intensities
     (rotors, 3) and its body-to-world rotation (9,)."""
     for r in range(rotors):
@@ -84,7 +91,7 @@ def fill_inputs(rotors, fraction, actuator, intensity, rotation, inputs):
 
 
 @kernel(inline="always")
-def neutral_outputs(rotors, outputs):
+def neutral_outputs(rotors: int, outputs: np.ndarray) -> None:
     """The outputs of no effect: factors 1, forces, torques and IMU terms 0."""
     for k in range(outputs.shape[0]):
         outputs[k] = 1.0 if k < at(OUT_FORCE, rotors) else 0.0
@@ -146,13 +153,18 @@ class NuisanceConfig(ComponentConfig):
     enabled: bool = False
 
 
-class Nuisance(Component):
-    """Base of every nuisance effect (module docstring). An instance is the effect of one simulator."""
+#: an effect's own Config
+NuisanceConfigT = TypeVar("NuisanceConfigT", bound=NuisanceConfig)
+
+
+class Nuisance(Component, Generic[NuisanceConfigT]):
+    """Base of every nuisance effect (module docstring). An instance is the effect of one simulator;
+    a typed subclass names its Config as the parameter (``class Battery(Nuisance[BatteryConfig])``)."""
 
     kind: ClassVar[str] = "nuisance"
     Config = NuisanceConfig
     section: ClassVar[tuple[str, ...] | None] = None  # None: ("nuisance", name)
-    kernel: ClassVar[Callable]
+    kernel: ClassVar[Callable[..., None]]
     compiled: ClassVar[Any]
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
@@ -166,17 +178,19 @@ class Nuisance(Component):
         if "compiled" not in cls.__dict__:
             raise ValueError(f"nuisance effect '{cls.name}' needs a static method 'kernel'")
         if "enabled" not in cls.Config.model_fields:
-            raise ValueError(f"nuisance effect '{cls.name}': its Config needs 'enabled' (derive it from NuisanceConfig)")
+            raise ValueError(
+                f"nuisance effect '{cls.name}': its Config needs 'enabled' (derive it from NuisanceConfig)"
+            )
 
     @classmethod
     def config_path(cls) -> tuple[str, ...]:
         return cls.section or ("nuisance", cls.name)
 
     @classmethod
-    def config_blocks(cls):
+    def config_blocks(cls) -> Iterator[tuple[tuple[str, ...], dict[str, Any]]]:
         yield cls.config_path(), cls.Config().model_dump()
 
-    def __init__(self, config: ComponentConfig, *, noise_scale: float, vehicle: VehicleContext):
+    def __init__(self, config: NuisanceConfigT, *, noise_scale: float, vehicle: VehicleContext) -> None:
         self.config, self.noise_scale, self.vehicle = config, checked_noise_scale(noise_scale), vehicle
         self.timestep, self.rotors = vehicle.timestep, vehicle.rotors
 
@@ -226,12 +240,14 @@ class NuisanceLayout:
     def of(cls, effects: list[Nuisance], substeps: int, first_draw: int) -> NuisanceLayout:
         params = [effect.params() for effect in effects]
         counts = np.array([effect.noise_per_substep() for effect in effects], dtype=np.int64)
-        return cls(params=np.concatenate([np.zeros(0), *params]),
-                   kernels=np.array([effect.address for effect in effects], dtype=np.int64),
-                   param_start=np.cumsum([0, *(p.size for p in params)]),
-                   state_start=np.cumsum([0, *(effect.state_size() for effect in effects)]),
-                   noise_start=first_draw + substeps * np.cumsum([0, *counts])[:-1],
-                   noise_count=counts)
+        return cls(
+            params=np.concatenate([np.zeros(0), *params]),
+            kernels=np.array([effect.address for effect in effects], dtype=np.int64),
+            param_start=np.cumsum([0, *(p.size for p in params)]),
+            state_start=np.cumsum([0, *(effect.state_size() for effect in effects)]),
+            noise_start=first_draw + substeps * np.cumsum([0, *counts])[:-1],
+            noise_count=counts,
+        )
 
     @property
     def state_size(self) -> int:
@@ -247,20 +263,41 @@ def make_nuisances(config: Mapping[str, Any], noise_scale: float, vehicle: Vehic
     out = []
     for _, cls in REGISTRY.items("nuisance"):
         path = cls.config_path()
-        effect = cls(validate_config(cls.Config, section_of(config, path) or {}, ".".join(path)),
-                     noise_scale=noise_scale, vehicle=vehicle)
+        effect = cls(
+            validate_config(cls.Config, section_of(config, path) or {}, ".".join(path)),
+            noise_scale=noise_scale,
+            vehicle=vehicle,
+        )
         if effect.active:
             out.append(effect)
     return out
 
 
 @kernel
-def run_nuisances(kernels, rotors, state, state_start, params, param_start, noise, noise_start, noise_count, j,
-                  inputs, outputs):
+def run_nuisances(
+    kernels: np.ndarray,
+    rotors: int,
+    state: np.ndarray,
+    state_start: np.ndarray,
+    params: np.ndarray,
+    param_start: np.ndarray,
+    noise: np.ndarray,
+    noise_start: np.ndarray,
+    noise_count: np.ndarray,
+    j: int,
+    inputs: np.ndarray,
+    outputs: np.ndarray,
+) -> None:
     """One vehicle's effects for substep j: neutral outputs, then each kernel in turn (module docstring)."""
     neutral_outputs(rotors, outputs)
     for e in range(kernels.shape[0]):
         draws = noise_start[e] + noise_count[e] * j
-        call_nuisance(kernels[e], rotors, state[state_start[e]:state_start[e + 1]],
-                      params[param_start[e]:param_start[e + 1]], noise[draws:draws + noise_count[e]],
-                      inputs, outputs)
+        call_nuisance(
+            kernels[e],
+            rotors,
+            state[state_start[e] : state_start[e + 1]],
+            params[param_start[e] : param_start[e + 1]],
+            noise[draws : draws + noise_count[e]],
+            inputs,
+            outputs,
+        )

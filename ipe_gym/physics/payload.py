@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ipe_gym.components import Finite, NonNegative, register
+from ipe_gym.kernels import Float64Pointer
 from ipe_gym.physics.nuisance import Nuisance, NuisanceConfig
 
 
@@ -24,7 +25,7 @@ class PayloadConfig(NuisanceConfig):
 
 
 @register
-class Payload(Nuisance):
+class Payload(Nuisance[PayloadConfig]):
     """A per-episode payload mass and offset (module docstring)."""
 
     name, Config = "payload", PayloadConfig
@@ -42,7 +43,14 @@ class Payload(Nuisance):
         state[1], state[2], state[3] = k * c.offset_std * z[1], k * c.offset_std * z[2], c.offset_z
 
     @staticmethod
-    def kernel(rotors, state, p, noise, inputs, outputs):
+    def kernel(
+        rotors: int,
+        state: Float64Pointer,
+        p: Float64Pointer,
+        noise: Float64Pointer,
+        inputs: Float64Pointer,
+        outputs: Float64Pointer,
+    ) -> None:
         rot = 5 * rotors
         weight = -state[0] * p[0]
         # the offset in the world frame: R @ offset

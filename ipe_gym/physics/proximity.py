@@ -22,7 +22,7 @@ x = inf where there is no surface. Adding a model::
         class Config(ComponentConfig):
             slope: Positive = 0.1
         @staticmethod
-        def kernel(x, p):
+        def kernel(x: float, p: Float64Pointer) -> float:
             return 1.0 + max(0.0, p[0] * (2.0 - x))
     register(Linear)   # then proximity.ground.model: linear, proximity.ground.linear: {slope: 0.2}
 """
@@ -30,7 +30,7 @@ x = inf where there is no surface. Adding a model::
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -38,7 +38,7 @@ import numpy as np
 
 from ipe_gym.components import REGISTRY, Component, ComponentConfig, NonNegative, Positive, register, validate_config
 from ipe_gym.config import positive
-from ipe_gym.kernels import PAIR_SIGNATURE, RATIO_SIGNATURE, call_pair, call_ratio, callback, kernel
+from ipe_gym.kernels import PAIR_SIGNATURE, RATIO_SIGNATURE, Float64Pointer, call_pair, call_ratio, callback, kernel
 
 
 @dataclass(frozen=True)
@@ -56,14 +56,16 @@ FAMILIES = {
 
 
 @kernel
-def apply_ratio(address, floor, params, values, out):
+def apply_ratio(address: int, floor: float, params: np.ndarray, values: np.ndarray, out: np.ndarray) -> None:
     """out = the thrust-ratio kernel at ``address`` over ``values`` (d/R), floored at ``floor``."""
     for i in range(values.size):
         out.flat[i] = call_ratio(address, max(values.flat[i], floor), params)
 
 
 @kernel
-def apply_pair(address, floor, params, values, first, second):
+def apply_pair(
+    address: int, floor: float, params: np.ndarray, values: np.ndarray, first: np.ndarray, second: np.ndarray
+) -> None:
     pair = np.empty(2)
     for i in range(values.size):
         call_pair(address, max(values.flat[i], floor), params, pair)
@@ -75,8 +77,9 @@ class IPEModel(Component):
 
     kind: ClassVar[str] = "ipe_model"
     family: ClassVar[str]
-    kernel: ClassVar[Callable]
+    kernel: ClassVar[Callable[..., Any]]
     compiled: ClassVar[Any]  # the cfunc, set when the class is defined
+    registry_key: ClassVar[str]  # family.name, set when the class is defined
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -96,16 +99,24 @@ class IPEModel(Component):
             raise ValueError(f"IPE model '{cls.name}' needs a static method 'kernel'")
         for field, info in cls.Config.model_fields.items():
             if info.annotation not in (float, int):  # pydantic keeps Annotated's constraints apart
-                raise ValueError(f"IPE model '{cls.name}': parameter '{field}' must be a number (its kernel reads floats)")
+                raise ValueError(
+                    f"IPE model '{cls.name}': parameter '{field}' must be a number (its kernel reads floats)"
+                )
 
     @classmethod
-    def config_blocks(cls):
+    def config_blocks(cls) -> Iterator[tuple[tuple[str, ...], dict[str, Any]]]:
         """The parameter block ``proximity.<surface>.<name>`` of every surface the family acts on."""
         for surface in FAMILIES[cls.family].sections:
             yield ("proximity", surface, cls.name), cls.Config().model_dump()
 
-    def __init__(self, config: Mapping[str, Any] | ComponentConfig | None = None, *, key: str | None = None,
-                 min_distance_ratio: float = 0.5, **params: Any):
+    def __init__(
+        self,
+        config: Mapping[str, Any] | ComponentConfig | None = None,
+        *,
+        key: str | None = None,
+        min_distance_ratio: float = 0.5,
+        **params: Any,
+    ):
         key = key or f"proximity.<surface>.{self.name}"
         self.config = validate_config(self.Config, params if config is None else config, key)
         self.min_distance_ratio = positive(min_distance_ratio, "proximity.min_distance_ratio")
@@ -173,7 +184,7 @@ class CheesemanBennett(IPEModel):
         pass
 
     @staticmethod
-    def kernel(x, p):
+    def kernel(x: float, p: Float64Pointer) -> float:
         return 1.0 / (1.0 - (0.25 / x) ** 2)
 
 
@@ -188,7 +199,7 @@ class Exponential(IPEModel):
         b: Positive = 0.4  # decay per rotor radius of distance
 
     @staticmethod
-    def kernel(x, p):
+    def kernel(x: float, p: Float64Pointer) -> float:
         return p[0] * math.exp(-p[1] * x) + 1.0
 
 
@@ -202,7 +213,7 @@ class MomentumCeiling(IPEModel):
         f_t: NonNegative = 5.5  # dimensionless
 
     @staticmethod
-    def kernel(x, p):
+    def kernel(x: float, p: Float64Pointer) -> float:
         return 0.5 + 0.5 * math.sqrt(1.0 + p[0] / (8.0 * x * x))
 
 
@@ -216,5 +227,5 @@ class NoEffect(IPEModel):
         pass
 
     @staticmethod
-    def kernel(x, p):
+    def kernel(x: float, p: Float64Pointer) -> float:
         return 1.0

@@ -6,7 +6,7 @@ unit-variance Gauss-Markov process and
 
     sigma = base_intensity + sum_s gain_s * I_s,   bandwidth = (1 + sum_s bandwidth_gain_s * I_s) / tau
 
-over the surfaces s = ground, ceiling, wall, with ``I_s`` how strongly the rotor feels s (|T/T_inf - 1|
+over the surfaces s = ground, ceiling, wall, with ``I_s`` how strongly the rotor feels s (``|T/T_inf - 1|``
 for ground and ceiling, the torque coefficient for the wall) and ``tau`` the correlation time far from
 any surface. ``order: 1`` makes ``y`` an Ornstein-Uhlenbeck process (a first-order spectrum, -20 dB per
 decade above its corner); ``order: 2`` passes it through a second identical stage (-40 dB per decade,
@@ -23,6 +23,7 @@ from typing import Literal
 import numpy as np
 
 from ipe_gym.components import ComponentConfig, NonNegative, Positive, register
+from ipe_gym.kernels import Float64Pointer
 from ipe_gym.physics.nuisance import Nuisance, NuisanceConfig, VehicleContext
 
 
@@ -46,7 +47,7 @@ class WakeConfig(NuisanceConfig):
 
 
 @register
-class Wake(Nuisance):
+class Wake(Nuisance[WakeConfig]):
     """The rotor wake (module docstring). ``wake.enabled: false`` zeroes its intensity; it still takes
     its draws, so the other noise streams of a seed stay where they are."""
 
@@ -70,14 +71,28 @@ class Wake(Nuisance):
     def params(self) -> np.ndarray:
         c, k = self.config, self.scale
         surfaces = (c.ground, c.ceiling, c.wall)
-        return np.array([self.timestep / c.correlation_time, k * c.base_intensity,
-                         *(k * s.gain for s in surfaces), *(s.bandwidth_gain for s in surfaces), float(c.order)])
+        return np.array(
+            [
+                self.timestep / c.correlation_time,
+                k * c.base_intensity,
+                *(k * s.gain for s in surfaces),
+                *(s.bandwidth_gain for s in surfaces),
+                float(c.order),
+            ]
+        )
 
     def reset(self, state: np.ndarray, rng: np.random.Generator) -> None:
         state[:] = rng.standard_normal(state.size)  # start in the stationary distribution
 
     @staticmethod
-    def kernel(rotors, state, p, noise, inputs, outputs):
+    def kernel(
+        rotors: int,
+        state: Float64Pointer,
+        p: Float64Pointer,
+        noise: Float64Pointer,
+        inputs: Float64Pointer,
+        outputs: Float64Pointer,
+    ) -> None:
         # p = [dt / tau, base, gain ground, ceiling, wall, bandwidth gain ground, ceiling, wall, order]
         for r in range(rotors):
             i = 2 * rotors + 3 * r

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 
 from ipe_gym.components import ComponentConfig, NonNegative, Positive, register
+from ipe_gym.kernels import Float64Pointer
 from ipe_gym.physics.proximity import IPEModel
 
 
@@ -33,7 +34,7 @@ class ExponentialWall(IPEModel):
         decay: Positive = 0.5  # per rotor radius of distance
 
     @staticmethod
-    def kernel(x, p, out):
+    def kernel(x: float, p: Float64Pointer, out: Float64Pointer) -> None:
         shape = math.exp(-p[2] * x)
         out[0] = p[0] * shape
         out[1] = p[1] * shape
@@ -49,6 +50,6 @@ class NoWallEffect(IPEModel):
         pass
 
     @staticmethod
-    def kernel(x, p, out):
+    def kernel(x: float, p: Float64Pointer, out: Float64Pointer) -> None:
         out[0] = 0.0
         out[1] = 0.0

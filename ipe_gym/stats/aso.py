@@ -22,7 +22,8 @@ draws from its own generator (``seed``), never from NumPy's global random state.
 
 from __future__ import annotations
 
-from typing import Literal, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Literal
 
 import numpy as np
 from scipy.stats import norm
@@ -30,6 +31,7 @@ from scipy.stats import norm
 DT = 0.005  # the reference's integration step
 CORRECTIONS = ("bonferroni", "deepsig")
 Correction = Literal["bonferroni", "deepsig"]
+Scores = Sequence[float] | np.ndarray  # one configuration's scores, e.g. its networks' accuracies
 
 
 def corrected_confidence(confidence_level: float, num_comparisons: int, correction: Correction = "bonferroni") -> float:
@@ -64,16 +66,23 @@ def _violation(f: np.ndarray, g: np.ndarray, dt: float) -> np.ndarray:
     return np.where(w2 == 0, 0.5, part / np.where(w2 == 0, 1.0, w2))
 
 
-def violation_ratio(scores_a: Sequence[float], scores_b: Sequence[float], dt: float = DT) -> float:
+def violation_ratio(scores_a: Scores, scores_b: Scores, dt: float = DT) -> float:
     """eps_W2(A, B): how much of the Wasserstein distance violates "A is better than B"."""
     t = _grid(dt)
     a, b = np.sort(np.asarray(scores_a, float)), np.sort(np.asarray(scores_b, float))
     return float(_violation(_quantiles(a, t), _quantiles(b, t), dt))
 
 
-def aso(scores_a: Sequence[float], scores_b: Sequence[float], confidence_level: float = 0.95,
-        num_comparisons: int = 1, num_bootstrap: int = 1000, seed: int | None = None, dt: float = DT,
-        correction: Correction = "bonferroni") -> float:
+def aso(
+    scores_a: Scores,
+    scores_b: Scores,
+    confidence_level: float = 0.95,
+    num_comparisons: int = 1,
+    num_bootstrap: int = 1000,
+    seed: int | None = None,
+    dt: float = DT,
+    correction: Correction = "bonferroni",
+) -> float:
     """eps_min of "A almost stochastically dominates B" (higher scores are better); ``correction``
     chooses how ``num_comparisons`` > 1 raises the confidence (module docstring)."""
     a, b = np.asarray(scores_a, dtype=float).ravel(), np.asarray(scores_b, dtype=float).ravel()
@@ -101,8 +110,13 @@ def aso(scores_a: Sequence[float], scores_b: Sequence[float], confidence_level: 
     return float(np.clip(ratio - sigma / const * norm.ppf(1 - level), 0.0, 1.0))
 
 
-def aso_matrix(scores: Mapping[str, Sequence[float]], confidence_level: float = 0.95, num_bootstrap: int = 1000,
-               seed: int | None = None, correction: Correction = "bonferroni") -> tuple[list[str], np.ndarray]:
+def aso_matrix(
+    scores: Mapping[str, Scores],
+    confidence_level: float = 0.95,
+    num_bootstrap: int = 1000,
+    seed: int | None = None,
+    correction: Correction = "bonferroni",
+) -> tuple[list[str], np.ndarray]:
     """eps_min of every ordered pair, corrected over the n(n-1)/2 comparisons (Bonferroni by default,
     as the paper's Tables II and III): entry [i, j] compares configuration i (A) with j (B); the
     diagonal is NaN."""
@@ -115,6 +129,13 @@ def aso_matrix(scores: Mapping[str, Sequence[float]], confidence_level: float = 
     for i, a in enumerate(names):
         for j, b in enumerate(names):
             if i != j:
-                matrix[i, j] = aso(scores[a], scores[b], confidence_level, comparisons, num_bootstrap,
-                                   seed=int(rng.integers(2**32)), correction=correction)
+                matrix[i, j] = aso(
+                    scores[a],
+                    scores[b],
+                    confidence_level,
+                    comparisons,
+                    num_bootstrap,
+                    seed=int(rng.integers(2**32)),
+                    correction=correction,
+                )
     return names, matrix

@@ -1,0 +1,758 @@
+"""Real Crazyflie flights as ipe-gym datasets (``ipe-gym import crazyflie``).
+
+A flight log becomes one trial of a dataset with the columns and metadata of
+:mod:`ipe_gym.data.collection`, so ``ipe-gym train``, ``ipe-gym evaluate`` and ``ipe-gym baseline
+--data`` read it as they read a simulated one. One log is one trial; several logs are trials
+0, 1, ... in the order given.
+
+Log formats (the decoders are written here from the published formats):
+
+- **uSD-card event log** (``log00`` ... of the Bitcraze micro-SD deck; format of
+  ``tools/usdlog/cfusdlog.py`` and ``src/deck/drivers/src/usddeck.c`` in crazyflie-firmware), all
+  little-endian: a header of ``uint8`` magic ``0xBC``, ``uint16`` version (1 or 2), ``uint16``
+  number of event types, then per event type its ``uint16`` id, its NUL-terminated name
+  (``fixedFrequency`` for the periodic log, id 0xFFFF; else the event trigger's, e.g. ``estPose``)
+  and a ``uint16`` count of variables, each a NUL-terminated ``group.name(t)`` with ``t`` a
+  Python ``struct`` code (``B b H h I i f e``). Then the events, each ``uint16`` id, a timestamp
+  (version 1: ``uint32`` ms; version 2: ``uint64`` us, both on the Crazyflie's clock) and the
+  variables packed with those codes. A log the firmware closed ends with the ``uint32`` CRC-32
+  (zlib's) of every byte before it. A file that ends early (no CRC, or cut inside an event) or
+  whose CRC does not match is refused, unless ``allow_truncated`` keeps the events complete
+  before the cut. An event id the header does not declare means a damaged file: refused.
+- **cfclient CSV** (the client's "log to file": one file per log block, ``Timestamp`` in ms of the
+  Crazyflie's clock, then one column per variable, named ``group.name``), a single file or the
+  folder cfclient writes per session, whose ``.csv`` files are one flight on one clock. A last row
+  cut short is refused unless ``allow_truncated`` drops it.
+
+A variable logged in several events or files is taken from the one with the most samples.
+
+Variables read (names as the firmware logs them; ``rename`` maps other names in a log onto these,
+e.g. ``{"mocap.x": "locSrv.x"}``), with their Crazyflie units and what they become:
+
+- ``motor.m1`` .. ``motor.m4``: the motor PWM ratios, 0..65535 (``uint16``) -> ``motor_1..4`` =
+  PWM / 65535, and ``motor_pairs``.
+- ``acc.x``, ``acc.y``, ``acc.z``: specific force in g, body frame (about +1 g on z in hover) ->
+  ``acc_x..z`` = g x 9.81 m/s^2.
+- ``gyro.x``, ``gyro.y``, ``gyro.z``: body rates in deg/s -> ``gyro_x..z`` in rad/s.
+- ``stateEstimate.roll``, ``stateEstimate.pitch``, ``stateEstimate.yaw``: the EKF attitude in
+  degrees, the pitch in the legacy CF2 sign (positive nose up) -> the EKF side of ``att_err_*``.
+- ``locSrv.x``, ``locSrv.y``, ``locSrv.z`` (m) and ``locSrv.qx``, ``locSrv.qy``, ``locSrv.qz``,
+  ``locSrv.qw`` (unit quaternion, body to world): the motion-capture pose the Crazyflie received
+  (its external pose) -> ``x, y, z``, ``roll, pitch, yaw``, the mocap side of ``att_err_*`` and
+  the true distances.
+
+Frames: the Crazyflie body frame is x forward, y left, z up, and its motors are M1 front-right,
+M2 back-right, M3 back-left, M4 front-left: the frame and rotor numbering of ipe-gym's vehicles
+(``assets/vehicles/cf134.xml``), so every vector keeps its components. The motion-capture world
+frame must be the scene's: z up, metres, with the origin and axes the scene YAML places its
+obstacles in. The pose is taken as the pose of the vehicle's body origin (cf134: its centre of
+mass); ``pose_offset`` (m, body frame) moves it there from the motion-capture pivot. The
+firmware's Euler angles are ZYX like ipe-gym's except for the inverted pitch, so the EKF pitch is
+minus ``stateEstimate.pitch``. Then ``att_err`` = EKF minus motion-capture roll, pitch, yaw,
+wrapped to [-pi, pi), as in the simulator.
+
+Motor command: the firmware's PWM ratio (0..65535, the duty ratio it commands each motor) divided by
+65535 is ipe-gym's normalised command u in [0, 1], which the simulator turns into thrust T_max u^2
+(``motor.thrust_curve``); ``motor_pairs`` are the side means of u by the vehicle's rotor layout,
+as the simulator's channel computes them. acc and gyro are clipped to the simulated IMU's full
+scale (16 g, 2000 deg/s) like the simulated ones.
+
+Sampling: every variable is read at the dataset's rate (``rate_hz``; default the scene config's
+position-loop rate, 20 Hz, the paper's f_s): row k at log time t0 + k / rate holds each variable's
+latest sample at or before it, as a 20 Hz loop reading the latest values would (the simulator records
+the instantaneous state at each control step the same way). The rows span the flight: from the
+first to the last instant at which all four motors run (PWM > 0) and every variable has been
+logged. A variable whose latest sample is older than ``max_gap`` seconds on some row (the log lost
+data there) is refused, naming it and the log time.
+
+Labels: the true ``d_ground``, ``d_ceiling``, ``d_wall`` and ``wall_dir_*`` come from the pose and
+the scene: the vehicle is posed in the scene's compiled model (the simulator's own, obstacles at
+their scene coordinates, no ``jitter``), MuJoCo casts the simulator's rays and the simulator's
+effects code turns them into distances, so a pose gives the distances a simulated dataset records
+for it. ``collision`` is any contact of the posed vehicle with the scene; ``vx, vy, vz`` are
+central differences of the sampled position. ``thrust_ratio_*`` are NaN: no real flight measures
+T/T_inf. No env stepped: ``action_*`` are NaN, ``reward`` 0, ``terminated`` false, ``zone`` 0.
+
+Metadata: as a collection's, with ``env_id`` null, ``source`` ``"crazyflie"``, ``trajectory``
+``"real flight"`` (no far bound: eq. (11)'s scale is the largest training distance below the ray
+cap), ``control_frequency`` the rate, and per log its path, SHA-256, format, log-time span and
+each variable's median logging rate.
+
+:func:`write_usd_log` and :func:`write_cfclient_csv` write the two formats (for tests and
+examples: no real log ships with ipe-gym).
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import math
+import struct
+import zlib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+import pyarrow as pa
+
+from ipe_gym.physics.surfaces import SURFACES
+
+USD_MAGIC = 0xBC
+USD_VERSIONS = (1, 2)
+USD_TYPE_CODES = "BbHhIife"  # uint8, int8, uint16, int16, uint32, int32, float32, float16
+FIXED_FREQUENCY_EVENT = ("fixedFrequency", 0xFFFF)
+PWM_FULL_SCALE = 65535.0
+TIME_EPSILON = 1e-6  # s: timestamps are whole microseconds, so a grid time this close to a sample is at it
+
+MOTOR_VARIABLES = ("motor.m1", "motor.m2", "motor.m3", "motor.m4")
+ACC_VARIABLES = ("acc.x", "acc.y", "acc.z")
+GYRO_VARIABLES = ("gyro.x", "gyro.y", "gyro.z")
+ESTIMATE_VARIABLES = ("stateEstimate.roll", "stateEstimate.pitch", "stateEstimate.yaw")
+MOCAP_VARIABLES = ("locSrv.x", "locSrv.y", "locSrv.z", "locSrv.qx", "locSrv.qy", "locSrv.qz", "locSrv.qw")
+# what each group is, for the message naming a missing variable
+VARIABLE_GROUPS = {
+    "motor PWM": MOTOR_VARIABLES,
+    "accelerometer": ACC_VARIABLES,
+    "gyro": GYRO_VARIABLES,
+    "EKF attitude": ESTIMATE_VARIABLES,
+    "motion-capture pose": MOCAP_VARIABLES,
+}
+REQUIRED_VARIABLES = tuple(name for names in VARIABLE_GROUPS.values() for name in names)
+# channels the importer fills; columns a flight log cannot give keep the recorder's defaults
+IMPORTED_CHANNELS = ("motor", "motor_pairs", "acc", "gyro", "att_err")
+DEFAULT_MAX_GAP = 0.2  # s
+
+
+@dataclass(frozen=True)
+class Series:
+    """One logged variable: ``time`` (s, the Crazyflie's clock, strictly increasing) and ``values``."""
+
+    time: np.ndarray
+    values: np.ndarray
+
+
+@dataclass(frozen=True)
+class CrazyflieLog:
+    """A decoded log: where it came from, its format, and every variable it logs."""
+
+    path: Path
+    format: str  # "usd-v1", "usd-v2" or "cfclient-csv"
+    variables: dict[str, Series]
+    truncated: bool  # it ended early and the complete part was kept (allow_truncated)
+    sha256: str
+
+
+@dataclass(frozen=True)
+class UsdEvent:
+    """The records of one event type, for :func:`write_usd_log`.
+
+    ``variables``: (name, struct code) pairs, e.g. ``("acc.x", "f")``; ``time`` (n,) s;
+    ``values`` (n, len(variables))."""
+
+    name: str
+    event_id: int
+    variables: tuple[tuple[str, str], ...]
+    time: np.ndarray
+    values: np.ndarray
+
+
+# ------------------------------------------------------------------ uSD-card event log
+def _read_name(data: bytes, start: int, source: str) -> tuple[str, int]:
+    end = data.find(b"\0", start)
+    if end < 0:
+        raise ValueError(f"{source} is truncated inside its header (a name has no terminating NUL)")
+    try:
+        return data[start:end].decode("utf-8"), end + 1
+    except UnicodeDecodeError:
+        raise ValueError(
+            f"{source} is not a Crazyflie uSD log: its header holds a name that is not UTF-8 (byte {start})"
+        ) from None
+
+
+def _unpack_header(fmt: str, data: bytes, at: int, source: str) -> tuple[Any, ...]:
+    if at + struct.calcsize(fmt) > len(data):
+        raise ValueError(f"{source} is truncated inside its header (byte {at})")
+    return struct.unpack_from(fmt, data, at)
+
+
+def decode_usd_log(
+    data: bytes, source: str = "the log", allow_truncated: bool = False
+) -> tuple[int, dict[str, dict[str, np.ndarray]], bool]:
+    """(version, events, truncated) of the bytes of a uSD-card event log (module docstring).
+
+    ``events`` maps each event type's name to ``{"timestamp": (n,) s, <variable>: (n,) values}``;
+    types with no record are left out. ``truncated`` says the log ended early and
+    ``allow_truncated`` kept its complete events; without it an early end raises ValueError, as
+    do a damaged file and a CRC mismatch. ``source`` names the log in messages."""
+    if not data:
+        raise ValueError(f"{source} is empty")
+    if data[0] != USD_MAGIC:
+        raise ValueError(f"{source} is not a Crazyflie uSD log: it starts with byte 0x{data[0]:02X}, not 0xBC")
+    version, n_types = _unpack_header("<HH", data, 1, source)
+    if version not in USD_VERSIONS:
+        raise ValueError(f"{source} is a uSD log of version {version}; this decoder reads versions 1 and 2")
+    at = 5
+    types: dict[int, tuple[str, list[str], struct.Struct]] = {}
+    for _ in range(n_types):
+        (event_id,) = _unpack_header("<H", data, at, source)
+        name, at = _read_name(data, at + 2, source)
+        (n_variables,) = _unpack_header("<H", data, at, source)
+        at += 2
+        names, codes = [], "<"
+        for _ in range(n_variables):
+            entry, at = _read_name(data, at, source)
+            # "group.name(t)": the name, then the struct code in parentheses
+            if len(entry) < 4 or entry[-3] != "(" or entry[-1] != ")" or entry[-2] not in USD_TYPE_CODES:
+                raise ValueError(
+                    f"{source} is damaged: event '{name}' declares the variable {entry!r}, not "
+                    f"'group.name(t)' with t one of {' '.join(USD_TYPE_CODES)}"
+                )
+            names.append(entry[:-3])
+            codes += entry[-2]
+        if event_id in types:
+            raise ValueError(f"{source} is damaged: its header declares event id {event_id} twice")
+        types[event_id] = (name, names, struct.Struct(codes))
+    head = struct.Struct("<HI" if version == 1 else "<HQ")
+    tick = 1e-3 if version == 1 else 1e-6  # s per timestamp unit
+    rows: dict[int, list[tuple[Any, ...]]] = {event_id: [] for event_id in types}
+    stamps: dict[int, list[int]] = {event_id: [] for event_id in types}
+    cut = None  # why the log ended early, None when it ended with a matching CRC
+    while True:
+        remaining = len(data) - at
+        if remaining == 4:  # no record is this short: the CRC the firmware writes when logging stops
+            (stored,) = struct.unpack_from("<I", data, at)
+            if zlib.crc32(data[:at]) != stored:
+                cut = "its CRC does not match (the file is damaged, or cut 4 bytes into a record)"
+            break
+        if remaining == 0:
+            cut = "it ends without the CRC the firmware writes when logging stops"
+            break
+        if remaining < head.size:
+            cut = f"it ends {remaining} bytes into a record (byte {at})"
+            break
+        event_id, stamp = head.unpack_from(data, at)
+        if event_id not in types:
+            raise ValueError(
+                f"{source} is damaged: byte {at} starts a record of event id {event_id}, which its "
+                f"header does not declare (it declares {', '.join(map(str, sorted(types)))})"
+            )
+        layout = types[event_id][2]
+        if remaining < head.size + layout.size:
+            cut = f"it ends inside a '{types[event_id][0]}' record (byte {at})"
+            break
+        rows[event_id].append(layout.unpack_from(data, at + head.size))
+        stamps[event_id].append(stamp)
+        at += head.size + layout.size
+    if cut is not None and not allow_truncated:
+        complete = sum(len(r) for r in rows.values())
+        raise ValueError(
+            f"{source} is truncated: {cut}; pass --allow-truncated (allow_truncated=True) to import "
+            f"the {complete} complete records before the cut"
+        )
+    events: dict[str, dict[str, np.ndarray]] = {}
+    for event_id, (name, names, _) in types.items():
+        if not rows[event_id]:
+            continue
+        values = np.array(rows[event_id], dtype=float).reshape(len(rows[event_id]), len(names))
+        event = {"timestamp": np.array(stamps[event_id], dtype=float) * tick}
+        event.update({variable: values[:, k] for k, variable in enumerate(names)})
+        events[name] = event
+    return version, events, cut is not None
+
+
+def write_usd_log(path: str | Path, events: Sequence[UsdEvent], version: int = 2, close: bool = True) -> Path:
+    """Write a uSD-card event log of ``events`` (module docstring), records in time order.
+
+    ``close=False`` leaves out the final CRC, as in a log whose logging never stopped. For tests
+    and examples: this is the format the Crazyflie writes, not a format ipe-gym needs."""
+    if version not in USD_VERSIONS:
+        raise ValueError(f"version must be one of {USD_VERSIONS}, got {version}")
+    out = bytearray(struct.pack("<BHH", USD_MAGIC, version, len(events)))
+    records = []
+    for event in events:
+        out += struct.pack("<H", event.event_id) + event.name.encode() + b"\0"
+        out += struct.pack("<H", len(event.variables))
+        for name, code in event.variables:
+            if code not in USD_TYPE_CODES:
+                raise ValueError(f"variable {name!r}: struct code {code!r} is not one of {USD_TYPE_CODES}")
+            out += f"{name}({code})".encode() + b"\0"
+        layout = struct.Struct("<" + "".join(code for _, code in event.variables))
+        values = np.asarray(event.values).reshape(len(event.time), len(event.variables))
+        integer = [code not in "fe" for _, code in event.variables]
+        for t, row in zip(np.asarray(event.time, dtype=float), values, strict=True):
+            stamp = int(round(t * (1e3 if version == 1 else 1e6)))
+            packed = layout.pack(*[int(round(v)) if whole else float(v) for v, whole in zip(row, integer, strict=True)])
+            records.append((stamp, event.event_id, packed))
+    head = struct.Struct("<HI" if version == 1 else "<HQ")
+    for stamp, event_id, packed in sorted(records, key=lambda r: r[0]):  # stable: same-time records keep their order
+        out += head.pack(event_id, stamp) + packed
+    if close:
+        out += struct.pack("<I", zlib.crc32(bytes(out)))
+    path = Path(path)
+    path.write_bytes(bytes(out))
+    return path
+
+
+# ------------------------------------------------------------------ cfclient CSV
+def _read_csv(path: Path, allow_truncated: bool) -> tuple[dict[str, Series], bool]:
+    """The variables of one cfclient CSV file and whether a cut-short last row was dropped."""
+    text = path.read_text(errors="replace")
+    lines = text.splitlines()
+    if not lines or not lines[0].startswith("Timestamp"):
+        raise ValueError(f"{path} is not a cfclient CSV log: its first line does not start with 'Timestamp'")
+    header = next(csv.reader([lines[0]]))
+    if header[0] != "Timestamp" or len(header) < 2 or len(set(header)) != len(header):
+        raise ValueError(f"{path}: the header must be 'Timestamp' and distinct variable names, got {lines[0]!r}")
+    rows: list[list[float]] = []
+    # cfclient ends every row with a newline: without one the writer stopped inside the last row
+    cut = len(lines) > 1 and not text.endswith("\n")
+    if cut and not allow_truncated:
+        raise ValueError(
+            f"{path} is truncated: its last row (line {len(lines)}) is cut short; pass --allow-truncated "
+            "(allow_truncated=True) to drop that row"
+        )
+    for number, line in enumerate(lines[1 : len(lines) - 1 if cut else len(lines)], start=2):
+        if not line.strip():
+            continue
+        fields = line.split(",")
+        try:
+            if len(fields) != len(header):
+                raise ValueError(f"{len(fields)} fields, the header has {len(header)}")
+            rows.append([float(f) for f in fields])
+        except ValueError as exc:
+            raise ValueError(f"{path} is damaged at line {number} ({exc})") from None
+    truncated = cut
+    values = np.array(rows, dtype=float).reshape(len(rows), len(header))
+    time = values[:, 0] * 1e-3  # ms -> s
+    return {name: _series(time, values[:, k]) for k, name in enumerate(header) if k > 0}, truncated
+
+
+def write_cfclient_csv(path: str | Path, variables: Sequence[str], time: np.ndarray, values: np.ndarray) -> Path:
+    """Write a cfclient CSV log (module docstring): ``time`` (n,) s, ``values`` (n, len(variables)).
+
+    For tests and examples, like :func:`write_usd_log`."""
+    values = np.asarray(values).reshape(len(time), len(variables))
+    text = io.StringIO()
+    text.write(",".join(["Timestamp", *variables]) + "\n")
+    for t, row in zip(np.asarray(time, dtype=float), values, strict=True):
+        text.write(",".join([str(int(round(t * 1e3))), *(repr(float(v)) for v in row)]) + "\n")
+    path = Path(path)
+    path.write_text(text.getvalue())
+    return path
+
+
+# ------------------------------------------------------------------ either format
+def _series(time: np.ndarray, values: np.ndarray) -> Series:
+    """Samples in time order, one per timestamp (the last of equal ones)."""
+    order = np.argsort(time, kind="stable")
+    time, values = time[order], values[order]
+    keep = np.append(time[1:] != time[:-1], True) if len(time) else np.zeros(0, bool)
+    return Series(time[keep], values[keep])
+
+
+def _merge(into: dict[str, Series], variables: Mapping[str, Series]) -> None:
+    """Add ``variables``; a name logged twice keeps the series with the most samples."""
+    for name, series in variables.items():
+        if name not in into or len(series.time) > len(into[name].time):
+            into[name] = series
+
+
+def read_log(path: str | Path, allow_truncated: bool = False) -> CrazyflieLog:
+    """Decode a uSD-card log (a file starting with byte 0xBC), a cfclient CSV file, or a folder of
+    cfclient CSV files (one flight); the format is told from the content."""
+    from ipe_gym.runs import file_sha256
+
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"log {path} does not exist")
+    variables: dict[str, Series] = {}
+    if path.is_dir():
+        files = sorted(path.glob("*.csv"))
+        if not files:
+            raise ValueError(f"log folder {path} holds no .csv file (cfclient writes one per log block)")
+        digest, truncated = hashlib.sha256(), False
+        for file in files:
+            found, cut = _read_csv(file, allow_truncated)
+            _merge(variables, found)
+            truncated |= cut
+            digest.update(f"{file.name}:{file_sha256(file)}\n".encode())
+        return CrazyflieLog(path, "cfclient-csv", variables, truncated, digest.hexdigest())
+    data = path.read_bytes()
+    if not data:
+        raise ValueError(f"log {path} is empty")
+    if data[:1] == bytes([USD_MAGIC]):
+        version, events, truncated = decode_usd_log(data, str(path), allow_truncated)
+        for event in events.values():
+            time = event["timestamp"]
+            _merge(variables, {name: _series(time, v) for name, v in event.items() if name != "timestamp"})
+        return CrazyflieLog(path, f"usd-v{version}", variables, truncated, hashlib.sha256(data).hexdigest())
+    if data.startswith(b"Timestamp"):
+        found, truncated = _read_csv(path, allow_truncated)
+        return CrazyflieLog(path, "cfclient-csv", found, truncated, hashlib.sha256(data).hexdigest())
+    raise ValueError(
+        f"{path} is neither a Crazyflie uSD log (first byte 0xBC) nor a cfclient CSV log (first line "
+        "starting 'Timestamp')"
+    )
+
+
+def renamed(log: CrazyflieLog, rename: Mapping[str, str]) -> dict[str, Series]:
+    """The log's variables with each ``rename`` key (a name in the log) under its value, all at
+    once (``a=b,b=c`` swaps nothing twice); a renamed variable replaces one logged under its new name."""
+    for old, new in rename.items():
+        if old not in log.variables:
+            raise ValueError(f"rename {old}={new}: {log.path} logs no variable {old!r}")
+    variables = {name: series for name, series in log.variables.items() if name not in rename}
+    variables.update({new: log.variables[old] for old, new in rename.items()})
+    return variables
+
+
+# ------------------------------------------------------------------ the import
+def default_surface(config: Mapping[str, Any], scene: str | Path) -> str:
+    """The surface a scene's flights are about: a shipped scene's own; else the one surface its
+    obstacles other than the floor present (the ground when there is none)."""
+    from ipe_gym.data.collection import SURFACE_OF_SCENE
+    from ipe_gym.obstacles import parse_obstacles
+
+    if str(scene) in SURFACE_OF_SCENE:
+        return SURFACE_OF_SCENE[str(scene)]
+    found = {
+        cls.surface
+        for cls, _ in parse_obstacles(config["scene"]["obstacles"])
+        if cls.name != "ground" and cls.surface is not None
+    }
+    if len(found) > 1:
+        raise ValueError(
+            f"the scene has obstacles of several surfaces ({', '.join(sorted(found))}): say which one "
+            "the flights are about (--surface)"
+        )
+    return found.pop() if found else "ground"
+
+
+def _missing_message(log: CrazyflieLog, missing: Sequence[str]) -> str:
+    groups = [group for group, names in VARIABLE_GROUPS.items() if any(n in missing for n in names)]
+    logged = sorted(log.variables)
+    listing = ", ".join(logged[:30]) + (f" and {len(logged) - 30} more" if len(logged) > 30 else "")
+    return (
+        f"{log.path} lacks the variable(s) {', '.join(missing)} ({', '.join(groups)}), or has no sample of "
+        f"them; it logs "
+        f"{listing or 'nothing'}; log them, or map the log's names onto them with --rename OLD=NEW"
+    )
+
+
+def _flight_window(variables: Mapping[str, Series], path: Path) -> tuple[float, float]:
+    """(first, last) log time (s) at which every motor runs and every variable has a sample."""
+    start, end = -math.inf, math.inf
+    for name in MOTOR_VARIABLES:
+        series = variables[name]
+        running = np.flatnonzero(series.values > 0)
+        if running.size == 0:
+            raise ValueError(f"{path}: {name} never exceeds 0: the log holds no flight")
+        start, end = max(start, series.time[running[0]]), min(end, series.time[running[-1]])
+    for name in REQUIRED_VARIABLES:
+        series = variables[name]
+        start, end = max(start, series.time[0]), min(end, series.time[-1])
+    if not end > start:
+        raise ValueError(f"{path}: the four motors never run at once while every variable is logged")
+    return float(start), float(end)
+
+
+def _hold(series: Series, grid: np.ndarray, name: str, max_gap: float, path: Path) -> np.ndarray:
+    """The latest sample at or before each grid time; ValueError if one is older than ``max_gap``."""
+    index = np.searchsorted(series.time, grid + TIME_EPSILON, side="right") - 1
+    age = grid - series.time[index]
+    worst = int(np.argmax(age))
+    if age[worst] > max_gap:
+        raise ValueError(
+            f"{path}: {name} has no sample in the {age[worst]:.3f} s before log time {grid[worst]:.3f} s, "
+            f"more than the max gap {max_gap:g} s (--max-gap): the log lost data there"
+        )
+    values = series.values[index]
+    bad = np.flatnonzero(~np.isfinite(values))
+    if bad.size:
+        raise ValueError(f"{path}: {name} is not a finite number at log time {grid[bad[0]]:.3f} s")
+    return values
+
+
+def _median_rate(series: Series) -> float | None:
+    steps = np.diff(series.time)
+    return round(float(1.0 / np.median(steps)), 3) if steps.size else None
+
+
+class _Labeller:
+    """The simulator's model of a scene, posed at logged poses: the rays, distances, wall
+    direction and contacts the simulator computes there."""
+
+    def __init__(self, env: Any):
+        sim = env.simulator
+        self.model, self.sim = sim.model, sim
+        # cast every ray at every pose, whatever their period (as the simulator's reset does)
+        self.model.sensor_interval[:] = 0.0
+        self.data = mujoco.MjData(self.model)
+        self.offset, self.layout = sim.scene.ray_sensor_offset, sim.scene.layout
+
+    def label(self, position: np.ndarray, quat: np.ndarray) -> dict[str, np.ndarray]:
+        """Labels of poses: ``position`` (n, 3) m of the body origin, ``quat`` (n, 4) w, x, y, z."""
+        from ipe_gym.physics.effects import nearest_wall_direction
+
+        model, data, n = self.model, self.data, len(position)
+        readings = np.empty((n, self.layout.n_values))
+        rotation = np.empty((n, 9))
+        contact = np.zeros(n, bool)
+        for k in range(n):
+            data.qpos[:3], data.qpos[3:7] = position[k], quat[k]
+            mujoco.mj_fwdPosition(model, data)  # kinematics and collisions
+            mujoco.mj_sensorPos(model, data)  # the rangefinders
+            readings[k] = data.sensordata[self.offset : self.offset + self.layout.n_values]
+            rotation[k] = data.xmat[self.sim.body_id]
+            contact[k] = data.ncon > 0
+        effects = self.sim.effects_model.evaluate(readings, rotation.reshape(n, 3, 3), np.zeros((n, self.sim.n_rotors)))
+        wall = np.array([nearest_wall_direction(readings[k], rotation[k], self.layout) for k in range(n)]).reshape(n, 3)
+        return {"distance": effects.distance, "wall": wall, "collision": contact}
+
+
+def _table(
+    log: CrazyflieLog,
+    variables: Mapping[str, Series],
+    env: Any,
+    labeller: _Labeller,
+    rate: float,
+    max_gap: float,
+    pose_offset: np.ndarray,
+    trial: int,
+) -> tuple[pa.Table, dict[str, Any]]:
+    """One log as the dataset rows of trial ``trial``, and its provenance."""
+    from ipe_gym.data.collection import FlightRecorder
+    from ipe_gym.envs.channels import ACC_LIMIT, GYRO_LIMIT
+    from ipe_gym.flight.control import GRAVITY
+    from ipe_gym.flight.rotations import qeuler, wrap_angle
+
+    path = log.path
+    start, end = _flight_window(variables, path)
+    rows = int(math.floor((end - start) * rate + 1e-9)) + 1
+    if rows < 2:
+        raise ValueError(f"{path}: the flight lasts {end - start:.3f} s, under two samples at {rate:g} Hz")
+    grid = start + np.arange(rows) / rate
+    held = {name: _hold(variables[name], grid, name, max_gap, path) for name in REQUIRED_VARIABLES}
+
+    pwm = np.stack([held[n] for n in MOTOR_VARIABLES], axis=1)
+    if pwm.min() < 0 or pwm.max() > PWM_FULL_SCALE:
+        name = MOTOR_VARIABLES[int(np.argmax((pwm < 0).any(axis=0) | (pwm > PWM_FULL_SCALE).any(axis=0)))]
+        raise ValueError(
+            f"{path}: {name} leaves the PWM range 0..65535 (values {pwm.min():g} .. {pwm.max():g}); "
+            "log the motor PWM ratios motor.m1..m4"
+        )
+    command = pwm / PWM_FULL_SCALE
+    acc = np.clip(np.stack([held[n] for n in ACC_VARIABLES], axis=1) * GRAVITY, -ACC_LIMIT, ACC_LIMIT)
+    gyro = np.clip(np.radians(np.stack([held[n] for n in GYRO_VARIABLES], axis=1)), -GYRO_LIMIT, GYRO_LIMIT)
+    roll, pitch, yaw = (np.radians(held[n]) for n in ESTIMATE_VARIABLES)
+    estimated = np.stack([roll, -pitch, yaw], axis=1)  # the firmware logs the pitch inverted (legacy CF2)
+
+    pivot = np.stack([held[n] for n in MOCAP_VARIABLES[:3]], axis=1)
+    qx, qy, qz, qw = (held[n] for n in MOCAP_VARIABLES[3:])
+    quat = np.stack([qw, qx, qy, qz], axis=1)
+    norm = np.linalg.norm(quat, axis=1)
+    bad = np.flatnonzero(norm < 0.5)  # no pose received yet reads as a zero quaternion
+    if bad.size:
+        raise ValueError(
+            f"{path}: the motion-capture quaternion {', '.join(MOCAP_VARIABLES[3:])} has norm "
+            f"{norm[bad[0]]:.3g} at log time {grid[bad[0]]:.3f} s: no pose there"
+        )
+    quat /= norm[:, None]
+    position = pivot + _rotate(quat, pose_offset)
+    labels = labeller.label(position, quat)
+    measured = np.array([qeuler(*q) for q in quat]).reshape(rows, 3)
+
+    recorder = FlightRecorder(env, rows)
+    columns: dict[str, np.ndarray] = {
+        "time": grid - start,
+        "x": position[:, 0],
+        "y": position[:, 1],
+        "z": position[:, 2],
+        "roll": measured[:, 0],
+        "pitch": measured[:, 1],
+        "yaw": measured[:, 2],
+        "collision": labels["collision"],
+    }
+    for axis, name in enumerate(("vx", "vy", "vz")):
+        columns[name] = np.gradient(position[:, axis], 1.0 / rate)
+    for s, surface in enumerate(SURFACES):
+        columns[f"d_{surface}"] = labels["distance"][:, s]
+    for c, name in enumerate(recorder.wall_label.columns):
+        columns[name] = labels["wall"][:, c]
+    for name in recorder.ratios:
+        columns[name] = np.full(rows, np.nan)  # a real flight does not measure T/T_inf
+    signals = {
+        "motor": command,
+        "acc": acc,
+        "gyro": gyro,
+        "att_err": wrap_angle(estimated - measured),
+        "motor_pairs": _side_means(env, command),
+    }
+    for key, names in recorder.signals.items():
+        for c, name in enumerate(names):
+            columns[name] = signals[key][:, c]
+    # what no flight log gives: the env's action, reward and termination (the recorder's defaults)
+    untouched = set(getattr(recorder, "actions", ())) | ({"reward", "terminated"} & set(recorder.records))
+    unfilled = sorted(set(recorder.records) - set(columns) - untouched)
+    if unfilled:  # the dataset schema grew: an import must not leave a label at a made-up zero
+        raise RuntimeError(f"the Crazyflie importer does not fill the dataset column(s) {', '.join(unfilled)}")
+    for name, values in columns.items():
+        recorder.records[name][:, 0] = values
+    provenance = {
+        "path": str(path.resolve()),
+        "sha256": log.sha256,
+        "format": log.format,
+        "truncated": log.truncated,
+        "rows": rows,
+        "log_time": [start, start + (rows - 1) / rate],
+        "rates_hz": {name: _median_rate(variables[name]) for name in REQUIRED_VARIABLES},
+    }
+    return recorder.table(0, rows, trial), provenance
+
+
+def _rotate(quat: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """``vector`` (3,) body frame turned into the world frame by each unit quaternion (n, 4) w, x, y, z."""
+    w, u = quat[:, :1], quat[:, 1:]
+    v = np.broadcast_to(vector, u.shape)
+    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
+
+
+def _side_means(env: Any, command: np.ndarray) -> np.ndarray:
+    """The ``motor_pairs`` channel's side means of each row's commands (its own rotor groups)."""
+    pairs = next(c for c in env.channels if c.name == "motor_pairs")
+    out = np.empty((len(command), len(pairs.members)))
+    for g, members in enumerate(pairs.members):
+        out[:, g] = command[:, members[members >= 0]].mean(axis=1)
+    return out
+
+
+def import_crazyflie(
+    logs: Sequence[str | Path],
+    scene: str | Path,
+    out: str | Path,
+    surface: str | None = None,
+    rate_hz: float | None = None,
+    rename: Mapping[str, str] | None = None,
+    max_gap: float = DEFAULT_MAX_GAP,
+    pose_offset: Sequence[float] = (0.0, 0.0, 0.0),
+    allow_truncated: bool = False,
+    config: Any = None,
+    overwrite: bool = False,
+) -> Path:
+    """Turn Crazyflie flight logs into a dataset at ``out`` (Parquet; module docstring).
+
+    ``logs``: uSD-card logs, cfclient CSV files or cfclient session folders, one trial each.
+    ``scene``: the room the flights were in (a shipped scene name or a scene YAML), whose obstacles
+    give the true distances; ``config`` overrides its config (e.g. the vehicle). ``surface``: the
+    one the flights are about (default :func:`default_surface`). ``rate_hz``: rows per second
+    (default the config's position-loop rate). ``rename``: log name -> expected name.
+    ``pose_offset``: body-frame vector (m) from the motion-capture pivot to the body origin.
+    An existing ``out`` is refused unless ``overwrite``; the file is written atomically."""
+    from ipe_gym.data.collection import write_table
+    from ipe_gym.envs.base import IPEEnv
+    from ipe_gym.runs import output_lock
+
+    if isinstance(logs, (str, Path)) or not logs:
+        raise ValueError("name at least one log (a sequence of paths)")
+    if rate_hz is not None and not (0 < rate_hz < math.inf):
+        raise ValueError(f"rate_hz must be a finite number > 0, got {rate_hz!r}")
+    if not 0 < max_gap < math.inf:
+        raise ValueError(f"max_gap must be a finite number of seconds > 0, got {max_gap!r}")
+    offset = np.asarray(pose_offset, dtype=float)
+    if offset.shape != (3,) or not np.all(np.isfinite(offset)):
+        raise ValueError(f"pose_offset must be 3 finite numbers (m, body frame), got {list(pose_offset)!r}")
+    if surface is not None and surface not in SURFACES:
+        raise ValueError(f"surface must be one of {', '.join(SURFACES)}, got {surface!r}")
+    rename = dict(rename or {})
+    out = Path(out)
+    if Path(str(scene)).suffix in (".yaml", ".yml") and Path(str(scene)).is_file():
+        scene = str(Path(scene).resolve())  # one scene file, however its path is spelled
+    with output_lock(out):
+        if out.exists() and not overwrite:
+            raise ValueError(f"{out} exists; pass --overwrite to replace it, or use another --out")
+        env = IPEEnv(scene=scene, config=config)
+        try:
+            table = _import(env, logs, scene, surface, rate_hz, rename, max_gap, offset, allow_truncated)
+        finally:
+            env.close()
+        out.parent.mkdir(parents=True, exist_ok=True)
+        write_table(table, out)
+    return out
+
+
+def _import(
+    env: Any,
+    logs: Sequence[str | Path],
+    scene: str | Path,
+    surface: str | None,
+    rate_hz: float | None,
+    rename: dict[str, str],
+    max_gap: float,
+    offset: np.ndarray,
+    allow_truncated: bool,
+) -> pa.Table:
+    """The dataset table of ``logs`` flown in ``env``'s scene (:func:`import_crazyflie`)."""
+    import ipe_gym
+    from ipe_gym.data.collection import METADATA_KEY
+
+    if env.config["scene"].get("layout") is not None:
+        raise ValueError(
+            "the scene is procedural (scene.layout): its obstacles move at every reset, so no fixed "
+            "geometry gives a real flight's distances; describe the room's obstacles in a scene YAML"
+        )
+    if env.simulator.n_rotors != len(MOTOR_VARIABLES):
+        raise ValueError(
+            f"a Crazyflie logs {len(MOTOR_VARIABLES)} motors; vehicle {env.config['vehicle']!r} has "
+            f"{env.simulator.n_rotors} rotors"
+        )
+    sensing = [c.name for c in env.channels if c.group == "sensing"]
+    others = [name for name in sensing if name not in IMPORTED_CHANNELS]
+    if others:
+        raise ValueError(
+            f"the config observes the channel(s) {', '.join(others)}, which no Crazyflie log gives "
+            f"(the importer fills {', '.join(IMPORTED_CHANNELS)})"
+        )
+    surface = surface or default_surface(env.config, scene)
+    rate = float(rate_hz or env.control_frequency)
+    decoded = [read_log(path, allow_truncated) for path in logs]  # every log is checked before any is labelled
+    named = []
+    for log in decoded:
+        variables = renamed(log, rename)
+        missing = [name for name in REQUIRED_VARIABLES if name not in variables or not len(variables[name].time)]
+        if missing:
+            raise ValueError(_missing_message(log, missing))
+        named.append(variables)
+    labeller = _Labeller(env)
+    tables, provenance = [], []
+    for trial, (log, variables) in enumerate(zip(decoded, named, strict=True)):
+        table, source = _table(log, variables, env, labeller, rate, max_gap, offset, trial)
+        tables.append(table)
+        provenance.append(source)
+    metadata = {
+        "env_id": None,
+        "source": "crazyflie",
+        "scene": str(scene),
+        "config": env.config,
+        "trajectory": "real flight",
+        "trajectory_params": {},
+        "surface": surface,
+        "trials": len(decoded),
+        "package_version": ipe_gym.__version__,
+        "vehicle": env.config["vehicle"],
+        "rotor_radius": env.rotor_radius,
+        "d_max": env.d_max,
+        "control_frequency": rate,
+        "trajectory_far_ratio": None,
+        "logs": provenance,
+        "rename": rename,
+        "max_gap": max_gap,
+        "pose_offset": offset.tolist(),
+        "variables": {group: list(names) for group, names in VARIABLE_GROUPS.items()},
+    }
+    table = pa.concat_tables(tables)
+    return table.replace_schema_metadata({METADATA_KEY: json.dumps(metadata, default=str).encode()})
