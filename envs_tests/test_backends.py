@@ -10,7 +10,7 @@ import pytest
 
 import ipe_gym.data.collection as collect_module
 from ipe_gym.avoidance.benchmark import benchmark
-from ipe_gym.backends import current_backend, default_workers, parallel_map, use_backend
+from ipe_gym.backends import current_backend, default_workers, run_units, use_backend
 from ipe_gym.cli import main
 from ipe_gym.data import collect
 from ipe_gym.data.trajectories import make_trajectory
@@ -69,14 +69,13 @@ def test_an_interrupted_ray_collection_resumes_without_flying_finished_trials(
     assert not out.exists() and len(list((tmp_path / "resumed.parquet.parts").glob("trial_*.parquet"))) == 1
     monkeypatch.setattr(collect_module, "write_table", real_write)
     submitted = []
-    real_map = collect_module.parallel_map
-    monkeypatch.setattr(
-        collect_module,
-        "parallel_map",
-        lambda fn, jobs, workers: (submitted.extend(t for j in jobs for t in j["trials"]), real_map(fn, jobs, workers))[
-            1
-        ],
-    )
+    real_run = collect_module.run_units
+
+    def recorded_run(fn, jobs, workers, on_result):
+        submitted.extend(trial for job in jobs for trial in job["trials"])
+        real_run(fn, jobs, workers, on_result)
+
+    monkeypatch.setattr(collect_module, "run_units", recorded_run)
     with use_backend("ray"):
         collect("IPECeiling-v0", out, workers=2, **SMALL)
     finished = int(written[0].removeprefix("trial_").removesuffix(".parquet"))
@@ -110,7 +109,7 @@ def test_a_ray_training_run_trains_each_configuration_on_a_worker_with_the_local
 def test_a_user_mistake_in_a_ray_unit_raises_its_own_type(cluster):
     # the unit raises ValueError inside a Ray actor; the parent sees the ValueError, not Ray's wrapper
     with use_backend("ray"), pytest.raises(ValueError, match="nope"):
-        list(parallel_map(make_trajectory, ["nope"], 2))
+        run_units(make_trajectory, ["nope"], 2, lambda index, result: None)
 
 
 def test_the_cli_runs_a_collection_on_ray_and_refuses_an_address_without_it(

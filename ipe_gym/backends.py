@@ -35,6 +35,7 @@ from ipe_gym.runs import worker_pool
 BACKENDS = ("local", "ray")
 BackendKind = Literal["local", "ray"]
 RAY_EXTRA = 'pip install "ipe-gym[ray]"'
+SIGNAL_POLL_SECONDS = 0.2  # how long an interruption may wait for the main thread to notice it
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -113,27 +114,42 @@ def default_workers() -> int:
     return os.cpu_count() or 1
 
 
-def parallel_map(
-    function: Callable[[T], R], jobs: Sequence[T], workers: int, initializer: Callable[[], None] | None = None
-) -> Iterator[tuple[int, R]]:
-    """``(index, function(jobs[index]))`` for every job, in the order they finish.
+def run_units(
+    function: Callable[[T], R],
+    jobs: Sequence[T],
+    workers: int,
+    on_result: Callable[[int, R], None],
+    initializer: Callable[[], None] | None = None,
+) -> None:
+    """``on_result(index, function(jobs[index]))`` for every job, in the order they finish.
 
-    ``function`` and ``initializer`` must be module-level functions (they are pickled to the
-    workers). ``initializer`` runs once in each worker before its first job. With the local backend
-    and one worker (or one job) everything runs here, in this process, and nothing is pickled."""
+    ``on_result`` runs here, in this process (it writes the finished unit), inside the pool's
+    block: an exception it raises, or an interruption while it runs, ends the workers at once, as
+    one raised while waiting does. ``function`` and ``initializer`` must be module-level functions
+    (they are pickled to the workers). ``initializer`` runs once in each worker before its first
+    job. With the local backend and one worker (or one job) everything runs here, in this process,
+    and nothing is pickled."""
     if not jobs:
         return
     if current_backend().kind == "local" and (workers <= 1 or len(jobs) == 1):
         if initializer is not None:
             initializer()
         for index, job in enumerate(jobs):
-            yield index, function(job)
+            on_result(index, function(job))
         return
     pool_of = _ray_pool if current_backend().kind == "ray" else worker_pool
     with pool_of(min(workers, len(jobs)), initializer) as pool:
         futures = {pool.submit(function, job): index for index, job in enumerate(jobs)}
-        for future in concurrent.futures.as_completed(futures):
-            yield futures[future], future.result()
+        pending = set(futures)
+        while pending:
+            # a bounded wait: a signal the kernel handed to one of the pool's threads reaches this
+            # (main) thread's handler only when its wait returns, so an unbounded one would hear a
+            # Ctrl-C only when the next unit finished
+            done, pending = concurrent.futures.wait(
+                pending, timeout=SIGNAL_POLL_SECONDS, return_when=concurrent.futures.FIRST_COMPLETED
+            )
+            for future in sorted(done, key=futures.__getitem__):
+                on_result(futures[future], future.result())
 
 
 def shared(value: T) -> T:

@@ -72,7 +72,7 @@ from ipe_gym.avoidance.report import (  # noqa: F401  (wilson, draw_obstacles, .
     wilson,
     write_files,
 )
-from ipe_gym.backends import default_workers, parallel_map
+from ipe_gym.backends import default_workers, run_units
 from ipe_gym.config import ConfigSource
 from ipe_gym.envs import TASK_IDS
 from ipe_gym.runs import file_sha256, output_lock, read_json
@@ -283,8 +283,13 @@ def _run_jobs(
 
     workers = max(1, min(workers or default_workers(), len(pending) or 1))
     try:
-        for position, result in parallel_map(_worker, [jobs[index] for index in pending], workers, _init_worker):
-            save(pending[position], result)
+        run_units(
+            _worker,
+            [jobs[index] for index in pending],
+            workers,
+            lambda position, result: save(pending[position], result),
+            _init_worker,
+        )
     finally:
         bar.close()
     return [results[index] for index in range(len(jobs))]

@@ -46,7 +46,7 @@ import pyarrow.parquet as pq
 from tqdm import tqdm
 
 from ipe_gym.atomic import atomic_path, write_bytes
-from ipe_gym.backends import default_workers, parallel_map
+from ipe_gym.backends import default_workers, run_units
 from ipe_gym.physics.surfaces import SURFACES
 from ipe_gym.runs import CorruptFile, describe_differences, output_lock, read_json
 
@@ -402,8 +402,7 @@ def _fly_pending(
         bar.update(len(result))
 
     try:
-        for _, result in parallel_map(_fly, jobs, workers):
-            save(result)
+        run_units(_fly, jobs, workers, lambda _, result: save(result))
     finally:
         bar.close()
 

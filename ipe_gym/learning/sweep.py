@@ -33,7 +33,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from ipe_gym.atomic import write_bytes
-from ipe_gym.backends import current_backend, default_workers, parallel_map, resolved, shared
+from ipe_gym.backends import current_backend, default_workers, resolved, run_units, shared
 from ipe_gym.data.collection import Dataset, read_dataset
 from ipe_gym.data.inputs import configuration, load_inputs, load_registry
 from ipe_gym.features.channels import CHANNELS
@@ -202,12 +202,14 @@ def _train(
     shared_data = shared(data)
     jobs = [(shared_data, name, run, registry, progress and not remote) for name in pending]
     bar = tqdm(total=len(pending), desc="configurations", unit="config", disable=not (progress and remote))
+
+    def save(index: int, files: tuple[bytes, bytes]) -> None:
+        write_bytes(out / f"{pending[index]}.pt", files[0])
+        write_bytes(out / f"{pending[index]}.npz", files[1])
+        bar.update()
+
     try:
-        workers = min(default_workers(), len(pending)) if remote else 1
-        for index, (checkpoint, arrays) in parallel_map(_train_configuration, jobs, workers):
-            write_bytes(out / f"{pending[index]}.pt", checkpoint)
-            write_bytes(out / f"{pending[index]}.npz", arrays)
-            bar.update()
+        run_units(_train_configuration, jobs, min(default_workers(), len(pending)) if remote else 1, save)
     finally:
         bar.close()
     _write_accuracy_table(out, data_hash)
