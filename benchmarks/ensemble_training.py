@@ -4,11 +4,19 @@
     python benchmarks/ensemble_training.py --networks 50    # quicker
     python benchmarks/ensemble_training.py --reproduce full # also time the full-size sim study (long)
 
-Both sides train the paper's network (3 x 24 ReLU, dropout, MSE, Adam) on the same standardised
-data (14 inputs, the width of input configuration I4), for the same epochs and batch size. The
-sequential side is an ordinary PyTorch loop: ``nn.Sequential`` of ``nn.Linear``/``nn.ReLU``/
-``nn.Dropout``, one network after another. Printed: seconds for each (the batched side the median
-of three runs) and their ratio (target: at least 20x), at the default batch size and at 256. Then the wall-clock time of the whole
+Every side trains the paper's network (3 x 24 ReLU, dropout, MSE, Adam) on the same standardised
+data (14 inputs, the width of input configuration I4), for the same epochs and batch size:
+- one after another: an ordinary PyTorch loop, ``nn.Sequential`` of ``nn.Linear``/``nn.ReLU``/
+  ``nn.Dropout``, one network after another;
+- the torch engine (``TrainSettings(engine="torch")``, the batched autograd loop that was the only
+  one before issue 16);
+- the fused engine (the default: one compiled kernel per epoch, ``ipe_gym.learning.fused``).
+
+Printed, at batch 64 and 256 (the default): seconds for each (the engines the median of three
+runs), each engine's ratio to one after another (issue 16's targets: the fused engine >= 50x at
+batch 64, >= 20x at 256), and each engine's arithmetic rate (6 x weights x samples x networks
+FLOP per epoch) against the machine's float32 GEMM rate measured in this run (a 2048 x 2048
+``torch.matmul`` on every thread; target >= 20 %). Then the wall-clock time of the whole
 ``ipe-gym reproduce sim-study`` (quick size by default, ``--reproduce full`` for the paper's size).
 """
 
@@ -53,6 +61,25 @@ def batched(X: np.ndarray, y: np.ndarray, networks: int, settings: TrainSettings
     return time.perf_counter() - start
 
 
+def gemm_rate(size: int = 2048, repeats: int = 5) -> float:
+    """FLOP/s of a float32 matrix product on every thread torch uses, the median of ``repeats``."""
+    a, b = torch.randn(size, size), torch.randn(size, size)
+    a @ b  # warm up the BLAS threads
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        a @ b
+        times.append(time.perf_counter() - start)
+    return 2 * size**3 / float(np.median(times))
+
+
+def training_flop(n_inputs: int, hidden: tuple[int, ...], samples: int, networks: int, epochs: int) -> float:
+    """6 FLOP per weight per sample (forward 2, backward 4), the usual count for a dense network."""
+    sizes = (n_inputs, *hidden, 1)
+    weights = sum(a * b for a, b in zip(sizes[:-1], sizes[1:], strict=True))
+    return 6.0 * weights * samples * networks * epochs
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--networks", type=int, default=200)
@@ -72,14 +99,22 @@ def main() -> None:
         f"{args.networks} networks, {args.samples} samples, {args.epochs} epoch(s), torch {torch.__version__}, "
         f"{torch.get_num_threads()} threads"
     )
-    for batch in (TrainSettings().batch_size, 256):
-        settings = TrainSettings(epochs=args.epochs, batch_size=batch)
-        t_batched = float(np.median([batched(X, y, args.networks, settings) for _ in range(3)]))  # noisy machine
-        t_sequential = sequential(X, y, args.networks, settings)
-        print(
-            f"batch {batch:>4}: batched {t_batched:7.2f} s, one after another {t_sequential:7.2f} s, "
-            f"ratio {t_sequential / t_batched:5.1f}x (target >= 20x)"
-        )
+    train_ensemble(X[:256], y[:256], range(2), TrainSettings(epochs=1), progress=False)  # compile the kernel
+    gemm = gemm_rate()
+    print(f"float32 GEMM (2048 x 2048, torch): {gemm / 1e9:.0f} GFLOP/s")
+    flop = training_flop(X.shape[1], TrainSettings().hidden, args.samples, args.networks, args.epochs)
+    for batch, target in ((64, 50), (256, 20)):  # issue 16's targets; 256 is the default since
+        t_sequential = sequential(X, y, args.networks, TrainSettings(epochs=args.epochs, batch_size=batch))
+        print(f"batch {batch:>4}: one after another {t_sequential:7.2f} s")
+        for engine in ("torch", "fused"):
+            settings = TrainSettings(epochs=args.epochs, batch_size=batch, engine=engine)
+            t_batched = float(np.median([batched(X, y, args.networks, settings) for _ in range(3)]))  # noisy machine
+            note = f" (target >= {target}x)" if engine == "fused" else ""
+            print(
+                f"  {engine:>5} engine {t_batched:7.2f} s, ratio {t_sequential / t_batched:5.1f}x{note}, "
+                f"{flop / t_batched / 1e9:5.1f} GFLOP/s = {100 * flop / t_batched / gemm:4.1f} % of the GEMM rate"
+                + (" (target >= 20 %)" if engine == "fused" else "")
+            )
     if args.reproduce != "none":
         import tempfile
 

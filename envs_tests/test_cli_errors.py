@@ -48,6 +48,8 @@ def test_a_dataset_missing_a_column_is_refused_before_training(tmp_path, trained
         ("--networks", "0", "must be >= 1"),
         ("--epochs", "0", "must be >= 1"),
         ("--window", "-3", "must be >= 1"),
+        ("--batch-size", "0", "must be >= 1"),
+        ("--engine", "cuda", "must be one of fused, torch"),
     ],
 )
 def test_bad_training_arguments(tmp_path, trained, capsys, option, value, says, cli_error):

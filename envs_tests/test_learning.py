@@ -1,5 +1,7 @@
 """Batched ensembles, the accuracy of eq. (11), the split by trial and the power-model baseline."""
 
+import dataclasses
+import itertools
 import math
 
 import numpy as np
@@ -7,9 +9,18 @@ import pytest
 import torch
 
 from ipe_gym.data.trajectories import far_ratio
-from ipe_gym.learning import Ensemble, PowerModel, TrainSettings, accuracy, split_by_trial, summarize, train_ensemble
+from ipe_gym.learning import (
+    Ensemble,
+    PowerModel,
+    TrainSettings,
+    accuracy,
+    fused,
+    split_by_trial,
+    summarize,
+    train_ensemble,
+)
 from ipe_gym.learning.accuracy import accuracy_scale, constant_predictor, mean_absolute_error, summarize_errors
-from ipe_gym.learning.ensemble import apply_dropout, draw_masks, init_parameters, keep_threshold
+from ipe_gym.learning.ensemble import ENGINES, apply_dropout, draw_masks, init_parameters, keep_threshold
 
 SETTINGS = TrainSettings(hidden=(24, 24, 24), dropout=0.1, epochs=3, batch_size=32, learning_rate=3e-3, mask_chunk=4)
 
@@ -21,9 +32,23 @@ def _data(n=300, seed=0):
     return X, y
 
 
+def _masks_of_each_step(generator, seed, settings, n_batches):
+    """Per Adam step, (batch, sum(hidden)) keep-masks as the member with this seed draws them: the
+    torch engine from the member's generator (after its weights), the fused one from its key."""
+    if settings.engine == "torch":
+        while True:
+            for start in range(0, n_batches, settings.mask_chunk):
+                chunk = min(settings.mask_chunk, n_batches - start)
+                yield from draw_masks(generator, settings.hidden, chunk, settings.batch_size, settings.dropout)
+    key, (threshold, _) = fused.member_key(seed), keep_threshold(settings.dropout)
+    for step in itertools.count(1):
+        yield torch.from_numpy(fused.keep_masks(key, step, settings.batch_size, sum(settings.hidden), threshold + 128))
+
+
 def _train_alone(X, y, seed, settings):
-    """One network trained by an ordinary loop: its own parameters, matmuls and Adam, the same
-    initialisation and dropout masks as an ensemble member with this seed, the same batches."""
+    """One network trained by an ordinary loop: its own parameters, matmuls, autograd and
+    torch.optim.Adam, the same initialisation and dropout masks as an ensemble member with this
+    seed (drawn as the settings' engine draws them), the same batches."""
     g = torch.Generator().manual_seed(seed)
     layers = [
         (w.clone().requires_grad_(), b.clone().requires_grad_())
@@ -36,38 +61,40 @@ def _train_alone(X, y, seed, settings):
     shuffle = torch.Generator().manual_seed(settings.shuffle_seed)
     _, keep = keep_threshold(settings.dropout)
     n_batches = math.ceil(len(X) / settings.batch_size)
+    masks = _masks_of_each_step(g, seed, settings, n_batches)
     for _ in range(settings.epochs):
         order = torch.randperm(len(X), generator=shuffle)
-        for start in range(0, n_batches, settings.mask_chunk):
-            stop = min(start + settings.mask_chunk, n_batches)
-            masks = draw_masks(g, settings.hidden, stop - start, settings.batch_size, settings.dropout)
-            for c, b in enumerate(range(start, stop)):
-                index = order[b * settings.batch_size : (b + 1) * settings.batch_size]
-                h, offset = Xs[index], 0
-                for k, width in enumerate(settings.hidden):
-                    h = torch.relu(h @ layers[k][0] + layers[k][1])
-                    h = apply_dropout(h, masks[c, : len(index), offset : offset + width], keep)
-                    offset += width
-                out = (h @ layers[-1][0] + layers[-1][1])[:, 0]
-                loss = ((out - ys[index]) ** 2).mean()
-                opt.zero_grad()
-                loss.backward()
-                opt.step()
+        for b in range(n_batches):
+            index = order[b * settings.batch_size : (b + 1) * settings.batch_size]
+            mask = next(masks)[: len(index)].bool()
+            h, offset = Xs[index], 0
+            for k, width in enumerate(settings.hidden):
+                h = torch.relu(h @ layers[k][0] + layers[k][1])
+                h = apply_dropout(h, mask[:, offset : offset + width], keep)
+                offset += width
+            out = (h @ layers[-1][0] + layers[-1][1])[:, 0]
+            loss = ((out - ys[index]) ** 2).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
     return [w.detach() for w, _ in layers], [b.detach() for _, b in layers]
 
 
-def test_an_ensemble_member_trains_like_the_same_network_alone():
+@pytest.mark.parametrize("engine", ENGINES)
+def test_an_ensemble_member_trains_like_the_same_network_alone(engine):
+    # 300 samples in batches of 32: the last batch of each epoch is short
+    settings = dataclasses.replace(SETTINGS, engine=engine)
     X, y = _data()
     seeds = [11, 12, 13, 14, 15]
-    ensemble = train_ensemble(X, y, seeds, SETTINGS, progress=False)
+    ensemble = train_ensemble(X, y, seeds, settings, progress=False)
     for member in (0, 3):
-        weights, biases = _train_alone(X, y, seeds[member], SETTINGS)
+        weights, biases = _train_alone(X, y, seeds[member], settings)
         for k in range(len(weights)):
             torch.testing.assert_close(ensemble.weights[k][member].detach(), weights[k], rtol=1e-4, atol=1e-5)
             torch.testing.assert_close(ensemble.biases[k][member, 0].detach(), biases[k], rtol=1e-4, atol=1e-5)
     # members differ (own initialisation and masks), and training helped
     assert not torch.allclose(ensemble.weights[0][0], ensemble.weights[0][1])
-    before = Ensemble(X.shape[1], seeds, SETTINGS)
+    before = Ensemble(X.shape[1], seeds, settings)
     before.x_mean, before.x_std, before.y_mean, before.y_std = (
         ensemble.x_mean,
         ensemble.x_std,
@@ -75,6 +102,43 @@ def test_an_ensemble_member_trains_like_the_same_network_alone():
         ensemble.y_std,
     )
     assert np.all(accuracy(y, ensemble.predict(X), 0.5) > accuracy(y, before.predict(X), 0.5))
+
+
+def test_the_fused_kernel_keeps_the_configured_fraction_and_refuses_mismatched_arrays():
+    threshold, keep = keep_threshold(0.1)
+    masks = np.stack([fused.keep_masks(fused.member_key(seed), 1, 64, 72, threshold + 128) for seed in range(50)])
+    assert masks.shape == (50, 64, 72)
+    assert masks.mean() == pytest.approx(keep, abs=0.002)
+    # the steps and the members draw different masks
+    assert not np.array_equal(masks[0], masks[1])
+    assert not np.array_equal(masks[0], fused.keep_masks(fused.member_key(0), 2, 64, 72, threshold + 128))
+    params = np.zeros((1, 5 * 3 + 3 + 3 + 1), np.float32)
+    with pytest.raises(ValueError, match="layer sizes"):
+        fused.train_epoch(
+            np.zeros((1, 4, 8), np.float32),  # 4 inputs where the sizes say 5
+            np.zeros((1, 8), np.float32),
+            np.array([8]),
+            np.array([fused.member_key(0)], np.uint64),
+            0,
+            params,
+            np.zeros_like(params),
+            np.zeros_like(params),
+            np.array([5, 3, 1]),
+            26,
+            1e-3,
+            0.9,
+            0.999,
+            1e-8,
+        )
+
+
+def test_settings_refuse_an_unknown_engine_and_impossible_values():
+    with pytest.raises(ValueError, match="engine must be one of fused, torch, got 'cuda'"):
+        TrainSettings(engine="cuda")
+    with pytest.raises(ValueError, match="dropout"):
+        TrainSettings(dropout=1.0)
+    with pytest.raises(ValueError, match="batch_size"):
+        TrainSettings(batch_size=0)
 
 
 def test_masks_keep_the_configured_fraction():

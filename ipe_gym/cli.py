@@ -72,32 +72,24 @@ def _known_env(env_id: str, known: Iterable[str]) -> None:
 
 def _collect(args: argparse.Namespace) -> int:
     from ipe_gym.data.collection import collect
+    from ipe_gym.data.minari_export import export_collection, minari_collection
 
-    minari = _minari_collection(args)
-    out_path = args.out or (minari and str(minari[1]))
+    minari = minari_collection(
+        args.format,
+        args.env,
+        f"guided:{args.pilot}" if args.pilot else args.trajectory,
+        out=args.out,
+        dataset_id=args.dataset_id,
+        root=args.minari_root,
+        overwrite=args.overwrite,
+    )
+    out_path = args.out or (minari and str(minari.parquet))
     if not out_path:
         raise ValueError("--out is required (the Parquet dataset to write), unless --format minari")
     if args.pilot:
         from ipe_gym.avoidance.flights import collect_guided
 
-        ignored = [
-            flag
-            for flag, given in (
-                ("--trajectory", args.trajectory != "sinusoid"),
-                ("--params", args.params),
-                ("--yaws", args.yaws),
-                ("--scene", args.scene),
-                ("--surface", args.surface),
-                ("--config", args.config),
-            )
-            if given
-        ]
-        if ignored:
-            raise ValueError(
-                f"{', '.join(ignored)} do not apply with --pilot: the pilot flies the goal task's episodes"
-            )
-
-        channels = [n.strip() for n in args.channels.split(",") if n.strip()] or None
+        channels = _names(args.channels) or None
         out = collect_guided(
             args.env,
             out_path,
@@ -108,72 +100,50 @@ def _collect(args: argparse.Namespace) -> int:
             channels=channels,
             overwrite=args.overwrite,
             models=args.models or None,
+            trajectory_options={
+                "--trajectory": args.trajectory != "sinusoid",
+                "--params": bool(args.params),
+                "--yaws": bool(args.yaws),
+                "--scene": bool(args.scene),
+                "--surface": bool(args.surface),
+                "--config": bool(args.config),
+            },
         )
-        return _collected(args, out, minari)
+    else:
+        try:
+            params = json.loads(args.params) if args.params else {}
+        except ValueError as exc:
+            raise ValueError(f"--params must be JSON, e.g. '{{\"near\": 1.2}}' ({exc})") from None
+        if not isinstance(params, dict):
+            raise ValueError(f"--params must be a JSON object of trajectory parameters, got {args.params!r}")
+        config = args.config or None
+        if args.channels:
+            from ipe_gym.config import as_mapping
 
-    try:
-        params = json.loads(args.params) if args.params else {}
-    except ValueError as exc:
-        raise ValueError(f"--params must be JSON, e.g. '{{\"near\": 1.2}}' ({exc})") from None
-    if not isinstance(params, dict):
-        raise ValueError(f"--params must be a JSON object of trajectory parameters, got {args.params!r}")
-    config = args.config or None
-    if args.channels:
-        from ipe_gym.config import as_mapping
-
-        config = as_mapping(config)  # the env's merge checks the names against the registry
-        config.setdefault("observations", {})["channels"] = [n.strip() for n in args.channels.split(",") if n.strip()]
-    out = collect(
-        args.env,
-        out_path,
-        trajectory=args.trajectory,
-        trials=args.trials,
-        duration=args.duration,
-        seed=args.seed,
-        workers=args.workers,
-        config=config,
-        trajectory_params=params,
-        surface=args.surface,
-        scene=args.scene,
-        overwrite=args.overwrite,
-        yaws=_numbers(args.yaws, float, "--yaws") if args.yaws else None,
-    )
-    return _collected(args, out, minari)
-
-
-def _minari_collection(args: argparse.Namespace) -> tuple[str, Path] | None:
-    """With ``--format minari``: the dataset id and the Parquet to fly (``--out``, else a staging file),
-    checked before anything flies; None for Parquet."""
-    if args.format != "minari":
-        given = [
-            flag for flag, value in (("--dataset-id", args.dataset_id), ("--minari-root", args.minari_root)) if value
-        ]
-        if given:
-            raise ValueError(
-                f"{' and '.join(given)} {'apply' if len(given) > 1 else 'applies'} only with --format minari"
-            )
-        return None
-    from ipe_gym.data.minari_export import check_new_dataset, default_dataset_id, staging_parquet
-
-    trajectory = f"guided:{args.pilot}" if args.pilot else args.trajectory
-    dataset_id = args.dataset_id or default_dataset_id({"env_id": args.env, "trajectory": trajectory})
-    check_new_dataset(dataset_id, args.minari_root or None, args.overwrite)
-    return dataset_id, staging_parquet(dataset_id, args.minari_root or None)
-
-
-def _collected(args: argparse.Namespace, out: Path, minari: tuple[str, Path] | None) -> int:
+            config = as_mapping(config)  # the env's merge checks the names against the registry
+            config.setdefault("observations", {})["channels"] = _names(args.channels)
+        out = collect(
+            args.env,
+            out_path,
+            trajectory=args.trajectory,
+            trials=args.trials,
+            duration=args.duration,
+            seed=args.seed,
+            workers=args.workers,
+            config=config,
+            trajectory_params=params,
+            surface=args.surface,
+            scene=args.scene,
+            overwrite=args.overwrite,
+            yaws=_numbers(args.yaws, float, "--yaws") if args.yaws else None,
+        )
     if minari is None:
         print(f"wrote {out}")
         return 0
-    from ipe_gym.data.minari_export import export_minari, remove_staging_parquet
-
-    dataset_id, staging = minari
-    folder = export_minari(out, dataset_id, root=args.minari_root or None, overwrite=args.overwrite)
-    if args.out:
+    folder = export_collection(minari, out, overwrite=args.overwrite)
+    if not minari.staged:
         print(f"wrote {out}")
-    else:
-        remove_staging_parquet(staging, args.minari_root or None)
-    print(f"wrote Minari dataset {dataset_id}: {folder}")
+    print(f"wrote Minari dataset {minari.dataset_id}: {folder}")
     return 0
 
 
@@ -194,14 +164,9 @@ def _export_minari(args: argparse.Namespace) -> int:
 
 
 def _import_crazyflie(args: argparse.Namespace) -> int:
-    from ipe_gym.data.crazyflie import import_crazyflie
+    from ipe_gym.data.crazyflie import import_crazyflie, parse_renames
 
-    rename: dict[str, str] = {}
-    for pair in (p.strip() for p in args.rename.split(",") if p.strip()):
-        old, sep, new = (part.strip() for part in pair.partition("="))
-        if not (sep and old and new):
-            raise ValueError(f"--rename must be OLD=NEW pairs, comma-separated (e.g. mocap.x=locSrv.x), got {pair!r}")
-        rename[old] = new
+    rename = parse_renames(args.rename)
     offset = _numbers(args.pose_offset, float, "--pose-offset")
     if len(offset) != 3:
         raise ValueError(f"--pose-offset must be 3 numbers x,y,z (m, body frame), got {args.pose_offset!r}")
@@ -223,50 +188,33 @@ def _import_crazyflie(args: argparse.Namespace) -> int:
 
 
 def _baseline(args: argparse.Namespace) -> int:
-    from ipe_gym.data.baseline_flights import make_baseline
+    from ipe_gym.data.baseline_flights import baseline_of_dataset, make_baseline
 
-    if args.data:
-        return _baseline_of_dataset(args)
-
-    baseline = make_baseline(
-        args.env,
-        args.out,
-        trials=args.trials,
-        duration=args.duration,
-        seed=args.seed,
-        workers=args.workers,
-        lowpass_hz=args.lowpass,
-    )
-    print(
-        f"wrote {args.out}: {len(baseline.channels)} channels of {baseline.vehicle}, "
-        f"{baseline.provenance['samples']} samples"
-    )
-    return 0
-
-
-def _baseline_of_dataset(args: argparse.Namespace) -> int:
-    """``baseline --data``: fit on a dataset's flights (e.g. imported real ones) instead of flying."""
-    from ipe_gym.data.baseline_flights import baseline_of_dataset
-
-    flying = [
-        flag
-        for flag, given in (
-            ("--env", args.env != "IPECeiling-v0"),
-            ("--trials", args.trials != 4),
-            ("--duration", args.duration != 60.0),
-            ("--seed", args.seed != 0),
-            ("--workers", args.workers is not None),
-            ("--backend", getattr(args, "backend", "local") != "local"),
-            ("--address", getattr(args, "address", None) is not None),
+    if args.data:  # fit on a dataset's flights (e.g. imported real ones) instead of flying
+        baseline = baseline_of_dataset(
+            args.data,
+            args.out,
+            lowpass_hz=args.lowpass,
+            flying_options={
+                "--env": args.env != "IPECeiling-v0",
+                "--trials": args.trials != 4,
+                "--duration": args.duration != 60.0,
+                "--seed": args.seed != 0,
+                "--workers": args.workers is not None,
+                "--backend": getattr(args, "backend", "local") != "local",
+                "--address": getattr(args, "address", None) is not None,
+            },
         )
-        if given
-    ]
-    if flying:
-        raise ValueError(
-            f"{', '.join(flying)} do not apply with --data: the baseline is fitted on the dataset's "
-            "flights, nothing flies"
+    else:
+        baseline = make_baseline(
+            args.env,
+            args.out,
+            trials=args.trials,
+            duration=args.duration,
+            seed=args.seed,
+            workers=args.workers,
+            lowpass_hz=args.lowpass,
         )
-    baseline = baseline_of_dataset(args.data, args.out, lowpass_hz=args.lowpass)
     print(
         f"wrote {args.out}: {len(baseline.channels)} channels of {baseline.vehicle}, "
         f"{baseline.provenance['samples']} samples"
@@ -283,15 +231,18 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from ipe_gym.learning.ensemble import TrainSettings
+    from ipe_gym.learning.ensemble import ENGINES, TrainSettings
     from ipe_gym.learning.evaluation import run_accuracy
     from ipe_gym.learning.sweep import expand_windows, train_sweep
+
+    if args.engine not in ENGINES:
+        raise ValueError(f"--engine must be one of {', '.join(ENGINES)}, got {args.engine!r}")
 
     windows = _numbers(args.windows, int, "--windows") if args.windows else []
     if any(w < 1 for w in windows):
         raise ValueError(f"--windows must be whole numbers >= 1, got {args.windows!r}")
-    configs = expand_windows([c.strip() for c in args.configs.split(",") if c.strip()], windows)
-    settings = TrainSettings(epochs=args.epochs)
+    configs = expand_windows(_names(args.configs), windows)
+    settings = TrainSettings(epochs=args.epochs, batch_size=args.batch_size, engine=args.engine)
     out = train_sweep(
         args.data,
         configs,
@@ -322,13 +273,13 @@ def _benchmark(args: argparse.Namespace) -> int:
     from ipe_gym.avoidance.benchmark import benchmark
     from ipe_gym.envs import LAYOUT_TASKS, TASK_IDS
 
-    tasks = list(TASK_IDS) if args.task == "all" else [t.strip() for t in args.task.split(",") if t.strip()]
+    tasks = list(TASK_IDS) if args.task == "all" else _names(args.task)
     if (args.split is not None or args.difficulty is not None) and not any(task in LAYOUT_TASKS for task in tasks):
         raise ValueError(
             f"--split and --difficulty apply to the procedural tasks ({', '.join(LAYOUT_TASKS)}), none of which "
             f"is among --task {args.task}"
         )
-    policies = [p.strip() for p in args.policies.split(",") if p.strip()]
+    policies = _names(args.policies)
     with warnings.catch_warnings():
         # a policy's warning (an agent flown on another task, pf-power without a wall model) as one line
         warnings.showwarning = lambda message, *_, **__: print(f"ipe-gym: warning: {message}", file=sys.stderr)
@@ -407,6 +358,11 @@ def _calibrate_realism(args: argparse.Namespace) -> int:
     return 0
 
 
+def _names(text: str) -> list[str]:
+    """A comma-separated option as its names, blanks dropped: "I1, I4," -> ["I1", "I4"]."""
+    return [name.strip() for name in text.split(",") if name.strip()]
+
+
 def _numbers(text: str, kind: type, option: str) -> list:
     try:
         return [kind(v) for v in text.split(",")]
@@ -442,6 +398,14 @@ def _positive(text: str) -> float:
 
 
 COUNT, WORKERS, SEED = _whole(1), _whole(1), _whole(0)
+
+
+def _seed_workers(parser: argparse.ArgumentParser, seed_help: str, workers: bool = True) -> None:
+    """``--seed`` (default 0; ``seed_help`` says what it seeds) and, when ``workers``, ``--workers``:
+    declared alike by every command that draws seeds or runs in parallel."""
+    parser.add_argument("--seed", type=SEED, default=0, help=seed_help)
+    if workers:
+        parser.add_argument("--workers", type=WORKERS, default=None, help="processes (default: all cores)")
 
 
 def _backend_options(parser: argparse.ArgumentParser) -> None:
@@ -539,7 +503,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument(
         "--duration", type=_positive, default=60.0, help="simulated seconds of the ceiling flight (default: 60)"
     )
-    demo.add_argument("--seed", type=SEED, default=0, help="seed of the flights, the networks and the episodes")
+    _seed_workers(demo, "seed of the flights, the networks and the episodes", workers=False)
     demo.set_defaults(func=_demo)
     cal = sub.add_parser("calibrate", help="print the hover command vs d/R table of the IPE calibration")
     cal.add_argument("--surface", choices=[*SURFACES, "all"], default="all", help="surface to calibrate against")
@@ -576,8 +540,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     col.add_argument("--trials", type=COUNT, default=20, help="flights (with --pilot: episodes)")
     col.add_argument("--duration", type=_positive, default=300.0, help="seconds per trial")
-    col.add_argument("--seed", type=SEED, default=0, help="seed from which every trial's seed is drawn")
-    col.add_argument("--workers", type=WORKERS, default=None, help="processes (default: all cores)")
+    _seed_workers(col, "seed from which every trial's seed is drawn")
     col.add_argument("--config", default="", help="YAML file of config overrides (default: none)")
     col.add_argument(
         "--channels",
@@ -640,8 +603,7 @@ def build_parser() -> argparse.ArgumentParser:
     base.add_argument("--env", default="IPECeiling-v0", help="env whose vehicle and config to use")
     base.add_argument("--trials", type=COUNT, default=4, help="obstacle-free flights")
     base.add_argument("--duration", type=_positive, default=60.0, help="seconds per flight")
-    base.add_argument("--seed", type=SEED, default=0, help="seed from which every flight's seed is drawn")
-    base.add_argument("--workers", type=WORKERS, default=None, help="processes (default: all cores)")
+    _seed_workers(base, "seed from which every flight's seed is drawn")
     base.add_argument(
         "--lowpass",
         type=_positive,
@@ -750,6 +712,12 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--configs", default="I1,I4,I6", help="comma-separated input configurations")
     tr.add_argument("--networks", type=COUNT, default=200, help="networks (ensemble members) per configuration")
     tr.add_argument("--epochs", type=COUNT, default=30, help="training epochs per network")
+    tr.add_argument("--batch-size", type=COUNT, default=256, help="samples per Adam step, shared by every network")
+    tr.add_argument(
+        "--engine",
+        default="fused",
+        help="fused: one compiled kernel per epoch; torch: the batched PyTorch loop before it",
+    )
     tr.add_argument(
         "--obstacle", default=None, choices=SURFACES, help="ground, ceiling or wall (default: the dataset's surface)"
     )
@@ -764,7 +732,7 @@ def build_parser() -> argparse.ArgumentParser:
         default="",
         help="sweep the window: e.g. 2,10,20,40,80,160,280 (Fig. 4(c); default: no sweep, --window only)",
     )
-    tr.add_argument("--seed", type=SEED, default=0, help="seed of the data split and the networks")
+    _seed_workers(tr, "seed of the data split and the networks", workers=False)
     tr.add_argument("--out", required=True, help="run folder to write")
     _backend_options(tr)
     tr.set_defaults(func=_train)
@@ -811,8 +779,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--agents", default="", help="folder of trained agents <algo>_<task>/ (examples/train_ppo.py; default: none)"
     )
-    bench.add_argument("--seed", type=SEED, default=0, help="episode k is reset with seed + k")
-    bench.add_argument("--workers", type=WORKERS, default=None, help="processes (default: all cores)")
+    _seed_workers(bench, "episode k is reset with seed + k")
     bench.add_argument(
         "--video",
         nargs="?",
@@ -842,8 +809,7 @@ def build_parser() -> argparse.ArgumentParser:
     mod.add_argument("--duration", type=_positive, default=300.0, help="seconds per training flight")
     mod.add_argument("--networks", type=COUNT, default=200, help="DNNs (ensemble members) per surface")
     mod.add_argument("--epochs", type=COUNT, default=30, help="training epochs per DNN")
-    mod.add_argument("--seed", type=SEED, default=0, help="seed of the flights and the networks")
-    mod.add_argument("--workers", type=WORKERS, default=None, help="processes (default: all cores)")
+    _seed_workers(mod, "seed of the flights and the networks")
     mod.add_argument(
         "--no-temporal",
         dest="temporal",
@@ -870,8 +836,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="quick: minutes; medium: the paper's flights, 50 networks; full (default): 200 networks",
     )
     rep.add_argument("--out", default="outputs/reproduce", help="output folder; the study writes OUT/<study>/")
-    rep.add_argument("--seed", type=SEED, default=0, help="seed of the flights, the networks and the statistics")
-    rep.add_argument("--workers", type=WORKERS, default=None, help="processes (default: all cores)")
+    _seed_workers(rep, "seed of the flights, the networks and the statistics")
     _backend_options(rep)
     rep.set_defaults(func=_reproduce)
     crl = sub.add_parser(
@@ -887,8 +852,7 @@ def build_parser() -> argparse.ArgumentParser:
     crl.add_argument("--networks", type=COUNT, default=50, help="I1 networks trained per candidate value")
     crl.add_argument("--epochs", type=COUNT, default=30, help="training epochs per network")
     crl.add_argument("--out", default="outputs/calibrate-realism", help="output folder; the study writes OUT/<study>/")
-    crl.add_argument("--seed", type=SEED, default=0, help="seed of the flights and the networks")
-    crl.add_argument("--workers", type=WORKERS, default=None, help="processes (default: all cores)")
+    _seed_workers(crl, "seed of the flights and the networks")
     _backend_options(crl)
     crl.set_defaults(func=_calibrate_realism)
     return parser

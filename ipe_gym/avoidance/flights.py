@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -65,12 +65,19 @@ def collect_guided(
     agents: str | Path | None = None,
     progress: bool = True,
     overwrite: bool = False,
+    trajectory_options: Mapping[str, bool] | None = None,
 ) -> Path:
     """Fly ``episodes`` episodes of ``pilot`` (a policy spec) on the goal task of ``env_id`` and write them to ``out``.
 
     ``channels``: the sensing channels recorded (default: the env config's). ``split`` and
     ``difficulty`` choose a procedural task's layouts (ignored by a fixed task's).
+    ``trajectory_options``: ``ipe-gym collect``'s options of a trajectory collection (``--trajectory``,
+    ``--yaws``, ...), each with whether it was given with ``--pilot``; a given one is refused with a
+    ValueError before anything flies, as the pilot flies the goal task's episodes.
     """
+    ignored = [flag for flag, given in (trajectory_options or {}).items() if given]
+    if ignored:
+        raise ValueError(f"{', '.join(ignored)} do not apply with --pilot: the pilot flies the goal task's episodes")
     task = task_of_env(env_id)
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a whole number >= 1, got {episodes!r}")

@@ -102,16 +102,29 @@ def _channel_samples(data: Dataset, lowpass_hz: float | None) -> np.ndarray:
     return np.concatenate(blocks)
 
 
-def baseline_of_dataset(path: str | Path, out: str | Path, lowpass_hz: float | None = None) -> GaussianBaseline:
+def baseline_of_dataset(
+    path: str | Path,
+    out: str | Path,
+    lowpass_hz: float | None = None,
+    flying_options: Mapping[str, bool] | None = None,
+) -> GaussianBaseline:
     """Fit the baseline on the flights of a dataset (``ipe-gym baseline --data``), e.g. real flights
     imported with ``ipe-gym import crazyflie``, and save it.
 
     The flights must be obstacle-free: every row's distances at the ray cap ``d_max``, where no
-    surface is in range; ValueError naming the nearest surface otherwise."""
+    surface is in range; ValueError naming the nearest surface otherwise. ``flying_options``: the
+    command's options of flying (``--trials``, ``--seed``, ...), each with whether it was given; a
+    given one is refused with a ValueError before anything is read, as nothing flies."""
     from ipe_gym.data.collection import read_dataset
     from ipe_gym.physics.surfaces import SURFACES
     from ipe_gym.runs import file_sha256
 
+    flying = [flag for flag, given in (flying_options or {}).items() if given]
+    if flying:
+        raise ValueError(
+            f"{', '.join(flying)} do not apply with --data: the baseline is fitted on the dataset's "
+            "flights, nothing flies"
+        )
     data = read_dataset(path)
     missing = [
         *sorted({"trial", *ALL_CHANNELS, *(f"d_{s}" for s in SURFACES)} - set(data.columns)),

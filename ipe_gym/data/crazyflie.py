@@ -5,26 +5,9 @@ A flight log becomes one trial of a dataset with the columns and metadata of
 --data`` read it as they read a simulated one. One log is one trial; several logs are trials
 0, 1, ... in the order given.
 
-Log formats (the decoders are written here from the published formats):
-
-- **uSD-card event log** (``log00`` ... of the Bitcraze micro-SD deck; format of
-  ``tools/usdlog/cfusdlog.py`` and ``src/deck/drivers/src/usddeck.c`` in crazyflie-firmware), all
-  little-endian: a header of ``uint8`` magic ``0xBC``, ``uint16`` version (1 or 2), ``uint16``
-  number of event types, then per event type its ``uint16`` id, its NUL-terminated name
-  (``fixedFrequency`` for the periodic log, id 0xFFFF; else the event trigger's, e.g. ``estPose``)
-  and a ``uint16`` count of variables, each a NUL-terminated ``group.name(t)`` with ``t`` a
-  Python ``struct`` code (``B b H h I i f e``). Then the events, each ``uint16`` id, a timestamp
-  (version 1: ``uint32`` ms; version 2: ``uint64`` us, both on the Crazyflie's clock) and the
-  variables packed with those codes. A log the firmware closed ends with the ``uint32`` CRC-32
-  (zlib's) of every byte before it. A file that ends early (no CRC, or cut inside an event) or
-  whose CRC does not match is refused, unless ``allow_truncated`` keeps the events complete
-  before the cut. An event id the header does not declare means a damaged file: refused.
-- **cfclient CSV** (the client's "log to file": one file per log block, ``Timestamp`` in ms of the
-  Crazyflie's clock, then one column per variable, named ``group.name``), a single file or the
-  folder cfclient writes per session, whose ``.csv`` files are one flight on one clock. A last row
-  cut short is refused unless ``allow_truncated`` drops it.
-
-A variable logged in several events or files is taken from the one with the most samples.
+Log formats (decoded by :mod:`ipe_gym.data.crazyflie_formats`, which describes them): the uSD-card
+event log of the Bitcraze micro-SD deck, and the cfclient CSV log, a single file or a cfclient
+session folder. A log that ends early is refused unless ``allow_truncated`` keeps its complete part.
 
 Variables read (names as the firmware logs them; ``rename`` maps other names in a log onto these,
 e.g. ``{"mocap.x": "locSrv.x"}``), with their Crazyflie units and what they become:
@@ -78,21 +61,16 @@ Metadata: as a collection's, with ``env_id`` null, ``source`` ``"crazyflie"``, `
 cap), ``control_frequency`` the rate, and per log its path, SHA-256, format, log-time span and
 each variable's median logging rate.
 
-:func:`write_usd_log` and :func:`write_cfclient_csv` write the two formats (for tests and
-examples: no real log ships with ipe-gym).
+:func:`~ipe_gym.data.crazyflie_formats.write_usd_log` and
+:func:`~ipe_gym.data.crazyflie_formats.write_cfclient_csv` write the two formats (for tests and
+examples: no real log ships with ipe-gym); both are importable from here too.
 """
 
 from __future__ import annotations
 
-import csv
-import hashlib
-import io
 import json
 import math
-import struct
-import zlib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -100,12 +78,14 @@ import mujoco
 import numpy as np
 import pyarrow as pa
 
+from ipe_gym.data.crazyflie_formats import FIXED_FREQUENCY_EVENT as FIXED_FREQUENCY_EVENT
+from ipe_gym.data.crazyflie_formats import CrazyflieLog, Series, read_log
+from ipe_gym.data.crazyflie_formats import UsdEvent as UsdEvent
+from ipe_gym.data.crazyflie_formats import decode_usd_log as decode_usd_log
+from ipe_gym.data.crazyflie_formats import write_cfclient_csv as write_cfclient_csv
+from ipe_gym.data.crazyflie_formats import write_usd_log as write_usd_log
 from ipe_gym.physics.surfaces import SURFACES
 
-USD_MAGIC = 0xBC
-USD_VERSIONS = (1, 2)
-USD_TYPE_CODES = "BbHhIife"  # uint8, int8, uint16, int16, uint32, int32, float32, float16
-FIXED_FREQUENCY_EVENT = ("fixedFrequency", 0xFFFF)
 PWM_FULL_SCALE = 65535.0
 TIME_EPSILON = 1e-6  # s: timestamps are whole microseconds, so a grid time this close to a sample is at it
 
@@ -126,278 +106,6 @@ REQUIRED_VARIABLES = tuple(name for names in VARIABLE_GROUPS.values() for name i
 # channels the importer fills; columns a flight log cannot give keep the recorder's defaults
 IMPORTED_CHANNELS = ("motor", "motor_pairs", "acc", "gyro", "att_err")
 DEFAULT_MAX_GAP = 0.2  # s
-
-
-@dataclass(frozen=True)
-class Series:
-    """One logged variable: ``time`` (s, the Crazyflie's clock, strictly increasing) and ``values``."""
-
-    time: np.ndarray
-    values: np.ndarray
-
-
-@dataclass(frozen=True)
-class CrazyflieLog:
-    """A decoded log: where it came from, its format, and every variable it logs."""
-
-    path: Path
-    format: str  # "usd-v1", "usd-v2" or "cfclient-csv"
-    variables: dict[str, Series]
-    truncated: bool  # it ended early and the complete part was kept (allow_truncated)
-    sha256: str
-
-
-@dataclass(frozen=True)
-class UsdEvent:
-    """The records of one event type, for :func:`write_usd_log`.
-
-    ``variables``: (name, struct code) pairs, e.g. ``("acc.x", "f")``; ``time`` (n,) s;
-    ``values`` (n, len(variables))."""
-
-    name: str
-    event_id: int
-    variables: tuple[tuple[str, str], ...]
-    time: np.ndarray
-    values: np.ndarray
-
-
-# ------------------------------------------------------------------ uSD-card event log
-def _read_name(data: bytes, start: int, source: str) -> tuple[str, int]:
-    end = data.find(b"\0", start)
-    if end < 0:
-        raise ValueError(f"{source} is truncated inside its header (a name has no terminating NUL)")
-    try:
-        return data[start:end].decode("utf-8"), end + 1
-    except UnicodeDecodeError:
-        raise ValueError(
-            f"{source} is not a Crazyflie uSD log: its header holds a name that is not UTF-8 (byte {start})"
-        ) from None
-
-
-def _unpack_header(fmt: str, data: bytes, at: int, source: str) -> tuple[Any, ...]:
-    if at + struct.calcsize(fmt) > len(data):
-        raise ValueError(f"{source} is truncated inside its header (byte {at})")
-    return struct.unpack_from(fmt, data, at)
-
-
-def decode_usd_log(
-    data: bytes, source: str = "the log", allow_truncated: bool = False
-) -> tuple[int, dict[str, dict[str, np.ndarray]], bool]:
-    """(version, events, truncated) of the bytes of a uSD-card event log (module docstring).
-
-    ``events`` maps each event type's name to ``{"timestamp": (n,) s, <variable>: (n,) values}``;
-    types with no record are left out. ``truncated`` says the log ended early and
-    ``allow_truncated`` kept its complete events; without it an early end raises ValueError, as
-    do a damaged file and a CRC mismatch. ``source`` names the log in messages."""
-    if not data:
-        raise ValueError(f"{source} is empty")
-    if data[0] != USD_MAGIC:
-        raise ValueError(f"{source} is not a Crazyflie uSD log: it starts with byte 0x{data[0]:02X}, not 0xBC")
-    version, n_types = _unpack_header("<HH", data, 1, source)
-    if version not in USD_VERSIONS:
-        raise ValueError(f"{source} is a uSD log of version {version}; this decoder reads versions 1 and 2")
-    at = 5
-    types: dict[int, tuple[str, list[str], struct.Struct]] = {}
-    for _ in range(n_types):
-        (event_id,) = _unpack_header("<H", data, at, source)
-        name, at = _read_name(data, at + 2, source)
-        (n_variables,) = _unpack_header("<H", data, at, source)
-        at += 2
-        names, codes = [], "<"
-        for _ in range(n_variables):
-            entry, at = _read_name(data, at, source)
-            # "group.name(t)": the name, then the struct code in parentheses
-            if len(entry) < 4 or entry[-3] != "(" or entry[-1] != ")" or entry[-2] not in USD_TYPE_CODES:
-                raise ValueError(
-                    f"{source} is damaged: event '{name}' declares the variable {entry!r}, not "
-                    f"'group.name(t)' with t one of {' '.join(USD_TYPE_CODES)}"
-                )
-            names.append(entry[:-3])
-            codes += entry[-2]
-        if event_id in types:
-            raise ValueError(f"{source} is damaged: its header declares event id {event_id} twice")
-        types[event_id] = (name, names, struct.Struct(codes))
-    head = struct.Struct("<HI" if version == 1 else "<HQ")
-    tick = 1e-3 if version == 1 else 1e-6  # s per timestamp unit
-    rows: dict[int, list[tuple[Any, ...]]] = {event_id: [] for event_id in types}
-    stamps: dict[int, list[int]] = {event_id: [] for event_id in types}
-    cut = None  # why the log ended early, None when it ended with a matching CRC
-    while True:
-        remaining = len(data) - at
-        if remaining == 4:  # no record is this short: the CRC the firmware writes when logging stops
-            (stored,) = struct.unpack_from("<I", data, at)
-            if zlib.crc32(data[:at]) != stored:
-                cut = "its CRC does not match (the file is damaged, or cut 4 bytes into a record)"
-            break
-        if remaining == 0:
-            cut = "it ends without the CRC the firmware writes when logging stops"
-            break
-        if remaining < head.size:
-            cut = f"it ends {remaining} bytes into a record (byte {at})"
-            break
-        event_id, stamp = head.unpack_from(data, at)
-        if event_id not in types:
-            raise ValueError(
-                f"{source} is damaged: byte {at} starts a record of event id {event_id}, which its "
-                f"header does not declare (it declares {', '.join(map(str, sorted(types)))})"
-            )
-        layout = types[event_id][2]
-        if remaining < head.size + layout.size:
-            cut = f"it ends inside a '{types[event_id][0]}' record (byte {at})"
-            break
-        rows[event_id].append(layout.unpack_from(data, at + head.size))
-        stamps[event_id].append(stamp)
-        at += head.size + layout.size
-    if cut is not None and not allow_truncated:
-        complete = sum(len(r) for r in rows.values())
-        raise ValueError(
-            f"{source} is truncated: {cut}; pass --allow-truncated (allow_truncated=True) to import "
-            f"the {complete} complete records before the cut"
-        )
-    events: dict[str, dict[str, np.ndarray]] = {}
-    for event_id, (name, names, _) in types.items():
-        if not rows[event_id]:
-            continue
-        values = np.array(rows[event_id], dtype=float).reshape(len(rows[event_id]), len(names))
-        event = {"timestamp": np.array(stamps[event_id], dtype=float) * tick}
-        event.update({variable: values[:, k] for k, variable in enumerate(names)})
-        events[name] = event
-    return version, events, cut is not None
-
-
-def write_usd_log(path: str | Path, events: Sequence[UsdEvent], version: int = 2, close: bool = True) -> Path:
-    """Write a uSD-card event log of ``events`` (module docstring), records in time order.
-
-    ``close=False`` leaves out the final CRC, as in a log whose logging never stopped. For tests
-    and examples: this is the format the Crazyflie writes, not a format ipe-gym needs."""
-    if version not in USD_VERSIONS:
-        raise ValueError(f"version must be one of {USD_VERSIONS}, got {version}")
-    out = bytearray(struct.pack("<BHH", USD_MAGIC, version, len(events)))
-    records = []
-    for event in events:
-        out += struct.pack("<H", event.event_id) + event.name.encode() + b"\0"
-        out += struct.pack("<H", len(event.variables))
-        for name, code in event.variables:
-            if code not in USD_TYPE_CODES:
-                raise ValueError(f"variable {name!r}: struct code {code!r} is not one of {USD_TYPE_CODES}")
-            out += f"{name}({code})".encode() + b"\0"
-        layout = struct.Struct("<" + "".join(code for _, code in event.variables))
-        values = np.asarray(event.values).reshape(len(event.time), len(event.variables))
-        integer = [code not in "fe" for _, code in event.variables]
-        for t, row in zip(np.asarray(event.time, dtype=float), values, strict=True):
-            stamp = int(round(t * (1e3 if version == 1 else 1e6)))
-            packed = layout.pack(*[int(round(v)) if whole else float(v) for v, whole in zip(row, integer, strict=True)])
-            records.append((stamp, event.event_id, packed))
-    head = struct.Struct("<HI" if version == 1 else "<HQ")
-    for stamp, event_id, packed in sorted(records, key=lambda r: r[0]):  # stable: same-time records keep their order
-        out += head.pack(event_id, stamp) + packed
-    if close:
-        out += struct.pack("<I", zlib.crc32(bytes(out)))
-    path = Path(path)
-    path.write_bytes(bytes(out))
-    return path
-
-
-# ------------------------------------------------------------------ cfclient CSV
-def _read_csv(path: Path, allow_truncated: bool) -> tuple[dict[str, Series], bool]:
-    """The variables of one cfclient CSV file and whether a cut-short last row was dropped."""
-    text = path.read_text(errors="replace")
-    lines = text.splitlines()
-    if not lines or not lines[0].startswith("Timestamp"):
-        raise ValueError(f"{path} is not a cfclient CSV log: its first line does not start with 'Timestamp'")
-    header = next(csv.reader([lines[0]]))
-    if header[0] != "Timestamp" or len(header) < 2 or len(set(header)) != len(header):
-        raise ValueError(f"{path}: the header must be 'Timestamp' and distinct variable names, got {lines[0]!r}")
-    rows: list[list[float]] = []
-    # cfclient ends every row with a newline: without one the writer stopped inside the last row
-    cut = len(lines) > 1 and not text.endswith("\n")
-    if cut and not allow_truncated:
-        raise ValueError(
-            f"{path} is truncated: its last row (line {len(lines)}) is cut short; pass --allow-truncated "
-            "(allow_truncated=True) to drop that row"
-        )
-    for number, line in enumerate(lines[1 : len(lines) - 1 if cut else len(lines)], start=2):
-        if not line.strip():
-            continue
-        fields = line.split(",")
-        try:
-            if len(fields) != len(header):
-                raise ValueError(f"{len(fields)} fields, the header has {len(header)}")
-            rows.append([float(f) for f in fields])
-        except ValueError as exc:
-            raise ValueError(f"{path} is damaged at line {number} ({exc})") from None
-    truncated = cut
-    values = np.array(rows, dtype=float).reshape(len(rows), len(header))
-    time = values[:, 0] * 1e-3  # ms -> s
-    return {name: _series(time, values[:, k]) for k, name in enumerate(header) if k > 0}, truncated
-
-
-def write_cfclient_csv(path: str | Path, variables: Sequence[str], time: np.ndarray, values: np.ndarray) -> Path:
-    """Write a cfclient CSV log (module docstring): ``time`` (n,) s, ``values`` (n, len(variables)).
-
-    For tests and examples, like :func:`write_usd_log`."""
-    values = np.asarray(values).reshape(len(time), len(variables))
-    text = io.StringIO()
-    text.write(",".join(["Timestamp", *variables]) + "\n")
-    for t, row in zip(np.asarray(time, dtype=float), values, strict=True):
-        text.write(",".join([str(int(round(t * 1e3))), *(repr(float(v)) for v in row)]) + "\n")
-    path = Path(path)
-    path.write_text(text.getvalue())
-    return path
-
-
-# ------------------------------------------------------------------ either format
-def _series(time: np.ndarray, values: np.ndarray) -> Series:
-    """Samples in time order, one per timestamp (the last of equal ones)."""
-    order = np.argsort(time, kind="stable")
-    time, values = time[order], values[order]
-    keep = np.append(time[1:] != time[:-1], True) if len(time) else np.zeros(0, bool)
-    return Series(time[keep], values[keep])
-
-
-def _merge(into: dict[str, Series], variables: Mapping[str, Series]) -> None:
-    """Add ``variables``; a name logged twice keeps the series with the most samples."""
-    for name, series in variables.items():
-        if name not in into or len(series.time) > len(into[name].time):
-            into[name] = series
-
-
-def read_log(path: str | Path, allow_truncated: bool = False) -> CrazyflieLog:
-    """Decode a uSD-card log (a file starting with byte 0xBC), a cfclient CSV file, or a folder of
-    cfclient CSV files (one flight); the format is told from the content."""
-    from ipe_gym.runs import file_sha256
-
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"log {path} does not exist")
-    variables: dict[str, Series] = {}
-    if path.is_dir():
-        files = sorted(path.glob("*.csv"))
-        if not files:
-            raise ValueError(f"log folder {path} holds no .csv file (cfclient writes one per log block)")
-        digest, truncated = hashlib.sha256(), False
-        for file in files:
-            found, cut = _read_csv(file, allow_truncated)
-            _merge(variables, found)
-            truncated |= cut
-            digest.update(f"{file.name}:{file_sha256(file)}\n".encode())
-        return CrazyflieLog(path, "cfclient-csv", variables, truncated, digest.hexdigest())
-    data = path.read_bytes()
-    if not data:
-        raise ValueError(f"log {path} is empty")
-    if data[:1] == bytes([USD_MAGIC]):
-        version, events, truncated = decode_usd_log(data, str(path), allow_truncated)
-        for event in events.values():
-            time = event["timestamp"]
-            _merge(variables, {name: _series(time, v) for name, v in event.items() if name != "timestamp"})
-        return CrazyflieLog(path, f"usd-v{version}", variables, truncated, hashlib.sha256(data).hexdigest())
-    if data.startswith(b"Timestamp"):
-        found, truncated = _read_csv(path, allow_truncated)
-        return CrazyflieLog(path, "cfclient-csv", found, truncated, hashlib.sha256(data).hexdigest())
-    raise ValueError(
-        f"{path} is neither a Crazyflie uSD log (first byte 0xBC) nor a cfclient CSV log (first line "
-        "starting 'Timestamp')"
-    )
 
 
 def renamed(log: CrazyflieLog, rename: Mapping[str, str]) -> dict[str, Series]:
@@ -529,7 +237,7 @@ def _table(
     from ipe_gym.data.collection import FlightRecorder
     from ipe_gym.envs.channels import ACC_LIMIT, GYRO_LIMIT
     from ipe_gym.flight.control import GRAVITY
-    from ipe_gym.flight.rotations import qeuler, wrap_angle
+    from ipe_gym.flight.rotations import qeuler, quat_rotate, wrap_angle
 
     path = log.path
     start, end = _flight_window(variables, path)
@@ -563,7 +271,7 @@ def _table(
             f"{norm[bad[0]]:.3g} at log time {grid[bad[0]]:.3f} s: no pose there"
         )
     quat /= norm[:, None]
-    position = pivot + _rotate(quat, pose_offset)
+    position = pivot + quat_rotate(quat, pose_offset)
     labels = labeller.label(position, quat)
     measured = np.array([qeuler(*q) for q in quat]).reshape(rows, 3)
 
@@ -615,20 +323,27 @@ def _table(
     return recorder.table(0, rows, trial), provenance
 
 
-def _rotate(quat: np.ndarray, vector: np.ndarray) -> np.ndarray:
-    """``vector`` (3,) body frame turned into the world frame by each unit quaternion (n, 4) w, x, y, z."""
-    w, u = quat[:, :1], quat[:, 1:]
-    v = np.broadcast_to(vector, u.shape)
-    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
-
-
 def _side_means(env: Any, command: np.ndarray) -> np.ndarray:
-    """The ``motor_pairs`` channel's side means of each row's commands (its own rotor groups)."""
+    """The ``motor_pairs`` channel's side means of each row's commands: its rotor groups and its
+    reduction, into float64 (the channel's observation is float32)."""
+    from ipe_gym.envs.channels import _side_means as channel_side_means
+
     pairs = next(c for c in env.channels if c.name == "motor_pairs")
     out = np.empty((len(command), len(pairs.members)))
-    for g, members in enumerate(pairs.members):
-        out[:, g] = command[:, members[members >= 0]].mean(axis=1)
+    channel_side_means(command, pairs.members, out)
     return out
+
+
+def parse_renames(text: str) -> dict[str, str]:
+    """The ``rename`` mapping of ``ipe-gym import crazyflie --rename``: ``OLD=NEW`` pairs,
+    comma-separated (e.g. ``mocap.x=locSrv.x,mocap.y=locSrv.y``); ValueError for a malformed pair."""
+    rename: dict[str, str] = {}
+    for pair in (p.strip() for p in text.split(",") if p.strip()):
+        old, sep, new = (part.strip() for part in pair.partition("="))
+        if not (sep and old and new):
+            raise ValueError(f"--rename must be OLD=NEW pairs, comma-separated (e.g. mocap.x=locSrv.x), got {pair!r}")
+        rename[old] = new
+    return rename
 
 
 def import_crazyflie(
@@ -650,7 +365,8 @@ def import_crazyflie(
     ``scene``: the room the flights were in (a shipped scene name or a scene YAML), whose obstacles
     give the true distances; ``config`` overrides its config (e.g. the vehicle). ``surface``: the
     one the flights are about (default :func:`default_surface`). ``rate_hz``: rows per second
-    (default the config's position-loop rate). ``rename``: log name -> expected name.
+    (default the config's position-loop rate). ``rename``: log name -> expected name
+    (:func:`parse_renames` reads it from ``--rename``).
     ``pose_offset``: body-frame vector (m) from the motion-capture pivot to the body origin.
     An existing ``out`` is refused unless ``overwrite``; the file is written atomically."""
     from ipe_gym.data.collection import write_table

@@ -311,6 +311,53 @@ def remove_staging_parquet(path: Path, root: str | Path | None = None) -> None:
         folder = folder.parent
 
 
+@dataclasses.dataclass(frozen=True)
+class MinariCollection:
+    """A collection exported as a Minari dataset once flown (``ipe-gym collect --format minari``)."""
+
+    dataset_id: str
+    root: str | None  # the Minari root given, None for minari_root()'s default
+    parquet: Path  # where the flights are written first: the --out given, else a staging_parquet
+    staged: bool  # the Parquet is the staging file, deleted once exported
+
+
+def minari_collection(
+    output_format: str,
+    env_id: str,
+    trajectory: str,
+    out: str | None = None,
+    dataset_id: str | None = None,
+    root: str | None = None,
+    overwrite: bool = False,
+) -> MinariCollection | None:
+    """The Minari side of ``ipe-gym collect --format``. For ``output_format`` ``"minari"``: the dataset
+    ``dataset_id`` (default: :func:`default_dataset_id` of ``env_id`` and ``trajectory``) under
+    ``root`` that the flights are exported to, checked before anything flies
+    (:func:`check_new_dataset`); they are written to ``out`` first, else to a :func:`staging_parquet`.
+    For ``"parquet"``: None, and a ValueError if ``dataset_id`` or ``root`` is given."""
+    if output_format != "minari":
+        given = [flag for flag, value in (("--dataset-id", dataset_id), ("--minari-root", root)) if value]
+        if given:
+            raise ValueError(
+                f"{' and '.join(given)} {'apply' if len(given) > 1 else 'applies'} only with --format minari"
+            )
+        return None
+    dataset_id = dataset_id or default_dataset_id({"env_id": env_id, "trajectory": trajectory})
+    root = root or None
+    check_new_dataset(dataset_id, root, overwrite)
+    staging = staging_parquet(dataset_id, root)
+    return MinariCollection(dataset_id, root, Path(out) if out else staging, staged=not out)
+
+
+def export_collection(collection: MinariCollection, data: Path, overwrite: bool = False) -> Path:
+    """Export the flown Parquet ``data`` of ``collection`` (:func:`export_minari`), delete it if it was
+    only staged, and return the Minari dataset's folder."""
+    folder = export_minari(data, collection.dataset_id, root=collection.root, overwrite=overwrite)
+    if collection.staged:
+        remove_staging_parquet(collection.parquet, collection.root)
+    return folder
+
+
 def export_minari(
     data: str | Path,
     dataset_id: str | None = None,

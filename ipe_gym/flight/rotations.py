@@ -23,6 +23,14 @@ def quat_from_euler(e: np.ndarray) -> np.ndarray:
     return out
 
 
+def quat_rotate(quat: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """Vectors (..., 3) turned by unit quaternions (..., 4): a body-frame vector into the world frame
+    by the body's attitude. One ``vector`` (3,) is turned by every quaternion."""
+    w, u = quat[..., :1], quat[..., 1:]
+    v = np.broadcast_to(vector, u.shape)
+    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
+
+
 def wrap_angle(a: np.ndarray) -> np.ndarray:
     """Angles wrapped to [-pi, pi)."""
     return (a + np.pi) % (2 * np.pi) - np.pi

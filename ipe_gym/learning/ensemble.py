@@ -3,11 +3,13 @@
 Each network is fully connected: ``hidden`` = (24, 24, 24) ReLU layers, dropout after each, one
 output (the distance), mean-squared-error loss. The protocol trains 200 independently initialised
 networks per input configuration. Here their weights are stacked, (members, in, out) per layer, and
-one forward pass (``torch.baddbmm``), one backward pass and one Adam step train them all; Adam is
-elementwise, so this is exactly one Adam step per network. Every member has its own generator (its
-seed), from which its initial weights and then its dropout masks are drawn, so a member trains
-like the same network trained alone on the same batches (a test checks it to float32 tolerance).
-All members see the same batches.
+every step trains them all on the same batch, one Adam step per network. Two engines run it:
+``"fused"`` (the default), one compiled kernel per epoch (:mod:`ipe_gym.learning.fused`), and
+``"torch"``, one batched forward pass (``torch.baddbmm``), backward pass and Adam step per batch.
+Each member's initial weights come from its own generator (its seed); its dropout masks come from
+that generator too (torch) or from a counter-based generator keyed by the seed (fused). So a member
+trains like the same network trained alone on the same batches with the same masks (a test checks
+it to float32 tolerance for both engines).
 
 Inputs and the target are standardised with the training split's mean and standard deviation,
 which travel with the weights. Training runs a fixed number of epochs (``TrainSettings.epochs``):
@@ -20,7 +22,7 @@ from __future__ import annotations
 import io
 import math
 import pickle
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -37,10 +39,24 @@ class TrainSettings:
     hidden: tuple[int, ...] = (24, 24, 24)
     dropout: float = 0.1
     epochs: int = 30
-    batch_size: int = 64
+    batch_size: int = 256  # the paper gives none; 64 gives the same accuracies (benchmarks/training_engines.py)
     learning_rate: float = 1e-3
     shuffle_seed: int = 0  # batch order, shared by all members
-    mask_chunk: int = 8  # batches whose dropout masks are drawn at once (larger chunks cost page faults)
+    mask_chunk: int = 8  # torch engine: batches whose dropout masks are drawn at once (larger chunks cost page faults)
+    # "fused": one compiled kernel per epoch (ipe_gym.learning.fused); "torch": the autograd loop below,
+    # the reference the kernel is tested against. Their dropout masks come from different generators.
+    engine: str = "fused"
+
+    def __post_init__(self) -> None:
+        if self.engine not in ENGINES:
+            raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {self.engine!r}")
+        if not 0 <= self.dropout < 1:
+            raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
+        if self.batch_size < 1:
+            raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
+
+
+ENGINES = ("fused", "torch")
 
 
 def init_parameters(generator: torch.Generator, sizes: Sequence[int]) -> list[tuple[torch.Tensor, torch.Tensor]]:
@@ -93,8 +109,6 @@ class Ensemble:
     """``len(seeds)`` networks of the same shape; ``predict`` returns every member's estimate."""
 
     def __init__(self, n_inputs: int, seeds: Sequence[int], settings: TrainSettings = TrainSettings()):
-        if not 0 <= settings.dropout < 1:
-            raise ValueError(f"dropout must be in [0, 1), got {settings.dropout}")
         self.settings, self.seeds, self.n_inputs = settings, [int(s) for s in seeds], n_inputs
         self.sizes = (n_inputs, *settings.hidden, 1)
         self.generators = [torch.Generator().manual_seed(s) for s in self.seeds]
@@ -230,11 +244,23 @@ def train_ensemble(
     ensemble.x_mean, ensemble.x_std = Xt.mean(0), Xt.std(0).clamp_min(1e-8)
     ensemble.y_mean, ensemble.y_std = yt.mean(), yt.std().clamp_min(1e-8)
     Xs, ys = (Xt - ensemble.x_mean) / ensemble.x_std, (yt - ensemble.y_mean) / ensemble.y_std
-    optimizer = torch.optim.Adam(ensemble.parameters(), lr=settings.learning_rate)
     shuffle = torch.Generator().manual_seed(settings.shuffle_seed)
-    for _ in tqdm(
+    epochs = tqdm(
         range(settings.epochs), desc=f"training {ensemble.members} networks", unit="epoch", disable=not progress
-    ):
+    )
+    if settings.engine == "fused":
+        _train_fused(ensemble, Xs.numpy(), ys.numpy(), shuffle, epochs)
+    else:
+        _train_torch(ensemble, Xs, ys, shuffle, epochs)
+    return ensemble
+
+
+def _train_torch(
+    ensemble: Ensemble, Xs: torch.Tensor, ys: torch.Tensor, shuffle: torch.Generator, epochs: Iterable[int]
+) -> None:
+    settings = ensemble.settings
+    optimizer = torch.optim.Adam(ensemble.parameters(), lr=settings.learning_rate)
+    for _ in epochs:
         for chunk in _batches(len(Xs), settings, shuffle):
             masks = ensemble.scaled_masks(len(chunk))
             for c, index in enumerate(chunk):
@@ -244,4 +270,62 @@ def train_ensemble(
                 optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 optimizer.step()
-    return ensemble
+
+
+def pack_parameters(ensemble: Ensemble) -> np.ndarray:
+    """Every member's parameters in one row, (members, P) float32: per layer its weight (in, out)
+    row-major, then its bias: the layout of :func:`ipe_gym.learning.fused.train_epoch`."""
+    parts = []
+    for weight, bias in zip(ensemble.weights, ensemble.biases, strict=True):
+        parts += [weight.detach().reshape(ensemble.members, -1), bias.detach().reshape(ensemble.members, -1)]
+    return np.ascontiguousarray(torch.cat(parts, dim=1).numpy(), dtype=np.float32)
+
+
+def unpack_parameters(ensemble: Ensemble, params: np.ndarray) -> None:
+    """Write rows laid out as :func:`pack_parameters` makes them back into the ensemble's tensors."""
+    flat, start = torch.from_numpy(params), 0
+    with torch.no_grad():
+        for tensor in [t for pair in zip(ensemble.weights, ensemble.biases, strict=True) for t in pair]:
+            size = tensor[0].numel()
+            tensor.copy_(flat[:, start : start + size].reshape(tensor.shape))
+            start += size
+
+
+def _train_fused(
+    ensemble: Ensemble, Xs: np.ndarray, ys: np.ndarray, shuffle: torch.Generator, epochs: Iterable[int]
+) -> None:
+    from ipe_gym.learning import fused  # compiled on first use
+
+    settings = ensemble.settings
+    params = pack_parameters(ensemble)
+    moment1, moment2 = np.zeros_like(params), np.zeros_like(params)
+    keys = np.array([fused.member_key(s) for s in ensemble.seeds], dtype=np.uint64)
+    sizes = np.array(ensemble.sizes, dtype=np.int64)
+    dropped = int(round(settings.dropout * 256))
+    n, size = len(Xs), settings.batch_size
+    n_batches = math.ceil(n / size)
+    lengths = np.full(n_batches, size, dtype=np.int64)
+    lengths[-1] = n - (n_batches - 1) * size
+    fused.use_threads(torch.get_num_threads())  # torch's budget: one per core here, one in a Ray worker of one CPU
+    steps = 0
+    for _ in epochs:
+        order = torch.randperm(n, generator=shuffle).numpy()  # the torch engine's batches, in its order
+        rows = np.concatenate([order, order[: n_batches * size - n]])  # the last batch padded; padding unused
+        fused.train_epoch(
+            np.ascontiguousarray(Xs[rows].reshape(n_batches, size, -1).transpose(0, 2, 1)),
+            ys[rows].reshape(n_batches, size),
+            lengths,
+            keys,
+            steps,
+            params,
+            moment1,
+            moment2,
+            sizes,
+            dropped,
+            settings.learning_rate,
+            0.9,
+            0.999,
+            1e-8,
+        )
+        steps += n_batches
+    unpack_parameters(ensemble, params)
