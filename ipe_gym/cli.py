@@ -10,364 +10,20 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib.metadata
-import json
 import os
 import sys
-from collections.abc import Callable, Iterable
-from pathlib import Path
+from collections.abc import Callable
 from typing import Any, NoReturn
 
+from ipe_gym import commands
 from ipe_gym.physics.surfaces import SURFACES
 from ipe_gym.plugins import plugin_paths, plugins
-from ipe_gym.runs import (
-    CorruptFile,
-    OutputBusy,
-    Terminated,
-    interruption_message,
-    output_lock,
-    termination_as_exception,
-)
+from ipe_gym.runs import CorruptFile, OutputBusy, Terminated, interruption_message, termination_as_exception
 from ipe_gym.video import VIDEO_FORMATS
 
 # headless machines render through EGL; this must be decided before MuJoCo is imported
 if "DISPLAY" not in os.environ:
     os.environ.setdefault("MUJOCO_GL", "egl")
-
-
-def _demo(args: argparse.Namespace) -> int:
-    from ipe_gym.demo import run_demo
-
-    paths = run_demo(Path(args.out), duration=args.duration, seed=args.seed)
-    for name, path in paths.items():
-        print(f"wrote {name}: {path}")
-    return 0
-
-
-def _calibrate(args: argparse.Namespace) -> int:
-    from ipe_gym.calibration import DEFAULT_RATIOS, calibrate, format_table
-
-    ratios = _numbers(args.ratios, float, "--ratios") if args.ratios else DEFAULT_RATIOS
-    config = {"vehicle": args.vehicle} if args.vehicle else None
-    for surface in SURFACES if args.surface == "all" else [args.surface]:
-        print(format_table(calibrate(surface, ratios, config=config, seeds=args.seeds, average=args.average)))
-        print()
-    return 0
-
-
-def _render(args: argparse.Namespace) -> int:
-    import ipe_gym
-    from ipe_gym.demo import render_frame
-
-    _known_env(args.env, ipe_gym.ENV_IDS)
-
-    render_frame(args.env, Path(args.out), camera=args.camera, width=args.width, height=args.height)
-    print(f"wrote {args.out}")
-    return 0
-
-
-def _known_env(env_id: str, known: Iterable[str]) -> None:
-    if env_id not in known:
-        raise ValueError(f"unknown env id {env_id!r}; known: {', '.join(known)}")
-
-
-def _collect(args: argparse.Namespace) -> int:
-    from ipe_gym.data.collection import collect
-    from ipe_gym.data.minari_export import export_collection, minari_collection
-
-    minari = minari_collection(
-        args.format,
-        args.env,
-        f"guided:{args.pilot}" if args.pilot else args.trajectory,
-        out=args.out,
-        dataset_id=args.dataset_id,
-        root=args.minari_root,
-        overwrite=args.overwrite,
-    )
-    out_path = args.out or (minari and str(minari.parquet))
-    if not out_path:
-        raise ValueError("--out is required (the Parquet dataset to write), unless --format minari")
-    if args.pilot:
-        from ipe_gym.avoidance.flights import collect_guided
-
-        channels = _names(args.channels) or None
-        out = collect_guided(
-            args.env,
-            out_path,
-            pilot=args.pilot,
-            episodes=args.trials,
-            seed=args.seed,
-            split=args.split,
-            channels=channels,
-            overwrite=args.overwrite,
-            models=args.models or None,
-            trajectory_options={
-                "--trajectory": args.trajectory != "sinusoid",
-                "--params": bool(args.params),
-                "--yaws": bool(args.yaws),
-                "--scene": bool(args.scene),
-                "--surface": bool(args.surface),
-                "--config": bool(args.config),
-            },
-        )
-    else:
-        try:
-            params = json.loads(args.params) if args.params else {}
-        except ValueError as exc:
-            raise ValueError(f"--params must be JSON, e.g. '{{\"near\": 1.2}}' ({exc})") from None
-        if not isinstance(params, dict):
-            raise ValueError(f"--params must be a JSON object of trajectory parameters, got {args.params!r}")
-        config = args.config or None
-        if args.channels:
-            from ipe_gym.config import as_mapping
-
-            config = as_mapping(config)  # the env's merge checks the names against the registry
-            config.setdefault("observations", {})["channels"] = _names(args.channels)
-        out = collect(
-            args.env,
-            out_path,
-            trajectory=args.trajectory,
-            trials=args.trials,
-            duration=args.duration,
-            seed=args.seed,
-            workers=args.workers,
-            config=config,
-            trajectory_params=params,
-            surface=args.surface,
-            scene=args.scene,
-            overwrite=args.overwrite,
-            yaws=_numbers(args.yaws, float, "--yaws") if args.yaws else None,
-        )
-    if minari is None:
-        print(f"wrote {out}")
-        return 0
-    folder = export_collection(minari, out, overwrite=args.overwrite)
-    if not minari.staged:
-        print(f"wrote {out}")
-    print(f"wrote Minari dataset {minari.dataset_id}: {folder}")
-    return 0
-
-
-def _export_minari(args: argparse.Namespace) -> int:
-    from ipe_gym.data.minari_export import export_minari, minari_root
-
-    folder = export_minari(
-        args.data,
-        args.dataset_id or None,
-        root=args.root or None,
-        overwrite=args.overwrite,
-        author=args.author or None,
-        author_email=args.author_email or None,
-        code_permalink=args.code_permalink or None,
-    )
-    print(f"wrote Minari dataset {folder.relative_to(minari_root(args.root or None)).as_posix()}: {folder}")
-    return 0
-
-
-def _import_crazyflie(args: argparse.Namespace) -> int:
-    from ipe_gym.data.crazyflie import import_crazyflie, parse_renames
-
-    rename = parse_renames(args.rename)
-    offset = _numbers(args.pose_offset, float, "--pose-offset")
-    if len(offset) != 3:
-        raise ValueError(f"--pose-offset must be 3 numbers x,y,z (m, body frame), got {args.pose_offset!r}")
-    out = import_crazyflie(
-        args.logs,
-        args.scene,
-        args.out,
-        surface=args.surface,
-        rate_hz=args.rate,
-        rename=rename,
-        max_gap=args.max_gap,
-        pose_offset=offset,
-        allow_truncated=args.allow_truncated,
-        config=args.config or None,
-        overwrite=args.overwrite,
-    )
-    print(f"wrote {out}")
-    return 0
-
-
-def _baseline(args: argparse.Namespace) -> int:
-    from ipe_gym.data.baseline_flights import baseline_of_dataset, make_baseline
-
-    if args.data:  # fit on a dataset's flights (e.g. imported real ones) instead of flying
-        baseline = baseline_of_dataset(
-            args.data,
-            args.out,
-            lowpass_hz=args.lowpass,
-            flying_options={
-                "--env": args.env != "IPECeiling-v0",
-                "--trials": args.trials != 4,
-                "--duration": args.duration != 60.0,
-                "--seed": args.seed != 0,
-                "--workers": args.workers is not None,
-                "--backend": getattr(args, "backend", "local") != "local",
-                "--address": getattr(args, "address", None) is not None,
-            },
-        )
-    else:
-        baseline = make_baseline(
-            args.env,
-            args.out,
-            trials=args.trials,
-            duration=args.duration,
-            seed=args.seed,
-            workers=args.workers,
-            lowpass_hz=args.lowpass,
-        )
-    print(
-        f"wrote {args.out}: {len(baseline.channels)} channels of {baseline.vehicle}, "
-        f"{baseline.provenance['samples']} samples"
-    )
-    return 0
-
-
-def _plot(args: argparse.Namespace) -> int:
-    from ipe_gym.data.plots import plot_dataset
-
-    out = args.out or str(Path(args.path).with_suffix(".png"))
-    print(f"wrote {plot_dataset(args.path, out)}")
-    return 0
-
-
-def _train(args: argparse.Namespace) -> int:
-    from ipe_gym.learning.ensemble import ENGINES, TrainSettings
-    from ipe_gym.learning.evaluation import run_accuracy
-    from ipe_gym.learning.sweep import expand_windows, train_sweep
-
-    if args.engine not in ENGINES:
-        raise ValueError(f"--engine must be one of {', '.join(ENGINES)}, got {args.engine!r}")
-
-    windows = _numbers(args.windows, int, "--windows") if args.windows else []
-    if any(w < 1 for w in windows):
-        raise ValueError(f"--windows must be whole numbers >= 1, got {args.windows!r}")
-    configs = expand_windows(_names(args.configs), windows)
-    settings = TrainSettings(epochs=args.epochs, batch_size=args.batch_size, engine=args.engine)
-    out = train_sweep(
-        args.data,
-        configs,
-        args.out,
-        networks=args.networks,
-        obstacle=args.obstacle,
-        baseline=args.baseline or None,
-        window=args.window,
-        seed=args.seed,
-        settings=settings,
-    )
-    print(f"trained {', '.join(configs)} into {out}")
-    print("\n".join(run_accuracy(out).table()))
-    return 0
-
-
-def _evaluate(args: argparse.Namespace) -> int:
-    from ipe_gym.learning.evaluation import evaluate_run
-
-    evaluate_run(args.run, correction=args.correction)
-    print(f"wrote {Path(args.run) / 'boxplot.png'}, {Path(args.run) / 'traces.png'}, {Path(args.run) / 'report.json'}")
-    return 0
-
-
-def _benchmark(args: argparse.Namespace) -> int:
-    import warnings
-
-    from ipe_gym.avoidance.benchmark import benchmark
-    from ipe_gym.envs import LAYOUT_TASKS, TASK_IDS
-
-    tasks = list(TASK_IDS) if args.task == "all" else _names(args.task)
-    if (args.split is not None or args.difficulty is not None) and not any(task in LAYOUT_TASKS for task in tasks):
-        raise ValueError(
-            f"--split and --difficulty apply to the procedural tasks ({', '.join(LAYOUT_TASKS)}), none of which "
-            f"is among --task {args.task}"
-        )
-    policies = _names(args.policies)
-    with warnings.catch_warnings():
-        # a policy's warning (an agent flown on another task, pf-power without a wall model) as one line
-        warnings.showwarning = lambda message, *_, **__: print(f"ipe-gym: warning: {message}", file=sys.stderr)
-        for task in tasks:
-            benchmark(
-                task,
-                policies,
-                args.episodes,
-                args.out,
-                seed=args.seed,
-                workers=args.workers,
-                models=args.models or None,
-                agents=args.agents or None,
-                video=args.video,
-                config=args.config or None,
-                **({"split": args.split, "difficulty": args.difficulty} if task in LAYOUT_TASKS else {}),
-            )
-            print(f"wrote {Path(args.out) / task}")
-    return 0
-
-
-def _models(args: argparse.Namespace) -> int:
-    from ipe_gym.avoidance.models import train_estimators
-    from ipe_gym.learning.evaluation import run_accuracy
-
-    with output_lock(args.out):  # the whole folder: a second run is refused before it flies anything
-        runs, folder = train_estimators(
-            args.out,
-            [o.strip() for o in args.obstacles.split(",")],
-            temporal=args.temporal,
-            trials=args.trials,
-            duration=args.duration,
-            networks=args.networks,
-            epochs=args.epochs,
-            seed=args.seed,
-            workers=args.workers,
-            temporal_trials=args.temporal_trials,
-            temporal_duration=args.temporal_duration,
-            temporal_episodes=args.temporal_episodes,
-            temporal_epochs=args.temporal_epochs,
-            temporal_members=args.temporal_members,
-        )
-    for obstacle, run in runs.items():
-        print(f"{obstacle}: {run}")
-        print("\n".join(run_accuracy(run).table()))
-    if folder is not None:
-        print(f"temporal estimator: {folder}")
-        print((folder / "report.md").read_text())
-    return 0
-
-
-def _reproduce(args: argparse.Namespace) -> int:
-    from ipe_gym.reproduce import reproduce
-
-    report = reproduce(
-        args.study, Path(args.out) / args.study, quick=args.quick, seed=args.seed, workers=args.workers, size=args.size
-    )
-    print(f"wrote {report}")
-    return 0
-
-
-def _calibrate_realism(args: argparse.Namespace) -> int:
-    from ipe_gym.realism_calibration import CalibrationSize, calibrate, calibration_table
-
-    size = CalibrationSize(trials=args.trials, duration=args.duration, networks=args.networks, epochs=args.epochs)
-    result = calibrate(
-        args.study,
-        _numbers(args.values, float, "--values"),
-        Path(args.out) / args.study,
-        parameter=args.parameter,
-        size=size,
-        seed=args.seed,
-        workers=args.workers,
-    )
-    print("\n".join(calibration_table(result)))
-    return 0
-
-
-def _names(text: str) -> list[str]:
-    """A comma-separated option as its names, blanks dropped: "I1, I4," -> ["I1", "I4"]."""
-    return [name.strip() for name in text.split(",") if name.strip()]
-
-
-def _numbers(text: str, kind: type, option: str) -> list:
-    try:
-        return [kind(v) for v in text.split(",")]
-    except ValueError:
-        raise ValueError(f"{option} must be a comma list of {kind.__name__} numbers, got {text!r}") from None
 
 
 def _whole(minimum: int) -> Callable[[str], int]:
@@ -504,7 +160,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--duration", type=_positive, default=60.0, help="simulated seconds of the ceiling flight (default: 60)"
     )
     _seed_workers(demo, "seed of the flights, the networks and the episodes", workers=False)
-    demo.set_defaults(func=_demo)
+    demo.set_defaults(func=commands.demo_command)
     cal = sub.add_parser("calibrate", help="print the hover command vs d/R table of the IPE calibration")
     cal.add_argument("--surface", choices=[*SURFACES, "all"], default="all", help="surface to calibrate against")
     cal.add_argument("--ratios", default="", help="comma-separated d/R values (default: 1.2,1.5,2,3,4,6,8)")
@@ -516,14 +172,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="0 (default): noiseless; N: with noise and nuisance effects, averaged over N seeds",
     )
     cal.add_argument("--average", type=_positive, default=2.0, help="seconds of hover averaged per distance")
-    cal.set_defaults(func=_calibrate)
+    cal.set_defaults(func=commands.calibrate_command)
     ren = sub.add_parser("render", help="render one frame of an env to PNG")
     ren.add_argument("--env", default="IPECourse-v0", help="env id")
     ren.add_argument("--out", default="outputs/frame.png", help="PNG path")
     ren.add_argument("--camera", default="overview", help="a named camera of the scene: overview or chase")
     ren.add_argument("--width", type=COUNT, default=800, help="image width in pixels")
     ren.add_argument("--height", type=COUNT, default=600, help="image height in pixels")
-    ren.set_defaults(func=_render)
+    ren.set_defaults(func=commands.render_command)
     col = sub.add_parser("collect", help="fly trials and write a labelled Parquet dataset")
     col.add_argument("--env", default="IPECeiling-v0", help="env id to fly")
     col.add_argument("--trajectory", default="sinusoid", help="sinusoid, hover, waypoints, manoeuvre, free or route")
@@ -598,7 +254,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--format minari an existing Minari dataset of the id (default: refuse)",
     )
     _backend_options(col)
-    col.set_defaults(func=_collect)
+    col.set_defaults(func=commands.collect_command)
     base = sub.add_parser("baseline", help="fit the obstacle-free Gaussian baseline of a vehicle")
     base.add_argument("--env", default="IPECeiling-v0", help="env whose vehicle and config to use")
     base.add_argument("--trials", type=COUNT, default=4, help="obstacle-free flights")
@@ -618,13 +274,13 @@ def build_parser() -> argparse.ArgumentParser:
         "from 'ipe-gym import crazyflie' (default: none, fly)",
     )
     _backend_options(base)
-    base.set_defaults(func=_baseline)
+    base.set_defaults(func=commands.baseline_command)
     plot = sub.add_parser("plot", help="draw pictures of data")
     plot_sub = plot.add_subparsers(dest="what", required=True)
     pds = plot_sub.add_parser("dataset", help="motor command vs d/R with its spread (paper Fig. 2(d)-(f))")
     pds.add_argument("path", help="a dataset written by ipe-gym collect")
     pds.add_argument("--out", default="", help="PNG path (default: beside the dataset)")
-    pds.set_defaults(func=_plot)
+    pds.set_defaults(func=commands.plot_command)
     export = sub.add_parser("export", help="write a dataset in another library's format")
     export_sub = export.add_subparsers(dest="format", required=True)
     emin = export_sub.add_parser("minari", help="a Minari dataset for offline RL (needs the minari extra)")
@@ -649,7 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
     emin.add_argument(
         "--code-permalink", default="", help="link to the code that made the data, in its metadata (default: none)"
     )
-    emin.set_defaults(func=_export_minari)
+    emin.set_defaults(func=commands.export_minari_command)
     imp = sub.add_parser("import", help="turn another tool's flight logs into a dataset")
     imp_sub = imp.add_subparsers(dest="source", required=True)
     icf = imp_sub.add_parser(
@@ -706,7 +362,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     icf.add_argument("--config", default="", help="YAML file of config overrides, e.g. the vehicle (default: none)")
     icf.add_argument("--overwrite", action="store_true", help="replace an existing --out (default: refuse)")
-    icf.set_defaults(func=_import_crazyflie)
+    icf.set_defaults(func=commands.import_crazyflie_command)
     tr = sub.add_parser("train", help="train DNN ensembles for input configurations on a dataset")
     tr.add_argument("--data", required=True, help="Parquet dataset (ipe-gym collect)")
     tr.add_argument("--configs", default="I1,I4,I6", help="comma-separated input configurations")
@@ -735,7 +391,7 @@ def build_parser() -> argparse.ArgumentParser:
     _seed_workers(tr, "seed of the data split and the networks", workers=False)
     tr.add_argument("--out", required=True, help="run folder to write")
     _backend_options(tr)
-    tr.set_defaults(func=_train)
+    tr.set_defaults(func=commands.train_command)
     ev = sub.add_parser("evaluate", help="accuracy table, ASO matrix, box plots and traces of a trained run")
     ev.add_argument("run", help="a run folder written by ipe-gym train")
     ev.add_argument(
@@ -746,7 +402,7 @@ def build_parser() -> argparse.ArgumentParser:
         "deepsig (deepsig's level + (1 - level)/m, for comparison with results computed by deepsig); "
         "default: bonferroni",
     )
-    ev.set_defaults(func=_evaluate)
+    ev.set_defaults(func=commands.evaluate_command)
     from ipe_gym.envs import TASK_IDS
     from ipe_gym.layouts import SPLITS
 
@@ -797,7 +453,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--out", default="outputs/benchmark", help="output folder; each task writes OUT/<task>/")
     _backend_options(bench)
-    bench.set_defaults(func=_benchmark)
+    bench.set_defaults(func=commands.benchmark_command)
     mod = sub.add_parser(
         "models", help="fly training data; train the per-sample DNNs (pf-dnn) and the temporal estimator (pf-temporal)"
     )
@@ -825,7 +481,7 @@ def build_parser() -> argparse.ArgumentParser:
     mod.add_argument("--temporal-epochs", type=COUNT, default=16, help="training epochs of the temporal estimator")
     mod.add_argument("--temporal-members", type=COUNT, default=4, help="ensemble members of the temporal estimator")
     _backend_options(mod)
-    mod.set_defaults(func=_models)
+    mod.set_defaults(func=commands.models_command)
     rep = sub.add_parser("reproduce", help="reproduce a study of the paper in simulation, with a report")
     rep.add_argument("study", choices=["sim-study", *SURFACES], help="the study: sim-study, ground, ceiling or wall")
     rep.add_argument("--quick", action="store_true", help="a small size that runs in minutes (= --size quick)")
@@ -838,7 +494,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", default="outputs/reproduce", help="output folder; the study writes OUT/<study>/")
     _seed_workers(rep, "seed of the flights, the networks and the statistics")
     _backend_options(rep)
-    rep.set_defaults(func=_reproduce)
+    rep.set_defaults(func=commands.reproduce_command)
     crl = sub.add_parser(
         "calibrate-realism", help="fit a free parameter of the physical preset to the paper's I1 accuracy"
     )
@@ -854,7 +510,7 @@ def build_parser() -> argparse.ArgumentParser:
     crl.add_argument("--out", default="outputs/calibrate-realism", help="output folder; the study writes OUT/<study>/")
     _seed_workers(crl, "seed of the flights and the networks")
     _backend_options(crl)
-    crl.set_defaults(func=_calibrate_realism)
+    crl.set_defaults(func=commands.calibrate_realism_command)
     return parser
 
 

@@ -62,14 +62,9 @@ def keep_masks(key: int, step: int, rows: int, width: int, dropped: int) -> np.n
     ``rows`` rows: (rows, width) bool, the hidden layers' units side by side. A shorter last batch
     uses the first rows of the full batch's masks. For tests and for anyone checking a member."""
     words = np.empty((rows * width + 7) // 8, np.uint64)
-    _draw_words_into(np.uint64(key), step, words)
+    _draw_words(np.uint64(key), step, words)
     draws = words.view(np.uint8)[: rows * width]
     return (draws >= dropped).reshape(width, rows).T.copy()  # drawn unit-major, as the kernel lays them out
-
-
-@kernel
-def _draw_words_into(key: np.uint64, step: int, words: np.ndarray) -> None:
-    _draw_words(key, step, words)
 
 
 def use_threads(threads: int) -> None:
