@@ -9,7 +9,10 @@ the process's CPU time: stepping is single-threaded, and CPU time keeps other lo
 machine out of the ratios) of one env with every default on (IPE rays, the physical preset's nuisance
 effects, sensors, EKF, controllers) and of the same env on the ideal preset (the wake alone), with their ratio; of a
 bare ``mujoco.mj_step(model, data, nstep)`` loop on the same compiled model with the same substeps
-and constant controls (rangefinders cast at their compiled rate); their ratio; and of the native
+and constant controls (rangefinders cast at their compiled rate); their ratio; of bare MuJoCo on the
+env's own flight (``mj_step`` from the env's state at each control step, holding the controls and
+applied wrench the env ended that step with: a vehicle that moves, tilts and carries a force, which
+costs MuJoCo more than one at rest) and the env's ratio to it; and of the native
 vector env at 1, 8, 32 and 128 envs (per env and in total). Each figure is the median of several
 repeats; each configuration runs in its own process so its peak memory (max RSS) is its own.
 
@@ -78,6 +81,34 @@ def _measure(kind: str, env_id: str, n: int, steps: int, repeats: int) -> dict:
         for _ in range(repeats):
             start = time.process_time()
             for _ in range(steps):
+                mujoco.mj_step(model, data, nstep=sim.substeps)
+            rates.append(steps * sim.control_dt / (time.process_time() - start))
+    elif kind == "bare-flight":
+        # MuJoCo alone on the env's own flight: each control step starts from the state the env
+        # had there and holds the controls and applied wrench it ended with, so MuJoCo integrates a
+        # moving, tilted vehicle under a force, as in the env, with no ipe-gym code in the loop
+        env = gym.make(env_id, max_episode_steps=None)
+        env.reset(seed=0)
+        sim = env.unwrapped.simulator
+        flown, flight = sim.datas[0], []
+        action = np.zeros(env.action_space.shape, np.float32)
+        for _ in range(steps):
+            start = (flown.qpos.copy(), flown.qvel.copy(), flown.act.copy())
+            env.step(action)
+            flight.append((*start, flown.ctrl.copy(), flown.xfrc_applied.copy()))
+        model, data = sim.model, mujoco.MjData(sim.model)
+        data.mocap_pos[:], data.mocap_quat[:] = flown.mocap_pos, flown.mocap_quat
+        mujoco.set_mjcb_control(None)  # ipe-gym's callback ignores other data, but costs its check
+        for _ in range(repeats):
+            start = time.process_time()
+            for qpos, qvel, act, ctrl, xfrc in flight:
+                data.qpos[:], data.qvel[:], data.act[:], data.ctrl[:], data.xfrc_applied[:] = (
+                    qpos,
+                    qvel,
+                    act,
+                    ctrl,
+                    xfrc,
+                )
                 mujoco.mj_step(model, data, nstep=sim.substeps)
             rates.append(steps * sim.control_dt / (time.process_time() - start))
     else:
@@ -157,7 +188,9 @@ def _report(steps: int, repeats: int, sizes: list[int], old: str | None, revisio
 
     for env_id in ("IPECeiling-v0", "IPECourse-v0"):
         bare = row(env_id, "bare mj_step", "bare", 1, steps, None)["rate"]
+        flight = row(env_id, "bare, the env's flight", "bare-flight", 1, steps, bare)["rate"]
         single = row(env_id, "one env (gym.make)", "single", 1, steps, bare)
+        print(f"{'':<15} {'one env / bare flight':<22} {single['rate'] / flight:>9.2f}", flush=True)
         ideal = row(env_id, "one env, realism ideal", "single-ideal", 1, steps, bare)
         print(f"{'':<15} {'physical / ideal':<22} {single['rate'] / ideal['rate']:>9.2f}", flush=True)
         if single["rate"] / ideal["rate"] < TARGETS["physical_vs_ideal"]:

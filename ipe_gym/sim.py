@@ -54,12 +54,17 @@ from ipe_gym.physics.nuisance import (
     run_nuisances,
 )
 from ipe_gym.scene import BuiltScene, build_scene, place_obstacles
-from ipe_gym.sim_phases import _true_states, finish_control_step, phase_a, phase_b
+from ipe_gym.sim_phases import finish_control_steps, phase_a, phase_b, read_vehicles
 from ipe_gym.sim_state import (
     C_RING,
     C_STEP,
     CTX_STEPPING,
     CTX_SUBSTEP,
+    R_ATTITUDE,
+    R_COLUMNS,
+    R_FINITE,
+    R_POSITION,
+    R_VELOCITY,
     S_LATENCY,
     S_MOTOR_MODE,
     S_N_VALUES,
@@ -222,6 +227,13 @@ class FlightSimulator:
             self.effects_model.kernels,
             self._nuisance_state_size,
         )
+        self._context_address = int(self._context.ctypes.data)  # .ctypes costs microseconds per read
+        # the scene's arena (m), whose leaving the readout flags; the envs' settings validate it
+        arena = config["scene"]["arena"]
+        self.arena = np.array([arena["low"], arena["high"]], dtype=float).reshape(2, 3)
+        self.readout = np.zeros((n, R_COLUMNS))  # see sim_state.R_*: refreshed by step and reset
+        # live views of each vehicle's bad-acceleration warning count (MuJoCo resets such a vehicle)
+        self._bad_qacc = [d.warning[_BAD_QACC] for d in self.datas]
         self.native = native_step_available()
         if self.native:
             from ipe_gym.sim_callback import control_callback  # compiled once per machine, then cached
@@ -345,6 +357,7 @@ class FlightSimulator:
         s.pending_pose[i, :, :3] = position  # measurements in flight now describe the reset pose
         s.pending_pose[i, :, 3:] = quat
         self._mark(i, d)
+        read_vehicles(self._addresses, self.model.nq, self.arena, self.readout)
 
     def _effects_now(self, i: int, fraction: np.ndarray, actuator: np.ndarray) -> np.ndarray:
         """What vehicle i's nuisance effects do at its current state for these thrust fractions, with
@@ -441,13 +454,13 @@ class FlightSimulator:
             self._step_vehicles()
 
     def _step_vehicles(self) -> None:
-        model, context, address = self.model, self._context, self._context.ctypes.data
+        model, context = self.model, self._context
         context[CTX_STEPPING] = 1
         try:
-            for i, d in enumerate(self.datas):
+            for d in self.datas:
                 context[CTX_SUBSTEP] = 0
                 mujoco.mj_step(model, d, nstep=self.substeps)
-                finish_control_step(address, i)
+            finish_control_steps(self._context_address, model.nq, self.arena, self.readout)
         finally:  # after an engine error the step is lost: the env must be reset
             context[CTX_STEPPING] = context[CTX_SUBSTEP] = 0
 
@@ -460,20 +473,26 @@ class FlightSimulator:
                 phase_a(*kernels, i, j, self._addresses, noise, s, p)
                 mujoco.mj_step2(model, d)
                 phase_b(i, j, self._addresses, noise, s, p)
+        read_vehicles(self._addresses, model.nq, self.arena, self.readout)
 
     def _check_finite(self) -> None:
-        for i, d in enumerate(self.datas):
-            if d.warning[_BAD_QACC].number > 0 or not np.isfinite(d.qpos).all():
+        finite = self.readout[:, R_FINITE]
+        for i, warning in enumerate(self._bad_qacc):
+            if warning.number > 0 or finite[i] == 0.0:
                 raise RuntimeError(
-                    f"vehicle {i}: the simulation became unstable (non-finite state at t = {d.time:.3f} s)"
+                    f"vehicle {i}: the simulation became unstable (non-finite state at t = {self.datas[i].time:.3f} s)"
                 )
 
     # ------------------------------------------------------------------ readouts
     def true_states(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(n, 3) each: every vehicle's true position, velocity and attitude (as ``true_state``), new arrays."""
-        out = np.empty((self.n, 3)), np.empty((self.n, 3)), np.empty((self.n, 3))
-        _true_states(self._addresses, *out)
-        return out
+        read_vehicles(self._addresses, self.model.nq, self.arena, self.readout)
+        r = self.readout
+        return (
+            r[:, R_POSITION : R_POSITION + 3].copy(),
+            r[:, R_VELOCITY : R_VELOCITY + 3].copy(),
+            r[:, R_ATTITUDE : R_ATTITUDE + 3].copy(),
+        )
 
     def true_state(self, i: int) -> dict[str, np.ndarray]:
         d = self.datas[i]

@@ -32,8 +32,10 @@ from ipe_gym.sim_state import (
     CTX_IPE_GROUND,
     CTX_IPE_WALL,
     CTX_LEN,
+    CTX_N,
     CTX_STEPPING,
     CTX_SUBSTEP,
+    CTX_SUBSTEPS,
     CTX_VIEWS,
     P_ACC_NOISE,
     P_DT,
@@ -47,6 +49,11 @@ from ipe_gym.sim_state import (
     P_OBS_KP,
     P_OBS_KV,
     P_RATE_LIMIT,
+    R_ATTITUDE,
+    R_FINITE,
+    R_OUTSIDE,
+    R_POSITION,
+    R_VELOCITY,
     S_LATENCY,
     S_MOTOR_MODE,
     S_N_VALUES,
@@ -80,7 +87,7 @@ def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
     act = float_view(addresses[i, A_ACT], rotors)
     if p.ray_ticks[j]:
         readings = float_view(addresses[i, A_RAYS], p.settings[S_N_VALUES])
-        thrust = np.empty(rotors)
+        thrust = s.scratch[i, 3 + rotors : 3 + 2 * rotors]
         for r in range(rotors):
             thrust[r] = act[r] * sc[P_MAX_THRUST]
         rotor_effects(
@@ -100,8 +107,7 @@ def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
             s.distance[i],
         )
     if p.settings[S_MOTOR_MODE] == 0:
-        torque = np.empty(3)
-        rotor = np.empty(rotors)
+        torque, rotor = s.scratch[i, :3], s.scratch[i, 3 : 3 + rotors]
         attitude_rate_torque(
             s.attitude_sp[i],
             s.estimated_euler[i],
@@ -115,7 +121,11 @@ def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
         mix(s.thrust_sp[i], torque, p.inverse_t, sc[P_MAX_THRUST], rotor)
         for r in range(rotors):
             s.fraction[i, r] = rotor[r] / sc[P_MAX_THRUST]
-            s.command[i, r] = s.fraction[i, r] ** (1.0 / sc[P_EXPONENT])
+        # the command (a power of the fraction) is read only between control steps, by the
+        # observation channels, so only the last substep's is computed
+        if j == p.ray_ticks.shape[0] - 1:
+            for r in range(rotors):
+                s.command[i, r] = s.fraction[i, r] ** (1.0 / sc[P_EXPONENT])
     inputs = s.nuisance_inputs[i]
     fill_inputs(rotors, s.fraction[i], act, s.intensity[i], rotation, inputs)
     run_nuisances(
@@ -232,19 +242,37 @@ def control_substep(ctx_address, i):
 
 
 @kernel
-def finish_control_step(ctx_address, i):
-    """Phase B of vehicle i's last substep, once ``mj_step`` has returned; rewinds the substep count."""
+def finish_control_steps(ctx_address, nq, arena, readout):
+    """Phase B of every vehicle's last substep, once ``mj_step`` has returned for all of them (each
+    vehicle's phase B reads and writes only its own state), and the readout of their state."""
     ctx = int_view(ctx_address, CTX_LEN)
     s, p, addresses, noise = load_value(ctx[CTX_VIEWS], CONTEXT_VIEWS)
-    phase_b(i, ctx[CTX_SUBSTEP] - 1, addresses, noise, s, p)
+    for i in range(ctx[CTX_N]):
+        phase_b(i, ctx[CTX_SUBSTEPS] - 1, addresses, noise, s, p)
+        read_vehicle(addresses, i, nq, arena, readout)
     ctx[CTX_SUBSTEP] = 0
 
 
+@kernel(inline="always")
+def read_vehicle(addresses, i, nq, arena, readout):
+    """Row i of the readout (the R_* columns): vehicle i's position (m) and velocity (m/s) in the
+    world frame, its ZYX Euler attitude (rad), whether all nq of its qpos are finite and whether its
+    centre of mass lies outside ``arena`` (2, 3), the low and the high corner, m."""
+    qpos, qvel = float_view(addresses[i, A_QPOS], nq), float_view(addresses[i, A_QVEL], 6)
+    finite, outside = 1.0, 0.0
+    for k in range(nq):
+        if not np.isfinite(qpos[k]):
+            finite = 0.0
+    e = qeuler(qpos[3], qpos[4], qpos[5], qpos[6])
+    for k in range(3):
+        readout[i, R_POSITION + k], readout[i, R_VELOCITY + k], readout[i, R_ATTITUDE + k] = qpos[k], qvel[k], e[k]
+        if qpos[k] < arena[0, k] or qpos[k] > arena[1, k]:
+            outside = 1.0
+    readout[i, R_FINITE], readout[i, R_OUTSIDE] = finite, outside
+
+
 @kernel
-def _true_states(addresses, position, velocity, attitude):
-    """Each vehicle's position (m) and velocity (m/s) in the world frame and ZYX Euler attitude (rad)."""
+def read_vehicles(addresses, nq, arena, readout):
+    """Every row of the readout (see :func:`read_vehicle`)."""
     for i in range(addresses.shape[0]):
-        qpos, qvel = float_view(addresses[i, A_QPOS], 7), float_view(addresses[i, A_QVEL], 6)
-        e = qeuler(qpos[3], qpos[4], qpos[5], qpos[6])
-        for k in range(3):
-            position[i, k], velocity[i, k], attitude[i, k] = qpos[k], qvel[k], e[k]
+        read_vehicle(addresses, i, nq, arena, readout)

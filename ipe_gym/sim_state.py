@@ -41,6 +41,10 @@ S_LATENCY, S_MOTOR_MODE, S_N_VALUES = range(3)  # substeps of motion-capture del
 N_SETTINGS = 3
 # entries of each vehicle's integer counters
 C_STEP, C_GYRO_COUNT, C_RING = range(3)
+# columns of the simulator's per-vehicle readout (FlightSimulator.readout), refreshed by every step
+# and reset: true position (3, m), velocity (3, m/s, world), ZYX attitude (3, rad), 1 if the MuJoCo
+# state is finite, 1 if the centre of mass is outside the scene's arena
+R_POSITION, R_VELOCITY, R_ATTITUDE, R_FINITE, R_OUTSIDE, R_COLUMNS = 0, 3, 6, 9, 10, 11
 # entries of the context array through which the compiled callback finds a simulator
 (
     CTX_SUBSTEP,
@@ -107,6 +111,7 @@ class State(NamedTuple):
     pending_deliver: np.ndarray  # (n, slots) int64: step at which a sample arrives, -1 free
     counters: np.ndarray  # (n, 3) int64: step, gyro samples since the EKF step, ring write slot
     collided: np.ndarray  # (n,) int64: 1 if any contact during the control step
+    scratch: np.ndarray  # (n, 3 + 2 * rotors) working space of phase A (no allocation per substep)
 
 
 class Params(NamedTuple):
@@ -155,6 +160,8 @@ def state_sizes(n, slots, rotors, n_nuisance):
             + n_nuisance
             + at(N_INPUTS, rotors)
             + at(N_OUTPUTS, rotors)
+            + 3
+            + 2 * rotors
         )
         + n * slots * 7,
         n * slots + n * 3 + n,
@@ -195,6 +202,7 @@ def state_views(f, k, n, slots, rotors, n_nuisance):
     nuisance_inputs = f[o:o + n_in * n].reshape((n, n_in)); o += n_in * n  # noqa: E702
     nuisance_outputs = f[o:o + n_out * n].reshape((n, n_out)); o += n_out * n  # noqa: E702
     pending_pose = f[o:o + 7 * n * slots].reshape((n, slots, 7)); o += 7 * n * slots  # noqa: E702
+    scratch = f[o:o + (3 + 2 * r) * n].reshape((n, 3 + 2 * r)); o += (3 + 2 * r) * n  # noqa: E702
     q = 0
     pending_deliver = k[q:q + n * slots].reshape((n, slots)); q += n * slots  # noqa: E702
     counters = k[q:q + 3 * n].reshape((n, 3)); q += 3 * n  # noqa: E702
@@ -232,6 +240,7 @@ def state_views(f, k, n, slots, rotors, n_nuisance):
         pending_deliver,
         counters,
         collided,
+        scratch,
     )
 
 

@@ -42,6 +42,7 @@ the last goal terminates the episode.
 from __future__ import annotations
 
 import copy
+import math
 import os
 import sys
 from collections.abc import Mapping
@@ -276,15 +277,16 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         action = np.asarray(action, dtype=np.float64)
         if action.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
-        if not np.isfinite(action).all():
-            raise ValueError(f"action must be finite, got {action.tolist()}")
+        values = action.tolist()  # a few numbers: checked in Python faster than by a NumPy reduction
+        if not all(map(math.isfinite, values)):
+            raise ValueError(f"action must be finite, got {values}")
         sim = self._sim
         motors = interface.apply_actions(
             sim, self.action_mode, action[None], self.max_speed, self.arena_low, self.arena_high
         )
         sim.step([self.np_random], motors)
         self._time += sim.control_dt
-        batch = interface.infos(sim, np.array([self._time]), self.arena_low, self.arena_high)
+        batch = interface.infos(sim, np.array([self._time]))
         reward, success = 0.0, False
         if self.task is not None:
             rewards, successes, self._task_info = interface.task_update(self.task, batch, np.ones(1, dtype=bool))
@@ -297,29 +299,26 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
 
     # readouts ---------------------------------------------------------------------------
     def _observation(self) -> dict[str, np.ndarray]:
-        return {key: value[0] for key, value in interface.observations(self._channels).items()}
+        return {channel.name: channel.read()[0] for channel in self._channels}
 
     def _info(self, batch: dict[str, Any] | None = None) -> dict[str, Any]:
         if batch is None:
-            batch = interface.infos(self._sim, np.array([self._time]), self.arena_low, self.arena_high)
+            batch = interface.infos(self._sim, np.array([self._time]))
         batch.update(self._task_info)
-        info = {key: value[0] for key, value in batch.items()}
-        for key in (
-            "d_ground",
-            "d_ceiling",
-            "d_wall",
-            "time",
-            "goal_distance",
-            *(f"reward_{n}" for n in interface.REWARD_TERMS),
-        ):
-            if key in info:
-                info[key] = float(info[key])
-        for key in ("collision", "out_of_arena", "is_success"):
-            if key in info:
-                info[key] = bool(info[key])
-        if "goal_index" in info:
-            info["goal_index"] = int(info["goal_index"])
-        return info
+        # the vector env's (1, ...) arrays as one vehicle's: scalars as Python numbers, arrays as rows
+        return {
+            key: value[0] if (kind := _INFO_SCALARS.get(key)) is None else kind(value[0])
+            for key, value in batch.items()
+        }
+
+
+# the info entries a single env reports as Python numbers, and their type
+_INFO_SCALARS: dict[str, type] = {
+    **dict.fromkeys(("d_ground", "d_ceiling", "d_wall", "time", "goal_distance"), float),
+    **{f"reward_{name}": float for name in interface.REWARD_TERMS},
+    **dict.fromkeys(("collision", "out_of_arena", "is_success"), bool),
+    "goal_index": int,
+}
 
 
 def ipe_env(env: Any) -> IPEEnv:

@@ -124,6 +124,13 @@ def _copy_clipped(values: np.ndarray, limit: float, out: np.ndarray) -> None:
 
 
 @kernel
+def _clipped_difference(a: np.ndarray, b: np.ndarray, limit: float, out: np.ndarray) -> None:
+    for i in range(a.shape[0]):
+        for k in range(a.shape[1]):
+            out[i, k] = min(max(a[i, k] - b[i, k], -limit), limit)
+
+
+@kernel
 def _side_means(command: np.ndarray, members: np.ndarray, out: np.ndarray) -> None:
     """out[i, g] = mean of vehicle i's commands over the rotors ``members[g]`` lists (-1 pads)."""
     for i in range(command.shape[0]):
@@ -311,7 +318,9 @@ class GoalDelta(Channel):
     encoding = (0.0, 1.0)  # m
 
     def read(self) -> np.ndarray:
-        return np.clip(self.task.active_goal() - self.sim.observer.position, -ARENA_SPAN, ARENA_SPAN).astype(np.float32)
+        out = _new(self.sim, 3)
+        _clipped_difference(self.task.active_goal(), self.sim.observer.position, ARENA_SPAN, out)
+        return out
 
 
 @register
@@ -322,7 +331,9 @@ class EstimatedVelocity(Channel):
     encoding = (0.0, 0.25)  # m/s
 
     def read(self) -> np.ndarray:
-        return np.clip(self.sim.observer.velocity, -SPEED_LIMIT, SPEED_LIMIT).astype(np.float32)
+        out = _new(self.sim, 3)
+        _copy_clipped(self.sim.observer.velocity, SPEED_LIMIT, out)
+        return out
 
 
 @register

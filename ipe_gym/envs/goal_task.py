@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from ipe_gym.components import ComponentConfig, Finite, Positive, validate_config
+from ipe_gym.kernels import kernel
 
 
 class RewardWeights(ComponentConfig):
@@ -71,6 +72,91 @@ class GoalTaskSpec:
         return cls(goals, c.switch_radius, c.goal_radius, weights)
 
 
+# each term's row in the (terms, n) array the compiled step fills
+PROGRESS, COLLISION, SUCCESS, TIME, OUT_OF_ARENA = (
+    REWARD_TERMS.index(name) for name in ("progress", "collision", "success", "time", "out_of_arena")
+)
+
+
+@kernel
+def _advance(goals: np.ndarray, goal_index: np.ndarray, i: int, position: np.ndarray, switch_radius: float) -> bool:
+    """Switch vehicle i past every intermediate goal it is within ``switch_radius`` of (planar);
+    whether it switched."""
+    last, switched = goals.shape[1] - 1, False
+    while goal_index[i] < last:
+        goal = goals[i, goal_index[i]]
+        if np.hypot(goal[0] - position[0], goal[1] - position[1]) >= switch_radius:
+            break
+        goal_index[i] += 1
+        switched = True
+    return switched
+
+
+@kernel
+def _goal_distance(goals: np.ndarray, goal_index: np.ndarray, i: int, position: np.ndarray) -> float:
+    """m, 3-D distance of vehicle i to its active goal."""
+    goal = goals[i, goal_index[i]]
+    dx, dy, dz = goal[0] - position[0], goal[1] - position[1], goal[2] - position[2]
+    return np.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@kernel
+def _active_goals(goals: np.ndarray, goal_index: np.ndarray, out: np.ndarray) -> None:
+    for i in range(goals.shape[0]):
+        for k in range(3):
+            out[i, k] = goals[i, goal_index[i], k]
+
+
+@kernel
+def _goal_distances(goals: np.ndarray, goal_index: np.ndarray, position: np.ndarray, out: np.ndarray) -> None:
+    for i in range(goals.shape[0]):
+        out[i] = _goal_distance(goals, goal_index, i, position[i])
+
+
+@kernel
+def _step_task(
+    goals: np.ndarray,
+    goal_index: np.ndarray,
+    reference: np.ndarray,
+    succeeded: np.ndarray,
+    position: np.ndarray,
+    collision: np.ndarray,
+    active: np.ndarray,
+    out_of_arena: np.ndarray,
+    switch_radius: float,
+    goal_radius: float,
+    weights: np.ndarray,
+    terms: np.ndarray,
+    success: np.ndarray,
+    reward: np.ndarray,
+) -> None:
+    """One step of every vehicle's task, in place (see GoalTask.step); the vehicles not ``active``
+    get zero terms."""
+    last = goals.shape[1] - 1
+    for i in range(goals.shape[0]):
+        for term in range(terms.shape[0]):
+            terms[term, i] = 0.0
+        success[i] = False
+        reward[i] = 0.0
+        if not active[i]:
+            continue
+        distance = _goal_distance(goals, goal_index, i, position[i])
+        terms[PROGRESS, i] = weights[PROGRESS] * (reference[i] - distance)
+        if _advance(goals, goal_index, i, position[i], switch_radius):
+            distance = _goal_distance(goals, goal_index, i, position[i])
+        reference[i] = distance
+        success[i] = goal_index[i] == last and distance < goal_radius and not succeeded[i]
+        succeeded[i] = succeeded[i] or success[i]
+        terms[COLLISION, i] = weights[COLLISION] * (1.0 if collision[i] else 0.0)
+        terms[SUCCESS, i] = weights[SUCCESS] * (1.0 if success[i] else 0.0)
+        terms[TIME, i] = weights[TIME]
+        terms[OUT_OF_ARENA, i] = weights[OUT_OF_ARENA] * (1.0 if out_of_arena[i] else 0.0)
+        total = 0.0
+        for term in range(terms.shape[0]):
+            total += terms[term, i]
+        reward[i] = total
+
+
 class GoalTask:
     """Goal switching, success and reward for ``n`` vehicles (arrays of shape (n, ...)).
 
@@ -83,10 +169,21 @@ class GoalTask:
         self.goal_index = np.zeros(n, dtype=np.int64)
         self.reference = np.zeros(n)  # m, distance to the active goal at the last step
         self.succeeded = np.zeros(n, dtype=bool)
+        self._weights = np.array([spec.weights[name] for name in REWARD_TERMS])
+        self._all = np.ones(n, dtype=bool)
+        self._nowhere = np.zeros(n, dtype=bool)
 
     def active_goal(self) -> np.ndarray:
-        """(n, 3) m, the goal each vehicle is flying to."""
-        return self.goals[np.arange(len(self.goal_index)), self.goal_index]
+        """(n, 3) m, the goal each vehicle is flying to (a new array)."""
+        out = np.empty((len(self.goal_index), 3))
+        _active_goals(self.goals, self.goal_index, out)
+        return out
+
+    def goal_distance(self, position: np.ndarray) -> np.ndarray:
+        """(n,) m, each vehicle's 3-D distance from ``position`` (n, 3) m to its active goal."""
+        out = np.empty(len(self.goal_index))
+        _goal_distances(self.goals, self.goal_index, np.asarray(position, dtype=float), out)
+        return out
 
     def reset(self, i: int, position: np.ndarray, goals: np.ndarray | None = None) -> None:
         """Restart vehicle i at ``position``; ``goals`` (g, 3) m replace its goals (default: the scene's)."""
@@ -97,19 +194,9 @@ class GoalTask:
         self.goals[i] = self.spec.goals if goals is None else goals
         self.goal_index[i] = 0
         self.succeeded[i] = False
-        self._advance(i, position)
-        self.reference[i] = np.linalg.norm(self.goals[i, self.goal_index[i]] - position)
-
-    def _advance(self, i: int, position: np.ndarray) -> bool:
-        """Switch vehicle i past every intermediate goal it is within ``switch_radius`` of (planar)."""
-        goals, last, switched = self.goals[i], self.goals.shape[1] - 1, False
-        while (
-            self.goal_index[i] < last
-            and np.hypot(*(goals[self.goal_index[i], :2] - position[:2])) < self.spec.switch_radius
-        ):
-            self.goal_index[i] += 1
-            switched = True
-        return switched
+        position = np.asarray(position, dtype=float)
+        _advance(self.goals, self.goal_index, i, position, self.spec.switch_radius)
+        self.reference[i] = _goal_distance(self.goals, self.goal_index, i, position)
 
     def step(
         self,
@@ -119,25 +206,24 @@ class GoalTask:
         out_of_arena: np.ndarray | None = None,
     ) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
         """True positions (n, 3) m, collisions (n,) and departures from the arena (n,) after a step ->
-        reward (n,), the reward terms {name: (n,)} and success (n,). ``active`` (n,) bool limits the
-        update to some vehicles."""
+        reward (n,), the reward terms {name: (n,)} and success (n,), new arrays. ``active`` (n,)
+        bool limits the update to some vehicles."""
         n = len(self.goal_index)
-        active = np.ones(n, dtype=bool) if active is None else active
-        w = self.spec.weights
-        terms = {name: np.zeros(n) for name in REWARD_TERMS}
-        success = np.zeros(n, dtype=bool)
-        for i in np.flatnonzero(active):
-            distance = float(np.linalg.norm(self.goals[i, self.goal_index[i]] - position[i]))
-            terms["progress"][i] = w["progress"] * (self.reference[i] - distance)
-            if self._advance(int(i), position[i]):
-                distance = float(np.linalg.norm(self.goals[i, self.goal_index[i]] - position[i]))
-            self.reference[i] = distance
-            last = self.goal_index[i] == self.goals.shape[1] - 1
-            success[i] = bool(last and distance < self.spec.goal_radius and not self.succeeded[i])
-            self.succeeded[i] |= success[i]
-            terms["collision"][i] = w["collision"] * float(collision[i])
-            terms["success"][i] = w["success"] * float(success[i])
-            terms["time"][i] = w["time"]
-            terms["out_of_arena"][i] = w["out_of_arena"] * float(out_of_arena is not None and out_of_arena[i])
-        reward = sum((terms[name] for name in REWARD_TERMS), np.zeros(n))
-        return reward, terms, success
+        terms, success, reward = np.empty((len(REWARD_TERMS), n)), np.empty(n, dtype=bool), np.empty(n)
+        _step_task(
+            self.goals,
+            self.goal_index,
+            self.reference,
+            self.succeeded,
+            np.asarray(position, dtype=float),
+            np.asarray(collision, dtype=bool),
+            self._all if active is None else np.asarray(active, dtype=bool),
+            self._nowhere if out_of_arena is None else np.asarray(out_of_arena, dtype=bool),
+            self.spec.switch_radius,
+            self.spec.goal_radius,
+            self._weights,
+            terms,
+            success,
+            reward,
+        )
+        return reward, dict(zip(REWARD_TERMS, terms, strict=True)), success

@@ -13,10 +13,12 @@ from gymnasium import spaces
 from ipe_gym.components import ComponentConfig, Positive, validate_config
 from ipe_gym.envs.channels import Channel, channel_names
 from ipe_gym.envs.goal_task import REWARD_TERMS, GoalTask
+from ipe_gym.kernels import kernel
 from ipe_gym.layouts import LAYOUT_IDS, Layout, LayoutGenerator
 from ipe_gym.obstacles import PARKED_OFFSET
 from ipe_gym.scene import check_clear_of_obstacles
 from ipe_gym.sim import FlightSimulator
+from ipe_gym.sim_state import R_ATTITUDE, R_OUTSIDE, R_POSITION, R_VELOCITY
 from ipe_gym.vehicles import base_config
 
 ACTION_MODES = ("velocity", "position", "motors")
@@ -65,19 +67,35 @@ def apply_actions(
     arena_high: np.ndarray,
 ) -> np.ndarray | None:
     """Turn actions (n, k) into setpoints; returns the motor commands in ``motors`` mode, else None."""
-    dt = sim.control_dt
-    # np.minimum(np.maximum(...)) is np.clip for the finite actions the envs accept, at a third of its cost
     if mode == "velocity":
-        velocity = np.minimum(np.maximum(actions, -1.0), 1.0) * max_speed
-        target = np.minimum(np.maximum(sim.position_sp + velocity * dt, arena_low), arena_high)
-        sim.velocity_sp[:] = (target - sim.position_sp) / dt
-        sim.position_sp[:] = target
+        _velocity_setpoints(actions, max_speed, sim.control_dt, arena_low, arena_high, sim.position_sp, sim.velocity_sp)
         return None
     if mode == "position":
         sim.position_sp[:] = np.clip(actions, arena_low, arena_high)
         sim.velocity_sp[:] = 0.0
         return None
     return np.clip(actions, 0.0, 1.0)
+
+
+@kernel
+def _velocity_setpoints(
+    actions: np.ndarray,
+    max_speed: float,
+    dt: float,
+    low: np.ndarray,
+    high: np.ndarray,
+    position_sp: np.ndarray,
+    velocity_sp: np.ndarray,
+) -> None:
+    """Velocity actions (n, 3) in [-1, 1] (clipped) times ``max_speed`` m/s move each position
+    setpoint for one control step of ``dt`` s, kept inside the arena; the setpoint velocity is the
+    move over dt. (NumPy took five array operations per step for this, each a few microseconds.)"""
+    for i in range(actions.shape[0]):
+        for k in range(3):
+            velocity = min(max(actions[i, k], -1.0), 1.0) * max_speed
+            target = min(max(position_sp[i, k] + velocity * dt, low[k]), high[k])
+            velocity_sp[i, k] = (target - position_sp[i, k]) / dt
+            position_sp[i, k] = target
 
 
 def observations(channels: Sequence[Channel]) -> dict[str, np.ndarray]:
@@ -89,17 +107,15 @@ def task_infos(
     task: GoalTask, terms: dict[str, np.ndarray] | None, success: np.ndarray | None, position: np.ndarray
 ) -> dict[str, Any]:
     """(n, ...) task info arrays: ``reward_<term>``, ``is_success``, ``goal_index``, ``goal``,
-    ``goal_distance``; no terms and no success (a reset) give zeros."""
+    ``goal_distance``; no terms and no success (a reset) give zeros. The ``terms`` arrays are taken
+    as they are: :meth:`GoalTask.step` returns new ones every call."""
     n = len(position)
-    goal = task.active_goal()
-    out: dict[str, Any] = {
-        f"reward_{name}": np.zeros(n) if terms is None else terms[name].copy() for name in REWARD_TERMS
-    }
+    out: dict[str, Any] = {f"reward_{name}": np.zeros(n) if terms is None else terms[name] for name in REWARD_TERMS}
     out.update(
         is_success=np.zeros(n, dtype=bool) if success is None else success.copy(),
         goal_index=task.goal_index.copy(),
-        goal=goal.copy(),
-        goal_distance=np.linalg.norm(goal - position, axis=1),
+        goal=task.active_goal(),
+        goal_distance=task.goal_distance(position),
     )
     return out
 
@@ -126,21 +142,22 @@ def task_update(
     return np.where(stepped, rewards, 0.0), success, fresh
 
 
-def infos(sim: FlightSimulator, time: np.ndarray, arena_low: np.ndarray, arena_high: np.ndarray) -> dict[str, Any]:
-    """(n, ...) info arrays; ``out_of_arena`` tells whether the centre of mass left the arena."""
-    position, velocity, attitude = sim.true_states()
-    distance = sim.effects.distance
+def infos(sim: FlightSimulator, time: np.ndarray) -> dict[str, Any]:
+    """(n, ...) info arrays, new arrays every call, from the simulator's readout of its last step or
+    reset; ``out_of_arena`` tells whether the centre of mass left the scene's arena."""
+    # two fresh arrays, and the entries views of them: a copy per entry cost a microsecond each
+    r, distance = sim.readout.copy(), sim.effects.distance.copy()
     return {
-        "d_ground": distance[:, 0].copy(),
-        "d_ceiling": distance[:, 1].copy(),
-        "d_wall": distance[:, 2].copy(),
-        "position": position,
-        "velocity": velocity,
-        "attitude": attitude,
+        "d_ground": distance[:, 0],
+        "d_ceiling": distance[:, 1],
+        "d_wall": distance[:, 2],
+        "position": r[:, R_POSITION : R_POSITION + 3],
+        "velocity": r[:, R_VELOCITY : R_VELOCITY + 3],
+        "attitude": r[:, R_ATTITUDE : R_ATTITUDE + 3],
         "collision": sim.state.collided > 0,
         "thrust_ratio": sim.effects.thrust_ratio.copy(),
-        "time": np.asarray(time, dtype=float).copy(),
-        "out_of_arena": np.any((position < arena_low) | (position > arena_high), axis=1),
+        "time": np.array(time, dtype=float),
+        "out_of_arena": r[:, R_OUTSIDE] > 0.0,
     }
 
 

@@ -103,7 +103,7 @@ class IPEVectorEnv(VectorEnv):
             if seeds[i] is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(seeds[i])
             self._reset_one(int(i), options)
-        infos = interface.infos(self._sim, self._time, self.settings.arena_low, self.settings.arena_high)
+        infos = interface.infos(self._sim, self._time)
         if self.task is not None:
             fresh = interface.task_infos(self.task, None, None, infos["position"])
             if self._task_info:  # vehicles outside the reset mask keep their info
@@ -145,7 +145,7 @@ class IPEVectorEnv(VectorEnv):
             self._reset_one(int(i), {})
         self._elapsed[stepping] += 1
         self._time[stepping] += self._sim.control_dt
-        infos = interface.infos(self._sim, self._time, s.arena_low, s.arena_high)
+        infos = interface.infos(self._sim, self._time)
         rewards, success = np.zeros(self.num_envs), np.zeros(self.num_envs, dtype=bool)
         if self.task is not None:
             rewards, success, self._task_info = interface.task_update(

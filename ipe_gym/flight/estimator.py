@@ -47,15 +47,27 @@ def ekf_predict(quat, bias, cov, gyro_mean, dt, process):
     norm = np.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
     for k in range(4):
         quat[k] = q[k] / norm
-    # F = [[I - [w dt]x, -I dt], [0, I]]
+    # F = [[I - [w dt]x, -I dt], [0, I]]; F P F^T written out over the 6 x 6 entries, because a
+    # BLAS call per step (numba's @) cost more than this arithmetic at the 100 Hz rate of every vehicle
     f = np.eye(6)
     f[0, 1], f[0, 2], f[1, 0], f[1, 2], f[2, 0], f[2, 1] = wz, -wy, -wz, wx, wy, -wx
     for k in range(3):
         f[k, 3 + k] = -dt
-    new = f @ cov @ f.T
+    fp = np.empty((6, 6))
+    for r in range(6):
+        for c in range(6):
+            total = 0.0
+            for m in range(6):
+                total += f[r, m] * cov[m, c]
+            fp[r, c] = total
+    for r in range(6):
+        for c in range(6):
+            total = 0.0
+            for m in range(6):
+                total += fp[r, m] * f[c, m]
+            cov[r, c] = total
     for k in range(6):
-        new[k, k] += process[k]
-    cov[:, :] = new
+        cov[k, k] += process[k]
 
 
 @kernel
@@ -64,19 +76,50 @@ def ekf_update(quat, bias, cov, measured, measurement_var):
     d = qmul(quat[0], -quat[1], -quat[2], -quat[3], measured[0], measured[1], measured[2], measured[3])
     sign = 1.0 if d[0] >= 0 else -1.0
     residual = np.array([2.0 * sign * d[1], 2.0 * sign * d[2], 2.0 * sign * d[3]])
-    s = cov[:3, :3].copy()
-    for k in range(3):
-        s[k, k] += measurement_var
-    gain = np.ascontiguousarray(cov[:, :3]) @ np.linalg.inv(s)  # (6, 3)
-    correction = gain @ residual
+    inverse = _inverse_3x3(
+        cov[0, 0] + measurement_var,
+        cov[0, 1],
+        cov[0, 2],
+        cov[1, 0],
+        cov[1, 1] + measurement_var,
+        cov[1, 2],
+        cov[2, 0],
+        cov[2, 1],
+        cov[2, 2] + measurement_var,
+    )
+    gain = np.empty((6, 3))  # K = P[:, :3] S^-1
+    for r in range(6):
+        for c in range(3):
+            gain[r, c] = cov[r, 0] * inverse[0, c] + cov[r, 1] * inverse[1, c] + cov[r, 2] * inverse[2, c]
+    correction = np.empty(6)
+    for r in range(6):
+        correction[r] = gain[r, 0] * residual[0] + gain[r, 1] * residual[1] + gain[r, 2] * residual[2]
     q = qmul(quat[0], quat[1], quat[2], quat[3], *qexp(correction[0], correction[1], correction[2]))
     norm = np.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
     for k in range(4):
         quat[k] = q[k] / norm
     for k in range(3):
         bias[k] += correction[3 + k]
-    new = cov - gain @ np.ascontiguousarray(cov[:3, :])
-    cov[:, :] = 0.5 * (new + new.T)
+    new = np.empty((6, 6))  # P - K P[:3, :], then symmetrised
+    for r in range(6):
+        for c in range(6):
+            new[r, c] = cov[r, c] - (gain[r, 0] * cov[0, c] + gain[r, 1] * cov[1, c] + gain[r, 2] * cov[2, c])
+    for r in range(6):
+        for c in range(6):
+            cov[r, c] = 0.5 * (new[r, c] + new[c, r])
+
+
+@kernel
+def _inverse_3x3(a, b, c, d, e, f, g, h, i):
+    """The inverse of [[a, b, c], [d, e, f], [g, h, i]] by cofactors (the innovation covariance,
+    positive definite, so the determinant is positive)."""
+    out = np.empty((3, 3))
+    co_a, co_b, co_c = e * i - f * h, f * g - d * i, d * h - e * g
+    scale = 1.0 / (a * co_a + b * co_b + c * co_c)
+    out[0, 0], out[0, 1], out[0, 2] = co_a * scale, (c * h - b * i) * scale, (b * f - c * e) * scale
+    out[1, 0], out[1, 1], out[1, 2] = co_b * scale, (a * i - c * g) * scale, (c * d - a * f) * scale
+    out[2, 0], out[2, 1], out[2, 2] = co_c * scale, (b * g - a * h) * scale, (a * e - b * d) * scale
+    return out
 
 
 @kernel
