@@ -108,7 +108,7 @@ def task_infos(
 ) -> dict[str, Any]:
     """(n, ...) task info arrays: ``reward_<term>``, ``is_success``, ``goal_index``, ``goal``,
     ``goal_distance``; no terms and no success (a reset) give zeros. The ``terms`` arrays are taken
-    as they are: :meth:`GoalTask.step` returns new ones every call."""
+    as they are: :meth:`ipe_gym.envs.goal_task.GoalTask.step` returns new ones every call."""
     n = len(position)
     out: dict[str, Any] = {f"reward_{name}": np.zeros(n) if terms is None else terms[name] for name in REWARD_TERMS}
     out.update(
