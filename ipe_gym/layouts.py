@@ -48,7 +48,7 @@ from ipe_gym.components import ComponentConfig, NonNegative, Positive, validate_
 from ipe_gym.config import ConfigSource, as_mapping, build_config
 from ipe_gym.obstacles import PARKED_OFFSET, parse_obstacles, rotate
 from ipe_gym.obstacles.builtin import Ramp
-from ipe_gym.scene import TOUCH_TOLERANCE, BuiltScene, nearest_geoms, obstacle_geoms, pose_vehicle
+from ipe_gym.scene import TOUCH_TOLERANCE, BuiltScene, arena_bounds, nearest_geoms, obstacle_geoms, pose_vehicle
 
 Split = Literal["train", "test"]
 SPLITS: tuple[str, ...] = get_args(Split)
@@ -157,7 +157,7 @@ def layout_config(config: Mapping[str, Any]) -> LayoutConfig:
                 f"config key 'scene.layout.levels[{k}].wall_angle' must be [low, high] degrees "
                 f"with low <= high < 90, got {list(level.wall_angle)}"
             )
-    arena_low, arena_high = (np.asarray(scene_cfg["arena"][k], dtype=float) for k in ("low", "high"))
+    arena_low, arena_high = arena_bounds(scene_cfg)
     if 2 * c.margin >= arena_high[0] - arena_low[0] or c.lateral > min(-arena_low[1], arena_high[1]):
         raise ValueError(
             "config keys 'scene.layout.margin' and 'scene.layout.lateral' must leave room in the arena "
@@ -182,8 +182,7 @@ class LayoutGenerator:
                 "replaces it at every reset)"
             )
         self.scene = scene
-        self.arena_low = np.asarray(scene_cfg["arena"]["low"], dtype=float)
-        self.arena_high = np.asarray(scene_cfg["arena"]["high"], dtype=float)
+        self.arena_low, self.arena_high = arena_bounds(scene_cfg)
         self.slots: dict[str, list[Slot]] = {t: [] for t in POOL_TYPES}
         mocap = 0
         for index, (cls, params) in enumerate(parse_obstacles(scene_cfg["obstacles"])):

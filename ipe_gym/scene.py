@@ -119,6 +119,16 @@ def rotor_count(spec: mujoco.MjSpec) -> int:
     return n
 
 
+def arena_bounds(scene_cfg: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """The low and high corner (3,) m of ``scene.arena``, whose leaving ends an episode; ValueError
+    naming the keys unless both are 3 numbers with low < high."""
+    arena = scene_cfg["arena"]
+    low, high = np.asarray(arena["low"], dtype=float), np.asarray(arena["high"], dtype=float)
+    if low.shape != (3,) or high.shape != (3,) or np.any(low >= high):
+        raise ValueError("config keys 'scene.arena.low' and 'scene.arena.high' must be 3 numbers each, low < high")
+    return low, high
+
+
 def build_scene(config: Mapping[str, Any]) -> BuiltScene:
     """Compile the model of a full configuration (see :func:`ipe_gym.config.build_config`)."""
     spec = vehicle(config["vehicle"]).spec()
@@ -144,8 +154,7 @@ def build_scene(config: Mapping[str, Any]) -> BuiltScene:
             jitter.append(params.model_dump()["jitter"])  # every movable type's Config has it
         obstacle.build(parent, params, f"obstacle{i}_{obstacle.name}")
 
-    arena = config["scene"]["arena"]
-    arena_low, arena_high = np.asarray(arena["low"], dtype=float), np.asarray(arena["high"], dtype=float)
+    arena_low, arena_high = arena_bounds(config["scene"])
     # a procedural layout draws its goals at each reset, so a fixed marker would mislead
     markers = config["scene"]["goals"] if config["scene"].get("layout") is None else []
     for k, goal in enumerate(config["scene"]["goals"]):

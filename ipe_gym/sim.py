@@ -53,7 +53,7 @@ from ipe_gym.physics.nuisance import (
     make_nuisances,
     run_nuisances,
 )
-from ipe_gym.scene import BuiltScene, build_scene, place_obstacles
+from ipe_gym.scene import BuiltScene, arena_bounds, build_scene, place_obstacles
 from ipe_gym.sim_phases import finish_control_steps, phase_a, phase_b, read_vehicles
 from ipe_gym.sim_state import (
     C_RING,
@@ -228,9 +228,7 @@ class FlightSimulator:
             self._nuisance_state_size,
         )
         self._context_address = int(self._context.ctypes.data)  # .ctypes costs microseconds per read
-        # the scene's arena (m), whose leaving the readout flags; the envs' settings validate it
-        arena = config["scene"]["arena"]
-        self.arena = np.array([arena["low"], arena["high"]], dtype=float).reshape(2, 3)
+        self.arena = np.array(arena_bounds(config["scene"]))  # (2, 3) m, low and high: the readout flags leaving it
         self.readout = np.zeros((n, R_COLUMNS))  # see sim_state.R_*: refreshed by step and reset
         # live views of each vehicle's bad-acceleration warning count (MuJoCo resets such a vehicle)
         self._bad_qacc = [d.warning[_BAD_QACC] for d in self.datas]

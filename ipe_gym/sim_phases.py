@@ -123,7 +123,7 @@ def phase_a(ground, ceiling, wall, i, j, addresses, noise, s, p):
             s.fraction[i, r] = rotor[r] / sc[P_MAX_THRUST]
         # the command (a power of the fraction) is read only between control steps, by the
         # observation channels, so only the last substep's is computed
-        if j == p.ray_ticks.shape[0] - 1:
+        if j == p.ray_ticks.shape[0] - 1:  # ray_ticks has one entry per substep
             for r in range(rotors):
                 s.command[i, r] = s.fraction[i, r] ** (1.0 / sc[P_EXPONENT])
     inputs = s.nuisance_inputs[i]

@@ -299,7 +299,7 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
 
     # readouts ---------------------------------------------------------------------------
     def _observation(self) -> dict[str, np.ndarray]:
-        return {channel.name: channel.read()[0] for channel in self._channels}
+        return {key: value[0] for key, value in interface.observations(self._channels).items()}
 
     def _info(self, batch: dict[str, Any] | None = None) -> dict[str, Any]:
         if batch is None:

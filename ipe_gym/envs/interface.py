@@ -16,7 +16,7 @@ from ipe_gym.envs.goal_task import REWARD_TERMS, GoalTask
 from ipe_gym.kernels import kernel
 from ipe_gym.layouts import LAYOUT_IDS, Layout, LayoutGenerator
 from ipe_gym.obstacles import PARKED_OFFSET
-from ipe_gym.scene import check_clear_of_obstacles
+from ipe_gym.scene import arena_bounds, check_clear_of_obstacles
 from ipe_gym.sim import FlightSimulator
 from ipe_gym.sim_state import R_ATTITUDE, R_OUTSIDE, R_POSITION, R_VELOCITY
 from ipe_gym.vehicles import base_config
@@ -182,10 +182,7 @@ class EnvSettings:
         if action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode must be one of {', '.join(ACTION_MODES)}, got {action_mode!r}")
         env_cfg = validate_config(EnvConfig, config["env"], "env")
-        arena = config["scene"]["arena"]
-        low, high = np.asarray(arena["low"], dtype=float), np.asarray(arena["high"], dtype=float)
-        if low.shape != (3,) or high.shape != (3,) or np.any(low >= high):
-            raise ValueError("config keys 'scene.arena.low' and 'scene.arena.high' must be 3 numbers each, low < high")
+        low, high = arena_bounds(config["scene"])
         terminate = env_cfg.terminate_on_collision if terminate_on_collision is None else bool(terminate_on_collision)
         return cls(env_cfg.max_speed, terminate, low, high)
 

@@ -54,20 +54,21 @@ def ekf_predict(quat, bias, cov, gyro_mean, dt, process):
     for k in range(3):
         f[k, 3 + k] = -dt
     fp = np.empty((6, 6))
-    for r in range(6):
-        for c in range(6):
-            total = 0.0
-            for m in range(6):
-                total += f[r, m] * cov[m, c]
-            fp[r, c] = total
-    for r in range(6):
-        for c in range(6):
-            total = 0.0
-            for m in range(6):
-                total += fp[r, m] * f[c, m]
-            cov[r, c] = total
+    _times_transposed(f, cov.T, fp)  # F P
+    _times_transposed(fp, f, cov)  # (F P) F^T
     for k in range(6):
         cov[k, k] += process[k]
+
+
+@kernel
+def _times_transposed(a, b, out):
+    """out = a @ b.T, for the small square matrices of the filter."""
+    for r in range(a.shape[0]):
+        for c in range(b.shape[0]):
+            total = 0.0
+            for m in range(a.shape[1]):
+                total += a[r, m] * b[c, m]
+            out[r, c] = total
 
 
 @kernel
