@@ -60,7 +60,9 @@ def test_noiseless_mode_is_seed_independent():
     a, _ = _rollout(env, 1)
     b, _ = _rollout(env, 2)
     np.testing.assert_array_equal(a, b)
-    np.testing.assert_array_equal(a[0, 8:11], np.float32([0, 0, 9.81]))  # noiseless hover at reset: exactly 1 g
+    # noiseless hover at reset: exactly 1 g, leaning into the wall's pull (body x toward the wall)
+    assert np.linalg.norm(a[0, 8:11]) == pytest.approx(9.81, rel=1e-6)
+    assert 0.0 < a[0, 8] < 0.01 and a[0, 9] == 0.0
 
 
 def test_pickle_round_trip_reproduces_the_rollout():

@@ -122,6 +122,21 @@ def test_second_order_wake_rolls_off_twice_as_fast_and_keeps_unit_variance():
     assert spectral_slope(x2, 20, 80) == pytest.approx(-4.0, abs=0.5)
 
 
+def test_second_order_wake_starts_in_its_stationary_distribution():
+    """A reset draws both stages from their joint stationary law, so the thrust factor's spread is the
+    same on the first substep as in the long run (drawing the second stage with unit variance would
+    start it about 1.4 times too wide)."""
+    wake = make(Wake, correlation_time=0.05, base_intensity=0.1, order=2)
+    a = np.exp(-DT / 0.05)
+    states = reset_states(wake, 40_000, seed=5)
+    first, second = states[:, 0::2].ravel(), states[:, 1::2].ravel()
+    assert first.var() == pytest.approx(1.0, abs=0.02)
+    assert second.var() == pytest.approx((1 + a * a) / (1 + a) ** 2, rel=0.02)
+    assert np.mean(first * second) == pytest.approx(1 / (1 + a), rel=0.02)
+    on_first_substep = np.array([drive(wake, 1, seed=seed)[0][0, IO.gain()] for seed in range(3000)])
+    assert ((on_first_substep - 1.0) / 0.1).std() == pytest.approx(1.0, abs=0.04)
+
+
 def test_wake_noise_scale_scales_the_intensity():
     base = make(Wake, base_intensity=0.05)
     half = make(Wake, noise_scale=0.5, base_intensity=0.05)
@@ -406,6 +421,36 @@ def test_noise_scale_zero_makes_every_effect_neutral():
     env.close()
 
 
+@pytest.mark.parametrize("env_id,start", [("IPEGround-v0", (0.0, 0.0, 0.1)), ("IPEWall-v0", (0.4, 0.0, 1.0))])
+def test_reset_trims_mismatched_motors_a_payload_and_the_wall_exactly(env_id, start):
+    """With the steady effects alone (mismatched motors, a payload off the centre, the wall's pull and
+    torque) and no noise, a reset is an equilibrium: the vehicle leans into the wall and does not move.
+    The rate loops' preload is in commanded units, and the trim is the fixed point of the wall's
+    thrust-dependent push (a level start with the true torque drifted 4-14 mm in 2 s)."""
+    config = {
+        "wake": {"enabled": False},
+        "nuisance": {"air": {"enabled": False}, "imu_vibration": {"enabled": False}, "battery": {"enabled": False}},
+        "sensors": {
+            "imu": {"gyro_noise": 0.0, "gyro_bias": 0.0, "acc_noise": 0.0, "acc_bias": 0.0},
+            "mocap": {"position_noise": 0.0, "attitude_noise": 0.0},
+        },
+    }
+    for seed in (14, 20):
+        env = gym.make(env_id, action_mode="position", config=config)
+        sim = env.unwrapped.simulator
+        env.reset(seed=seed, options={"position": start})
+        setpoint = np.array(start, dtype=np.float32)
+        tilt = sim.true_state(0)["attitude"][:2]
+        errors = []
+        for _ in range(40):
+            env.step(setpoint)
+            errors.append(sim.true_state(0)["position"] - setpoint)
+        env.close()
+        assert np.abs(errors).max() < 1e-6  # m
+        if env_id == "IPEWall-v0":
+            assert tilt[1] < -0.005  # rad: pitched toward the wall at +x, against its pull
+
+
 @pytest.mark.parametrize(
     "env_id,surface,near,axis,sign",
     [
@@ -416,8 +461,9 @@ def test_noise_scale_zero_makes_every_effect_neutral():
 )
 def test_thirty_second_hover_at_three_radii(env_id, surface, near, axis, sign):
     """Every effect on (the default preset): a 30 s position hold 3 R from the surface, no NaN. The
-    issue asks for 2 cm; over seeds 11-20 the largest excursion is 2.0 (ground), 2.0 (ceiling) and
-    2.5 cm (wall), the median 1.5-1.7 cm: the median is held to 2 cm, every seed to 3 cm."""
+    issue asks for 2 cm; over seeds 11-50 the median excursion is 1.4-1.5 cm and 6 of the 120 holds
+    pass 2 cm (the largest 2.1, 2.1 and 2.7 cm on ground, ceiling and wall), from the calibrated wake's
+    wander: the median is held to 2 cm, every seed to 3 cm."""
     excursions = []
     for seed in (11, 12, 13):
         env = gym.make(env_id, action_mode="position")

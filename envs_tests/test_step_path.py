@@ -168,3 +168,29 @@ def test_a_non_finite_state_is_reported():
     sim.true_states()  # refreshes the readout, as a step does
     with pytest.raises(RuntimeError, match="became unstable"):
         sim._check_finite()
+
+
+def test_trim_acceleration_is_the_position_loop_solved_backwards():
+    """At rest on its setpoint with the trim as its integral, the position loop asks for exactly the
+    tilt that holds a sideways push and the commanded thrust it was solved for, at any yaw."""
+    from ipe_gym.flight.control import PositionController, tilt_against, trim_acceleration
+
+    mass, total = 0.134, 1.27
+    for force, yaw in (((0.02, 0.0, 0.0), 0.0), ((-0.01, 0.015, 0.003), 1.1), ((0.0, 0.0, 0.0), -2.0)):
+        roll, pitch = tilt_against(np.array(force), mass, yaw)
+        gains = {"rate_hz": 20, "kp": [10.0, 10.0, 20.0], "kd": [5.0, 5.0, 7.0], "ki": [5.0, 5.0, 15.0]}
+        ctrl = PositionController({**gains, "integral_limit": 3.0, "max_tilt": 0.35}, mass, 4 * 0.85, 1)
+        ctrl.reset(0, trim_acceleration(total, mass, roll, pitch, yaw))
+        attitude_sp, thrust_sp = np.zeros((1, 3)), np.zeros(1)
+        here, still = np.zeros((1, 3)), np.zeros((1, 3))
+        ctrl(here, still, here, still, np.array([[roll, pitch, yaw]]), np.array([yaw]), attitude_sp, thrust_sp)
+        np.testing.assert_allclose(attitude_sp[0], (roll, pitch, yaw), atol=1e-12)
+        assert thrust_sp[0] == pytest.approx(total, rel=1e-12)
+        # the tilt points the thrust along m g z - force
+        c, s = np.cos(yaw), np.sin(yaw)
+        forward = np.sin(pitch) * np.cos(roll)
+        left = -np.sin(roll)
+        up = np.cos(pitch) * np.cos(roll)
+        along = np.array([c * forward - s * left, s * forward + c * left, up])
+        wanted = np.array([-force[0], -force[1], mass * 9.81 - force[2]])
+        np.testing.assert_allclose(along, wanted / np.linalg.norm(wanted), atol=1e-9)

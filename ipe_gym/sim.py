@@ -38,7 +38,15 @@ import mujoco
 import numpy as np
 
 from ipe_gym.components import validate_config
-from ipe_gym.flight.control import GRAVITY, AttitudeRateController, Mixer, PositionConfig, PositionController
+from ipe_gym.flight.control import (
+    GRAVITY,
+    AttitudeRateController,
+    Mixer,
+    PositionConfig,
+    PositionController,
+    tilt_against,
+    trim_acceleration,
+)
 from ipe_gym.flight.estimator import AttitudeEKF, TranslationObserver
 from ipe_gym.flight.rotations import qeuler, quat_from_euler
 from ipe_gym.flight.sensors import make_imu_noise, make_mocap
@@ -77,6 +85,8 @@ from ipe_gym.sim_state import (
     state_sizes,
     state_views,
 )
+
+_TRIM_ITERATIONS = 20  # passes of the reset's trim; the wall's fixed point settles in about seven
 
 
 def tick_substeps(rate_hz: float, control_hz: float, substeps: int, key: str) -> np.ndarray:
@@ -324,38 +334,63 @@ class FlightSimulator:
         starts = self.params.nuisance_state_start
         for e, effect in enumerate(self.nuisances):  # in order: each may draw from rng
             effect.reset(s.nuisance_state[i, starts[e] : starts[e + 1]], rng)
-        # trim: rotor thrusts that hold the weight and cancel the wall torque and the nuisance effects'
-        # steady part (a payload, a mismatched motor, the battery); the commands that, times the IPE
-        # ratio and the effects' factors, give them; integrators preloaded so the controllers keep them
-        outputs = self._effects_now(i, d.act / effects.thrust_ratio[0], d.act)
-        gain, io = outputs[self.io.gain()], self.io
-        wall = (gain[:, None] * effects.wall_wrench[0]).sum(axis=0)
-        wall[:3] += outputs[io.force()]
-        wall[3:] += outputs[io.torque()]
-        body_torque = d.xmat[self.body_id].reshape(3, 3).T @ wall[3:]
-        rotor_thrust = self.mixer(np.array([self.mass * GRAVITY - wall[2]]), -body_torque[None])[0]
-        d.act[:] = rotor_thrust / self.curve.max_thrust
+        # trim: the attitude, rotor thrusts and integrators at which the vehicle rests on the setpoint
+        # against the wall's force and torque and the nuisance effects' steady part (a payload, a
+        # mismatched motor, the battery, a draft), so a reset starts no transient of its own
+        # The wall's push grows with each rotor's thrust and the rays move with the tilt, so the trim
+        # is a fixed point: sense, solve, and sense again at the solution until it stops moving.
+        roll = pitch = 0.0
+        for _ in range(_TRIM_ITERATIONS):
+            wall, gain = self._steady_wrench(i, effects)
+            body_torque = d.xmat[self.body_id].reshape(3, 3).T @ wall[3:]
+            thrust = np.linalg.norm([wall[0], wall[1], self.mass * GRAVITY - wall[2]])
+            act = self.mixer(np.array([thrust]), -body_torque[None])[0] / self.curve.max_thrust
+            tilt = tilt_against(wall[:3], self.mass, yaw)
+            leaned = max(abs(tilt[0] - roll), abs(tilt[1] - pitch)) > 1e-12
+            if not leaned and np.max(np.abs(act - d.act)) < 1e-12:
+                break
+            d.act[:] = act
+            if leaned:  # lean into the horizontal push
+                roll, pitch = tilt
+                quat = quat_from_euler(np.array([roll, pitch, yaw]))
+                d.qpos[3:7] = quat
+            effects = self._sense(i)
+            for name in ("thrust_ratio", "wall_wrench", "intensity", "distance"):
+                getattr(self.effects, name)[i] = getattr(effects, name)[0]
         s.fraction[i] = d.act / (effects.thrust_ratio[0] * gain)
         s.command[i] = self.curve.command(s.fraction[i])
         d.ctrl[:] = d.act
         total = s.fraction[i].sum() * self.curve.max_thrust
-        trim = np.array([-wall[0] / self.mass, -wall[1] / self.mass, total / self.mass - GRAVITY])
-        self.position_ctrl.reset(i, trim)
-        self.attitude_ctrl.reset(i, -body_torque)
+        self.position_ctrl.reset(i, trim_acceleration(total, self.mass, roll, pitch, yaw))
+        # the rate loops command torque in the controller's units, thrust fractions times max_thrust,
+        # which the IPE ratio and a mismatched motor's gain scale before they become thrust: preload
+        # the torque that gives the trimmed fractions, not the true torque they must produce
+        self.attitude_ctrl.reset(i, self.mixer.torque(s.fraction[i] * self.curve.max_thrust))
         self.ekf.reset(i, quat)
         self.observer.reset(i, position)
         self.position_sp[i], self.velocity_sp[i], self.yaw_sp[i] = position, 0.0, yaw
-        s.attitude_sp[i], s.thrust_sp[i] = (0.0, 0.0, yaw), total
-        s.estimated_euler[i] = s.measured_euler[i] = (0.0, 0.0, yaw)
+        s.attitude_sp[i], s.thrust_sp[i] = (roll, pitch, yaw), total
+        s.estimated_euler[i] = s.measured_euler[i] = (roll, pitch, yaw)
         s.nuisance_outputs[i] = self.io.neutral_outputs()
         s.gyro[i] = s.gyro_bias[i]
         s.gyro_sum[i] = 0.0
-        s.acc[i] = np.array([0.0, 0.0, GRAVITY]) + s.acc_bias[i]
+        s.acc[i] = d.xmat[self.body_id].reshape(3, 3).T @ np.array([0.0, 0.0, GRAVITY]) + s.acc_bias[i]
         s.collided[i] = d.ncon > 0
         s.pending_pose[i, :, :3] = position  # measurements in flight now describe the reset pose
         s.pending_pose[i, :, 3:] = quat
         self._mark(i, d)
         read_vehicles(self._addresses, self.model.nq, self.arena, self.readout)
+
+    def _steady_wrench(self, i: int, effects: RotorEffects) -> tuple[np.ndarray, np.ndarray]:
+        """The world-frame force and torque (6,) that the wall and the nuisance effects' steady part put
+        on vehicle i at rest, and the effects' per-rotor thrust gain (rotors,)."""
+        d = self.datas[i]
+        outputs = self._effects_now(i, d.act / effects.thrust_ratio[0], d.act)
+        gain, io = outputs[self.io.gain()], self.io
+        wall = (gain[:, None] * effects.wall_wrench[0]).sum(axis=0)
+        wall[:3] += outputs[io.force()]
+        wall[3:] += outputs[io.torque()]
+        return wall, gain
 
     def _effects_now(self, i: int, fraction: np.ndarray, actuator: np.ndarray) -> np.ndarray:
         """What vehicle i's nuisance effects do at its current state for these thrust fractions, with

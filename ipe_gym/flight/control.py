@@ -95,6 +95,27 @@ def position_control(
         attitude_sp[i, 2] = yaw_sp[i]
 
 
+def tilt_against(force: np.ndarray, mass: float, yaw: float) -> tuple[float, float]:
+    """Roll and pitch (rad) at which the rotors' common thrust holds the weight and the steady
+    external ``force`` (world frame, N): the thrust points along m g z - force."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    forward, left = -(c * force[0] + s * force[1]), -(-s * force[0] + c * force[1])
+    lift = mass * GRAVITY - force[2]
+    pitch = float(np.arctan2(forward, lift))
+    return float(np.arctan2(-left, np.hypot(forward, lift))), pitch
+
+
+def trim_acceleration(total: float, mass: float, roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """The position loop's integral (world frame, m/s^2) at which, at rest on its setpoint, it asks for
+    ``total`` (N, commanded) at this roll and pitch: :func:`position_control`
+    solved backwards."""
+    lift = total * np.cos(roll) * np.cos(pitch) / mass
+    forward = lift * np.tan(pitch)
+    left = -np.tan(roll) * np.hypot(forward, lift)
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([c * forward - s * left, s * forward + c * left, lift - GRAVITY])
+
+
 class PositionController:
     """Outer loop at ``control.position.rate_hz``; state: ``integral`` (n, 3), m/s^2. ``acceleration``
     (n, 3), m/s^2, is the last commanded acceleration (world frame, without gravity): the flight
@@ -209,6 +230,7 @@ class Mixer:
                 f"({allocation.shape[1]} rotors, allocation rank {np.linalg.matrix_rank(allocation)})"
             )
         inverse = np.linalg.inv(allocation) if allocation.shape[1] == 4 else np.linalg.pinv(allocation)
+        self.allocation = allocation  # (4, rotors), rows: f -> [T, tau_x, tau_y, tau_z]
         self.inverse_t = np.ascontiguousarray(inverse.T)  # (4, rotors), rows: [T, tau_x, tau_y, tau_z] -> f
         self.max_thrust = max_thrust
 
@@ -223,3 +245,8 @@ class Mixer:
                 rotor[i],
             )
         return rotor
+
+    def torque(self, rotor: np.ndarray) -> np.ndarray:
+        """The body torques (3,), N m, that rotor thrusts (rotors,), N, produce: the inverse of the mix
+        for thrusts inside [0, max_thrust] (for more than four rotors, of the least-norm ones)."""
+        return self.allocation[1:] @ np.asarray(rotor, dtype=float)

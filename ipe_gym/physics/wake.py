@@ -82,7 +82,14 @@ class Wake(Nuisance[WakeConfig]):
         )
 
     def reset(self, state: np.ndarray, rng: np.random.Generator) -> None:
-        state[:] = rng.standard_normal(state.size)  # start in the stationary distribution
+        state[:] = rng.standard_normal(state.size)
+        if self.config.order == 2:
+            # start in the stationary distribution of the far-field pair: the second stage, a low-pass
+            # of the first, has variance (1 + a^2) / (1 + a)^2 and covariance 1 / (1 + a) with it for
+            # the stage decay a = exp(-dt / tau); each rotor keeps its two draws
+            a = math.exp(-self.timestep / self.config.correlation_time)
+            first, fresh = state[0::2].copy(), state[1::2].copy()
+            state[1::2] = first / (1.0 + a) + fresh * a / (1.0 + a)
 
     @staticmethod
     def kernel(
