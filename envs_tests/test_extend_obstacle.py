@@ -18,9 +18,12 @@ def example(run_example):
     return run_example("extend_obstacle.py")
 
 
-def _wall_env(example, **pillar):
+def _wall_env(example, level=False, **pillar):
+    """The example's wall env around its pillar; ``level``: nothing pushes sideways (no draft, no
+    wall pull), so a reset leaves the vehicle level and the rays' geometry is the level vehicle's."""
     obstacles = [{"type": "ground", "height": 0.0}, {**example["PILLAR"], **pillar}]
-    return gym.make("IPEWall-v0", config={**example["CONFIG"], "scene": {"obstacles": obstacles}})
+    still = {"noise_scale": 0.0, "proximity": {"wall": {"model": "none"}}} if level else {}
+    return gym.make("IPEWall-v0", config={**example["CONFIG"], **still, "scene": {"obstacles": obstacles}})
 
 
 def _hub_offsets(env):
@@ -45,7 +48,7 @@ def test_the_pillar_is_a_mocap_cylinder_in_the_compiled_model(example):
 
 
 def test_the_rays_measure_the_gap_to_the_pillar(example):
-    env = _wall_env(example)
+    env = _wall_env(example, level=True)
     reach, lateral = _hub_offsets(env)
     (cx, _), radius = example["PILLAR"]["center"], example["PILLAR"]["radius"]
     # The front hubs sit `lateral` off the pillar's centre line, so their +x rays meet the curved

@@ -55,7 +55,9 @@ def test_every_rotor_has_its_rays_and_motor_params_come_from_yaml():
 
 
 def _reset(env_id, position, **kw):
-    env = gym.make(env_id, config={"noise_scale": 0.0}, **kw)
+    # nothing pushes sideways (no draft, no wall pull), so the trim keeps the vehicle level and the
+    # rays' geometry is the level vehicle's
+    env = gym.make(env_id, config={"noise_scale": 0.0, "proximity": {"wall": {"model": "none"}}}, **kw)
     _, info = env.reset(seed=0, options={"position": position})
     return env, info
 

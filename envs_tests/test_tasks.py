@@ -129,7 +129,7 @@ def test_reset_randomization_is_seeded_and_within_its_bounds(task):
 
 
 def test_moved_obstacle_moves_what_the_rays_see():
-    env = gym.make("IPECeilingAvoid-v0", oracle=True)
+    env = gym.make("IPECeilingAvoid-v0", oracle=True, config={"noise_scale": 0.0})  # no draft to lean into
     offsets = []
     for seed in range(4):
         obs, info = env.reset(seed=seed, options={"position": (0.0, 0.0, 0.85)})
