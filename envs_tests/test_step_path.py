@@ -69,13 +69,18 @@ def test_compiled_goal_task_equals_the_numpy_one():
         position += 0.1 * (task.active_goal() - position) + rng.normal(0.0, 0.01, (n, 3))
         collision, active, outside = rng.random(n) < 0.1, rng.random(n) < 0.8, rng.random(n) < 0.05
         before = task.goal_index.copy()
-        reward, terms, success = task.step(position, collision, active=active, out_of_arena=outside)
+        reward, success, infos = task.step(position, collision, active=active, out_of_arena=outside)
         expected_reward, expected_terms, expected_success = reference.step(position, collision, active, outside)
         np.testing.assert_allclose(reward, expected_reward, rtol=1e-12, atol=1e-15)
         for name in REWARD_TERMS:
-            np.testing.assert_allclose(terms[name], expected_terms[name], rtol=1e-12, atol=1e-15)
+            np.testing.assert_allclose(infos[f"reward_{name}"], expected_terms[name], rtol=1e-12, atol=1e-15)
         np.testing.assert_array_equal(success, expected_success)
+        np.testing.assert_array_equal(infos["is_success"], expected_success)
         np.testing.assert_array_equal(task.goal_index, reference.goal_index)
+        np.testing.assert_array_equal(infos["goal_index"], reference.goal_index)
+        # the step's goal and distance are bitwise those the task reports between steps
+        np.testing.assert_array_equal(infos["goal"], task.active_goal())
+        np.testing.assert_array_equal(infos["goal_distance"], task.goal_distance(position))
         np.testing.assert_allclose(task.goal_distance(position), np.linalg.norm(task.active_goal() - position, axis=1))
         switches += int((task.goal_index != before).sum())
         successes += int(success.sum())

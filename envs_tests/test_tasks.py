@@ -22,21 +22,21 @@ def test_goal_switches_at_the_planar_radius_and_success_only_at_the_last_goal():
     task.reset(0, np.array([0.0, 0.0, 0.5]))
     no = np.zeros(1, dtype=bool)
     # 0.031 m planar error: not yet; the height error does not count for switching
-    _, _, success = task.step(np.array([[0.969, 0.0, 0.9]]), no)
+    _, success, _ = task.step(np.array([[0.969, 0.0, 0.9]]), no)
     assert task.goal_index[0] == 0 and not success[0]
-    _, terms, success = task.step(np.array([[0.975, 0.0, 0.9]]), no)
+    _, success, terms = task.step(np.array([[0.975, 0.0, 0.9]]), no)
     assert task.goal_index[0] == 1 and not success[0]
     # progress is measured to goal 1 before the switch; afterwards goal 2 is the reference
-    np.testing.assert_allclose(terms["progress"][0], 10.0 * (np.hypot(0.031, 0.4) - np.hypot(0.025, 0.4)))
-    _, terms, _ = task.step(np.array([[1.0, 0.0, 0.9]]), no)
-    np.testing.assert_allclose(terms["progress"][0], 10.0 * (np.hypot(1.025, 0.4) - np.hypot(1.0, 0.4)))
+    np.testing.assert_allclose(terms["reward_progress"][0], 10.0 * (np.hypot(0.031, 0.4) - np.hypot(0.025, 0.4)))
+    _, _, terms = task.step(np.array([[1.0, 0.0, 0.9]]), no)
+    np.testing.assert_allclose(terms["reward_progress"][0], 10.0 * (np.hypot(1.025, 0.4) - np.hypot(1.0, 0.4)))
     # the last goal needs the 3-D radius: planar error 0 but 0.06 m too high is not success
-    _, _, success = task.step(np.array([[2.0, 0.0, 0.56]]), no)
+    _, success, _ = task.step(np.array([[2.0, 0.0, 0.56]]), no)
     assert not success[0]
-    reward, terms, success = task.step(np.array([[2.0, 0.0, 0.54]]), no)
-    assert success[0] and terms["success"][0] == 10.0
-    _, terms, success = task.step(np.array([[2.0, 0.0, 0.54]]), no)
-    assert not success[0] and terms["success"][0] == 0.0  # paid once
+    reward, success, terms = task.step(np.array([[2.0, 0.0, 0.54]]), no)
+    assert success[0] and terms["reward_success"][0] == 10.0
+    _, success, terms = task.step(np.array([[2.0, 0.0, 0.54]]), no)
+    assert not success[0] and terms["reward_success"][0] == 0.0  # paid once
 
 
 def test_bad_task_keys_are_named():

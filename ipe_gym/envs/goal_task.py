@@ -72,10 +72,13 @@ class GoalTaskSpec:
         return cls(goals, c.switch_radius, c.goal_radius, weights)
 
 
-# each term's row in the (terms, n) array the compiled step fills
+# each term's row in the (terms + 2, n) array the compiled step fills, then the reward's and the
+# goal distance's
 PROGRESS, COLLISION, SUCCESS, TIME, OUT_OF_ARENA = (
     REWARD_TERMS.index(name) for name in ("progress", "collision", "success", "time", "out_of_arena")
 )
+REWARD_ROW, DISTANCE_ROW = len(REWARD_TERMS), len(REWARD_TERMS) + 1
+_TERM_KEYS = tuple(f"reward_{name}" for name in REWARD_TERMS)
 
 
 @kernel
@@ -126,35 +129,37 @@ def _step_task(
     switch_radius: float,
     goal_radius: float,
     weights: np.ndarray,
-    terms: np.ndarray,
+    values: np.ndarray,
+    goal: np.ndarray,
     success: np.ndarray,
-    reward: np.ndarray,
 ) -> None:
-    """One step of every vehicle's task, in place (see GoalTask.step); the vehicles not ``active``
-    get zero terms."""
+    """One step of every vehicle's task, in place (see GoalTask.step): ``values`` rows are the reward
+    terms, the reward and the distance to the active goal, ``goal`` (n, 3) the active goal; the
+    vehicles not ``active`` get zero terms."""
     last = goals.shape[1] - 1
     for i in range(goals.shape[0]):
-        for term in range(terms.shape[0]):
-            terms[term, i] = 0.0
+        for row in range(REWARD_ROW + 1):
+            values[row, i] = 0.0
         success[i] = False
-        reward[i] = 0.0
-        if not active[i]:
-            continue
-        distance = _goal_distance(goals, goal_index, i, position[i])
-        terms[PROGRESS, i] = weights[PROGRESS] * (reference[i] - distance)
-        if _advance(goals, goal_index, i, position[i], switch_radius):
+        if active[i]:
             distance = _goal_distance(goals, goal_index, i, position[i])
-        reference[i] = distance
-        success[i] = goal_index[i] == last and distance < goal_radius and not succeeded[i]
-        succeeded[i] = succeeded[i] or success[i]
-        terms[COLLISION, i] = weights[COLLISION] * (1.0 if collision[i] else 0.0)
-        terms[SUCCESS, i] = weights[SUCCESS] * (1.0 if success[i] else 0.0)
-        terms[TIME, i] = weights[TIME]
-        terms[OUT_OF_ARENA, i] = weights[OUT_OF_ARENA] * (1.0 if out_of_arena[i] else 0.0)
-        total = 0.0
-        for term in range(terms.shape[0]):
-            total += terms[term, i]
-        reward[i] = total
+            values[PROGRESS, i] = weights[PROGRESS] * (reference[i] - distance)
+            if _advance(goals, goal_index, i, position[i], switch_radius):
+                distance = _goal_distance(goals, goal_index, i, position[i])
+            reference[i] = distance
+            success[i] = goal_index[i] == last and distance < goal_radius and not succeeded[i]
+            succeeded[i] = succeeded[i] or success[i]
+            values[COLLISION, i] = weights[COLLISION] * (1.0 if collision[i] else 0.0)
+            values[SUCCESS, i] = weights[SUCCESS] * (1.0 if success[i] else 0.0)
+            values[TIME, i] = weights[TIME]
+            values[OUT_OF_ARENA, i] = weights[OUT_OF_ARENA] * (1.0 if out_of_arena[i] else 0.0)
+            total = 0.0
+            for term in range(REWARD_ROW):
+                total += values[term, i]
+            values[REWARD_ROW, i] = total
+        values[DISTANCE_ROW, i] = _goal_distance(goals, goal_index, i, position[i])
+        for k in range(3):
+            goal[i, k] = goals[i, goal_index[i], k]
 
 
 class GoalTask:
@@ -204,12 +209,12 @@ class GoalTask:
         collision: np.ndarray,
         active: np.ndarray | None = None,
         out_of_arena: np.ndarray | None = None,
-    ) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
+    ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         """True positions (n, 3) m, collisions (n,) and departures from the arena (n,) after a step ->
-        reward (n,), the reward terms {name: (n,)} and success (n,), new arrays. ``active`` (n,)
-        bool limits the update to some vehicles."""
+        reward (n,), success (n,) and the task's info arrays (:meth:`infos`), new arrays, from one
+        compiled call. ``active`` (n,) bool limits the update to some vehicles."""
         n = len(self.goal_index)
-        terms, success, reward = np.empty((len(REWARD_TERMS), n)), np.empty(n, dtype=bool), np.empty(n)
+        values, goal, success = np.empty((REWARD_ROW + 2, n)), np.empty((n, 3)), np.empty(n, dtype=bool)
         _step_task(
             self.goals,
             self.goal_index,
@@ -222,8 +227,26 @@ class GoalTask:
             self.spec.switch_radius,
             self.spec.goal_radius,
             self._weights,
-            terms,
+            values,
+            goal,
             success,
-            reward,
         )
-        return reward, dict(zip(REWARD_TERMS, terms, strict=True)), success
+        return values[REWARD_ROW], success, self._report(values, goal, success.copy())
+
+    def infos(self, position: np.ndarray) -> dict[str, np.ndarray]:
+        """The task's info arrays (n, ...) for vehicles at ``position`` (n, 3) m, as a reset leaves
+        them: ``reward_<term>`` (zero), ``is_success`` (False), ``goal_index``, ``goal`` (m) and
+        ``goal_distance`` (m); new arrays. :meth:`step` returns the same keys."""
+        n = len(self.goal_index)
+        values = np.zeros((REWARD_ROW + 2, n))
+        values[DISTANCE_ROW] = self.goal_distance(position)
+        return self._report(values, self.active_goal(), np.zeros(n, dtype=bool))
+
+    def _report(self, values: np.ndarray, goal: np.ndarray, success: np.ndarray) -> dict[str, np.ndarray]:
+        infos: dict[str, np.ndarray] = dict(
+            zip(_TERM_KEYS, values, strict=False)
+        )  # rows of one new block; its last two are not terms
+        infos.update(
+            is_success=success, goal_index=self.goal_index.copy(), goal=goal, goal_distance=values[DISTANCE_ROW]
+        )
+        return infos

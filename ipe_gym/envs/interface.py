@@ -12,7 +12,7 @@ from gymnasium import spaces
 
 from ipe_gym.components import ComponentConfig, Positive, validate_config
 from ipe_gym.envs.channels import Channel, channel_names
-from ipe_gym.envs.goal_task import REWARD_TERMS, GoalTask
+from ipe_gym.envs.goal_task import GoalTask
 from ipe_gym.kernels import kernel
 from ipe_gym.layouts import LAYOUT_IDS, Layout, LayoutGenerator
 from ipe_gym.obstacles import PARKED_OFFSET
@@ -103,23 +103,6 @@ def observations(channels: Sequence[Channel]) -> dict[str, np.ndarray]:
     return {channel.name: channel.read() for channel in channels}
 
 
-def task_infos(
-    task: GoalTask, terms: dict[str, np.ndarray] | None, success: np.ndarray | None, position: np.ndarray
-) -> dict[str, Any]:
-    """(n, ...) task info arrays: ``reward_<term>``, ``is_success``, ``goal_index``, ``goal``,
-    ``goal_distance``; no terms and no success (a reset) give zeros. The ``terms`` arrays are taken
-    as they are: :meth:`ipe_gym.envs.goal_task.GoalTask.step` returns new ones every call."""
-    n = len(position)
-    out: dict[str, Any] = {f"reward_{name}": np.zeros(n) if terms is None else terms[name] for name in REWARD_TERMS}
-    out.update(
-        is_success=np.zeros(n, dtype=bool) if success is None else success.copy(),
-        goal_index=task.goal_index.copy(),
-        goal=task.active_goal(),
-        goal_distance=task.goal_distance(position),
-    )
-    return out
-
-
 def task_update(
     task: GoalTask,
     info: Mapping[str, np.ndarray],
@@ -131,15 +114,14 @@ def task_update(
 
     Returns rewards (n,) (zero where not stepped), success (n,) and the task info arrays. Vehicles
     that neither stepped nor were ``reset`` keep their ``previous`` info."""
-    rewards, terms, success = task.step(
+    rewards, success, fresh = task.step(
         info["position"], info["collision"], active=stepped, out_of_arena=info["out_of_arena"]
     )
-    fresh = task_infos(task, terms, success, info["position"])
     if previous:
         keep = ~(stepped | (np.zeros_like(stepped) if reset is None else reset))
         for key, value in fresh.items():
             value[keep] = previous[key][keep]
-    return np.where(stepped, rewards, 0.0), success, fresh
+    return rewards, success, fresh  # zero where not stepped: the task's step pays only the active
 
 
 def infos(sim: FlightSimulator, time: np.ndarray) -> dict[str, Any]:

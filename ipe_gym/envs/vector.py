@@ -105,7 +105,7 @@ class IPEVectorEnv(VectorEnv):
             self._reset_one(int(i), options)
         infos = interface.infos(self._sim, self._time)
         if self.task is not None:
-            fresh = interface.task_infos(self.task, None, None, infos["position"])
+            fresh = self.task.infos(infos["position"])
             if self._task_info:  # vehicles outside the reset mask keep their info
                 for key, value in fresh.items():
                     value[~mask] = self._task_info[key][~mask]
