@@ -184,7 +184,7 @@ def test_distances_agree_with_the_simulators_for_the_same_pose(flights):
 
 def test_a_tilted_pose_gives_the_simulators_distances_and_the_offset_moves_it(tmp_path):
     """Poses near a wall with roll, pitch and yaw: the importer's labels equal the simulator's own
-    ray code (FlightSimulator._sense) at the same qpos. A wrong pitch sign, quaternion order or
+    ray code (FlightSimulator.sense) at the same qpos. A wrong pitch sign, quaternion order or
     frame would move the hubs by millimetres. The motion-capture pivot sits 3 cm above the body
     origin here, which pose_offset takes back."""
     from ipe_gym.envs.base import IPEEnv
@@ -198,7 +198,7 @@ def test_a_tilted_pose_gives_the_simulators_distances_and_the_offset_moves_it(tm
     for p, e in zip(position, euler, strict=True):
         d = sim.datas[0]
         d.qpos[:3], d.qpos[3:7] = p, quat_from_euler(e)
-        effects = sim._sense(0)
+        effects = sim.sense(0)
         expected_distance.append(effects.distance[0])
         offset = sim.scene.ray_sensor_offset
         expected_direction.append(

@@ -38,29 +38,14 @@ import mujoco
 import numpy as np
 
 from ipe_gym.components import validate_config
-from ipe_gym.flight.control import (
-    GRAVITY,
-    AttitudeRateController,
-    Mixer,
-    PositionConfig,
-    PositionController,
-    tilt_against,
-    trim_acceleration,
-)
+from ipe_gym.flight.control import GRAVITY, AttitudeRateController, Mixer, PositionConfig, PositionController
 from ipe_gym.flight.estimator import AttitudeEKF, TranslationObserver
 from ipe_gym.flight.rotations import qeuler, quat_from_euler
 from ipe_gym.flight.sensors import make_imu_noise, make_mocap
 from ipe_gym.mujoco_native import USERDATA_MARKER, USERDATA_SIZE, control_callback_installed, native_step_available
 from ipe_gym.physics.effects import ProximityEffects, RotorEffects
 from ipe_gym.physics.motors import make_thrust_curve, motor_config
-from ipe_gym.physics.nuisance import (
-    NuisanceIO,
-    NuisanceLayout,
-    VehicleContext,
-    fill_inputs,
-    make_nuisances,
-    run_nuisances,
-)
+from ipe_gym.physics.nuisance import NuisanceIO, NuisanceLayout, VehicleContext, make_nuisances
 from ipe_gym.scene import BuiltScene, arena_bounds, build_scene, place_obstacles
 from ipe_gym.sim_phases import finish_control_steps, phase_a, phase_b, read_vehicles
 from ipe_gym.sim_state import (
@@ -85,8 +70,10 @@ from ipe_gym.sim_state import (
     state_sizes,
     state_views,
 )
+from ipe_gym.sim_trim import trim_at_rest
 
-_TRIM_ITERATIONS = 20  # passes of the reset's trim; the wall's fixed point settles in about seven
+# the RotorEffects fields the simulator keeps per vehicle, in the state buffers the kernels share
+_EFFECT_FIELDS = ("thrust_ratio", "wall_wrench", "intensity", "distance")
 
 
 def tick_substeps(rate_hz: float, control_hz: float, substeps: int, key: str) -> np.ndarray:
@@ -270,7 +257,7 @@ class FlightSimulator:
         state.ekf_cov[:], self.ekf.cov = self.ekf.cov, state.ekf_cov
         state.observer_position[:], self.observer.position = self.observer.position, state.observer_position
         state.observer_velocity[:], self.observer.velocity = self.observer.velocity, state.observer_velocity
-        for name in ("thrust_ratio", "wall_wrench", "intensity", "distance"):
+        for name in _EFFECT_FIELDS:
             getattr(state, name)[:] = getattr(self.effects, name)
             setattr(self.effects, name, getattr(state, name))
         state.pending_deliver[:] = -1
@@ -317,7 +304,8 @@ class FlightSimulator:
         obstacle_offsets: np.ndarray | None = None,
         obstacle_yaws: np.ndarray | None = None,
     ) -> None:
-        """Put vehicle i at rest, hovering at ``position`` (m) with ``yaw`` (rad); ``obstacle_offsets``
+        """Put vehicle i at rest, hovering at ``position`` (m) with ``yaw`` (rad) and leaning into any
+        steady sideways push (:func:`ipe_gym.sim_trim.trim_at_rest`); ``obstacle_offsets``
         (n_mocap, 3) m move and ``obstacle_yaws`` (n_mocap,) rad turn (about the world z axis) the
         scene's movable obstacles for this vehicle (default: neither)."""
         model, d, s = self.model, self.datas[i], self.state
@@ -326,46 +314,15 @@ class FlightSimulator:
         quat = quat_from_euler(np.array([0.0, 0.0, yaw]))
         d.qpos[:3], d.qpos[3:7] = position, quat
         d.act[:] = self.hover_thrust / self.curve.max_thrust
-        effects = self._sense(i)
-        for name in ("thrust_ratio", "wall_wrench", "intensity", "distance"):
-            getattr(self.effects, name)[i] = getattr(effects, name)[0]
+        effects = self.sense(i)
+        self.record_effects(i, effects)
         s.gyro_bias[i] = self.imu.gyro_bias * rng.standard_normal(3)
         s.acc_bias[i] = self.imu.acc_bias * rng.standard_normal(3)
         starts = self.params.nuisance_state_start
         for e, effect in enumerate(self.nuisances):  # in order: each may draw from rng
             effect.reset(s.nuisance_state[i, starts[e] : starts[e + 1]], rng)
-        # trim: the attitude, rotor thrusts and integrators at which the vehicle rests on the setpoint
-        # against the wall's force and torque and the nuisance effects' steady part (a payload, a
-        # mismatched motor, the battery, a draft), so a reset starts no transient of its own
-        # The wall's push grows with each rotor's thrust and the rays move with the tilt, so the trim
-        # is a fixed point: sense, solve, and sense again at the solution until it stops moving.
-        roll = pitch = 0.0
-        for _ in range(_TRIM_ITERATIONS):
-            wall, gain = self._steady_wrench(i, effects)
-            body_torque = d.xmat[self.body_id].reshape(3, 3).T @ wall[3:]
-            thrust = np.linalg.norm([wall[0], wall[1], self.mass * GRAVITY - wall[2]])
-            act = self.mixer(np.array([thrust]), -body_torque[None])[0] / self.curve.max_thrust
-            tilt = tilt_against(wall[:3], self.mass, yaw)
-            leaned = max(abs(tilt[0] - roll), abs(tilt[1] - pitch)) > 1e-12
-            if not leaned and np.max(np.abs(act - d.act)) < 1e-12:
-                break
-            d.act[:] = act
-            if leaned:  # lean into the horizontal push
-                roll, pitch = tilt
-                quat = quat_from_euler(np.array([roll, pitch, yaw]))
-                d.qpos[3:7] = quat
-            effects = self._sense(i)
-            for name in ("thrust_ratio", "wall_wrench", "intensity", "distance"):
-                getattr(self.effects, name)[i] = getattr(effects, name)[0]
-        s.fraction[i] = d.act / (effects.thrust_ratio[0] * gain)
-        s.command[i] = self.curve.command(s.fraction[i])
-        d.ctrl[:] = d.act
-        total = s.fraction[i].sum() * self.curve.max_thrust
-        self.position_ctrl.reset(i, trim_acceleration(total, self.mass, roll, pitch, yaw))
-        # the rate loops command torque in the controller's units, thrust fractions times max_thrust,
-        # which the IPE ratio and a mismatched motor's gain scale before they become thrust: preload
-        # the torque that gives the trimmed fractions, not the true torque they must produce
-        self.attitude_ctrl.reset(i, self.mixer.torque(s.fraction[i] * self.curve.max_thrust))
+        roll, pitch, total = trim_at_rest(self, i, effects, yaw)
+        quat = d.qpos[3:7].copy()
         self.ekf.reset(i, quat)
         self.observer.reset(i, position)
         self.position_sp[i], self.velocity_sp[i], self.yaw_sp[i] = position, 0.0, yaw
@@ -381,48 +338,12 @@ class FlightSimulator:
         self._mark(i, d)
         read_vehicles(self._addresses, self.model.nq, self.arena, self.readout)
 
-    def _steady_wrench(self, i: int, effects: RotorEffects) -> tuple[np.ndarray, np.ndarray]:
-        """The world-frame force and torque (6,) that the wall and the nuisance effects' steady part put
-        on vehicle i at rest, and the effects' per-rotor thrust gain (rotors,)."""
-        d = self.datas[i]
-        outputs = self._effects_now(i, d.act / effects.thrust_ratio[0], d.act)
-        gain, io = outputs[self.io.gain()], self.io
-        wall = (gain[:, None] * effects.wall_wrench[0]).sum(axis=0)
-        wall[:3] += outputs[io.force()]
-        wall[3:] += outputs[io.torque()]
-        return wall, gain
+    def record_effects(self, i: int, effects: RotorEffects) -> None:
+        """Keep one vehicle's sensed ``effects`` (a batch of one) as vehicle i's in :attr:`effects`."""
+        for name in _EFFECT_FIELDS:
+            getattr(self.effects, name)[i] = getattr(effects, name)[0]
 
-    def _effects_now(self, i: int, fraction: np.ndarray, actuator: np.ndarray) -> np.ndarray:
-        """What vehicle i's nuisance effects do at its current state for these thrust fractions, with
-        no random draw and without changing their state (a copy runs): the outputs block
-        (:class:`ipe_gym.physics.nuisance.NuisanceIO`)."""
-        io, p, s = self.io, self.params, self.state
-        inputs, outputs = np.zeros(io.n_inputs), np.zeros(io.n_outputs)
-        fill_inputs(
-            self.n_rotors,
-            np.ascontiguousarray(fraction, dtype=float),
-            np.ascontiguousarray(actuator, dtype=float),
-            s.intensity[i],
-            self.datas[i].xmat[self.body_id],
-            inputs,
-        )
-        run_nuisances(
-            p.nuisance_kernels,
-            self.n_rotors,
-            s.nuisance_state[i].copy(),
-            p.nuisance_state_start,
-            p.nuisance,
-            p.nuisance_param_start,
-            np.zeros(self._draws),
-            p.nuisance_noise_start,
-            p.nuisance_noise_count,
-            0,
-            inputs,
-            outputs,
-        )
-        return outputs
-
-    def _sense(self, i: int) -> RotorEffects:
+    def sense(self, i: int) -> RotorEffects:
         """Ray effects of vehicle i at its current state (forces a full forward pass, rays included)."""
         d, model = self.datas[i], self.model
         interval = model.sensor_interval.copy()
