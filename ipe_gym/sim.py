@@ -339,7 +339,7 @@ class FlightSimulator:
         read_vehicles(self._addresses, self.model.nq, self.arena, self.readout)
 
     def record_effects(self, i: int, effects: RotorEffects) -> None:
-        """Keep one vehicle's sensed ``effects`` (a batch of one) as vehicle i's in :attr:`effects`."""
+        """Keep one vehicle's sensed ``effects`` (a batch of one) as vehicle i's row of the simulator's own."""
         for name in _EFFECT_FIELDS:
             getattr(self.effects, name)[i] = getattr(effects, name)[0]
 
