@@ -161,7 +161,7 @@ class FlightSimulator:
         nuisance = NuisanceLayout.of(self.nuisances, self.substeps, first_draw=3 * self.substeps)
         n_ekf, n_mocap = int(ekf_ticks.sum()), int(mocap_ticks.sum())
         nuisance_end = 3 * self.substeps + nuisance.draws(self.substeps)
-        self._draws = nuisance_end + n_ekf * 3 + n_mocap * 6
+        self.noise_draws = nuisance_end + n_ekf * 3 + n_mocap * 6  # standard normals per vehicle and control step
         geometry = self.effects_model
         sizes = (
             self.substeps,
@@ -210,7 +210,7 @@ class FlightSimulator:
         self._addresses = address_table(
             self.datas, self.body_id, self.scene.ray_sensor_offset, self.scene.contact_sensor_offset
         )
-        self._noise = np.zeros((n, self._draws))
+        self._noise = np.zeros((n, self.noise_draws))
         self._context, self._views_block = make_context(
             n,
             self._slots,

@@ -95,7 +95,7 @@ def effects_now(sim: FlightSimulator, i: int, fraction: np.ndarray, actuator: np
         p.nuisance_state_start,
         p.nuisance,
         p.nuisance_param_start,
-        np.zeros(sim._draws),
+        np.zeros(sim.noise_draws),
         p.nuisance_noise_start,
         p.nuisance_noise_count,
         0,

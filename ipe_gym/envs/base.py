@@ -56,7 +56,7 @@ from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 from ipe_gym.config import ConfigSource
 from ipe_gym.envs import interface
 from ipe_gym.envs.channels import make_channels
-from ipe_gym.envs.goal_task import REWARD_TERMS, GoalTask, GoalTaskSpec
+from ipe_gym.envs.goal_task import TASK_INFO_SCALARS, GoalTask, GoalTaskSpec
 from ipe_gym.envs.interface import ACTION_MODES, OBSERVATION_KEYS, EnvSettings, start_pose  # noqa: F401
 from ipe_gym.layouts import Layout, build_env_config, make_layout_generator
 from ipe_gym.sim import FlightSimulator
@@ -314,10 +314,9 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
 
 # the info entries a single env reports as Python numbers, and their type
 _INFO_SCALARS: dict[str, type] = {
-    **dict.fromkeys(("d_ground", "d_ceiling", "d_wall", "time", "goal_distance"), float),
-    **{f"reward_{name}": float for name in REWARD_TERMS},
-    **dict.fromkeys(("collision", "out_of_arena", "is_success"), bool),
-    "goal_index": int,
+    **dict.fromkeys(("d_ground", "d_ceiling", "d_wall", "time"), float),
+    **dict.fromkeys(("collision", "out_of_arena"), bool),
+    **TASK_INFO_SCALARS,
 }
 
 

@@ -79,6 +79,13 @@ PROGRESS, COLLISION, SUCCESS, TIME, OUT_OF_ARENA = (
 )
 REWARD_ROW, DISTANCE_ROW = len(REWARD_TERMS), len(REWARD_TERMS) + 1
 _TERM_KEYS = tuple(f"reward_{name}" for name in REWARD_TERMS)
+# the task's info entries that hold one number per vehicle, and their type (GoalTask._report's keys)
+TASK_INFO_SCALARS: dict[str, type] = {
+    **dict.fromkeys(_TERM_KEYS, float),
+    "is_success": bool,
+    "goal_index": int,
+    "goal_distance": float,
+}
 
 
 @kernel
