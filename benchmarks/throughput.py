@@ -16,6 +16,12 @@ costs MuJoCo more than one at rest) and the env's ratio to it; and of the native
 vector env at 1, 8, 32 and 128 envs (per env and in total). Each figure is the median of several
 repeats; each configuration runs in its own process so its peak memory (max RSS) is its own.
 
+The ratios the targets judge (one env against bare MuJoCo, physical against ideal) are measured
+*paired*: one process steps the env, the env on the ideal preset and bare MuJoCo in turn, in blocks
+of 50 steps, and prints the median over the rounds of each round's ratio. This shared machine's
+speed drifts by up to 2x for seconds at a time, so ratios of configurations measured one after the
+other in separate processes (the "vs bare" column of the other rows) can be off by tens of percent.
+
 ``--against REV`` measures the same configurations of the package as it was at git revision REV
 (extracted with ``git archive`` into a temporary folder, run by the same interpreter), interleaved
 with the current ones, and prints current / REV per configuration: a before-and-after ratio from
@@ -45,6 +51,7 @@ from pathlib import Path
 # one env: at least 100x real time and 0.5 of bare MuJoCo (issue #11); 32 envs: 0.5 per vehicle-step;
 # the physical preset (every nuisance effect on, the cf134 default) within 15 % of ideal (issue #13)
 TARGETS = {"single_rtf": 100.0, "single_vs_bare": 0.5, "vector32_vs_bare": 0.5, "physical_vs_ideal": 0.85}
+PAIRED_BLOCK = 50  # env steps per block of the paired measurement (2.5 s simulated, about 30 ms)
 
 
 def _measure(kind: str, env_id: str, n: int, steps: int, repeats: int) -> dict:
@@ -83,6 +90,44 @@ def _measure(kind: str, env_id: str, n: int, steps: int, repeats: int) -> dict:
             for _ in range(steps):
                 mujoco.mj_step(model, data, nstep=sim.substeps)
             rates.append(steps * sim.control_dt / (time.process_time() - start))
+    elif kind == "paired":
+        # one env, the same env on the ideal preset and bare MuJoCo (as in "bare") stepped in turn, in
+        # blocks of PAIRED_BLOCK steps, in one process: each round's three times see the same state of
+        # this shared machine, whose speed was seen to halve for seconds at a time, so the drift that
+        # separate processes measure at different moments cancels in the median of the rounds' ratios
+        physical = gym.make(env_id, max_episode_steps=None)
+        ideal = gym.make(env_id, max_episode_steps=None, config={"realism": "ideal"})
+        inner = physical.unwrapped
+        model, sim = inner.model, inner.simulator
+        data = mujoco.MjData(model)
+        data.qpos[:3] = inner.config["scene"]["start"]["position"]
+        data.ctrl[:] = sim.hover_thrust / sim.curve.max_thrust
+        data.act[:] = data.ctrl
+        action = np.zeros(physical.action_space.shape, np.float32)
+        times: dict[str, list[float]] = {"single": [], "single-ideal": [], "bare": []}
+        per_episode = max(1, steps // PAIRED_BLOCK)  # reset as often as the "single" runs do
+        for r in range(max(1, steps * repeats // PAIRED_BLOCK)):
+            if r % per_episode == 0:
+                physical.reset(seed=0)
+                ideal.reset(seed=0)
+                physical.step(action)  # compile (or load the cache) before timing
+                ideal.step(action)
+            for label, env in (("single", physical), ("single-ideal", ideal)):
+                start = time.process_time()
+                for _ in range(PAIRED_BLOCK):
+                    env.step(action)
+                times[label].append(time.process_time() - start)
+            start = time.process_time()
+            for _ in range(PAIRED_BLOCK):
+                mujoco.mj_step(model, data, nstep=sim.substeps)
+            times["bare"].append(time.process_time() - start)
+        rounds = list(zip(times["single"], times["single-ideal"], times["bare"], strict=True))
+        return {
+            "single_vs_bare": statistics.median(b / p for p, _, b in rounds),
+            "ideal_vs_bare": statistics.median(b / i for _, i, b in rounds),
+            "physical_vs_ideal": statistics.median(i / p for p, i, _ in rounds),
+            "rounds": len(rounds),
+        }
     elif kind == "bare-flight":
         # MuJoCo alone on the env's own flight: each control step starts from the state the env
         # had there and holds the controls and applied wrench it ended with, so MuJoCo integrates a
@@ -193,9 +238,22 @@ def _report(steps: int, repeats: int, sizes: list[int], old: str | None, revisio
         print(f"{'':<15} {'one env / bare flight':<22} {single['rate'] / flight:>9.2f}", flush=True)
         ideal = row(env_id, "one env, realism ideal", "single-ideal", 1, steps, bare)
         print(f"{'':<15} {'physical / ideal':<22} {single['rate'] / ideal['rate']:>9.2f}", flush=True)
-        if single["rate"] / ideal["rate"] < TARGETS["physical_vs_ideal"]:
+        # the targets' ratios: measured paired, in one process (see _measure's "paired")
+        paired = _run_child("paired", env_id, 1, steps, repeats)
+        then = _run_child("paired", env_id, 1, steps, repeats, old) if old else None
+        single["vs_bare"] = paired["single_vs_bare"]
+        for label, key in (
+            ("one env / bare, paired", "single_vs_bare"),
+            ("ideal / bare, paired", "ideal_vs_bare"),
+            ("physical / ideal, paired", "physical_vs_ideal"),
+        ):
+            line = f"{'':<15} {label:<24} {paired[key]:>7.2f}   (median of {paired['rounds']} rounds)"
+            if then is not None:
+                line += f"   {revision[:8]}: {then[key]:.2f}, now/then {paired[key] / then[key]:.2f}"
+            print(line, flush=True)
+        if paired["physical_vs_ideal"] < TARGETS["physical_vs_ideal"]:
             failures.append(
-                f"{env_id}: physical preset at {single['rate'] / ideal['rate']:.2f} of ideal "
+                f"{env_id}: physical preset at {paired['physical_vs_ideal']:.2f} of ideal "
                 f"< {TARGETS['physical_vs_ideal']}"
             )
         if single["rate"] < TARGETS["single_rtf"]:

@@ -106,3 +106,38 @@ def test_native_loop_equals_the_python_loop(monkeypatch):
     python_loop, b = rollout()
     assert native and not python_loop
     np.testing.assert_array_equal(a, b)
+
+
+def test_single_env_reports_the_vector_envs_numbers_as_scalars_and_rows():
+    """The single env's own info and observation path (interface.vehicle_info, GoalTask.step_vehicle,
+    Channel.row) gives the vector env's entries for that vehicle: the same keys, numbers as Python
+    scalars, arrays as new rows that no later step overwrites."""
+    env_id, seed = "IPECourse-v0", 5
+    single = gym.make(env_id, max_episode_steps=None, oracle=True)
+    vec = gym.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point", oracle=True)
+    obs, info = single.reset(seed=seed)
+    vobs, vinfo = vec.reset(seed=seed)
+    rng = np.random.default_rng(3)
+    kept = None
+    for step in range(12):
+        assert set(obs) == set(vobs)
+        for key in obs:
+            assert obs[key].shape == vobs[key][0].shape and obs[key].dtype == np.float32
+            np.testing.assert_array_equal(obs[key], vobs[key][0])
+        assert set(info) == {key for key in vinfo if not key.startswith("_")}
+        for key, value in info.items():
+            if isinstance(value, np.ndarray):
+                np.testing.assert_array_equal(value, vinfo[key][0])
+            else:
+                assert type(value) in (float, bool, int), key
+                assert value == vinfo[key][0], key
+        if step == 2:
+            kept = {key: value.copy() for key, value in obs.items()}, info["position"].copy(), obs, info
+        action = rng.uniform(-1, 1, 3).astype(np.float32)
+        obs, reward, terminated, truncated, info = single.step(action)
+        vobs, vreward, vterminated, _, vinfo = vec.step(action[None])
+        assert type(reward) is float and reward == vreward[0] and terminated == vterminated[0]
+    old_obs, old_position, obs_then, info_then = kept
+    for key, value in old_obs.items():  # the arrays a step returned are its own
+        np.testing.assert_array_equal(obs_then[key], value)
+    np.testing.assert_array_equal(info_then["position"], old_position)

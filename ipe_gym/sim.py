@@ -211,6 +211,7 @@ class FlightSimulator:
             self.datas, self.body_id, self.scene.ray_sensor_offset, self.scene.contact_sensor_offset
         )
         self._noise = np.zeros((n, self.noise_draws))
+        self._noise_rows = list(self._noise)  # each vehicle's row, a view made once: a view per step cost ~1 us
         self._context, self._views_block = make_context(
             n,
             self._slots,
@@ -373,7 +374,7 @@ class FlightSimulator:
         s, p, noise = self.state, self.params, self._noise
         for i, rng in enumerate(rngs):
             if active is None or active[i]:
-                rng.standard_normal(out=noise[i])  # the same draws as standard_normal(size), in place
+                rng.standard_normal(out=self._noise_rows[i])  # the same draws as standard_normal(size), in place
             else:
                 noise[i] = 0.0
         if motor_command is None:

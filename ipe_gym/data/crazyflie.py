@@ -326,12 +326,10 @@ def _table(
 def _side_means(env: Any, command: np.ndarray) -> np.ndarray:
     """The ``motor_pairs`` channel's side means of each row's commands: its rotor groups and its
     reduction, into float64 (the channel's observation is float32)."""
-    from ipe_gym.envs.channels import _side_means as channel_side_means
+    from ipe_gym.envs.readout import side_means
 
     pairs = next(c for c in env.channels if c.name == "motor_pairs")
-    out = np.empty((len(command), len(pairs.members)))
-    channel_side_means(command, pairs.members, out)
-    return out
+    return side_means(command, pairs.members)
 
 
 def parse_renames(text: str) -> dict[str, str]:

@@ -56,10 +56,11 @@ from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 from ipe_gym.config import ConfigSource
 from ipe_gym.envs import interface
 from ipe_gym.envs.channels import make_channels
-from ipe_gym.envs.goal_task import TASK_INFO_SCALARS, GoalTask, GoalTaskSpec
+from ipe_gym.envs.goal_task import GoalTask, GoalTaskSpec
 from ipe_gym.envs.interface import ACTION_MODES, OBSERVATION_KEYS, EnvSettings, start_pose  # noqa: F401
 from ipe_gym.layouts import Layout, build_env_config, make_layout_generator
 from ipe_gym.sim import FlightSimulator
+from ipe_gym.sim_state import R_OUTSIDE, R_POSITION
 from ipe_gym.vehicles import vehicle
 
 
@@ -161,6 +162,7 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         control_hz = 1.0 / self._sim.control_dt
         self.metadata = {**type(self).metadata, "render_fps": int(round(control_hz))}
         self._channels = make_channels(self.config, self._sim, self.task, self.oracle)
+        self._reader = interface.ObservationReader(self._channels, 1)
         observation_space = interface.observation_space(self._channels)
         if camera_name is not None:
             check_camera(self._sim.model, camera_name)
@@ -267,7 +269,7 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         if self.task is not None:
             start = self._sim.true_state(0)["position"]
             self.task.reset(0, start, plan.goals)
-            self._task_info = self.task.infos(start[None])
+            self._task_info = self.task.vehicle_infos(start[None])
         return self._observation()
 
     def _get_reset_info(self) -> dict[str, Any]:
@@ -286,12 +288,14 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         )
         sim.step([self.np_random], motors)
         self._time += sim.control_dt
-        batch = interface.infos(sim, np.array([self._time]))
+        info, rows = interface.vehicle_info(sim, self._time)
         reward, success = 0.0, False
         if self.task is not None:
-            rewards, successes, self._task_info = interface.task_update(self.task, batch, np.ones(1, dtype=bool))
-            reward, success = float(rewards[0]), bool(successes[0])
-        observation, info = self._observation(), self._info(batch)
+            reward, success, self._task_info = self.task.step_vehicle(
+                rows[:, R_POSITION : R_POSITION + 3], sim.state.collided, rows[:, R_OUTSIDE]
+            )
+            info.update(self._task_info)
+        observation = self._observation()
         terminated = info["out_of_arena"] or (info["collision"] and self.terminate_on_collision) or success
         if self.render_mode == "human":
             self.render()
@@ -299,25 +303,12 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
 
     # readouts ---------------------------------------------------------------------------
     def _observation(self) -> dict[str, np.ndarray]:
-        return {key: value[0] for key, value in interface.observations(self._channels).items()}
+        return self._reader.row()
 
-    def _info(self, batch: dict[str, Any] | None = None) -> dict[str, Any]:
-        if batch is None:
-            batch = interface.infos(self._sim, np.array([self._time]))
-        batch.update(self._task_info)
-        # the vector env's (1, ...) arrays as one vehicle's: scalars as Python numbers, arrays as rows
-        return {
-            key: value[0] if (kind := _INFO_SCALARS.get(key)) is None else kind(value[0])
-            for key, value in batch.items()
-        }
-
-
-# the info entries a single env reports as Python numbers, and their type
-_INFO_SCALARS: dict[str, type] = {
-    **dict.fromkeys(("d_ground", "d_ceiling", "d_wall", "time"), float),
-    **dict.fromkeys(("collision", "out_of_arena"), bool),
-    **TASK_INFO_SCALARS,
-}
+    def _info(self) -> dict[str, Any]:
+        info = interface.vehicle_info(self._sim, self._time)[0]
+        info.update(self._task_info)
+        return info
 
 
 def ipe_env(env: Any) -> IPEEnv:

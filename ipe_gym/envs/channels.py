@@ -4,7 +4,11 @@ A channel has a ``name`` (its observation key), a ``group`` that says when an en
 ``columns`` (one dataset column name per element, in order), its Box bounds, and a ``Config``
 for its own block ``observations.<name>`` (most built-ins have none). An instance belongs to one
 env: :meth:`Channel.reset` is called for each vehicle the env resets and :meth:`Channel.read`
-once per reset and step, for all n vehicles at once, returning a new (n, k) float32 array.
+once per reset and step, for all n vehicles at once, returning a new (n, k) float32 array. A channel
+implements ``read``; or ``write``, which fills a flat (n * k,) float32 array the base class hands
+it; or, when its value is one of the operations of :mod:`ipe_gym.envs.readout` on arrays that live
+as long as the env, ``compiled``, which declares that operation: an env then reads all such
+channels in one compiled call per step.
 
 Groups:
 
@@ -26,7 +30,15 @@ import numpy as np
 from gymnasium import spaces
 
 from ipe_gym.components import REGISTRY, Component, ComponentConfig, register, validate_config
-from ipe_gym.flight.rotations import wrap
+from ipe_gym.envs.readout import (
+    CLIP,
+    COPY,
+    GOAL_DIFFERENCE,
+    SIDE_MEANS,
+    WRAPPED_DIFFERENCE,
+    CompiledRead,
+    ObservationReadout,
+)
 from ipe_gym.kernels import kernel
 from ipe_gym.physics.effects import nearest_wall_direction
 
@@ -60,6 +72,8 @@ class Channel(Component):
         columns = getattr(cls, "columns", None)
         if not columns or not all(isinstance(c, str) and c.isidentifier() for c in columns):
             raise ValueError(f"channel '{cls.name}' needs 'columns', a tuple of identifiers (one per element)")
+        if cls.read is Channel.read and cls.write is Channel.write and cls.compiled is Channel.compiled:
+            raise ValueError(f"channel '{cls.name}' must implement read(), write(out) or compiled()")
 
     @classmethod
     def config_blocks(cls) -> Iterator[tuple[tuple[str, ...], dict[str, Any]]]:
@@ -74,7 +88,37 @@ class Channel(Component):
 
     def read(self) -> np.ndarray:
         """(n, k) float32, a new array: the channel's value for every vehicle now."""
+        n = self.sim.n
+        out = np.empty(n * len(self.columns), np.float32)
+        self.write(out)
+        return out.reshape(n, len(self.columns))
+
+    def write(self, out: np.ndarray) -> None:
+        """Fill ``out`` (n * k,) float32, vehicle by vehicle, with what :meth:`read` returns."""
+        if type(self).compiled is not Channel.compiled:
+            if getattr(self, "_readout", None) is None:
+                self._readout = ObservationReadout([(self.name, len(self.columns), self.compiled())], self.sim.n)
+            self._readout.run(out)
+        else:
+            out[:] = self.read().reshape(-1)
+
+    def compiled(self) -> CompiledRead:
+        """The channel's value as an operation of the compiled readout (:mod:`ipe_gym.envs.readout`);
+        only for channels that define it (see :func:`has_compiled_read`)."""
         raise NotImplementedError
+
+    def row(self) -> np.ndarray:
+        """(k,) float32, a new array: the value of the only vehicle (n = 1), as a single env observes it."""
+        if type(self).write is Channel.write and type(self).compiled is Channel.compiled:  # it implements read
+            return self.read()[0]
+        out = np.empty(len(self.columns), np.float32)
+        self.write(out)
+        return out
+
+
+def has_compiled_read(channel: Channel) -> bool:
+    """Whether ``channel`` declares its value for the compiled readout (defines ``compiled``)."""
+    return type(channel).compiled is not Channel.compiled
 
 
 def channel_names(group: str) -> tuple[str, ...]:
@@ -116,45 +160,6 @@ def make_channels(env_config: Mapping[str, Any], sim: Any, task: Any, oracle: bo
 
 
 # ------------------------------------------------------------------ compiled readouts
-@kernel
-def _copy_clipped(values: np.ndarray, limit: float, out: np.ndarray) -> None:
-    for i in range(values.shape[0]):
-        for k in range(values.shape[1]):
-            out[i, k] = min(max(values[i, k], -limit), limit)
-
-
-@kernel
-def _clipped_difference(a: np.ndarray, b: np.ndarray, limit: float, out: np.ndarray) -> None:
-    for i in range(a.shape[0]):
-        for k in range(a.shape[1]):
-            out[i, k] = min(max(a[i, k] - b[i, k], -limit), limit)
-
-
-@kernel
-def _side_means(command: np.ndarray, members: np.ndarray, out: np.ndarray) -> None:
-    """out[i, g] = mean of vehicle i's commands over the rotors ``members[g]`` lists (-1 pads)."""
-    for i in range(command.shape[0]):
-        for g in range(members.shape[0]):
-            total, count = 0.0, 0
-            for m in range(members.shape[1]):
-                r = members[g, m]
-                if r >= 0:
-                    total += command[i, r]
-                    count += 1
-            out[i, g] = total / count
-
-
-@kernel
-def _wrapped_difference(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
-    for i in range(a.shape[0]):
-        for k in range(a.shape[1]):
-            out[i, k] = wrap(a[i, k] - b[i, k])
-
-
-def _new(sim: Any, k: int) -> np.ndarray:
-    return np.empty((sim.n, k), np.float32)
-
-
 # ------------------------------------------------------------------ the paper's signals
 @register
 class Motor(Channel):
@@ -173,10 +178,8 @@ class Motor(Channel):
         super().__init__(config, env_config, sim, task)
         self.columns = tuple(f"motor_{r + 1}" for r in range(sim.n_rotors))
 
-    def read(self) -> np.ndarray:
-        out = _new(self.sim, self.sim.n_rotors)
-        out[:] = self.sim.state.command
-        return out
+    def compiled(self) -> CompiledRead:
+        return CompiledRead(COPY, (self.sim.state.command,))
 
 
 SIDE_TOLERANCE = 1e-6  # m: a hub this close to a body axis belongs to neither side of it
@@ -207,10 +210,8 @@ class MotorPairs(Channel):
             rotors = np.flatnonzero(side)
             self.members[g, : len(rotors)] = rotors
 
-    def read(self) -> np.ndarray:
-        out = _new(self.sim, 4)
-        _side_means(self.sim.state.command, self.members, out)
-        return out
+    def compiled(self) -> CompiledRead:
+        return CompiledRead(SIDE_MEANS, (self.sim.state.command,), table=self.members)
 
 
 @register
@@ -220,10 +221,8 @@ class Accelerometer(Channel):
     name, columns, low, high = "acc", ("acc_x", "acc_y", "acc_z"), -ACC_LIMIT, ACC_LIMIT
     encoding = ((0.0, 0.0, 9.81), 2.0)  # m/s^2
 
-    def read(self) -> np.ndarray:
-        out = _new(self.sim, 3)
-        _copy_clipped(self.sim.state.acc, ACC_LIMIT, out)
-        return out
+    def compiled(self) -> CompiledRead:
+        return CompiledRead(CLIP, (self.sim.state.acc,), ACC_LIMIT)
 
 
 @register
@@ -233,10 +232,8 @@ class Gyro(Channel):
     name, columns, low, high = "gyro", ("gyro_x", "gyro_y", "gyro_z"), -GYRO_LIMIT, GYRO_LIMIT
     encoding = (0.0, 1.0)  # rad/s
 
-    def read(self) -> np.ndarray:
-        out = _new(self.sim, 3)
-        _copy_clipped(self.sim.state.gyro, GYRO_LIMIT, out)
-        return out
+    def compiled(self) -> CompiledRead:
+        return CompiledRead(CLIP, (self.sim.state.gyro,), GYRO_LIMIT)
 
 
 @register
@@ -246,21 +243,20 @@ class AttitudeError(Channel):
     name, columns, low, high = "att_err", ("att_err_roll", "att_err_pitch", "att_err_yaw"), -np.pi, np.pi
     encoding = (0.0, 0.02)  # rad
 
-    def read(self) -> np.ndarray:
-        out = _new(self.sim, 3)
-        _wrapped_difference(self.sim.state.estimated_euler, self.sim.state.measured_euler, out)
-        return out
+    def compiled(self) -> CompiledRead:
+        return CompiledRead(WRAPPED_DIFFERENCE, (self.sim.state.estimated_euler, self.sim.state.measured_euler))
 
 
 # ------------------------------------------------------------------ the flight stack's own signals
 @kernel
 def _in_heading_frame(world: np.ndarray, yaw: np.ndarray, out: np.ndarray) -> None:
-    """out[i] = world[i] turned by -yaw[i] about z: forward, left, up in the vehicle's heading frame."""
+    """Vehicle i's three entries: world[i] turned by -yaw[i] about z, i.e. forward, left, up in the
+    vehicle's heading frame."""
     for i in range(world.shape[0]):
         c, s = np.cos(yaw[i]), np.sin(yaw[i])
-        out[i, 0] = c * world[i, 0] + s * world[i, 1]
-        out[i, 1] = -s * world[i, 0] + c * world[i, 1]
-        out[i, 2] = world[i, 2]
+        out[3 * i] = c * world[i, 0] + s * world[i, 1]
+        out[3 * i + 1] = -s * world[i, 0] + c * world[i, 1]
+        out[3 * i + 2] = world[i, 2]
 
 
 class HeadingFrameChannel(Channel):
@@ -273,10 +269,8 @@ class HeadingFrameChannel(Channel):
     def world(self) -> np.ndarray:
         raise NotImplementedError
 
-    def read(self) -> np.ndarray:
-        out = _new(self.sim, 3)
+    def write(self, out: np.ndarray) -> None:
         _in_heading_frame(np.clip(self.world(), self.low, self.high), self.sim.state.estimated_euler[:, 2], out)
-        return out
 
 
 @register
@@ -317,10 +311,14 @@ class GoalDelta(Channel):
     name, group, columns, low, high = "goal_delta", "task", ("goal_dx", "goal_dy", "goal_dz"), -ARENA_SPAN, ARENA_SPAN
     encoding = (0.0, 1.0)  # m
 
-    def read(self) -> np.ndarray:
-        out = _new(self.sim, 3)
-        _clipped_difference(self.task.active_goal(), self.sim.observer.position, ARENA_SPAN, out)
-        return out
+    def compiled(self) -> CompiledRead:
+        goals = self.task.goals  # (n, goals, 3), updated in place at each reset
+        return CompiledRead(
+            GOAL_DIFFERENCE,
+            (goals.reshape(len(goals), -1), self.sim.observer.position),
+            ARENA_SPAN,
+            table=self.task.goal_index,
+        )
 
 
 @register
@@ -330,10 +328,8 @@ class EstimatedVelocity(Channel):
     name, group, columns, low, high = "velocity", "task", ("est_vx", "est_vy", "est_vz"), -SPEED_LIMIT, SPEED_LIMIT
     encoding = (0.0, 0.25)  # m/s
 
-    def read(self) -> np.ndarray:
-        out = _new(self.sim, 3)
-        _copy_clipped(self.sim.observer.velocity, SPEED_LIMIT, out)
-        return out
+    def compiled(self) -> CompiledRead:
+        return CompiledRead(CLIP, (self.sim.observer.velocity,), SPEED_LIMIT)
 
 
 @register
@@ -343,8 +339,8 @@ class EstimatedAttitude(Channel):
     name, group, columns, low, high = "attitude", "task", ("est_roll", "est_pitch", "est_yaw"), -np.pi, np.pi
     encoding = (0.0, 0.5)  # rad
 
-    def read(self) -> np.ndarray:
-        return self.sim.state.estimated_euler.astype(np.float32)
+    def compiled(self) -> CompiledRead:
+        return CompiledRead(COPY, (self.sim.state.estimated_euler,))
 
 
 # ------------------------------------------------------------------ oracle channels (reference policies only)
@@ -358,8 +354,8 @@ class TrueDistance(Channel):
     def space(self) -> spaces.Box:
         return spaces.Box(0.0, np.float32(self.sim.effects_model.d_max), (3,), np.float32)
 
-    def read(self) -> np.ndarray:
-        return self.sim.effects.distance.astype(np.float32)
+    def compiled(self) -> CompiledRead:
+        return CompiledRead(COPY, (self.sim.effects.distance,))
 
 
 @register

@@ -79,13 +79,6 @@ PROGRESS, COLLISION, SUCCESS, TIME, OUT_OF_ARENA = (
 )
 REWARD_ROW, DISTANCE_ROW = len(REWARD_TERMS), len(REWARD_TERMS) + 1
 _TERM_KEYS = tuple(f"reward_{name}" for name in REWARD_TERMS)
-# the task's info entries that hold one number per vehicle, and their type (GoalTask._report's keys)
-TASK_INFO_SCALARS: dict[str, type] = {
-    **dict.fromkeys(_TERM_KEYS, float),
-    "is_success": bool,
-    "goal_index": int,
-    "goal_distance": float,
-}
 
 
 @kernel
@@ -184,6 +177,8 @@ class GoalTask:
         self._weights = np.array([spec.weights[name] for name in REWARD_TERMS])
         self._all = np.ones(n, dtype=bool)
         self._nowhere = np.zeros(n, dtype=bool)
+        # step_vehicle's scratch: it returns their entries as Python numbers
+        self._values, self._success = np.empty((REWARD_ROW + 2, n)), np.empty(n, dtype=bool)
 
     def active_goal(self) -> np.ndarray:
         """(n, 3) m, the goal each vehicle is flying to (a new array)."""
@@ -222,15 +217,47 @@ class GoalTask:
         compiled call. ``active`` (n,) bool limits the update to some vehicles."""
         n = len(self.goal_index)
         values, goal, success = np.empty((REWARD_ROW + 2, n)), np.empty((n, 3)), np.empty(n, dtype=bool)
+        self._run(
+            np.asarray(position, dtype=float),
+            np.asarray(collision, dtype=bool),
+            self._all if active is None else np.asarray(active, dtype=bool),
+            self._nowhere if out_of_arena is None else np.asarray(out_of_arena, dtype=bool),
+            values,
+            goal,
+            success,
+        )
+        return values[REWARD_ROW], success, self._report(values, goal, success.copy())
+
+    def step_vehicle(
+        self, position: np.ndarray, collision: np.ndarray, out_of_arena: np.ndarray
+    ) -> tuple[float, bool, dict[str, Any]]:
+        """:meth:`step` of a task of one vehicle (n = 1), as a single env reports it: the reward, the
+        success and the info entries, numbers as Python scalars. ``position`` (1, 3) float64 m;
+        ``collision`` and ``out_of_arena`` (1,) numbers, nonzero for yes (the simulator's contact
+        count and readout column, passed as they are: two comparisons cost more than the update)."""
+        values, success, goal = self._values, self._success, np.empty((1, 3))  # goal[0] is returned
+        self._run(position, collision, self._all, out_of_arena, values, goal, success)
+        return float(values[REWARD_ROW, 0]), bool(success[0]), self._vehicle_report(values, goal, success)
+
+    def _run(
+        self,
+        position: np.ndarray,
+        collision: np.ndarray,
+        active: np.ndarray,
+        out_of_arena: np.ndarray,
+        values: np.ndarray,
+        goal: np.ndarray,
+        success: np.ndarray,
+    ) -> None:
         _step_task(
             self.goals,
             self.goal_index,
             self.reference,
             self.succeeded,
-            np.asarray(position, dtype=float),
-            np.asarray(collision, dtype=bool),
-            self._all if active is None else np.asarray(active, dtype=bool),
-            self._nowhere if out_of_arena is None else np.asarray(out_of_arena, dtype=bool),
+            position,
+            collision,
+            active,
+            out_of_arena,
             self.spec.switch_radius,
             self.spec.goal_radius,
             self._weights,
@@ -238,7 +265,6 @@ class GoalTask:
             goal,
             success,
         )
-        return values[REWARD_ROW], success, self._report(values, goal, success.copy())
 
     def infos(self, position: np.ndarray) -> dict[str, np.ndarray]:
         """The task's info arrays (n, ...) for vehicles at ``position`` (n, 3) m, as a reset leaves
@@ -249,11 +275,30 @@ class GoalTask:
         values[DISTANCE_ROW] = self.goal_distance(position)
         return self._report(values, self.active_goal(), np.zeros(n, dtype=bool))
 
+    def vehicle_infos(self, position: np.ndarray) -> dict[str, Any]:
+        """:meth:`infos` of a task of one vehicle at ``position`` (1, 3) m, as :meth:`step_vehicle` reports them."""
+        values = np.zeros((REWARD_ROW + 2, 1))
+        values[DISTANCE_ROW] = self.goal_distance(position)
+        return self._vehicle_report(values, self.active_goal(), np.zeros(1, dtype=bool))
+
     def _report(self, values: np.ndarray, goal: np.ndarray, success: np.ndarray) -> dict[str, np.ndarray]:
         infos: dict[str, np.ndarray] = dict(
             zip(_TERM_KEYS, values, strict=False)
         )  # rows of one new block; its last two are not terms
         infos.update(
             is_success=success, goal_index=self.goal_index.copy(), goal=goal, goal_distance=values[DISTANCE_ROW]
+        )
+        return infos
+
+    def _vehicle_report(self, values: np.ndarray, goal: np.ndarray, success: np.ndarray) -> dict[str, Any]:
+        """:meth:`_report`'s entries for the only vehicle, numbers as Python scalars (one ``tolist``
+        for the column: converting ten (1,) arrays one by one cost a single env's step about 10 us)."""
+        column = values[:, 0].tolist()
+        infos: dict[str, Any] = dict(zip(_TERM_KEYS, column, strict=False))
+        infos.update(
+            is_success=bool(success[0]),
+            goal_index=int(self.goal_index[0]),
+            goal=goal[0],
+            goal_distance=column[DISTANCE_ROW],
         )
         return infos

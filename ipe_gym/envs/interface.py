@@ -11,8 +11,9 @@ import numpy as np
 from gymnasium import spaces
 
 from ipe_gym.components import ComponentConfig, Positive, validate_config
-from ipe_gym.envs.channels import Channel, channel_names
+from ipe_gym.envs.channels import Channel, channel_names, has_compiled_read
 from ipe_gym.envs.goal_task import GoalTask
+from ipe_gym.envs.readout import ObservationReadout
 from ipe_gym.kernels import kernel
 from ipe_gym.layouts import LAYOUT_IDS, Layout, LayoutGenerator
 from ipe_gym.obstacles import PARKED_OFFSET
@@ -98,9 +99,34 @@ def _velocity_setpoints(
             position_sp[i, k] = target
 
 
-def observations(channels: Sequence[Channel]) -> dict[str, np.ndarray]:
-    """(n, k) float32 observation arrays (see ``ipe_gym.envs.base``), new arrays every call."""
-    return {channel.name: channel.read() for channel in channels}
+class ObservationReader:
+    """An env's observation from its channels: the ones that declare a compiled read
+    (:mod:`ipe_gym.envs.readout`) in one call, the others one by one, in observation order."""
+
+    def __init__(self, channels: Sequence[Channel], n: int):
+        compiled = [channel for channel in channels if has_compiled_read(channel)]
+        self.n = n
+        self.readout = ObservationReadout([(c.name, len(c.columns), c.compiled()) for c in compiled], n)
+        self._plan = [(c.name, self.readout.slices.get(c.name), len(c.columns), c) for c in channels]
+
+    def _block(self) -> np.ndarray:
+        block = np.empty(self.n * self.readout.width, np.float32)  # new every call: the entries view it
+        if self.readout.width:
+            self.readout.run(block)
+        return block
+
+    def read(self) -> dict[str, np.ndarray]:
+        """(n, k) float32 observation arrays (see ``ipe_gym.envs.base``), new every call."""
+        block = self._block()
+        return {
+            name: channel.read() if span is None else block[span].reshape(self.n, k)
+            for name, span, k, channel in self._plan
+        }
+
+    def row(self) -> dict[str, np.ndarray]:
+        """The only vehicle's (k,) float32 arrays (n = 1), as a single env observes them, new every call."""
+        block = self._block()
+        return {name: channel.row() if span is None else block[span] for name, span, _, channel in self._plan}
 
 
 def task_update(
@@ -122,6 +148,29 @@ def task_update(
         for key, value in fresh.items():
             value[keep] = previous[key][keep]
     return rewards, success, fresh  # zero where not stepped: the task's step pays only the active
+
+
+def vehicle_info(sim: FlightSimulator, time: float, i: int = 0) -> tuple[dict[str, Any], np.ndarray]:
+    """Vehicle i's entries of :func:`infos` as a single env reports them (numbers as Python scalars,
+    arrays as rows), new every call, and the fresh readout block (n, R_*) its rows view, whose
+    position and arena columns a goal task reads. The same keys as :func:`infos`, built without the
+    (n, ...) arrays in between: a single env's step spent about 20 us turning those into scalars."""
+    r = sim.readout.copy()
+    row = r[i]
+    d_ground, d_ceiling, d_wall = sim.effects.distance[i].tolist()
+    info = {
+        "d_ground": d_ground,
+        "d_ceiling": d_ceiling,
+        "d_wall": d_wall,
+        "position": row[R_POSITION : R_POSITION + 3],
+        "velocity": row[R_VELOCITY : R_VELOCITY + 3],
+        "attitude": row[R_ATTITUDE : R_ATTITUDE + 3],
+        "collision": bool(sim.state.collided[i] > 0),
+        "thrust_ratio": sim.effects.thrust_ratio[i].copy(),
+        "time": float(time),
+        "out_of_arena": bool(row[R_OUTSIDE] > 0.0),
+    }
+    return info, r
 
 
 def infos(sim: FlightSimulator, time: np.ndarray) -> dict[str, Any]:

@@ -63,6 +63,7 @@ class IPEVectorEnv(VectorEnv):
         self.oracle = bool(oracle)
         self._task_info: dict[str, Any] = {}
         self._channels = make_channels(self.config, self._sim, self.task, self.oracle)
+        self._reader = interface.ObservationReader(self._channels, num_envs)
         self.single_observation_space = interface.observation_space(self._channels)
         self.single_action_space = interface.action_space(
             action_mode, self.settings.arena_low, self.settings.arena_high, self._sim.n_rotors
@@ -159,7 +160,7 @@ class IPEVectorEnv(VectorEnv):
         return self._observations(), rewards, terminated, truncated, infos
 
     def _observations(self) -> dict[str, np.ndarray]:
-        return interface.observations(self._channels)
+        return self._reader.read()
 
     def _infos(self, infos: dict[str, Any]) -> dict[str, Any]:
         """``infos`` with the task's info and Gymnasium's presence masks."""
