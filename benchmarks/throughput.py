@@ -254,20 +254,24 @@ def _report(steps: int, repeats: int, sizes: list[int], old: str | None, revisio
         if paired["physical_vs_ideal"] < TARGETS["physical_vs_ideal"]:
             failures.append(
                 f"{env_id}: physical preset at {paired['physical_vs_ideal']:.2f} of ideal "
-                f"< {TARGETS['physical_vs_ideal']}"
+                f"< {TARGETS['physical_vs_ideal']} (issue 13)"
             )
         if single["rate"] < TARGETS["single_rtf"]:
-            failures.append(f"{env_id}: one env {single['rate']:.0f}x real time < {TARGETS['single_rtf']:.0f}x")
+            failures.append(
+                f"{env_id}: one env {single['rate']:.0f}x real time < {TARGETS['single_rtf']:.0f}x (issue 6: an absolute "
+                "rate, set and met on a machine about 2.4x faster than the slow one of benchmarks/README.md)"
+            )
         if single["vs_bare"] < TARGETS["single_vs_bare"]:
             failures.append(
-                f"{env_id}: one env at {single['vs_bare']:.2f} of bare MuJoCo < {TARGETS['single_vs_bare']}"
+                f"{env_id}: one env at {single['vs_bare']:.2f} of bare MuJoCo, paired, < {TARGETS['single_vs_bare']} (issue 11)"
             )
         for n in sizes:
             # keep the simulated time per configuration similar: fewer steps for more envs
             vec = row(env_id, f"vector env, {n} envs", "vector", n, max(20, steps // n), bare)
             if n == 32 and vec["vs_bare"] < TARGETS["vector32_vs_bare"]:
                 failures.append(
-                    f"{env_id}: vector env at 32 envs {vec['vs_bare']:.2f} of bare per env < {TARGETS['vector32_vs_bare']}"
+                    f"{env_id}: vector env at 32 envs {vec['vs_bare']:.2f} of bare per env "
+                    f"< {TARGETS['vector32_vs_bare']} (issue 6)"
                 )
     print("\nRTF: simulated seconds per CPU second, median of", repeats, "repeats; vector RTF is per env.")
     print("targets:", "all met" if not failures else "; ".join(failures))

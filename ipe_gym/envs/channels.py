@@ -313,9 +313,12 @@ class GoalDelta(Channel):
 
     def compiled(self) -> CompiledRead:
         goals = self.task.goals  # (n, goals, 3), updated in place at each reset
+        flat = goals.reshape(len(goals), -1)
+        if not np.shares_memory(flat, goals):  # a copy would be read stale, never updated
+            raise ValueError("channel 'goal_delta' needs the task's goals as one contiguous array")
         return CompiledRead(
             GOAL_DIFFERENCE,
-            (goals.reshape(len(goals), -1), self.sim.observer.position),
+            (flat, self.sim.observer.position),
             ARENA_SPAN,
             table=self.task.goal_index,
         )
