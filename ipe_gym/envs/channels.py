@@ -95,7 +95,7 @@ class Channel(Component):
 
     def write(self, out: np.ndarray) -> None:
         """Fill ``out`` (n * k,) float32, vehicle by vehicle, with what :meth:`read` returns."""
-        if type(self).compiled is not Channel.compiled:
+        if has_compiled_read(self):
             if getattr(self, "_readout", None) is None:
                 self._readout = ObservationReadout([(self.name, len(self.columns), self.compiled())], self.sim.n)
             self._readout.run(out)
@@ -109,7 +109,7 @@ class Channel(Component):
 
     def row(self) -> np.ndarray:
         """(k,) float32, a new array: the value of the only vehicle (n = 1), as a single env observes it."""
-        if type(self).write is Channel.write and type(self).compiled is Channel.compiled:  # it implements read
+        if type(self).write is Channel.write and not has_compiled_read(self):  # it implements read
             return self.read()[0]
         out = np.empty(len(self.columns), np.float32)
         self.write(out)
