@@ -1,4 +1,4 @@
-"""The SB3 adapter of the native vector env against SB3's VecEnv contract (ipe_gym.avoidance.rl)."""
+"""The SB3 adapter of the native vector env against SB3's VecEnv contract (ipe_gym.avoidance.sb3_env)."""
 
 import pickle
 
@@ -12,7 +12,7 @@ from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor  # noqa: E402
 
 from ipe_gym.avoidance.encoding import ObservationEncoder, hover_command  # noqa: E402
-from ipe_gym.avoidance.rl import SB3VectorEnv, make_sb3_vec_env  # noqa: E402
+from ipe_gym.avoidance.sb3_env import SB3VectorEnv, make_sb3_vec_env  # noqa: E402
 
 ENV_ID = "IPEGroundAvoid-v0"
 DOWN = np.array([0.0, 0.0, -1.0], dtype=np.float32)  # into the floor: a collision ends the episode in ~15 steps
@@ -25,7 +25,7 @@ def single_env_observation(seed: int, encoder: ObservationEncoder) -> np.ndarray
 
 def test_adapter_is_a_module_level_vecenv_that_pickles():
     venv = SB3VectorEnv(ENV_ID, 2, seed=3)
-    assert isinstance(venv, VecEnv) and SB3VectorEnv.__module__ == "ipe_gym.avoidance.rl"
+    assert isinstance(venv, VecEnv) and SB3VectorEnv.__module__ == "ipe_gym.avoidance.sb3_env"
     clone = pickle.loads(pickle.dumps(venv))
     assert type(clone) is SB3VectorEnv and clone.num_envs == 2
     assert clone.observation_space == venv.observation_space and clone.action_space == venv.action_space

@@ -52,7 +52,7 @@ class ObservationEncoder:
         oracle: include the true distances (the env must be made with ``oracle=True``).
         baseline: a Gaussian baseline (or its JSON) with the motor channels: adds their information.
         hover: the motor command the motor offsets centre on; None takes it from the first env the
-            encoder is bound to (:meth:`bind`, which :class:`ipe_gym.avoidance.rl.SB3VectorEnv` calls).
+            encoder is bound to (:meth:`bind`, which :class:`ipe_gym.avoidance.sb3_env.SB3VectorEnv` calls).
     """
 
     def __init__(
