@@ -16,6 +16,7 @@ from ipe_gym.data.trajectories import Surface, make_trajectory
 from ipe_gym.envs.channels import columns_of
 from ipe_gym.learning.temporal import (
     DEFAULT_CHANNELS,
+    SIDE_SHIFT_COLUMNS,
     OnlineTemporal,
     TemporalEstimate,
     TemporalEstimator,
@@ -24,6 +25,8 @@ from ipe_gym.learning.temporal import (
     _loss,
     coverage,
     fit_temperature,
+    input_features,
+    side_shift_columns,
     train_temporal,
     windowed_data,
 )
@@ -69,6 +72,12 @@ def test_manoeuvre_stays_in_its_range_and_speed():
     other, _ = make_trajectory("manoeuvre", near=2.0, far=6.0)(surface, np.random.default_rng(1), 2000, 0.05)
     np.testing.assert_array_equal(path, again)
     assert not np.allclose(path, other)
+    # start: the first point at that distance (free air for the side shift's reference), the rest as before
+    far, _ = make_trajectory("manoeuvre", near=2.0, far=6.0, start=12.0)(surface, np.random.default_rng(0), 2000, 0.05)
+    assert far[0, 2] == pytest.approx(12.0 * radius, abs=0.0101)  # within the dither
+    assert far[:, 2].min() >= 2.0 * radius - 0.0101 and far[-1000:, 2].max() <= 6.0 * radius + 0.0101
+    with pytest.raises(ValueError, match="start must be a distance"):
+        make_trajectory("manoeuvre", start=0.0)
 
 
 @pytest.fixture(scope="module")
@@ -123,6 +132,59 @@ def test_windows_repeat_a_trials_first_row(wall_data):
     np.testing.assert_array_equal(windows[0], np.repeat(data.inputs[start][None], 4, axis=0))
     np.testing.assert_array_equal(windows[1, :2], np.repeat(data.inputs[start][None], 2, axis=0))
     np.testing.assert_array_equal(windows[1, 2:], data.inputs[start + 1 : start + 3])
+
+
+def test_the_side_shift_removes_each_flights_own_trim_and_keeps_a_walls_change(wall_data):
+    """Two flights whose side pairs differ by a constant trim get the same side shift; a change within
+    a flight shows in full. The shift is read from the motor_pairs columns wherever they sit."""
+    channels = columns_of(DEFAULT_CHANNELS)
+    shift = side_shift_columns(channels, TemporalSettings())
+    flat = [c for columns in channels.values() for c in columns]
+    assert [flat[k] for k in shift] == ["pair_12", "pair_34", "pair_14", "pair_23"]
+    assert side_shift_columns(channels, TemporalSettings(side_shift=False)) is None
+    with pytest.raises(ValueError, match="needs the motor_pairs channel"):
+        side_shift_columns({"motor": channels["motor"]}, TemporalSettings())
+    rng = np.random.default_rng(0)
+    flight = rng.normal(0.62, 0.003, (1, 6, len(flat))).astype(np.float32)
+    flight[0, 3:, shift[2]] += 0.017  # from the 4th row on, a wall pulls the 14 side, as at 3R
+    trimmed = flight.copy()
+    trimmed[..., list(shift)] += np.array([0.02, -0.01, 0.015, -0.02], np.float32)  # another flight's motors
+    a, b = (input_features(x, x[:, 0], shift) for x in (flight, trimmed))
+    assert a.shape == (1, 6, len(flat) + len(SIDE_SHIFT_COLUMNS))
+    np.testing.assert_allclose(a[..., -2:], b[..., -2:], atol=1e-6)
+    np.testing.assert_allclose(a[0, 0, -2:], 0.0, atol=1e-7)
+    assert a[0, 3:, -1].mean() - a[0, :3, -1].mean() == pytest.approx(0.017, abs=0.006)
+    np.testing.assert_array_equal(a[..., : len(flat)], flight)
+    with pytest.raises(ValueError, match="reference row"):
+        input_features(flight, None, shift)
+
+
+def test_an_estimator_from_before_the_side_shift_loads_without_it(tiny_estimator, wall_data, tmp_path):
+    """A checkpoint whose settings predate side_shift reads the raw channels only, as it was trained."""
+    channels = columns_of(DEFAULT_CHANNELS)
+    data = windowed_data([wall_data], channels)
+    rows = np.arange(0, len(data.group), 5)
+    old = train_temporal(
+        data,
+        rows,
+        channels,
+        wall_data.metadata["d_max"],
+        20.0,
+        TINY.model_copy(update={"side_shift": False}),
+        progress=False,
+    )
+    path = old.save(tmp_path / "old.pt")
+    saved = torch.load(path, weights_only=True)
+    del saved["settings"]["side_shift"]
+    torch.save(saved, path)
+    loaded = TemporalEstimator.load(path)
+    assert loaded.shift is None and loaded.features == loaded.columns
+    windows = data.windows(rows, old.window)
+    np.testing.assert_array_equal(loaded.predict(windows).log_mean, old.predict(windows).log_mean)
+    new, _ = tiny_estimator
+    assert new.features[-2:] == SIDE_SHIFT_COLUMNS and len(new.input_mean) == len(new.columns) + 2
+    with pytest.raises(ValueError, match="reference row"):
+        new.predict(windows)
 
 
 def test_the_censored_likelihood_pushes_beyond_the_cap():
@@ -183,8 +245,9 @@ def test_a_saved_estimator_predicts_the_same_and_a_damaged_one_is_named(tiny_est
     estimator, path = tiny_estimator
     loaded = TemporalEstimator.load(path)
     data = windowed_data([wall_data], columns_of(DEFAULT_CHANNELS))
-    windows = data.windows(np.arange(0, len(data.group), 7), estimator.window)
-    a, b = estimator.predict(windows), loaded.predict(windows)
+    rows = np.arange(0, len(data.group), 7)
+    windows, reference = data.windows(rows, estimator.window), data.references(rows)
+    a, b = estimator.predict(windows, reference), loaded.predict(windows, reference)
     np.testing.assert_array_equal(a.log_mean, b.log_mean)
     np.testing.assert_array_equal(a.log_sigma, b.log_sigma)
     np.testing.assert_array_equal(loaded.temperature, estimator.temperature)
@@ -239,7 +302,7 @@ def test_online_equals_offline_across_a_vector_env(tiny_estimator):
     data = windowed_data([dataset], estimator.channels)
     for i in range(3):
         rows = np.flatnonzero(dataset.columns["trial"] == i)
-        offline = estimator.predict(data.windows(rows, estimator.window))
+        offline = estimator.predict(data.windows(rows, estimator.window), data.references(rows))
         np.testing.assert_allclose(np.array([e.log_mean[i] for e in live]), offline.log_mean, rtol=0, atol=1e-6)
         np.testing.assert_allclose(np.array([e.wall_side[i] for e in live]), offline.wall_side, rtol=0, atol=1e-6)
 
@@ -357,7 +420,7 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
     _, test = split_by_trial(data.columns["trial"], 0.7, 0)
     windows = windowed_data([data], estimator.channels)
     rows = np.flatnonzero(test)
-    estimate = estimator.predict(windows.windows(rows, estimator.window))
+    estimate = estimator.predict(windows.windows(rows, estimator.window), windows.references(rows))
     entry = report["accuracy"]["ground"]
     assert entry["rows"] == len(rows) and entry["dnn_members"] == 2
     np.testing.assert_allclose(
@@ -368,3 +431,32 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
         matrix = np.array(report[key], dtype=float)
         filled = np.array(report["class_counts"]) > 0
         np.testing.assert_allclose(matrix[filled].sum(axis=1), 1.0, atol=1e-3)
+
+
+def _side_difference(seed, distance, steps=50):
+    """Mean pair_14 - pair_23 over the last 40 steps of a hover ``distance`` (m) from the wall of
+    IPEWall-v0 (the physical preset), the wall facing the 14 side."""
+    env = gym.make("IPEWall-v0", action_mode="position")
+    sim = env.unwrapped.simulator
+    env.reset(seed=seed, options={"position": (0.35, 0.0, 1.0)})
+    x = 0.35 + sim.effects.distance[0, 2] - distance
+    env.reset(seed=seed, options={"position": (x, 0.0, 1.0)})
+    values = []
+    for _ in range(steps):
+        obs, *_ = env.step(np.array([x, 0.0, 1.0], np.float32))
+        values.append(obs["motor_pairs"][2] - obs["motor_pairs"][3])
+    env.close()
+    return float(np.mean(values[10:]))
+
+
+def test_a_flights_own_trim_hides_a_wall_and_its_start_reveals_it():
+    """What the side shift is for: across flights the side pairs' trim differs by as much as a wall
+    at 3R makes, and within one flight (same seed: same motors, payload, pack) the wall's change
+    stands out against the flight's own free-air value."""
+    radius = 0.0381
+    near = {seed: _side_difference(seed, 3 * radius) for seed in (30, 31, 32)}
+    free = {seed: _side_difference(seed, 14 * radius) for seed in (30, 31, 32)}
+    shifts = np.array([near[s] - free[s] for s in near])
+    assert np.ptp(list(free.values())) > 0.02  # flights' own trims: spread over 0.02
+    assert np.all((shifts > 0.014) & (shifts < 0.021))  # the wall at 3R: 0.017 in each flight
+    assert np.ptp(shifts) < 0.005

@@ -48,11 +48,13 @@ TRAINING = {
 
 
 TEMPORAL_CONFIG = {"observations": {"channels": list(DEFAULT_CHANNELS)}}
-# per surface: env id and manoeuvre parameters (d/R); the wall flights start at 2R, as the paper's
+# per surface: env id and manoeuvre parameters (d/R); the wall flights come no nearer than 2R, as
+# the paper's. Each flight starts at 12R: its first row is the side shift's free-air reference, as an
+# avoidance task's start is clear of its obstacles.
 TEMPORAL_FLIGHTS = {
-    "ground": ("IPEGround-v0", {"near": 1.3, "far": 12.0}),
-    "ceiling": ("IPECeiling-v0", {"near": 1.3, "far": 12.0}),
-    "wall": ("IPEWall-v0", {"near": 2.0, "far": 12.0}),
+    "ground": ("IPEGround-v0", {"near": 1.3, "far": 12.0, "start": 12.0}),
+    "ceiling": ("IPECeiling-v0", {"near": 1.3, "far": 12.0, "start": 12.0}),
+    "wall": ("IPEWall-v0", {"near": 2.0, "far": 12.0, "start": 12.0}),
 }
 YAWS = (0.0, 30.0, 60.0, 90.0, 135.0, 180.0, 225.0, 300.0)  # degrees: every side of the body meets the wall
 TEMPORAL_TRIALS, TEMPORAL_DURATION = 400, 15.0

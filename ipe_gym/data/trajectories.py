@@ -13,7 +13,9 @@ d/R, the rotor-to-surface distance over the rotor radius, as in the paper:
   with lateral offsets up to ``lateral`` m, each flown at a speed drawn up to ``speed`` (m/s; the
   goal tasks fly up to 0.25, and the dither's own 0.03 must fit under the env's cap), a pause of up
   to ``pause`` s at each, and a vertical dither of
-  ``dither`` m at ``dither_hz`` on top (the motion that tells a ground from a ceiling).
+  ``dither`` m at ``dither_hz`` on top (the motion that tells a ground from a ceiling). The flight
+  starts at ``start`` (d/R; default a random distance in [near, far]): the temporal estimator's
+  flights start far, so that their first row, the side shift's reference, is in free air.
 - ``free``: obstacle-free flight for the baseline: hover, then slow random moves (<= 0.0175 m/s, the
   paper's baseline speed) around the start, far from every surface.
 - ``route``: the scene's ``route``, a list of segments ``{zone: k, to: [x, y, z], speed: v}`` flown
@@ -151,11 +153,16 @@ def manoeuvre(
     pause: float = 2.0,
     dither: float = 0.01,
     dither_hz: float = 0.5,
+    start: float | None = None,
 ) -> Trajectory:
+    if start is not None and not start > 0:
+        raise ValueError(f"the manoeuvre's start must be a distance d/R > 0, got {start!r}")
+
     @_unlabelled
     def path(surface: Surface, rng: np.random.Generator, steps: int, dt: float) -> np.ndarray:
         offsets = [a for a in range(3) if a != surface.axis]
-        points = [surface.position(rng.uniform(near, far))]
+        first = rng.uniform(near, far)  # drawn either way, so start leaves the waypoints as they were
+        points = [surface.position(first if start is None else start)]
         while len(points) <= steps:
             target = surface.position(rng.uniform(near, far))
             target[offsets] += rng.uniform(-lateral, lateral, 2)

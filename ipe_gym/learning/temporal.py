@@ -66,6 +66,8 @@ DEFAULT_CHANNELS = (
 )
 CENSOR_TOLERANCE = 1e-6  # m: a distance this close to the cap is the cap
 DILATIONS = (1, 2, 4)
+# the side shift's two inputs: each opposite side pair's difference less its value at the reset
+SIDE_SHIFT_COLUMNS = ("shift_first_pair", "shift_second_pair")
 
 
 class TemporalSettings(ComponentConfig):
@@ -82,11 +84,53 @@ class TemporalSettings(ComponentConfig):
     stride: int = Field(3, ge=1)  # training windows end at every stride-th row (neighbours are near copies)
     interval: float = Field(0.9, gt=0, lt=1)  # central interval the temperature is fitted to
     validation_fraction: float = Field(0.2, gt=0, lt=1)  # of the training trials, for the temperature
+    # also input each opposite side pair's difference less its value at the flight's first row (the
+    # reset): the per-flight trim of mismatched motors and an offset payload is as large as a wall's
+    # signal at 2 R, and this removes it (see side_shift)
+    side_shift: bool = True
     seed: int = 0
 
 
 def window_length(settings: TemporalSettings, control_hz: float) -> int:
     return max(DILATIONS[-1] * (settings.kernel - 1) + 1, int(round(settings.window_s * control_hz)))
+
+
+def side_shift_columns(channels: Mapping[str, Sequence[str]], settings: TemporalSettings) -> tuple[int, ...] | None:
+    """Where the four ``motor_pairs`` columns sit among the channels' columns (None: no side shift).
+
+    ``motor_pairs`` lists two opposite pairs of sides, one after the other (12 and 34, then 14 and
+    23), so the two differences are columns 0 - 1 and 2 - 3 of the channel."""
+    if not settings.side_shift:
+        return None
+    if "motor_pairs" not in channels or len(channels["motor_pairs"]) != 4:
+        raise ValueError(
+            "the temporal estimator's side_shift needs the motor_pairs channel (four side means); "
+            "add it to the channels or train with side_shift=False"
+        )
+    first = [c for columns in channels.values() for c in columns].index(channels["motor_pairs"][0])
+    return tuple(range(first, first + 4))
+
+
+def input_features(windows: np.ndarray, reference: np.ndarray | None, shift: tuple[int, ...] | None) -> np.ndarray:
+    """The network's inputs: raw windows (N, W, C), then, with a side shift, two more columns.
+
+    The side shift is (p_a - p_b)(t) - (p_a - p_b)(reset) for both opposite pairs a, b of
+    ``motor_pairs``, where ``reference`` (N, C) is each window's flight's first row. A wall pulls the
+    near pair's thrust, so the differences move as it nears. But each flight's mismatched motors and
+    offset payload also set the differences, by about 0.02 (std over flights, physical preset), as
+    much as a wall at 2 R. That part is fixed for the flight, so subtracting the flight's start
+    (in free air) leaves the wall: 0.017 +- 0.001 at 3 R, 0.004 at 6 R, measured hovering."""
+    if shift is None:
+        return windows
+    if reference is None:
+        raise ValueError(
+            "this temporal estimator also reads each window's reference row (its flight's first row): "
+            "pass WindowedData.references(rows), or the first observation after the reset"
+        )
+    a, b, c, d = shift
+    now = np.stack([windows[..., a] - windows[..., b], windows[..., c] - windows[..., d]], axis=-1)
+    start = np.stack([reference[:, a] - reference[:, b], reference[:, c] - reference[:, d]], axis=-1)
+    return np.concatenate([windows, (now - start[:, None, :]).astype(windows.dtype)], axis=2)
 
 
 class TemporalNet(nn.Module):
@@ -182,17 +226,32 @@ class TemporalEstimator:
         self.temperature = np.ones(3) if temperature is None else np.asarray(temperature, dtype=float)
         self.z = float(stats.norm.ppf(0.5 + settings.interval / 2))
         self.meta = dict(meta or {})
+        self.shift = side_shift_columns(self.channels, settings)
 
     @property
     def columns(self) -> tuple[str, ...]:
+        """The raw channel columns a window holds, in order."""
         return tuple(c for columns in self.channels.values() for c in columns)
 
+    @property
+    def features(self) -> tuple[str, ...]:
+        """Every input of the network in order, the raw :attr:`columns` and then the side shift's two
+        (:func:`input_features`)."""
+        return self.columns + (SIDE_SHIFT_COLUMNS if self.shift is not None else ())
+
     # ---------------------------------------------------------------- inference
-    def predict(self, windows: np.ndarray, batch: int = 4096) -> TemporalEstimate:
-        """windows (N, W, C) of raw channel values (oldest first) -> :class:`TemporalEstimate`."""
+    def predict(self, windows: np.ndarray, reference: np.ndarray | None = None, batch: int = 4096) -> TemporalEstimate:
+        """windows (N, W, C) of raw channel values (oldest first), and with a side shift each
+        window's reference row (N, C), its flight's first row -> :class:`TemporalEstimate`."""
         windows = np.asarray(windows, np.float32)
-        if windows.ndim != 3 or windows.shape[1:] != (self.window, len(self.input_mean)):
-            raise ValueError(f"windows must be (N, {self.window}, {len(self.input_mean)}), got {windows.shape}")
+        width = len(self.columns)
+        if windows.ndim != 3 or windows.shape[1:] != (self.window, width):
+            raise ValueError(f"windows must be (N, {self.window}, {width}), got {windows.shape}")
+        if reference is not None:
+            reference = np.asarray(reference, np.float32)
+            if reference.shape != (len(windows), width):
+                raise ValueError(f"reference must be ({len(windows)}, {width}), got {reference.shape}")
+        windows = input_features(windows, reference, self.shift)
         parts = []
         with torch.no_grad():
             for start in range(0, len(windows), batch):
@@ -237,9 +296,10 @@ class TemporalEstimator:
             saved = torch.load(path, weights_only=True)
             if saved.get("format") != "ipe-gym temporal estimator 1":
                 raise ValueError("not a temporal estimator checkpoint")
-            settings = validate_config(TemporalSettings, saved["settings"], "settings")
+            # checkpoints from before the side shift have no such setting and no such inputs
+            settings = validate_config(TemporalSettings, {"side_shift": False, **saved["settings"]}, "settings")
             channels = {k: tuple(v) for k, v in saved["channels"].items()}
-            net = TemporalNet(sum(len(v) for v in channels.values()), settings)
+            net = TemporalNet(len(saved["input_mean"]), settings)
             net.load_state_dict(saved["state"])
         except (RuntimeError, KeyError, ValueError, TypeError, AttributeError, EOFError) as exc:
             raise ValueError(f"{path} is not a readable temporal estimator checkpoint ({exc})") from None
@@ -278,6 +338,10 @@ class WindowedData:
         back = np.arange(-length + 1, 1)
         index = np.maximum(rows[:, None] + back[None, :], self.first[rows][:, None])
         return self.inputs[index]
+
+    def references(self, rows: np.ndarray) -> np.ndarray:
+        """(len(rows), C): each row's trial's first row, the reference of the side shift."""
+        return self.inputs[self.first[rows]]
 
 
 def windowed_data(datasets: Sequence[Any], channels: Mapping[str, Sequence[str]]) -> WindowedData:
@@ -375,10 +439,15 @@ def train_temporal(
     fit_rows = train_rows[~np.isin(data.group[train_rows], held)]
     val_rows = train_rows[np.isin(data.group[train_rows], held)]
     length = window_length(settings, control_hz)
-    mean = data.inputs[fit_rows].mean(axis=0)
-    std = data.inputs[fit_rows].std(axis=0)
+    shift = side_shift_columns(channels, settings)
+
+    def inputs(rows: np.ndarray, length: int) -> np.ndarray:
+        return input_features(data.windows(rows, length), data.references(rows), shift)
+
+    features = inputs(fit_rows, 1)[:, 0]
+    mean, std = features.mean(axis=0), features.std(axis=0)
     std = np.where(std > 1e-6, std, 1.0).astype(np.float32)
-    net = TemporalNet(data.inputs.shape[1], settings)
+    net = TemporalNet(features.shape[1], settings)
     optimizer = torch.optim.AdamW(net.parameters(), lr=settings.learning_rate, weight_decay=settings.weight_decay)
     rows = fit_rows[:: settings.stride]
     steps = settings.epochs * math.ceil(len(rows) / settings.batch_size)
@@ -392,7 +461,7 @@ def train_temporal(
         order = rng.permutation(rows)
         for start in range(0, len(order), settings.batch_size):
             batch = order[start : start + settings.batch_size]
-            x = (data.windows(batch, length) - mean) / std
+            x = (inputs(batch, length) - mean) / std
             mu, log_sigma, side = net(torch.from_numpy(np.ascontiguousarray(x.transpose(0, 2, 1), np.float32)))
             loss = _loss(
                 mu,
@@ -412,7 +481,7 @@ def train_temporal(
     bar.close()
     estimator = TemporalEstimator(net, settings, channels, mean, std, d_cap, control_hz, meta=meta)
     if len(val_rows):
-        estimate = estimator.predict(data.windows(val_rows, length))
+        estimate = estimator.predict(data.windows(val_rows, length), data.references(val_rows))
         estimator.temperature = fit_temperature(estimate, data.distance[val_rows], settings.interval)
     return estimator
 
@@ -433,6 +502,7 @@ class OnlineTemporal:
         self.keys = tuple(estimator.channels)
         self.width = len(estimator.columns)
         self.buffer = np.zeros((n, estimator.window, self.width), np.float32)
+        self.reference = np.zeros((n, self.width), np.float32)  # each vehicle's first row since its reset
         self.fresh = np.ones(n, bool)
 
     def reset(self, index: int | np.ndarray | None = None) -> None:
@@ -461,7 +531,8 @@ class OnlineTemporal:
         self.buffer[:, -1] = row
         if self.fresh.any():
             self.buffer[self.fresh] = row[self.fresh, None, :]
+            self.reference[self.fresh] = row[self.fresh]
             self.fresh[:] = False
 
     def estimate(self) -> TemporalEstimate:
-        return self.estimator.predict(self.buffer)
+        return self.estimator.predict(self.buffer, self.reference)
