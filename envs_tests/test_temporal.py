@@ -427,6 +427,17 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
         entry["temporal"], accuracy(data.columns["d_ground"][rows], estimate.distance[:, 0], entry["d_max"]), rtol=1e-9
     )
     assert sum(report["class_counts"]) == report["test_rows"]
+    # the report's by-distance table from the same run: a row per surface and kind of flight
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "examples" / "temporal_by_distance.py"
+    table = subprocess.run([sys.executable, str(script), str(out)], capture_output=True, text=True, check=True)
+    lines = table.stdout.strip().splitlines()
+    assert (
+        len(lines) == 8 and lines[2].startswith("| ground sinusoid |") and lines[-1].startswith("| wall manoeuvres |")
+    )
     for key in ("confusion_temporal", "confusion_dnn"):
         matrix = np.array(report[key], dtype=float)
         filled = np.array(report["class_counts"]) > 0
