@@ -28,7 +28,8 @@ import torch
 
 import ipe_gym  # noqa: F401
 from ipe_gym.avoidance.policies import TEMPORAL_ESTIMATOR
-from ipe_gym.learning.temporal import DEFAULT_CHANNELS, OnlineTemporal, TemporalEstimator
+from ipe_gym.learning.temporal import OnlineTemporal, TemporalEstimator
+from ipe_gym.learning.temporal_inputs import DEFAULT_CHANNELS
 
 RATE_PATTERN = (True, False, True, True, False, True, False, True)  # 12.5 Hz of 20 Hz: 5 of 8 steps
 

@@ -15,8 +15,6 @@ from ipe_gym.data.collection import FlightRecorder, collect, read_dataset
 from ipe_gym.data.trajectories import Surface, make_trajectory
 from ipe_gym.envs.channels import columns_of
 from ipe_gym.learning.temporal import (
-    DEFAULT_CHANNELS,
-    SIDE_SHIFT_COLUMNS,
     OnlineTemporal,
     TemporalEstimate,
     TemporalEstimator,
@@ -25,9 +23,13 @@ from ipe_gym.learning.temporal import (
     _loss,
     coverage,
     fit_temperature,
+    train_temporal,
+)
+from ipe_gym.learning.temporal_inputs import (
+    DEFAULT_CHANNELS,
+    SIDE_SHIFT_COLUMNS,
     input_features,
     side_shift_columns,
-    train_temporal,
     windowed_data,
 )
 from ipe_gym.learning.temporal_evaluation import CLASSES, confusion, nearest_class
@@ -138,12 +140,12 @@ def test_the_side_shift_removes_each_flights_own_trim_and_keeps_a_walls_change(w
     """Two flights whose side pairs differ by a constant trim get the same side shift; a change within
     a flight shows in full. The shift is read from the motor_pairs columns wherever they sit."""
     channels = columns_of(DEFAULT_CHANNELS)
-    shift = side_shift_columns(channels, TemporalSettings())
+    shift = side_shift_columns(channels)
     flat = [c for columns in channels.values() for c in columns]
     assert [flat[k] for k in shift] == ["pair_12", "pair_34", "pair_14", "pair_23"]
-    assert side_shift_columns(channels, TemporalSettings(side_shift=False)) is None
+    assert side_shift_columns(channels, enabled=False) is None
     with pytest.raises(ValueError, match="needs the motor_pairs channel"):
-        side_shift_columns({"motor": channels["motor"]}, TemporalSettings())
+        side_shift_columns({"motor": channels["motor"]})
     rng = np.random.default_rng(0)
     flight = rng.normal(0.62, 0.003, (1, 6, len(flat))).astype(np.float32)
     flight[0, 3:, shift[2]] += 0.017  # from the 4th row on, a wall pulls the 14 side, as at 3R

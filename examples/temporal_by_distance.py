@@ -17,7 +17,8 @@ import numpy as np
 
 from ipe_gym.data.collection import read_dataset
 from ipe_gym.learning.split import split_by_trial
-from ipe_gym.learning.temporal import TemporalEstimator, windowed_data
+from ipe_gym.learning.temporal import TemporalEstimator
+from ipe_gym.learning.temporal_inputs import windowed_data
 from ipe_gym.physics.surfaces import SURFACES
 
 BINS = ((1.3, 2.0), (2.0, 3.0), (3.0, 4.0), (4.0, 6.0), (6.0, 8.0))  # d/R

@@ -36,7 +36,8 @@ from ipe_gym.data.baseline_flights import make_baseline
 from ipe_gym.data.collection import collect
 from ipe_gym.learning.ensemble import TrainSettings
 from ipe_gym.learning.sweep import train_sweep
-from ipe_gym.learning.temporal import DEFAULT_CHANNELS, TemporalSettings
+from ipe_gym.learning.temporal import TemporalSettings
+from ipe_gym.learning.temporal_inputs import DEFAULT_CHANNELS
 from ipe_gym.physics.surfaces import SURFACES
 
 # env id, sinusoid range (d/R), the paper's best input configuration
@@ -142,8 +143,9 @@ def train_temporal_model(
     from ipe_gym.envs.channels import columns_of
     from ipe_gym.learning.split import split_by_trial
     from ipe_gym.learning.sweep import run_scale
-    from ipe_gym.learning.temporal import TemporalEstimator, TemporalSettings, train_temporal, windowed_data
+    from ipe_gym.learning.temporal import TemporalEstimator, TemporalSettings, train_temporal
     from ipe_gym.learning.temporal_evaluation import DNNRun, evaluate_temporal, report_markdown
+    from ipe_gym.learning.temporal_inputs import windowed_data
 
     for name, count in (("trials", trials), ("guided_episodes", guided_episodes)):
         if isinstance(count, bool) or not isinstance(count, int) or count < 2:

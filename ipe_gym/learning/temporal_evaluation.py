@@ -21,7 +21,8 @@ from typing import Any
 import numpy as np
 
 from ipe_gym.learning.accuracy import accuracy, constant_predictor
-from ipe_gym.learning.temporal import TemporalEstimator, WindowedData, coverage
+from ipe_gym.learning.temporal import TemporalEstimator, coverage
+from ipe_gym.learning.temporal_inputs import WindowedData
 from ipe_gym.physics.surfaces import SURFACES
 from ipe_gym.stats.aso import aso
 

@@ -1,0 +1,132 @@
+"""What the temporal estimator reads: its channels, the windows of recorded flights, and the side
+shift (:mod:`ipe_gym.learning.temporal` is the network that reads them).
+
+A window is the causal history of raw channel values before a row, the flight's first row repeated
+before its start, as the online estimator fills its window at a reset. With the side shift the
+network also reads two columns derived from the window and the flight's first row
+(:func:`input_features`); the same function builds them offline, in training and online.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ipe_gym.flight.rotations import heading_to_world
+from ipe_gym.physics.surfaces import SURFACES
+
+# the signals a real robot has: what it feels, and what its own flight stack commands and estimates
+DEFAULT_CHANNELS = (
+    "motor",
+    "motor_pairs",
+    "acc",
+    "gyro",
+    "att_err",
+    "setpoint_error",
+    "acc_command",
+    "heading_velocity",
+)
+# the side shift's two inputs: each opposite side pair's difference less its value at the reset
+SIDE_SHIFT_COLUMNS = ("shift_first_pair", "shift_second_pair")
+
+
+def side_shift_columns(channels: Mapping[str, Sequence[str]], enabled: bool = True) -> tuple[int, ...] | None:
+    """Where the four ``motor_pairs`` columns sit among the channels' columns (None: no side shift).
+
+    ``motor_pairs`` lists two opposite pairs of sides, one after the other (12 and 34, then 14 and
+    23), so the two differences are columns 0 - 1 and 2 - 3 of the channel."""
+    if not enabled:
+        return None
+    if "motor_pairs" not in channels or len(channels["motor_pairs"]) != 4:
+        raise ValueError(
+            "the temporal estimator's side_shift needs the motor_pairs channel (four side means); "
+            "add it to the channels or train with side_shift=False"
+        )
+    first = [c for columns in channels.values() for c in columns].index(channels["motor_pairs"][0])
+    return tuple(range(first, first + 4))
+
+
+def input_features(windows: np.ndarray, reference: np.ndarray | None, shift: tuple[int, ...] | None) -> np.ndarray:
+    """The network's inputs: raw windows (N, W, C), then, with a side shift, two more columns.
+
+    The side shift is (p_a - p_b)(t) - (p_a - p_b)(reset) for both opposite pairs a, b of
+    ``motor_pairs``, where ``reference`` (N, C) is each window's flight's first row. A wall pulls the
+    near pair's thrust, so the differences move as it nears. But each flight's mismatched motors and
+    offset payload also set the differences, by about 0.02 (std over flights, physical preset), as
+    much as a wall at 2 R. That part is fixed for the flight, so subtracting the flight's start
+    (in free air) leaves the wall: 0.017 +- 0.001 at 3 R, 0.004 at 6 R, measured hovering."""
+    if shift is None:
+        return windows
+    if reference is None:
+        raise ValueError(
+            "this temporal estimator also reads each window's reference row (its flight's first row): "
+            "pass WindowedData.references(rows), or the first observation after the reset"
+        )
+    a, b, c, d = shift
+    now = np.stack([windows[..., a] - windows[..., b], windows[..., c] - windows[..., d]], axis=-1)
+    start = np.stack([reference[:, a] - reference[:, b], reference[:, c] - reference[:, d]], axis=-1)
+    return np.concatenate([windows, (now - start[:, None, :]).astype(windows.dtype)], axis=2)
+
+
+@dataclass(frozen=True)
+class WindowedData:
+    """Rows of one or more datasets, and where each row's window starts.
+
+    ``inputs`` (rows, C) raw channel values; ``group`` (rows,) a trial id unique across files;
+    ``first`` (rows,) the row index of its trial's first row; ``distance`` (rows, 3) m and
+    ``wall_side`` (rows, 2) the true heading-frame wall side (zero for none)."""
+
+    inputs: np.ndarray
+    group: np.ndarray
+    first: np.ndarray
+    distance: np.ndarray
+    wall_side: np.ndarray
+    source: np.ndarray  # (rows,) index of the dataset each row came from
+
+    def windows(self, rows: np.ndarray, length: int) -> np.ndarray:
+        """(len(rows), length, C): the rows before each (oldest first), the trial's first row
+        repeated before its start (as the online estimator fills its window at reset)."""
+        back = np.arange(-length + 1, 1)
+        index = np.maximum(rows[:, None] + back[None, :], self.first[rows][:, None])
+        return self.inputs[index]
+
+    def references(self, rows: np.ndarray) -> np.ndarray:
+        """(len(rows), C): each row's trial's first row, the reference of the side shift."""
+        return self.inputs[self.first[rows]]
+
+
+def windowed_data(datasets: Sequence[Any], channels: Mapping[str, Sequence[str]]) -> WindowedData:
+    """Stack datasets (:class:`ipe_gym.data.collection.Dataset`) that all recorded ``channels``."""
+    columns = [c for names in channels.values() for c in names]
+    inputs, group, first, distance, side, source = [], [], [], [], [], []
+    offset = 0
+    for k, data in enumerate(datasets):
+        missing = [c for c in columns if c not in data.columns]
+        if missing:
+            name = data.metadata.get("env_id", f"dataset {k}")
+            raise ValueError(
+                f"{name} did not record {', '.join(missing)}: collect it with --channels {','.join(channels)}"
+            )
+        trial = data.columns["trial"].astype(np.int64)
+        starts = np.r_[0, np.flatnonzero(np.diff(trial)) + 1]
+        run = np.repeat(starts, np.diff(np.r_[starts, len(trial)]))
+        inputs.append(np.stack([data.columns[c] for c in columns], axis=1).astype(np.float32))
+        group.append(trial + 1_000_000 * k)
+        first.append(run + offset)
+        distance.append(np.stack([data.columns[f"d_{s}"] for s in SURFACES], axis=1))
+        yaw = data.columns["yaw"]
+        wx, wy = data.columns["wall_dir_x"], data.columns["wall_dir_y"]
+        side.append(np.stack(heading_to_world(wx, wy, -yaw), axis=1))
+        source.append(np.full(len(trial), k))
+        offset += len(trial)
+    return WindowedData(
+        np.concatenate(inputs),
+        np.concatenate(group),
+        np.concatenate(first),
+        np.concatenate(distance),
+        np.concatenate(side),
+        np.concatenate(source),
+    )
