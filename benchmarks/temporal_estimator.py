@@ -7,12 +7,16 @@ For N = 1 and 32 vehicles of a native vector env of IPEWallAvoid-v0 (observing t
 channels) it measures, in one process and interleaved, the CPU time of:
 
 - ``step``: ``vec.step`` alone;
-- ``step + estimator``: ``vec.step``, then the window push, and at 12.5 Hz (5 of every 8 steps of
-  the 20 Hz loop, as the potential field refreshes) one batched evaluation for all N vehicles.
+- ``step + estimator``: ``vec.step``, then the streaming online estimator's push
+  (:class:`ipe_gym.learning.temporal_online.OnlineTemporal`: one new column per layer), and at
+  12.5 Hz (5 of every 8 steps of the 20 Hz loop, as the potential field refreshes) one batched
+  estimate for all N vehicles;
+- ``step + whole windows``: the same with the previous form, which kept each vehicle's 60-sample
+  window and evaluated the whole network on it at each estimate (:class:`WholeWindows`).
 
-It prints the median per step of each, their ratio minus one (the estimator's share of the step;
-the issue's target is under 10 % at 32 vehicles) and the latency of one batched evaluation.
-Torch runs on one thread, as stepping does, so the two compare like with like.
+It prints the median per step of each, the estimator's share of the step (ratio minus one; the
+issue's target is under 10 % at 32 vehicles) and the latency of one batched estimate, for both
+forms. Torch runs on one thread, as stepping does, so the two compare like with like.
 """
 
 from __future__ import annotations
@@ -28,10 +32,32 @@ import torch
 
 import ipe_gym  # noqa: F401
 from ipe_gym.avoidance.policies import TEMPORAL_ESTIMATOR
-from ipe_gym.learning.temporal import OnlineTemporal, TemporalEstimator
+from ipe_gym.learning.temporal import TemporalEstimator
 from ipe_gym.learning.temporal_inputs import DEFAULT_CHANNELS
+from ipe_gym.learning.temporal_online import OnlineTemporal
 
 RATE_PATTERN = (True, False, True, True, False, True, False, True)  # 12.5 Hz of 20 Hz: 5 of 8 steps
+
+
+class WholeWindows:
+    """The online estimator before streaming: a window of raw rows per vehicle, and the whole
+    network on it at each estimate (the offline computation itself)."""
+
+    def __init__(self, estimator: TemporalEstimator, n: int):
+        self.estimator, self.keys = estimator, tuple(estimator.channels)
+        self.buffer = np.zeros((n, estimator.window, len(estimator.columns)), np.float32)
+        self.reference, self.fresh = np.zeros((n, len(estimator.columns)), np.float32), True
+
+    def push(self, observation) -> None:
+        row = np.concatenate([np.asarray(observation[key], np.float32) for key in self.keys], axis=1)
+        self.buffer[:, :-1] = self.buffer[:, 1:]
+        self.buffer[:, -1] = row
+        if self.fresh:
+            self.buffer[:] = row[:, None, :]
+            self.reference[:], self.fresh = row, False
+
+    def estimate(self):
+        return self.estimator.predict(self.buffer, self.reference)
 
 
 def measure(estimator: TemporalEstimator, n: int, steps: int, repeats: int) -> dict[str, float]:
@@ -43,33 +69,37 @@ def measure(estimator: TemporalEstimator, n: int, steps: int, repeats: int) -> d
         max_episode_steps=None,
     )
     obs, _ = vec.reset(seed=list(range(n)))
-    online = OnlineTemporal(estimator, n=n)
-    online.push(obs)
+    forms = {"streaming": OnlineTemporal(estimator, n=n), "whole": WholeWindows(estimator, n)}
+    for form in forms.values():
+        form.push(obs)
     actions = np.zeros((n, 3), np.float32)
-    plain, full, latency = [], [], []
+    times: dict[str, list[float]] = {"step": [], "streaming": [], "whole": []}
+    latency: dict[str, list[float]] = {"streaming": [], "whole": []}
     for _ in range(repeats):
-        for with_estimator in (False, True):
+        for name in times:
+            form = forms.get(name)
             start = time.process_time()
             for k in range(steps):
                 obs, *_ = vec.step(actions)
-                if with_estimator:
-                    online.push(obs)
+                if form is not None:
+                    form.push(obs)
                     if RATE_PATTERN[k % len(RATE_PATTERN)]:
-                        online.estimate()
-            (full if with_estimator else plain).append((time.process_time() - start) / steps)
-        start = time.process_time()
-        for _ in range(steps // 4):
-            online.estimate()
-        latency.append((time.process_time() - start) / (steps // 4))
+                        form.estimate()
+            times[name].append((time.process_time() - start) / steps)
+        for name, form in forms.items():
+            start = time.process_time()
+            for _ in range(steps // 4):
+                form.estimate()
+            latency[name].append((time.process_time() - start) / (steps // 4))
     vec.close()
-    step, both = statistics.median(plain), statistics.median(full)
-    return {
-        "n": n,
-        "step_ms": 1e3 * step,
-        "with_estimator_ms": 1e3 * both,
-        "share": both / step - 1,
-        "latency_ms": 1e3 * statistics.median(latency),
-    }
+    step = statistics.median(times["step"])
+    out: dict[str, float] = {"n": n, "step_ms": 1e3 * step}
+    for name in forms:
+        both = statistics.median(times[name])
+        out[f"{name}_ms"] = 1e3 * both
+        out[f"{name}_share"] = both / step - 1
+        out[f"{name}_latency_ms"] = 1e3 * statistics.median(latency[name])
+    return out
 
 
 def main() -> None:
@@ -84,13 +114,17 @@ def main() -> None:
         f"temporal estimator: {estimator.settings.members} members, window {estimator.window} samples, "
         f"{sum(p.numel() for p in estimator.net.parameters())} parameters"
     )
-    print("| vehicles | step (ms) | step + estimator (ms) | estimator share | one batched estimate (ms) |")
-    print("| ---: | ---: | ---: | ---: | ---: |")
+    print(
+        "| vehicles | step (ms) | step + estimator (ms) | estimator share | one batched estimate (ms) "
+        "| whole windows: step + estimator (ms) | share | one estimate (ms) |"
+    )
+    print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for n in (1, 32):
         r = measure(estimator, n, steps, repeats)
         print(
-            f"| {n} | {r['step_ms']:.2f} | {r['with_estimator_ms']:.2f} | {100 * r['share']:.1f} % | "
-            f"{r['latency_ms']:.2f} |"
+            f"| {n} | {r['step_ms']:.2f} | {r['streaming_ms']:.2f} | {100 * r['streaming_share']:.1f} % | "
+            f"{r['streaming_latency_ms']:.2f} | {r['whole_ms']:.2f} | {100 * r['whole_share']:.1f} % | "
+            f"{r['whole_latency_ms']:.2f} |"
         )
 
 

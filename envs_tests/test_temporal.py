@@ -15,7 +15,6 @@ from ipe_gym.data.collection import FlightRecorder, collect, read_dataset
 from ipe_gym.data.trajectories import Surface, make_trajectory
 from ipe_gym.envs.channels import columns_of
 from ipe_gym.learning.temporal import (
-    OnlineTemporal,
     TemporalEstimate,
     TemporalEstimator,
     TemporalNet,
@@ -25,6 +24,7 @@ from ipe_gym.learning.temporal import (
     fit_temperature,
     train_temporal,
 )
+from ipe_gym.learning.temporal_evaluation import CLASSES, confusion, nearest_class
 from ipe_gym.learning.temporal_inputs import (
     DEFAULT_CHANNELS,
     SIDE_SHIFT_COLUMNS,
@@ -32,7 +32,7 @@ from ipe_gym.learning.temporal_inputs import (
     side_shift_columns,
     windowed_data,
 )
-from ipe_gym.learning.temporal_evaluation import CLASSES, confusion, nearest_class
+from ipe_gym.learning.temporal_online import OnlineTemporal
 
 CHANNELS = {"observations": {"channels": list(DEFAULT_CHANNELS)}}
 TINY = TemporalSettings(epochs=1, members=2, hidden=4, kernel=2, window_s=0.5, batch_size=64, stride=3)
@@ -275,7 +275,8 @@ def test_grouped_members_are_independent_networks():
 
 
 def test_online_equals_offline_across_a_vector_env(tiny_estimator):
-    """Estimates in the loop, batched over 3 vehicles, equal the offline path on the recorded data."""
+    """Estimates in the loop, batched over 3 vehicles, equal the offline path on the recorded data (to
+    float rounding: the online path convolves one column at a time)."""
     estimator, _ = tiny_estimator
     vec = gym.make_vec(
         "IPEWall-v0", num_envs=3, vectorization_mode="vector_entry_point", config=CHANNELS, max_episode_steps=None
@@ -305,8 +306,42 @@ def test_online_equals_offline_across_a_vector_env(tiny_estimator):
     for i in range(3):
         rows = np.flatnonzero(dataset.columns["trial"] == i)
         offline = estimator.predict(data.windows(rows, estimator.window), data.references(rows))
-        np.testing.assert_allclose(np.array([e.log_mean[i] for e in live]), offline.log_mean, rtol=0, atol=1e-6)
-        np.testing.assert_allclose(np.array([e.wall_side[i] for e in live]), offline.wall_side, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(np.array([e.log_mean[i] for e in live]), offline.log_mean, rtol=0, atol=1e-5)
+        np.testing.assert_allclose(np.array([e.wall_side[i] for e in live]), offline.wall_side, rtol=0, atol=1e-5)
+
+
+def test_streaming_equals_whole_windows_at_the_default_size_and_after_a_reset():
+    """The online estimator computes one new column per layer and push; at the default kernel,
+    dilations and 3 s window, and across a reset of one vehicle, it gives what whole windows give."""
+    torch.manual_seed(0)
+    settings = TemporalSettings(members=2, hidden=8)
+    channels = columns_of(DEFAULT_CHANNELS)
+    width = sum(len(v) for v in channels.values())
+    features = width + len(SIDE_SHIFT_COLUMNS)
+    scale = np.random.default_rng(2).uniform(0.5, 2.0, features)
+    estimator = TemporalEstimator(
+        TemporalNet(features, settings), settings, channels, np.full(features, 0.6), scale, 0.5, 20.0
+    )
+    assert estimator.window == 60
+    flights = np.random.default_rng(1).normal(0.6, 0.05, (3, 100, width)).astype(np.float32)
+    sizes = np.cumsum([0] + [len(v) for v in channels.values()])
+    online = OnlineTemporal(estimator, n=3)
+    live = []
+    for t in range(100):
+        if t == 50:
+            online.reset(1)
+        online.push({key: flights[:, t, sizes[k] : sizes[k + 1]] for k, key in enumerate(channels)})
+        live.append(online.estimate())
+    for i in range(3):
+        start = 50 if i == 1 else 0
+        for t in (0, 10, 49, 50, 51, 70, 99):
+            if t < start:
+                continue
+            index = np.maximum(np.arange(t - 59, t + 1), start)
+            whole = estimator.predict(flights[i, index][None], flights[i, start][None])
+            np.testing.assert_allclose(live[t].log_mean[i], whole.log_mean[0], rtol=0, atol=1e-5)
+            np.testing.assert_allclose(live[t].log_sigma[i], whole.log_sigma[0], rtol=0, atol=1e-5)
+            np.testing.assert_allclose(live[t].wall_side[i], whole.wall_side[0], rtol=0, atol=1e-5)
 
 
 def test_online_names_a_missing_channel(tiny_estimator):

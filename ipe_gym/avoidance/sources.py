@@ -197,7 +197,7 @@ class TemporalSource:
     needs_oracle = False
 
     def __init__(self, estimator: TemporalEstimator, k: float = 1.0, rate_hz: float = 12.5, control_hz: float = 20.0):
-        from ipe_gym.learning.temporal import OnlineTemporal
+        from ipe_gym.learning.temporal_online import OnlineTemporal
 
         if not (np.isfinite(k) and k >= 0):
             raise ValueError(f"k must be a finite number >= 0, got {k!r}")

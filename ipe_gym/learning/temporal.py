@@ -12,9 +12,9 @@ signals explain the side-pair changes of a manoeuvre, which otherwise hide a wal
 Architecture: a small dilated causal 1-D CNN (kernel 5, dilations 1, 2, 4; receptive field 29
 samples = 1.45 s at 20 Hz) over a window of ``window_s`` seconds (3 s), then the last time step and the
 window mean, then the heads. Chosen over a GRU because a fixed window is the same computation
-offline and online (the online estimator keeps the window and evaluates exactly the offline
-network, no hidden state to carry), and the convolutions train in parallel over time on two CPU
-cores. The ``members`` networks of the ensemble are one module with grouped convolutions
+offline and online (:mod:`ipe_gym.learning.temporal_online` streams the same network one column
+per layer and step, with no hidden state beyond the window), and the convolutions train in
+parallel over time on two CPU cores. The ``members`` networks of the ensemble are one module with grouped convolutions
 (``groups=members``), so one forward and backward pass trains them all, as the paper's DNNs are
 trained as one batched ensemble.
 
@@ -98,11 +98,20 @@ class TemporalNet(nn.Module):
         self.head = nn.Conv1d(h * m, 8 * m, 1, groups=m)
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        b = x.shape[0]
         z = self.body(x.repeat(1, self.members, 1))  # (B, M*H, W')
-        m, h = self.members, z.shape[1] // self.members
-        features = torch.cat([z[:, :, -1].reshape(b, m, h), z.mean(dim=2).reshape(b, m, h)], dim=2)
+        return self.heads(z[:, :, -1], z.mean(dim=2))
+
+    def heads(self, last: torch.Tensor, mean: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The outputs from the body's last output column and its mean over the window (B, M*H each)."""
+        b = last.shape[0]
+        m, h = self.members, last.shape[1] // self.members
+        features = torch.cat([last.reshape(b, m, h), mean.reshape(b, m, h)], dim=2)
         out = self.head(self.mix(features.reshape(b, 2 * h * m, 1)))[:, :, 0].reshape(b, m, 8).transpose(0, 1)
+        return self.split(out)
+
+    @staticmethod
+    def split(out: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The heads' 8 outputs per member (M, B, 8) as mean and log sigma of ln(d / d_cap), and side."""
         return out[..., 0:3] - 1.0, out[..., 3:6].clamp(-5.0, 2.0), out[..., 6:8]  # starts at d_cap / e
 
 
@@ -206,9 +215,13 @@ class TemporalEstimator:
                 x = (windows[start : start + batch] - self.input_mean) / self.input_std
                 mu, log_sigma, side = self.net(torch.from_numpy(np.ascontiguousarray(x.transpose(0, 2, 1))))
                 parts.append((mu.numpy(), log_sigma.numpy(), side.numpy()))
-        mu = np.concatenate([p[0] for p in parts], axis=1)  # (M, N, 3) ln(d / d_cap)
-        sigma_m = np.exp(np.concatenate([p[1] for p in parts], axis=1))
-        side = np.concatenate([p[2] for p in parts], axis=1).mean(axis=0)
+        return self.mixture(*(np.concatenate([p[k] for p in parts], axis=1) for k in range(3)))
+
+    def mixture(self, mu: np.ndarray, log_sigma: np.ndarray, side: np.ndarray) -> TemporalEstimate:
+        """The ensemble's estimate from every member's outputs: ``mu`` and ``log_sigma`` (M, N, 3) of
+        ln(d / d_cap), ``side`` (M, N, 2); the members' mixture, then the temperatures."""
+        sigma_m = np.exp(log_sigma)
+        side = side.mean(axis=0)
         sigma = np.sqrt((sigma_m**2).mean(axis=0) + mu.var(axis=0)) * self.temperature
         norm = np.linalg.norm(side, axis=1, keepdims=True)
         side = np.where(norm > 0, side / np.maximum(norm, 1e-12), 0.0)
@@ -370,55 +383,3 @@ def train_temporal(
         estimate = estimator.predict(data.windows(val_rows, length), data.references(val_rows))
         estimator.temperature = fit_temperature(estimate, data.distance[val_rows], settings.interval)
     return estimator
-
-
-# -------------------------------------------------------------------- online
-class OnlineTemporal:
-    """The estimator in the env loop, causal and batched over the vehicles of a vector env.
-
-    :meth:`push` takes every step's observation (dict of (n, k) arrays, or (k,) for a single env)
-    and slides each vehicle's window; :meth:`estimate` evaluates the network on the current windows,
-    exactly the offline computation (:meth:`TemporalEstimator.predict` on the same windows). A
-    vehicle's first observation after :meth:`reset` fills its whole window, as the offline windows
-    repeat a trial's first row.
-    """
-
-    def __init__(self, estimator: TemporalEstimator, n: int = 1):
-        self.estimator, self.n = estimator, n
-        self.keys = tuple(estimator.channels)
-        self.width = len(estimator.columns)
-        self.buffer = np.zeros((n, estimator.window, self.width), np.float32)
-        self.reference = np.zeros((n, self.width), np.float32)  # each vehicle's first row since its reset
-        self.fresh = np.ones(n, bool)
-
-    def reset(self, index: int | np.ndarray | None = None) -> None:
-        """Forget the windows of the vehicles ``index`` (None: all); their next push fills them."""
-        if index is None:
-            self.fresh[:] = True
-        else:
-            self.fresh[index] = True
-
-    def push(self, observation: Mapping[str, np.ndarray]) -> None:
-        missing = [key for key in self.keys if key not in observation]
-        if missing:
-            raise ValueError(
-                f"the temporal estimator reads {', '.join(missing)}, which the env does not observe: "
-                f"make it with config={{'observations': {{'channels': {list(self.keys)}}}}}"
-            )
-        row = np.concatenate(
-            [np.asarray(observation[key], np.float32).reshape(self.n, -1) for key in self.keys], axis=1
-        )
-        if row.shape[1] != self.width:
-            raise ValueError(
-                f"the observation has {row.shape[1]} values in {', '.join(self.keys)}; "
-                f"the estimator was trained on {self.width}"
-            )
-        self.buffer[:, :-1] = self.buffer[:, 1:]
-        self.buffer[:, -1] = row
-        if self.fresh.any():
-            self.buffer[self.fresh] = row[self.fresh, None, :]
-            self.reference[self.fresh] = row[self.fresh]
-            self.fresh[:] = False
-
-    def estimate(self) -> TemporalEstimate:
-        return self.estimator.predict(self.buffer, self.reference)
