@@ -368,6 +368,18 @@ def test_pf_temporal_flies_with_the_channels_it_needs(tiny_estimator):
         config={"policies": {"pf-temporal-mean": {"dither": 0.0}}},
     )
     assert policy.source.k == 0.0 and policy.sensing_channels == DEFAULT_CHANNELS
+    # the surface memory by default, its lag the estimator's fitted one (rounded to 20 Hz steps)
+    estimator = TemporalEstimator.load(path)
+    memory = policy.source.memory
+    assert memory.hold == 1.0 and list(memory.lag_steps.values()) == [round(v * 20) for v in estimator.lag]
+    plain = make_policy(
+        "pf-temporal",
+        "wall",
+        task_env_info("wall"),
+        models=models,
+        config={"policies": {"pf-temporal": {"compensate_lag": False}}},
+    )
+    assert set(plain.source.memory.lag_steps.values()) == {0}
     with pytest.raises(FileNotFoundError, match="no temporal estimator"):
         make_policy("pf-temporal", "wall", task_env_info("wall"), models=models.parent)
     with pytest.raises(ValueError, match="policies.pf-temporal.k"):
@@ -420,39 +432,43 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
     from ipe_gym.learning.split import split_by_trial
 
     out = tmp_path / "models"
-    assert (
-        main(
-            [
-                "models",
-                "--out",
-                str(out),
-                "--trials",
-                "3",
-                "--duration",
-                "6",
-                "--networks",
-                "2",
-                "--epochs",
-                "1",
-                "--workers",
-                "1",
-                "--temporal-trials",
-                "6",
-                "--temporal-duration",
-                "4",
-                "--temporal-episodes",
-                "2",
-                "--temporal-epochs",
-                "1",
-                "--temporal-members",
-                "2",
-            ]
-        )
-        == 0
-    )
+    command = [
+        "models",
+        "--out",
+        str(out),
+        "--trials",
+        "3",
+        "--duration",
+        "6",
+        "--networks",
+        "2",
+        "--epochs",
+        "1",
+        "--workers",
+        "1",
+        "--temporal-trials",
+        "6",
+        "--temporal-duration",
+        "4",
+        "--temporal-episodes",
+        "2",
+        "--temporal-epochs",
+        "1",
+        "--temporal-members",
+        "2",
+    ]
+    assert main(command) == 0
     assert "Surface confusion" in capsys.readouterr().out
     report = json.loads((out / "temporal" / "report.json").read_text())
     estimator = TemporalEstimator.load(out / "temporal" / "estimator.pt")
+    assert estimator.lag.shape == (3,) and ((estimator.lag >= 0) & (estimator.lag <= 2.0)).all()
+    assert list(report["lag_fitted_s"].values()) == estimator.lag.tolist()
+    # a checkpoint from before the lag fit gets it on a resumed run, from the same validation trials
+    fitted, estimator.lag = estimator.lag, None
+    estimator.save(out / "temporal" / "estimator.pt")
+    assert TemporalEstimator.load(out / "temporal" / "estimator.pt").lag is None
+    assert main(command) == 0
+    np.testing.assert_array_equal(TemporalEstimator.load(out / "temporal" / "estimator.pt").lag, fitted)
     data = read_dataset(out / "ground" / "data.parquet")
     _, test = split_by_trial(data.columns["trial"], 0.7, 0)
     windows = windowed_data([data], estimator.channels)

@@ -143,7 +143,7 @@ def train_temporal_model(
     from ipe_gym.envs.channels import columns_of
     from ipe_gym.learning.split import split_by_trial
     from ipe_gym.learning.sweep import run_scale
-    from ipe_gym.learning.temporal import TemporalEstimator, TemporalSettings, train_temporal
+    from ipe_gym.learning.temporal import TemporalEstimator, TemporalSettings, fit_lag, train_temporal, validation_rows
     from ipe_gym.learning.temporal_evaluation import DNNRun, evaluate_temporal, report_markdown
     from ipe_gym.learning.temporal_inputs import windowed_data
 
@@ -221,6 +221,11 @@ def train_temporal_model(
         estimator = train_temporal(
             data, np.flatnonzero(~test), channels, d_cap, hz, settings, progress=progress, meta={"recipe": recipe}
         )
+        estimator.save(checkpoint)
+    elif estimator.lag is None:  # trained before the lag fit: fit it on the same validation trials
+        val_rows = validation_rows(data, np.flatnonzero(~test), estimator.settings)
+        estimate = estimator.predict(data.windows(val_rows, estimator.window), data.references(val_rows))
+        estimator.lag = fit_lag(estimate, data.distance[val_rows], data.group[val_rows], hz, val_rows)
         estimator.save(checkpoint)
     dnn = {
         surface: DNNRun(surface, Path(run), best_configuration(Path(run)), run_scale(run).d_max)

@@ -11,8 +11,11 @@ Every policy acts in velocity mode. The built-in ones:
 - ``pf-dnn``: the potential field on the online DNN ensembles.
 - ``pf-temporal``: the potential field on the temporal estimator's lower confidence bound
   (mean - k sigma, ``policies.pf-temporal.k``) and its wall side, with a small vertical dither
-  (``dither`` m at ``dither_hz``) that lets it tell a ground from a ceiling;
-  ``pf-temporal-mean``: the same on the mean (the ablation). Both read ``<models>/temporal/estimator.pt``.
+  (``dither`` m at ``dither_hz``) that lets it tell a ground from a ceiling, and a short memory of
+  each sensed surface moved with the vehicle's estimated velocity, which also takes the
+  estimator's fitted lag off each estimate (``memory`` s, ``compensate_lag``;
+  :mod:`ipe_gym.avoidance.memory`); ``pf-temporal-mean``: the same on the mean (the ablation).
+  Both read ``<models>/temporal/estimator.pt``.
 - ``pf-power``: the potential field on the power model (ground and ceiling only: on a wall-only
   task it senses nothing and flies the attraction alone, with a warning).
 - ``ppo`` / ``sac``: a trained stable-baselines3 agent; ``ppo=PATH`` names its folder, plain ``ppo``
@@ -382,6 +385,11 @@ class TemporalPolicy(FieldPolicy):
         k: NonNegative = 1.0
         dither: NonNegative = 0.01  # m, vertical dither amplitude (the dataset's flights use the same)
         dither_hz: Positive = 0.5  # Hz
+        # s a sensed surface is kept, moved with the estimated velocity (ipe_gym.avoidance.memory); 0: off.
+        # 1, 5 and 10 s fly the wall task alike (30, 28 and 28 % success, docs/temporal/report.md)
+        memory: NonNegative = 1.0
+        # with the memory, move each estimate by the estimator's lag, fitted on validation trials
+        compensate_lag: bool = True
 
     def __init__(
         self,
@@ -414,6 +422,8 @@ class TemporalPolicy(FieldPolicy):
             k=settings.k if cls.use_bound else 0.0,
             rate_hz=float(setup.avoidance_config()["estimate_rate_hz"]),
             control_hz=setup.control_hz,
+            memory=settings.memory,
+            compensate_lag=settings.compensate_lag,
         )
         return cls(setup.field(), source, setup.max_speed, settings, setup.control_hz)
 

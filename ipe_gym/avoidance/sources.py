@@ -27,10 +27,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ipe_gym.avoidance.memory import SurfaceMemory
 from ipe_gym.avoidance.potential_field import Distances
 from ipe_gym.features.filters import IIRLowPass
 from ipe_gym.flight.rotations import heading_to_world
 from ipe_gym.learning.power_model import PowerModel
+from ipe_gym.physics.surfaces import SURFACES
 
 if TYPE_CHECKING:  # annotations only: these load PyTorch
     from ipe_gym.learning.estimator import DistanceEstimator
@@ -192,28 +194,44 @@ class TemporalSource:
     log distance, d_cap exp(mu - k sigma) (``k`` = 0: the median); a bound at or beyond the
     estimator's cap means nothing is sensed. The wall's side
     comes from the estimator (heading frame), turned into the world frame with the EKF's yaw.
+    With ``memory`` > 0 s, each sensed surface is kept that long and moved with the estimated
+    velocity, and (``compensate_lag``) each estimate is moved by the estimator's fitted lag
+    (:class:`ipe_gym.avoidance.memory.SurfaceMemory`); the env must observe ``velocity``.
     """
 
     needs_oracle = False
 
-    def __init__(self, estimator: TemporalEstimator, k: float = 1.0, rate_hz: float = 12.5, control_hz: float = 20.0):
+    def __init__(
+        self,
+        estimator: TemporalEstimator,
+        k: float = 1.0,
+        rate_hz: float = 12.5,
+        control_hz: float = 20.0,
+        memory: float = 0.0,
+        compensate_lag: bool = True,
+    ):
         from ipe_gym.learning.temporal_online import OnlineTemporal
 
         if not (np.isfinite(k) and k >= 0):
             raise ValueError(f"k must be a finite number >= 0, got {k!r}")
         self.online, self.k = OnlineTemporal(estimator), float(k)
         self.schedule = _Schedule(rate_hz, control_hz)
+        fitted = estimator.lag if compensate_lag and estimator.lag is not None else np.zeros(3)
+        lag = dict(zip(SURFACES, fitted.tolist(), strict=True))
+        self.memory = SurfaceMemory(memory, 1.0 / control_hz, lag)
         self.reset()
 
     def reset(self) -> None:
         self.online.reset()
         self.schedule.reset()
+        self.memory.reset()
         self.held = Distances()
         self.last: TemporalEstimate | None = None  # the last estimate (for logging and tests)
 
     def update(self, observation: Mapping[str, np.ndarray]) -> Distances:
         self.online.push(observation)
-        if self.schedule():
+        fresh = self.schedule()
+        if fresh:
             estimate = self.last = self.online.estimate()
             cap = self.online.estimator.d_cap
             bound = estimate.bound(-self.k)[0]
@@ -222,4 +240,8 @@ class TemporalSource:
             yaw = float(observation["attitude"][2])
             direction = np.array([*heading_to_world(forward, left, yaw), 0.0])
             self.held = Distances(float(d[0]), float(d[1]), float(d[2]), direction)
-        return self.held
+        if self.memory.hold == 0:
+            return self.held
+        if "velocity" not in observation:
+            raise ValueError("the temporal source's memory needs the 'velocity' channel, which a goal task observes")
+        return self.memory.update(self.held, observation["velocity"], fresh)

@@ -30,6 +30,11 @@ variance of the means), then one temperature per surface, fitted on validation t
 central ``interval`` (90 %) interval covers that fraction; coverage is then measured on test trials.
 A censored target counts as covered when the interval's upper end reaches d_cap.
 
+Lag: an estimate from a window of the past trails a distance that changes. On the same validation
+trials, :func:`fit_lag` finds per surface the delay of the true distance that the median matches
+best. The avoidance field's surface memory (:mod:`ipe_gym.avoidance.memory`) takes the vehicle's
+own motion over that delay off each estimate.
+
 Checkpoints are ``torch.save`` of tensors and plain values, loaded with ``weights_only=True``.
 """
 
@@ -174,6 +179,7 @@ class TemporalEstimator:
         control_hz: float,
         temperature: np.ndarray | None = None,
         meta: Mapping[str, Any] | None = None,
+        lag: np.ndarray | None = None,
     ):
         self.net, self.settings = net.eval(), settings
         self.channels = {key: tuple(columns) for key, columns in channels.items()}
@@ -184,6 +190,8 @@ class TemporalEstimator:
         self.z = float(stats.norm.ppf(0.5 + settings.interval / 2))
         self.meta = dict(meta or {})
         self.shift = side_shift_columns(self.channels, settings.side_shift)
+        # (3,) s per surface (fit_lag); None: not fitted (a checkpoint from before the lag fit)
+        self.lag = None if lag is None else np.asarray(lag, dtype=float)
 
     @property
     def columns(self) -> tuple[str, ...]:
@@ -243,6 +251,7 @@ class TemporalEstimator:
                     "control_hz": self.control_hz,
                     "temperature": torch.from_numpy(self.temperature.astype(np.float64)),
                     "meta": self.meta,
+                    **({} if self.lag is None else {"lag": torch.from_numpy(self.lag.astype(np.float64))}),
                 },
                 tmp,
             )
@@ -274,6 +283,7 @@ class TemporalEstimator:
             saved["control_hz"],
             saved["temperature"].numpy(),
             saved.get("meta"),
+            saved["lag"].numpy() if "lag" in saved else None,
         )
 
 
@@ -317,6 +327,59 @@ def fit_temperature(estimate: TemporalEstimate, distance: np.ndarray, level: flo
     return high
 
 
+MAX_LAG = 2.0  # s, the longest delay fit_lag tries (the window is 3 s)
+
+
+def fit_lag(
+    estimate: TemporalEstimate,
+    distance: np.ndarray,
+    group: np.ndarray,
+    control_hz: float,
+    rows: np.ndarray | None = None,
+    max_lag: float = MAX_LAG,
+) -> np.ndarray:
+    """(3,) s per surface: the delay tau of the true distance that the median estimate matches best,
+    the least mean absolute difference of ln d^(t) and ln d(t - tau) on the rows where the surface
+    is within the cap at either time (0 where it never is). ``distance`` (N, 3) m and ``group``
+    (N,) trial ids are in time order; ``rows`` (N,) their increasing row numbers, if they are not
+    consecutive: a pair counts only when its rows are tau apart in the same trial."""
+    cap = estimate.d_cap
+    est = np.log(np.minimum(estimate.distance, cap) / cap)
+    true = np.log(np.clip(distance, 1e-3, cap) / cap)
+    index = np.arange(len(group)) if rows is None else np.asarray(rows)
+    pairs = []  # per delay: the positions now and tau rows earlier in the same trial
+    for tau in range(int(round(max_lag * control_hz)) + 1):
+        earlier = np.minimum(np.searchsorted(index, index - tau), len(index) - 1)
+        ok = (index[earlier] == index - tau) & (group[earlier] == group)
+        pairs.append((np.flatnonzero(ok), earlier[ok]))
+    lags = np.zeros(3)
+    for k in range(3):
+        errors = []
+        for now, then in pairs:
+            near = (true[now, k] < 0) | (true[then, k] < 0)
+            errors.append(np.abs(est[now, k] - true[then, k])[near].mean() if near.any() else np.inf)
+        lags[k] = int(np.argmin(errors)) / control_hz if np.isfinite(min(errors)) else 0.0
+    return lags
+
+
+def _validation_trials(
+    group: np.ndarray, train_rows: np.ndarray, fraction: float, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """(fit_rows, val_rows): ``fraction`` of the trials of ``train_rows`` held out, drawn from ``rng``."""
+    trials = np.unique(group[train_rows])
+    n_val = max(1, int(round(fraction * len(trials)))) if len(trials) > 1 else 0
+    held = rng.permutation(trials)[:n_val]
+    inside = np.isin(group[train_rows], held)
+    return train_rows[~inside], train_rows[inside]
+
+
+def validation_rows(data: WindowedData, train_rows: np.ndarray, settings: TemporalSettings) -> np.ndarray:
+    """The rows :func:`train_temporal` held out of ``train_rows`` with ``settings`` (its first draw)."""
+    return _validation_trials(
+        data.group, train_rows, settings.validation_fraction, np.random.default_rng(settings.seed)
+    )[1]
+
+
 def train_temporal(
     data: WindowedData,
     train_rows: np.ndarray,
@@ -332,11 +395,7 @@ def train_temporal(
     settings = settings or TemporalSettings()
     torch.manual_seed(settings.seed)
     rng = np.random.default_rng(settings.seed)
-    trials = np.unique(data.group[train_rows])
-    n_val = max(1, int(round(settings.validation_fraction * len(trials)))) if len(trials) > 1 else 0
-    held = rng.permutation(trials)[:n_val]
-    fit_rows = train_rows[~np.isin(data.group[train_rows], held)]
-    val_rows = train_rows[np.isin(data.group[train_rows], held)]
+    fit_rows, val_rows = _validation_trials(data.group, train_rows, settings.validation_fraction, rng)
     length = window_length(settings, control_hz)
     shift = side_shift_columns(channels, settings.side_shift)
 
@@ -382,4 +441,5 @@ def train_temporal(
     if len(val_rows):
         estimate = estimator.predict(data.windows(val_rows, length), data.references(val_rows))
         estimator.temperature = fit_temperature(estimate, data.distance[val_rows], settings.interval)
+        estimator.lag = fit_lag(estimate, data.distance[val_rows], data.group[val_rows], control_hz, val_rows)
     return estimator

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from ipe_gym.learning.accuracy import accuracy, constant_predictor
-from ipe_gym.learning.temporal import TemporalEstimator, coverage
+from ipe_gym.learning.temporal import TemporalEstimator, coverage, fit_lag
 from ipe_gym.learning.temporal_inputs import WindowedData
 from ipe_gym.physics.surfaces import SURFACES
 from ipe_gym.stats.aso import aso
@@ -106,6 +106,11 @@ def evaluate_temporal(
         "coverage": dict(zip(SURFACES, coverage(estimate, truth).round(4).tolist(), strict=True)),
         "test_rows": int(len(rows)),
         "datasets": list(names),
+        # the delay the median trails the truth by: fitted on validation trials, and measured here
+        "lag_fitted_s": None if estimator.lag is None else dict(zip(SURFACES, estimator.lag.tolist(), strict=True)),
+        "lag_test_s": dict(
+            zip(SURFACES, fit_lag(estimate, truth, data.group[rows], estimator.control_hz, rows).tolist(), strict=True)
+        ),
     }
     accuracy_table: dict[str, Any] = {}
     for surface, k in surface_sets.items():
@@ -168,6 +173,17 @@ def report_markdown(report: Mapping[str, Any], paper: Mapping[str, float]) -> st
             f"{'-' if dnn is None else f'{100 * dnn:.2f}'} | {100 * entry['constant']:.2f} | "
             f"{entry.get('aso_temporal_over_dnn', float('nan')):.3f} | {100 * report['coverage'][surface]:.1f} |"
         )
+    if "lag_test_s" in report:  # reports from before the lag fit have none
+        fitted = report.get("lag_fitted_s") or {}
+        cells = ", ".join(
+            f"{surface} {fitted[surface]:.2f} s" if surface in fitted else f"{surface} -" for surface in SURFACES
+        )
+        tested = ", ".join(f"{surface} {value:.2f} s" for surface, value in report["lag_test_s"].items())
+        lines += [
+            "",
+            f"Lag, the delay of the true distance the median matches best: fitted on the validation "
+            f"trials {cells}; on these test trials {tested}.",
+        ]
     lines += [
         "",
         f"Surface confusion on {report['test_rows']} test rows (row: true nearest surface within "
