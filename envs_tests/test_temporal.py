@@ -491,6 +491,18 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
     assert (
         len(lines) == 8 and lines[2].startswith("| ground sinusoid |") and lines[-1].startswith("| wall manoeuvres |")
     )
+    # ... and along the oracle field's episodes of a task, the estimator beside it in the loop
+    table = subprocess.run(
+        [sys.executable, str(script), str(out), "--task", "ground", "--episodes", "1"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    lines = table.stdout.strip().splitlines()
+    assert [line.split(" |")[0] for line in lines[2:]] == [
+        f"| {surface}, ground pf-oracle episodes" for surface in ("ground", "ceiling", "wall")
+    ]
+    assert "R / " in lines[2]  # the ground task flies near the ground: some of its rows are binned
     for key in ("confusion_temporal", "confusion_dnn"):
         matrix = np.array(report[key], dtype=float)
         filled = np.array(report["class_counts"]) > 0

@@ -28,7 +28,7 @@ from ipe_gym.avoidance.memory import SurfaceMemory
 from ipe_gym.avoidance.policies import FieldPolicy, PolicySetup
 from ipe_gym.avoidance.potential_field import Distances
 from ipe_gym.avoidance.report import wilson
-from ipe_gym.avoidance.sources import OracleSource, _Schedule
+from ipe_gym.avoidance.sources import OracleSource, RefreshSchedule
 from ipe_gym.backends import run_units
 from ipe_gym.components import ComponentConfig, NonNegative, Positive, register
 from ipe_gym.envs import TASK_IDS
@@ -51,7 +51,7 @@ class LimitedOracleSource:
         compensate: bool,
     ):
         self.oracle, self.sensing_range = OracleSource(d_max), sensing_range
-        self.schedule = _Schedule(rate_hz, control_hz)
+        self.schedule = RefreshSchedule(rate_hz, control_hz)
         self.memory = SurfaceMemory(memory, 1.0 / control_hz, delay_steps / control_hz if compensate else 0.0)
         self.past: collections.deque[Distances] = collections.deque(maxlen=delay_steps + 1)
         self.reset()

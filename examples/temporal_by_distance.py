@@ -2,10 +2,15 @@
 distance, on the test trials of an ``ipe-gym models`` run (the tables of docs/temporal/report.md).
 
     python examples/temporal_by_distance.py runs/models27
+    python examples/temporal_by_distance.py runs/models28 --task course --episodes 8
 
 Rows: the DNNs' sinusoid flights and the manoeuvre flights of each surface, split by trial with the
 sweep's rule (70 % train, seed 0), as ``ipe-gym models`` splits them. A cell is the median estimate
 of that surface's distance (in rotor radii) and the share of rows with P(none) > 0.5.
+
+With ``--task``, the rows are instead the oracle field's episodes of that benchmark task (held-out
+seeds 1000 and up), with the estimator running beside it in the loop as ``pf-temporal`` would run
+it, without steering: what the estimator reads along a path that gets through.
 """
 
 from __future__ import annotations
@@ -25,13 +30,62 @@ BINS = ((1.3, 2.0), (2.0, 3.0), (3.0, 4.0), (4.0, 6.0), (6.0, 8.0))  # d/R
 FLIGHTS = (("sinusoid", "{surface}/data.parquet"), ("manoeuvres", "temporal/data/{surface}.parquet"))
 
 
+def row(label: str, true: np.ndarray, read: np.ndarray, nothing: np.ndarray) -> str:
+    """One table row: per bin of true distance (R), the median estimate (R) and the "nothing" share."""
+    cells = []
+    for low, high in BINS:
+        inside = (true >= low) & (true < high)
+        cells.append(f"{np.median(read[inside]):.1f} R / {100 * nothing[inside].mean():.0f} %" if inside.any() else "-")
+    return f"| {label} | " + " | ".join(cells) + " |"
+
+
+def along_oracle_episodes(estimator: TemporalEstimator, task: str, episodes: int) -> None:
+    """The table's rows on ``task``'s pf-oracle episodes, the estimator refreshed at 12.5 Hz beside it."""
+    import gymnasium as gym
+
+    from ipe_gym.avoidance.episodes import task_config, task_env_info
+    from ipe_gym.avoidance.policies import make_policy
+    from ipe_gym.avoidance.sources import TemporalSource
+    from ipe_gym.envs import TASK_IDS
+
+    pilot = make_policy("pf-oracle", task, task_env_info(task))
+    source = TemporalSource(estimator, memory=0.0)
+    channels = list(task_config(task)["observations"]["channels"])
+    channels += [c for c in source.online.keys if c not in channels]
+    env = gym.make(TASK_IDS[task], oracle=True, config={"observations": {"channels": channels}})
+    radius = env.unwrapped.rotor_radius
+    true, read, nothing = [], [], []
+    for k in range(episodes):
+        obs, info = env.reset(seed=1000 + k)
+        pilot.reset(obs, info)
+        source.reset()
+        done = False
+        while not done:
+            source.update(obs)
+            obs, _, terminated, truncated, info = env.step(pilot.act(obs))
+            done = terminated or truncated
+            if source.last is not None:  # the estimate the field would fly on at this step
+                true.append([info[f"d_{s}"] for s in SURFACES])
+                read.append(source.last.distance[0])
+                nothing.append(source.last.p_none[0] > 0.5)
+    env.close()
+    t, r, n = (np.array(v) for v in (true, read, nothing))
+    for k, surface in enumerate(SURFACES):
+        print(row(f"{surface}, {task} pf-oracle episodes", t[:, k] / radius, r[:, k] / radius, n[:, k]), flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("models", type=Path, help="an 'ipe-gym models' output folder")
+    parser.add_argument("--task", help="instead of the test trials: a benchmark task's pf-oracle episodes")
+    parser.add_argument("--episodes", type=int, default=8, help="episodes of --task (seeds 1000 and up)")
     args = parser.parse_args()
     estimator = TemporalEstimator.load(args.models / "temporal" / "estimator.pt")
     print("| flights | " + " | ".join(f"{a:g}-{b:g} R" for a, b in BINS) + " |")
     print("| --- |" + " --- |" * len(BINS))
+    if args.task:
+        along_oracle_episodes(estimator, args.task, args.episodes)
+        return
     for kind, pattern in FLIGHTS:
         for k, surface in enumerate(SURFACES):
             dataset = read_dataset(args.models / pattern.format(surface=surface))
@@ -41,14 +95,7 @@ def main() -> None:
             rows = np.flatnonzero(held)
             estimate = estimator.predict(data.windows(rows, estimator.window), data.references(rows))
             true, read = data.distance[rows, k] / radius, estimate.distance[:, k] / radius
-            nothing = estimate.p_none[:, k] > 0.5
-            cells = []
-            for low, high in BINS:
-                inside = (true >= low) & (true < high)
-                cells.append(
-                    f"{np.median(read[inside]):.1f} R / {100 * nothing[inside].mean():.0f} %" if inside.any() else "-"
-                )
-            print(f"| {surface} {kind} | " + " | ".join(cells) + " |", flush=True)
+            print(row(f"{surface} {kind}", true, read, estimate.p_none[:, k] > 0.5), flush=True)
 
 
 if __name__ == "__main__":

@@ -39,7 +39,7 @@ if TYPE_CHECKING:  # annotations only: these load PyTorch
     from ipe_gym.learning.temporal import TemporalEstimate, TemporalEstimator
 
 
-class _Schedule:
+class RefreshSchedule:
     """True on the steps at which a ``rate_hz`` output refreshes, given ``control_hz`` steps."""
 
     def __init__(self, rate_hz: float, control_hz: float):
@@ -118,7 +118,7 @@ class EstimatorSource:
         wall_threshold: float = 0.0,
     ):
         self.estimators = list(estimators) if isinstance(estimators, Sequence) else [estimators]
-        self.schedule = _Schedule(rate_hz, control_hz)
+        self.schedule = RefreshSchedule(rate_hz, control_hz)
         self.wall_side = WallSide(wall_lowpass_hz, control_hz, wall_threshold)
         self.reset()
 
@@ -153,7 +153,7 @@ class PowerModelSource:
     ):
         self.models = dict(models)
         self.filter = IIRLowPass.at_cutoff(lowpass_hz, control_hz)
-        self.schedule = _Schedule(rate_hz, control_hz)
+        self.schedule = RefreshSchedule(rate_hz, control_hz)
         self.reset()
 
     @classmethod
@@ -215,7 +215,7 @@ class TemporalSource:
         if not (np.isfinite(k) and k >= 0):
             raise ValueError(f"k must be a finite number >= 0, got {k!r}")
         self.online, self.k = OnlineTemporal(estimator), float(k)
-        self.schedule = _Schedule(rate_hz, control_hz)
+        self.schedule = RefreshSchedule(rate_hz, control_hz)
         fitted = estimator.lag if compensate_lag and estimator.lag is not None else np.zeros(3)
         lag = dict(zip(SURFACES, fitted.tolist(), strict=True))
         self.memory = SurfaceMemory(memory, 1.0 / control_hz, lag)
