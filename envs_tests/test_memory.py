@@ -49,13 +49,13 @@ def test_a_fresh_estimate_replaces_the_plane_and_a_held_one_does_not():
 
 
 def test_a_plane_is_dropped_after_its_hold_and_the_ceiling_is_above():
-    memory = SurfaceMemory(0.975, DT)  # off the grid of steps, so float sums cannot tip it
-    memory.update(Distances(ceiling=0.1), np.zeros(3), fresh=True)
     up = np.array([0.0, 0.0, 0.01])
-    outs = [memory.update(Distances(), up, fresh=True) for _ in range(25)]
-    assert outs[10].ceiling == pytest.approx(0.1 - 0.01 * 11 * DT)  # climbing nears the ceiling
-    kept = [np.isfinite(o.ceiling) for o in outs]
-    assert kept == [True] * 19 + [False] * 6  # dropped at 20 steps of 0.05 s, 1 s > 0.975 s
+    for hold, steps in ((0.975, 19), (1.0, 20)):  # 1 s is kept 20 steps of 0.05 s, however dt sums round
+        memory = SurfaceMemory(hold, DT)
+        memory.update(Distances(ceiling=0.1), np.zeros(3), fresh=True)
+        outs = [memory.update(Distances(), up, fresh=True) for _ in range(25)]
+        assert outs[10].ceiling == pytest.approx(0.1 - 0.01 * 11 * DT)  # climbing nears the ceiling
+        assert [np.isfinite(o.ceiling) for o in outs] == [True] * steps + [False] * (25 - steps)
     assert np.allclose(outs[-1].wall_direction, 0.0)  # no wall ever sensed
 
 
@@ -69,6 +69,13 @@ def test_a_late_estimate_is_moved_by_the_displacement_over_its_lag():
     assert out.ground == pytest.approx(0.2)  # no lag
     slowing = memory.update(Distances(wall=0.1, wall_direction=EAST), np.zeros(3), fresh=True)
     assert slowing.wall == pytest.approx(0.1 - 0.05 * 0.15)  # three of the four steps moved
+    # right after a reset there are fewer steps than the lag: all of them count
+    for steps in range(1, 6):
+        memory.reset()
+        for _ in range(steps - 1):
+            memory.update(Distances(), toward, fresh=False)
+        out = memory.update(Distances(wall=0.1, wall_direction=EAST), toward, fresh=True)
+        assert out.wall == pytest.approx(0.1 - 0.05 * DT * min(steps, 4))
 
 
 def test_fit_lag_finds_each_surfaces_delay_and_ignores_rows_with_nothing_near():
@@ -93,6 +100,8 @@ def test_fit_lag_finds_each_surfaces_delay_and_ignores_rows_with_nothing_near():
         log_mean[kept], np.full((len(kept), 3), 0.1), np.zeros((len(kept), 2)), log_mean[None, kept], cap, 1.645
     )
     np.testing.assert_allclose(fit_lag(thinned, truth[kept], group[kept], hz, kept), [0.0, 0.3, 0.75])
+    with pytest.raises(ValueError, match="increasing"):
+        fit_lag(thinned, truth[kept], group[kept], hz, kept[::-1])
     # a surface never within the cap has no lag to fit
     assert fit_lag(estimate, np.full((n, 3), cap), group, hz).tolist() == [0.0, 0.0, 0.0]
 

@@ -253,6 +253,7 @@ def test_a_saved_estimator_predicts_the_same_and_a_damaged_one_is_named(tiny_est
     np.testing.assert_array_equal(a.log_mean, b.log_mean)
     np.testing.assert_array_equal(a.log_sigma, b.log_sigma)
     np.testing.assert_array_equal(loaded.temperature, estimator.temperature)
+    assert estimator.lag is not None and loaded.lag.tolist() == estimator.lag.tolist()
     bad = tmp_path / "bad.pt"
     bad.write_bytes(path.read_bytes()[:100])
     with pytest.raises(ValueError, match="not a readable temporal estimator"):
@@ -352,7 +353,7 @@ def test_online_names_a_missing_channel(tiny_estimator):
         OnlineTemporal(estimator).push(obs)
 
 
-def test_pf_temporal_flies_with_the_channels_it_needs(tiny_estimator):
+def test_pf_temporal_flies_with_the_channels_it_needs(tiny_estimator, tmp_path):
     from ipe_gym.avoidance.episodes import run_episode, task_env_info
     from ipe_gym.avoidance.policies import make_policy
 
@@ -368,15 +369,17 @@ def test_pf_temporal_flies_with_the_channels_it_needs(tiny_estimator):
         config={"policies": {"pf-temporal-mean": {"dither": 0.0}}},
     )
     assert policy.source.k == 0.0 and policy.sensing_channels == DEFAULT_CHANNELS
-    # the surface memory by default, its lag the estimator's fitted one (rounded to 20 Hz steps)
-    estimator = TemporalEstimator.load(path)
-    memory = policy.source.memory
-    assert memory.hold == 1.0 and list(memory.lag_steps.values()) == [round(v * 20) for v in estimator.lag]
+    # the surface memory by default, its lag the estimator's fitted one, in 20 Hz steps
+    lagged = TemporalEstimator.load(path)
+    lagged.lag = np.array([0.25, 0.15, 0.7])
+    lagged.save(tmp_path / "models" / "temporal" / "estimator.pt")
+    memory = make_policy("pf-temporal", "wall", task_env_info("wall"), models=tmp_path / "models").source.memory
+    assert memory.hold == 1.0 and memory.lag_steps == {"ground": 5, "ceiling": 3, "wall": 14}
     plain = make_policy(
         "pf-temporal",
         "wall",
         task_env_info("wall"),
-        models=models,
+        models=tmp_path / "models",
         config={"policies": {"pf-temporal": {"compensate_lag": False}}},
     )
     assert set(plain.source.memory.lag_steps.values()) == {0}
@@ -423,7 +426,7 @@ def test_collect_with_a_pilot_refuses_the_trajectory_options(cli_error, tmp_path
     assert "--yaws do not apply with --pilot" in message
 
 
-def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, capsys):
+def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, capsys, monkeypatch):
     """`ipe-gym models` at a tiny size: the DNN runs, then the temporal estimator, evaluated on the
     DNNs' own test trials; the report's accuracy is the estimator's on those rows."""
     from ipe_gym.cli import main
@@ -457,6 +460,17 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
         "--temporal-members",
         "2",
     ]
+    import ipe_gym.learning.temporal as temporal_module
+    import ipe_gym.learning.temporal_evaluation  # noqa: F401  (binds the real fit_lag: its test-trial lag is not recorded)
+
+    fitted_on = []  # the rows each lag fit saw: training's, then the resumed run's
+
+    def recording_fit_lag(*args, **kwargs):
+        fitted_on.append(np.asarray(args[4]).copy())
+        return real_fit_lag(*args, **kwargs)
+
+    real_fit_lag = temporal_module.fit_lag
+    monkeypatch.setattr(temporal_module, "fit_lag", recording_fit_lag)
     assert main(command) == 0
     assert "Surface confusion" in capsys.readouterr().out
     report = json.loads((out / "temporal" / "report.json").read_text())
@@ -469,6 +483,8 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
     assert TemporalEstimator.load(out / "temporal" / "estimator.pt").lag is None
     assert main(command) == 0
     np.testing.assert_array_equal(TemporalEstimator.load(out / "temporal" / "estimator.pt").lag, fitted)
+    assert len(fitted_on) == 2 and len(fitted_on[0]) > 0  # the same validation rows both times
+    np.testing.assert_array_equal(fitted_on[0], fitted_on[1])
     data = read_dataset(out / "ground" / "data.parquet")
     _, test = split_by_trial(data.columns["trial"], 0.7, 0)
     windows = windowed_data([data], estimator.channels)

@@ -4,14 +4,18 @@
     python examples/sensing_requirements.py --task course --ranges 3,4,5 --delays 0,0.5
 
 The policy ``pf-oracle-limited`` (registered here, from user code) is the potential field on the
-true distances, with two of an estimator's limits put back: it senses a surface only within
-``sensing_range`` (m, hub to surface; beyond, "nothing"; the script sweeps it in rotor radii), and it sees each distance
-``delay`` seconds late. Like the estimators, its distances refresh at ``estimate_rate_hz`` (12.5 Hz)
-and are held in between. Every other part (eq. (15), the wall direction, the env) is the oracle's.
+true distances, with two of an estimator's limits put back. It senses a surface only within
+``sensing_range`` (m, hub to surface; beyond, "nothing"; the script sweeps it in rotor radii). It
+sees each distance ``delay`` seconds late (rounded to control steps; until the episode is that
+old, its first distance). Like the estimators, its distances refresh at ``estimate_rate_hz``
+(12.5 Hz) and are held in between, which adds up to one refresh period (80 ms) to the delay.
+With ``memory`` > 0 s it keeps each sensed surface that long (ipe_gym.avoidance.memory), and with
+``compensate`` the memory knows the delay. Every other part (eq. (15), the wall direction, the
+env) is the oracle's.
 
-The script flies the policy on held-out seeds for each pair of range and delay and prints success and
-collision in % (Wilson 95 % intervals). docs/temporal/report.md reads the wall's and the course's
-table beside the temporal estimator's measured range and lag.
+The script flies the policy on held-out seeds for each range, delay and memory and prints success
+and collision in % (Wilson 95 % intervals). docs/temporal/report.md reads the wall's and the
+course's tables beside the temporal estimator's measured range and lag.
 """
 
 from __future__ import annotations

@@ -9,8 +9,9 @@ sweep's rule (70 % train, seed 0), as ``ipe-gym models`` splits them. A cell is 
 of that surface's distance (in rotor radii) and the share of rows with P(none) > 0.5.
 
 With ``--task``, the rows are instead the oracle field's episodes of that benchmark task (held-out
-seeds 1000 and up), with the estimator running beside it in the loop as ``pf-temporal`` would run
-it, without steering: what the estimator reads along a path that gets through.
+seeds 1000 and up), flown with ``pf-temporal``'s vertical dither, with the estimator running beside
+it in the loop as ``pf-temporal`` runs it, without steering: what the estimator reads along a path
+that gets through. Each estimate is compared with the true distances of the observation it read.
 """
 
 from __future__ import annotations
@@ -44,12 +45,17 @@ def along_oracle_episodes(estimator: TemporalEstimator, task: str, episodes: int
     import gymnasium as gym
 
     from ipe_gym.avoidance.episodes import task_config, task_env_info
-    from ipe_gym.avoidance.policies import make_policy
+    from ipe_gym.avoidance.policies import TemporalPolicy, make_policy
+    from ipe_gym.avoidance.potential_field import load_avoidance_config
     from ipe_gym.avoidance.sources import TemporalSource
     from ipe_gym.envs import TASK_IDS
 
-    pilot = make_policy("pf-oracle", task, task_env_info(task))
-    source = TemporalSource(estimator, memory=0.0)
+    info_of_task = task_env_info(task)
+    pilot = make_policy("pf-oracle", task, info_of_task)
+    rate_hz = float(load_avoidance_config()["estimate_rate_hz"])
+    source = TemporalSource(estimator, rate_hz=rate_hz, control_hz=info_of_task["control_hz"], memory=0.0)
+    dither = TemporalPolicy.Config()  # pf-temporal's: the estimator tells ground from ceiling by it
+    w, dt = 2 * np.pi * dither.dither_hz, 1.0 / info_of_task["control_hz"]
     channels = list(task_config(task)["observations"]["channels"])
     channels += [c for c in source.online.keys if c not in channels]
     env = gym.make(TASK_IDS[task], oracle=True, config={"observations": {"channels": channels}})
@@ -59,15 +65,17 @@ def along_oracle_episodes(estimator: TemporalEstimator, task: str, episodes: int
         obs, info = env.reset(seed=1000 + k)
         pilot.reset(obs, info)
         source.reset()
-        done = False
+        done, step = False, 0
         while not done:
-            source.update(obs)
-            obs, _, terminated, truncated, info = env.step(pilot.act(obs))
-            done = terminated or truncated
+            source.update(obs)  # reads obs; info holds the true distances of that same state
             if source.last is not None:  # the estimate the field would fly on at this step
                 true.append([info[f"d_{s}"] for s in SURFACES])
                 read.append(source.last.distance[0])
                 nothing.append(source.last.p_none[0] > 0.5)
+            action = pilot.act(obs)
+            action[2] += dither.dither * w * np.cos(w * step * dt) / info_of_task["max_speed"]
+            obs, _, terminated, truncated, info = env.step(np.clip(action, -1.0, 1.0).astype(np.float32))
+            done, step = terminated or truncated, step + 1
     env.close()
     t, r, n = (np.array(v) for v in (true, read, nothing))
     for k, surface in enumerate(SURFACES):

@@ -55,7 +55,8 @@ class SurfaceMemory:
 
     def reset(self) -> None:
         self.distance = dict.fromkeys(SURFACES, np.inf)  # m
-        self.age = dict.fromkeys(SURFACES, np.inf)  # s since the last finite estimate
+        # control steps since the last finite estimate arrived (whole steps: a sum of dt would round)
+        self.age = dict.fromkeys(SURFACES, np.inf)
         self.toward = {surface: TOWARD.get(surface, np.zeros(3)).copy() for surface in SURFACES}
         self.recent.clear()  # the last lag / dt steps' displacements (m, world)
 
@@ -68,7 +69,7 @@ class SurfaceMemory:
         if self.recent.maxlen:
             self.recent.append(v * self.dt)
         for surface in SURFACES:
-            self.age[surface] += self.dt
+            self.age[surface] += 1
             self.distance[surface] -= float(v @ self.toward[surface]) * self.dt
             sensed = float(getattr(estimate, surface))
             if fresh and np.isfinite(sensed):
@@ -78,10 +79,11 @@ class SurfaceMemory:
                     if norm > 0:  # no direction: keep the last known one
                         self.toward["wall"] = direction / norm
                 n = self.lag_steps[surface]  # the displacement since the time the estimate describes
-                moved = sum(list(self.recent)[len(self.recent) - n :], np.zeros(3)) if n else np.zeros(3)
+                # the last n steps, or all since the reset while fewer
+                moved = sum(list(self.recent)[-n:], np.zeros(3)) if n else np.zeros(3)
                 self.distance[surface] = sensed - float(moved @ self.toward[surface])
-                self.age[surface] = 0.0  # the hold counts from the estimate's arrival
-            if self.age[surface] > self.hold:
+                self.age[surface] = 0  # the hold counts from the estimate's arrival
+            if self.age[surface] * self.dt > self.hold + 1e-9:
                 self.distance[surface] = np.inf
         d = {surface: max(self.distance[surface], 0.0) for surface in SURFACES}
         wall_direction = self.toward["wall"] if np.isfinite(d["wall"]) else np.zeros(3)

@@ -339,14 +339,23 @@ def fit_lag(
     max_lag: float = MAX_LAG,
 ) -> np.ndarray:
     """(3,) s per surface: the delay tau of the true distance that the median estimate matches best,
-    the least mean absolute difference of ln d^(t) and ln d(t - tau) on the rows where the surface
-    is within the cap at either time (0 where it never is). ``distance`` (N, 3) m and ``group``
-    (N,) trial ids are in time order; ``rows`` (N,) their increasing row numbers, if they are not
-    consecutive: a pair counts only when its rows are tau apart in the same trial."""
+    the least mean absolute difference of ln d^(t) and ln d(t - tau), 0 to ``max_lag``, on the
+    pairs of rows tau apart in one trial where the surface is within the cap at either time (0
+    where it never is). ``distance`` (N, 3) m and ``group`` (N,) trial ids are in time order;
+    ``rows`` (N,) their increasing row numbers, if they are not consecutive.
+
+    The pairs of a longer tau leave out each trial's first tau rows, so the scored rows shrink as
+    tau grows. Scored instead on one fixed set (the rows at least ``max_lag`` into their trial,
+    the surface within the cap now), the wall's fit goes to the end of the range (1.9 s): the
+    "nothing" answers then match the far past best, when the wall was beyond the cap. So with a
+    censored estimate the lag is an operational number, not a delay in the signal; the field's
+    closed-loop results are what it was chosen on (docs/temporal/report.md)."""
     cap = estimate.d_cap
     est = np.log(np.minimum(estimate.distance, cap) / cap)
     true = np.log(np.clip(distance, 1e-3, cap) / cap)
     index = np.arange(len(group)) if rows is None else np.asarray(rows)
+    if len(index) > 1 and not (np.diff(index) > 0).all():
+        raise ValueError("fit_lag needs its rows in increasing order")
     pairs = []  # per delay: the positions now and tau rows earlier in the same trial
     for tau in range(int(round(max_lag * control_hz)) + 1):
         earlier = np.minimum(np.searchsorted(index, index - tau), len(index) - 1)
