@@ -20,10 +20,9 @@ from ipe_gym.learning.temporal import (
     TemporalNet,
     TemporalSettings,
     _loss,
-    coverage,
-    fit_temperature,
     train_temporal,
 )
+from ipe_gym.learning.temporal_calibration import coverage, fit_temperature
 from ipe_gym.learning.temporal_evaluation import CLASSES, confusion, nearest_class
 from ipe_gym.learning.temporal_inputs import (
     DEFAULT_CHANNELS,
@@ -469,8 +468,11 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
         fitted_on.append(np.asarray(args[4]).copy())
         return real_fit_lag(*args, **kwargs)
 
-    real_fit_lag = temporal_module.fit_lag
-    monkeypatch.setattr(temporal_module, "fit_lag", recording_fit_lag)
+    import ipe_gym.learning.temporal_calibration as calibration_module
+
+    real_fit_lag = calibration_module.fit_lag
+    monkeypatch.setattr(temporal_module, "fit_lag", recording_fit_lag)  # training's call
+    monkeypatch.setattr(calibration_module, "fit_lag", recording_fit_lag)  # the resumed run's import
     assert main(command) == 0
     assert "Surface confusion" in capsys.readouterr().out
     report = json.loads((out / "temporal" / "report.json").read_text())

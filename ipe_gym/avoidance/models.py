@@ -143,7 +143,8 @@ def train_temporal_model(
     from ipe_gym.envs.channels import columns_of
     from ipe_gym.learning.split import split_by_trial
     from ipe_gym.learning.sweep import run_scale
-    from ipe_gym.learning.temporal import TemporalEstimator, TemporalSettings, fit_lag, train_temporal, validation_rows
+    from ipe_gym.learning.temporal import TemporalEstimator, TemporalSettings, train_temporal, validation_rows
+    from ipe_gym.learning.temporal_calibration import fit_lag
     from ipe_gym.learning.temporal_evaluation import DNNRun, evaluate_temporal, report_markdown
     from ipe_gym.learning.temporal_inputs import windowed_data
 

@@ -31,9 +31,10 @@ central ``interval`` (90 %) interval covers that fraction; coverage is then meas
 A censored target counts as covered when the interval's upper end reaches d_cap.
 
 Lag: an estimate from a window of the past trails a distance that changes. On the same validation
-trials, :func:`fit_lag` finds per surface the delay of the true distance that the median matches
-best. The avoidance field's surface memory (:mod:`ipe_gym.avoidance.memory`) takes the vehicle's
-own motion over that delay off each estimate.
+trials, :func:`ipe_gym.learning.temporal_calibration.fit_lag` finds per surface the delay of the
+true distance that the median matches best. The avoidance field's surface memory
+(:mod:`ipe_gym.avoidance.memory`) takes the vehicle's own motion over that delay off each estimate.
+The temperature and the lag are fitted by :mod:`ipe_gym.learning.temporal_calibration`.
 
 Checkpoints are ``torch.save`` of tensors and plain values, loaded with ``weights_only=True``.
 """
@@ -55,9 +56,9 @@ from tqdm import tqdm
 
 from ipe_gym.atomic import atomic_path
 from ipe_gym.components import ComponentConfig, Positive, validate_config
+from ipe_gym.learning.temporal_calibration import CENSOR_TOLERANCE, fit_lag, fit_temperature
 from ipe_gym.learning.temporal_inputs import SIDE_SHIFT_COLUMNS, WindowedData, input_features, side_shift_columns
 
-CENSOR_TOLERANCE = 1e-6  # m: a distance this close to the cap is the cap
 DILATIONS = (1, 2, 4)
 
 
@@ -306,69 +307,6 @@ def _loss(
     cos = (side * true_side).sum(-1) / (side.norm(dim=-1) + 1e-6)
     wall = ((1.0 - cos) * has_wall).sum() / (has_wall.sum() * side.shape[0] + 1e-6)
     return nll + wall
-
-
-def coverage(estimate: TemporalEstimate, distance: np.ndarray) -> np.ndarray:
-    """(3,) fraction of samples whose true distance (N, 3) m the interval covers; a censored one
-    (at the cap) is covered when the interval reaches the cap."""
-    cap = estimate.d_cap
-    censored = distance >= cap - CENSOR_TOLERANCE
-    inside = (distance >= estimate.lower) & (distance <= estimate.upper)
-    return np.where(censored, estimate.upper >= cap, inside).mean(axis=0)
-
-
-def fit_temperature(estimate: TemporalEstimate, distance: np.ndarray, level: float) -> np.ndarray:
-    """(3,) per-surface factors on sigma that make the central interval cover ``level`` (bisection)."""
-    low, high = np.full(3, 0.05), np.full(3, 50.0)
-    for _ in range(50):
-        t = np.sqrt(low * high)
-        short = coverage(estimate.scaled(t), distance) < level
-        low, high = np.where(short, t, low), np.where(short, high, t)
-    return high
-
-
-MAX_LAG = 2.0  # s, the longest delay fit_lag tries (the window is 3 s)
-
-
-def fit_lag(
-    estimate: TemporalEstimate,
-    distance: np.ndarray,
-    group: np.ndarray,
-    control_hz: float,
-    rows: np.ndarray | None = None,
-    max_lag: float = MAX_LAG,
-) -> np.ndarray:
-    """(3,) s per surface: the delay tau of the true distance that the median estimate matches best,
-    the least mean absolute difference of ln d^(t) and ln d(t - tau), 0 to ``max_lag``, on the
-    pairs of rows tau apart in one trial where the surface is within the cap at either time (0
-    where it never is). ``distance`` (N, 3) m and ``group`` (N,) trial ids are in time order;
-    ``rows`` (N,) their increasing row numbers, if they are not consecutive.
-
-    The pairs of a longer tau leave out each trial's first tau rows, so the scored rows shrink as
-    tau grows. Scored instead on one fixed set (the rows at least ``max_lag`` into their trial,
-    the surface within the cap now), the wall's fit goes to the end of the range (1.9 s): the
-    "nothing" answers then match the far past best, when the wall was beyond the cap. So with a
-    censored estimate the lag is an operational number, not a delay in the signal; the field's
-    closed-loop results are what it was chosen on (docs/temporal/report.md)."""
-    cap = estimate.d_cap
-    est = np.log(np.minimum(estimate.distance, cap) / cap)
-    true = np.log(np.clip(distance, 1e-3, cap) / cap)
-    index = np.arange(len(group)) if rows is None else np.asarray(rows)
-    if len(index) > 1 and not (np.diff(index) > 0).all():
-        raise ValueError("fit_lag needs its rows in increasing order")
-    pairs = []  # per delay: the positions now and tau rows earlier in the same trial
-    for tau in range(int(round(max_lag * control_hz)) + 1):
-        earlier = np.minimum(np.searchsorted(index, index - tau), len(index) - 1)
-        ok = (index[earlier] == index - tau) & (group[earlier] == group)
-        pairs.append((np.flatnonzero(ok), earlier[ok]))
-    lags = np.zeros(3)
-    for k in range(3):
-        errors = []
-        for now, then in pairs:
-            near = (true[now, k] < 0) | (true[then, k] < 0)
-            errors.append(np.abs(est[now, k] - true[then, k])[near].mean() if near.any() else np.inf)
-        lags[k] = int(np.argmin(errors)) / control_hz if np.isfinite(min(errors)) else 0.0
-    return lags
 
 
 def _validation_trials(

@@ -21,7 +21,8 @@ from typing import Any
 import numpy as np
 
 from ipe_gym.learning.accuracy import accuracy, constant_predictor
-from ipe_gym.learning.temporal import TemporalEstimator, coverage, fit_lag
+from ipe_gym.learning.temporal import TemporalEstimator
+from ipe_gym.learning.temporal_calibration import coverage, fit_lag
 from ipe_gym.learning.temporal_inputs import WindowedData
 from ipe_gym.physics.surfaces import SURFACES
 from ipe_gym.stats.aso import aso
