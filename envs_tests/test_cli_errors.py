@@ -161,6 +161,7 @@ def test_an_unknown_env_is_named(tmp_path, capsys, cli_error):
         (["benchmark", "--workers", "0"], "--workers: must be >= 1"),
         (["calibrate", "--ratios", "1.2,two"], "--ratios must be a comma list"),
         (["models", "--out", "m", "--networks", "0"], "--networks: must be >= 1"),
+        (["models", "--out", "m", "--temporal-approaches", "1"], "--temporal-approaches: must be 0 or >= 2"),
     ],
 )
 def test_bad_arguments_are_one_line(tmp_path, capsys, monkeypatch, argv, says, cli_error):

@@ -171,15 +171,16 @@ def test_an_estimator_from_before_the_side_shift_loads_without_it(tiny_estimator
         channels,
         wall_data.metadata["d_max"],
         20.0,
-        TINY.model_copy(update={"side_shift": False}),
+        TINY.model_copy(update={"side_shift": False, "relative_motors": False}),
         progress=False,
     )
     path = old.save(tmp_path / "old.pt")
     saved = torch.load(path, weights_only=True)
-    del saved["settings"]["side_shift"]
+    for newer in ("side_shift", "relative_motors"):  # settings added since
+        del saved["settings"][newer]
     torch.save(saved, path)
     loaded = TemporalEstimator.load(path)
-    assert loaded.shift is None and loaded.features == loaded.columns
+    assert loaded.shift is None and loaded.relative == () and loaded.features == loaded.columns
     windows = data.windows(rows, old.window)
     np.testing.assert_array_equal(loaded.predict(windows).log_mean, old.predict(windows).log_mean)
     new, _ = tiny_estimator
@@ -274,10 +275,20 @@ def test_grouped_members_are_independent_networks():
     assert not torch.equal(before[1], after[1])
 
 
-def test_online_equals_offline_across_a_vector_env(tiny_estimator):
+@pytest.mark.parametrize("relative_motors", [False, True])
+def test_online_equals_offline_across_a_vector_env(tiny_estimator, wall_data, relative_motors):
     """Estimates in the loop, batched over 3 vehicles, equal the offline path on the recorded data (to
-    float rounding: the online path convolves one column at a time)."""
+    float rounding: the online path convolves one column at a time), with the motors read raw or
+    less each vehicle's first row."""
     estimator, _ = tiny_estimator
+    if relative_motors:
+        channels = columns_of(DEFAULT_CHANNELS)
+        data = windowed_data([wall_data], channels)
+        settings = TINY.model_copy(update={"relative_motors": True})
+        estimator = train_temporal(
+            data, np.arange(len(data.group)), channels, wall_data.metadata["d_max"], 20.0, settings, progress=False
+        )
+        assert len(estimator.relative) == 8
     vec = gym.make_vec(
         "IPEWall-v0", num_envs=3, vectorization_mode="vector_entry_point", config=CHANNELS, max_episode_steps=None
     )
@@ -452,6 +463,9 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
         "6",
         "--temporal-duration",
         "4",
+        "--temporal-approaches",
+        "2",
+        "--temporal-relative-motors",
         "--temporal-episodes",
         "2",
         "--temporal-epochs",
@@ -477,6 +491,13 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
     assert "Surface confusion" in capsys.readouterr().out
     report = json.loads((out / "temporal" / "report.json").read_text())
     estimator = TemporalEstimator.load(out / "temporal" / "estimator.pt")
+    assert estimator.settings.relative_motors and len(estimator.relative) == 8
+    recipe = estimator.meta["recipe"]
+    assert recipe["approaches"] == 2 and recipe["settings"]["relative_motors"]
+    for surface in ("ground", "ceiling", "wall"):  # the approach flights, one dataset per surface
+        approaches = read_dataset(out / "temporal" / "data" / f"{surface}_approaches.parquet")
+        assert approaches.metadata["trajectory"] == "approach" and len(np.unique(approaches.columns["trial"])) == 2
+        assert str((out / "temporal" / "data" / f"{surface}_approaches.parquet").resolve()) in recipe["datasets"]
     assert estimator.lag.shape == (3,) and ((estimator.lag >= 0) & (estimator.lag <= 2.0)).all()
     assert list(report["lag_fitted_s"].values()) == estimator.lag.tolist()
     # a checkpoint from before the lag fit gets it on a resumed run, from the same validation trials
@@ -521,6 +542,15 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
         f"| {surface}, ground pf-oracle episodes" for surface in ("ground", "ceiling", "wall")
     ]
     assert "R / " in lines[2]  # the ground task flies near the ground: some of its rows are binned
+    # ... and along a steady, unavoided approach (--pilot none), the flight the tasks begin with
+    table = subprocess.run(
+        [sys.executable, str(script), str(out), "--task", "ground", "--episodes", "1", "--pilot", "none"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    lines = table.stdout.strip().splitlines()
+    assert lines[2].startswith("| ground, ground none episodes |") and "R / " in lines[2]
     for key in ("confusion_temporal", "confusion_dnn"):
         matrix = np.array(report[key], dtype=float)
         filled = np.array(report["class_counts"]) > 0

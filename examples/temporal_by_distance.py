@@ -3,15 +3,17 @@ distance, on the test trials of an ``ipe-gym models`` run (the tables of docs/te
 
     python examples/temporal_by_distance.py runs/models27
     python examples/temporal_by_distance.py runs/models28 --task course --episodes 8
+    python examples/temporal_by_distance.py runs/models28 --task wall --pilot none --episodes 40
 
 Rows: the DNNs' sinusoid flights and the manoeuvre flights of each surface, split by trial with the
 sweep's rule (70 % train, seed 0), as ``ipe-gym models`` splits them. A cell is the median estimate
 of that surface's distance (in rotor radii) and the share of rows with P(none) > 0.5.
 
-With ``--task``, the rows are instead the oracle field's episodes of that benchmark task (held-out
-seeds 1000 and up), flown with ``pf-temporal``'s vertical dither, with the estimator running beside
-it in the loop as ``pf-temporal`` runs it, without steering: what the estimator reads along a path
-that gets through. Each estimate is compared with the true distances of the observation it read.
+With ``--task``, the rows are instead the episodes of that benchmark task (held-out seeds 1000 and
+up) flown by ``--pilot`` (default ``pf-oracle``: a path that gets through; ``none``: straight at the
+goal, a steady approach) with ``pf-temporal``'s vertical dither, the estimator running beside it in
+the loop as ``pf-temporal`` runs it, without steering. Each estimate is compared with the true
+distances of the observation it read.
 """
 
 from __future__ import annotations
@@ -40,8 +42,8 @@ def row(label: str, true: np.ndarray, read: np.ndarray, nothing: np.ndarray) -> 
     return f"| {label} | " + " | ".join(cells) + " |"
 
 
-def along_oracle_episodes(estimator: TemporalEstimator, task: str, episodes: int) -> None:
-    """The table's rows on ``task``'s pf-oracle episodes, the estimator refreshed at 12.5 Hz beside it."""
+def along_episodes(estimator: TemporalEstimator, task: str, episodes: int, pilot_name: str = "pf-oracle") -> None:
+    """The table's rows on ``task``'s episodes flown by ``pilot_name``, the estimator refreshed at 12.5 Hz beside it."""
     import gymnasium as gym
 
     from ipe_gym.avoidance.episodes import task_config, task_env_info
@@ -51,7 +53,7 @@ def along_oracle_episodes(estimator: TemporalEstimator, task: str, episodes: int
     from ipe_gym.envs import TASK_IDS
 
     info_of_task = task_env_info(task)
-    pilot = make_policy("pf-oracle", task, info_of_task)
+    pilot = make_policy(pilot_name, task, info_of_task)
     rate_hz = float(load_avoidance_config()["estimate_rate_hz"])
     source = TemporalSource(estimator, rate_hz=rate_hz, control_hz=info_of_task["control_hz"], memory=0.0)
     dither = TemporalPolicy.Config()  # pf-temporal's: the estimator tells ground from ceiling by it
@@ -79,20 +81,21 @@ def along_oracle_episodes(estimator: TemporalEstimator, task: str, episodes: int
     env.close()
     t, r, n = (np.array(v) for v in (true, read, nothing))
     for k, surface in enumerate(SURFACES):
-        print(row(f"{surface}, {task} pf-oracle episodes", t[:, k] / radius, r[:, k] / radius, n[:, k]), flush=True)
+        print(row(f"{surface}, {task} {pilot_name} episodes", t[:, k] / radius, r[:, k] / radius, n[:, k]), flush=True)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("models", type=Path, help="an 'ipe-gym models' output folder")
-    parser.add_argument("--task", help="instead of the test trials: a benchmark task's pf-oracle episodes")
+    parser.add_argument("--task", help="instead of the test trials: a benchmark task's episodes")
+    parser.add_argument("--pilot", default="pf-oracle", choices=("pf-oracle", "none"), help="who flies --task")
     parser.add_argument("--episodes", type=int, default=8, help="episodes of --task (seeds 1000 and up)")
     args = parser.parse_args()
     estimator = TemporalEstimator.load(args.models / "temporal" / "estimator.pt")
     print("| flights | " + " | ".join(f"{a:g}-{b:g} R" for a, b in BINS) + " |")
     print("| --- |" + " --- |" * len(BINS))
     if args.task:
-        along_oracle_episodes(estimator, args.task, args.episodes)
+        along_episodes(estimator, args.task, args.episodes, args.pilot)
         return
     for kind, pattern in FLIGHTS:
         for k, surface in enumerate(SURFACES):

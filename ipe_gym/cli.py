@@ -26,6 +26,20 @@ if "DISPLAY" not in os.environ:
     os.environ.setdefault("MUJOCO_GL", "egl")
 
 
+def _zero_or_whole(minimum: int) -> Callable[[str], int]:
+    """An argparse type: 0 or a whole number >= ``minimum``."""
+    whole = _whole(0)
+
+    def parse(text: str) -> int:
+        value = whole(text)
+        if 0 < value < minimum:
+            raise argparse.ArgumentTypeError(f"must be 0 or >= {minimum}, got {value}")
+        return value
+
+    parse.__name__ = "whole number"
+    return parse
+
+
 def _whole(minimum: int) -> Callable[[str], int]:
     """An argparse type: a whole number >= ``minimum``."""
 
@@ -182,7 +196,9 @@ def build_parser() -> argparse.ArgumentParser:
     ren.set_defaults(func=commands.render_command)
     col = sub.add_parser("collect", help="fly trials and write a labelled Parquet dataset")
     col.add_argument("--env", default="IPECeiling-v0", help="env id to fly")
-    col.add_argument("--trajectory", default="sinusoid", help="sinusoid, hover, waypoints, manoeuvre, free or route")
+    col.add_argument(
+        "--trajectory", default="sinusoid", help="sinusoid, hover, waypoints, manoeuvre, approach, free or route"
+    )
     col.add_argument(
         "--params",
         default="",
@@ -475,6 +491,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     mod.add_argument("--temporal-trials", type=_whole(2), default=400, help="manoeuvre flights per surface")
     mod.add_argument("--temporal-duration", type=_positive, default=15.0, help="seconds per manoeuvre flight")
+    mod.add_argument(
+        "--temporal-approaches",
+        type=_zero_or_whole(2),
+        default=0,
+        help="approach flights per surface, 20 s each (0, the default: none; else at least 2, as each "
+        "is split by trial; docs/temporal/report.md measures 160)",
+    )
+    mod.add_argument(
+        "--temporal-relative-motors",
+        action=argparse.BooleanOptionalAction,
+        default=False,
+        help="the temporal estimator reads the motor commands less the flight's first row (default: raw)",
+    )
     mod.add_argument(
         "--temporal-episodes", type=_whole(2), default=120, help="pf-oracle episodes on the procedural train split"
     )

@@ -300,9 +300,11 @@ def models_command(args: argparse.Namespace) -> int:
             workers=args.workers,
             temporal_trials=args.temporal_trials,
             temporal_duration=args.temporal_duration,
+            temporal_approaches=args.temporal_approaches,
             temporal_episodes=args.temporal_episodes,
             temporal_epochs=args.temporal_epochs,
             temporal_members=args.temporal_members,
+            temporal_relative_motors=args.temporal_relative_motors,
         )
     for obstacle, run in runs.items():
         print(f"{obstacle}: {run}")

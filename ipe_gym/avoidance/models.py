@@ -15,9 +15,13 @@ the flight stack's channels, so both estimators are tested on the same test tria
    waypoints from near the surface to 12 R at up to 0.2 m/s, pauses, the 1 cm, 0.5 Hz dither) at
    the yaws of ``YAWS``: many short trials, because with few long ones the network learns each
    trial's battery and motor spread instead of the surface;
-2. ``pf-oracle`` flying the procedural layouts' **train** split with wander and dither
+2. only with ``approaches`` > 0 (``--temporal-approaches``; off by default, as measured in
+   docs/temporal/report.md), per surface, ``trajectory=approach`` flights of 20 s at the same yaws:
+   straight level legs from 12 R in to 1.5-3 R (the wall 2-3 R), a slide along the surface and out,
+   at 0.08-0.2 m/s and 20-90 degrees to it, the steady oblique approach an avoidance episode flies;
+3. ``pf-oracle`` flying the procedural layouts' **train** split with wander and dither
    (:mod:`ipe_gym.avoidance.flights`): ramp to platform, plates over ramps, wall corners;
-3. the training trials of the DNNs' sinusoid flights (their test trials stay held out).
+4. the training trials of the DNNs' sinusoid flights (their test trials stay held out).
 
 Every dataset is split by trial with the sweep's rule (70 % train, ``seed``); the estimator trains
 on the training trials and is evaluated (:mod:`ipe_gym.learning.temporal_evaluation`) on the test
@@ -58,6 +62,15 @@ TEMPORAL_FLIGHTS = {
     "wall": ("IPEWall-v0", {"near": 2.0, "far": 12.0, "start": 12.0}),
 }
 YAWS = (0.0, 30.0, 60.0, 90.0, 135.0, 180.0, 225.0, 300.0)  # degrees: every side of the body meets the wall
+# per surface: the steady oblique approaches at the tasks' speeds (trajectory=approach), from 12 R in
+# to the near distance and out again; a manoeuvre's waypoints seldom fly steadily near a surface
+TEMPORAL_APPROACHES = {
+    "ground": {"near": [1.5, 3.0], "far": 12.0},
+    "ceiling": {"near": [1.5, 3.0], "far": 12.0},
+    "wall": {"near": [2.0, 3.0], "far": 12.0},
+}
+# off by default: measured, they did not help in closed loop (docs/temporal/report.md, "The steady approach")
+APPROACH_TRIALS, APPROACH_DURATION = 0, 20.0
 TEMPORAL_TRIALS, TEMPORAL_DURATION = 400, 15.0
 GUIDED_EPISODES = 120
 # the paper's best accuracy on its physical robot (Table III), %
@@ -123,6 +136,7 @@ def train_temporal_model(
     runs: Mapping[str, Path],
     trials: int = TEMPORAL_TRIALS,
     duration: float = TEMPORAL_DURATION,
+    approaches: int = APPROACH_TRIALS,
     guided_episodes: int = GUIDED_EPISODES,
     seed: int = 0,
     settings: TemporalSettings | None = None,
@@ -148,7 +162,9 @@ def train_temporal_model(
     from ipe_gym.learning.temporal_evaluation import DNNRun, evaluate_temporal, report_markdown
     from ipe_gym.learning.temporal_inputs import windowed_data
 
-    for name, count in (("trials", trials), ("guided_episodes", guided_episodes)):
+    for name, count in (("trials", trials), ("approaches", approaches), ("guided_episodes", guided_episodes)):
+        if name == "approaches" and count == 0:
+            continue  # no approach flights
         if isinstance(count, bool) or not isinstance(count, int) or count < 2:
             raise ValueError(
                 f"the temporal estimator's {name} must be a whole number >= 2 (every dataset is "
@@ -176,6 +192,23 @@ def train_temporal_model(
         )
         paths.append(path)
         names.append(f"{surface} manoeuvres")
+    for surface, params in TEMPORAL_APPROACHES.items() if approaches else ():
+        path = folder / "data" / f"{surface}_approaches.parquet"
+        collect(
+            TEMPORAL_FLIGHTS[surface][0],
+            path,
+            trajectory="approach",
+            trials=approaches,
+            duration=APPROACH_DURATION,
+            seed=seed,
+            workers=workers,
+            trajectory_params=params,
+            config=TEMPORAL_CONFIG,
+            yaws=YAWS,
+            progress=progress,
+        )
+        paths.append(path)
+        names.append(f"{surface} approaches")
     guided = folder / "data" / "procedural.parquet"
     collect_guided(
         "IPEProcedural-v0",
@@ -210,13 +243,16 @@ def train_temporal_model(
         "trials": trials,
         "duration": duration,
         "guided_episodes": guided_episodes,
+        **({"approaches": approaches} if approaches else {}),  # a recipe from before them has none
     }
     recipe = json.loads(json.dumps(recipe))
     checkpoint = out / TEMPORAL_ESTIMATOR
     estimator = None
     if checkpoint.is_file():
         estimator = TemporalEstimator.load(checkpoint)
-        if estimator.meta.get("recipe") != recipe:
+        # the settings as loaded: a checkpoint from before a setting has its old default filled in
+        stored = {**estimator.meta.get("recipe", {}), "settings": estimator.settings.model_dump()}
+        if json.loads(json.dumps(stored)) != recipe:
             estimator = None  # another recipe: train again
     if estimator is None:
         estimator = train_temporal(
@@ -244,9 +280,11 @@ def train_estimators(
     temporal: bool = True,
     temporal_trials: int = TEMPORAL_TRIALS,
     temporal_duration: float = TEMPORAL_DURATION,
+    temporal_approaches: int = APPROACH_TRIALS,
     temporal_episodes: int = GUIDED_EPISODES,
     temporal_epochs: int = 16,
     temporal_members: int = 4,
+    temporal_relative_motors: bool = False,
     seed: int = 0,
     workers: int | None = None,
     progress: bool = True,
@@ -265,12 +303,15 @@ def train_estimators(
     runs = train_models(out, obstacles=obstacles, seed=seed, workers=workers, progress=progress, **dnn)
     if not temporal:
         return runs, None
-    settings = TemporalSettings(epochs=temporal_epochs, members=temporal_members, seed=seed)
+    settings = TemporalSettings(
+        epochs=temporal_epochs, members=temporal_members, relative_motors=temporal_relative_motors, seed=seed
+    )
     folder = train_temporal_model(
         out,
         runs,
         trials=temporal_trials,
         duration=temporal_duration,
+        approaches=temporal_approaches,
         guided_episodes=temporal_episodes,
         seed=seed,
         settings=settings,

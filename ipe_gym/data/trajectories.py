@@ -16,6 +16,12 @@ d/R, the rotor-to-surface distance over the rotor radius, as in the paper:
   ``dither`` m at ``dither_hz`` on top (the motion that tells a ground from a ceiling). The flight
   starts at ``start`` (d/R; default a random distance in [near, far]): the temporal estimator's
   flights start far, so that their first row, the side shift's reference, is in free air.
+- ``approach``: straight legs from ``far`` (d/R) in to a distance drawn in ``near`` and back out,
+  each at a speed drawn in ``speed`` (m/s) and an angle to the surface drawn in ``angle`` (degrees;
+  90: head-on), level, kept within ``lateral`` m of the start across the normal; at the inner end
+  a slide along the surface of up to ``slide`` s at the leg's speed, a hold of up to ``hold`` s at
+  each end, and the dither on top: the steady oblique approach, and the slide along the surface,
+  that an avoidance episode flies (a manoeuvre's random waypoints rarely fly steadily near a surface).
 - ``free``: obstacle-free flight for the baseline: hover, then slow random moves (<= 0.0175 m/s, the
   paper's baseline speed) around the start, far from every surface.
 - ``route``: the scene's ``route``, a list of segments ``{zone: k, to: [x, y, z], speed: v}`` flown
@@ -28,6 +34,7 @@ Every trajectory returns (setpoints (steps + 1, 3), zones (steps + 1,) int); zon
 from __future__ import annotations
 
 import inspect
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -177,6 +184,65 @@ def manoeuvre(
     return path
 
 
+def approach(
+    near: tuple[float, float] = (1.5, 3.0),
+    far: float = 12.0,
+    speed: tuple[float, float] = (0.08, 0.2),
+    angle: tuple[float, float] = (20.0, 90.0),
+    hold: float = 2.0,
+    slide: float = 6.0,
+    lateral: float = 0.7,
+    dither: float = 0.01,
+    dither_hz: float = 0.5,
+) -> Trajectory:
+    if not (0 < near[0] <= near[1] < far and 0 < speed[0] <= speed[1] and 0 < angle[0] <= angle[1] <= 90):
+        raise ValueError(
+            f"the approach needs 0 < near <= far, 0 < speed and 0 < angle <= 90 degrees, got {near}, {speed}, {angle}"
+        )
+    if not (hold >= 0 and slide >= 0 and lateral > 0):
+        raise ValueError(f"the approach needs hold >= 0, slide >= 0 and lateral > 0, got {hold}, {slide}, {lateral}")
+
+    @_unlabelled
+    def path(surface: Surface, rng: np.random.Generator, steps: int, dt: float) -> np.ndarray:
+        # the horizontal axes across the surface's normal: the tasks fly level
+        across = [a for a in range(3) if a != surface.axis and a != 2]
+        home = surface.home.astype(float)
+        points = [surface.position(far)]
+        inward = True
+        while len(points) <= steps:
+            start = points[-1]
+            depth = rng.uniform(*near) if inward else far
+            target = start.copy()
+            target[surface.axis] = surface.position(depth)[surface.axis]
+            travel = abs(target[surface.axis] - start[surface.axis]) / math.tan(math.radians(rng.uniform(*angle)))
+            heading = rng.uniform(0, 2 * np.pi)  # one across axis (a wall): only its sign counts
+            unit = (
+                np.array([math.cos(heading), math.sin(heading)]) if len(across) == 2 else np.sign([math.cos(heading)])
+            )
+            step = travel * unit
+            for k, a in enumerate(across):  # turn back where the next leg would leave the box around home
+                if abs(start[a] + step[k] - home[a]) > lateral:
+                    step[k] = -step[k]
+                target[a] = float(np.clip(start[a] + step[k], home[a] - lateral, home[a] + lateral))
+            leg_speed = rng.uniform(*speed)
+            _move(points, target, leg_speed, dt)
+            if inward:  # slide along the surface at the leg's speed, as a field does once it pushes back
+                along = target.copy()
+                length = rng.uniform(0.0, slide) * leg_speed
+                for k, a in enumerate(across):
+                    share = unit[k] if len(across) == 2 else unit[0]
+                    along[a] = float(np.clip(target[a] + share * length, home[a] - lateral, home[a] + lateral))
+                _move(points, along, leg_speed, dt)
+            points.extend([points[-1]] * int(round(rng.uniform(0.0, hold) / dt)))
+            inward = not inward
+        flown = np.array(points[: steps + 1])
+        t = np.arange(len(flown)) * dt + rng.uniform(0.0, 1.0 / dither_hz)
+        flown[:, 2] += dither * np.sin(2 * np.pi * dither_hz * t)
+        return flown
+
+    return path
+
+
 def free(speed: float = 0.0175, radius: float = 0.1, hold: float = 0.5) -> Trajectory:
     """Obstacle-free baseline flight around the scene's start: ``hold`` of the time hovering."""
 
@@ -226,6 +292,7 @@ TRAJECTORIES: dict[str, Callable[..., Trajectory]] = {
     "hover": hover,
     "waypoints": waypoints,
     "manoeuvre": manoeuvre,
+    "approach": approach,
     "free": free,
     "route": route,
 }

@@ -57,7 +57,13 @@ from tqdm import tqdm
 from ipe_gym.atomic import atomic_path
 from ipe_gym.components import ComponentConfig, Positive, validate_config
 from ipe_gym.learning.temporal_calibration import CENSOR_TOLERANCE, fit_lag, fit_temperature
-from ipe_gym.learning.temporal_inputs import SIDE_SHIFT_COLUMNS, WindowedData, input_features, side_shift_columns
+from ipe_gym.learning.temporal_inputs import (
+    SIDE_SHIFT_COLUMNS,
+    WindowedData,
+    input_features,
+    relative_columns,
+    side_shift_columns,
+)
 
 DILATIONS = (1, 2, 4)
 
@@ -80,6 +86,11 @@ class TemporalSettings(ComponentConfig):
     # reset): the per-flight trim of mismatched motors and an offset payload is as large as a wall's
     # signal at 2 R, and this removes it (temporal_inputs.input_features)
     side_shift: bool = True
+    # read motor and motor_pairs less their values at the flight's first row (the reset), as the
+    # side shift reads the side-pair differences: the raw level is each flight's payload and battery.
+    # Off by default: eq. (11) rose on the wall and the ceiling but the closed loop fell
+    # (docs/temporal/report.md, "The steady approach")
+    relative_motors: bool = False
     seed: int = 0
 
 
@@ -191,6 +202,7 @@ class TemporalEstimator:
         self.z = float(stats.norm.ppf(0.5 + settings.interval / 2))
         self.meta = dict(meta or {})
         self.shift = side_shift_columns(self.channels, settings.side_shift)
+        self.relative = relative_columns(self.channels, settings.relative_motors)
         # (3,) s per surface (fit_lag); None: not fitted (a checkpoint from before the lag fit)
         self.lag = None if lag is None else np.asarray(lag, dtype=float)
 
@@ -201,14 +213,14 @@ class TemporalEstimator:
 
     @property
     def features(self) -> tuple[str, ...]:
-        """Every input of the network in order, the raw :attr:`columns` and then the side shift's two
-        (:func:`ipe_gym.learning.temporal_inputs.input_features`)."""
+        """Every input of the network in order, the :attr:`columns` (those at ``relative`` less the
+        flight's first row) and then the side shift's two (:func:`ipe_gym.learning.temporal_inputs.input_features`)."""
         return self.columns + (SIDE_SHIFT_COLUMNS if self.shift is not None else ())
 
     # ---------------------------------------------------------------- inference
     def predict(self, windows: np.ndarray, reference: np.ndarray | None = None, batch: int = 4096) -> TemporalEstimate:
-        """windows (N, W, C) of raw channel values (oldest first), and with a side shift each
-        window's reference row (N, C), its flight's first row -> :class:`TemporalEstimate`."""
+        """windows (N, W, C) of raw channel values (oldest first), and with a side shift or relative
+        motors each window's reference row (N, C), its flight's first row -> :class:`TemporalEstimate`."""
         windows = np.asarray(windows, np.float32)
         width = len(self.columns)
         if windows.ndim != 3 or windows.shape[1:] != (self.window, width):
@@ -217,7 +229,7 @@ class TemporalEstimator:
             reference = np.asarray(reference, np.float32)
             if reference.shape != (len(windows), width):
                 raise ValueError(f"reference must be ({len(windows)}, {width}), got {reference.shape}")
-        windows = input_features(windows, reference, self.shift)
+        windows = input_features(windows, reference, self.shift, self.relative)
         parts = []
         with torch.no_grad():
             for start in range(0, len(windows), batch):
@@ -267,8 +279,10 @@ class TemporalEstimator:
             saved = torch.load(path, weights_only=True)
             if saved.get("format") != "ipe-gym temporal estimator 1":
                 raise ValueError("not a temporal estimator checkpoint")
-            # checkpoints from before the side shift have no such setting and no such inputs
-            settings = validate_config(TemporalSettings, {"side_shift": False, **saved["settings"]}, "settings")
+            # checkpoints from before the side shift or the relative motors have no such settings
+            # and no such inputs
+            older = {"side_shift": False, "relative_motors": False}
+            settings = validate_config(TemporalSettings, {**older, **saved["settings"]}, "settings")
             channels = {k: tuple(v) for k, v in saved["channels"].items()}
             net = TemporalNet(len(saved["input_mean"]), settings)
             net.load_state_dict(saved["state"])
@@ -345,9 +359,10 @@ def train_temporal(
     fit_rows, val_rows = _validation_trials(data.group, train_rows, settings.validation_fraction, rng)
     length = window_length(settings, control_hz)
     shift = side_shift_columns(channels, settings.side_shift)
+    relative = relative_columns(channels, settings.relative_motors)
 
     def inputs(rows: np.ndarray, length: int) -> np.ndarray:
-        return input_features(data.windows(rows, length), data.references(rows), shift)
+        return input_features(data.windows(rows, length), data.references(rows), shift, relative)
 
     features = inputs(fit_rows, 1)[:, 0]
     mean, std = features.mean(axis=0), features.std(axis=0)

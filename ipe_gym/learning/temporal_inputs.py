@@ -49,8 +49,32 @@ def side_shift_columns(channels: Mapping[str, Sequence[str]], enabled: bool = Tr
     return tuple(range(first, first + 4))
 
 
-def input_features(windows: np.ndarray, reference: np.ndarray | None, shift: tuple[int, ...] | None) -> np.ndarray:
-    """The network's inputs: raw windows (N, W, C), then, with a side shift, two more columns.
+# the channels read less their value at the flight's first row (TemporalSettings.relative_motors)
+RELATIVE_CHANNELS = ("motor", "motor_pairs")
+
+
+def relative_columns(channels: Mapping[str, Sequence[str]], enabled: bool = True) -> tuple[int, ...]:
+    """Where the columns of RELATIVE_CHANNELS sit among the channels' columns (none when not ``enabled``)."""
+    if not enabled:
+        return ()
+    names = [c for columns in channels.values() for c in columns]
+    return tuple(names.index(c) for channel in RELATIVE_CHANNELS for c in channels.get(channel, ()))
+
+
+def input_features(
+    windows: np.ndarray,
+    reference: np.ndarray | None,
+    shift: tuple[int, ...] | None,
+    relative: tuple[int, ...] = (),
+) -> np.ndarray:
+    """The network's inputs: the windows (N, W, C), the ``relative`` columns less the reference row,
+    then, with a side shift, two more columns.
+
+    Relative motor commands: each flight's hover command is set by its payload, battery and motors,
+    0.021 apart (std over the recipe's flights, physical preset), about half the ground's change at
+    2 R (0.041) and near the ceiling's (0.025). A network that reads the raw level learns it per
+    flight; less the flight's start (in free air), the change is the surface's (and the battery's
+    slow sag).
 
     The side shift is (p_a - p_b)(t) - (p_a - p_b)(reset) for both opposite pairs a, b of
     ``motor_pairs``, where ``reference`` (N, C) is each window's flight's first row. A wall pulls the
@@ -58,17 +82,24 @@ def input_features(windows: np.ndarray, reference: np.ndarray | None, shift: tup
     offset payload also set the differences, by about 0.02 (std over flights, physical preset), as
     much as a wall at 2 R. That part is fixed for the flight, so subtracting the flight's start
     (in free air) leaves the wall: 0.017 +- 0.001 at 3 R, 0.004 at 6 R, measured hovering."""
-    if shift is None:
+    if shift is None and not relative:
         return windows
     if reference is None:
         raise ValueError(
             "this temporal estimator also reads each window's reference row (its flight's first row): "
             "pass WindowedData.references(rows), or the first observation after the reset"
         )
+    features = windows
+    if relative:
+        columns = list(relative)
+        features = windows.copy()
+        features[..., columns] -= reference[:, None, columns]
+    if shift is None:
+        return features
     a, b, c, d = shift
     now = np.stack([windows[..., a] - windows[..., b], windows[..., c] - windows[..., d]], axis=-1)
     start = np.stack([reference[:, a] - reference[:, b], reference[:, c] - reference[:, d]], axis=-1)
-    return np.concatenate([windows, (now - start[:, None, :]).astype(windows.dtype)], axis=2)
+    return np.concatenate([features, (now - start[:, None, :]).astype(windows.dtype)], axis=2)
 
 
 @dataclass(frozen=True)

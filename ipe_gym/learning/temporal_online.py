@@ -103,7 +103,7 @@ class OnlineTemporal:
         fresh = torch.from_numpy(self.fresh.copy()) if self.fresh.any() else None
         self.reference[self.fresh] = row[self.fresh]
         e, n = self.estimator, self.n
-        x = (input_features(row[:, None, :], self.reference, e.shift)[:, 0] - e.input_mean) / e.input_std
+        x = (input_features(row[:, None, :], self.reference, e.shift, e.relative)[:, 0] - e.input_mean) / e.input_std
         with torch.no_grad():
             ring = self.inputs
             p = self.newest[0] = (self.newest[0] + 1) % ring.shape[2]
