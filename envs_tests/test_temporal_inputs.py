@@ -1,20 +1,28 @@
-"""What the temporal estimator reads: its approach flights and its inputs relative to the flight's start."""
+"""What the temporal estimator reads: its flights (manoeuvres, approaches, pilots), its channels, and
+its inputs relative to the flight's start (the side shift, the relative motors)."""
 
 from __future__ import annotations
 
+import math
+
+import gymnasium as gym
 import numpy as np
 import pytest
 
+import ipe_gym  # noqa: F401
+from ipe_gym.data.collection import read_dataset
 from ipe_gym.data.trajectories import Surface, make_trajectory
 from ipe_gym.envs.channels import columns_of
 from ipe_gym.learning.temporal_inputs import (
     DEFAULT_CHANNELS,
     RELATIVE_CHANNELS,
+    SIDE_SHIFT_COLUMNS,
     input_features,
     relative_columns,
     side_shift_columns,
 )
 
+CHANNELS = {"observations": {"channels": list(DEFAULT_CHANNELS)}}
 RADIUS = 0.0381  # m, cf134
 DT = 0.05  # s, 20 Hz
 
@@ -95,3 +103,136 @@ def test_relative_motors_remove_a_flights_own_command_level_and_keep_its_changes
     np.testing.assert_allclose(a[..., -2:], input_features(flight, flight[:, 0], shift)[..., -2:], atol=1e-6)
     with pytest.raises(ValueError, match="reference row"):
         input_features(flight, None, None, relative)
+
+
+def _rotate(vector, yaw):
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([c * vector[0] + s * vector[1], -s * vector[0] + c * vector[1], vector[2]])
+
+
+def test_flight_channels_read_the_flight_stack_in_its_heading_frame():
+    env = gym.make("IPEGroundAvoid-v0", config=CHANNELS)
+    obs, _ = env.reset(seed=3, options={"yaw": math.radians(90)})
+    sim = env.unwrapped.simulator
+    np.testing.assert_allclose(obs["setpoint_error"], 0.0, atol=1e-6)  # at rest on the setpoint
+    for _ in range(15):
+        obs, *_ = env.step(np.array([1.0, 0.0, 0.0], np.float32))  # +x in the world: to the vehicle's right
+    yaw = float(obs["attitude"][2])
+    np.testing.assert_allclose(obs["heading_velocity"], _rotate(obs["velocity"], yaw), atol=1e-5)
+    np.testing.assert_allclose(obs["acc_command"], _rotate(sim.position_ctrl.acceleration[0], yaw), atol=1e-4)
+    np.testing.assert_allclose(
+        obs["setpoint_error"], _rotate(sim.position_sp[0] - sim.observer.position[0], yaw), atol=1e-5
+    )
+    assert obs["heading_velocity"][1] < -0.05  # moving world +x at yaw 90 deg is moving to the right (-left)
+    env.close()
+
+
+def test_manoeuvre_stays_in_its_range_and_speed():
+    radius = 0.0381
+    surface = Surface("ground", 2, 0.0, 1.0, 0.0, radius, np.array([0.0, 0.0, 0.3]))
+    path, zones = make_trajectory("manoeuvre", near=2.0, far=6.0, speed=0.2, dither=0.01)(
+        surface, np.random.default_rng(0), 2000, 0.05
+    )
+    assert path.shape == (2001, 3) and not zones.any()
+    assert path[:, 2].min() >= 2.0 * radius - 0.0101 and path[:, 2].max() <= 6.0 * radius + 0.0101
+    speed = np.abs(np.diff(path, axis=0)).max() / 0.05
+    assert 0.1 < speed <= 0.2 + 2 * np.pi * 0.5 * 0.01 + 1e-9
+    again, _ = make_trajectory("manoeuvre", near=2.0, far=6.0)(surface, np.random.default_rng(0), 2000, 0.05)
+    other, _ = make_trajectory("manoeuvre", near=2.0, far=6.0)(surface, np.random.default_rng(1), 2000, 0.05)
+    np.testing.assert_array_equal(path, again)
+    assert not np.allclose(path, other)
+    # start: the first point at that distance (free air for the side shift's reference), the rest as before
+    far, _ = make_trajectory("manoeuvre", near=2.0, far=6.0, start=12.0)(surface, np.random.default_rng(0), 2000, 0.05)
+    assert far[0, 2] == pytest.approx(12.0 * radius, abs=0.0101)  # within the dither
+    assert far[:, 2].min() >= 2.0 * radius - 0.0101 and far[-1000:, 2].max() <= 6.0 * radius + 0.0101
+    with pytest.raises(ValueError, match="start must be a distance"):
+        make_trajectory("manoeuvre", start=0.0)
+
+
+def test_the_side_shift_removes_each_flights_own_trim_and_keeps_a_walls_change():
+    """Two flights whose side pairs differ by a constant trim get the same side shift; a change within
+    a flight shows in full. The shift is read from the motor_pairs columns wherever they sit."""
+    channels = columns_of(DEFAULT_CHANNELS)
+    shift = side_shift_columns(channels)
+    flat = [c for columns in channels.values() for c in columns]
+    assert [flat[k] for k in shift] == ["pair_12", "pair_34", "pair_14", "pair_23"]
+    assert side_shift_columns(channels, enabled=False) is None
+    with pytest.raises(ValueError, match="needs the motor_pairs channel"):
+        side_shift_columns({"motor": channels["motor"]})
+    rng = np.random.default_rng(0)
+    flight = rng.normal(0.62, 0.003, (1, 6, len(flat))).astype(np.float32)
+    flight[0, 3:, shift[2]] += 0.017  # from the 4th row on, a wall pulls the 14 side, as at 3R
+    trimmed = flight.copy()
+    trimmed[..., list(shift)] += np.array([0.02, -0.01, 0.015, -0.02], np.float32)  # another flight's motors
+    a, b = (input_features(x, x[:, 0], shift) for x in (flight, trimmed))
+    assert a.shape == (1, 6, len(flat) + len(SIDE_SHIFT_COLUMNS))
+    np.testing.assert_allclose(a[..., -2:], b[..., -2:], atol=1e-6)
+    np.testing.assert_allclose(a[0, 0, -2:], 0.0, atol=1e-7)
+    assert a[0, 3:, -1].mean() - a[0, :3, -1].mean() == pytest.approx(0.017, abs=0.006)
+    np.testing.assert_array_equal(a[..., : len(flat)], flight)
+    with pytest.raises(ValueError, match="reference row"):
+        input_features(flight, None, shift)
+
+
+def test_guided_flights_record_the_pilots_episodes(tmp_path):
+    from ipe_gym.avoidance.flights import collect_guided
+
+    out = tmp_path / "guided.parquet"
+    collect_guided("IPEProcedural-v0", out, episodes=2, seed=3, channels=DEFAULT_CHANNELS, progress=False)
+    data = read_dataset(out)
+    assert sorted(np.unique(data.columns["trial"])) == [0, 1]
+    assert data.metadata["trajectory"] == "guided:pf-oracle" and data.metadata["layouts"]["split"] == "train"
+    assert "acc_cmd_up" in data.columns and "wall_dir_x" in data.columns
+    stamp = out.stat().st_mtime_ns
+    collect_guided("IPEProcedural-v0", out, episodes=2, seed=3, channels=DEFAULT_CHANNELS, progress=False)
+    assert out.stat().st_mtime_ns == stamp  # the same collection: kept, not flown again
+    with pytest.raises(ValueError, match="different collection"):
+        collect_guided("IPEProcedural-v0", out, episodes=3, seed=3, channels=DEFAULT_CHANNELS, progress=False)
+    with pytest.raises(ValueError, match="a pilot flies a goal task"):
+        collect_guided("IPEGround-v0", tmp_path / "x.parquet", episodes=1)
+
+
+def test_collect_with_a_pilot_refuses_the_trajectory_options(cli_error, tmp_path):
+    message = cli_error(
+        [
+            "collect",
+            "--env",
+            "IPEProcedural-v0",
+            "--pilot",
+            "pf-oracle",
+            "--yaws",
+            "0,90",
+            "--out",
+            str(tmp_path / "x.parquet"),
+        ]
+    )
+    assert "--yaws do not apply with --pilot" in message
+
+
+def _side_difference(seed, distance, steps=50):
+    """Mean pair_14 - pair_23 over the last 40 steps of a hover ``distance`` (m) from the wall of
+    IPEWall-v0 (the physical preset), the wall facing the 14 side."""
+    env = gym.make("IPEWall-v0", action_mode="position")
+    sim = env.unwrapped.simulator
+    env.reset(seed=seed, options={"position": (0.35, 0.0, 1.0)})
+    x = 0.35 + sim.effects.distance[0, 2] - distance
+    env.reset(seed=seed, options={"position": (x, 0.0, 1.0)})
+    values = []
+    for _ in range(steps):
+        obs, *_ = env.step(np.array([x, 0.0, 1.0], np.float32))
+        values.append(obs["motor_pairs"][2] - obs["motor_pairs"][3])
+    env.close()
+    return float(np.mean(values[10:]))
+
+
+def test_a_flights_own_trim_hides_a_wall_and_its_start_reveals_it():
+    """What the side shift is for: across flights the side pairs' trim differs by as much as a wall
+    at 3R makes, and within one flight (same seed: same motors, payload, pack) the wall's change
+    stands out against the flight's own free-air value."""
+    radius = 0.0381
+    near = {seed: _side_difference(seed, 3 * radius) for seed in (30, 31, 32)}
+    free = {seed: _side_difference(seed, 14 * radius) for seed in (30, 31, 32)}
+    shifts = np.array([near[s] - free[s] for s in near])
+    assert np.ptp(list(free.values())) > 0.02  # flights' own trims: spread over 0.02
+    assert np.all((shifts > 0.014) & (shifts < 0.021))  # the wall at 3R: 0.017 in each flight
+    assert np.ptp(shifts) < 0.005
