@@ -175,40 +175,29 @@ def train_temporal_model(
     folder = out / TEMPORAL_ESTIMATOR.parent
     (folder / "data").mkdir(parents=True, exist_ok=True)
     paths, names = [], []
-    for surface, (env_id, params) in TEMPORAL_FLIGHTS.items():
-        path = folder / "data" / f"{surface}.parquet"
-        collect(
-            env_id,
-            path,
-            trajectory="manoeuvre",
-            trials=trials,
-            duration=duration,
-            seed=seed,
-            workers=workers,
-            trajectory_params=params,
-            config=TEMPORAL_CONFIG,
-            yaws=YAWS,
-            progress=progress,
-        )
-        paths.append(path)
-        names.append(f"{surface} manoeuvres")
-    for surface, params in TEMPORAL_APPROACHES.items() if approaches else ():
-        path = folder / "data" / f"{surface}_approaches.parquet"
-        collect(
-            TEMPORAL_FLIGHTS[surface][0],
-            path,
-            trajectory="approach",
-            trials=approaches,
-            duration=APPROACH_DURATION,
-            seed=seed,
-            workers=workers,
-            trajectory_params=params,
-            config=TEMPORAL_CONFIG,
-            yaws=YAWS,
-            progress=progress,
-        )
-        paths.append(path)
-        names.append(f"{surface} approaches")
+    # (trajectory, file suffix, trials, s per trial, parameters per surface, label) of each kind of flight
+    kinds: list[tuple[str, str, int, float, Mapping[str, Mapping[str, Any]], str]]
+    kinds = [("manoeuvre", "", trials, duration, {k: v[1] for k, v in TEMPORAL_FLIGHTS.items()}, "manoeuvres")]
+    if approaches:
+        kinds.append(("approach", "_approaches", approaches, APPROACH_DURATION, TEMPORAL_APPROACHES, "approaches"))
+    for trajectory, suffix, count, seconds, parameters, label in kinds:
+        for surface, params in parameters.items():
+            path = folder / "data" / f"{surface}{suffix}.parquet"
+            collect(
+                TEMPORAL_FLIGHTS[surface][0],
+                path,
+                trajectory=trajectory,
+                trials=count,
+                duration=seconds,
+                seed=seed,
+                workers=workers,
+                trajectory_params=params,
+                config=TEMPORAL_CONFIG,
+                yaws=YAWS,
+                progress=progress,
+            )
+            paths.append(path)
+            names.append(f"{surface} {label}")
     guided = folder / "data" / "procedural.parquet"
     collect_guided(
         "IPEProcedural-v0",
