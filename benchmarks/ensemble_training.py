@@ -3,6 +3,7 @@
     python benchmarks/ensemble_training.py                  # 200 networks, 1 epoch, 10,000 samples
     python benchmarks/ensemble_training.py --networks 50    # quicker
     python benchmarks/ensemble_training.py --reproduce full # also time the full-size sim study (long)
+    python benchmarks/ensemble_training.py --against 178bdfa --reproduce none  # this kernel against that revision's
 
 Every side trains the paper's network (3 x 24 ReLU, dropout, MSE, Adam) on the same standardised
 data (14 inputs, the width of input configuration I4), for the same epochs and batch size:
@@ -18,17 +19,23 @@ batch 64, >= 20x at 256), and each engine's arithmetic rate (6 x weights x sampl
 FLOP per epoch) against the machine's float32 GEMM rate measured in this run (a 2048 x 2048
 ``torch.matmul`` on every thread; target >= 20 %). Then the wall-clock time of the whole
 ``ipe-gym reproduce sim-study`` (quick size by default, ``--reproduce full`` for the paper's size).
+With ``--against REV``, first the fused kernel's epoch alone (``fused.train_epoch``, batch 256)
+against the kernel of git revision REV, alternated in this process, and the ratio of the medians.
 """
 
 from __future__ import annotations
 
 import argparse
+import tempfile
 import time
+from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 import torch
+from revisions import module_at
 
-from ipe_gym.learning import TrainSettings, train_ensemble
+from ipe_gym.learning import TrainSettings, fused, train_ensemble
 
 
 def sequential(X: np.ndarray, y: np.ndarray, networks: int, settings: TrainSettings) -> float:
@@ -61,6 +68,39 @@ def batched(X: np.ndarray, y: np.ndarray, networks: int, settings: TrainSettings
     return time.perf_counter() - start
 
 
+def epoch_seconds(kernel: ModuleType, X: np.ndarray, y: np.ndarray, networks: int, batch: int) -> float:
+    """One epoch of ``kernel.train_epoch`` on these rows, from the same initial parameters."""
+    settings = TrainSettings(batch_size=batch)
+    sizes = np.array((X.shape[1], *settings.hidden, 1), np.int64)
+    n_params = int(sum(sizes[k] * sizes[k + 1] + sizes[k + 1] for k in range(len(sizes) - 1)))
+    n_batches = len(X) // batch
+    Xb = np.ascontiguousarray(X[: n_batches * batch].reshape(n_batches, batch, -1).transpose(0, 2, 1))
+    yb = np.ascontiguousarray(y[: n_batches * batch].reshape(n_batches, batch))
+    params = (np.random.default_rng(1).normal(size=(networks, n_params)) * 0.2).astype(np.float32)
+    moment1, moment2 = np.zeros_like(params), np.zeros_like(params)
+    keys = np.array([kernel.member_key(s) for s in range(networks)], np.uint64)
+    lengths = np.full(n_batches, batch, np.int64)
+    start = time.perf_counter()
+    kernel.train_epoch(Xb, yb, lengths, keys, 0, params, moment1, moment2, sizes, 26, 1e-3, 0.9, 0.999, 1e-8)
+    return time.perf_counter() - start
+
+
+def against(revision: str, X: np.ndarray, y: np.ndarray, networks: int, rounds: int = 7) -> None:
+    with tempfile.TemporaryDirectory() as folder:
+        kernels = {"this tree": fused, revision: module_at(revision, "ipe_gym/learning/fused.py", Path(folder))}
+        times: dict[str, list[float]] = {name: [] for name in kernels}
+        for kernel in kernels.values():
+            epoch_seconds(kernel, X[:512], y[:512], 2, 256)  # compile
+        for _ in range(rounds):  # alternated, so a drift of the machine's speed hits both alike
+            for name, kernel in kernels.items():
+                times[name].append(epoch_seconds(kernel, X, y, networks, 256))
+    medians = {name: float(np.median(t)) for name, t in times.items()}
+    print(f"fused.train_epoch, {networks} networks, {len(X)} samples, batch 256, median of {rounds}:")
+    for name, seconds in medians.items():
+        print(f"  {name:>10}: {seconds:6.3f} s")
+    print(f"  {revision} / this tree: {medians[revision] / medians['this tree']:.2f}x")
+
+
 def gemm_rate(size: int = 2048, repeats: int = 5) -> float:
     """FLOP/s of a float32 matrix product on every thread torch uses, the median of ``repeats``."""
     a, b = torch.randn(size, size), torch.randn(size, size)
@@ -91,6 +131,7 @@ def main() -> None:
         default="quick",
         help="also time the whole sim-study reproduction at this size",
     )
+    parser.add_argument("--against", metavar="REV", help="first time the fused kernel against git revision REV's")
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     X = rng.normal(size=(args.samples, 14)).astype(np.float32)
@@ -99,6 +140,8 @@ def main() -> None:
         f"{args.networks} networks, {args.samples} samples, {args.epochs} epoch(s), torch {torch.__version__}, "
         f"{torch.get_num_threads()} threads"
     )
+    if args.against:
+        against(args.against, X, y, args.networks)
     train_ensemble(X[:256], y[:256], range(2), TrainSettings(epochs=1), progress=False)  # compile the kernel
     gemm = gemm_rate()
     print(f"float32 GEMM (2048 x 2048, torch): {gemm / 1e9:.0f} GFLOP/s")

@@ -80,10 +80,12 @@ def _train_alone(X, y, seed, settings):
     return [w.detach() for w, _ in layers], [b.detach() for _, b in layers]
 
 
+@pytest.mark.parametrize("hidden", [(24, 24, 24), (6, 9, 3)], ids=["paper", "widths-off-the-tiles"])
 @pytest.mark.parametrize("engine", ENGINES)
-def test_an_ensemble_member_trains_like_the_same_network_alone(engine):
-    # 300 samples in batches of 32: the last batch of each epoch is short
-    settings = dataclasses.replace(SETTINGS, engine=engine)
+def test_an_ensemble_member_trains_like_the_same_network_alone(engine, hidden):
+    # 300 samples in batches of 32: the last batch of each epoch is short. The fused kernel works in
+    # tiles of four units; 5 inputs and widths 6, 9 and 3 reach every one of its remainder loops
+    settings = dataclasses.replace(SETTINGS, engine=engine, hidden=hidden)
     X, y = _data()
     seeds = [11, 12, 13, 14, 15]
     ensemble = train_ensemble(X, y, seeds, settings, progress=False)

@@ -160,8 +160,10 @@ class Ensemble:
         _, keep = keep_threshold(self.settings.dropout)
         return self.draw_masks(batches).to(torch.float32).mul_(1.0 / keep)
 
-    def predict(self, X: np.ndarray, chunk: int = 65536) -> np.ndarray:
-        """Distances (members, samples) in the target's units, without dropout."""
+    def predict(self, X: np.ndarray, chunk: int = 1024) -> np.ndarray:
+        """Distances (members, samples) in the target's units, without dropout. Rows go through in
+        chunks: at 200 members a chunk of 65,536 rows made 1.3 GB activations and ran slower
+        than chunks of 1024 (about 5x here), whose activations fit the L3 cache."""
         X = torch.as_tensor(np.asarray(X, dtype=np.float32))
         if X.ndim != 2 or X.shape[1] != self.n_inputs:
             raise ValueError(f"inputs must be (samples, {self.n_inputs}), got {tuple(X.shape)}")

@@ -57,6 +57,18 @@ def _draw_words(key: np.uint64, step: int, words: np.ndarray) -> None:
         words[w] = _splitmix64(counter + np.uint64(w))
 
 
+@kernel(inline="always")
+def _tile(params: np.ndarray, m: int, g: int, stride: int) -> tuple:
+    # member m's 4 x 4 weights from parameter g on: four inputs (rows, ``stride`` apart) by four units
+    a, b, c, d = g, g + stride, g + 2 * stride, g + 3 * stride
+    return (
+        params[m, a], params[m, a + 1], params[m, a + 2], params[m, a + 3],
+        params[m, b], params[m, b + 1], params[m, b + 2], params[m, b + 3],
+        params[m, c], params[m, c + 1], params[m, c + 2], params[m, c + 3],
+        params[m, d], params[m, d + 1], params[m, d + 2], params[m, d + 3],
+    )  # fmt: skip
+
+
 def keep_masks(key: int, step: int, rows: int, width: int, dropped: int) -> np.ndarray:
     """The masks the kernel draws for one member's step ``step`` (counted from 1) of a batch of
     ``rows`` rows: (rows, width) bool, the hidden layers' units side by side. A shorter last batch
@@ -92,8 +104,11 @@ def train_epoch(
     """Train every member on every batch in order, one Adam step per batch; updates in place.
 
     Activations are unit-major (unit, row), so every inner loop runs along the batch's rows,
-    contiguous and as long as the batch. Hot loops index arrays directly: a view made per unit
-    would cost two atomic reference-count updates."""
+    contiguous and as long as the batch. The forward pass and the gradient passed to the layer
+    below work in tiles of four units by four: sixteen weights read once per tile, and per row four
+    loads of one side and four loads and stores of the other's sums feed sixteen multiply-adds;
+    widths that four does not divide finish in remainder loops. Hot loops index arrays directly: a
+    view made per unit would cost two atomic reference-count updates."""
     members, n_params = params.shape
     n_batches, n_inputs, batch = batches_x.shape
     layers = sizes.shape[0] - 1
@@ -137,11 +152,39 @@ def train_epoch(
             for k in range(layers):
                 fan_in, fan_out, w0 = sizes[k], sizes[k + 1], offsets[k]
                 below, here = unit_start[k], unit_start[k + 1]
-                for j in range(fan_out):
+                # four outputs at a time over four inputs at a time: per row, four input loads and four
+                # sums' loads and stores feed sixteen FMAs
+                for j0 in range(0, fan_out - fan_out % 4, 4):
+                    for q in range(4):
+                        bias = params[m, w0 + fan_in * fan_out + j0 + q]
+                        for r in range(n):
+                            acts[here + j0 + q, r] = bias
+                    for i in range(0, fan_in - 3, 4):
+                        (w00, w01, w02, w03, w10, w11, w12, w13, w20, w21, w22, w23, w30, w31, w32, w33) = _tile(
+                            params, m, w0 + i * fan_out + j0, fan_out
+                        )
+                        for r in range(n):
+                            x0 = acts[below + i, r]
+                            x1 = acts[below + i + 1, r]
+                            x2 = acts[below + i + 2, r]
+                            x3 = acts[below + i + 3, r]
+                            acts[here + j0, r] += w00 * x0 + w10 * x1 + w20 * x2 + w30 * x3
+                            acts[here + j0 + 1, r] += w01 * x0 + w11 * x1 + w21 * x2 + w31 * x3
+                            acts[here + j0 + 2, r] += w02 * x0 + w12 * x1 + w22 * x2 + w32 * x3
+                            acts[here + j0 + 3, r] += w03 * x0 + w13 * x1 + w23 * x2 + w33 * x3
+                    for i in range(fan_in - fan_in % 4, fan_in):
+                        g = w0 + i * fan_out + j0
+                        wa, wb, wc, wd = params[m, g], params[m, g + 1], params[m, g + 2], params[m, g + 3]
+                        for r in range(n):
+                            x = acts[below + i, r]
+                            acts[here + j0, r] += wa * x
+                            acts[here + j0 + 1, r] += wb * x
+                            acts[here + j0 + 2, r] += wc * x
+                            acts[here + j0 + 3, r] += wd * x
+                for j in range(fan_out - fan_out % 4, fan_out):
                     bias = params[m, w0 + fan_in * fan_out + j]
                     for r in range(n):
                         acts[here + j, r] = bias
-                    # four inputs per pass over the row: a quarter of the loads and stores of the sum
                     for i in range(0, fan_in - 3, 4):
                         wa = params[m, w0 + i * fan_out + j]
                         wb = params[m, w0 + (i + 1) * fan_out + j]
@@ -158,7 +201,8 @@ def train_epoch(
                         w = params[m, w0 + i * fan_out + j]
                         for r in range(n):
                             acts[here + j, r] += w * acts[below + i, r]
-                    if k < layers - 1:
+                if k < layers - 1:
+                    for j in range(fan_out):
                         mask0 = (here - n_inputs + j) * batch
                         for r in range(n):
                             kept = draws[mask0 + r] >= dropped
@@ -194,25 +238,41 @@ def train_epoch(
                             s += acts[below + i, r] * delta[j, r]
                         grad[w0 + i * fan_out + j] = s
                 if k > 0:
-                    for i in range(fan_in):
+                    # four units below at a time over four units here at a time, as in the forward pass
+                    for i0 in range(0, fan_in - fan_in % 4, 4):
+                        for p in range(4):
+                            for r in range(n):
+                                delta_below[i0 + p, r] = zero
+                        for j in range(0, fan_out - 3, 4):
+                            (w00, w01, w02, w03, w10, w11, w12, w13, w20, w21, w22, w23, w30, w31, w32, w33) = _tile(
+                                params, m, w0 + i0 * fan_out + j, fan_out
+                            )
+                            for r in range(n):
+                                d0, d1, d2, d3 = delta[j, r], delta[j + 1, r], delta[j + 2, r], delta[j + 3, r]
+                                delta_below[i0, r] += w00 * d0 + w01 * d1 + w02 * d2 + w03 * d3
+                                delta_below[i0 + 1, r] += w10 * d0 + w11 * d1 + w12 * d2 + w13 * d3
+                                delta_below[i0 + 2, r] += w20 * d0 + w21 * d1 + w22 * d2 + w23 * d3
+                                delta_below[i0 + 3, r] += w30 * d0 + w31 * d1 + w32 * d2 + w33 * d3
+                        for j in range(fan_out - fan_out % 4, fan_out):
+                            g = w0 + i0 * fan_out + j
+                            wa, wb = params[m, g], params[m, g + fan_out]
+                            wc, wd = params[m, g + 2 * fan_out], params[m, g + 3 * fan_out]
+                            for r in range(n):
+                                d = delta[j, r]
+                                delta_below[i0, r] += wa * d
+                                delta_below[i0 + 1, r] += wb * d
+                                delta_below[i0 + 2, r] += wc * d
+                                delta_below[i0 + 3, r] += wd * d
+                    for i in range(fan_in - fan_in % 4, fan_in):
                         for r in range(n):
                             delta_below[i, r] = zero
-                        for j in range(0, fan_out - 3, 4):
-                            g0 = w0 + i * fan_out + j
-                            wa, wb, wc, wd = params[m, g0], params[m, g0 + 1], params[m, g0 + 2], params[m, g0 + 3]
-                            for r in range(n):
-                                delta_below[i, r] += (
-                                    wa * delta[j, r]
-                                    + wb * delta[j + 1, r]
-                                    + wc * delta[j + 2, r]
-                                    + wd * delta[j + 3, r]
-                                )
-                        for j in range(fan_out - fan_out % 4, fan_out):
+                        for j in range(fan_out):
                             w = params[m, w0 + i * fan_out + j]
                             for r in range(n):
                                 delta_below[i, r] += w * delta[j, r]
-                        # through dropout and the ReLU: a kept unit with a positive input passes the
-                        # gradient times the keep scale (and only such a unit's output is positive)
+                    # through dropout and the ReLU: a kept unit with a positive input passes the
+                    # gradient times the keep scale (and only such a unit's output is positive)
+                    for i in range(fan_in):
                         for r in range(n):
                             delta_below[i, r] = delta_below[i, r] * keep_scale if acts[below + i, r] > zero else zero
                     delta, delta_below = delta_below, delta
