@@ -2,6 +2,7 @@
 
     python benchmarks/temporal_estimator.py MODELS          # MODELS: an 'ipe-gym models' folder
     python benchmarks/temporal_estimator.py MODELS --quick
+    python benchmarks/temporal_estimator.py MODELS --against 178bdfa  # also that revision's online estimator
 
 For N = 1 and 32 vehicles of a native vector env of IPEWallAvoid-v0 (observing the estimator's
 channels) it measures, in one process and interleaved, the CPU time of:
@@ -14,21 +15,27 @@ channels) it measures, in one process and interleaved, the CPU time of:
 - ``step + whole windows``: the same with the previous form, which kept each vehicle's 60-sample
   window and evaluated the whole network on it at each estimate (:class:`WholeWindows`).
 
+- with ``--against REV``, ``step + REV``: the online estimator of git revision REV
+  (``ipe_gym/learning/temporal_online.py`` as it was there), the same way.
+
 It prints the median per step of each, the estimator's share of the step (ratio minus one; the
-issue's target is under 10 % at 32 vehicles) and the latency of one batched estimate, for both
-forms. Torch runs on one thread, as stepping does, so the two compare like with like.
+issue's target is under 10 % at 32 vehicles) and the latency of one batched estimate, for every
+form. Torch and the compiled push run on one thread, as stepping does, so they compare like with
+like.
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
+import tempfile
 import time
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import torch
+from revisions import module_at
 
 import ipe_gym  # noqa: F401
 from ipe_gym.avoidance.policies import TEMPORAL_ESTIMATOR
@@ -60,7 +67,7 @@ class WholeWindows:
         return self.estimator.predict(self.buffer, self.reference)
 
 
-def measure(estimator: TemporalEstimator, n: int, steps: int, repeats: int) -> dict[str, float]:
+def measure(estimator: TemporalEstimator, n: int, steps: int, repeats: int, against: dict) -> dict[str, float]:
     vec = gym.make_vec(
         "IPEWallAvoid-v0",
         num_envs=n,
@@ -70,11 +77,12 @@ def measure(estimator: TemporalEstimator, n: int, steps: int, repeats: int) -> d
     )
     obs, _ = vec.reset(seed=list(range(n)))
     forms = {"streaming": OnlineTemporal(estimator, n=n), "whole": WholeWindows(estimator, n)}
+    forms.update({name: online(estimator, n=n) for name, online in against.items()})
     for form in forms.values():
         form.push(obs)
     actions = np.zeros((n, 3), np.float32)
-    times: dict[str, list[float]] = {"step": [], "streaming": [], "whole": []}
-    latency: dict[str, list[float]] = {"streaming": [], "whole": []}
+    times: dict[str, list[float]] = {"step": [], **{name: [] for name in forms}}
+    latency: dict[str, list[float]] = {name: [] for name in forms}
     for _ in range(repeats):
         for name in times:
             form = forms.get(name)
@@ -106,6 +114,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("models", type=Path)
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--against", metavar="REV", help="also time git revision REV's online estimator")
     args = parser.parse_args()
     torch.set_num_threads(1)
     estimator = TemporalEstimator.load(args.models / TEMPORAL_ESTIMATOR)
@@ -114,18 +123,25 @@ def main() -> None:
         f"temporal estimator: {estimator.settings.members} members, window {estimator.window} samples, "
         f"{sum(p.numel() for p in estimator.net.parameters())} parameters"
     )
-    print(
-        "| vehicles | step (ms) | step + estimator (ms) | estimator share | one batched estimate (ms) "
-        "| whole windows: step + estimator (ms) | share | one estimate (ms) |"
-    )
-    print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
-    for n in (1, 32):
-        r = measure(estimator, n, steps, repeats)
-        print(
-            f"| {n} | {r['step_ms']:.2f} | {r['streaming_ms']:.2f} | {100 * r['streaming_share']:.1f} % | "
-            f"{r['streaming_latency_ms']:.2f} | {r['whole_ms']:.2f} | {100 * r['whole_share']:.1f} % | "
-            f"{r['whole_latency_ms']:.2f} |"
-        )
+    with tempfile.TemporaryDirectory() as folder:
+        against = {}
+        if args.against:
+            module = module_at(args.against, "ipe_gym/learning/temporal_online.py", Path(folder))
+            against[args.against] = module.OnlineTemporal
+        labels = {
+            "streaming": "streaming (this tree)",
+            "whole": "whole windows",
+            **{r: f"streaming ({r})" for r in against},
+        }
+        print("| vehicles | step (ms) | form | step + estimator (ms) | estimator share | one batched estimate (ms) |")
+        print("| ---: | ---: | --- | ---: | ---: | ---: |")
+        for n in (1, 32):
+            r = measure(estimator, n, steps, repeats, against)
+            for name, label in labels.items():
+                print(
+                    f"| {n} | {r['step_ms']:.2f} | {label} | {r[name + '_ms']:.2f} | "
+                    f"{100 * r[name + '_share']:.1f} % | {r[name + '_latency_ms']:.2f} |"
+                )
 
 
 if __name__ == "__main__":

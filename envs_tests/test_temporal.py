@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 
 import gymnasium as gym
@@ -277,6 +278,14 @@ def test_streaming_equals_whole_windows_at_the_default_size_and_after_a_reset():
             np.testing.assert_allclose(live[t].log_mean[i], whole.log_mean[0], rtol=0, atol=1e-5)
             np.testing.assert_allclose(live[t].log_sigma[i], whole.log_sigma[0], rtol=0, atol=1e-5)
             np.testing.assert_allclose(live[t].wall_side[i], whole.wall_side[0], rtol=0, atol=1e-5)
+
+
+def test_online_refuses_a_network_whose_activations_its_compiled_push_does_not_compute(tiny_estimator):
+    estimator, _ = tiny_estimator
+    changed = copy.deepcopy(estimator)
+    changed.net.body[1] = torch.nn.GELU(approximate="tanh")
+    with pytest.raises(ValueError, match="exact GELU"):
+        OnlineTemporal(changed)
 
 
 def test_online_names_a_missing_channel(tiny_estimator):

@@ -127,9 +127,10 @@ class TemporalNet(nn.Module):
         return self.split(out)
 
     @staticmethod
-    def split(out: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """The heads' 8 outputs per member (M, B, 8) as mean and log sigma of ln(d / d_cap), and side."""
-        return out[..., 0:3] - 1.0, out[..., 3:6].clamp(-5.0, 2.0), out[..., 6:8]  # starts at d_cap / e
+    def split(out: Any) -> tuple[Any, Any, Any]:
+        """The heads' 8 outputs per member (M, B, 8) as mean and log sigma of ln(d / d_cap), and side;
+        a torch tensor or, from the online estimator's compiled heads, a NumPy array."""
+        return out[..., 0:3] - 1.0, out[..., 3:6].clip(-5.0, 2.0), out[..., 6:8]  # starts at d_cap / e
 
 
 @dataclass(frozen=True)

@@ -7,16 +7,23 @@ estimator keeps, per vehicle, the last columns each convolution reads, computes 
 push as one small matrix product per layer over the ensemble's members (:func:`per_member`), and
 evaluates the heads on the top layer's last W' columns. Its estimates are the offline path's to
 float rounding (the tests hold them to 1e-5 in log distance).
+
+The push is compiled (:func:`first_column`, :func:`grouped_column`): in PyTorch its time went to
+dispatching a dozen small operations and to GELU, not to the 2 million multiply-adds of 32
+vehicles (``benchmarks/temporal_estimator.py --against``); so did the heads' (:func:`heads`), which
+run at each estimate.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 import numpy as np
 import torch
 from torch import nn
 
+from ipe_gym.kernels import kernel
 from ipe_gym.learning.temporal import TemporalEstimate, TemporalEstimator, TemporalNet
 from ipe_gym.learning.temporal_inputs import input_features
 
@@ -28,6 +35,112 @@ def per_member(conv: nn.Conv1d, members: int) -> tuple[torch.Tensor, torch.Tenso
     out, width, kernel = w.shape
     weights = w.reshape(members, out // members, width * kernel).transpose(1, 2).contiguous()
     return weights, conv.bias.detach().reshape(members, 1, out // members)
+
+
+@kernel(inline="always")
+def _gelu(x: float) -> float:
+    # nn.GELU's exact form (approximate="none"), as the network was trained with
+    return 0.5 * x * (1.0 + math.erf(x * 0.7071067811865476))
+
+
+@kernel
+def _write_column(value: float, ring: np.ndarray, m: int, v: int, h: int, q: int, fresh: bool) -> None:
+    # a fresh vehicle's ring holds this column at every position, as its offline window repeats the first row
+    if fresh:
+        for s in range(ring.shape[3]):
+            ring[m, v, h, s] = value
+    else:
+        ring[m, v, h, q] = value
+
+
+@kernel
+def first_column(
+    inputs: np.ndarray,  # (n, F, S0) float32: the standardised inputs' ring
+    taps: np.ndarray,  # (K,) int64: the ring positions the convolution reads, oldest first
+    weights: np.ndarray,  # (F * K, M * H) float32: every member's weights side by side (channel-major taps)
+    bias: np.ndarray,  # (M * H,) float32
+    fresh: np.ndarray,  # (n,) bool: vehicles whose rings are filled with this column
+    out: np.ndarray,  # (M, n, H, S1) float32: the first layer's ring, written at position q
+    q: int,
+) -> None:
+    """The first convolution's newest output column, through GELU, for every vehicle and member."""
+    n, n_inputs, _ = inputs.shape
+    members, _, hidden, _ = out.shape
+    taps_n = taps.shape[0]
+    column = np.empty(weights.shape[1], np.float32)
+    for v in range(n):
+        column[:] = bias
+        for f in range(n_inputs):
+            for j in range(taps_n):
+                x = inputs[v, f, taps[j]]
+                row = f * taps_n + j
+                for o in range(column.shape[0]):
+                    column[o] += x * weights[row, o]
+        for m in range(members):
+            for h in range(hidden):
+                _write_column(_gelu(column[m * hidden + h]), out, m, v, h, q, fresh[v])
+
+
+@kernel
+def grouped_column(
+    below: np.ndarray,  # (M, n, H, S) float32: the ring of the layer below
+    taps: np.ndarray,  # (K,) int64: its positions the convolution reads, oldest first
+    weights: np.ndarray,  # (M, H * K, H2) float32 (per_member's layout)
+    bias: np.ndarray,  # (M, 1, H2) float32
+    fresh: np.ndarray,  # (n,) bool
+    out: np.ndarray,  # (M, n, H2, S2) float32: this layer's ring, written at position q
+    q: int,
+) -> None:
+    """A grouped convolution's newest output column, through GELU, for every vehicle and member."""
+    members, n, hidden, _ = below.shape
+    taps_n, width = taps.shape[0], weights.shape[2]
+    column = np.empty(width, np.float32)
+    for m in range(members):
+        for v in range(n):
+            column[:] = bias[m, 0]
+            for c in range(hidden):
+                for j in range(taps_n):
+                    x = below[m, v, c, taps[j]]
+                    row = c * taps_n + j
+                    for o in range(width):
+                        column[o] += x * weights[m, row, o]
+            for o in range(width):
+                _write_column(_gelu(column[o]), out, m, v, o, q, fresh[v])
+
+
+@kernel
+def heads(
+    top: np.ndarray,  # (M, n, H, W') float32: the top layer's ring
+    newest: int,  # where its newest column is
+    w_mix: np.ndarray,  # (M, 2 H, H) float32, b_mix (M, 1, H): the 1 x 1 mixing convolution
+    b_mix: np.ndarray,
+    w_head: np.ndarray,  # (M, H, 8) float32, b_head (M, 1, 8): the output convolution
+    b_head: np.ndarray,
+    out: np.ndarray,  # (M, n, 8) float32
+) -> None:
+    """:meth:`ipe_gym.learning.temporal.TemporalNet.heads` on the top layer's newest column and its
+    mean over the ring, for every vehicle and member."""
+    members, n, hidden, span = top.shape
+    features = np.empty(2 * hidden, np.float32)
+    mixed = np.empty(hidden, np.float32)
+    for m in range(members):
+        for v in range(n):
+            for h in range(hidden):
+                features[h] = top[m, v, h, newest]
+                total = np.float32(0.0)
+                for s in range(span):
+                    total += top[m, v, h, s]
+                features[hidden + h] = total / span
+            mixed[:] = b_mix[m, 0]
+            for i in range(2 * hidden):
+                x = features[i]
+                for o in range(hidden):
+                    mixed[o] += x * w_mix[m, i, o]
+            out[m, v, :] = b_head[m, 0]
+            for i in range(hidden):
+                x = _gelu(mixed[i])
+                for k in range(out.shape[2]):
+                    out[m, v, k] += x * w_head[m, i, k]
 
 
 class OnlineTemporal:
@@ -42,9 +155,9 @@ class OnlineTemporal:
     It streams. Each push computes only the newest column of each of the three convolutions, from
     the last 5, 9 and 17 columns of the layer below, kept per vehicle in ring buffers; the heads read
     the top layer's last W' columns (their newest and their mean). Every member sees the same inputs,
-    so the first layer is one matrix product with all members' weights side by side; the others are
-    one batched product over the members. The buffers are member-major, (M, n, H, columns), so no
-    product needs its operands transposed. A whole window per estimate did about 20 times the
+    so the first layer reads each input tap once for all members' weights side by side
+    (:func:`first_column`); the others run member by member (:func:`grouped_column`). The buffers
+    are member-major, (M, n, H, columns). A whole window per estimate did about 20 times the
     convolution work (``benchmarks/temporal_estimator.py``).
     """
 
@@ -56,25 +169,26 @@ class OnlineTemporal:
         self.fresh = np.ones(n, bool)
         net, m = estimator.net, estimator.net.members
         body = list(net.body)
-        convs, self.activations = body[0::2], body[1::2]
+        convs, activations = body[0::2], body[1::2]
+        if not all(isinstance(a, nn.GELU) and a.approximate == "none" for a in [*activations, net.mix[1]]):
+            raise ValueError("the compiled push computes exact GELUs; this network has other activations")
         self.dilations = [conv.dilation[0] for conv in convs]
         self.kernel = convs[0].kernel_size[0]
         spans = [d * (self.kernel - 1) + 1 for d in self.dilations]
         top = estimator.window - sum(span - 1 for span in spans)  # the body's output columns, W'
         first, first_bias = per_member(convs[0], m)  # the inputs repeated per member: one product
-        self.first = first.transpose(0, 1).reshape(first.shape[1], -1)  # (F * K, M * H)
-        self.first_bias = first_bias.reshape(-1)
-        self.grouped = [per_member(conv, m) for conv in convs[1:]]
-        self.mix, self.head = per_member(net.mix[0], m), per_member(net.head, m)
-        self.mix_activation = net.mix[1]
+        self.first = first.transpose(0, 1).reshape(first.shape[1], -1).numpy().copy()  # (F * K, M * H)
+        self.first_bias = first_bias.reshape(-1).numpy().copy()
+        self.grouped = [tuple(t.numpy().copy() for t in per_member(conv, m)) for conv in convs[1:]]
+        self.mix, self.head = (tuple(t.numpy().copy() for t in per_member(conv, m)) for conv in (net.mix[0], net.head))
         hidden = convs[0].out_channels // m
         # ring buffers: the standardised inputs, each layer's outputs, the last W' of the top layer
-        self.inputs = torch.zeros(n, len(estimator.features), spans[0])
-        self.rings = [torch.zeros(m, n, hidden, span) for span in [*spans[1:], top]]
+        self.inputs = np.zeros((n, len(estimator.features), spans[0]), np.float32)
+        self.rings = [np.zeros((m, n, hidden, span), np.float32) for span in [*spans[1:], top]]
         self.newest = [0] * (1 + len(self.rings))  # where each buffer's newest column is
         # each buffer's taps, oldest first, for each position of its newest column
         self.taps = [
-            [torch.tensor([(p - (self.kernel - 1 - j) * d) % span for j in range(self.kernel)]) for p in range(span)]
+            [np.array([(p - (self.kernel - 1 - j) * d) % span for j in range(self.kernel)]) for p in range(span)]
             for d, span in zip(self.dilations, spans, strict=True)
         ]
 
@@ -100,41 +214,29 @@ class OnlineTemporal:
                 f"the observation has {row.shape[1]} values in {', '.join(self.keys)}; "
                 f"the estimator was trained on {self.width}"
             )
-        fresh = torch.from_numpy(self.fresh.copy()) if self.fresh.any() else None
-        self.reference[self.fresh] = row[self.fresh]
-        e, n = self.estimator, self.n
+        fresh = self.fresh.copy()
+        self.reference[fresh] = row[fresh]
+        e = self.estimator
         x = (input_features(row[:, None, :], self.reference, e.shift, e.relative)[:, 0] - e.input_mean) / e.input_std
-        with torch.no_grad():
-            ring = self.inputs
-            p = self.newest[0] = (self.newest[0] + 1) % ring.shape[2]
-            ring[:, :, p] = torch.from_numpy(np.ascontiguousarray(x, np.float32))
-            if fresh is not None:
-                ring[fresh] = ring[fresh][:, :, p : p + 1]
-            taps = ring.index_select(2, self.taps[0][p]).reshape(n, -1)  # (n, F * K)
-            column = self.activations[0](torch.addmm(self.first_bias, taps, self.first))
-            column = column.reshape(n, e.net.members, -1).transpose(0, 1)  # (M, n, H)
-            for level, (weights, bias) in enumerate(self.grouped):
-                ring = self._write(level, column, fresh)
-                taps = ring.index_select(3, self.taps[level + 1][self.newest[level + 1]])
-                column = self.activations[level + 1](torch.baddbmm(bias, taps.reshape(*taps.shape[:2], -1), weights))
-            self._write(len(self.grouped), column, fresh)
+        p = self.newest[0] = (self.newest[0] + 1) % self.inputs.shape[2]
+        self.inputs[:, :, p] = x
+        self.inputs[fresh] = self.inputs[fresh][:, :, p : p + 1]
+        first_column(self.inputs, self.taps[0][p], self.first, self.first_bias, fresh, self.rings[0], self._advance(0))
+        for level, (weights, bias) in enumerate(self.grouped):
+            taps = self.taps[level + 1][self.newest[level + 1]]
+            grouped_column(
+                self.rings[level], taps, weights, bias, fresh, self.rings[level + 1], self._advance(level + 1)
+            )
         self.fresh[:] = False
 
-    def _write(self, level: int, column: torch.Tensor, fresh: torch.Tensor | None) -> torch.Tensor:
-        """Make ``column`` (M, n, H) the newest of ring ``level``; a fresh vehicle's ring is all this column."""
-        ring = self.rings[level]
-        p = self.newest[level + 1] = (self.newest[level + 1] + 1) % ring.shape[3]
-        ring[..., p] = column
-        if fresh is not None:
-            ring[:, fresh] = column[:, fresh, :, None].expand(-1, -1, -1, ring.shape[3])
-        return ring
+    def _advance(self, level: int) -> int:
+        """The position ring ``level`` writes its next column at, made its newest."""
+        p = self.newest[level + 1] = (self.newest[level + 1] + 1) % self.rings[level].shape[3]
+        return p
 
     def estimate(self) -> TemporalEstimate:
         top = self.rings[-1]
-        with torch.no_grad():
-            features = torch.cat([top[..., self.newest[-1]], top.mean(dim=3)], dim=2)  # (M, n, 2H)
-            (w_mix, b_mix), (w_head, b_head) = self.mix, self.head
-            mixed = self.mix_activation(torch.baddbmm(b_mix, features, w_mix))
-            out = torch.baddbmm(b_head, mixed, w_head)  # (M, n, 8), as TemporalNet.heads
+        out = np.empty((top.shape[0], self.n, self.head[0].shape[2]), np.float32)  # (M, n, 8), as TemporalNet.heads
+        heads(top, self.newest[-1], *self.mix, *self.head, out)
         mu, log_sigma, side = TemporalNet.split(out)
-        return self.estimator.mixture(mu.numpy(), log_sigma.numpy(), side.numpy())
+        return self.estimator.mixture(mu, log_sigma, side)
