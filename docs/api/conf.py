@@ -37,7 +37,7 @@ exclude_patterns = ["_build"]
 # the libraries whose objects the pages name (base classes, docstrings): no intersphinx inventory can be
 # fetched here, so references to them stay unlinked text
 EXTERNAL = ("numpy", "gymnasium", "torch", "mujoco", "pydantic", "scipy", "matplotlib", "pyarrow",
-            "stable_baselines3", "numba", "ray", "minari", "concurrent", "collections", "typing", "pathlib")
+            "stable_baselines3", "numba", "ray", "minari", "concurrent", "collections", "typing", "pathlib", "argparse")
 
 
 def _only_our_references(app, domain, node):
