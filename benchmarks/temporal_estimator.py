@@ -3,6 +3,7 @@
     python benchmarks/temporal_estimator.py MODELS          # MODELS: an 'ipe-gym models' folder
     python benchmarks/temporal_estimator.py MODELS --quick
     python benchmarks/temporal_estimator.py MODELS --against 178bdfa  # also that revision's online estimator
+    python benchmarks/temporal_estimator.py --untrained     # no folder: an untrained net of the default size
 
 For N = 1 and 32 vehicles of a native vector env of IPEWallAvoid-v0 (observing the estimator's
 channels) it measures, in one process and interleaved, the CPU time of:
@@ -18,10 +19,16 @@ channels) it measures, in one process and interleaved, the CPU time of:
 - with ``--against REV``, ``step + REV``: the online estimator of git revision REV
   (``ipe_gym/learning/temporal_online.py`` as it was there), the same way.
 
-It prints the median per step of each, the estimator's share of the step (ratio minus one; the
-issue's target is under 10 % at 32 vehicles) and the latency of one batched estimate, for every
-form. Torch and the compiled push run on one thread, as stepping does, so they compare like with
-like.
+It prints the median per step of each and the estimator's share of the step two ways: from the
+blocks (step + estimator over step alone, minus one), and in the loop (within the estimator's own
+blocks, the time in push and estimate over the time in ``vec.step``, the median of the repeats).
+The second is paired, step by step, so the machine's drift between blocks cancels; it is the one
+the issue's target, under 10 % at 32 vehicles, is judged by. Block shares moved by 2-4 points
+between runs of the same code; the paired share includes what the env's step does to the
+estimator's caches and the reverse. Last, the latency of one batched estimate, for every form. Torch and the compiled push run on one thread, as stepping does, so they compare like with
+like. The arithmetic depends on the network's shapes only, not on its weights, so ``--untrained``
+(an estimator of the default settings, randomly initialised) times the same work as a trained one
+of the default size, on a machine with no ``ipe-gym models`` folder.
 """
 
 from __future__ import annotations
@@ -39,8 +46,9 @@ from revisions import module_at
 
 import ipe_gym  # noqa: F401
 from ipe_gym.avoidance.policies import TEMPORAL_ESTIMATOR
-from ipe_gym.learning.temporal import TemporalEstimator
-from ipe_gym.learning.temporal_inputs import DEFAULT_CHANNELS
+from ipe_gym.envs.channels import columns_of
+from ipe_gym.learning.temporal import TemporalEstimator, TemporalNet, TemporalSettings
+from ipe_gym.learning.temporal_inputs import DEFAULT_CHANNELS, SIDE_SHIFT_COLUMNS
 from ipe_gym.learning.temporal_online import OnlineTemporal
 
 RATE_PATTERN = (True, False, True, True, False, True, False, True)  # 12.5 Hz of 20 Hz: 5 of 8 steps
@@ -67,6 +75,17 @@ class WholeWindows:
         return self.estimator.predict(self.buffer, self.reference)
 
 
+def untrained_estimator() -> TemporalEstimator:
+    """An estimator of the default settings and channels with its initial weights, standardised to
+    unit scale: the same shapes, so the same arithmetic, as a trained one."""
+    torch.manual_seed(0)
+    settings = TemporalSettings()
+    channels = columns_of(DEFAULT_CHANNELS)
+    features = sum(len(v) for v in channels.values()) + (len(SIDE_SHIFT_COLUMNS) if settings.side_shift else 0)
+    net = TemporalNet(features, settings)
+    return TemporalEstimator(net, settings, channels, np.zeros(features), np.ones(features), 0.5, 20.0)
+
+
 def measure(estimator: TemporalEstimator, n: int, steps: int, repeats: int, against: dict) -> dict[str, float]:
     vec = gym.make_vec(
         "IPEWallAvoid-v0",
@@ -82,23 +101,31 @@ def measure(estimator: TemporalEstimator, n: int, steps: int, repeats: int, agai
         form.push(obs)
     actions = np.zeros((n, 3), np.float32)
     times: dict[str, list[float]] = {"step": [], **{name: [] for name in forms}}
+    paired: dict[str, list[float]] = {name: [] for name in forms}
     latency: dict[str, list[float]] = {name: [] for name in forms}
+    clock = time.process_time
     for _ in range(repeats):
         for name in times:
             form = forms.get(name)
-            start = time.process_time()
+            stepping = estimating = 0.0
+            start = clock()
             for k in range(steps):
+                before = clock()
                 obs, *_ = vec.step(actions)
                 if form is not None:
+                    stepped = clock()
                     form.push(obs)
                     if RATE_PATTERN[k % len(RATE_PATTERN)]:
                         form.estimate()
-            times[name].append((time.process_time() - start) / steps)
+                    stepping, estimating = stepping + stepped - before, estimating + clock() - stepped
+            times[name].append((clock() - start) / steps)
+            if form is not None:
+                paired[name].append(estimating / stepping)
         for name, form in forms.items():
-            start = time.process_time()
+            start = clock()
             for _ in range(steps // 4):
                 form.estimate()
-            latency[name].append((time.process_time() - start) / (steps // 4))
+            latency[name].append((clock() - start) / (steps // 4))
     vec.close()
     step = statistics.median(times["step"])
     out: dict[str, float] = {"n": n, "step_ms": 1e3 * step}
@@ -106,18 +133,22 @@ def measure(estimator: TemporalEstimator, n: int, steps: int, repeats: int, agai
         both = statistics.median(times[name])
         out[f"{name}_ms"] = 1e3 * both
         out[f"{name}_share"] = both / step - 1
+        out[f"{name}_paired"] = statistics.median(paired[name])
         out[f"{name}_latency_ms"] = 1e3 * statistics.median(latency[name])
     return out
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("models", type=Path)
+    parser.add_argument("models", type=Path, nargs="?", help="an 'ipe-gym models' folder")
+    parser.add_argument("--untrained", action="store_true", help="no folder: an untrained net of the default size")
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--against", metavar="REV", help="also time git revision REV's online estimator")
     args = parser.parse_args()
+    if (args.models is None) == (not args.untrained):
+        parser.error("give an 'ipe-gym models' folder or --untrained, not both")
     torch.set_num_threads(1)
-    estimator = TemporalEstimator.load(args.models / TEMPORAL_ESTIMATOR)
+    estimator = untrained_estimator() if args.untrained else TemporalEstimator.load(args.models / TEMPORAL_ESTIMATOR)
     steps, repeats = (40, 3) if args.quick else (160, 7)
     print(
         f"temporal estimator: {estimator.settings.members} members, window {estimator.window} samples, "
@@ -133,14 +164,18 @@ def main() -> None:
             "whole": "whole windows",
             **{r: f"streaming ({r})" for r in against},
         }
-        print("| vehicles | step (ms) | form | step + estimator (ms) | estimator share | one batched estimate (ms) |")
-        print("| ---: | ---: | --- | ---: | ---: | ---: |")
+        print(
+            "| vehicles | step (ms) | form | step + estimator (ms) | share, blocks | share, in the loop "
+            "| one batched estimate (ms) |"
+        )
+        print("| ---: | ---: | --- | ---: | ---: | ---: | ---: |")
         for n in (1, 32):
             r = measure(estimator, n, steps, repeats, against)
             for name, label in labels.items():
                 print(
                     f"| {n} | {r['step_ms']:.2f} | {label} | {r[name + '_ms']:.2f} | "
-                    f"{100 * r[name + '_share']:.1f} % | {r[name + '_latency_ms']:.2f} |"
+                    f"{100 * r[name + '_share']:.1f} % | {100 * r[name + '_paired']:.1f} % | "
+                    f"{r[name + '_latency_ms']:.2f} |"
                 )
 
 

@@ -53,59 +53,82 @@ def _write_column(value: float, ring: np.ndarray, m: int, v: int, h: int, q: int
         ring[m, v, h, q] = value
 
 
+@kernel(fastmath=True)
+def _dots(taps: np.ndarray, weights_t: np.ndarray, sums: np.ndarray) -> None:
+    # sums (n, O) = taps (n, D) times weights_t (O, D) transposed: each vehicle's taps dotted with each
+    # output's weights, in blocks of two vehicles by two outputs, so that per step along D four loads
+    # feed four sums. The loops run D long (140-160 here), not O (32): a loop 32 long cost more in
+    # overhead than in arithmetic. An odd last vehicle or output is computed twice.
+    n, depth = taps.shape
+    width = weights_t.shape[0]
+    for v0 in range(0, n, 2):
+        v1 = min(v0 + 1, n - 1)
+        for o0 in range(0, width, 2):
+            o1 = min(o0 + 1, width - 1)
+            s00, s01, s10, s11 = np.float32(0.0), np.float32(0.0), np.float32(0.0), np.float32(0.0)
+            for r in range(depth):
+                a0, a1 = taps[v0, r], taps[v1, r]
+                w0, w1 = weights_t[o0, r], weights_t[o1, r]
+                s00 += a0 * w0
+                s01 += a0 * w1
+                s10 += a1 * w0
+                s11 += a1 * w1
+            sums[v0, o0], sums[v0, o1], sums[v1, o0], sums[v1, o1] = s00, s01, s10, s11
+
+
 @kernel
 def first_column(
     inputs: np.ndarray,  # (n, F, S0) float32: the standardised inputs' ring
     taps: np.ndarray,  # (K,) int64: the ring positions the convolution reads, oldest first
-    weights: np.ndarray,  # (F * K, M * H) float32: every member's weights side by side (channel-major taps)
+    weights_t: np.ndarray,  # (M * H, F * K) float32: every member's weights, each output's row contiguous
     bias: np.ndarray,  # (M * H,) float32
     fresh: np.ndarray,  # (n,) bool: vehicles whose rings are filled with this column
     out: np.ndarray,  # (M, n, H, S1) float32: the first layer's ring, written at position q
     q: int,
+    gathered: np.ndarray,  # (n, F * K) and (n, M * H) float32: scratch
+    sums: np.ndarray,
 ) -> None:
-    """The first convolution's newest output column, through GELU, for every vehicle and member."""
+    """The first convolution's newest output column, through GELU, for every vehicle and member.
+    Every member reads the same inputs, so their weights sit side by side in one product."""
     n, n_inputs, _ = inputs.shape
     members, _, hidden, _ = out.shape
     taps_n = taps.shape[0]
-    column = np.empty(weights.shape[1], np.float32)
     for v in range(n):
-        column[:] = bias
         for f in range(n_inputs):
             for j in range(taps_n):
-                x = inputs[v, f, taps[j]]
-                row = f * taps_n + j
-                for o in range(column.shape[0]):
-                    column[o] += x * weights[row, o]
+                gathered[v, f * taps_n + j] = inputs[v, f, taps[j]]
+    _dots(gathered, weights_t, sums)
+    for v in range(n):
         for m in range(members):
             for h in range(hidden):
-                _write_column(_gelu(column[m * hidden + h]), out, m, v, h, q, fresh[v])
+                o = m * hidden + h
+                _write_column(_gelu(sums[v, o] + bias[o]), out, m, v, h, q, fresh[v])
 
 
 @kernel
 def grouped_column(
     below: np.ndarray,  # (M, n, H, S) float32: the ring of the layer below
     taps: np.ndarray,  # (K,) int64: its positions the convolution reads, oldest first
-    weights: np.ndarray,  # (M, H * K, H2) float32 (per_member's layout)
+    weights_t: np.ndarray,  # (M, H2, H * K) float32: per_member's weights, each output's row contiguous
     bias: np.ndarray,  # (M, 1, H2) float32
     fresh: np.ndarray,  # (n,) bool
     out: np.ndarray,  # (M, n, H2, S2) float32: this layer's ring, written at position q
     q: int,
+    gathered: np.ndarray,  # (n, H * K) and (n, H2) float32: scratch
+    sums: np.ndarray,
 ) -> None:
     """A grouped convolution's newest output column, through GELU, for every vehicle and member."""
     members, n, hidden, _ = below.shape
-    taps_n, width = taps.shape[0], weights.shape[2]
-    column = np.empty(width, np.float32)
+    taps_n, width = taps.shape[0], weights_t.shape[1]
     for m in range(members):
         for v in range(n):
-            column[:] = bias[m, 0]
             for c in range(hidden):
                 for j in range(taps_n):
-                    x = below[m, v, c, taps[j]]
-                    row = c * taps_n + j
-                    for o in range(width):
-                        column[o] += x * weights[m, row, o]
+                    gathered[v, c * taps_n + j] = below[m, v, c, taps[j]]
+        _dots(gathered, weights_t[m], sums)
+        for v in range(n):
             for o in range(width):
-                _write_column(_gelu(column[o]), out, m, v, o, q, fresh[v])
+                _write_column(_gelu(sums[v, o] + bias[m, 0, o]), out, m, v, o, q, fresh[v])
 
 
 @kernel
@@ -177,14 +200,23 @@ class OnlineTemporal:
         spans = [d * (self.kernel - 1) + 1 for d in self.dilations]
         top = estimator.window - sum(span - 1 for span in spans)  # the body's output columns, W'
         first, first_bias = per_member(convs[0], m)  # the inputs repeated per member: one product
-        self.first = first.transpose(0, 1).reshape(first.shape[1], -1).numpy().copy()  # (F * K, M * H)
+        self.first = first.permute(0, 2, 1).reshape(-1, first.shape[1]).numpy().copy()  # (M * H, F * K)
         self.first_bias = first_bias.reshape(-1).numpy().copy()
-        self.grouped = [tuple(t.numpy().copy() for t in per_member(conv, m)) for conv in convs[1:]]
+        self.grouped = [
+            (weights.transpose(1, 2).numpy().copy(), bias.numpy().copy())
+            for weights, bias in (per_member(conv, m) for conv in convs[1:])
+        ]
         self.mix, self.head = (tuple(t.numpy().copy() for t in per_member(conv, m)) for conv in (net.mix[0], net.head))
         hidden = convs[0].out_channels // m
         # ring buffers: the standardised inputs, each layer's outputs, the last W' of the top layer
         self.inputs = np.zeros((n, len(estimator.features), spans[0]), np.float32)
         self.rings = [np.zeros((m, n, hidden, span), np.float32) for span in [*spans[1:], top]]
+        # the kernels' scratch: each vehicle's taps and the products' sums, for the first layer and the others
+        inputs_k = len(estimator.features) * self.kernel
+        self.scratch = [
+            (np.empty((n, inputs_k), np.float32), np.empty((n, m * hidden), np.float32)),
+            (np.empty((n, hidden * self.kernel), np.float32), np.empty((n, hidden), np.float32)),
+        ]
         self.newest = [0] * (1 + len(self.rings))  # where each buffer's newest column is
         # each buffer's taps, oldest first, for each position of its newest column
         self.taps = [
@@ -221,11 +253,15 @@ class OnlineTemporal:
         p = self.newest[0] = (self.newest[0] + 1) % self.inputs.shape[2]
         self.inputs[:, :, p] = x
         self.inputs[fresh] = self.inputs[fresh][:, :, p : p + 1]
-        first_column(self.inputs, self.taps[0][p], self.first, self.first_bias, fresh, self.rings[0], self._advance(0))
+        ring = self.rings[0]
+        first_column(
+            self.inputs, self.taps[0][p], self.first, self.first_bias, fresh, ring, self._advance(0), *self.scratch[0]
+        )
         for level, (weights, bias) in enumerate(self.grouped):
             taps = self.taps[level + 1][self.newest[level + 1]]
+            ring = self.rings[level + 1]
             grouped_column(
-                self.rings[level], taps, weights, bias, fresh, self.rings[level + 1], self._advance(level + 1)
+                self.rings[level], taps, weights, bias, fresh, ring, self._advance(level + 1), *self.scratch[1]
             )
         self.fresh[:] = False
 
