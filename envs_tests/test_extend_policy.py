@@ -114,8 +114,30 @@ def test_plugin_mistakes_are_one_line_errors(tmp_path, capsys, registry_as_found
     # a second policy of a built-in's name is refused, and the first plugin's registration undone
     clash = tmp_path / "clash.py"
     clash.write_text(
-        "from ipe_gym.avoidance.policies import BlindPolicy\nfrom ipe_gym.components import register\n\n"
+        "from ipe_gym.avoidance.field_policies import BlindPolicy\nfrom ipe_gym.components import register\n\n"
         "class Other(BlindPolicy):\n    name = 'none'\n\nregister(Other)\n"
     )
     message = cli_error(["--plugin", str(EXAMPLE), "--plugin", str(clash), "benchmark"])
     assert f"plugin {clash} failed: ValueError: a policy named 'none' is already registered" in message
+
+
+def test_the_built_ins_register_in_their_order_and_their_old_import_path_works():
+    """The built-in policies live in field_policies and agent_policies; the registry lists them
+    as it did when they were in policies, and user code importing them from there still runs."""
+    from ipe_gym.avoidance import agent_policies, field_policies, policies
+
+    assert policy_names()[:8] == (
+        "none",
+        "pf-oracle",
+        "pf-dnn",
+        "pf-power",
+        "pf-temporal",
+        "pf-temporal-mean",
+        "ppo",
+        "sac",
+    )
+    assert policies.FieldPolicy is field_policies.FieldPolicy
+    assert policies.TemporalPolicy is field_policies.TemporalPolicy
+    assert policies.SACPolicy is agent_policies.SACPolicy
+    with pytest.raises(AttributeError, match="no attribute 'NoSuchPolicy'"):
+        _ = policies.NoSuchPolicy

@@ -29,7 +29,8 @@ import numpy as np
 
 from ipe_gym.avoidance.episodes import run_episode
 from ipe_gym.avoidance.memory import SurfaceMemory
-from ipe_gym.avoidance.policies import FieldPolicy, PolicySetup
+from ipe_gym.avoidance.field_policies import FieldPolicy
+from ipe_gym.avoidance.policies import PolicySetup
 from ipe_gym.avoidance.potential_field import Distances
 from ipe_gym.avoidance.report import wilson
 from ipe_gym.avoidance.sources import OracleSource, RefreshSchedule

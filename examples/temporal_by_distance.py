@@ -47,7 +47,8 @@ def along_episodes(estimator: TemporalEstimator, task: str, episodes: int, pilot
     import gymnasium as gym
 
     from ipe_gym.avoidance.episodes import task_config, task_env_info
-    from ipe_gym.avoidance.policies import TemporalPolicy, make_policy
+    from ipe_gym.avoidance.field_policies import TemporalPolicy
+    from ipe_gym.avoidance.policies import make_policy
     from ipe_gym.avoidance.potential_field import load_avoidance_config
     from ipe_gym.avoidance.sources import TemporalSource
     from ipe_gym.envs import TASK_IDS

@@ -3,7 +3,14 @@ the policies and the benchmark (paper section VII)."""
 
 from typing import Any
 
-from ipe_gym.avoidance.policies import FieldPolicy, Policy, PolicySetup, make_policy, policy_names
+# the built-in policies register on import, in the order the help and tables list them
+# isort: off
+from ipe_gym.avoidance import field_policies  # noqa: F401
+from ipe_gym.avoidance import agent_policies  # noqa: F401
+
+# isort: on
+from ipe_gym.avoidance.field_policies import FieldPolicy
+from ipe_gym.avoidance.policies import Policy, PolicySetup, make_policy, policy_names
 from ipe_gym.avoidance.potential_field import Distances, PotentialField, load_avoidance_config, repulsion_speed
 
 # the distance sources load PyTorch: imported on first use, so listing the policies stays quick

@@ -3,7 +3,10 @@
 The benchmark, ``ipe-gym benchmark --policies`` (its choices, help and errors) and
 :func:`make_policy` read the registry, so a policy is one :class:`Policy` subclass plus one
 ``register`` call, also from user code (``ipe-gym --plugin FILE``; ``examples/extend_policy.py``).
-Every policy acts in velocity mode. The built-in ones:
+Every policy acts in velocity mode. This module is the policies' interface (:class:`Policy`,
+:class:`PolicySetup`, :func:`make_policy`) and the layout of a models folder; the built-in ones
+are registered by :mod:`ipe_gym.avoidance.field_policies` and :mod:`ipe_gym.avoidance.agent_policies`
+(both imported with :mod:`ipe_gym.avoidance`):
 
 - ``none``: the attraction alone, obstacle-blind (the paper's "obstacles removed" runs fly the
   same law; here it shows what happens when the obstacle is there).
@@ -33,23 +36,36 @@ forbidden), read from the ``policies.<name>`` section of the avoidance config (`
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar, Protocol
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
 from ipe_gym.avoidance.potential_field import Distances, PotentialField, load_avoidance_config
+from ipe_gym.components import REGISTRY, Component, ComponentConfig, validate_config
 
-# the distance sources are imported where a policy is built: they load PyTorch, which the CLI's
-# help (it lists the registered policies) should not wait for
-from ipe_gym.components import REGISTRY, Component, ComponentConfig, NonNegative, Positive, register, validate_config
+# the classes that moved to the modules of the built-in policies, still importable from here
+_MOVED = {
+    **dict.fromkeys(
+        ("FieldPolicy", "BlindPolicy", "OraclePolicy", "DNNPolicy", "PowerPolicy")
+        + ("TemporalPolicy", "TemporalBoundPolicy", "TemporalMeanPolicy"),
+        "field_policies",
+    ),
+    **dict.fromkeys(("SavedAgentPolicy", "PPOPolicy", "SACPolicy"), "agent_policies"),
+}
 
-if TYPE_CHECKING:  # for annotations only: these load PyTorch
-    from ipe_gym.avoidance.agents import AgentPolicy
-    from ipe_gym.avoidance.sources import TemporalSource
+
+def __getattr__(name: str) -> Any:
+    if name in _MOVED:
+        import importlib
+
+        return getattr(importlib.import_module(f"ipe_gym.avoidance.{_MOVED[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+TEMPORAL_ESTIMATOR = Path("temporal") / "estimator.pt"  # the temporal estimator, under a models folder
 
 
 def find_run(path: str | Path) -> Path:
@@ -76,7 +92,7 @@ def best_configuration(run: Path) -> str:
     return max(scores, key=lambda name: float(np.median(scores[name])))
 
 
-def _baseline_of(run: Path, stored: str | None) -> Path | None:
+def baseline_of(run: Path, stored: str | None) -> Path | None:
     """A run's baseline file: as stored, else the ``baseline.json`` beside the run (the layout of
     ``ipe-gym reproduce`` and of the demo), so a moved models folder keeps working."""
     if stored is None:
@@ -264,230 +280,3 @@ def make_policy(
     if unknown:
         raise ValueError(f"unknown config key 'policies.{unknown[0]}' (known keys here: {', '.join(policy_names())})")
     return cls.build(setup)
-
-
-# ---- the built-in policies -------------------------------------------------------------------------
-
-
-class FieldPolicy(Policy):
-    """The potential field of eq. (15) fed by a distance source (None: the attraction alone)."""
-
-    def __init__(self, field: PotentialField, source: DistanceSource | None, max_speed: float):
-        self.field, self.source, self.max_speed = field, source, max_speed
-        self.last = Distances()
-
-    def reset(self, observation: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> None:
-        if self.source is not None:
-            self.source.reset()
-
-    def act(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
-        self.last = Distances() if self.source is None else self.source.update(observation)
-        return self.field.action(observation["goal_delta"], self.last, self.max_speed)
-
-
-@register
-class BlindPolicy(FieldPolicy):
-    name = "none"
-    summary = "the attraction alone, obstacle-blind"
-
-    @classmethod
-    def build(cls, setup: PolicySetup) -> BlindPolicy:
-        return cls(setup.field(), None, setup.max_speed)
-
-
-@register
-class OraclePolicy(FieldPolicy):
-    name = "pf-oracle"
-    summary = "the potential field on the true distances (reference)"
-    needs_oracle = True
-
-    @classmethod
-    def build(cls, setup: PolicySetup) -> OraclePolicy:
-        from ipe_gym.avoidance.sources import OracleSource
-
-        return cls(setup.field(), OracleSource(setup.d_max), setup.max_speed)
-
-
-@register
-class DNNPolicy(FieldPolicy):
-    name = "pf-dnn"
-    summary = "the potential field on the online DNN ensembles, one run per obstacle"
-    needs_models = True
-
-    @classmethod
-    def build(cls, setup: PolicySetup) -> DNNPolicy:
-        from ipe_gym.avoidance.sources import EstimatorSource
-        from ipe_gym.learning.estimator import DistanceEstimator
-        from ipe_gym.runs import read_json
-
-        cfg = setup.avoidance_config()
-        estimators = []
-        for obstacle, run in model_runs(setup.models_folder(), setup.senses()).items():
-            settings = read_json(run / "run.json", "run settings")  # a corrupt file is named
-            checkpoint = run / f"{best_configuration(run)}.pt"
-            # one estimator per run: each run has its own baseline flights and filter setting
-            baseline = _baseline_of(run, settings.get("baseline"))
-            estimators.append(
-                DistanceEstimator(
-                    {obstacle: checkpoint},
-                    baseline=baseline,
-                    lowpass_hz=settings.get("lowpass_hz"),
-                    control_hz=setup.control_hz,
-                )
-            )
-        source = EstimatorSource(
-            estimators,
-            rate_hz=float(cfg["estimate_rate_hz"]),
-            control_hz=setup.control_hz,
-            wall_lowpass_hz=float(cfg["wall_side_lowpass_hz"]),
-            wall_threshold=float(cfg["wall_side_threshold"]),
-        )
-        return cls(setup.field(), source, setup.max_speed)
-
-
-@register
-class PowerPolicy(FieldPolicy):
-    name = "pf-power"
-    summary = "the potential field on the power model (ground and ceiling; none is fitted for the wall)"
-    needs_models = True
-
-    @classmethod
-    def build(cls, setup: PolicySetup) -> PowerPolicy:
-        from ipe_gym.avoidance.sources import PowerModelSource
-
-        fitted = tuple(o for o in setup.senses() if o != "wall")
-        if not fitted:
-            # the paper fits no power model for the wall: on a wall-only task pf-power senses nothing
-            warnings.warn(
-                f"pf-power has no wall model: on task {setup.task!r} it flies the attraction alone", stacklevel=3
-            )
-            return cls(setup.field(obstacles=()), None, setup.max_speed)
-        source = PowerModelSource.from_runs(
-            model_runs(setup.models_folder(), fitted),
-            rate_hz=float(setup.avoidance_config()["estimate_rate_hz"]),
-            control_hz=setup.control_hz,
-        )
-        return cls(setup.field(obstacles=fitted), source, setup.max_speed)
-
-
-TEMPORAL_ESTIMATOR = Path("temporal") / "estimator.pt"  # under a models folder
-
-
-class TemporalPolicy(FieldPolicy):
-    """The field on the temporal estimator; ``pf-temporal`` on the bound, ``pf-temporal-mean`` on the mean."""
-
-    needs_models = True
-    use_bound: ClassVar[bool] = True
-
-    class Config(ComponentConfig):
-        # sigmas below the mean the field reacts to: with k = 1 the surface is nearer than the
-        # distance used with about 16 % probability (one-sided, calibrated Gaussian)
-        k: NonNegative = 1.0
-        dither: NonNegative = 0.01  # m, vertical dither amplitude (the dataset's flights use the same)
-        dither_hz: Positive = 0.5  # Hz
-        # s a sensed surface is kept, moved with the estimated velocity (ipe_gym.avoidance.memory); 0: off.
-        # 1, 5 and 10 s fly the wall task alike (30, 28 and 28 % success, docs/temporal/report.md)
-        memory: NonNegative = 1.0
-        # with the memory, move each estimate by the estimator's lag, fitted on validation trials
-        compensate_lag: bool = True
-
-    def __init__(
-        self,
-        field: PotentialField,
-        source: TemporalSource,
-        max_speed: float,
-        settings: TemporalPolicy.Config,
-        control_hz: float,
-    ):
-        super().__init__(field, source, max_speed)
-        self.settings, self.dt = settings, 1.0 / control_hz
-        self.sensing_channels = tuple(source.online.keys)
-        self.step = 0
-
-    @classmethod
-    def build(cls, setup: PolicySetup) -> TemporalPolicy:
-        from ipe_gym.avoidance.sources import TemporalSource
-        from ipe_gym.learning.temporal import TemporalEstimator
-
-        settings = setup.settings(cls)
-        assert isinstance(settings, TemporalPolicy.Config)  # the class's own Config, validated
-        path = setup.models_folder() / TEMPORAL_ESTIMATOR
-        if not path.is_file():
-            raise FileNotFoundError(
-                f"{setup.models} holds no temporal estimator ({TEMPORAL_ESTIMATOR}): train one with 'ipe-gym models'"
-            )
-        estimator = TemporalEstimator.load(path)
-        source = TemporalSource(
-            estimator,
-            k=settings.k if cls.use_bound else 0.0,
-            rate_hz=float(setup.avoidance_config()["estimate_rate_hz"]),
-            control_hz=setup.control_hz,
-            memory=settings.memory,
-            compensate_lag=settings.compensate_lag,
-        )
-        return cls(setup.field(), source, setup.max_speed, settings, setup.control_hz)
-
-    def reset(self, observation: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> None:
-        super().reset(observation, info)
-        self.step = 0
-
-    def act(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
-        action = super().act(observation)
-        w = 2 * np.pi * self.settings.dither_hz
-        action[2] += self.settings.dither * w * np.cos(w * self.step * self.dt) / self.max_speed
-        self.step += 1
-        return np.clip(action, -1.0, 1.0).astype(np.float32)
-
-
-@register
-class TemporalBoundPolicy(TemporalPolicy):
-    name = "pf-temporal"
-    summary = "the potential field on the temporal estimator's lower confidence bound and wall side"
-
-
-@register
-class TemporalMeanPolicy(TemporalPolicy):
-    name = "pf-temporal-mean"
-    summary = "the same field on the temporal estimator's mean (ablation of the bound)"
-    use_bound = False
-
-
-class SavedAgentPolicy(Policy):
-    """A trained stable-baselines3 agent of algorithm ``name``, loaded by
-    :class:`ipe_gym.avoidance.agents.AgentPolicy` (which runs no code from the agent's files)."""
-
-    needs_agents = True
-    argument = "PATH"
-
-    def __init__(self, agent: AgentPolicy):
-        self.agent = agent
-        self.needs_oracle = agent.needs_oracle  # as the agent was trained
-
-    @classmethod
-    def build(cls, setup: PolicySetup) -> SavedAgentPolicy:
-        from ipe_gym.avoidance.agents import AgentPolicy
-
-        if setup.argument:
-            policy = cls(AgentPolicy(setup.argument, task=setup.task))
-            # named by its folder, so several agents of one algorithm tell apart in a table
-            policy.label = f"{cls.name}:{Path(setup.argument).name}"
-            return policy
-        return cls(AgentPolicy(setup.agents_folder() / f"{cls.name}_{setup.task}", task=setup.task))
-
-    def reset(self, observation: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> None:
-        self.agent.reset(observation, info)
-
-    def act(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
-        return self.agent.act(observation)
-
-
-@register
-class PPOPolicy(SavedAgentPolicy):
-    name = "ppo"
-    summary = "a trained PPO agent: <agents>/ppo_<task>, or ppo=PATH"
-
-
-@register
-class SACPolicy(SavedAgentPolicy):
-    name = "sac"
-    summary = "a trained SAC agent: <agents>/sac_<task>, or sac=PATH"
