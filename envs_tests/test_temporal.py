@@ -280,6 +280,37 @@ def test_streaming_equals_whole_windows_at_the_default_size_and_after_a_reset():
             np.testing.assert_allclose(live[t].wall_side[i], whole.wall_side[0], rtol=0, atol=1e-5)
 
 
+def test_online_estimates_do_not_depend_on_what_was_flown_before_a_reset():
+    """The same flight after a reset gives bitwise the same estimates, wherever the ring buffers
+    stood: a closed-loop episode must not fly differently for the episodes before it."""
+    torch.manual_seed(0)
+    settings = TemporalSettings(members=2, hidden=8)
+    channels = columns_of(DEFAULT_CHANNELS)
+    width = sum(len(v) for v in channels.values())
+    features = width + len(SIDE_SHIFT_COLUMNS)
+    estimator = TemporalEstimator(
+        TemporalNet(features, settings), settings, channels, np.full(features, 0.6), np.full(features, 0.05), 0.5, 20.0
+    )
+    sizes = np.cumsum([0] + [len(v) for v in channels.values()])
+    rng = np.random.default_rng(3)
+    flight, before = (rng.normal(0.6, 0.05, (steps, width)).astype(np.float32) for steps in (80, 37))
+
+    def estimates(online: OnlineTemporal) -> list[np.ndarray]:
+        out = []
+        for row in flight:
+            online.push({key: row[None, sizes[k] : sizes[k + 1]] for k, key in enumerate(channels)})
+            e = online.estimate()
+            out.append(np.concatenate([e.log_mean[0], e.log_sigma[0], e.wall_side[0]]))
+        return out
+
+    first = estimates(OnlineTemporal(estimator, n=1))
+    online = OnlineTemporal(estimator, n=1)
+    for row in before:  # 37 steps: every ring stands somewhere else when the flight starts
+        online.push({key: row[None, sizes[k] : sizes[k + 1]] for k, key in enumerate(channels)})
+    online.reset()
+    assert all(np.array_equal(a, b) for a, b in zip(first, estimates(online), strict=True))
+
+
 def test_online_refuses_a_network_whose_activations_its_compiled_push_does_not_compute(tiny_estimator):
     estimator, _ = tiny_estimator
     changed = copy.deepcopy(estimator)

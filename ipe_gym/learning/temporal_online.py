@@ -150,8 +150,12 @@ def heads(
         for v in range(n):
             for h in range(hidden):
                 features[h] = top[m, v, h, newest]
+                # summed oldest first: in ring order the sum's rounding would depend on where the
+                # ring happened to start, so one episode would fly differently after another
                 total = np.float32(0.0)
-                for s in range(span):
+                for s in range(newest + 1, span):
+                    total += top[m, v, h, s]
+                for s in range(newest + 1):
                     total += top[m, v, h, s]
                 features[hidden + h] = total / span
             mixed[:] = b_mix[m, 0]
