@@ -4,7 +4,8 @@
 # r_o, s_o and beta_o; ours are chosen for cf134 (R = 0.0381 m) and stated in rotor radii.
 attraction:
   gain: 0.8                 # 1/s: velocity toward the goal per metre of goal error
-  max_speed: 0.15           # m/s: the attraction's speed cap (the paper's demonstrations fly slowly)
+  max_speed: 0.15           # m/s: the attraction's speed cap (the paper's demonstrations fly slowly);
+                            # pf-temporal's own cap is policies.pf-temporal.max_speed (0.10)
 repulsion:
   # eq. (15): v_o = beta_o (r_o + s_o) for d_o < r_o; beta_o (r_o + s_o - d_o) up to r_o + s_o; else 0
   ground:  {r: 0.076, s: 0.114, beta: 1.5}   # 2R and 3R: repels within 5R, at most 0.29 m/s

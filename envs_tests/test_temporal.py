@@ -365,6 +365,31 @@ def test_pf_temporal_flies_with_the_channels_it_needs(tiny_estimator, tmp_path):
         )
 
 
+def test_pf_temporal_caps_its_own_attraction_and_no_other_policy(tiny_estimator):
+    """``policies.pf-temporal.max_speed`` (0.10 m/s unless set; null: ``attraction.max_speed``)
+    caps that policy's approach; the other field policies keep ``attraction.max_speed``, and a cap
+    that is no speed is named by its dotted key."""
+    from ipe_gym.avoidance.episodes import task_env_info
+    from ipe_gym.avoidance.policies import make_policy
+    from ipe_gym.avoidance.potential_field import Distances
+
+    _, path = tiny_estimator
+    models, info = path.parent.parent, task_env_info("wall")
+    config = {"policies": {"pf-temporal": {"max_speed": 0.05, "dither": 0.0}}}
+    cautious = make_policy("pf-temporal", "wall", info, models=models, config=config)
+    oracle = make_policy("pf-oracle", "wall", info, config=config)
+    assert cautious.field.max_speed == 0.05 and oracle.field.max_speed == 0.15  # assets/avoidance.yaml
+    assert make_policy("pf-temporal-mean", "wall", info, models=models).field.max_speed == 0.10
+    shared = {"policies": {"pf-temporal": {"max_speed": None}}}
+    assert make_policy("pf-temporal", "wall", info, models=models, config=shared).field.max_speed == 0.15
+    # nothing sensed, a goal 2 m away: the attraction alone, capped, in units of the env's speed
+    far_goal = np.array([2.0, 0.0, 0.0])
+    speed = np.linalg.norm(cautious.field.action(far_goal, Distances(), info["max_speed"]))
+    assert speed * info["max_speed"] == pytest.approx(0.05, rel=1e-6)
+    with pytest.raises(ValueError, match="policies.pf-temporal.max_speed"):
+        make_policy("pf-temporal", "wall", info, models=models, config={"policies": {"pf-temporal": {"max_speed": 0}}})
+
+
 def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, capsys, monkeypatch):
     """`ipe-gym models` at a tiny size: the DNN runs, then the temporal estimator, evaluated on the
     DNNs' own test trials; the report's accuracy is the estimator's on those rows."""

@@ -144,10 +144,15 @@ class TemporalPolicy(FieldPolicy):
         dither: NonNegative = 0.01  # m, vertical dither amplitude (the dataset's flights use the same)
         dither_hz: Positive = 0.5  # Hz
         # s a sensed surface is kept, moved with the estimated velocity (ipe_gym.avoidance.memory); 0: off.
-        # 1, 5 and 10 s fly the wall task alike (30, 28 and 28 % success, docs/temporal/report.md)
+        # 1, 5 and 10 s flew the wall task alike at 0.15 m/s (30, 28 and 28 % success, docs/temporal/report.md)
         memory: NonNegative = 1.0
         # with the memory, move each estimate by the estimator's lag, fitted on validation trials
         compensate_lag: bool = True
+        # m/s, this policy's cap on the attraction (null: attraction.max_speed, 0.15, as the other
+        # field policies). The estimator misses a wall more often the faster it is approached;
+        # 0.10 was chosen on the wall task's seeds 0-99 and validated on every task's held-out
+        # seeds (docs/temporal/report.md, "A cautious speed")
+        max_speed: Positive | None = 0.10
 
     def __init__(
         self,
@@ -183,7 +188,10 @@ class TemporalPolicy(FieldPolicy):
             memory=settings.memory,
             compensate_lag=settings.compensate_lag,
         )
-        return cls(setup.field(), source, setup.max_speed, settings, setup.control_hz)
+        field = setup.field()
+        if settings.max_speed is not None:
+            field.max_speed = settings.max_speed
+        return cls(field, source, setup.max_speed, settings, setup.control_hz)
 
     def reset(self, observation: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> None:
         super().reset(observation, info)

@@ -17,7 +17,9 @@ are registered by :mod:`ipe_gym.avoidance.field_policies` and :mod:`ipe_gym.avoi
   (``dither`` m at ``dither_hz``) that lets it tell a ground from a ceiling, and a short memory of
   each sensed surface moved with the vehicle's estimated velocity, which also takes the
   estimator's fitted lag off each estimate (``memory`` s, ``compensate_lag``;
-  :mod:`ipe_gym.avoidance.memory`); ``pf-temporal-mean``: the same on the mean (the ablation).
+  :mod:`ipe_gym.avoidance.memory`). It approaches at ``max_speed`` (0.10 m/s), slower than the
+  attraction's 0.15 m/s, since the estimator reads a slow approach better; ``pf-temporal-mean``:
+  the same on the mean (the ablation).
   Both read ``<models>/temporal/estimator.pt``.
 - ``pf-power``: the potential field on the power model (ground and ceiling only: on a wall-only
   task it senses nothing and flies the attraction alone, with a warning).
