@@ -246,21 +246,28 @@ def test_online_equals_offline_across_a_vector_env(tiny_estimator, wall_data, re
         np.testing.assert_allclose(np.array([e.wall_side[i] for e in live]), offline.wall_side, rtol=0, atol=1e-5)
 
 
-def test_streaming_equals_whole_windows_at_the_default_size_and_after_a_reset():
-    """The online estimator computes one new column per layer and push; at the default kernel,
-    dilations and 3 s window, and across a reset of one vehicle, it gives what whole windows give."""
+def _untrained_estimator(scale) -> tuple[TemporalEstimator, dict, np.ndarray]:
+    """A small untrained estimator at the default kernel, dilations, window and channels, its inputs
+    standardised by ``scale`` (one number or one per input); with its channels and their column
+    boundaries in a raw row."""
     torch.manual_seed(0)
     settings = TemporalSettings(members=2, hidden=8)
     channels = columns_of(DEFAULT_CHANNELS)
-    width = sum(len(v) for v in channels.values())
-    features = width + len(SIDE_SHIFT_COLUMNS)
-    scale = np.random.default_rng(2).uniform(0.5, 2.0, features)
-    estimator = TemporalEstimator(
-        TemporalNet(features, settings), settings, channels, np.full(features, 0.6), scale, 0.5, 20.0
-    )
+    sizes = np.cumsum([0] + [len(v) for v in channels.values()])
+    features = sizes[-1] + len(SIDE_SHIFT_COLUMNS)
+    scale = np.broadcast_to(scale, (features,))
+    net = TemporalNet(features, settings)
+    return TemporalEstimator(net, settings, channels, np.full(features, 0.6), scale, 0.5, 20.0), channels, sizes
+
+
+def test_streaming_equals_whole_windows_at_the_default_size_and_after_a_reset():
+    """The online estimator computes one new column per layer and push; at the default kernel,
+    dilations and 3 s window, and across a reset of one vehicle, it gives what whole windows give."""
+    features = sum(len(v) for v in columns_of(DEFAULT_CHANNELS).values()) + len(SIDE_SHIFT_COLUMNS)
+    estimator, channels, sizes = _untrained_estimator(np.random.default_rng(2).uniform(0.5, 2.0, features))
+    width = sizes[-1]
     assert estimator.window == 60
     flights = np.random.default_rng(1).normal(0.6, 0.05, (3, 100, width)).astype(np.float32)
-    sizes = np.cumsum([0] + [len(v) for v in channels.values()])
     online = OnlineTemporal(estimator, n=3)
     live = []
     for t in range(100):
@@ -283,17 +290,9 @@ def test_streaming_equals_whole_windows_at_the_default_size_and_after_a_reset():
 def test_online_estimates_do_not_depend_on_what_was_flown_before_a_reset():
     """The same flight after a reset gives bitwise the same estimates, wherever the ring buffers
     stood: a closed-loop episode must not fly differently for the episodes before it."""
-    torch.manual_seed(0)
-    settings = TemporalSettings(members=2, hidden=8)
-    channels = columns_of(DEFAULT_CHANNELS)
-    width = sum(len(v) for v in channels.values())
-    features = width + len(SIDE_SHIFT_COLUMNS)
-    estimator = TemporalEstimator(
-        TemporalNet(features, settings), settings, channels, np.full(features, 0.6), np.full(features, 0.05), 0.5, 20.0
-    )
-    sizes = np.cumsum([0] + [len(v) for v in channels.values()])
+    estimator, channels, sizes = _untrained_estimator(0.05)
     rng = np.random.default_rng(3)
-    flight, before = (rng.normal(0.6, 0.05, (steps, width)).astype(np.float32) for steps in (80, 37))
+    flight, before = (rng.normal(0.6, 0.05, (steps, sizes[-1])).astype(np.float32) for steps in (80, 37))
 
     def estimates(online: OnlineTemporal) -> list[np.ndarray]:
         out = []

@@ -188,10 +188,7 @@ class TemporalPolicy(FieldPolicy):
             memory=settings.memory,
             compensate_lag=settings.compensate_lag,
         )
-        field = setup.field()
-        if settings.max_speed is not None:
-            field.max_speed = settings.max_speed
-        return cls(field, source, setup.max_speed, settings, setup.control_hz)
+        return cls(setup.field(max_speed=settings.max_speed), source, setup.max_speed, settings, setup.control_hz)
 
     def reset(self, observation: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> None:
         super().reset(observation, info)

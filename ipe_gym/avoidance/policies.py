@@ -49,12 +49,9 @@ from ipe_gym.avoidance.potential_field import Distances, PotentialField, load_av
 from ipe_gym.components import REGISTRY, Component, ComponentConfig, validate_config
 
 # the classes that moved to the modules of the built-in policies, still importable from here
+_FIELD_POLICIES = ("FieldPolicy", "BlindPolicy", "OraclePolicy", "DNNPolicy", "PowerPolicy", "TemporalPolicy")
 _MOVED = {
-    **dict.fromkeys(
-        ("FieldPolicy", "BlindPolicy", "OraclePolicy", "DNNPolicy", "PowerPolicy")
-        + ("TemporalPolicy", "TemporalBoundPolicy", "TemporalMeanPolicy"),
-        "field_policies",
-    ),
+    **dict.fromkeys((*_FIELD_POLICIES, "TemporalBoundPolicy", "TemporalMeanPolicy"), "field_policies"),
     **dict.fromkeys(("SavedAgentPolicy", "PPOPolicy", "SACPolicy"), "agent_policies"),
 }
 
@@ -144,9 +141,11 @@ class PolicySetup:
             raise ValueError(f"unknown task {self.task!r}; known: {', '.join(senses)}")
         return tuple(senses[self.task])
 
-    def field(self, obstacles: tuple[str, ...] | None = None) -> PotentialField:
-        """The potential field reacting to ``obstacles`` (None: what the task senses)."""
-        return PotentialField(self.config, obstacles=self.senses() if obstacles is None else obstacles)
+    def field(self, obstacles: tuple[str, ...] | None = None, max_speed: float | None = None) -> PotentialField:
+        """The potential field reacting to ``obstacles`` (None: what the task senses), its attraction
+        capped at ``max_speed`` m/s (None: the avoidance config's)."""
+        obstacles = self.senses() if obstacles is None else obstacles
+        return PotentialField(self.config, obstacles=obstacles, max_speed=max_speed)
 
     def settings(self, policy: type[Policy]) -> ComponentConfig:
         """``policy``'s ``Config`` from the ``policies.<name>`` section of the avoidance config."""

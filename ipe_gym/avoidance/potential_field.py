@@ -97,12 +97,15 @@ class PotentialField:
     Args:
         config: overrides of ``assets/avoidance.yaml`` (its ``attraction`` and ``repulsion`` keys).
         obstacles: which distances to react to; None reacts to all three.
+        max_speed: m/s, the attraction's cap; None: ``attraction.max_speed`` of the config.
     """
 
-    def __init__(self, config: ConfigSource = None, obstacles: tuple[str, ...] | None = None):
+    def __init__(
+        self, config: ConfigSource = None, obstacles: tuple[str, ...] | None = None, max_speed: float | None = None
+    ):
         cfg = load_avoidance_config(config)
         self.gain = float(cfg["attraction"]["gain"])
-        self.max_speed = float(cfg["attraction"]["max_speed"])
+        self.max_speed = float(cfg["attraction"]["max_speed"] if max_speed is None else max_speed)
         self.repulsion: Mapping[str, Mapping[str, float]] = cfg["repulsion"]
         self.obstacles = tuple(SURFACES if obstacles is None else obstacles)
 

@@ -257,16 +257,20 @@ class OnlineTemporal:
         p = self.newest[0] = (self.newest[0] + 1) % self.inputs.shape[2]
         self.inputs[:, :, p] = x
         self.inputs[fresh] = self.inputs[fresh][:, :, p : p + 1]
-        ring = self.rings[0]
         first_column(
-            self.inputs, self.taps[0][p], self.first, self.first_bias, fresh, ring, self._advance(0), *self.scratch[0]
+            self.inputs,
+            self.taps[0][p],
+            self.first,
+            self.first_bias,
+            fresh,
+            self.rings[0],
+            self._advance(0),
+            *self.scratch[0],
         )
         for level, (weights, bias) in enumerate(self.grouped):
             taps = self.taps[level + 1][self.newest[level + 1]]
-            ring = self.rings[level + 1]
-            grouped_column(
-                self.rings[level], taps, weights, bias, fresh, ring, self._advance(level + 1), *self.scratch[1]
-            )
+            below, ring = self.rings[level], self.rings[level + 1]
+            grouped_column(below, taps, weights, bias, fresh, ring, self._advance(level + 1), *self.scratch[1])
         self.fresh[:] = False
 
     def _advance(self, level: int) -> int:
