@@ -101,16 +101,17 @@ def test_an_estimator_from_before_the_side_shift_loads_without_it(tiny_estimator
     )
     path = old.save(tmp_path / "old.pt")
     saved = torch.load(path, weights_only=True)
-    for newer in ("side_shift", "relative_motors"):  # settings added since
+    for newer in ("side_shift", "relative_motors", "reference_s"):  # settings added since
         del saved["settings"][newer]
     torch.save(saved, path)
     loaded = TemporalEstimator.load(path)
     assert loaded.shift is None and loaded.relative == () and loaded.features == loaded.columns
+    assert loaded.reference_count == 1  # an older side shift subtracted the first row alone
     windows = data.windows(rows, old.window)
     np.testing.assert_array_equal(loaded.predict(windows).log_mean, old.predict(windows).log_mean)
     new, _ = tiny_estimator
     assert new.features[-2:] == SIDE_SHIFT_COLUMNS and len(new.input_mean) == len(new.columns) + 2
-    with pytest.raises(ValueError, match="reference row"):
+    with pytest.raises(ValueError, match="reads each window's reference"):
         new.predict(windows)
 
 
@@ -173,8 +174,7 @@ def test_a_saved_estimator_predicts_the_same_and_a_damaged_one_is_named(tiny_est
     loaded = TemporalEstimator.load(path)
     data = windowed_data([wall_data], columns_of(DEFAULT_CHANNELS))
     rows = np.arange(0, len(data.group), 7)
-    windows, reference = data.windows(rows, estimator.window), data.references(rows)
-    a, b = estimator.predict(windows, reference), loaded.predict(windows, reference)
+    a, b = estimator.predict_rows(data, rows), loaded.predict_rows(data, rows)
     np.testing.assert_array_equal(a.log_mean, b.log_mean)
     np.testing.assert_array_equal(a.log_sigma, b.log_sigma)
     np.testing.assert_array_equal(loaded.temperature, estimator.temperature)
@@ -241,7 +241,7 @@ def test_online_equals_offline_across_a_vector_env(tiny_estimator, wall_data, re
     data = windowed_data([dataset], estimator.channels)
     for i in range(3):
         rows = np.flatnonzero(dataset.columns["trial"] == i)
-        offline = estimator.predict(data.windows(rows, estimator.window), data.references(rows))
+        offline = estimator.predict_rows(data, rows)
         np.testing.assert_allclose(np.array([e.log_mean[i] for e in live]), offline.log_mean, rtol=0, atol=1e-5)
         np.testing.assert_allclose(np.array([e.wall_side[i] for e in live]), offline.wall_side, rtol=0, atol=1e-5)
 
@@ -262,7 +262,8 @@ def _untrained_estimator(scale) -> tuple[TemporalEstimator, dict, np.ndarray]:
 
 def test_streaming_equals_whole_windows_at_the_default_size_and_after_a_reset():
     """The online estimator computes one new column per layer and push; at the default kernel,
-    dilations and 3 s window, and across a reset of one vehicle, it gives what whole windows give."""
+    dilations and 3 s window, and across a reset of one vehicle, it gives what whole windows give,
+    with the reference growing over each flight's first second."""
     features = sum(len(v) for v in columns_of(DEFAULT_CHANNELS).values()) + len(SIDE_SHIFT_COLUMNS)
     estimator, channels, sizes = _untrained_estimator(np.random.default_rng(2).uniform(0.5, 2.0, features))
     width = sizes[-1]
@@ -275,13 +276,19 @@ def test_streaming_equals_whole_windows_at_the_default_size_and_after_a_reset():
             online.reset(1)
         online.push({key: flights[:, t, sizes[k] : sizes[k + 1]] for k, key in enumerate(channels)})
         live.append(online.estimate())
+    count = estimator.reference_count
+    assert count == 20  # the first second's rows
     for i in range(3):
         start = 50 if i == 1 else 0
-        for t in (0, 10, 49, 50, 51, 70, 99):
+        # each row's reference: the mean of its flight's first `count` rows, or of its rows so far
+        head = flights[i, start : start + count].astype(np.float64)
+        running = (np.cumsum(head, axis=0) / np.arange(1, count + 1)[:, None]).astype(np.float32)
+        for t in (0, 10, 19, 20, 49, 50, 51, 69, 70, 99):
             if t < start:
                 continue
             index = np.maximum(np.arange(t - 59, t + 1), start)
-            whole = estimator.predict(flights[i, index][None], flights[i, start][None])
+            reference = running[np.minimum(index - start, count - 1)]
+            whole = estimator.predict(flights[i, index][None], reference[None])
             np.testing.assert_allclose(live[t].log_mean[i], whole.log_mean[0], rtol=0, atol=1e-5)
             np.testing.assert_allclose(live[t].log_sigma[i], whole.log_sigma[0], rtol=0, atol=1e-5)
             np.testing.assert_allclose(live[t].wall_side[i], whole.wall_side[0], rtol=0, atol=1e-5)
@@ -346,16 +353,16 @@ def test_pf_temporal_flies_with_the_channels_it_needs(tiny_estimator, tmp_path):
     lagged = TemporalEstimator.load(path)
     lagged.lag = np.array([0.25, 0.15, 0.7])
     lagged.save(tmp_path / "models" / "temporal" / "estimator.pt")
-    memory = make_policy("pf-temporal", "wall", task_env_info("wall"), models=tmp_path / "models").source.memory
-    assert memory.hold == 1.0 and memory.lag_steps == {"ground": 5, "ceiling": 3, "wall": 14}
-    plain = make_policy(
+    plain = make_policy("pf-temporal", "wall", task_env_info("wall"), models=tmp_path / "models")
+    assert plain.source.memory.hold == 1.0 and set(plain.source.memory.lag_steps.values()) == {0}  # default off
+    memory = make_policy(
         "pf-temporal",
         "wall",
         task_env_info("wall"),
         models=tmp_path / "models",
-        config={"policies": {"pf-temporal": {"compensate_lag": False}}},
-    )
-    assert set(plain.source.memory.lag_steps.values()) == {0}
+        config={"policies": {"pf-temporal": {"compensate_lag": True}}},
+    ).source.memory
+    assert memory.hold == 1.0 and memory.lag_steps == {"ground": 5, "ceiling": 3, "wall": 14}
     with pytest.raises(FileNotFoundError, match="no temporal estimator"):
         make_policy("pf-temporal", "wall", task_env_info("wall"), models=models.parent)
     with pytest.raises(ValueError, match="policies.pf-temporal.k"):
@@ -419,6 +426,8 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
         "--temporal-approaches",
         "2",
         "--temporal-relative-motors",
+        "--temporal-reference",
+        "0.5",
         "--temporal-episodes",
         "2",
         "--temporal-epochs",
@@ -445,6 +454,7 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
     report = json.loads((out / "temporal" / "report.json").read_text())
     estimator = TemporalEstimator.load(out / "temporal" / "estimator.pt")
     assert estimator.settings.relative_motors and len(estimator.relative) == 8
+    assert estimator.settings.reference_s == 0.5 and estimator.reference_count == 10  # rows at 20 Hz
     recipe = estimator.meta["recipe"]
     assert recipe["approaches"] == 2 and recipe["settings"]["relative_motors"]
     for surface in ("ground", "ceiling", "wall"):  # the approach flights, one dataset per surface
@@ -465,7 +475,7 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
     _, test = split_by_trial(data.columns["trial"], 0.7, 0)
     windows = windowed_data([data], estimator.channels)
     rows = np.flatnonzero(test)
-    estimate = estimator.predict(windows.windows(rows, estimator.window), windows.references(rows))
+    estimate = estimator.predict_rows(windows, rows)
     entry = report["accuracy"]["ground"]
     assert entry["rows"] == len(rows) and entry["dnn_members"] == 2
     np.testing.assert_allclose(

@@ -17,6 +17,7 @@ from ipe_gym.learning.temporal_inputs import (
     DEFAULT_CHANNELS,
     RELATIVE_CHANNELS,
     SIDE_SHIFT_COLUMNS,
+    WindowedData,
     input_features,
     relative_columns,
     side_shift_columns,
@@ -101,7 +102,7 @@ def test_relative_motors_remove_a_flights_own_command_level_and_keep_its_changes
     np.testing.assert_array_equal(a[..., others], flight[..., others])
     # the side shift is unchanged by reading the pairs relative
     np.testing.assert_allclose(a[..., -2:], input_features(flight, flight[:, 0], shift)[..., -2:], atol=1e-6)
-    with pytest.raises(ValueError, match="reference row"):
+    with pytest.raises(ValueError, match="reads each window's reference"):
         input_features(flight, None, None, relative)
 
 
@@ -170,7 +171,7 @@ def test_the_side_shift_removes_each_flights_own_trim_and_keeps_a_walls_change()
     np.testing.assert_allclose(a[0, 0, -2:], 0.0, atol=1e-7)
     assert a[0, 3:, -1].mean() - a[0, :3, -1].mean() == pytest.approx(0.017, abs=0.006)
     np.testing.assert_array_equal(a[..., : len(flat)], flight)
-    with pytest.raises(ValueError, match="reference row"):
+    with pytest.raises(ValueError, match="reads each window.s reference"):
         input_features(flight, None, shift)
 
 
@@ -223,6 +224,54 @@ def _side_difference(seed, distance, steps=50):
         values.append(obs["motor_pairs"][2] - obs["motor_pairs"][3])
     env.close()
     return float(np.mean(values[10:]))
+
+
+def test_each_rows_reference_is_the_mean_of_its_flights_first_rows_so_far():
+    """Causal: a row's reference never reads a later row, a short flight averages all of its rows,
+    and a flight's reference stops changing after ``count`` rows."""
+    rng = np.random.default_rng(4)
+    inputs = rng.normal(0.6, 0.01, (35, 3)).astype(np.float32)
+    first = np.r_[np.zeros(5, int), np.full(30, 5)]  # a 5-row flight, then a 30-row one
+    zeros = np.zeros((35, 3))
+    data = WindowedData(inputs, first, first, zeros, zeros[:, :2], np.zeros(35, int))
+    table = data.reference_table(20)
+    for row in range(35):
+        start = first[row]
+        expected = inputs[start : min(row, start + 19) + 1].astype(np.float64).mean(axis=0)
+        np.testing.assert_allclose(table[row], expected, rtol=0, atol=1e-7)
+    np.testing.assert_array_equal(data.reference_table(1), inputs[first])
+    windows = data.reference_windows(np.array([6, 34]), 4, 20)
+    np.testing.assert_array_equal(windows[0], table[[5, 5, 5, 6]])  # before its start: the first row's
+    np.testing.assert_array_equal(windows[1], table[31:35])
+
+
+def _free_air_pair_differences(seed, steps=100):
+    """pair_12 - pair_34 and pair_14 - pair_23 at every step of a 5 s hover 14 R from IPEWall-v0's wall."""
+    env = gym.make("IPEWall-v0", action_mode="position")
+    sim = env.unwrapped.simulator
+    env.reset(seed=seed, options={"position": (0.35, 0.0, 1.0)})
+    x = 0.35 + sim.effects.distance[0, 2] - 14 * 0.0381
+    obs, _ = env.reset(seed=seed, options={"position": (x, 0.0, 1.0)})
+    values = []
+    for _ in range(steps):
+        values.append([obs["motor_pairs"][0] - obs["motor_pairs"][1], obs["motor_pairs"][2] - obs["motor_pairs"][3]])
+        obs, *_ = env.step(np.array([x, 0.0, 1.0], np.float32))
+    env.close()
+    return np.array(values)
+
+
+def test_the_first_seconds_mean_is_a_truer_free_air_reference_than_the_first_row():
+    """Why the reference averages: hovering in free air, the first row's pair differences are off
+    the flight's later mean by the wake's noise, a bias the whole flight would carry; the mean of
+    the first second (TemporalSettings.reference_s, 20 rows) is off by much less."""
+    one, averaged = [], []
+    for seed in range(40, 48):
+        d = _free_air_pair_differences(seed)
+        later = d[20:].mean(axis=0)
+        one.append(np.linalg.norm(later - d[0]))
+        averaged.append(np.linalg.norm(later - d[:20].mean(axis=0)))
+    assert np.median(one) > 0.003  # about half a wall's signal at 3-4 R
+    assert np.median(averaged) < 0.5 * np.median(one)
 
 
 def test_a_flights_own_trim_hides_a_wall_and_its_start_reveals_it():

@@ -105,7 +105,7 @@ def main() -> None:
             data = windowed_data([dataset], estimator.channels)
             _, held = split_by_trial(dataset.columns["trial"], 0.7, 0)
             rows = np.flatnonzero(held)
-            estimate = estimator.predict(data.windows(rows, estimator.window), data.references(rows))
+            estimate = estimator.predict_rows(data, rows)
             true, read = data.distance[rows, k] / radius, estimate.distance[:, k] / radius
             print(row(f"{surface} {kind}", true, read, estimate.p_none[:, k] > 0.5), flush=True)
 

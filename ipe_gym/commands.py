@@ -305,6 +305,7 @@ def models_command(args: argparse.Namespace) -> int:
             temporal_epochs=args.temporal_epochs,
             temporal_members=args.temporal_members,
             temporal_relative_motors=args.temporal_relative_motors,
+            temporal_reference_s=args.temporal_reference,
         )
     for obstacle, run in runs.items():
         print(f"{obstacle}: {run}")

@@ -138,16 +138,21 @@ class TemporalPolicy(FieldPolicy):
     use_bound: ClassVar[bool] = True
 
     class Config(ComponentConfig):
-        # sigmas below the mean the field reacts to: with k = 1 the surface is nearer than the
-        # distance used with about 16 % probability (one-sided, calibrated Gaussian)
-        k: NonNegative = 1.0
+        # sigmas below the mean the field reacts to: with k = 2 the surface is nearer than the
+        # distance used with about 2.3 % probability (one-sided, calibrated Gaussian). Chosen with
+        # the averaged reference's estimator on the wall task's seeds 0-99: k = 0.5 / 1 / 2 / 3 gave
+        # 51 / 60 / 75 / 47 % success (3: phantom walls, time-outs), docs/temporal/report.md
+        k: NonNegative = 2.0
         dither: NonNegative = 0.01  # m, vertical dither amplitude (the dataset's flights use the same)
         dither_hz: Positive = 0.5  # Hz
         # s a sensed surface is kept, moved with the estimated velocity (ipe_gym.avoidance.memory); 0: off.
         # 1, 5 and 10 s flew the wall task alike at 0.15 m/s (30, 28 and 28 % success, docs/temporal/report.md)
         memory: NonNegative = 1.0
-        # with the memory, move each estimate by the estimator's lag, fitted on validation trials
-        compensate_lag: bool = True
+        # with the memory, move each estimate by the estimator's lag, fitted on validation trials.
+        # Off: with the averaged reference the wall is sensed from 4-5 R, and the shift (0.55 s of
+        # the vehicle's own motion) overshoots while the field bounces it off the wall
+        # (wall seeds 0-99, k = 1: 42 % with it, 56 % without)
+        compensate_lag: bool = False
         # m/s, this policy's cap on the attraction (null: attraction.max_speed, 0.15, as the other
         # field policies). The estimator misses a wall more often the faster it is approached;
         # 0.10 was chosen on the wall task's seeds 0-99 and validated on every task's held-out

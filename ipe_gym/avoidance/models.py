@@ -250,7 +250,7 @@ def train_temporal_model(
         estimator.save(checkpoint)
     elif estimator.lag is None:  # trained before the lag fit: fit it on the same validation trials
         val_rows = validation_rows(data, np.flatnonzero(~test), estimator.settings)
-        estimate = estimator.predict(data.windows(val_rows, estimator.window), data.references(val_rows))
+        estimate = estimator.predict_rows(data, val_rows)
         estimator.lag = fit_lag(estimate, data.distance[val_rows], data.group[val_rows], hz, val_rows)
         estimator.save(checkpoint)
     dnn = {
@@ -274,6 +274,7 @@ def train_estimators(
     temporal_epochs: int = 16,
     temporal_members: int = 4,
     temporal_relative_motors: bool = False,
+    temporal_reference_s: float = 1.0,
     seed: int = 0,
     workers: int | None = None,
     progress: bool = True,
@@ -293,7 +294,11 @@ def train_estimators(
     if not temporal:
         return runs, None
     settings = TemporalSettings(
-        epochs=temporal_epochs, members=temporal_members, relative_motors=temporal_relative_motors, seed=seed
+        epochs=temporal_epochs,
+        members=temporal_members,
+        relative_motors=temporal_relative_motors,
+        reference_s=temporal_reference_s,
+        seed=seed,
     )
     folder = train_temporal_model(
         out,

@@ -13,10 +13,10 @@ are registered by :mod:`ipe_gym.avoidance.field_policies` and :mod:`ipe_gym.avoi
 - ``pf-oracle``: the potential field on the true distances (reference).
 - ``pf-dnn``: the potential field on the online DNN ensembles.
 - ``pf-temporal``: the potential field on the temporal estimator's lower confidence bound
-  (mean - k sigma, ``policies.pf-temporal.k``) and its wall side, with a small vertical dither
+  (mean - k sigma, ``policies.pf-temporal.k``, 2) and its wall side, with a small vertical dither
   (``dither`` m at ``dither_hz``) that lets it tell a ground from a ceiling, and a short memory of
-  each sensed surface moved with the vehicle's estimated velocity, which also takes the
-  estimator's fitted lag off each estimate (``memory`` s, ``compensate_lag``;
+  each sensed surface moved with the vehicle's estimated velocity, which can also take the
+  estimator's fitted lag off each estimate (``memory`` s; ``compensate_lag``, off by default;
   :mod:`ipe_gym.avoidance.memory`). It approaches at ``max_speed`` (0.10 m/s), slower than the
   attraction's 0.15 m/s, since the estimator reads a slow approach better; ``pf-temporal-mean``:
   the same on the mean (the ablation).

@@ -40,15 +40,26 @@ def whole(minimum: int) -> Callable[[str], int]:
     return parse
 
 
-def positive(text: str) -> float:
-    """An argparse type: a finite number > 0."""
+def _finite_number(text: str, at_least_zero: bool) -> float:
+    """``text`` as a finite number > 0 (>= 0 when ``at_least_zero``), else a one-line error."""
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not 0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    low_ok = value >= 0 if at_least_zero else value > 0
+    if not (low_ok and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a finite number {'>=' if at_least_zero else '>'} 0, got {text}")
     return value
+
+
+def positive(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    return _finite_number(text, at_least_zero=False)
+
+
+def non_negative(text: str) -> float:
+    """An argparse type: a finite number >= 0."""
+    return _finite_number(text, at_least_zero=True)
 
 
 COUNT, WORKERS, SEED = whole(1), whole(1), whole(0)

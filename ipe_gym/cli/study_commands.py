@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 
 from ipe_gym import commands
-from ipe_gym.cli.arguments import COUNT, backend_options, positive, seed_workers, whole, zero_or_whole
+from ipe_gym.cli.arguments import COUNT, backend_options, non_negative, positive, seed_workers, whole, zero_or_whole
 from ipe_gym.physics.surfaces import SURFACES
 from ipe_gym.video import VIDEO_FORMATS
 
@@ -172,6 +172,13 @@ def _add_models(sub: argparse._SubParsersAction) -> None:
         action=argparse.BooleanOptionalAction,
         default=False,
         help="the temporal estimator reads the motor commands less the flight's first row (default: raw)",
+    )
+    mod.add_argument(
+        "--temporal-reference",
+        type=non_negative,
+        default=1.0,
+        help="seconds of each flight's first rows whose mean the side shift subtracts (0: the first row "
+        "alone, as estimators trained before this option; docs/temporal/report.md, 'An averaged reference')",
     )
     mod.add_argument(
         "--temporal-episodes", type=whole(2), default=120, help="pf-oracle episodes on the procedural train split"

@@ -61,6 +61,7 @@ from ipe_gym.learning.temporal_inputs import (
     SIDE_SHIFT_COLUMNS,
     WindowedData,
     input_features,
+    reference_rows,
     relative_columns,
     side_shift_columns,
 )
@@ -91,6 +92,12 @@ class TemporalSettings(ComponentConfig):
     # Off by default: eq. (11) rose on the wall and the ceiling but the closed loop fell
     # (docs/temporal/report.md, "The steady approach")
     relative_motors: bool = False
+    # s: the reference the side shift (and relative motors) subtract is the mean of each flight's
+    # rows over its first reference_s seconds (earlier rows: the mean so far). One row carries the
+    # wake's noise (hovering, a median 0.0035 off the free-air mean) as a bias for the whole
+    # flight, a third to half of a wall's change at 3-4 R. 0: the first row alone (checkpoints
+    # from before this setting)
+    reference_s: float = Field(1.0, ge=0)
     seed: int = 0
 
 
@@ -204,6 +211,7 @@ class TemporalEstimator:
         self.meta = dict(meta or {})
         self.shift = side_shift_columns(self.channels, settings.side_shift)
         self.relative = relative_columns(self.channels, settings.relative_motors)
+        self.reference_count = reference_rows(settings.reference_s, control_hz)  # rows each reference averages
         # (3,) s per surface (fit_lag); None: not fitted (a checkpoint from before the lag fit)
         self.lag = None if lag is None else np.asarray(lag, dtype=float)
 
@@ -219,17 +227,27 @@ class TemporalEstimator:
         return self.columns + (SIDE_SHIFT_COLUMNS if self.shift is not None else ())
 
     # ---------------------------------------------------------------- inference
+    def predict_rows(self, data: WindowedData, rows: np.ndarray) -> TemporalEstimate:
+        """The estimates at ``rows`` of recorded flights, each from its window and its references."""
+        return self.predict(
+            data.windows(rows, self.window), data.reference_windows(rows, self.window, self.reference_count)
+        )
+
     def predict(self, windows: np.ndarray, reference: np.ndarray | None = None, batch: int = 4096) -> TemporalEstimate:
         """windows (N, W, C) of raw channel values (oldest first), and with a side shift or relative
-        motors each window's reference row (N, C), its flight's first row -> :class:`TemporalEstimate`."""
+        motors their references: one per window column (N, W, C), each the mean of its flight's first
+        ``reference_count`` rows up to that column, or one per window (N, C) when that is the same
+        for every column -> :class:`TemporalEstimate`. :meth:`predict_rows` builds both from recordings."""
         windows = np.asarray(windows, np.float32)
         width = len(self.columns)
         if windows.ndim != 3 or windows.shape[1:] != (self.window, width):
             raise ValueError(f"windows must be (N, {self.window}, {width}), got {windows.shape}")
         if reference is not None:
             reference = np.asarray(reference, np.float32)
-            if reference.shape != (len(windows), width):
-                raise ValueError(f"reference must be ({len(windows)}, {width}), got {reference.shape}")
+            if reference.shape not in ((len(windows), width), windows.shape):
+                raise ValueError(
+                    f"reference must be ({len(windows)}, {width}) or {windows.shape}, got {reference.shape}"
+                )
         windows = input_features(windows, reference, self.shift, self.relative)
         parts = []
         with torch.no_grad():
@@ -280,9 +298,9 @@ class TemporalEstimator:
             saved = torch.load(path, weights_only=True)
             if saved.get("format") != "ipe-gym temporal estimator 1":
                 raise ValueError("not a temporal estimator checkpoint")
-            # checkpoints from before the side shift or the relative motors have no such settings
-            # and no such inputs
-            older = {"side_shift": False, "relative_motors": False}
+            # checkpoints from before the side shift, the relative motors or the averaged reference
+            # have no such settings, and were trained without them
+            older = {"side_shift": False, "relative_motors": False, "reference_s": 0.0}
             settings = validate_config(TemporalSettings, {**older, **saved["settings"]}, "settings")
             channels = {k: tuple(v) for k, v in saved["channels"].items()}
             net = TemporalNet(len(saved["input_mean"]), settings)
@@ -361,9 +379,10 @@ def train_temporal(
     length = window_length(settings, control_hz)
     shift = side_shift_columns(channels, settings.side_shift)
     relative = relative_columns(channels, settings.relative_motors)
+    count = reference_rows(settings.reference_s, control_hz)
 
     def inputs(rows: np.ndarray, length: int) -> np.ndarray:
-        return input_features(data.windows(rows, length), data.references(rows), shift, relative)
+        return input_features(data.windows(rows, length), data.reference_windows(rows, length, count), shift, relative)
 
     features = inputs(fit_rows, 1)[:, 0]
     mean, std = features.mean(axis=0), features.std(axis=0)
@@ -402,7 +421,7 @@ def train_temporal(
     bar.close()
     estimator = TemporalEstimator(net, settings, channels, mean, std, d_cap, control_hz, meta=meta)
     if len(val_rows):
-        estimate = estimator.predict(data.windows(val_rows, length), data.references(val_rows))
+        estimate = estimator.predict_rows(data, val_rows)
         estimator.temperature = fit_temperature(estimate, data.distance[val_rows], settings.interval)
         estimator.lag = fit_lag(estimate, data.distance[val_rows], data.group[val_rows], control_hz, val_rows)
     return estimator

@@ -97,7 +97,7 @@ def evaluate_temporal(
     radius = float(datasets[0].metadata["rotor_radius"])
     near = 5.0 * radius if near is None else near
     rows = np.flatnonzero(test)
-    estimate = estimator.predict(data.windows(rows, estimator.window), data.references(rows))
+    estimate = estimator.predict_rows(data, rows)
     truth = data.distance[rows]
     report: dict[str, Any] = {
         "near_m": near,

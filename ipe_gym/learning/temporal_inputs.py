@@ -3,14 +3,15 @@ shift (:mod:`ipe_gym.learning.temporal` is the network that reads them).
 
 A window is the causal history of raw channel values before a row, the flight's first row repeated
 before its start, as the online estimator fills its window at a reset. With the side shift the
-network also reads two columns derived from the window and the flight's first row
-(:func:`input_features`); the same function builds them offline, in training and online.
+network also reads two columns derived from the window and each row's reference, the mean of its
+flight's first rows (:func:`input_features`, :meth:`WindowedData.reference_table`); the same
+function builds them offline, in training and online.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -61,14 +62,20 @@ def relative_columns(channels: Mapping[str, Sequence[str]], enabled: bool = True
     return tuple(names.index(c) for channel in RELATIVE_CHANNELS for c in channels.get(channel, ()))
 
 
+def reference_rows(seconds: float, control_hz: float) -> int:
+    """How many of a flight's first rows its reference averages (at least the first row alone)."""
+    return max(1, int(round(seconds * control_hz)))
+
+
 def input_features(
     windows: np.ndarray,
     reference: np.ndarray | None,
     shift: tuple[int, ...] | None,
     relative: tuple[int, ...] = (),
 ) -> np.ndarray:
-    """The network's inputs: the windows (N, W, C), the ``relative`` columns less the reference row,
-    then, with a side shift, two more columns.
+    """The network's inputs: the windows (N, W, C), the ``relative`` columns less the reference,
+    then, with a side shift, two more columns. ``reference`` is one row per window (N, C) or one per
+    window column (N, W, C), as :meth:`WindowedData.reference_windows` gives it.
 
     Relative motor commands: each flight's hover command is set by its payload, battery and motors,
     0.021 apart (std over the recipe's flights, physical preset), about half the ground's change at
@@ -76,30 +83,35 @@ def input_features(
     flight; less the flight's start (in free air), the change is the surface's (and the battery's
     slow sag).
 
-    The side shift is (p_a - p_b)(t) - (p_a - p_b)(reset) for both opposite pairs a, b of
-    ``motor_pairs``, where ``reference`` (N, C) is each window's flight's first row. A wall pulls the
-    near pair's thrust, so the differences move as it nears. But each flight's mismatched motors and
-    offset payload also set the differences, by about 0.02 (std over flights, physical preset), as
-    much as a wall at 2 R. That part is fixed for the flight, so subtracting the flight's start
-    (in free air) leaves the wall: 0.017 +- 0.001 at 3 R, 0.004 at 6 R, measured hovering."""
+    The side shift is (p_a - p_b)(t) - (p_a - p_b)(start) for both opposite pairs a, b of
+    ``motor_pairs``, where the start is the flight's reference. A wall pulls the near pair's thrust,
+    so the differences move as it nears. But each flight's mismatched motors and offset payload
+    also set the differences, by about 0.02 (std over flights, physical preset), as much as a wall
+    at 2 R. That part is fixed for the flight, so subtracting the flight's start (in free air)
+    leaves the wall: 0.017 +- 0.001 at 3 R, 0.004 at 6 R, measured hovering. One row's differences
+    also carry the wake's noise: hovering, the first row is off the flight's free-air mean by a
+    median 0.0035, a bias for the whole flight when the start is one row; the mean of the first
+    second's rows is off by 0.0011 (docs/temporal/report.md, "An averaged reference")."""
     if shift is None and not relative:
         return windows
     if reference is None:
         raise ValueError(
-            "this temporal estimator also reads each window's reference row (its flight's first row): "
-            "pass WindowedData.references(rows), or the first observation after the reset"
+            "this temporal estimator also reads each window's reference (the mean of its flight's first "
+            "rows): use TemporalEstimator.predict_rows on recorded flights, or OnlineTemporal in the loop"
         )
+    if reference.ndim == 2:
+        reference = reference[:, None, :]
     features = windows
     if relative:
         columns = list(relative)
         features = windows.copy()
-        features[..., columns] -= reference[:, None, columns]
+        features[..., columns] -= reference[..., columns]
     if shift is None:
         return features
     a, b, c, d = shift
     now = np.stack([windows[..., a] - windows[..., b], windows[..., c] - windows[..., d]], axis=-1)
-    start = np.stack([reference[:, a] - reference[:, b], reference[:, c] - reference[:, d]], axis=-1)
-    return np.concatenate([features, (now - start[:, None, :]).astype(windows.dtype)], axis=2)
+    start = np.stack([reference[..., a] - reference[..., b], reference[..., c] - reference[..., d]], axis=-1)
+    return np.concatenate([features, (now - start).astype(windows.dtype)], axis=2)
 
 
 @dataclass(frozen=True)
@@ -116,17 +128,37 @@ class WindowedData:
     distance: np.ndarray
     wall_side: np.ndarray
     source: np.ndarray  # (rows,) index of the dataset each row came from
+    _reference_cache: dict[int, np.ndarray] = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def window_index(self, rows: np.ndarray, length: int) -> np.ndarray:
+        """(len(rows), length): the row each window column holds (its trial's first before its start)."""
+        back = np.arange(-length + 1, 1)
+        return np.maximum(rows[:, None] + back[None, :], self.first[rows][:, None])
 
     def windows(self, rows: np.ndarray, length: int) -> np.ndarray:
         """(len(rows), length, C): the rows before each (oldest first), the trial's first row
         repeated before its start (as the online estimator fills its window at reset)."""
-        back = np.arange(-length + 1, 1)
-        index = np.maximum(rows[:, None] + back[None, :], self.first[rows][:, None])
-        return self.inputs[index]
+        return self.inputs[self.window_index(rows, length)]
 
-    def references(self, rows: np.ndarray) -> np.ndarray:
-        """(len(rows), C): each row's trial's first row, the reference of the side shift."""
-        return self.inputs[self.first[rows]]
+    def reference_table(self, count: int) -> np.ndarray:
+        """(rows, C) float32: each row's reference, the mean of its trial's first ``count`` rows, or
+        of its rows so far when it is earlier (causal, as :class:`OnlineTemporal
+        <ipe_gym.learning.temporal_online.OnlineTemporal>` sums them, in float64). Cached per count."""
+        if count not in self._reference_cache:
+            table = self.inputs[self.first].copy()
+            if count > 1:
+                for start in np.unique(self.first):
+                    end = int(np.searchsorted(self.first, start, side="right"))  # the trial: rows start..end-1
+                    head = self.inputs[start : min(start + count, end)].astype(np.float64)
+                    running = np.cumsum(head, axis=0) / np.arange(1, len(head) + 1)[:, None]
+                    table[start : start + len(head)] = running
+                    table[start + len(head) : end] = running[-1]
+            self._reference_cache[count] = table
+        return self._reference_cache[count]
+
+    def reference_windows(self, rows: np.ndarray, length: int, count: int) -> np.ndarray:
+        """(len(rows), length, C): the reference of each window column's row (:meth:`reference_table`)."""
+        return self.reference_table(count)[self.window_index(rows, length)]
 
 
 def windowed_data(datasets: Sequence[Any], channels: Mapping[str, Sequence[str]]) -> WindowedData:

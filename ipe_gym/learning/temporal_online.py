@@ -175,9 +175,9 @@ class OnlineTemporal:
 
     :meth:`push` takes every step's observation (dict of (n, k) arrays, or (k,) for a single env);
     :meth:`estimate` gives the offline computation
-    (:meth:`ipe_gym.learning.temporal.TemporalEstimator.predict` on each vehicle's window), to
-    float rounding. A vehicle's first observation after :meth:`reset` fills its whole window, as
-    the offline windows repeat a trial's first row.
+    (:meth:`ipe_gym.learning.temporal.TemporalEstimator.predict` on each vehicle's window and its
+    references), to float rounding. A vehicle's first observation after :meth:`reset` fills its
+    whole window, as the offline windows repeat a trial's first row, and starts its reference.
 
     It streams. Each push computes only the newest column of each of the three convolutions, from
     the last 5, 9 and 17 columns of the layer below, kept per vehicle in ring buffers; the heads read
@@ -192,7 +192,11 @@ class OnlineTemporal:
         self.estimator, self.n = estimator, n
         self.keys = tuple(estimator.channels)
         self.width = len(estimator.columns)
-        self.reference = np.zeros((n, self.width), np.float32)  # each vehicle's first row since its reset
+        # each vehicle's reference: the mean of its first reference_count rows since its reset, summed
+        # in float64 in arrival order as WindowedData.reference_table sums a recorded flight's
+        self.reference = np.zeros((n, self.width), np.float32)
+        self.reference_sum = np.zeros((n, self.width), np.float64)
+        self.reference_rows = np.zeros(n, np.int64)
         self.fresh = np.ones(n, bool)
         net, m = estimator.net, estimator.net.members
         body = list(net.body)
@@ -251,8 +255,13 @@ class OnlineTemporal:
                 f"the estimator was trained on {self.width}"
             )
         fresh = self.fresh.copy()
-        self.reference[fresh] = row[fresh]
         e = self.estimator
+        self.reference_sum[fresh], self.reference_rows[fresh] = 0.0, 0
+        early = self.reference_rows < e.reference_count  # still averaging their first rows
+        if early.any():
+            self.reference_sum[early] += row[early]
+            self.reference_rows[early] += 1
+            self.reference[early] = self.reference_sum[early] / self.reference_rows[early, None]
         x = (input_features(row[:, None, :], self.reference, e.shift, e.relative)[:, 0] - e.input_mean) / e.input_std
         p = self.newest[0] = (self.newest[0] + 1) % self.inputs.shape[2]
         self.inputs[:, :, p] = x
