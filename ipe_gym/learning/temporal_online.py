@@ -146,18 +146,23 @@ def heads(
     members, n, hidden, span = top.shape
     features = np.empty(2 * hidden, np.float32)
     mixed = np.empty(hidden, np.float32)
+    totals = np.empty(hidden, np.float32)
     for m in range(members):
         for v in range(n):
             for h in range(hidden):
                 features[h] = top[m, v, h, newest]
-                # summed oldest first: in ring order the sum's rounding would depend on where the
-                # ring happened to start, so one episode would fly differently after another
-                total = np.float32(0.0)
-                for s in range(newest + 1, span):
-                    total += top[m, v, h, s]
-                for s in range(newest + 1):
-                    total += top[m, v, h, s]
-                features[hidden + h] = total / span
+                totals[h] = 0.0
+            # each channel's column sum, oldest first: in ring order its rounding would depend on
+            # where the ring happened to start, so one episode would fly differently after another.
+            # Channels innermost: one running sum per channel, so the adds do not wait on each other
+            for s in range(newest + 1, span):
+                for h in range(hidden):
+                    totals[h] += top[m, v, h, s]
+            for s in range(newest + 1):
+                for h in range(hidden):
+                    totals[h] += top[m, v, h, s]
+            for h in range(hidden):
+                features[hidden + h] = totals[h] / span
             mixed[:] = b_mix[m, 0]
             for i in range(2 * hidden):
                 x = features[i]
