@@ -1,5 +1,6 @@
 """The temporal estimator: its data, training pieces, online = offline, pf-temporal and the `models` recipe
-(its flights and inputs: test_temporal_inputs.py)."""
+(its flights and inputs: test_temporal_inputs.py; the streaming kernels at the default size:
+test_temporal_online.py)."""
 
 from __future__ import annotations
 
@@ -244,77 +245,6 @@ def test_online_equals_offline_across_a_vector_env(tiny_estimator, wall_data, re
         offline = estimator.predict_rows(data, rows)
         np.testing.assert_allclose(np.array([e.log_mean[i] for e in live]), offline.log_mean, rtol=0, atol=1e-5)
         np.testing.assert_allclose(np.array([e.wall_side[i] for e in live]), offline.wall_side, rtol=0, atol=1e-5)
-
-
-def _untrained_estimator(scale) -> tuple[TemporalEstimator, dict, np.ndarray]:
-    """A small untrained estimator at the default kernel, dilations, window and channels, its inputs
-    standardised by ``scale`` (one number or one per input); with its channels and their column
-    boundaries in a raw row."""
-    torch.manual_seed(0)
-    settings = TemporalSettings(members=2, hidden=8)
-    channels = columns_of(DEFAULT_CHANNELS)
-    sizes = np.cumsum([0] + [len(v) for v in channels.values()])
-    features = sizes[-1] + len(SIDE_SHIFT_COLUMNS)
-    scale = np.broadcast_to(scale, (features,))
-    net = TemporalNet(features, settings)
-    return TemporalEstimator(net, settings, channels, np.full(features, 0.6), scale, 0.5, 20.0), channels, sizes
-
-
-def test_streaming_equals_whole_windows_at_the_default_size_and_after_a_reset():
-    """The online estimator computes one new column per layer and push; at the default kernel,
-    dilations and 3 s window, and across a reset of one vehicle, it gives what whole windows give,
-    with the reference growing over each flight's first second."""
-    features = sum(len(v) for v in columns_of(DEFAULT_CHANNELS).values()) + len(SIDE_SHIFT_COLUMNS)
-    estimator, channels, sizes = _untrained_estimator(np.random.default_rng(2).uniform(0.5, 2.0, features))
-    width = sizes[-1]
-    assert estimator.window == 60
-    flights = np.random.default_rng(1).normal(0.6, 0.05, (3, 100, width)).astype(np.float32)
-    online = OnlineTemporal(estimator, n=3)
-    live = []
-    for t in range(100):
-        if t == 50:
-            online.reset(1)
-        online.push({key: flights[:, t, sizes[k] : sizes[k + 1]] for k, key in enumerate(channels)})
-        live.append(online.estimate())
-    count = estimator.reference_count
-    assert count == 20  # the first second's rows
-    for i in range(3):
-        start = 50 if i == 1 else 0
-        # each row's reference: the mean of its flight's first `count` rows, or of its rows so far
-        head = flights[i, start : start + count].astype(np.float64)
-        running = (np.cumsum(head, axis=0) / np.arange(1, count + 1)[:, None]).astype(np.float32)
-        for t in (0, 10, 19, 20, 49, 50, 51, 69, 70, 99):
-            if t < start:
-                continue
-            index = np.maximum(np.arange(t - 59, t + 1), start)
-            reference = running[np.minimum(index - start, count - 1)]
-            whole = estimator.predict(flights[i, index][None], reference[None])
-            np.testing.assert_allclose(live[t].log_mean[i], whole.log_mean[0], rtol=0, atol=1e-5)
-            np.testing.assert_allclose(live[t].log_sigma[i], whole.log_sigma[0], rtol=0, atol=1e-5)
-            np.testing.assert_allclose(live[t].wall_side[i], whole.wall_side[0], rtol=0, atol=1e-5)
-
-
-def test_online_estimates_do_not_depend_on_what_was_flown_before_a_reset():
-    """The same flight after a reset gives bitwise the same estimates, wherever the ring buffers
-    stood: a closed-loop episode must not fly differently for the episodes before it."""
-    estimator, channels, sizes = _untrained_estimator(0.05)
-    rng = np.random.default_rng(3)
-    flight, before = (rng.normal(0.6, 0.05, (steps, sizes[-1])).astype(np.float32) for steps in (80, 37))
-
-    def estimates(online: OnlineTemporal) -> list[np.ndarray]:
-        out = []
-        for row in flight:
-            online.push({key: row[None, sizes[k] : sizes[k + 1]] for k, key in enumerate(channels)})
-            e = online.estimate()
-            out.append(np.concatenate([e.log_mean[0], e.log_sigma[0], e.wall_side[0]]))
-        return out
-
-    first = estimates(OnlineTemporal(estimator, n=1))
-    online = OnlineTemporal(estimator, n=1)
-    for row in before:  # 37 steps: every ring stands somewhere else when the flight starts
-        online.push({key: row[None, sizes[k] : sizes[k + 1]] for k, key in enumerate(channels)})
-    online.reset()
-    assert all(np.array_equal(a, b) for a, b in zip(first, estimates(online), strict=True))
 
 
 def test_online_refuses_a_network_whose_activations_its_compiled_push_does_not_compute(tiny_estimator):
