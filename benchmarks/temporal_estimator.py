@@ -60,19 +60,24 @@ class WholeWindows:
 
     def __init__(self, estimator: TemporalEstimator, n: int):
         self.estimator, self.keys = estimator, tuple(estimator.channels)
-        self.buffer = np.zeros((n, estimator.window, len(estimator.columns)), np.float32)
-        self.reference, self.fresh = np.zeros((n, len(estimator.columns)), np.float32), True
+        shape = (n, estimator.window, len(estimator.columns))
+        self.buffer, self.references = np.zeros(shape, np.float32), np.zeros(shape, np.float32)
+        self.sum, self.seen = np.zeros((n, shape[2]), np.float64), 0  # the reference's running mean
 
     def push(self, observation) -> None:
         row = np.concatenate([np.asarray(observation[key], np.float32) for key in self.keys], axis=1)
-        self.buffer[:, :-1] = self.buffer[:, 1:]
-        self.buffer[:, -1] = row
-        if self.fresh:
-            self.buffer[:] = row[:, None, :]
-            self.reference[:], self.fresh = row, False
+        if self.seen < self.estimator.reference_count:
+            self.sum += row
+            self.seen += 1
+        reference = (self.sum / self.seen).astype(np.float32)
+        for buffer, value in ((self.buffer, row), (self.references, reference)):
+            buffer[:, :-1] = buffer[:, 1:]
+            buffer[:, -1] = value
+            if self.seen == 1:  # the reset: the first row fills the window, as offline
+                buffer[:] = value[:, None, :]
 
     def estimate(self):
-        return self.estimator.predict(self.buffer, self.reference)
+        return self.estimator.predict(self.buffer, self.references)
 
 
 def untrained_estimator() -> TemporalEstimator:

@@ -205,7 +205,7 @@ def test_grouped_members_are_independent_networks():
 def test_online_equals_offline_across_a_vector_env(tiny_estimator, wall_data, relative_motors):
     """Estimates in the loop, batched over 3 vehicles, equal the offline path on the recorded data (to
     float rounding: the online path convolves one column at a time), with the motors read raw or
-    less each vehicle's first row."""
+    less each vehicle's reference; the references themselves are bitwise the offline table's."""
     estimator, _ = tiny_estimator
     if relative_motors:
         channels = columns_of(DEFAULT_CHANNELS)
@@ -243,6 +243,8 @@ def test_online_equals_offline_across_a_vector_env(tiny_estimator, wall_data, re
     for i in range(3):
         rows = np.flatnonzero(dataset.columns["trial"] == i)
         offline = estimator.predict_rows(data, rows)
+        table = data.reference_table(estimator.reference_count)  # the mean of the first 20 of 31 rows
+        np.testing.assert_array_equal(online.reference[i], table[rows[-1]])
         np.testing.assert_allclose(np.array([e.log_mean[i] for e in live]), offline.log_mean, rtol=0, atol=1e-5)
         np.testing.assert_allclose(np.array([e.wall_side[i] for e in live]), offline.wall_side, rtol=0, atol=1e-5)
 

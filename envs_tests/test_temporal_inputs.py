@@ -171,7 +171,7 @@ def test_the_side_shift_removes_each_flights_own_trim_and_keeps_a_walls_change()
     np.testing.assert_allclose(a[0, 0, -2:], 0.0, atol=1e-7)
     assert a[0, 3:, -1].mean() - a[0, :3, -1].mean() == pytest.approx(0.017, abs=0.006)
     np.testing.assert_array_equal(a[..., : len(flat)], flight)
-    with pytest.raises(ValueError, match="reads each window.s reference"):
+    with pytest.raises(ValueError, match="reads each window's reference"):
         input_features(flight, None, shift)
 
 

@@ -140,8 +140,9 @@ class TemporalPolicy(FieldPolicy):
     class Config(ComponentConfig):
         # sigmas below the mean the field reacts to: with k = 2 the surface is nearer than the
         # distance used with about 2.3 % probability (one-sided, calibrated Gaussian). Chosen with
-        # the averaged reference's estimator on the wall task's seeds 0-99: k = 0.5 / 1 / 2 / 3 gave
-        # 51 / 60 / 75 / 47 % success (3: phantom walls, time-outs), docs/temporal/report.md
+        # the averaged reference's estimator on the wall task's seeds 0-99: without the memory,
+        # k = 0.5 / 1 / 2 / 3 gave 51 / 60 / 75 / 47 % success (3: phantom walls, time-outs); with
+        # it, k = 1.5 / 2 / 2.5 gave 72 / 75 / 74 % (docs/temporal/report.md)
         k: NonNegative = 2.0
         dither: NonNegative = 0.01  # m, vertical dither amplitude (the dataset's flights use the same)
         dither_hz: Positive = 0.5  # Hz

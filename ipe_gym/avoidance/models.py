@@ -54,8 +54,8 @@ TRAINING = {
 
 TEMPORAL_CONFIG = {"observations": {"channels": list(DEFAULT_CHANNELS)}}
 # per surface: env id and manoeuvre parameters (d/R); the wall flights come no nearer than 2R, as
-# the paper's. Each flight starts at 12R: its first row is the side shift's free-air reference, as an
-# avoidance task's start is clear of its obstacles.
+# the paper's. Each flight starts at 12R: its first second is the side shift's free-air reference, as
+# an avoidance task's start is clear of its obstacles.
 TEMPORAL_FLIGHTS = {
     "ground": ("IPEGround-v0", {"near": 1.3, "far": 12.0, "start": 12.0}),
     "ceiling": ("IPECeiling-v0", {"near": 1.3, "far": 12.0, "start": 12.0}),

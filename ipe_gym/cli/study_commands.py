@@ -171,7 +171,8 @@ def _add_models(sub: argparse._SubParsersAction) -> None:
         "--temporal-relative-motors",
         action=argparse.BooleanOptionalAction,
         default=False,
-        help="the temporal estimator reads the motor commands less the flight's first row (default: raw)",
+        help="the temporal estimator reads the motor commands less the flight's start, the side shift's "
+        "reference (default: raw)",
     )
     mod.add_argument(
         "--temporal-reference",

@@ -15,7 +15,7 @@ d/R, the rotor-to-surface distance over the rotor radius, as in the paper:
   to ``pause`` s at each, and a vertical dither of
   ``dither`` m at ``dither_hz`` on top (the motion that tells a ground from a ceiling). The flight
   starts at ``start`` (d/R; default a random distance in [near, far]): the temporal estimator's
-  flights start far, so that their first row, the side shift's reference, is in free air.
+  flights start far, so that their first second, the side shift's reference, is in free air.
 - ``approach``: straight legs from ``far`` (d/R) in to a distance drawn in ``near`` and back out,
   each at a speed drawn in ``speed`` (m/s) and an angle to the surface drawn in ``angle`` (degrees;
   90: head-on), level, kept within ``lateral`` m of the start across the normal; at the inner end

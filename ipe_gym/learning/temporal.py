@@ -83,11 +83,11 @@ class TemporalSettings(ComponentConfig):
     stride: int = Field(3, ge=1)  # training windows end at every stride-th row (neighbours are near copies)
     interval: float = Field(0.9, gt=0, lt=1)  # central interval the temperature is fitted to
     validation_fraction: float = Field(0.2, gt=0, lt=1)  # of the training trials, for the temperature
-    # also input each opposite side pair's difference less its value at the flight's first row (the
-    # reset): the per-flight trim of mismatched motors and an offset payload is as large as a wall's
-    # signal at 2 R, and this removes it (temporal_inputs.input_features)
+    # also input each opposite side pair's difference less its value at the flight's start (the
+    # reference, reference_s below): the per-flight trim of mismatched motors and an offset payload
+    # is as large as a wall's signal at 2 R, and this removes it (temporal_inputs.input_features)
     side_shift: bool = True
-    # read motor and motor_pairs less their values at the flight's first row (the reset), as the
+    # read motor and motor_pairs less their values at the flight's start (the reference), as the
     # side shift reads the side-pair differences: the raw level is each flight's payload and battery.
     # Off by default: eq. (11) rose on the wall and the ceiling but the closed loop fell
     # (docs/temporal/report.md, "The steady approach")
@@ -95,7 +95,7 @@ class TemporalSettings(ComponentConfig):
     # s: the reference the side shift (and relative motors) subtract is the mean of each flight's
     # rows over its first reference_s seconds (earlier rows: the mean so far). One row carries the
     # wake's noise (hovering, a median 0.0035 off the free-air mean) as a bias for the whole
-    # flight, a third to half of a wall's change at 3-4 R. 0: the first row alone (checkpoints
+    # flight, a fifth to a third of a wall's change at 3-4 R. 0: the first row alone (checkpoints
     # from before this setting)
     reference_s: float = Field(1.0, ge=0)
     seed: int = 0
@@ -223,30 +223,41 @@ class TemporalEstimator:
     @property
     def features(self) -> tuple[str, ...]:
         """Every input of the network in order, the :attr:`columns` (those at ``relative`` less the
-        flight's first row) and then the side shift's two (:func:`ipe_gym.learning.temporal_inputs.input_features`)."""
+        flight's reference) and then the side shift's two (:func:`ipe_gym.learning.temporal_inputs.input_features`)."""
         return self.columns + (SIDE_SHIFT_COLUMNS if self.shift is not None else ())
 
     # ---------------------------------------------------------------- inference
-    def predict_rows(self, data: WindowedData, rows: np.ndarray) -> TemporalEstimate:
-        """The estimates at ``rows`` of recorded flights, each from its window and its references."""
-        return self.predict(
-            data.windows(rows, self.window), data.reference_windows(rows, self.window, self.reference_count)
-        )
+    def predict_rows(self, data: WindowedData, rows: np.ndarray, batch: int = 4096) -> TemporalEstimate:
+        """The estimates at ``rows`` of recorded flights, each from its window and its references
+        (built ``batch`` rows at a time: a whole test split's windows would take gigabytes)."""
+        needs_reference = self.shift is not None or bool(self.relative)
+        parts = []
+        for start in range(0, len(rows), batch):
+            chunk = rows[start : start + batch]
+            reference = data.reference_windows(chunk, self.window, self.reference_count) if needs_reference else None
+            parts.append(self._member_outputs(data.windows(chunk, self.window), reference, batch))
+        return self.mixture(*(np.concatenate([p[k] for p in parts], axis=1) for k in range(3)))
 
     def predict(self, windows: np.ndarray, reference: np.ndarray | None = None, batch: int = 4096) -> TemporalEstimate:
         """windows (N, W, C) of raw channel values (oldest first), and with a side shift or relative
-        motors their references: one per window column (N, W, C), each the mean of its flight's first
-        ``reference_count`` rows up to that column, or one per window (N, C) when that is the same
-        for every column -> :class:`TemporalEstimate`. :meth:`predict_rows` builds both from recordings."""
+        motors the reference of every window column (N, W, C): the mean of its flight's first
+        ``reference_count`` rows up to that column -> :class:`TemporalEstimate`.
+        :meth:`predict_rows` builds both from recorded flights."""
+        return self.mixture(*self._member_outputs(windows, reference, batch))
+
+    def _member_outputs(
+        self, windows: np.ndarray, reference: np.ndarray | None, batch: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every member's mu, log sigma (M, N, 3) and side (M, N, 2) for the windows (see :meth:`predict`)."""
         windows = np.asarray(windows, np.float32)
         width = len(self.columns)
         if windows.ndim != 3 or windows.shape[1:] != (self.window, width):
             raise ValueError(f"windows must be (N, {self.window}, {width}), got {windows.shape}")
         if reference is not None:
             reference = np.asarray(reference, np.float32)
-            if reference.shape not in ((len(windows), width), windows.shape):
+            if reference.shape != windows.shape:
                 raise ValueError(
-                    f"reference must be ({len(windows)}, {width}) or {windows.shape}, got {reference.shape}"
+                    f"reference must hold one row per window column, {windows.shape}, got {reference.shape}"
                 )
         windows = input_features(windows, reference, self.shift, self.relative)
         parts = []
@@ -255,7 +266,8 @@ class TemporalEstimator:
                 x = (windows[start : start + batch] - self.input_mean) / self.input_std
                 mu, log_sigma, side = self.net(torch.from_numpy(np.ascontiguousarray(x.transpose(0, 2, 1))))
                 parts.append((mu.numpy(), log_sigma.numpy(), side.numpy()))
-        return self.mixture(*(np.concatenate([p[k] for p in parts], axis=1) for k in range(3)))
+        mu, log_sigma, side = (np.concatenate([p[k] for p in parts], axis=1) for k in range(3))
+        return mu, log_sigma, side
 
     def mixture(self, mu: np.ndarray, log_sigma: np.ndarray, side: np.ndarray) -> TemporalEstimate:
         """The ensemble's estimate from every member's outputs: ``mu`` and ``log_sigma`` (M, N, 3) of

@@ -50,7 +50,7 @@ def side_shift_columns(channels: Mapping[str, Sequence[str]], enabled: bool = Tr
     return tuple(range(first, first + 4))
 
 
-# the channels read less their value at the flight's first row (TemporalSettings.relative_motors)
+# the channels read less their value at the flight's start, its reference (TemporalSettings.relative_motors)
 RELATIVE_CHANNELS = ("motor", "motor_pairs")
 
 
@@ -141,9 +141,10 @@ class WindowedData:
         return self.inputs[self.window_index(rows, length)]
 
     def reference_table(self, count: int) -> np.ndarray:
-        """(rows, C) float32: each row's reference, the mean of its trial's first ``count`` rows, or
-        of its rows so far when it is earlier (causal, as :class:`OnlineTemporal
-        <ipe_gym.learning.temporal_online.OnlineTemporal>` sums them, in float64). Cached per count."""
+        """(rows, C) float32, read-only: each row's reference, the mean of its trial's first ``count``
+        rows, or of its rows so far when it is earlier (causal, as :class:`OnlineTemporal
+        <ipe_gym.learning.temporal_online.OnlineTemporal>` sums them, in float64). A trial's rows are
+        contiguous, so ``first`` does not decrease (as :func:`windowed_data` builds it). Cached per count."""
         if count not in self._reference_cache:
             table = self.inputs[self.first].copy()
             if count > 1:
@@ -153,6 +154,7 @@ class WindowedData:
                     running = np.cumsum(head, axis=0) / np.arange(1, len(head) + 1)[:, None]
                     table[start : start + len(head)] = running
                     table[start + len(head) : end] = running[-1]
+            table.setflags(write=False)
             self._reference_cache[count] = table
         return self._reference_cache[count]
 

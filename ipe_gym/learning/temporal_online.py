@@ -201,7 +201,7 @@ class OnlineTemporal:
         # in float64 in arrival order as WindowedData.reference_table sums a recorded flight's
         self.reference = np.zeros((n, self.width), np.float32)
         self.reference_sum = np.zeros((n, self.width), np.float64)
-        self.reference_rows = np.zeros(n, np.int64)
+        self.reference_seen = np.zeros(n, np.int64)
         self.fresh = np.ones(n, bool)
         net, m = estimator.net, estimator.net.members
         body = list(net.body)
@@ -261,12 +261,12 @@ class OnlineTemporal:
             )
         fresh = self.fresh.copy()
         e = self.estimator
-        self.reference_sum[fresh], self.reference_rows[fresh] = 0.0, 0
-        early = self.reference_rows < e.reference_count  # still averaging their first rows
+        self.reference_sum[fresh], self.reference_seen[fresh] = 0.0, 0
+        early = self.reference_seen < e.reference_count  # still averaging their first rows
         if early.any():
             self.reference_sum[early] += row[early]
-            self.reference_rows[early] += 1
-            self.reference[early] = self.reference_sum[early] / self.reference_rows[early, None]
+            self.reference_seen[early] += 1
+            self.reference[early] = self.reference_sum[early] / self.reference_seen[early, None]
         x = (input_features(row[:, None, :], self.reference, e.shift, e.relative)[:, 0] - e.input_mean) / e.input_std
         p = self.newest[0] = (self.newest[0] + 1) % self.inputs.shape[2]
         self.inputs[:, :, p] = x
