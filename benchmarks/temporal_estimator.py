@@ -25,10 +25,11 @@ blocks, the time in push and estimate over the time in ``vec.step``, the median 
 The second is paired, step by step, so the machine's drift between blocks cancels; it is the one
 the issue's target, under 10 % at 32 vehicles, is judged by. Block shares moved by 2-4 points
 between runs of the same code; the paired share includes what the env's step does to the
-estimator's caches and the reverse. Last, the latency of one batched estimate, for every form. Torch and the compiled push run on one thread, as stepping does, so they compare like with
-like. The arithmetic depends on the network's shapes only, not on its weights, so ``--untrained``
-(an estimator of the default settings, randomly initialised) times the same work as a trained one
-of the default size, on a machine with no ``ipe-gym models`` folder.
+estimator's caches and the reverse. Last, the latency of one batched estimate, for every form.
+Torch and the compiled push run on one thread, as stepping does, so they compare like with like.
+The arithmetic depends on the network's shapes only, not on its weights, so ``--untrained`` (an
+estimator of the default settings, randomly initialised) times the same work as a trained one of the
+default size, on a machine with no ``ipe-gym models`` folder.
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ import ipe_gym  # noqa: F401
 from ipe_gym.avoidance.policies import TEMPORAL_ESTIMATOR
 from ipe_gym.envs.channels import columns_of
 from ipe_gym.learning.temporal import TemporalEstimator, TemporalNet, TemporalSettings
-from ipe_gym.learning.temporal_inputs import DEFAULT_CHANNELS, SIDE_SHIFT_COLUMNS
+from ipe_gym.learning.temporal_inputs import DEFAULT_CHANNELS, SIDE_SHIFT_COLUMNS, RunningReference
 from ipe_gym.learning.temporal_online import OnlineTemporal
 
 RATE_PATTERN = (True, False, True, True, False, True, False, True)  # 12.5 Hz of 20 Hz: 5 of 8 steps
@@ -62,19 +63,17 @@ class WholeWindows:
         self.estimator, self.keys = estimator, tuple(estimator.channels)
         shape = (n, estimator.window, len(estimator.columns))
         self.buffer, self.references = np.zeros(shape, np.float32), np.zeros(shape, np.float32)
-        self.sum, self.seen = np.zeros((n, shape[2]), np.float64), 0  # the reference's running mean
+        self.reference = RunningReference(n, shape[2], estimator.reference_count)
+        self.fresh = np.ones(n, bool)
 
     def push(self, observation) -> None:
         row = np.concatenate([np.asarray(observation[key], np.float32) for key in self.keys], axis=1)
-        if self.seen < self.estimator.reference_count:
-            self.sum += row
-            self.seen += 1
-        reference = (self.sum / self.seen).astype(np.float32)
+        reference = self.reference.update(row, self.fresh)
         for buffer, value in ((self.buffer, row), (self.references, reference)):
             buffer[:, :-1] = buffer[:, 1:]
             buffer[:, -1] = value
-            if self.seen == 1:  # the reset: the first row fills the window, as offline
-                buffer[:] = value[:, None, :]
+            buffer[self.fresh] = value[self.fresh, None, :]  # the reset: the first row fills the window
+        self.fresh[:] = False
 
     def estimate(self):
         return self.estimator.predict(self.buffer, self.references)

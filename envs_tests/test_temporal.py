@@ -244,7 +244,7 @@ def test_online_equals_offline_across_a_vector_env(tiny_estimator, wall_data, re
         rows = np.flatnonzero(dataset.columns["trial"] == i)
         offline = estimator.predict_rows(data, rows)
         table = data.reference_table(estimator.reference_count)  # the mean of the first 20 of 31 rows
-        np.testing.assert_array_equal(online.reference[i], table[rows[-1]])
+        np.testing.assert_array_equal(online.reference.value[i], table[rows[-1]])
         np.testing.assert_allclose(np.array([e.log_mean[i] for e in live]), offline.log_mean, rtol=0, atol=1e-5)
         np.testing.assert_allclose(np.array([e.wall_side[i] for e in live]), offline.wall_side, rtol=0, atol=1e-5)
 

@@ -49,9 +49,12 @@ from ipe_gym.avoidance.potential_field import Distances, PotentialField, load_av
 from ipe_gym.components import REGISTRY, Component, ComponentConfig, validate_config
 
 # the classes that moved to the modules of the built-in policies, still importable from here
-_FIELD_POLICIES = ("FieldPolicy", "BlindPolicy", "OraclePolicy", "DNNPolicy", "PowerPolicy", "TemporalPolicy")
 _MOVED = {
-    **dict.fromkeys((*_FIELD_POLICIES, "TemporalBoundPolicy", "TemporalMeanPolicy"), "field_policies"),
+    **dict.fromkeys(
+        ("FieldPolicy", "BlindPolicy", "OraclePolicy", "DNNPolicy", "PowerPolicy", "TemporalPolicy")
+        + ("TemporalBoundPolicy", "TemporalMeanPolicy"),
+        "field_policies",
+    ),
     **dict.fromkeys(("SavedAgentPolicy", "PPOPolicy", "SACPolicy"), "agent_policies"),
 }
 

@@ -67,6 +67,29 @@ def reference_rows(seconds: float, control_hz: float) -> int:
     return max(1, int(round(seconds * control_hz)))
 
 
+class RunningReference:
+    """Each vehicle's reference in the loop: the mean of its first ``count`` rows since its reset,
+    summed in float64 in arrival order, as :meth:`WindowedData.reference_table` sums a recorded
+    flight's (so the two are bitwise equal). ``value`` (n, width) float32 is the current one."""
+
+    def __init__(self, n: int, width: int, count: int):
+        self.count = count
+        self.value = np.zeros((n, width), np.float32)
+        self.sum = np.zeros((n, width), np.float64)
+        self.seen = np.zeros(n, np.int64)
+
+    def update(self, row: np.ndarray, fresh: np.ndarray) -> np.ndarray:
+        """Take each vehicle's newest raw row (n, width); ``fresh`` (n,) marks those reset since
+        their last row, whose sums restart. Returns ``value``."""
+        self.sum[fresh], self.seen[fresh] = 0.0, 0
+        early = self.seen < self.count  # still averaging their first rows
+        if early.any():
+            self.sum[early] += row[early]
+            self.seen[early] += 1
+            self.value[early] = self.sum[early] / self.seen[early, None]
+        return self.value
+
+
 def input_features(
     windows: np.ndarray,
     reference: np.ndarray | None,

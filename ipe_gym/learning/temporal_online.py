@@ -25,7 +25,7 @@ from torch import nn
 
 from ipe_gym.kernels import kernel
 from ipe_gym.learning.temporal import TemporalEstimate, TemporalEstimator, TemporalNet
-from ipe_gym.learning.temporal_inputs import input_features
+from ipe_gym.learning.temporal_inputs import RunningReference, input_features
 
 
 def per_member(conv: nn.Conv1d, members: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -197,11 +197,7 @@ class OnlineTemporal:
         self.estimator, self.n = estimator, n
         self.keys = tuple(estimator.channels)
         self.width = len(estimator.columns)
-        # each vehicle's reference: the mean of its first reference_count rows since its reset, summed
-        # in float64 in arrival order as WindowedData.reference_table sums a recorded flight's
-        self.reference = np.zeros((n, self.width), np.float32)
-        self.reference_sum = np.zeros((n, self.width), np.float64)
-        self.reference_seen = np.zeros(n, np.int64)
+        self.reference = RunningReference(n, self.width, estimator.reference_count)
         self.fresh = np.ones(n, bool)
         net, m = estimator.net, estimator.net.members
         body = list(net.body)
@@ -261,13 +257,8 @@ class OnlineTemporal:
             )
         fresh = self.fresh.copy()
         e = self.estimator
-        self.reference_sum[fresh], self.reference_seen[fresh] = 0.0, 0
-        early = self.reference_seen < e.reference_count  # still averaging their first rows
-        if early.any():
-            self.reference_sum[early] += row[early]
-            self.reference_seen[early] += 1
-            self.reference[early] = self.reference_sum[early] / self.reference_seen[early, None]
-        x = (input_features(row[:, None, :], self.reference, e.shift, e.relative)[:, 0] - e.input_mean) / e.input_std
+        reference = self.reference.update(row, fresh)
+        x = (input_features(row[:, None, :], reference, e.shift, e.relative)[:, 0] - e.input_mean) / e.input_std
         p = self.newest[0] = (self.newest[0] + 1) % self.inputs.shape[2]
         self.inputs[:, :, p] = x
         self.inputs[fresh] = self.inputs[fresh][:, :, p : p + 1]
