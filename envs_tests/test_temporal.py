@@ -158,6 +158,25 @@ def test_confusion_counts_nearest_surfaces():
     np.testing.assert_allclose(matrix[0], [1.0, 0.0, 0.0, 0.0])
 
 
+def test_wall_side_errors_are_angles_per_dataset_near_a_wall_only():
+    """The side table's angles are the unsigned turn from the true side to the estimate, whatever
+    their lengths; rows farther than ``near`` or without a labelled side are left out."""
+    from ipe_gym.learning.temporal_evaluation import side_error_deg, wall_side_table
+
+    turn = np.radians([10.0, -30.0, 170.0, -170.0])
+    true = np.tile([1.0, 0.0], (4, 1))
+    estimated = 0.3 * np.stack([np.cos(turn), np.sin(turn)], axis=1)
+    np.testing.assert_allclose(side_error_deg(estimated, true), [10.0, 30.0, 170.0, 170.0], atol=1e-9)
+    true = np.array([[0.0, 1.0]] * 5 + [[1.0, 0.0]] * 3 + [[0.0, 0.0]])
+    estimated = np.array([[np.sin(a), np.cos(a)] for a in np.radians([0, 10, 20, 30, 40])] + [[0.0, 1.0]] * 4)
+    d_wall = np.array([0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.5, 0.1])  # row 7: too far; row 8: no side
+    source = np.array([0, 0, 0, 0, 0, 1, 1, 1, 1])
+    table = wall_side_table(estimated, true, d_wall, source, ["near", "beside", "empty"], near=0.19)
+    assert set(table) == {"near", "beside"}  # "empty" has no rows
+    assert table["near"] == {"rows": 5, "median_deg": 20.0, "p90_deg": 36.0}
+    assert table["beside"] == {"rows": 2, "median_deg": 90.0, "p90_deg": 90.0}
+
+
 @pytest.fixture(scope="module")
 def tiny_estimator(wall_data, tmp_path_factory):
     torch.set_num_threads(1)
@@ -414,6 +433,7 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
         entry["temporal"], accuracy(data.columns["d_ground"][rows], estimate.distance[:, 0], entry["d_max"]), rtol=1e-9
     )
     assert sum(report["class_counts"]) == report["test_rows"]
+    assert "wall sinusoid (the DNN's)" in report["wall_side"]  # the wall's flights are within 5 R
     # the report's by-distance table from the same run: a row per surface and kind of flight
     import subprocess
     import sys

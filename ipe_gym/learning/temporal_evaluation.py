@@ -9,6 +9,9 @@
 - **Surface confusion**: true nearest surface (within ``near`` m; else "none") against the
   estimated nearest, for the temporal estimator and for the three per-surface DNNs side by side,
   as row-normalised matrices over the test rows of every dataset.
+- **Wall side**: the angle between the estimated and the true wall side, per dataset, on the test
+  rows with a wall within ``near`` m (the field pushes along this side, so an error of a few tens of
+  degrees turns part of the push against the goal).
 """
 
 from __future__ import annotations
@@ -42,6 +45,38 @@ def confusion(true: np.ndarray, estimated: np.ndarray) -> np.ndarray:
     np.add.at(counts, (true, estimated), 1)
     with np.errstate(invalid="ignore", divide="ignore"):
         return counts / counts.sum(axis=1, keepdims=True)
+
+
+def side_error_deg(estimated: np.ndarray, true: np.ndarray) -> np.ndarray:
+    """(N,) degrees in [0, 180] between the heading-frame sides (N, 2); neither need be unit length."""
+    cross = estimated[:, 0] * true[:, 1] - estimated[:, 1] * true[:, 0]
+    dot = np.sum(estimated * true, axis=1)
+    return np.degrees(np.abs(np.arctan2(cross, dot)))
+
+
+def wall_side_table(
+    estimated: np.ndarray,
+    true: np.ndarray,
+    d_wall: np.ndarray,
+    source: np.ndarray,
+    names: Sequence[str],
+    near: float,
+) -> dict[str, dict[str, float | int]]:
+    """Per dataset (``source`` indexes ``names``) with a wall within ``near`` m on some row: its rows
+    there, and the median and 90th percentile of :func:`side_error_deg` in degrees."""
+    close = (d_wall < near) & (np.linalg.norm(true, axis=1) > 0.5)  # a zero side: no wall labelled
+    errors = side_error_deg(estimated, true)
+    table: dict[str, dict[str, float | int]] = {}
+    for k, name in enumerate(names):
+        mine = close & (source == k)
+        if mine.any():
+            median, p90 = np.percentile(errors[mine], [50, 90])
+            table[name] = {
+                "rows": int(mine.sum()),
+                "median_deg": round(float(median), 2),
+                "p90_deg": round(float(p90), 2),
+            }
+    return table
 
 
 @dataclass(frozen=True)
@@ -157,6 +192,9 @@ def evaluate_temporal(
                 predictions[mine, s] = dnn[surface].predict(dataset)[local]
         report["confusion_dnn"] = confusion(true_class, nearest_class(predictions, near)).round(4).tolist()
     report["class_counts"] = np.bincount(true_class, minlength=len(CLASSES)).tolist()
+    report["wall_side"] = wall_side_table(
+        estimate.wall_side, data.wall_side[rows], truth[:, SURFACES.index("wall")], data.source[rows], names, near
+    )
     return report
 
 
@@ -203,5 +241,16 @@ def report_markdown(report: Mapping[str, Any], paper: Mapping[str, float]) -> st
         for c, row in enumerate(report[key]):
             cells = " | ".join("-" if v != v else f"{v:.2f}" for v in row)
             lines.append(f"| {CLASSES[c]} | {cells} | {report['class_counts'][c]} |")
+        lines.append("")
+    if report.get("wall_side"):  # reports from before it have none
+        lines += [
+            f"Wall side: the angle between the estimated and the true side, on the test rows with a wall "
+            f"within {report['near_m'] * 1000:.0f} mm:",
+            "",
+            "| flights | rows | median (deg) | 90th percentile (deg) |",
+            "| --- | ---: | ---: | ---: |",
+        ]
+        for name, entry in report["wall_side"].items():
+            lines.append(f"| {name} | {entry['rows']} | {entry['median_deg']:.1f} | {entry['p90_deg']:.1f} |")
         lines.append("")
     return "\n".join(lines)
