@@ -5,12 +5,13 @@ docs/temporal/report.md, "The wall side in the loop".
     python examples/wall_side_in_loop.py runs/models40 --task maze --seeds 0,2,3,4,5,6
 
 Each seed is one episode flown by ``pf-temporal`` with its default settings (``--config``: the
-benchmark's overrides). On the steps with a wall within 6 R, it prints the side error (the angle
-between the estimated and the true side), the share of steps where the estimate is turned from the
-true side toward the goal's way along the wall, and three speeds along the wall, toward the goal:
-the vehicle's, the attraction's and the wall push's (eq. (15) on the side the field was given). A
-push with a negative part along the wall holds the vehicle back; where the attraction's part is
-mostly cancelled, the vehicle creeps and the episode runs out of time.
+benchmark's overrides). On the steps with a wall within 6 R and a side given to the field (an
+estimate or the memory's), it prints the side error (the angle between the given and the true
+side), the share of steps where the given side is turned from the true one toward the goal's way
+along the wall, and three speeds along the wall, toward the goal: the vehicle's, the attraction's
+and the wall push's (eq. (15) on the side the field was given). A push with a negative part along
+the wall holds the vehicle back; where the attraction's part is mostly cancelled, the vehicle
+creeps and the episode runs out of time.
 """
 
 from __future__ import annotations
