@@ -161,12 +161,13 @@ def test_confusion_counts_nearest_surfaces():
 def test_wall_side_errors_are_angles_per_dataset_near_a_wall_only():
     """The side table's angles are the unsigned turn from the true side to the estimate, whatever
     their lengths; rows farther than ``near`` or without a labelled side are left out."""
-    from ipe_gym.learning.temporal_evaluation import side_error_deg, wall_side_table
+    from ipe_gym.learning.temporal_evaluation import side_error_deg, side_turn_deg, wall_side_table
 
     turn = np.radians([10.0, -30.0, 170.0, -170.0])
     true = np.tile([1.0, 0.0], (4, 1))
     estimated = 0.3 * np.stack([np.cos(turn), np.sin(turn)], axis=1)
     np.testing.assert_allclose(side_error_deg(estimated, true), [10.0, 30.0, 170.0, 170.0], atol=1e-9)
+    np.testing.assert_allclose(side_turn_deg(estimated, true), [10.0, -30.0, 170.0, -170.0], atol=1e-9)
     true = np.array([[0.0, 1.0]] * 5 + [[1.0, 0.0]] * 3 + [[0.0, 0.0]])
     estimated = np.array([[np.sin(a), np.cos(a)] for a in np.radians([0, 10, 20, 30, 40])] + [[0.0, 1.0]] * 4)
     d_wall = np.array([0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.5, 0.1])  # row 7: too far; row 8: no side

@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ipe_gym.learning.temporal_evaluation import side_turn_deg
+
 NEAR_R = 6.0  # rotor radii: the steps counted are those with a wall this near
 
 
@@ -46,15 +48,14 @@ def along_wall(
 ) -> AlongWall:
     """Per step (N, 2) world-frame horizontals: the true and estimated unit sides toward the wall, the
     goal's offset, the vehicle's velocity, and the field's attraction and push (m/s)."""
-    error = np.arctan2(estimated_side[:, 1], estimated_side[:, 0]) - np.arctan2(true_side[:, 1], true_side[:, 0])
-    error = (error + np.pi) % (2 * np.pi) - np.pi  # signed, counter-clockwise positive
+    error = side_turn_deg(estimated_side, true_side)  # counter-clockwise positive
     along = np.stack([-true_side[:, 1], true_side[:, 0]], axis=1)  # the side turned a quarter counter-clockwise
     flip = np.sum(along * goal_delta, axis=1) < 0
     along[flip] *= -1  # along the wall, toward the goal
     turned_ccw = np.where(flip, -1.0, 1.0)  # the sign of the turn from the true side toward `along`
     return AlongWall(
         steps=len(error),
-        error_deg=float(np.degrees(np.median(np.abs(error)))),
+        error_deg=float(np.median(np.abs(error))),
         toward_goal=float(np.mean(np.sign(error) == turned_ccw)),
         moved=float(np.mean(np.sum(velocity * along, axis=1))),
         attraction=float(np.mean(np.sum(attraction * along, axis=1))),

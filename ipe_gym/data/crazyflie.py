@@ -74,7 +74,6 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import mujoco
 import numpy as np
 import pyarrow as pa
 
@@ -84,6 +83,7 @@ from ipe_gym.data.crazyflie_formats import UsdEvent as UsdEvent
 from ipe_gym.data.crazyflie_formats import decode_usd_log as decode_usd_log
 from ipe_gym.data.crazyflie_formats import write_cfclient_csv as write_cfclient_csv
 from ipe_gym.data.crazyflie_formats import write_usd_log as write_usd_log
+from ipe_gym.data.pose_labels import PoseLabeller
 from ipe_gym.physics.surfaces import SURFACES
 
 PWM_FULL_SCALE = 65535.0
@@ -191,43 +191,11 @@ def _median_rate(series: Series) -> float | None:
     return round(float(1.0 / np.median(steps)), 3) if steps.size else None
 
 
-class _Labeller:
-    """The simulator's model of a scene, posed at logged poses: the rays, distances, wall
-    direction and contacts the simulator computes there."""
-
-    def __init__(self, env: Any):
-        sim = env.simulator
-        self.model, self.sim = sim.model, sim
-        # cast every ray at every pose, whatever their period (as the simulator's reset does)
-        self.model.sensor_interval[:] = 0.0
-        self.data = mujoco.MjData(self.model)
-        self.offset, self.layout = sim.scene.ray_sensor_offset, sim.scene.layout
-
-    def label(self, position: np.ndarray, quat: np.ndarray) -> dict[str, np.ndarray]:
-        """Labels of poses: ``position`` (n, 3) m of the body origin, ``quat`` (n, 4) w, x, y, z."""
-        from ipe_gym.physics.effects import nearest_wall_direction
-
-        model, data, n = self.model, self.data, len(position)
-        readings = np.empty((n, self.layout.n_values))
-        rotation = np.empty((n, 9))
-        contact = np.zeros(n, bool)
-        for k in range(n):
-            data.qpos[:3], data.qpos[3:7] = position[k], quat[k]
-            mujoco.mj_fwdPosition(model, data)  # kinematics and collisions
-            mujoco.mj_sensorPos(model, data)  # the rangefinders
-            readings[k] = data.sensordata[self.offset : self.offset + self.layout.n_values]
-            rotation[k] = data.xmat[self.sim.body_id]
-            contact[k] = data.ncon > 0
-        effects = self.sim.effects_model.evaluate(readings, rotation.reshape(n, 3, 3), np.zeros((n, self.sim.n_rotors)))
-        wall = np.array([nearest_wall_direction(readings[k], rotation[k], self.layout) for k in range(n)]).reshape(n, 3)
-        return {"distance": effects.distance, "wall": wall, "collision": contact}
-
-
 def _table(
     log: CrazyflieLog,
     variables: Mapping[str, Series],
     env: Any,
-    labeller: _Labeller,
+    labeller: PoseLabeller,
     rate: float,
     max_gap: float,
     pose_offset: np.ndarray,
@@ -441,7 +409,7 @@ def _import(
         if missing:
             raise ValueError(_missing_message(log, missing))
         named.append(variables)
-    labeller = _Labeller(env)
+    labeller = PoseLabeller(env)
     tables, provenance = [], []
     for trial, (log, variables) in enumerate(zip(decoded, named, strict=True)):
         table, source = _table(log, variables, env, labeller, rate, max_gap, offset, trial)

@@ -47,11 +47,16 @@ def confusion(true: np.ndarray, estimated: np.ndarray) -> np.ndarray:
         return counts / counts.sum(axis=1, keepdims=True)
 
 
+def side_turn_deg(estimated: np.ndarray, true: np.ndarray) -> np.ndarray:
+    """(N,) degrees in (-180, 180], the turn from the true side to the estimated one (N, 2 each, in
+    one frame), counter-clockwise positive; neither need be unit length."""
+    cross = true[:, 0] * estimated[:, 1] - true[:, 1] * estimated[:, 0]
+    return np.degrees(np.arctan2(cross, np.sum(estimated * true, axis=1)))
+
+
 def side_error_deg(estimated: np.ndarray, true: np.ndarray) -> np.ndarray:
-    """(N,) degrees in [0, 180] between the heading-frame sides (N, 2); neither need be unit length."""
-    cross = estimated[:, 0] * true[:, 1] - estimated[:, 1] * true[:, 0]
-    dot = np.sum(estimated * true, axis=1)
-    return np.degrees(np.abs(np.arctan2(cross, dot)))
+    """(N,) degrees in [0, 180] between the sides: the size of :func:`side_turn_deg`."""
+    return np.abs(side_turn_deg(estimated, true))
 
 
 def wall_side_table(
