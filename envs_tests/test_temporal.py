@@ -285,6 +285,29 @@ def test_online_names_a_missing_channel(tiny_estimator):
         OnlineTemporal(estimator).push(obs)
 
 
+def test_a_residual_agents_pf_temporal_base_flies_as_the_benchmark_flies_pf_temporal(tiny_estimator):
+    """With no correction, the training env's vehicles fly pf-temporal's benchmark episodes, which
+    observe the estimator's channels: each vehicle has its own estimator window and memory."""
+    pytest.importorskip("stable_baselines3")
+    from ipe_gym.avoidance.episodes import run_episode
+    from ipe_gym.avoidance.residual import ResidualBase
+    from ipe_gym.avoidance.sb3_env import SB3VectorEnv
+
+    models = tiny_estimator[1].parent.parent
+    base = ResidualBase("pf-temporal", "wall", models, n=2)
+    env = SB3VectorEnv("IPEWallAvoid-v0", 2, residual=base, seed=20)
+    env.reset()
+    positions = []
+    for _ in range(60):
+        _, _, done, infos = env.step(np.zeros((2, 3), np.float32))
+        assert not done.any()
+        positions.append([info["position"] for info in infos])
+    env.close()
+    for i in range(2):
+        result, _ = run_episode("wall", "pf-temporal", 20, i, models=models)
+        np.testing.assert_array_equal(np.array(positions)[:, i], result.trajectory[1:61])
+
+
 def test_pf_temporal_flies_with_the_channels_it_needs(tiny_estimator, tmp_path):
     from ipe_gym.avoidance.episodes import run_episode, task_env_info
     from ipe_gym.avoidance.policies import make_policy

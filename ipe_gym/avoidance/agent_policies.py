@@ -26,6 +26,7 @@ class SavedAgentPolicy(Policy):
     def __init__(self, agent: AgentPolicy):
         self.agent = agent
         self.needs_oracle = agent.needs_oracle  # as the agent was trained
+        self.sensing_channels = agent.sensing_channels  # a residual agent's base reads its estimator's
 
     @classmethod
     def build(cls, setup: PolicySetup) -> SavedAgentPolicy:

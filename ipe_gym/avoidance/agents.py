@@ -26,6 +26,7 @@ from gymnasium import spaces
 
 from ipe_gym.atomic import write_bytes
 from ipe_gym.avoidance.encoding import SAVED_WITHOUT_HOVER, ObservationEncoder
+from ipe_gym.avoidance.residual import FEATURES, ResidualBase
 
 if TYPE_CHECKING:  # annotations only: stable-baselines3 is optional
     from stable_baselines3.common.base_class import BaseAlgorithm
@@ -313,12 +314,23 @@ class AgentPolicy:
         if isinstance(frames, bool) or not isinstance(frames, int) or frames < 1:
             raise ValueError(f"{meta_path.name}: frames must be a whole number >= 1, got {frames!r}")
         self.frames = frames
-        if observation_space.shape != (frames * self.encoder.size,):
+        self.residual: ResidualBase | None = None
+        if meta.get("residual") is not None:
+            base_task = task or meta.get("task")
+            if not isinstance(base_task, str):
+                raise ValueError(f"{meta_path.name}: a residual agent needs its task, and 'task' is {base_task!r}")
+            self.residual = ResidualBase.from_description(
+                meta["residual"], base_task, folder, key=f"{meta_path.name}: residual"
+            )
+        size = self.encoder.size + (FEATURES if self.residual is not None else 0)
+        if observation_space.shape != (frames * size,):
             raise ValueError(
                 f"{meta_path.name}: observation_space.shape {list(observation_space.shape)} does not "
-                f"match the encoder's {self.encoder.size} values times {frames} frames"
+                f"match the encoder's {self.encoder.size} values"
+                + (f" and the residual base's {FEATURES}" if self.residual is not None else "")
+                + f" times {frames} frames"
             )
-        self._stack = np.zeros(frames * self.encoder.size, dtype=np.float32)
+        self._stack = np.zeros(frames * size, dtype=np.float32)
         weights = meta.get("weights")
         if not isinstance(weights, str) or Path(weights).name != weights:
             raise ValueError(f"{meta_path.name}: weights must name a file beside it, got {weights!r}")
@@ -333,7 +345,8 @@ class AgentPolicy:
                 f"{folder / weights} does not fit the policy {meta_path.name} describes: {str(exc).splitlines()[0]}"
             ) from None
         self.policy.set_training_mode(False)
-        self.needs_oracle = self.encoder.oracle
+        self.needs_oracle = self.encoder.oracle or (self.residual is not None and self.residual.needs_oracle)
+        self.sensing_channels = () if self.residual is None else self.residual.sensing_channels
         self.name = name or algorithm
         self.env_id = meta.get("env_id")
         if task is not None:
@@ -376,14 +389,21 @@ class AgentPolicy:
     def reset(self, observation: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> None:
         # as SB3's VecFrameStack starts an episode: zeros, the first observation arrives with act()
         self._stack[:] = 0.0
+        if self.residual is not None:
+            self.residual.reset(0, observation, info)
 
     def act(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
         encoded = self.encoder(observation)
+        if self.residual is not None:  # as SB3VectorEnv: the base reads the observation, its features follow
+            self.residual.update(0, observation)
+            encoded = np.concatenate([encoded, self.residual.features[0]])
         if self.frames > 1:  # the newest frame last, as VecFrameStack stacks a flat Box
             self._stack = np.roll(self._stack, -encoded.size)
             self._stack[-encoded.size :] = encoded
             encoded = self._stack
         action, _ = self.policy.predict(encoded, deterministic=True)
+        if self.residual is not None:
+            return self.residual.combine(np.asarray(action)[None])[0]
         return np.asarray(action, dtype=np.float32)
 
 

@@ -26,7 +26,9 @@ are registered by :mod:`ipe_gym.avoidance.field_policies` and :mod:`ipe_gym.avoi
 - ``ppo`` / ``sac``: a trained stable-baselines3 agent; ``ppo=PATH`` names its folder, plain ``ppo``
   looks in ``<agents>/ppo_<task>``. Only its ``agent.json`` and ``agent.pt`` are read, so loading
   runs no code from the files (:class:`ipe_gym.avoidance.agents.AgentPolicy`); an agent trained on
-  another task's env is flown with a warning.
+  another task's env is flown with a warning. A residual agent (``train_agent(..., residual=
+  "pf-temporal")``) flies its base field policy's action plus its own correction
+  (:mod:`ipe_gym.avoidance.residual`), its base rebuilt from ``agent.json``.
 
 Trained estimators come as a models folder with one training run per obstacle, ``<models>/ground``,
 ``<models>/ceiling``, ``<models>/wall`` (each an ``ipe-gym train`` output, or an ``ipe-gym

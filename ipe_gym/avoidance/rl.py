@@ -29,6 +29,7 @@ from ipe_gym.avoidance.agents import (
     task_of_env,
 )
 from ipe_gym.avoidance.encoding import ObservationEncoder
+from ipe_gym.avoidance.residual import ResidualBase
 from ipe_gym.avoidance.sb3_env import make_sb3_vec_env
 
 
@@ -46,6 +47,9 @@ def train_agent(
     env_kwargs: dict[str, Any] | None = None,
     frames: int = 1,
     tensorboard: str | Path | None = None,
+    residual: str | None = None,
+    models: str | Path | None = None,
+    residual_scale: float = 0.5,
 ) -> Path:
     """Train a PPO or SAC agent; writes ``<out>/agent.zip`` (SB3's archive), ``agent.pt`` and
     ``agent.json`` (the safe pair the benchmark loads: weights, and encoder, policy settings, env,
@@ -56,7 +60,12 @@ def train_agent(
     ``tensorboard`` is a folder for SB3's own TensorBoard logger: each run writes
     ``<tensorboard>/<out's name>_<n>/`` (n counts up from 1 per run) with SB3's ``rollout/``
     (``ep_rew_mean``, ``ep_len_mean``, ``success_rate``), ``train/`` and ``time/`` scalars, and
-    ``rollout/collision_rate``; all but ``train/`` are over the last 100 episodes."""
+    ``rollout/collision_rate``; all but ``train/`` are over the last 100 episodes.
+    ``residual`` names a field policy (``pf-temporal``, on ``models``) whose action the agent corrects:
+    each vehicle flies the base's action plus ``residual_scale`` times the agent's, and the agent also
+    sees the base's action and sensed surfaces (:mod:`ipe_gym.avoidance.residual`). Its PPO starts
+    with log_std_init -1 (an exploration of 0.37 times the scale about the base) unless
+    ``hyperparameters`` set it: SB3's default of 0 would shake the base's flight by half its range."""
     if algorithm not in ALGORITHMS:
         raise ValueError(f"algorithm must be one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
     if not isinstance(timesteps, int) or timesteps < 1:
@@ -76,6 +85,14 @@ def train_agent(
             ) from None
 
     out = Path(out)
+    base = None
+    if residual is not None:
+        task = task_of_env(env_id)
+        if task is None:
+            raise ValueError(f"a residual agent trains on an avoidance task's env, and {env_id} is none")
+        base = ResidualBase(residual, task, models, scale=residual_scale, n=num_envs)
+        if models is not None:
+            base.models = Path(models).resolve()  # agent.json's record works from any folder
     encoder = ObservationEncoder(oracle=oracle, baseline=information_baseline)
     params = {"seed": seed, "device": "cpu", "verbose": 0, **(hyperparameters or {})}
     if tensorboard is not None:
@@ -103,6 +120,8 @@ def train_agent(
             **params,
         }
     policy_kwargs = dict(params.get("policy_kwargs") or {})
+    if base is not None and algorithm == "ppo":
+        policy_kwargs.setdefault("log_std_init", -1.0)
     if isinstance(policy_kwargs.get("activation_fn"), str):  # by name, as agent.json stores it
         policy_kwargs["activation_fn"] = activation_class(
             policy_kwargs["activation_fn"], "hyperparameters.policy_kwargs.activation_fn"
@@ -111,7 +130,7 @@ def train_agent(
     # checked before training, so an unsaveable setting fails in a second, not after the budget
     policy_settings = describe_policy(algorithm, policy_kwargs, bool(params.get("use_sde", False)))
     env_kwargs = dict(env_kwargs or {})
-    env = make_sb3_vec_env(env_id, num_envs, encoder, seed=seed, **env_kwargs)
+    env = make_sb3_vec_env(env_id, num_envs, encoder, seed=seed, residual=base, **env_kwargs)
     if frames > 1:
         from stable_baselines3.common.vec_env import VecFrameStack
 
@@ -172,6 +191,7 @@ def train_agent(
         "num_envs": num_envs,
         "seed": seed,
         "encoder": encoder.describe(),
+        "residual": None if base is None else base.describe(),
         **save_safe_agent(model, out, algorithm, policy_settings),
         "train_seconds": round(elapsed, 1),
         "episodes": len(episodes),
@@ -260,6 +280,19 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
         "--frames", type=int, default=1, help="observations the agent sees at once (history; default 1)"
     )
     parser.add_argument("--net", default="64,64", help="hidden layer widths of the MLP (default 64,64)")
+    parser.add_argument(
+        "--residual",
+        default=None,
+        metavar="POLICY",
+        help="train a correction to this field policy's action, e.g. pf-temporal (needs --models; default: none)",
+    )
+    parser.add_argument("--models", default=None, help="models folder of the --residual policy's estimator")
+    parser.add_argument(
+        "--residual-scale",
+        type=float,
+        default=0.5,
+        help="share of the agent's action added to the base's, in normalised action units (default 0.5)",
+    )
     parser.add_argument("--out", default=None, help=f"default: runs/agents/{algorithm}_<task>[_oracle]")
     parser.add_argument(
         "--tensorboard",
@@ -269,7 +302,8 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
         "(view with: tensorboard --logdir DIR; default: no TensorBoard log)",
     )
     args = parser.parse_args(argv)
-    out = args.out or f"runs/agents/{algorithm}_{args.task}{'_oracle' if args.oracle else ''}"
+    suffix = ("_oracle" if args.oracle else "") + (f"_residual_{args.residual}" if args.residual else "")
+    out = args.out or f"runs/agents/{algorithm}_{args.task}{suffix}"
     try:
         net = [int(width) for width in args.net.split(",")]
         if not net or min(net) < 1:
@@ -300,6 +334,9 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
             frames=args.frames,
             hyperparameters={"policy_kwargs": {"net_arch": net}},
             tensorboard=args.tensorboard,
+            residual=args.residual,
+            models=args.models,
+            residual_scale=args.residual_scale,
         )
     except (ValueError, FileNotFoundError) as exc:  # a user's mistake: one line, like the ipe-gym command
         parser.exit(2, f"ipe-gym: error: {exc}\n")

@@ -15,8 +15,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ipe_gym.avoidance.agents import require_sb3
-from ipe_gym.avoidance.encoding import ObservationEncoder
+from ipe_gym.avoidance.agents import require_sb3, task_of_env
+from ipe_gym.avoidance.encoding import CLIP, ObservationEncoder
+from ipe_gym.avoidance.residual import FEATURES, ResidualBase, vehicle_observation
 from ipe_gym.envs.vector import IPEVectorEnv
 
 if TYPE_CHECKING:
@@ -128,6 +129,9 @@ class SB3VectorEnv(_VecEnvBase):
     so vehicle i matches a single env reset with seed ``s + i``. ``seed`` here is that first seed;
     ``env_kwargs`` go to the native vector env (``max_episode_steps`` defaults to the id's).
     Episode statistics come from wrapping it in SB3's ``VecMonitor`` (:func:`make_sb3_vec_env`).
+    With a ``residual`` base (:class:`ipe_gym.avoidance.residual.ResidualBase`, one instance per
+    vehicle), each observation ends with the base's features and the vehicles fly the base's action
+    plus the agent's scaled correction; the env observes the channels the base reads.
     Pickling keeps the constructor arguments and the pending seeds and options; unpickling builds
     a fresh env, which needs ``reset()`` like a new one (flight state is not carried over).
     """
@@ -138,17 +142,31 @@ class SB3VectorEnv(_VecEnvBase):
         num_envs: int,
         encoder: ObservationEncoder | None = None,
         seed: int | None = None,
+        residual: ResidualBase | None = None,
         **env_kwargs: Any,
     ):
         require_sb3()
         self.env_id, self.encoder, self.env_kwargs = env_id, encoder or ObservationEncoder(), dict(env_kwargs)
+        if residual is not None and residual.n != num_envs:
+            raise ValueError(f"the residual base flies {residual.n} vehicles, the env {num_envs}")
+        self.residual = residual
         env_kwargs.setdefault("max_episode_steps", gym.spec(env_id).max_episode_steps)
+        if residual is not None and residual.sensing_channels:
+            if "config" in env_kwargs:
+                raise ValueError("a residual agent's env takes its observed channels from its base: pass no config")
+            env_kwargs["config"] = residual.env_config()
         self.env = gym.make_vec(
-            env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", oracle=self.encoder.oracle, **env_kwargs
+            env_id,
+            num_envs=num_envs,
+            vectorization_mode="vector_entry_point",
+            oracle=self.encoder.oracle or (residual is not None and residual.needs_oracle),
+            **env_kwargs,
         )
         self.encoder.bind(self.env)
         self.vehicles = [VehicleView(self, i) for i in range(num_envs)]
-        super().__init__(num_envs, self.encoder.space, self.env.single_action_space)  # reads render_mode via get_attr
+        self.size = self.encoder.size + (FEATURES if residual is not None else 0)  # the agent's observation
+        space = spaces.Box(-CLIP, CLIP, (self.size,), np.float32)
+        super().__init__(num_envs, space, self.env.single_action_space)  # reads render_mode via get_attr
         self._actions: np.ndarray | None = None
         if seed is not None:
             self.seed(seed)
@@ -159,7 +177,7 @@ class SB3VectorEnv(_VecEnvBase):
             raise ValueError(
                 f"set_options takes one dict or a list of {self.num_envs} (one per vehicle), got {len(options)}"
             )
-        encoded = np.empty((self.num_envs, self.encoder.size), dtype=np.float32)
+        encoded = np.empty((self.num_envs, self.size), dtype=np.float32)
         # one native reset for all vehicles, unless they were given different options
         if all(not o for o in options):
             groups: list[tuple[np.ndarray, dict[str, Any]]] = [(np.ones(self.num_envs, dtype=bool), {})]
@@ -168,9 +186,10 @@ class SB3VectorEnv(_VecEnvBase):
         for mask, opts in groups:
             # VectorEnv types the seed as one int; the native env takes one per vehicle
             obs, infos = self.env.reset(seed=seeds, options={**opts, "reset_mask": mask})  # type: ignore[arg-type]
-            encoded[mask] = self.encoder(obs)[mask]
             for i in np.flatnonzero(mask):
                 self.reset_infos[i] = _info_of(infos, int(i))
+                self._start_base(int(i), obs, self.reset_infos[i])
+            encoded[mask] = self._encode(obs)[mask]
         self._reset_seeds()
         self._reset_options()
         self._actions = None
@@ -184,10 +203,26 @@ class SB3VectorEnv(_VecEnvBase):
         mask = np.arange(self.num_envs) == index
         obs, infos = self.env.reset(seed=seeds, options={**(options or {}), "reset_mask": mask})  # type: ignore[arg-type]
         self.reset_infos[index] = _info_of(infos, index)
-        return self.encoder(obs)[index], self.reset_infos[index]
+        self._start_base(index, obs, self.reset_infos[index])
+        return self._encode(obs)[index], self.reset_infos[index]
+
+    def _start_base(self, index: int, obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:
+        """A fresh episode of vehicle ``index``: the residual base forgets and reads its first observation."""
+        if self.residual is not None:
+            single = vehicle_observation(obs, index)
+            self.residual.reset(index, single, info)
+            self.residual.update(index, single)
+
+    def _encode(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """The agent's observations: the encoding, then the residual base's features (as last updated)."""
+        encoded = self.encoder(obs)
+        if self.residual is None:
+            return encoded
+        return np.concatenate([encoded, self.residual.features], axis=1)
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions, dtype=np.float32)
+        actions = np.asarray(actions, dtype=np.float32)
+        self._actions = actions if self.residual is None else self.residual.combine(actions)
 
     def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         if self._actions is None:
@@ -195,17 +230,21 @@ class SB3VectorEnv(_VecEnvBase):
         obs, reward, terminated, truncated, infos = self.env.step(self._actions)
         self._actions = None
         done = terminated | truncated
-        encoded = self.encoder(obs)
+        if self.residual is not None:
+            for i in range(self.num_envs):  # a finished vehicle's features describe its last observation
+                self.residual.update(i, vehicle_observation(obs, i))
+        encoded = self._encode(obs)
         out_infos = _infos_of(infos, self.num_envs)
         for i in range(self.num_envs):
             out_infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
         if done.any():
             fresh, fresh_infos = self.env.reset(options={"reset_mask": done})
-            fresh_encoded = self.encoder(fresh)
             for i in np.flatnonzero(done):
                 out_infos[i]["terminal_observation"] = encoded[i].copy()
-                encoded[i] = fresh_encoded[i]
                 self.reset_infos[i] = _info_of(fresh_infos, int(i))
+                self._start_base(int(i), fresh, self.reset_infos[i])
+            fresh_encoded = self._encode(fresh)
+            encoded[done] = fresh_encoded[done]
         return encoded, reward.astype(np.float32), done.astype(bool), out_infos
 
     def close(self) -> None:
@@ -254,18 +293,31 @@ class SB3VectorEnv(_VecEnvBase):
             "num_envs": self.num_envs,
             "encoder": self.encoder,
             "env_kwargs": self.env_kwargs,
+            "residual": None if self.residual is None else self.residual.describe(),
             "seeds": list(self._seeds),
             "options": self._options,
         }
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        type(self).__init__(self, state["env_id"], state["num_envs"], state["encoder"], **state["env_kwargs"])
+        residual = state.get("residual")
+        if residual is not None:
+            task = task_of_env(state["env_id"])
+            assert task is not None  # a residual agent trains on a task env
+            residual = ResidualBase.from_description(residual, task, n=state["num_envs"])
+        type(self).__init__(
+            self, state["env_id"], state["num_envs"], state["encoder"], residual=residual, **state["env_kwargs"]
+        )
         self._seeds, self._options = list(state["seeds"]), state["options"]
 
 
 def make_sb3_vec_env(
-    env_id: str, num_envs: int, encoder: ObservationEncoder, seed: int = 0, **env_kwargs: Any
+    env_id: str,
+    num_envs: int,
+    encoder: ObservationEncoder,
+    seed: int = 0,
+    residual: ResidualBase | None = None,
+    **env_kwargs: Any,
 ) -> VecMonitor:
     """:class:`SB3VectorEnv` of ``env_id`` wrapped in SB3's ``VecMonitor`` (``info["episode"]``)."""
     require_sb3()
-    return VecMonitor(SB3VectorEnv(env_id, num_envs, encoder, seed=seed, **env_kwargs))
+    return VecMonitor(SB3VectorEnv(env_id, num_envs, encoder, seed=seed, residual=residual, **env_kwargs))

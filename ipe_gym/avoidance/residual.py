@@ -1,0 +1,137 @@
+"""A field policy as the base of a residual RL agent: the agent adds a correction to its action.
+
+:class:`ResidualBase` flies one instance of a registered field policy per vehicle (``pf-temporal``
+on a models folder, say) and gives, per step, its action and what it sensed. A residual agent sees
+its usual encoded observation plus :data:`FEATURES` values from the base, and the env flies
+``clip(base action + scale * agent action, -1, 1)``. The base reads the IPE signals only (its
+estimator's inputs), so the agent does too. Training wires it into
+:class:`ipe_gym.avoidance.sb3_env.SB3VectorEnv`; the benchmark into
+:class:`ipe_gym.avoidance.agents.AgentPolicy`; both through this class, so the two fly the same
+base. Residual policy learning: Silver et al. 2018 (arXiv:1812.06298), Johannink et al. 2019.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ipe_gym.components import REGISTRY
+
+#: How many values a residual agent sees from its base, after its encoded observation. In order, the
+#: base's action (3, in [-1, 1]); each surface's proximity exp(-d / PROXIMITY_SCALE) (3, ground,
+#: ceiling, wall; 1 at contact, 0 with nothing sensed); the wall's direction in the world's x, y (2,
+#: zero if unknown).
+FEATURES = 8
+#: The proximities' length scale in m, 2.6 R of cf134; at the field's 4-5 R zone they read 0.15-0.21.
+PROXIMITY_SCALE = 0.1
+
+
+class ResidualBase:
+    """``n`` instances of the registered field policy ``spec`` on ``task``, one per vehicle.
+
+    Args:
+        spec: a registered policy name that is not a saved agent (``pf-temporal``, ``pf-oracle``, ...).
+        task: the avoidance task whose field settings (``senses``) the base uses.
+        models: the models folder the base policy reads (``pf-temporal``: its temporal estimator).
+        config: overrides of ``assets/avoidance.yaml`` for the base, as the benchmark's ``--config``.
+        scale: how much of the agent's action is added, in the env's normalised action units.
+        n: vehicles.
+    """
+
+    def __init__(
+        self,
+        spec: str,
+        task: str,
+        models: str | Path | None = None,
+        config: Any = None,
+        scale: float = 0.5,
+        n: int = 1,
+    ):
+        from ipe_gym.avoidance.episodes import task_env_info
+        from ipe_gym.avoidance.policies import make_policy, policy_names
+
+        if spec not in policy_names():
+            raise ValueError(f"residual base {spec!r} is not a registered policy; known: {', '.join(policy_names())}")
+        if REGISTRY.get("policy", spec).needs_agents:
+            raise ValueError(f"residual base {spec!r} is a saved agent; the base must be a field policy")
+        if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0 < scale <= 2:
+            raise ValueError(f"residual scale must be a number in (0, 2], got {scale!r}")
+        self.spec, self.task, self.config, self.scale, self.n = spec, task, config, float(scale), n
+        self.models = None if models is None else Path(models)
+        info = task_env_info(task)
+        self.policies = [make_policy(spec, task, info, models=self.models, config=config) for _ in range(n)]
+        first = self.policies[0]
+        self.needs_oracle = bool(first.needs_oracle)
+        self.sensing_channels = tuple(first.sensing_channels)
+        self.actions = np.zeros((n, 3), np.float32)
+        self.features = np.zeros((n, FEATURES), np.float32)
+
+    def describe(self) -> dict[str, Any]:
+        """What ``agent.json`` stores to rebuild this base (:meth:`from_description`)."""
+        return {
+            "policy": self.spec,
+            "models": None if self.models is None else str(self.models),
+            "scale": self.scale,
+            "config": self.config,
+        }
+
+    @classmethod
+    def from_description(
+        cls, description: Any, task: str, folder: Path | None = None, key: str = "residual", n: int = 1
+    ) -> ResidualBase:
+        """The base that ``agent.json``'s ``residual`` section (:meth:`describe`) describes, for ``n``
+        vehicles on ``task`` (the benchmark's); its models folder as stored, else in ``folder``."""
+        if not isinstance(description, dict):
+            raise ValueError(f"{key} must be a mapping with policy, models, scale and config")
+        unknown = sorted(set(description) - {"policy", "models", "scale", "config"})
+        if unknown:
+            raise ValueError(f"unknown key '{key}.{unknown[0]}' (known: policy, models, scale, config)")
+        spec, models = description.get("policy"), description.get("models")
+        if not isinstance(spec, str):
+            raise ValueError(f"{key}.policy must name a registered field policy, got {spec!r}")
+        if models is not None:
+            if not isinstance(models, str):
+                raise ValueError(f"{key}.models must be a folder's path, got {models!r}")
+            # as stored (absolute, or relative to where it was trained), else beside the agent
+            candidates = [Path(models)] + ([] if folder is None else [folder / Path(models).name])
+            found = next((p for p in candidates if p.is_dir()), None)
+            if found is None:
+                raise FileNotFoundError(f"the models folder {models} of residual agent {folder} does not exist")
+            models = str(found)
+        return cls(spec, task, models, description.get("config"), description.get("scale", 0.5), n=n)
+
+    def env_config(self) -> dict[str, Any]:
+        """The env config override that observes the task's channels and those the base reads."""
+        from ipe_gym.avoidance.episodes import task_config
+
+        chosen = list(task_config(self.task)["observations"]["channels"])
+        chosen += [name for name in self.sensing_channels if name not in chosen]
+        return {"observations": {"channels": chosen}}
+
+    def reset(self, index: int, observation: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> None:
+        self.policies[index].reset(observation, info)
+
+    def update(self, index: int, observation: Mapping[str, np.ndarray]) -> None:
+        """Vehicle ``index``'s base action and features for this step's (single-vehicle) observation."""
+        policy = self.policies[index]
+        self.actions[index] = policy.act(observation)
+        sensed = getattr(policy, "last", None)  # a field policy's Distances; None: it senses nothing
+        if sensed is None:
+            self.features[index, 3:] = 0.0
+        else:
+            d = np.array([sensed.ground, sensed.ceiling, sensed.wall])
+            self.features[index, 3:6] = np.exp(-d / PROXIMITY_SCALE)  # exp(-inf) = 0: nothing sensed
+            self.features[index, 6:8] = sensed.wall_direction[:2]
+        self.features[index, :3] = self.actions[index]
+
+    def combine(self, agent_actions: np.ndarray) -> np.ndarray:
+        """The env's actions: the base's plus ``scale`` times the agent's, clipped to [-1, 1]."""
+        return np.clip(self.actions + self.scale * np.asarray(agent_actions), -1.0, 1.0).astype(np.float32)
+
+
+def vehicle_observation(observation: Mapping[str, np.ndarray], index: int) -> dict[str, np.ndarray]:
+    """Vehicle ``index``'s observation from a vector env's batched one."""
+    return {key: value[index] for key, value in observation.items()}
