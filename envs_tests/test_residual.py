@@ -164,4 +164,10 @@ def test_training_a_residual_without_the_bases_models_is_one_error_line(tmp_path
         train_main("ppo", ["--task", "ground", "--residual", "pf-temporal", "--out", str(tmp_path / "agent")])
     err = capsys.readouterr().err
     assert exit_info.value.code == 2 and err.startswith("ipe-gym: error: ") and "needs trained estimators" in err
+    with pytest.raises(SystemExit) as exit_info:
+        train_main("ppo", ["--task", "ground", "--models", str(tmp_path), "--out", str(tmp_path / "agent")])
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2 and "pass --residual too" in err
+    with pytest.raises(ValueError, match="pass residual= too"):
+        train_agent("ppo", "IPEGroundAvoid-v0", tmp_path / "agent", 64, models=tmp_path)
     assert not (tmp_path / "agent").exists()

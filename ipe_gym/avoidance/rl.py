@@ -86,13 +86,15 @@ def train_agent(
 
     out = Path(out)
     base = None
+    if residual is None and models is not None:
+        raise ValueError("models is the residual base's models folder: pass residual= too, or no models")
     if residual is not None:
         task = task_of_env(env_id)
         if task is None:
             raise ValueError(f"a residual agent trains on an avoidance task's env, and {env_id} is none")
+        # resolved, so that agent.json's record works from any folder
+        models = None if models is None else Path(models).resolve()
         base = ResidualBase(residual, task, models, scale=residual_scale, n=num_envs)
-        if models is not None:
-            base.models = Path(models).resolve()  # agent.json's record works from any folder
     encoder = ObservationEncoder(oracle=oracle, baseline=information_baseline)
     params = {"seed": seed, "device": "cpu", "verbose": 0, **(hyperparameters or {})}
     if tensorboard is not None:
@@ -310,6 +312,8 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
             raise ValueError
     except ValueError:
         parser.exit(2, f"ipe-gym: error: --net must be a comma list of positive widths, got {args.net!r}\n")
+    if args.models is not None and args.residual is None:
+        parser.exit(2, "ipe-gym: error: --models is the --residual policy's models folder: pass --residual too\n")
     env_kwargs = {}
     if args.task in LAYOUT_TASKS:
         env_kwargs = {
