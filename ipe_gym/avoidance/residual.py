@@ -66,8 +66,8 @@ class ResidualBase:
         first = self.policies[0]
         self.needs_oracle = bool(first.needs_oracle)
         self.sensing_channels = tuple(first.sensing_channels)
-        self.actions = np.zeros((n, 3), np.float32)
         self.features = np.zeros((n, FEATURES), np.float32)
+        self.actions = self.features[:, :3]  # a view: the base's action is the features' first three
 
     def describe(self) -> dict[str, Any]:
         """What ``agent.json`` stores to rebuild this base (:meth:`from_description`)."""
@@ -125,7 +125,6 @@ class ResidualBase:
             d = np.array([sensed.ground, sensed.ceiling, sensed.wall])
             self.features[index, 3:6] = np.exp(-d / PROXIMITY_SCALE)  # exp(-inf) = 0: nothing sensed
             self.features[index, 6:8] = sensed.wall_direction[:2]
-        self.features[index, :3] = self.actions[index]
 
     def combine(self, agent_actions: np.ndarray) -> np.ndarray:
         """The env's actions: the base's plus ``scale`` times the agent's, clipped to [-1, 1]."""
