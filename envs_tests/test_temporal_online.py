@@ -8,9 +8,9 @@ import numpy as np
 import torch
 
 from ipe_gym.envs.channels import columns_of
-from ipe_gym.learning.temporal import TemporalEstimator, TemporalNet, TemporalSettings
+from ipe_gym.learning.temporal import TemporalEstimator, TemporalNet, TemporalSettings, mix_members
 from ipe_gym.learning.temporal_inputs import DEFAULT_CHANNELS, SIDE_SHIFT_COLUMNS
-from ipe_gym.learning.temporal_online import OnlineTemporal
+from ipe_gym.learning.temporal_online import OnlineTemporal, gelu_rows
 
 
 def _untrained_estimator(scale) -> tuple[TemporalEstimator, dict, np.ndarray]:
@@ -82,3 +82,44 @@ def test_online_estimates_do_not_depend_on_what_was_flown_before_a_reset():
         online.push({key: row[None, sizes[k] : sizes[k + 1]] for k, key in enumerate(channels)})
     online.reset()
     assert all(np.array_equal(a, b) for a, b in zip(first, estimates(online), strict=True))
+
+
+def test_compiled_gelu_matches_torch_to_float32_rounding():
+    """The push's GELU evaluates erf as a Chebyshev series (no libm call, so its loops vectorise):
+    over the whole range a unit sees, and far out, it is torch's exact GELU to float32 rounding."""
+    x = np.concatenate([np.linspace(-12.0, 12.0, 200_001), [-1e30, -50.0, 0.0, 1e-30, 50.0, 1e30]])
+    values = x.astype(np.float32).reshape(1, -1)
+    reference = torch.nn.functional.gelu(torch.from_numpy(values.astype(np.float64))).numpy()
+    gelu_rows(values, np.zeros(values.shape[1], np.float32))
+    # one float32 ulp of the value, or 1e-7 absolute where GELU is near zero
+    tolerance = np.maximum(np.spacing(np.abs(reference).astype(np.float32)), 1e-7)
+    assert np.all(np.abs(values - reference) <= tolerance)
+    assert np.isnan(gelu_rows_of(np.nan))
+
+
+def gelu_rows_of(x: float) -> float:
+    row = np.array([[x]], np.float32)
+    gelu_rows(row, np.zeros(1, np.float32))
+    return float(row[0, 0])
+
+
+def test_member_mixture_is_the_mean_and_the_law_of_total_variance():
+    """mix_members against its formula in NumPy: the mean of the members' means, the root of the
+    mean variance plus the variance of the means times each surface's temperature, the mean side as
+    a unit vector, and a zero side (or a non-finite one) as zero."""
+    rng = np.random.default_rng(4)
+    mu, log_sigma = rng.normal(-1.0, 0.5, (2, 5, 7, 3)).astype(np.float32)
+    side = rng.normal(0.0, 1.0, (5, 7, 2)).astype(np.float32)
+    side[:, 3] = 0.0
+    side[0, 4, 0] = np.nan
+    temperature = np.array([0.8, 1.0, 1.3])
+    mean, sigma, unit = np.empty((7, 3), np.float32), np.empty((7, 3)), np.empty((7, 2), np.float32)
+    mix_members(mu, log_sigma, side, temperature, mean, sigma, unit)
+    m64, s64 = mu.astype(np.float64), np.exp(log_sigma.astype(np.float64))
+    np.testing.assert_allclose(mean, m64.mean(axis=0), rtol=0, atol=1e-6)
+    np.testing.assert_allclose(sigma, np.sqrt((s64**2).mean(axis=0) + m64.var(axis=0)) * temperature, rtol=1e-6)
+    average = side.astype(np.float64).mean(axis=0)
+    rows = [0, 1, 2, 5, 6]
+    expected = average[rows] / np.linalg.norm(average[rows], axis=1, keepdims=True)
+    np.testing.assert_allclose(unit[rows], expected, rtol=0, atol=1e-6)
+    assert np.all(unit[[3, 4]] == 0.0)

@@ -56,6 +56,7 @@ from tqdm import tqdm
 
 from ipe_gym.atomic import atomic_path
 from ipe_gym.components import ComponentConfig, Positive, validate_config
+from ipe_gym.kernels import kernel
 from ipe_gym.learning.temporal_calibration import CENSOR_TOLERANCE, fit_lag, fit_temperature
 from ipe_gym.learning.temporal_inputs import (
     SIDE_SHIFT_COLUMNS,
@@ -138,6 +139,45 @@ class TemporalNet(nn.Module):
         """The heads' 8 outputs per member (M, B, 8) as mean and log sigma of ln(d / d_cap), and side;
         a torch tensor or, from the online estimator's compiled heads, a NumPy array."""
         return out[..., 0:3] - 1.0, out[..., 3:6].clip(-5.0, 2.0), out[..., 6:8]  # starts at d_cap / e
+
+
+@kernel
+def mix_members(
+    mu: np.ndarray,  # (M, N, 3): every member's mean of ln(d / d_cap), and log_sigma its log sigma
+    log_sigma: np.ndarray,
+    side: np.ndarray,  # (M, N, 2): every member's wall side
+    temperature: np.ndarray,  # (3,) float64: per surface
+    mean: np.ndarray,  # (N, 3), sigma (N, 3) float64, unit_side (N, 2): written
+    sigma: np.ndarray,
+    unit_side: np.ndarray,
+) -> None:
+    """The members' mixture: the mean of their means; a variance of the mean of their variances
+    plus the variance of their means, its root times the temperature; their mean side, made a unit
+    vector (zero when it is zero, or not finite). One compiled pass: at the online estimator's 32
+    vehicles it replaced a dozen NumPy calls that took longer than the heads."""
+    members, n, surfaces = mu.shape
+    for i in range(n):
+        for k in range(surfaces):
+            total, spread = 0.0, 0.0
+            for m in range(members):
+                total += mu[m, i, k]
+                spread += math.exp(2.0 * log_sigma[m, i, k])
+            centre = total / members
+            deviation = 0.0
+            for m in range(members):
+                deviation += (mu[m, i, k] - centre) ** 2
+            mean[i, k] = centre
+            sigma[i, k] = math.sqrt((spread + deviation) / members) * temperature[k]
+        norm = 0.0
+        for j in range(side.shape[2]):
+            total = 0.0
+            for m in range(members):
+                total += side[m, i, j]
+            unit_side[i, j] = total / members
+            norm += unit_side[i, j] ** 2
+        norm = math.sqrt(norm)
+        for j in range(side.shape[2]):
+            unit_side[i, j] = unit_side[i, j] / norm if norm > 0.0 else 0.0
 
 
 @dataclass(frozen=True)
@@ -272,12 +312,10 @@ class TemporalEstimator:
     def mixture(self, mu: np.ndarray, log_sigma: np.ndarray, side: np.ndarray) -> TemporalEstimate:
         """The ensemble's estimate from every member's outputs: ``mu`` and ``log_sigma`` (M, N, 3) of
         ln(d / d_cap), ``side`` (M, N, 2); the members' mixture, then the temperatures."""
-        sigma_m = np.exp(log_sigma)
-        side = side.mean(axis=0)
-        sigma = np.sqrt((sigma_m**2).mean(axis=0) + mu.var(axis=0)) * self.temperature
-        norm = np.linalg.norm(side, axis=1, keepdims=True)
-        side = np.where(norm > 0, side / np.maximum(norm, 1e-12), 0.0)
-        return TemporalEstimate(mu.mean(axis=0), sigma, side, mu, self.d_cap, self.z)
+        mean, sigma = np.empty(mu.shape[1:], mu.dtype), np.empty(mu.shape[1:])
+        unit_side = np.empty(side.shape[1:], side.dtype)
+        mix_members(mu, log_sigma, side, self.temperature, mean, sigma, unit_side)
+        return TemporalEstimate(mean, sigma, unit_side, mu, self.d_cap, self.z)
 
     # ---------------------------------------------------------------- files
     def save(self, path: str | Path) -> Path:

@@ -11,7 +11,8 @@ float rounding (the tests hold them to 1e-5 in log distance).
 The push is compiled (:func:`first_column`, :func:`grouped_column`): in PyTorch its time went to
 dispatching a dozen small operations and to GELU, not to the 2 million multiply-adds of 32
 vehicles (``benchmarks/temporal_estimator.py --against``); so did the heads' (:func:`heads`), which
-run at each estimate.
+run at each estimate. Compiled, GELU's erf still took a third of the time as a libm call per unit,
+so it is a Chebyshev series (:func:`erf_series`) whose loops vectorise.
 """
 
 from __future__ import annotations
@@ -37,13 +38,56 @@ def per_member(conv: nn.Conv1d, members: int) -> tuple[torch.Tensor, torch.Tenso
     return weights, conv.bias.detach().reshape(members, 1, out // members)
 
 
+def erf_series(degree: int, reach: float) -> np.ndarray:
+    """Chebyshev coefficients of erf(x) / x for -``reach`` <= x <= ``reach``, in s = 2 (x / reach)^2 - 1,
+    interpolated from ``math.erf`` at ``degree + 1`` Chebyshev points. erf is odd, so erf(x) / x is
+    even: a smooth function of x^2, which a low degree follows closely."""
+
+    def ratio(s: np.ndarray) -> np.ndarray:
+        x = reach * np.sqrt((s + 1.0) / 2.0)
+        return np.array([math.erf(v) / v if v > 0.0 else 2.0 / math.sqrt(math.pi) for v in x])
+
+    return np.polynomial.chebyshev.chebinterpolate(ratio, degree)
+
+
+# The push spends most of its time in GELU, one erf per hidden unit: 16k per step at 32 vehicles.
+# libm's erf is a call per value (about 20 ns here); this series is arithmetic only, so the loops
+# over a layer's units vectorise, at about a quarter of the time. Degree 20 over |x| <= 4.5 is
+# within 4e-10 of math.erf, and 1 - erf(4.5) is 2e-10, so clamping beyond it costs no more: the
+# GELUs match torch's exact GELU to float32 rounding (envs_tests/test_temporal_online.py).
+ERF_REACH = 4.5
+ERF_SERIES = erf_series(20, ERF_REACH)
+
+
+@kernel(inline="always")
+def _erf(x: float) -> float:
+    c = min(max(x, -ERF_REACH), ERF_REACH)
+    s = c * c * (2.0 / (ERF_REACH * ERF_REACH)) - 1.0
+    b1, b2 = 0.0, 0.0
+    for k in range(ERF_SERIES.shape[0] - 1, 0, -1):  # Clenshaw's recurrence
+        b1, b2 = ERF_SERIES[k] + 2.0 * s * b1 - b2, b1
+    return c * (s * b1 - b2 + ERF_SERIES[0])
+
+
 @kernel(inline="always")
 def _gelu(x: float) -> float:
-    # nn.GELU's exact form (approximate="none"), as the network was trained with
-    return 0.5 * x * (1.0 + math.erf(x * 0.7071067811865476))
+    # nn.GELU's exact form (approximate="none"), as the network was trained with. Beyond the series'
+    # reach on the negative side GELU is under 1e-9: 0, not x times the clamped series' 1e-10,
+    # which would grow with x. Written so that a NaN stays NaN
+    z = x * 0.7071067811865476
+    return 0.5 * x * (1.0 + _erf(z)) if not z <= -ERF_REACH else 0.0
 
 
 @kernel
+def gelu_rows(sums: np.ndarray, bias: np.ndarray) -> None:
+    """sums (n, O) <- GELU(sums + bias (O,)), in place: one pass with no branch, so it vectorises."""
+    n, width = sums.shape
+    for v in range(n):
+        for o in range(width):
+            sums[v, o] = _gelu(sums[v, o] + bias[o])
+
+
+@kernel(inline="always")  # a call per value cost more than the store
 def _write_column(value: float, ring: np.ndarray, m: int, v: int, h: int, q: int, fresh: bool) -> None:
     # a fresh vehicle's ring holds this column at every position, as its offline window repeats the first row
     if fresh:
@@ -98,11 +142,11 @@ def first_column(
             for j in range(taps_n):
                 gathered[v, f * taps_n + j] = inputs[v, f, taps[j]]
     _dots(gathered, weights_t, sums)
+    gelu_rows(sums, bias)
     for v in range(n):
         for m in range(members):
             for h in range(hidden):
-                o = m * hidden + h
-                _write_column(_gelu(sums[v, o] + bias[o]), out, m, v, h, q, fresh[v])
+                _write_column(sums[v, m * hidden + h], out, m, v, h, q, fresh[v])
 
 
 @kernel
@@ -126,53 +170,50 @@ def grouped_column(
                 for j in range(taps_n):
                     gathered[v, c * taps_n + j] = below[m, v, c, taps[j]]
         _dots(gathered, weights_t[m], sums)
+        gelu_rows(sums, bias[m, 0])
         for v in range(n):
             for o in range(width):
-                _write_column(_gelu(sums[v, o] + bias[m, 0, o]), out, m, v, o, q, fresh[v])
+                _write_column(sums[v, o], out, m, v, o, q, fresh[v])
 
 
 @kernel
 def heads(
     top: np.ndarray,  # (M, n, H, W') float32: the top layer's ring
     newest: int,  # where its newest column is
-    w_mix: np.ndarray,  # (M, 2 H, H) float32, b_mix (M, 1, H): the 1 x 1 mixing convolution
+    w_mix_t: np.ndarray,  # (M, H, 2 H) float32, b_mix (M, 1, H): the 1 x 1 mixing convolution, by output row
     b_mix: np.ndarray,
-    w_head: np.ndarray,  # (M, H, 8) float32, b_head (M, 1, 8): the output convolution
+    w_head_t: np.ndarray,  # (M, 8, H) float32, b_head (M, 1, 8): the output convolution, the same way
     b_head: np.ndarray,
     out: np.ndarray,  # (M, n, 8) float32
+    features: np.ndarray,  # (n, 2 H) and (n, H) float32: scratch
+    mixed: np.ndarray,
 ) -> None:
     """:meth:`ipe_gym.learning.temporal.TemporalNet.heads` on the top layer's newest column and its
-    mean over the ring, for every vehicle and member."""
+    mean over the ring, for every vehicle and member: per member, the vehicles' features, then two
+    products over all of them, as the body's layers do."""
     members, n, hidden, span = top.shape
-    features = np.empty(2 * hidden, np.float32)
-    mixed = np.empty(hidden, np.float32)
-    totals = np.empty(hidden, np.float32)
     for m in range(members):
         for v in range(n):
             for h in range(hidden):
-                features[h] = top[m, v, h, newest]
-                totals[h] = 0.0
+                features[v, h] = top[m, v, h, newest]
+                features[v, hidden + h] = 0.0
             # each channel's column sum, oldest first: in ring order its rounding would depend on
             # where the ring happened to start, so one episode would fly differently after another.
             # Channels innermost: one running sum per channel, so the adds do not wait on each other
             for s in range(newest + 1, span):
                 for h in range(hidden):
-                    totals[h] += top[m, v, h, s]
+                    features[v, hidden + h] += top[m, v, h, s]
             for s in range(newest + 1):
                 for h in range(hidden):
-                    totals[h] += top[m, v, h, s]
+                    features[v, hidden + h] += top[m, v, h, s]
             for h in range(hidden):
-                features[hidden + h] = totals[h] / span
-            mixed[:] = b_mix[m, 0]
-            for i in range(2 * hidden):
-                x = features[i]
-                for o in range(hidden):
-                    mixed[o] += x * w_mix[m, i, o]
-            out[m, v, :] = b_head[m, 0]
-            for i in range(hidden):
-                x = _gelu(mixed[i])
-                for k in range(out.shape[2]):
-                    out[m, v, k] += x * w_head[m, i, k]
+                features[v, hidden + h] /= span
+        _dots(features, w_mix_t[m], mixed)
+        gelu_rows(mixed, b_mix[m, 0])
+        _dots(mixed, w_head_t[m], out[m])
+        for v in range(n):
+            for k in range(out.shape[2]):
+                out[m, v, k] += b_head[m, 0, k]
 
 
 class OnlineTemporal:
@@ -215,7 +256,11 @@ class OnlineTemporal:
             (weights.transpose(1, 2).numpy().copy(), bias.numpy().copy())
             for weights, bias in (per_member(conv, m) for conv in convs[1:])
         ]
-        self.mix, self.head = (tuple(t.numpy().copy() for t in per_member(conv, m)) for conv in (net.mix[0], net.head))
+        # the heads' two 1 x 1 convolutions, (M, outputs, inputs) for the same products, and their biases
+        self.mix, self.head = (
+            (w.transpose(1, 2).numpy().copy(), b.numpy().copy())
+            for w, b in (per_member(conv, m) for conv in (net.mix[0], net.head))
+        )
         hidden = convs[0].out_channels // m
         # ring buffers: the standardised inputs, each layer's outputs, the last W' of the top layer
         self.inputs = np.zeros((n, len(estimator.features), spans[0]), np.float32)
@@ -225,6 +270,7 @@ class OnlineTemporal:
         self.scratch = [
             (np.empty((n, inputs_k), np.float32), np.empty((n, m * hidden), np.float32)),
             (np.empty((n, hidden * self.kernel), np.float32), np.empty((n, hidden), np.float32)),
+            (np.empty((n, 2 * hidden), np.float32), np.empty((n, hidden), np.float32)),
         ]
         self.newest = [0] * (1 + len(self.rings))  # where each buffer's newest column is
         # each buffer's taps, oldest first, for each position of its newest column
@@ -285,7 +331,7 @@ class OnlineTemporal:
 
     def estimate(self) -> TemporalEstimate:
         top = self.rings[-1]
-        out = np.empty((top.shape[0], self.n, self.head[0].shape[2]), np.float32)  # (M, n, 8), as TemporalNet.heads
-        heads(top, self.newest[-1], *self.mix, *self.head, out)
+        out = np.empty((top.shape[0], self.n, self.head[0].shape[1]), np.float32)  # (M, n, 8), as TemporalNet.heads
+        heads(top, self.newest[-1], *self.mix, *self.head, out, *self.scratch[2])
         mu, log_sigma, side = TemporalNet.split(out)
         return self.estimator.mixture(mu, log_sigma, side)
