@@ -151,10 +151,10 @@ def mix_members(
     sigma: np.ndarray,
     unit_side: np.ndarray,
 ) -> None:
-    """The members' mixture: the mean of their means; a variance of the mean of their variances
-    plus the variance of their means, its root times the temperature; their mean side, made a unit
-    vector (zero when it is zero, or not finite). One compiled pass: at the online estimator's 32
-    vehicles it replaced a dozen NumPy calls that took longer than the heads."""
+    """The members' mixture: the mean of their means; as sigma, the root of the mean of their
+    variances plus the variance of their means, times the surface's temperature; their mean side
+    as a unit vector (zero when it is zero or not finite). One compiled pass: at the online
+    estimator's 32 vehicles it replaced a dozen NumPy calls that took longer than the heads."""
     members, n, surfaces = mu.shape
     for i in range(n):
         for k in range(surfaces):

@@ -80,7 +80,7 @@ def _gelu(x: float) -> float:
 
 @kernel
 def gelu_rows(sums: np.ndarray, bias: np.ndarray) -> None:
-    """sums (n, O) <- GELU(sums + bias (O,)), in place: one pass with no branch, so it vectorises."""
+    """sums (n, O) <- GELU(sums + bias (O,)), in place: one pass with no call in it, so it vectorises."""
     n, width = sums.shape
     for v in range(n):
         for o in range(width):
