@@ -79,7 +79,7 @@ def test_a_late_estimate_is_moved_by_the_displacement_over_its_lag():
 
 
 def test_fit_lag_finds_each_surfaces_delay_and_ignores_rows_with_nothing_near():
-    from ipe_gym.learning.temporal import TemporalEstimate
+    from ipe_gym.learning.temporal_estimate import TemporalEstimate
     from ipe_gym.learning.temporal_calibration import fit_lag
 
     hz, cap, n = 20.0, 0.5, 600

@@ -8,7 +8,8 @@ import numpy as np
 import torch
 
 from ipe_gym.envs.channels import columns_of
-from ipe_gym.learning.temporal import TemporalEstimator, TemporalNet, TemporalSettings, mix_members
+from ipe_gym.learning.temporal import TemporalEstimator, TemporalNet, TemporalSettings
+from ipe_gym.learning.temporal_estimate import mix_members
 from ipe_gym.learning.temporal_inputs import DEFAULT_CHANNELS, SIDE_SHIFT_COLUMNS
 from ipe_gym.learning.temporal_online import OnlineTemporal, gelu_rows
 

@@ -36,7 +36,8 @@ from ipe_gym.physics.surfaces import SURFACES
 
 if TYPE_CHECKING:  # annotations only: these load PyTorch
     from ipe_gym.learning.estimator import DistanceEstimator
-    from ipe_gym.learning.temporal import TemporalEstimate, TemporalEstimator
+    from ipe_gym.learning.temporal import TemporalEstimator
+    from ipe_gym.learning.temporal_estimate import TemporalEstimate
 
 
 class RefreshSchedule:

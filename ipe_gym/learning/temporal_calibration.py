@@ -5,7 +5,7 @@ trains it and calls these on its validation trials; the evaluation measures them
 - :func:`fit_temperature`: the factor on sigma per surface that makes it hold ``level`` of them;
 - :func:`fit_lag`: the delay of the true distance the median estimate matches best.
 
-They read a :class:`ipe_gym.learning.temporal.TemporalEstimate` and the true distances only.
+They read a :class:`ipe_gym.learning.temporal_estimate.TemporalEstimate` and the true distances only.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from ipe_gym.learning.temporal import TemporalEstimate
+    from ipe_gym.learning.temporal_estimate import TemporalEstimate
 
 CENSOR_TOLERANCE = 1e-6  # m: a distance this close to the cap is the cap
 

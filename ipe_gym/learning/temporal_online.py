@@ -25,7 +25,8 @@ import torch
 from torch import nn
 
 from ipe_gym.kernels import kernel
-from ipe_gym.learning.temporal import TemporalEstimate, TemporalEstimator, TemporalNet
+from ipe_gym.learning.temporal import TemporalEstimator, TemporalNet
+from ipe_gym.learning.temporal_estimate import TemporalEstimate
 from ipe_gym.learning.temporal_inputs import RunningReference, input_features
 
 
