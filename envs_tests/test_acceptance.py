@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
-from ipe_gym.asset_files import scene_file
+from ipe_gym.asset_files import scene_file, scene_names
 from ipe_gym.envs.base import IPEEnv
 
 CF134_DISK_TOP = 0.022  # assets/vehicles/cf134.xml: rotor plane 2 cm above the centre of mass, disks 2 mm half-thick
@@ -35,20 +35,9 @@ def test_unknown_top_level_scene_key_names_the_key(tmp_path):
 
 
 def test_every_shipped_scene_uses_only_known_keys():
-    for name in (
-        "ground",
-        "ceiling",
-        "wall",
-        "ceiling_sim",
-        "ground_avoid",
-        "ceiling_avoid",
-        "wall_avoid",
-        "course",
-        "maze",
-        "ground_multi",
-        "ceiling_multi",
-        "wall_multi",
-    ):
+    names = scene_names()
+    assert {"ground", "ceiling", "procedural", "ceiling_feature"} <= set(names)  # the folder is read
+    for name in names:
         IPEEnv(scene=name).close()
 
 

@@ -400,6 +400,8 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
         "4",
         "--temporal-approaches",
         "2",
+        "--temporal-features",
+        "2",
         "--temporal-relative-motors",
         "--temporal-reference",
         "0.5",
@@ -432,6 +434,12 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
     assert estimator.settings.reference_s == 0.5 and estimator.reference_count == 10  # rows at 20 Hz
     recipe = estimator.meta["recipe"]
     assert recipe["approaches"] == 2 and recipe["settings"]["relative_motors"]
+    # the feature manoeuvres: under the small plate of assets/scenes/ceiling_feature.yaml, on their own seed
+    features = read_dataset(out / "temporal" / "data" / "ceiling_feature.parquet")
+    assert recipe["features"] == 2 and len(np.unique(features.columns["trial"])) == 2
+    assert features.metadata["trajectory"] == "manoeuvre" and features.metadata["seed"] == 7
+    assert [o["type"] for o in features.metadata["config"]["scene"]["obstacles"]] == ["ground", "ceiling_feature"]
+    assert str((out / "temporal" / "data" / "ceiling_feature.parquet").resolve()) in recipe["datasets"]
     for surface in ("ground", "ceiling", "wall"):  # the approach flights, one dataset per surface
         approaches = read_dataset(out / "temporal" / "data" / f"{surface}_approaches.parquet")
         assert approaches.metadata["trajectory"] == "approach" and len(np.unique(approaches.columns["trial"])) == 2

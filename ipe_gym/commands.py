@@ -302,6 +302,7 @@ def models_command(args: argparse.Namespace) -> int:
             temporal_duration=args.temporal_duration,
             temporal_approaches=args.temporal_approaches,
             temporal_episodes=args.temporal_episodes,
+            temporal_features=args.temporal_features,
             temporal_epochs=args.temporal_epochs,
             temporal_members=args.temporal_members,
             temporal_relative_motors=args.temporal_relative_motors,

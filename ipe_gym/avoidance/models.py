@@ -21,7 +21,9 @@ the flight stack's channels, so both estimators are tested on the same test tria
    at 0.08-0.2 m/s and 20-90 degrees to it, the steady oblique approach an avoidance episode flies;
 3. ``pf-oracle`` flying the procedural layouts' **train** split with wander and dither
    (:mod:`ipe_gym.avoidance.flights`): ramp to platform, plates over ramps, wall corners;
-4. the training trials of the DNNs' sinusoid flights (their test trials stay held out).
+4. only with ``features`` > 0 (``--temporal-features``), ``trajectory=manoeuvre`` flights under a
+   small ceiling feature (``TEMPORAL_FEATURE``), whose edges the rotors pass;
+5. the training trials of the DNNs' sinusoid flights (their test trials stay held out).
 
 Every dataset is split by trial with the sweep's rule (70 % train, ``seed``); the estimator trains
 on the training trials and is evaluated (:mod:`ipe_gym.learning.temporal_evaluation`) on the test
@@ -71,6 +73,12 @@ TEMPORAL_APPROACHES = {
 }
 # off by default: measured, they did not help in closed loop (docs/temporal/report.md, "The steady approach")
 APPROACH_TRIALS, APPROACH_DURATION = 0, 20.0
+# the feature manoeuvres: the ceiling manoeuvres' flights under a 0.3 m plate (assets/scenes/
+# ceiling_feature.yaml) and within 0.15 m of its centre, so the rotors pass its edges; the procedural
+# layouts' failures are under such plates (docs/temporal/report.md, "What the procedural collisions hit")
+TEMPORAL_FEATURE = ("IPECeiling-v0", "ceiling_feature", {"near": 1.3, "far": 12.0, "start": 12.0, "lateral": 0.15})
+FEATURE_TRIALS = 0
+FEATURE_SEED = 7  # added to the recipe's seed: with the same seed they would retrace the ceiling manoeuvres' waypoints
 TEMPORAL_TRIALS, TEMPORAL_DURATION = 400, 15.0
 GUIDED_EPISODES = 120
 # the paper's best accuracy on its physical robot (Table III), %
@@ -138,6 +146,7 @@ def train_temporal_model(
     duration: float = TEMPORAL_DURATION,
     approaches: int = APPROACH_TRIALS,
     guided_episodes: int = GUIDED_EPISODES,
+    features: int = FEATURE_TRIALS,
     seed: int = 0,
     settings: TemporalSettings | None = None,
     workers: int | None = None,
@@ -162,9 +171,15 @@ def train_temporal_model(
     from ipe_gym.learning.temporal_evaluation import DNNRun, evaluate_temporal, report_markdown
     from ipe_gym.learning.temporal_inputs import windowed_data
 
-    for name, count in (("trials", trials), ("approaches", approaches), ("guided_episodes", guided_episodes)):
-        if name == "approaches" and count == 0:
-            continue  # no approach flights
+    counts = (
+        ("trials", trials),
+        ("approaches", approaches),
+        ("guided_episodes", guided_episodes),
+        ("features", features),
+    )
+    for name, count in counts:
+        if name in ("approaches", "features") and count == 0:
+            continue  # none of these flights
         if isinstance(count, bool) or not isinstance(count, int) or count < 2:
             raise ValueError(
                 f"the temporal estimator's {name} must be a whole number >= 2 (every dataset is "
@@ -210,6 +225,25 @@ def train_temporal_model(
     )
     paths.append(guided)
     names.append("pf-oracle on the procedural train split")
+    if features:
+        env_id, scene, params = TEMPORAL_FEATURE
+        path = folder / "data" / "ceiling_feature.parquet"
+        collect(
+            env_id,
+            path,
+            trajectory="manoeuvre",
+            trials=features,
+            duration=duration,
+            seed=seed + FEATURE_SEED,
+            workers=workers,
+            trajectory_params=params,
+            config=TEMPORAL_CONFIG,
+            scene=scene,
+            yaws=YAWS,
+            progress=progress,
+        )
+        paths.append(path)
+        names.append("ceiling feature manoeuvres")
     surface_sets = {}
     for surface, run in runs.items():
         surface_sets[surface] = len(paths)
@@ -233,6 +267,7 @@ def train_temporal_model(
         "duration": duration,
         "guided_episodes": guided_episodes,
         **({"approaches": approaches} if approaches else {}),  # a recipe from before them has none
+        **({"features": features} if features else {}),
     }
     recipe = json.loads(json.dumps(recipe))
     checkpoint = out / TEMPORAL_ESTIMATOR
@@ -271,6 +306,7 @@ def train_estimators(
     temporal_duration: float = TEMPORAL_DURATION,
     temporal_approaches: int = APPROACH_TRIALS,
     temporal_episodes: int = GUIDED_EPISODES,
+    temporal_features: int = FEATURE_TRIALS,
     temporal_epochs: int = 16,
     temporal_members: int = 4,
     temporal_relative_motors: bool = False,
@@ -307,6 +343,7 @@ def train_estimators(
         duration=temporal_duration,
         approaches=temporal_approaches,
         guided_episodes=temporal_episodes,
+        features=temporal_features,
         seed=seed,
         settings=settings,
         workers=workers,

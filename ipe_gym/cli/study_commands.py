@@ -168,6 +168,13 @@ def _add_models(sub: argparse._SubParsersAction) -> None:
         "is split by trial; docs/temporal/report.md measures 160)",
     )
     mod.add_argument(
+        "--temporal-features",
+        type=zero_or_whole(2),
+        default=0,
+        help="manoeuvre flights under a small ceiling feature, 15 s each (0, the default: none; else at "
+        "least 2; docs/temporal/report.md, 'What the procedural collisions hit', measures 200)",
+    )
+    mod.add_argument(
         "--temporal-relative-motors",
         action=argparse.BooleanOptionalAction,
         default=False,
