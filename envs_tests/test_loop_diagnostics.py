@@ -1,0 +1,71 @@
+"""examples/collisions_in_loop.py and examples/vertical_stiffness.py: the statistics behind
+docs/temporal/report.md's "What the procedural collisions hit"."""
+
+import numpy as np
+import pytest
+
+DT = 0.05  # s, a goal task's control step
+REACH = np.array([5.0, 4.0, 5.0])  # rotor radii: r + s of ground, ceiling and wall (assets/avoidance.yaml)
+CEILING = 1  # index of the surface hit
+DOWN = np.array([0.0, 0.0, -1.0])  # away from a ceiling
+
+
+def steps(true_ceiling, given_ceiling, push_z):
+    """Arrays of classify() for steps with these ceiling distances (R) and vertical pushes (m/s)."""
+    n = len(true_ceiling)
+    true = np.column_stack([np.full(n, 13.1), true_ceiling, np.full(n, 13.1)])
+    given = np.column_stack([np.full(n, np.inf), given_ceiling, np.full(n, np.inf)])
+    push = np.column_stack([np.zeros(n), np.zeros(n), push_z])
+    return true, given, push, np.tile(DOWN, (n, 1)), REACH, DT, 4.0
+
+
+def test_a_collision_is_put_in_the_first_class_that_fits(run_example):
+    classify = run_example("collisions_in_loop.py")["classify"]
+    # 13 R, then within 4 R for 4 steps (0.2 s, under two refreshes): entered and hit
+    kind, counted = classify(CEILING, *steps([13.1] * 6 + [3.0, 2.0, 1.0, 0.5], [np.inf] * 10, [0.0] * 10))
+    assert kind == "entered and hit" and counted.tolist() == [False] * 6 + [True] * 4
+    # 20 steps within 4 R; the push points up, toward the ceiling, on 12 of them (a phantom ground)
+    true = [3.0] * 20
+    kind, counted = classify(CEILING, *steps(true, [2.0] * 20, [0.1] * 12 + [-0.1] * 8))
+    assert kind == "pushed into it" and counted.sum() == 20
+    # only the last unbroken run within 4 R is counted: the early near steps are left out
+    kind, counted = classify(CEILING, *steps([3.0] * 5 + [6.0] + true, [2.0] * 26, [0.1] * 6 + [-0.1] * 20))
+    assert kind == "sensed, too late" and counted.tolist() == [False] * 6 + [True] * 20
+    # given beyond the ceiling's reach (4 R) on 11 of 20 steps: not sensed
+    kind, _ = classify(CEILING, *steps(true, [6.0] * 11 + [2.0] * 9, [-0.05] * 20))
+    assert kind == "not sensed"
+    kind, _ = classify(CEILING, *steps(true, [6.0] * 9 + [2.0] * 11, [-0.05] * 20))
+    assert kind == "sensed, too late"
+
+
+def test_the_seed_option_takes_a_range_or_a_list(run_example):
+    seed_range = run_example("collisions_in_loop.py")["seed_range"]
+    assert seed_range("3-6") == [3, 4, 5, 6]
+    assert seed_range("1000,1002") == [1000, 1002]
+    with pytest.raises(ValueError):
+        seed_range("a-b")
+
+
+def test_the_window_slope_recovers_a_known_stiffness_under_a_trend(run_example):
+    window_slopes = run_example("vertical_stiffness.py")["window_slopes"]
+    rng = np.random.default_rng(0)
+    t = np.arange(400) * DT
+    velocity = 0.01 * np.pi * np.cos(np.pi * t)  # a 1 cm, 0.5 Hz dither: the height is 0.01 sin(pi t)
+    height = np.cumsum(velocity) * DT
+    trial = np.repeat([0, 1], 200)
+    slope = np.where(trial == 0, -0.32, -0.45)  # 1/m, free air and a ceiling (the brief's hover figures)
+    command = 0.6 + 0.002 * t + slope * height + 1e-5 * rng.standard_normal(400)
+    slopes, ends = window_slopes(command, velocity, trial, DT, window=60, step=10)
+    # each trial's windows are its own: 15 starts in 200 rows (0, 10, ..., 140), ending inside it
+    assert len(slopes) == 30 and np.all(ends[:15] < 200) and np.all(ends[15:] >= 200)
+    np.testing.assert_allclose(slopes[:15], -0.32, atol=2e-3)
+    np.testing.assert_allclose(slopes[15:], -0.45, atol=2e-3)
+
+
+def test_the_separation_is_the_roc_area(run_example):
+    separation = run_example("vertical_stiffness.py")["separation"]
+    assert separation(np.array([1.0, 2.0]), np.array([3.0, 4.0])) == 1.0
+    assert separation(np.array([3.0, 4.0]), np.array([1.0, 2.0])) == 0.0
+    # pairs (1, 2) and (3, 2): one of two lower, so 0.5; a tie counts half
+    assert separation(np.array([1.0, 3.0]), np.array([2.0])) == 0.5
+    assert separation(np.array([2.0]), np.array([2.0])) == 0.5
