@@ -192,27 +192,41 @@ def train_temporal_model(
     paths, names = [], []
     # (trajectory, file suffix, trials, s per trial, parameters per surface, label) of each kind of flight
     kinds: list[tuple[str, str, int, float, Mapping[str, Mapping[str, Any]], str]]
+
+    def fly(env_id: str, name: str, label: str, trajectory: str, count: int, seconds: float, **options: Any) -> None:
+        """One trajectory collection at the manoeuvres' yaws, added to the training data."""
+        path = folder / "data" / f"{name}.parquet"
+        collect(
+            env_id,
+            path,
+            trajectory=trajectory,
+            trials=count,
+            duration=seconds,
+            workers=workers,
+            config=TEMPORAL_CONFIG,
+            yaws=YAWS,
+            progress=progress,
+            **options,
+        )
+        paths.append(path)
+        names.append(label)
+
     kinds = [("manoeuvre", "", trials, duration, {k: v[1] for k, v in TEMPORAL_FLIGHTS.items()}, "manoeuvres")]
     if approaches:
         kinds.append(("approach", "_approaches", approaches, APPROACH_DURATION, TEMPORAL_APPROACHES, "approaches"))
     for trajectory, suffix, count, seconds, parameters, label in kinds:
         for surface, params in parameters.items():
-            path = folder / "data" / f"{surface}{suffix}.parquet"
-            collect(
-                TEMPORAL_FLIGHTS[surface][0],
-                path,
-                trajectory=trajectory,
-                trials=count,
-                duration=seconds,
+            env_id = TEMPORAL_FLIGHTS[surface][0]
+            fly(
+                env_id,
+                surface + suffix,
+                f"{surface} {label}",
+                trajectory,
+                count,
+                seconds,
                 seed=seed,
-                workers=workers,
                 trajectory_params=params,
-                config=TEMPORAL_CONFIG,
-                yaws=YAWS,
-                progress=progress,
             )
-            paths.append(path)
-            names.append(f"{surface} {label}")
     guided = folder / "data" / "procedural.parquet"
     collect_guided(
         "IPEProcedural-v0",
@@ -227,23 +241,9 @@ def train_temporal_model(
     names.append("pf-oracle on the procedural train split")
     if features:
         env_id, scene, params = TEMPORAL_FEATURE
-        path = folder / "data" / "ceiling_feature.parquet"
-        collect(
-            env_id,
-            path,
-            trajectory="manoeuvre",
-            trials=features,
-            duration=duration,
-            seed=seed + FEATURE_SEED,
-            workers=workers,
-            trajectory_params=params,
-            config=TEMPORAL_CONFIG,
-            scene=scene,
-            yaws=YAWS,
-            progress=progress,
-        )
-        paths.append(path)
-        names.append("ceiling feature manoeuvres")
+        label = "ceiling feature manoeuvres"
+        options = {"seed": seed + FEATURE_SEED, "trajectory_params": params, "scene": scene}
+        fly(env_id, "ceiling_feature", label, "manoeuvre", features, duration, **options)
     surface_sets = {}
     for surface, run in runs.items():
         surface_sets[surface] = len(paths)
