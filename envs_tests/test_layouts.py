@@ -11,7 +11,8 @@ from matplotlib.path import Path as PolygonPath
 
 import ipe_gym  # noqa: F401
 from ipe_gym.config import build_config
-from ipe_gym.layouts import SPLITS, LayoutGenerator, build_env_config
+from ipe_gym.layout_config import SPLITS, build_env_config
+from ipe_gym.layouts import LayoutGenerator
 from ipe_gym.obstacles import PARKED_BELOW, outlines
 from ipe_gym.scene import build_scene, place_obstacles
 

@@ -36,7 +36,6 @@ import numpy as np
 NEAR_R = 4.0  # rotor radii: the steps before the hit counted as near the surface hit
 REACTION_S = 0.25  # s: about two refreshes of the 12.5 Hz estimate
 CLASSES = ("entered and hit", "pushed into it", "not sensed", "sensed, too late")
-AWAY = {"ground": np.array([0.0, 0.0, 1.0]), "ceiling": np.array([0.0, 0.0, -1.0])}
 
 
 @dataclass(frozen=True)
@@ -90,7 +89,7 @@ def fly(
 
     from ipe_gym.avoidance.episodes import task_config, task_env_info
     from ipe_gym.avoidance.policies import make_policy
-    from ipe_gym.avoidance.potential_field import load_avoidance_config
+    from ipe_gym.avoidance.potential_field import AWAY_FROM, load_avoidance_config
     from ipe_gym.envs import LAYOUT_TASKS, TASK_IDS
     from ipe_gym.physics.surfaces import SURFACES
 
@@ -129,7 +128,7 @@ def fly(
             continue
         k = int(np.argmin([info[f"d_{s}"] for s in SURFACES]))  # the surface hit: the nearest at the end
         true, given, push, wall_away = (np.array(column) for column in zip(*steps, strict=True))
-        away = wall_away if SURFACES[k] == "wall" else np.tile(AWAY[SURFACES[k]], (len(true), 1))
+        away = wall_away if SURFACES[k] == "wall" else np.tile(AWAY_FROM[SURFACES[k]], (len(true), 1))
         kind, counted = classify(k, true, given, push, away, reach, dt, NEAR_R)
         rows = counted if counted.any() else np.arange(len(true)) == len(true) - 1  # else the last step
         collisions.append(

@@ -29,6 +29,9 @@ generator draws again from the same stream.
 split: the generator's stream is ``SeedSequence(id, spawn_key=(split index,))``, so the ``train``
 and ``test`` splits draw from disjoint streams and no test layout is a training layout.
 
+The layout's configuration (``scene.layout``: splits, motifs, difficulty levels) and its checks are
+:mod:`ipe_gym.layout_config`.
+
 Every obstacle goes through the mocap path (``data.mocap_pos`` / ``mocap_quat``), so each vehicle
 of a vector env flies its own layout.
 """
@@ -37,58 +40,21 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Literal, get_args
+from typing import Any
 
 import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
-from pydantic import Field
 
-from ipe_gym.components import ComponentConfig, NonNegative, Positive, validate_config
-from ipe_gym.config import ConfigSource, as_mapping, build_config
+from ipe_gym.layout_config import MOTIF_NEEDS, POOL_TYPES, SPLITS, layout_config
 from ipe_gym.obstacles import PARKED_OFFSET, parse_obstacles, rotate
 from ipe_gym.obstacles.builtin import Ramp
 from ipe_gym.scene import TOUCH_TOLERANCE, BuiltScene, arena_bounds, nearest_geoms, obstacle_geoms, pose_vehicle
 
-Split = Literal["train", "test"]
-SPLITS: tuple[str, ...] = get_args(Split)
-Motif = Literal["ramp", "ceiling", "ceiling_feature", "wall", "corner"]
-MOTIFS: tuple[Motif, ...] = get_args(Motif)
-# each motif: the pool's obstacle type it places, and how many of them
-MOTIF_NEEDS: dict[Motif, tuple[str, int]] = {
-    "ramp": ("ramp", 1),
-    "ceiling": ("ceiling", 1),
-    "ceiling_feature": ("ceiling_feature", 1),
-    "wall": ("wall", 1),
-    "corner": ("wall", 2),
-}
-POOL_TYPES = tuple(dict.fromkeys(kind for kind, _ in MOTIF_NEEDS.values()))
 MIN_RAMP_RISE = 0.15  # m: a ramp's top stays this high after the layout sinks it into the floor
 PATH_STEP = 0.02  # m, spacing of the vehicle poses that test the straight start-goal line
 MIN_HEIGHT = 0.1  # m, lowest start or goal (centre of mass above the floor)
 LAYOUT_IDS = 2**62  # layout ids are drawn from [0, LAYOUT_IDS)
-
-
-class Level(ComponentConfig):
-    """One step of the ``difficulty`` knob."""
-
-    obstacles: tuple[int, int] = Field(description="least and most obstacles in a layout, 1 to 4")
-    clearance: Positive  # m, start and goal from every obstacle (vehicle geoms to obstacle geoms)
-    max_slope: Positive  # rise over run of the steepest ramp of the pool a layout may use
-    wall_angle: tuple[Positive, Positive]  # deg, range of the angle between a wall and the line it crosses
-
-
-class LayoutConfig(ComponentConfig):
-    """``scene.layout``."""
-
-    split: Split = "test"
-    difficulty: int = Field(1, ge=0)  # index into ``levels``
-    motifs: tuple[Motif, ...] = Field(MOTIFS, min_length=1)
-    levels: list[Level]
-    margin: Positive = 0.3  # m, start and goal from the arena's ends along x
-    lateral: NonNegative = 0.6  # m, start and goal lie within |y| <= lateral
-    spacing: NonNegative = 0.3  # m, between the geoms of different obstacles
-    attempts: int = Field(500, ge=1)  # draws before giving up on an id
 
 
 @dataclass(frozen=True)
@@ -133,39 +99,6 @@ def _check_pool_entry(index: int, kind: str, config: Any) -> None:
         )
     if any(config.jitter):
         raise ValueError(f"config key '{key}.jitter': a procedural layout draws the placement; give no jitter")
-
-
-def layout_config(config: Mapping[str, Any]) -> LayoutConfig:
-    """``scene.layout`` of a full config, validated; ValueError naming the key (what the generator
-    checks without building the scene, so a command can refuse a mistake before it starts)."""
-    scene_cfg = config["scene"]
-    c = validate_config(LayoutConfig, scene_cfg["layout"], "scene.layout")
-    if c.difficulty >= len(c.levels):
-        raise ValueError(
-            f"config key 'scene.layout.difficulty' must be below the number of levels "
-            f"({len(c.levels)}), got {c.difficulty}"
-        )
-    for k, level in enumerate(c.levels):
-        low, high = level.obstacles
-        if not 1 <= low <= high <= 4:
-            raise ValueError(
-                f"config key 'scene.layout.levels[{k}].obstacles' must be [least, most] with "
-                f"1 <= least <= most <= 4, got {[low, high]}"
-            )
-        if level.wall_angle[0] > level.wall_angle[1] or level.wall_angle[1] >= 90:
-            raise ValueError(
-                f"config key 'scene.layout.levels[{k}].wall_angle' must be [low, high] degrees "
-                f"with low <= high < 90, got {list(level.wall_angle)}"
-            )
-    arena_low, arena_high = arena_bounds(scene_cfg)
-    if 2 * c.margin >= arena_high[0] - arena_low[0] or c.lateral > min(-arena_low[1], arena_high[1]):
-        raise ValueError(
-            "config keys 'scene.layout.margin' and 'scene.layout.lateral' must leave room in the arena "
-            f"(x from {arena_low[0]:g} to {arena_high[0]:g} m, y from {arena_low[1]:g} to "
-            f"{arena_high[1]:g} m), got margin "
-            f"{c.margin:g} m and lateral {c.lateral:g} m"
-        )
-    return c
 
 
 class LayoutGenerator:
@@ -430,28 +363,6 @@ class LayoutGenerator:
                 if self._nearest(geoms, 0.01) <= TOUCH_TOLERANCE:
                     return None
         return "the straight line from start to goal meets no obstacle"
-
-
-def build_env_config(
-    scene: ConfigSource, config: ConfigSource, layout_split: str | None, difficulty: int | None
-) -> dict[str, Any]:
-    """:func:`ipe_gym.config.build_config` with the env arguments ``layout_split`` and ``difficulty``
-    written into ``scene.layout``; ValueError if they are given for a scene without a layout."""
-    built = build_config(scene, config)
-    if layout_split is None and difficulty is None:
-        return built
-    if built["scene"].get("layout") is None:
-        raise ValueError(
-            "layout_split and difficulty apply to a scene with a procedural layout ('scene.layout', "
-            "e.g. IPEProcedural-v0); this scene has none"
-        )
-    if layout_split is not None and layout_split not in SPLITS:
-        raise ValueError(f"layout_split must be one of {', '.join(SPLITS)}, got {layout_split!r}")
-    choice = {k: v for k, v in (("split", layout_split), ("difficulty", difficulty)) if v is not None}
-    overrides = as_mapping(config)
-    scene_overrides = dict(overrides.get("scene") or {})
-    scene_overrides["layout"] = {**dict(scene_overrides.get("layout") or {}), **choice}
-    return build_config(scene, {**overrides, "scene": scene_overrides})
 
 
 def make_layout_generator(config: Mapping[str, Any], scene: BuiltScene) -> LayoutGenerator | None:

@@ -19,7 +19,7 @@ import numpy as np
 import ipe_gym  # noqa: F401  (registers the env ids)
 from ipe_gym.avoidance.policies import make_policy
 from ipe_gym.envs import ENV_IDS, LAYOUT_TASKS, TASK_IDS
-from ipe_gym.layouts import SPLITS, build_env_config, layout_config
+from ipe_gym.layout_config import SPLITS, build_env_config, layout_config
 from ipe_gym.obstacles import yaw_of_quat
 
 EPISODE_SCALARS = (

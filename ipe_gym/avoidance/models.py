@@ -190,8 +190,6 @@ def train_temporal_model(
     folder = out / TEMPORAL_ESTIMATOR.parent
     (folder / "data").mkdir(parents=True, exist_ok=True)
     paths, names = [], []
-    # (trajectory, file suffix, trials, s per trial, parameters per surface, label) of each kind of flight
-    kinds: list[tuple[str, str, int, float, Mapping[str, Mapping[str, Any]], str]]
 
     def fly(env_id: str, name: str, label: str, trajectory: str, count: int, seconds: float, **options: Any) -> None:
         """One trajectory collection at the manoeuvres' yaws, added to the training data."""
@@ -211,6 +209,8 @@ def train_temporal_model(
         paths.append(path)
         names.append(label)
 
+    # (trajectory, file suffix, trials, s per trial, parameters per surface, label) of each kind of flight
+    kinds: list[tuple[str, str, int, float, Mapping[str, Mapping[str, Any]], str]]
     kinds = [("manoeuvre", "", trials, duration, {k: v[1] for k, v in TEMPORAL_FLIGHTS.items()}, "manoeuvres")]
     if approaches:
         kinds.append(("approach", "_approaches", approaches, APPROACH_DURATION, TEMPORAL_APPROACHES, "approaches"))

@@ -253,7 +253,7 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
     import argparse
 
     from ipe_gym.envs import LAYOUT_TASKS, TASK_IDS
-    from ipe_gym.layouts import SPLITS
+    from ipe_gym.layout_config import SPLITS
 
     timesteps, envs = BUDGETS[algorithm]
     parser = argparse.ArgumentParser(description=f"Train a {algorithm.upper()} agent on an avoidance task.")

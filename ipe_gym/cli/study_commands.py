@@ -85,7 +85,7 @@ def _add_evaluate(sub: argparse._SubParsersAction) -> None:
 def _add_benchmark(sub: argparse._SubParsersAction) -> None:
     """``ipe-gym benchmark``."""
     from ipe_gym.envs import TASK_IDS
-    from ipe_gym.layouts import SPLITS
+    from ipe_gym.layout_config import SPLITS
 
     policies_option, policies_listing = _policies_help()
     bench = sub.add_parser(

@@ -22,7 +22,8 @@ from ipe_gym.envs import interface
 from ipe_gym.envs.channels import make_channels
 from ipe_gym.envs.goal_task import GoalTask, GoalTaskSpec
 from ipe_gym.envs.interface import EnvSettings, start_pose
-from ipe_gym.layouts import Layout, build_env_config, make_layout_generator
+from ipe_gym.layout_config import build_env_config
+from ipe_gym.layouts import Layout, make_layout_generator
 from ipe_gym.sim import FlightSimulator
 
 
