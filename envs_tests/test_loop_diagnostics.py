@@ -69,3 +69,58 @@ def test_the_separation_is_the_roc_area(run_example):
     # pairs (1, 2) and (3, 2): one of two lower, so 0.5; a tie counts half
     assert separation(np.array([1.0, 3.0]), np.array([2.0])) == 0.5
     assert separation(np.array([2.0]), np.array([2.0])) == 0.5
+
+
+def write_run(folder, split, rows):
+    """A benchmark task folder: summary.json with the layouts' choice, episodes.csv with ``rows``
+    of (policy, seed, success, layout id)."""
+    import json
+
+    folder.mkdir(parents=True)
+    summary = {"task": "procedural", "layouts": {"split": split, "difficulty": None}}
+    (folder / "summary.json").write_text(json.dumps(summary))
+    lines = ["task,policy,episode,seed,success,layout"]
+    lines += [f"procedural,{p},{i},{s},{ok},{layout}" for i, (p, s, ok, layout) in enumerate(rows)]
+    (folder / "episodes.csv").write_text("\n".join(lines) + "\n")
+    return folder
+
+
+def test_outcomes_by_obstacle_redraws_each_flown_layout_and_counts_per_primary_obstacle(run_example, tmp_path):
+    import gymnasium as gym
+
+    from ipe_gym.envs import TASK_IDS
+
+    script = run_example("outcomes_by_obstacle.py")
+    env = gym.make(TASK_IDS["procedural"], layout_split="test")
+    layouts = {}
+    for seed in (1000, 1001, 1002, 2000):
+        env.reset(seed=seed)
+        layouts[seed] = env.unwrapped.layout
+    env.close()
+    for layout in layouts.values():  # the primary is the motif of the group the line was drawn to cross
+        assert layout.primary == layout.kinds[int(np.flatnonzero(layout.groups == 0)[0])] != ""
+    ids = {seed: layout.layout_id for seed, layout in layouts.items()}
+    first = write_run(tmp_path / "a", "test", [("pf-a", s, s != 1001, ids[s]) for s in (1000, 1001, 1002)])
+    second = write_run(tmp_path / "b", "test", [("pf-a", 2000, False, ids[2000]), ("pf-b", 2000, True, ids[2000])])
+
+    choice, outcomes = script["read_runs"]([first, second])
+    assert outcomes == {"pf-a": {1000: True, 1001: False, 1002: True, 2000: False}, "pf-b": {2000: True}}
+    primary = script["primary_obstacles"]("procedural", choice["split"], choice["difficulty"], choice["layout_ids"])
+    assert primary == {seed: layout.primary for seed, layout in layouts.items()}
+    rows = script["table"](outcomes, primary)
+    kinds = sorted(set(primary.values()))
+    for kind, cell in zip(kinds, rows[2].split(" | ")[1:-1], strict=True):
+        seeds = [s for s in (1000, 1001, 1002, 2000) if primary[s] == kind]
+        assert cell == f"{sum(s in (1000, 1002) for s in seeds)} / {len(seeds)}"
+    assert rows[2].endswith("| 2 / 4 |") and rows[3].endswith("| 1 / 1 |")
+
+    # a seed that no longer gives the layout id flown (the env's seeding changed) is an error, not a wrong table
+    with pytest.raises(SystemExit, match="not the one flown"):
+        script["primary_obstacles"]("procedural", "test", None, {1000: ids[1001]})
+    # so are a seed flown twice by one policy, folders of different splits and a folder that is not a run
+    with pytest.raises(SystemExit, match="flew seed 1000 in two folders"):
+        script["read_runs"]([first, write_run(tmp_path / "c", "test", [("pf-a", 1000, True, ids[1000])])])
+    with pytest.raises(SystemExit, match="differ from the first folder"):
+        script["read_runs"]([first, write_run(tmp_path / "d", "train", [("pf-a", 5, True, 1)])])
+    with pytest.raises(SystemExit, match="no summary.json"):
+        script["read_runs"]([tmp_path])

@@ -106,7 +106,7 @@ def fly(
         observation, info = env.reset(seed=seed)
         policy.reset(observation, info)
         layout = env.unwrapped.layout
-        motif = task if layout is None else layout.kinds[int(np.flatnonzero(layout.groups == 0)[0])]
+        motif = task if layout is None else layout.primary
         steps: list[tuple[np.ndarray, ...]] = []
         done = ended = False
         while not done:

@@ -76,6 +76,11 @@ class Layout:
         """The obstacles this layout uses, (n_mocap,) bool."""
         return self.groups >= 0
 
+    @property
+    def primary(self) -> str:
+        """The motif the straight start-goal line was drawn to cross (group 0's), e.g. "ramp"."""
+        return self.kinds[int(np.flatnonzero(self.groups == 0)[0])]
+
 
 @dataclass(frozen=True)
 class Slot:
