@@ -1,5 +1,6 @@
 """examples/collisions_in_loop.py and examples/vertical_stiffness.py: the statistics behind
-docs/temporal/report.md's "What the procedural collisions hit"."""
+docs/temporal/report.md's "What the procedural collisions hit"; examples/outcomes_by_obstacle.py:
+the README's per-obstacle outcomes of the residual agents."""
 
 import numpy as np
 import pytest
@@ -124,3 +125,7 @@ def test_outcomes_by_obstacle_redraws_each_flown_layout_and_counts_per_primary_o
         script["read_runs"]([first, write_run(tmp_path / "d", "train", [("pf-a", 5, True, 1)])])
     with pytest.raises(SystemExit, match="no summary.json"):
         script["read_runs"]([tmp_path])
+    old = write_run(tmp_path / "e", "test", [("pf-a", 1000, True, ids[1000])])
+    (old / "episodes.csv").write_text("task,policy,episode,seed,success\nprocedural,pf-a,0,1000,True\n")
+    with pytest.raises(SystemExit, match="no column layout"):
+        script["read_runs"]([old])

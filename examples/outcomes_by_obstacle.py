@@ -42,7 +42,11 @@ def read_runs(folders: list[Path]) -> tuple[dict, dict[str, dict[int, bool]]]:
             raise SystemExit(f"{folder}: layouts {these} differ from the first folder's {choice}")
         choice = these
         with episodes_path.open(newline="") as handle:
-            for row in csv.DictReader(handle):
+            reader = csv.DictReader(handle)
+            missing = {"policy", "seed", "success", "layout"} - set(reader.fieldnames or ())
+            if missing:
+                raise SystemExit(f"{episodes_path}: no column {', '.join(sorted(missing))}; rerun the benchmark")
+            for row in reader:
                 seed, policy = int(row["seed"]), row["policy"]
                 if seed in outcomes[policy]:
                     raise SystemExit(f"{folder}: policy {policy!r} flew seed {seed} in two folders")
