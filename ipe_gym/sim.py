@@ -25,7 +25,8 @@ end of substep j. The Python loop (``IPE_GYM_NATIVE=0``) calls ``mj_step1``, pha
 ``mj_step2`` and phase B in turn, with identical numbers.
 
 The compiled phases are in :mod:`ipe_gym.sim_phases`. The state they work on, laid out in four
-flat buffers and found through one context array, is in :mod:`ipe_gym.sim_state`.
+flat buffers and found through one context array, is in :mod:`ipe_gym.sim_state`; the parameter
+buffers are filled from the simulator's components by :mod:`ipe_gym.sim_params`.
 """
 
 from __future__ import annotations
@@ -45,8 +46,9 @@ from ipe_gym.flight.sensors import make_imu_noise, make_mocap
 from ipe_gym.mujoco_native import USERDATA_MARKER, USERDATA_SIZE, control_callback_installed, native_step_available
 from ipe_gym.physics.effects import ProximityEffects, RotorEffects
 from ipe_gym.physics.motors import make_thrust_curve, motor_config
-from ipe_gym.physics.nuisance import NuisanceIO, NuisanceLayout, VehicleContext, make_nuisances
+from ipe_gym.physics.nuisance import NuisanceIO, VehicleContext, make_nuisances
 from ipe_gym.scene import BuiltScene, arena_bounds, build_scene, place_obstacles
+from ipe_gym.sim_params import pack_params
 from ipe_gym.sim_phases import finish_control_steps, phase_a, phase_b, read_vehicles
 from ipe_gym.sim_state import (
     C_RING,
@@ -58,15 +60,10 @@ from ipe_gym.sim_state import (
     R_FINITE,
     R_POSITION,
     R_VELOCITY,
-    S_LATENCY,
     S_MOTOR_MODE,
-    S_N_VALUES,
     State,
     address_table,
-    fill_scalars,
     make_context,
-    params_sizes,
-    params_views,
     state_sizes,
     state_views,
 )
@@ -156,54 +153,10 @@ class FlightSimulator:
         )
         self.nuisances = make_nuisances(config, noise_scale, self.vehicle_context)
         self.io = NuisanceIO(rotors)
-        # draws per vehicle and control step: gyro (3) each substep, then the nuisance effects',
-        # accelerometer (3) each EKF step, motion-capture position and attitude (6) each sample
-        nuisance = NuisanceLayout.of(self.nuisances, self.substeps, first_draw=3 * self.substeps)
-        n_ekf, n_mocap = int(ekf_ticks.sum()), int(mocap_ticks.sum())
-        nuisance_end = 3 * self.substeps + nuisance.draws(self.substeps)
-        self.noise_draws = nuisance_end + n_ekf * 3 + n_mocap * 6  # standard normals per vehicle and control step
-        geometry = self.effects_model
-        sizes = (
-            self.substeps,
-            geometry.geometry.size,
-            geometry.ground_params.size,
-            geometry.ceiling_params.size,
-            geometry.wall_params.size,
-            rotors,
-            len(self.nuisances),
-            nuisance.params.size,
-        )
-        n_float, n_int = params_sizes(*sizes)
-        self._params_f, self._params_i = np.zeros(n_float), np.zeros(n_int, dtype=np.int64)
-        self.params = params_views(self._params_f, self._params_i, *sizes)
-        p = self.params
-        fill_scalars(
-            p.scalars,
-            rate_limit=self.attitude_ctrl.integral_limit,
-            dt=self.timestep,
-            max_thrust=self.curve.max_thrust,
-            exponent=self.curve.exponent,
-            gyro_noise=self.imu.gyro_noise,
-            acc_noise=self.imu.acc_noise,
-            mocap_position_noise=self.mocap.position_noise,
-            mocap_attitude_noise=self.mocap.attitude_noise,
-            ekf_dt=self.ekf.dt,
-            measurement_var=self.ekf.measurement_var,
-            observer_kp=self.observer.position_gain,
-            observer_kv=self.observer.velocity_gain,
-        )
-        p.settings[S_LATENCY], p.settings[S_MOTOR_MODE], p.settings[S_N_VALUES] = self.latency_steps, 0, layout.n_values
-        p.gains[:], p.inverse_t[:] = self.attitude_ctrl.gains, self.mixer.inverse_t
-        p.geometry[:], p.ground[:] = geometry.geometry, geometry.ground_params
-        p.ceiling[:], p.wall[:] = geometry.ceiling_params, geometry.wall_params
-        p.ekf_process[:], p.gravity[:] = self.ekf.process, model.opt.gravity
-        p.ray_ticks[:], p.ekf_ticks[:], p.mocap_ticks[:] = ray_ticks, ekf_ticks, mocap_ticks
-        p.ekf_index[:], p.mocap_index[:] = np.cumsum(ekf_ticks) - 1, np.cumsum(mocap_ticks) - 1
-        p.noise_offsets[:] = [0, 3 * self.substeps, nuisance_end, nuisance_end + 3 * n_ekf]
-        p.nuisance[:], p.nuisance_kernels[:] = nuisance.params, nuisance.kernels
-        p.nuisance_param_start[:], p.nuisance_state_start[:] = nuisance.param_start, nuisance.state_start
-        p.nuisance_noise_start[:], p.nuisance_noise_count[:] = nuisance.noise_start, nuisance.noise_count
-        self._nuisance_state_size = nuisance.state_size
+        packed = pack_params(self, ray_ticks, ekf_ticks, mocap_ticks)
+        self._params_f, self._params_i, self.params = packed.floats, packed.ints, packed.views
+        self.noise_draws = packed.noise_draws  # standard normals per vehicle and control step
+        self._nuisance_state_size = packed.nuisance_state_size
         self._check_ray_schedule()
         self.effects = RotorEffects.empty(n, rotors)
         self.state = self._allocate_state(n)
