@@ -364,9 +364,43 @@ def test_training_script_mistakes_are_one_error_line(tmp_path, capsys):
         (["--timesteps", "0"], "timesteps must be a whole number >= 1, got 0"),
         (["--envs", "0"], "num_envs must be a whole number >= 1, got 0"),
         (["--information", str(tmp_path / "none.json")], "none.json does not exist"),
+        (["--gamma", "0"], "--gamma must lie in (0, 1], got 0.0"),
+        (["--gamma", "1.01"], "--gamma must lie in (0, 1], got 1.01"),
+        (["--gamma", "nan"], "--gamma must lie in (0, 1], got nan"),
     ):
         with pytest.raises(SystemExit) as exit_info:
             train_main("ppo", argv + ["--out", str(tmp_path / "agent")])
         err = capsys.readouterr().err
         assert exit_info.value.code == 2 and err.startswith("ipe-gym: error: ") and message in err
     assert not (tmp_path / "agent").exists()
+
+
+def test_the_training_script_passes_its_discount_to_ppo_and_records_it(tmp_path, monkeypatch):
+    from ipe_gym.avoidance import rl
+
+    seen = []
+    real = rl.train_agent
+
+    def short(*args, **kwargs):  # the script's own arguments, on a budget a test can afford
+        seen.append(kwargs["hyperparameters"])
+        hyperparameters = {**TINY_PPO, **kwargs.pop("hyperparameters")}
+        return real(
+            args[0],
+            args[1],
+            args[2],
+            512,
+            **{**kwargs, "num_envs": 2, "progress": False},
+            hyperparameters=hyperparameters,
+        )
+
+    monkeypatch.setattr(rl, "train_agent", short)
+    rl.main("ppo", ["--task", "ground", "--gamma", "0.999", "--out", str(tmp_path / "long")])
+    rl.main("ppo", ["--task", "ground", "--out", str(tmp_path / "default")])
+    assert seen[0]["gamma"] == 0.999 and "gamma" not in seen[1]
+    recorded = [
+        json.loads((tmp_path / name / "agent.json").read_text())["hyperparameters"]["gamma"]
+        for name in ("long", "default")
+    ]
+    assert recorded == [0.999, 0.99]
+    # the loaded SB3 model trained with it
+    assert PPO.load(tmp_path / "long" / "agent.zip", device="cpu").gamma == 0.999

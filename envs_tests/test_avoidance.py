@@ -210,7 +210,27 @@ def test_benchmark_table_files_and_reproducibility(tmp_path, tiny_models):
     assert (folder / "episodes.csv").read_bytes() == (tmp_path / "b" / "course" / "episodes.csv").read_bytes()
     rows = list(csv.DictReader((folder / "episodes.csv").open()))
     assert [int(r["seed"]) for r in rows if r["policy"] == "none"] == [3, 4]
+    assert {(r["layout"], r["split"]) for r in rows} == {("-1", "")}  # a fixed scene has no layout
     assert not list(folder.glob("*.tmp*"))
+
+
+def test_procedural_episodes_name_their_split_and_layout(tmp_path):
+    """An id names one layout per split, so a row of episodes.csv names both: rows pooled from a
+    train and a test run stay apart."""
+    rows, starts = {}, {}
+    for split in ("train", "test"):
+        benchmark("procedural", ["none"], 2, tmp_path / split, seed=7, split=split, workers=1, progress=False)
+        rows[split] = list(csv.DictReader((tmp_path / split / "procedural" / "episodes.csv").open()))
+        env = gym.make("IPEProcedural-v0", layout_split=split)
+        for row in rows[split]:
+            env.reset(seed=int(row["seed"]))
+            assert row["split"] == split and int(row["layout"]) == env.unwrapped.layout.layout_id
+            starts[split, row["layout"]] = env.unwrapped.layout.start
+        env.close()
+    # the same seeds give the same ids in both splits, but different layouts: only the split tells them apart
+    assert [r["layout"] for r in rows["train"]] == [r["layout"] for r in rows["test"]]
+    for row in rows["test"]:
+        assert not np.allclose(starts["train", row["layout"]], starts["test", row["layout"]])
 
 
 def test_dnn_policy_senses_all_three_obstacles_on_the_course(tiny_models):

@@ -21,7 +21,8 @@ for means):
 A procedural task (:data:`ipe_gym.envs.LAYOUT_TASKS`) draws every episode's layout from the
 ``split`` given (``test`` by default, so a policy trained on ``train`` meets unseen layouts).
 
-Files in ``<out>/<task>/``: ``episodes.csv`` (one row per episode), ``summary.csv``,
+Files in ``<out>/<task>/``: ``episodes.csv`` (one row per episode; a procedural episode's
+``layout`` id and ``split`` name its layout together, as an id names one layout per split), ``summary.csv``,
 ``summary.md``, ``summary.json``, ``trajectories.png`` (top and side views like Fig. 8: each
 policy's first episodes with obstacles and their reruns without, every obstacle in its pose; a
 procedural task draws episode 0 and its layout) and, asked for, ``episode.mp4`` or ``episode.gif``

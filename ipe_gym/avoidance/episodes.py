@@ -34,6 +34,7 @@ EPISODE_SCALARS = (
     "path_length",
     "steps",
     "layout",
+    "split",
 )
 EPISODE_ARRAYS = ("trajectory", "obstacle_offsets", "obstacle_yaws", "goals")
 
@@ -51,6 +52,8 @@ class EpisodeResult:
     path_length: float  # m
     steps: int
     layout: int  # the procedural layout's id, -1 for a fixed scene
+    # the layout's split: an id names one layout per split, so (split, layout) names a layout
+    split: str = ""  # "train" or "test"; "" for a fixed scene
     path_change: float = math.nan  # m, mean distance of the path to its rerun's without obstacles
     trajectory: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 3)))  # (steps + 1, 3) m
     obstacle_offsets: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 3)))  # (n_mocap, 3) m
@@ -167,6 +170,7 @@ def run_episode(
     offsets, yaws = sim.datas[0].mocap_pos.copy(), yaw_of_quat(sim.datas[0].mocap_quat)
     goals = base.task.goals[0].copy()
     layout = -1 if base.layout is None else int(base.layout.layout_id)
+    split = "" if base.layout is None else str(base.layout.split)
     positions = [info["position"].copy()]
     clearance = min(info["d_ground"], info["d_ceiling"], info["d_wall"])
     frames = [env.render()] if render else []
@@ -197,6 +201,7 @@ def run_episode(
         float(np.linalg.norm(np.diff(trajectory, axis=0), axis=1).sum()),
         steps,
         layout,
+        split,
         trajectory=trajectory,
         obstacle_offsets=offsets,
         obstacle_yaws=yaws,

@@ -283,6 +283,12 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
     )
     parser.add_argument("--net", default="64,64", help="hidden layer widths of the MLP (default 64,64)")
     parser.add_argument(
+        "--gamma",
+        type=float,
+        default=None,
+        help="discount factor, in (0, 1]; 0.99 looks about 5 s ahead at 20 Hz, 0.999 about 50 s (default 0.99)",
+    )
+    parser.add_argument(
         "--residual",
         default=None,
         metavar="POLICY",
@@ -312,6 +318,8 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
             raise ValueError
     except ValueError:
         parser.exit(2, f"ipe-gym: error: --net must be a comma list of positive widths, got {args.net!r}\n")
+    if args.gamma is not None and not 0.0 < args.gamma <= 1.0:
+        parser.exit(2, f"ipe-gym: error: --gamma must lie in (0, 1], got {args.gamma!r}\n")
     if args.models is not None and args.residual is None:
         parser.exit(2, "ipe-gym: error: --models is the --residual policy's models folder: pass --residual too\n")
     env_kwargs = {}
@@ -336,7 +344,10 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
             information_baseline=args.information,
             env_kwargs=env_kwargs,
             frames=args.frames,
-            hyperparameters={"policy_kwargs": {"net_arch": net}},
+            hyperparameters={
+                "policy_kwargs": {"net_arch": net},
+                **({} if args.gamma is None else {"gamma": args.gamma}),
+            },
             tensorboard=args.tensorboard,
             residual=args.residual,
             models=args.models,
