@@ -11,12 +11,12 @@ vehicle draws per control step.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ipe_gym.physics.nuisance import NuisanceLayout
-from ipe_gym.sim_state import S_LATENCY, S_MOTOR_MODE, S_N_VALUES, fill_scalars, params_sizes, params_views
+from ipe_gym.sim_state import S_LATENCY, S_MOTOR_MODE, S_N_VALUES, Params, fill_scalars, params_sizes, params_views
 
 if TYPE_CHECKING:
     from ipe_gym.sim import FlightSimulator
@@ -26,7 +26,7 @@ if TYPE_CHECKING:
 class PackedParams:
     floats: np.ndarray  # the float buffer behind ``views``
     ints: np.ndarray  # the integer buffer behind ``views``
-    views: Any  # sim_state's Params: named views into the two buffers
+    views: Params  # named views into the two buffers
     noise_draws: int  # standard normals per vehicle and control step
     nuisance_state_size: int  # floats of nuisance-effect state per vehicle
 
