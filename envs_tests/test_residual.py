@@ -89,6 +89,39 @@ def test_a_base_must_be_a_registered_field_policy_with_a_sane_scale():
         ResidualBase("pf-temporal", "ground")
     with pytest.raises(ValueError, match="flies 1 vehicles, the env 2"):
         SB3VectorEnv("IPEGroundAvoid-v0", 2, residual=ResidualBase("none", "ground"))
+    for max_speed in (0, -0.1, True, "fast", float("inf"), float("nan")):
+        with pytest.raises(ValueError, match="residual max_speed must be a positive number"):
+            ResidualBase("none", "ground", max_speed=max_speed)
+
+
+def capped(base, correction, scale, limit):
+    """The flown action, written out per vehicle: the sum, shortened to max(|base|, limit), clipped."""
+    out = []
+    for b, c in zip(base, correction):
+        total = b + scale * c
+        allowed = max(np.linalg.norm(b), limit)
+        if np.linalg.norm(total) > allowed:
+            total = total * allowed / np.linalg.norm(total)
+        out.append(np.clip(total, -1, 1))
+    return np.array(out)
+
+
+def test_a_speed_cap_lets_the_correction_steer_but_not_outrun_the_base():
+    base = ResidualBase("none", "ground", scale=0.5, n=4, max_speed=0.05)
+    limit = 0.05 / task_env_info("ground")["max_speed"]  # the cap in action units
+    assert limit == pytest.approx(0.2)
+    base.actions[:] = [[0.1, 0.0, 0.0], [0.1, 0.0, 0.0], [0.6, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    correction = np.array([[0.1, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]], np.float32)
+    flown = base.combine(correction)
+    np.testing.assert_allclose(flown, capped(base.actions, correction, 0.5, limit), atol=1e-6)
+    np.testing.assert_allclose(flown[0], [0.15, 0.0, 0.0], atol=1e-6)  # under the cap: as without it
+    assert np.linalg.norm(flown[1]) == pytest.approx(limit)  # turned toward y, no faster than the cap
+    assert flown[1][1] / flown[1][0] == pytest.approx(5.0)  # the direction of the sum is kept
+    assert np.linalg.norm(flown[2]) == pytest.approx(0.6)  # a base faster than the cap sets the limit
+    np.testing.assert_allclose(flown[3], [0.0, 0.0, -limit], atol=1e-6)  # a hovering base: the cap
+    free = ResidualBase("none", "ground", scale=0.5, n=4)
+    free.actions[:] = base.actions
+    np.testing.assert_array_equal(free.combine(correction), np.clip(base.actions + 0.5 * correction, -1, 1))
 
 
 @pytest.fixture(scope="module")
@@ -110,7 +143,7 @@ def residual_agent(tmp_path_factory):
 
 def test_a_saved_residual_agent_acts_as_its_base_plus_its_policys_scaled_action(residual_agent):
     meta = json.loads((residual_agent / "agent.json").read_text())
-    assert meta["residual"] == {"policy": "pf-oracle", "models": None, "scale": 0.4, "config": None}
+    assert meta["residual"] == {"policy": "pf-oracle", "models": None, "scale": 0.4, "config": None, "max_speed": None}
     assert meta["hyperparameters"]["seed"] == 0 and meta["policy"]["log_std_init"] == -1.0
     agent = AgentPolicy(residual_agent, task="ground")
     assert agent.needs_oracle  # its base reads the true distances
@@ -128,6 +161,44 @@ def test_a_saved_residual_agent_acts_as_its_base_plus_its_policys_scaled_action(
         mean, _ = agent.policy.predict(encoded, deterministic=True)
         np.testing.assert_allclose(action, np.clip(base_action + 0.4 * mean, -1, 1), atol=1e-6)
         obs, *_ = env.step(action)
+
+
+def test_a_saved_capped_residual_agent_flies_no_faster_than_its_cap(tmp_path):
+    folder = tmp_path / "capped"
+    train_agent(
+        "ppo",
+        "IPEGroundAvoid-v0",
+        folder,
+        timesteps=256,
+        num_envs=2,
+        hyperparameters=TINY_PPO,
+        progress=False,
+        residual="pf-oracle",
+        residual_scale=1.0,
+        residual_max_speed=0.03,
+    )
+    assert json.loads((folder / "agent.json").read_text())["residual"]["max_speed"] == 0.03
+    agent = AgentPolicy(folder, task="ground")
+    base = make_policy("pf-oracle", "ground", task_env_info("ground"))
+    env = gym.make("IPEGroundAvoid-v0", oracle=True)
+    obs, info = env.reset(seed=5)
+    agent.reset(obs, info)
+    base.reset(obs, info)
+    limit = 0.03 / task_env_info("ground")["max_speed"]
+    shortened = 0
+    for _ in range(20):
+        action = agent.act(obs)
+        base_action = base.act(obs)
+        d = np.array([base.last.ground, base.last.ceiling, base.last.wall])
+        features = np.concatenate([base_action, np.exp(-d / PROXIMITY_SCALE), base.last.wall_direction[:2]])
+        mean, _ = agent.policy.predict(
+            np.concatenate([agent.encoder(obs), features.astype(np.float32)]), deterministic=True
+        )
+        expected = capped(base_action[None], mean[None], 1.0, limit)[0]
+        np.testing.assert_allclose(action, expected, atol=1e-6)
+        shortened += np.linalg.norm(base_action + mean) > max(np.linalg.norm(base_action), limit)
+        obs, *_ = env.step(action)
+    assert shortened > 0  # the cap acted on some of these steps
 
 
 def test_the_benchmark_flies_a_residual_agent(residual_agent, tmp_path):
@@ -149,6 +220,7 @@ def test_a_tampered_residual_section_is_a_clear_error(residual_agent, tmp_path):
         (lambda m: m["residual"].update(extra=1), ValueError, r"unknown key 'agent.json: residual.extra'"),
         (lambda m: m["residual"].update(models=str(tmp_path / "gone")), FileNotFoundError, "gone of residual agent"),
         (lambda m: m["residual"].update(scale=5), ValueError, "residual scale must be"),
+        (lambda m: m["residual"].update(max_speed=-1), ValueError, "residual max_speed must be"),
         (lambda m: m.update(residual="pf-oracle"), ValueError, "residual must be a mapping"),
         (lambda m: m.update(residual=None), ValueError, "does not match the encoder's"),
     )
@@ -168,6 +240,10 @@ def test_training_a_residual_without_the_bases_models_is_one_error_line(tmp_path
         train_main("ppo", ["--task", "ground", "--models", str(tmp_path), "--out", str(tmp_path / "agent")])
     err = capsys.readouterr().err
     assert exit_info.value.code == 2 and "pass --residual too" in err
+    with pytest.raises(SystemExit) as exit_info:
+        train_main("ppo", ["--task", "ground", "--residual-max-speed", "0.1", "--out", str(tmp_path / "agent")])
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2 and "--residual-max-speed caps a residual agent: pass --residual too" in err
     with pytest.raises(ValueError, match="pass residual= too"):
         train_agent("ppo", "IPEGroundAvoid-v0", tmp_path / "agent", 64, models=tmp_path)
     assert not (tmp_path / "agent").exists()

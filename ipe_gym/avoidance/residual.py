@@ -3,8 +3,10 @@
 :class:`ResidualBase` flies one instance of a registered field policy per vehicle (``pf-temporal``
 on a models folder, say) and gives, per step, its action and what it sensed. A residual agent sees
 its usual encoded observation plus :data:`FEATURES` values from the base, and the env flies
-``clip(base action + scale * agent action, -1, 1)``. The base reads the IPE signals only (its
-estimator's inputs), so the agent does too. Training wires it into
+``clip(base action + scale * agent action, -1, 1)``; with ``max_speed`` set, that sum is first
+shortened to at most the base's own speed or ``max_speed``, whichever is larger, so the agent can
+steer the base and help it along when it creeps, but not fly faster than the base's approach. The
+base reads the IPE signals only (its estimator's inputs), so the agent does too. Training wires it into
 :class:`ipe_gym.avoidance.sb3_env.SB3VectorEnv`; the benchmark into
 :class:`ipe_gym.avoidance.agents.AgentPolicy`; both through this class, so the two fly the same
 base. Residual policy learning: Silver et al. 2018 (arXiv:1812.06298), Johannink et al. 2019.
@@ -39,6 +41,8 @@ class ResidualBase:
         config: overrides of ``assets/avoidance.yaml`` for the base, as the benchmark's ``--config``.
         scale: how much of the agent's action is added, in the env's normalised action units.
         n: vehicles.
+        max_speed: m/s, the cap on the flown speed where the base flies slower (None: no cap beyond
+            the action range). The base's own faster actions, a push away from a surface, are kept.
     """
 
     def __init__(
@@ -49,6 +53,7 @@ class ResidualBase:
         config: Any = None,
         scale: float = 0.5,
         n: int = 1,
+        max_speed: float | None = None,
     ):
         from ipe_gym.avoidance.episodes import task_env_info
         from ipe_gym.avoidance.policies import make_policy, policy_names
@@ -59,9 +64,16 @@ class ResidualBase:
             raise ValueError(f"residual base {spec!r} is a saved agent; the base must be a field policy")
         if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0 < scale <= 2:
             raise ValueError(f"residual scale must be a number in (0, 2], got {scale!r}")
+        if max_speed is not None and (
+            isinstance(max_speed, bool) or not isinstance(max_speed, (int, float)) or not 0 < max_speed < np.inf
+        ):
+            raise ValueError(f"residual max_speed must be a positive number of m/s or null, got {max_speed!r}")
         self.spec, self.task, self.config, self.scale, self.n = spec, task, config, float(scale), n
         self.models = None if models is None else Path(models)
         info = task_env_info(task)
+        self.max_speed = None if max_speed is None else float(max_speed)
+        # in the env's action units, which are m/s over the env's max_speed on every axis
+        self._speed_limit = None if max_speed is None else float(max_speed) / float(info["max_speed"])
         self.policies = [make_policy(spec, task, info, models=self.models, config=config) for _ in range(n)]
         first = self.policies[0]
         self.needs_oracle = bool(first.needs_oracle)
@@ -76,6 +88,7 @@ class ResidualBase:
             "models": None if self.models is None else str(self.models),
             "scale": self.scale,
             "config": self.config,
+            "max_speed": self.max_speed,
         }
 
     @classmethod
@@ -84,11 +97,12 @@ class ResidualBase:
     ) -> ResidualBase:
         """The base that ``agent.json``'s ``residual`` section (:meth:`describe`) describes, for ``n``
         vehicles on ``task`` (the benchmark's); its models folder as stored, else in ``folder``."""
+        known = ("policy", "models", "scale", "config", "max_speed")
         if not isinstance(description, dict):
-            raise ValueError(f"{key} must be a mapping with policy, models, scale and config")
-        unknown = sorted(set(description) - {"policy", "models", "scale", "config"})
+            raise ValueError(f"{key} must be a mapping with {', '.join(known)}")
+        unknown = sorted(set(description) - set(known))
         if unknown:
-            raise ValueError(f"unknown key '{key}.{unknown[0]}' (known: policy, models, scale, config)")
+            raise ValueError(f"unknown key '{key}.{unknown[0]}' (known: {', '.join(known)})")
         spec, models = description.get("policy"), description.get("models")
         if not isinstance(spec, str):
             raise ValueError(f"{key}.policy must name a registered field policy, got {spec!r}")
@@ -101,7 +115,8 @@ class ResidualBase:
             if found is None:
                 raise FileNotFoundError(f"the models folder {models} of residual agent {folder} does not exist")
             models = str(found)
-        return cls(spec, task, models, description.get("config"), description.get("scale", 0.5), n=n)
+        scale, max_speed = description.get("scale", 0.5), description.get("max_speed")  # agents before it: no cap
+        return cls(spec, task, models, description.get("config"), scale, n=n, max_speed=max_speed)
 
     def env_config(self) -> dict[str, Any]:
         """The env config override that observes the task's channels and those the base reads."""
@@ -127,8 +142,14 @@ class ResidualBase:
             self.features[index, 6:8] = sensed.wall_direction[:2]
 
     def combine(self, agent_actions: np.ndarray) -> np.ndarray:
-        """The env's actions: the base's plus ``scale`` times the agent's, clipped to [-1, 1]."""
-        return np.clip(self.actions + self.scale * np.asarray(agent_actions), -1.0, 1.0).astype(np.float32)
+        """The env's actions: the base's plus ``scale`` times the agent's, no faster than the base or
+        ``max_speed`` (when set), clipped to [-1, 1]."""
+        combined = self.actions + self.scale * np.asarray(agent_actions)
+        if self._speed_limit is not None:
+            speed = np.linalg.norm(combined, axis=-1, keepdims=True)
+            limit = np.maximum(np.linalg.norm(self.actions, axis=-1, keepdims=True), self._speed_limit)
+            combined *= np.minimum(1.0, limit / np.maximum(speed, np.finfo(float).tiny))
+        return np.clip(combined, -1.0, 1.0).astype(np.float32)
 
 
 def vehicle_observation(observation: Mapping[str, np.ndarray], index: int) -> dict[str, np.ndarray]:

@@ -50,6 +50,7 @@ def train_agent(
     residual: str | None = None,
     models: str | Path | None = None,
     residual_scale: float = 0.5,
+    residual_max_speed: float | None = None,
 ) -> Path:
     """Train a PPO or SAC agent; writes ``<out>/agent.zip`` (SB3's archive), ``agent.pt`` and
     ``agent.json`` (the safe pair the benchmark loads: weights, and encoder, policy settings, env,
@@ -63,7 +64,8 @@ def train_agent(
     ``rollout/collision_rate``; all but ``train/`` are over the last 100 episodes.
     ``residual`` names a field policy (``pf-temporal``, on ``models``) whose action the agent corrects:
     each vehicle flies the base's action plus ``residual_scale`` times the agent's, and the agent also
-    sees the base's action and sensed surfaces (:mod:`ipe_gym.avoidance.residual`). Its PPO starts
+    sees the base's action and sensed surfaces (:mod:`ipe_gym.avoidance.residual`);
+    ``residual_max_speed`` (m/s) caps the flown speed wherever the base flies slower. Its PPO starts
     with log_std_init -1 (an exploration of 0.37 times the scale about the base) unless
     ``hyperparameters`` set it: SB3's default of 0 would shake the base's flight by half its range."""
     if algorithm not in ALGORITHMS:
@@ -88,13 +90,15 @@ def train_agent(
     base = None
     if residual is None and models is not None:
         raise ValueError("models is the residual base's models folder: pass residual= too, or no models")
+    if residual is None and residual_max_speed is not None:
+        raise ValueError("residual_max_speed caps a residual agent's speed: pass residual= too, or no cap")
     if residual is not None:
         task = task_of_env(env_id)
         if task is None:
             raise ValueError(f"a residual agent trains on an avoidance task's env, and {env_id} is none")
         # resolved, so that agent.json's record works from any folder
         models = None if models is None else Path(models).resolve()
-        base = ResidualBase(residual, task, models, scale=residual_scale, n=num_envs)
+        base = ResidualBase(residual, task, models, scale=residual_scale, n=num_envs, max_speed=residual_max_speed)
     encoder = ObservationEncoder(oracle=oracle, baseline=information_baseline)
     params = {"seed": seed, "device": "cpu", "verbose": 0, **(hyperparameters or {})}
     if tensorboard is not None:
@@ -301,6 +305,14 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
         default=0.5,
         help="share of the agent's action added to the base's, in normalised action units (default 0.5)",
     )
+    parser.add_argument(
+        "--residual-max-speed",
+        type=float,
+        default=None,
+        metavar="M",
+        help="m/s: fly no faster than this or the base, whichever is faster, so the agent steers the base "
+        "but does not outrun it (pf-temporal approaches at 0.10; default: no cap)",
+    )
     parser.add_argument("--out", default=None, help=f"default: runs/agents/{algorithm}_<task>[_oracle]")
     parser.add_argument(
         "--tensorboard",
@@ -322,6 +334,8 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
         parser.exit(2, f"ipe-gym: error: --gamma must lie in (0, 1], got {args.gamma!r}\n")
     if args.models is not None and args.residual is None:
         parser.exit(2, "ipe-gym: error: --models is the --residual policy's models folder: pass --residual too\n")
+    if args.residual_max_speed is not None and args.residual is None:
+        parser.exit(2, "ipe-gym: error: --residual-max-speed caps a residual agent: pass --residual too\n")
     env_kwargs = {}
     if args.task in LAYOUT_TASKS:
         env_kwargs = {
@@ -352,6 +366,7 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
             residual=args.residual,
             models=args.models,
             residual_scale=args.residual_scale,
+            residual_max_speed=args.residual_max_speed,
         )
     except (ValueError, FileNotFoundError) as exc:  # a user's mistake: one line, like the ipe-gym command
         parser.exit(2, f"ipe-gym: error: {exc}\n")
