@@ -126,19 +126,43 @@ def test_a_speed_cap_lets_the_correction_steer_but_not_outrun_the_base():
 
 @pytest.fixture(scope="module")
 def residual_agent(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("agents") / "ppo_ground_residual"
+    return train_tiny_residual(tmp_path_factory.mktemp("agents") / "ppo_ground_residual", 512, residual_scale=0.4)
+
+
+def train_tiny_residual(folder, timesteps, **residual):
+    """A few hundred PPO steps of a residual agent on ``pf-oracle`` (ground task); returns its folder."""
     train_agent(
         "ppo",
         "IPEGroundAvoid-v0",
         folder,
-        timesteps=512,
+        timesteps=timesteps,
         num_envs=2,
         hyperparameters=TINY_PPO,
         progress=False,
         residual="pf-oracle",
-        residual_scale=0.4,
+        **residual,
     )
     return folder
+
+
+def fly_beside_its_base(agent, seed, steps):
+    """Per step of a ground episode flown by a saved residual agent (base ``pf-oracle``): its action,
+    its base's action from an independent instance, and its policy's mean on the features built here."""
+    base = make_policy("pf-oracle", "ground", task_env_info("ground"))
+    env = gym.make("IPEGroundAvoid-v0", oracle=True)
+    obs, info = env.reset(seed=seed)
+    agent.reset(obs, info)
+    base.reset(obs, info)
+    for _ in range(steps):
+        action = agent.act(obs)
+        base_action = base.act(obs)
+        d = np.array([base.last.ground, base.last.ceiling, base.last.wall])
+        features = np.concatenate([base_action, np.exp(-d / PROXIMITY_SCALE), base.last.wall_direction[:2]])
+        encoded = np.concatenate([agent.encoder(obs), features.astype(np.float32)])
+        mean, _ = agent.policy.predict(encoded, deterministic=True)
+        yield action, base_action, mean
+        obs, *_ = env.step(action)
+    env.close()
 
 
 def test_a_saved_residual_agent_acts_as_its_base_plus_its_policys_scaled_action(residual_agent):
@@ -147,57 +171,19 @@ def test_a_saved_residual_agent_acts_as_its_base_plus_its_policys_scaled_action(
     assert meta["hyperparameters"]["seed"] == 0 and meta["policy"]["log_std_init"] == -1.0
     agent = AgentPolicy(residual_agent, task="ground")
     assert agent.needs_oracle  # its base reads the true distances
-    base = make_policy("pf-oracle", "ground", task_env_info("ground"))
-    env = gym.make("IPEGroundAvoid-v0", oracle=True)
-    obs, info = env.reset(seed=3)
-    agent.reset(obs, info)
-    base.reset(obs, info)
-    for _ in range(20):
-        action = agent.act(obs)
-        base_action = base.act(obs)
-        d = np.array([base.last.ground, base.last.ceiling, base.last.wall])
-        features = np.concatenate([base_action, np.exp(-d / PROXIMITY_SCALE), base.last.wall_direction[:2]])
-        encoded = np.concatenate([agent.encoder(obs), features.astype(np.float32)])
-        mean, _ = agent.policy.predict(encoded, deterministic=True)
+    for action, base_action, mean in fly_beside_its_base(agent, seed=3, steps=20):
         np.testing.assert_allclose(action, np.clip(base_action + 0.4 * mean, -1, 1), atol=1e-6)
-        obs, *_ = env.step(action)
 
 
 def test_a_saved_capped_residual_agent_flies_no_faster_than_its_cap(tmp_path):
-    folder = tmp_path / "capped"
-    train_agent(
-        "ppo",
-        "IPEGroundAvoid-v0",
-        folder,
-        timesteps=256,
-        num_envs=2,
-        hyperparameters=TINY_PPO,
-        progress=False,
-        residual="pf-oracle",
-        residual_scale=1.0,
-        residual_max_speed=0.03,
-    )
+    folder = train_tiny_residual(tmp_path / "capped", 256, residual_scale=1.0, residual_max_speed=0.03)
     assert json.loads((folder / "agent.json").read_text())["residual"]["max_speed"] == 0.03
     agent = AgentPolicy(folder, task="ground")
-    base = make_policy("pf-oracle", "ground", task_env_info("ground"))
-    env = gym.make("IPEGroundAvoid-v0", oracle=True)
-    obs, info = env.reset(seed=5)
-    agent.reset(obs, info)
-    base.reset(obs, info)
     limit = 0.03 / task_env_info("ground")["max_speed"]
     shortened = 0
-    for _ in range(20):
-        action = agent.act(obs)
-        base_action = base.act(obs)
-        d = np.array([base.last.ground, base.last.ceiling, base.last.wall])
-        features = np.concatenate([base_action, np.exp(-d / PROXIMITY_SCALE), base.last.wall_direction[:2]])
-        mean, _ = agent.policy.predict(
-            np.concatenate([agent.encoder(obs), features.astype(np.float32)]), deterministic=True
-        )
-        expected = capped(base_action[None], mean[None], 1.0, limit)[0]
-        np.testing.assert_allclose(action, expected, atol=1e-6)
+    for action, base_action, mean in fly_beside_its_base(agent, seed=5, steps=20):
+        np.testing.assert_allclose(action, capped(base_action[None], mean[None], 1.0, limit)[0], atol=1e-6)
         shortened += np.linalg.norm(base_action + mean) > max(np.linalg.norm(base_action), limit)
-        obs, *_ = env.step(action)
     assert shortened > 0  # the cap acted on some of these steps
 
 
