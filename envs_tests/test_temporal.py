@@ -102,11 +102,12 @@ def test_an_estimator_from_before_the_side_shift_loads_without_it(tiny_estimator
     )
     path = old.save(tmp_path / "old.pt")
     saved = torch.load(path, weights_only=True)
-    for newer in ("side_shift", "relative_motors", "reference_s"):  # settings added since
+    for newer in ("side_shift", "relative_motors", "reference_s", "stiffness_s"):  # settings added since
         del saved["settings"][newer]
     torch.save(saved, path)
     loaded = TemporalEstimator.load(path)
-    assert loaded.shift is None and loaded.relative == () and loaded.features == loaded.columns
+    assert loaded.shift is None and loaded.relative == () and loaded.stiffness is None
+    assert loaded.features == loaded.columns
     assert loaded.reference_count == 1  # an older side shift subtracted the first row alone
     windows = data.windows(rows, old.window)
     np.testing.assert_array_equal(loaded.predict(windows).log_mean, old.predict(windows).log_mean)
@@ -114,6 +115,10 @@ def test_an_estimator_from_before_the_side_shift_loads_without_it(tiny_estimator
     assert new.features[-2:] == SIDE_SHIFT_COLUMNS and len(new.input_mean) == len(new.columns) + 2
     with pytest.raises(ValueError, match="reads each window's reference"):
         new.predict(windows)
+    with pytest.raises(ValueError, match="reads no stiffness input"):  # given to one that does not read it
+        new.predict(
+            windows, data.reference_windows(rows, old.window, 1), stiffness=np.zeros((len(rows), old.window, 2))
+        )
 
 
 def test_the_censored_likelihood_pushes_beyond_the_cap():
@@ -221,20 +226,30 @@ def test_grouped_members_are_independent_networks():
     assert not torch.equal(before[1], after[1])
 
 
-@pytest.mark.parametrize("relative_motors", [False, True])
-def test_online_equals_offline_across_a_vector_env(tiny_estimator, wall_data, relative_motors):
+@pytest.mark.parametrize("variant", ["raw", "relative_motors", "stiffness"])
+def test_online_equals_offline_across_a_vector_env(tiny_estimator, wall_data, variant):
     """Estimates in the loop, batched over 3 vehicles, equal the offline path on the recorded data (to
-    float rounding: the online path convolves one column at a time), with the motors read raw or
-    less each vehicle's reference; the references themselves are bitwise the offline table's."""
+    float rounding: the online path convolves one column at a time), with the motors read raw, less
+    each vehicle's reference, or with the stiffness inputs; the references and the stiffness inputs
+    themselves are bitwise the offline tables'."""
     estimator, _ = tiny_estimator
-    if relative_motors:
+    if variant != "raw":
         channels = columns_of(DEFAULT_CHANNELS)
         data = windowed_data([wall_data], channels)
-        settings = TINY.model_copy(update={"relative_motors": True})
+        update = {"relative_motors": True} if variant == "relative_motors" else {"stiffness_s": 0.5}
         estimator = train_temporal(
-            data, np.arange(len(data.group)), channels, wall_data.metadata["d_max"], 20.0, settings, progress=False
+            data,
+            np.arange(len(data.group)),
+            channels,
+            wall_data.metadata["d_max"],
+            20.0,
+            TINY.model_copy(update=update),
+            progress=False,
         )
-        assert len(estimator.relative) == 8
+        assert len(estimator.relative) == (8 if variant == "relative_motors" else 0)
+        assert estimator.features[-2:] == (
+            ("stiffness", "stiffness_excitation") if variant == "stiffness" else SIDE_SHIFT_COLUMNS
+        )
     vec = gym.make_vec(
         "IPEWall-v0", num_envs=3, vectorization_mode="vector_entry_point", config=CHANNELS, max_episode_steps=None
     )
@@ -265,6 +280,10 @@ def test_online_equals_offline_across_a_vector_env(tiny_estimator, wall_data, re
         offline = estimator.predict_rows(data, rows)
         table = data.reference_table(estimator.reference_count)  # the mean of the first 20 of 31 rows
         np.testing.assert_array_equal(online.reference.value[i], table[rows[-1]])
+        if variant == "stiffness":  # over the last 10 rows, so the first row reads only itself repeated
+            stiffness = data.stiffness_table(estimator.stiffness, estimator.stiffness_span, 0.05)
+            assert stiffness[rows[-1], 1] > 0 and stiffness[rows[0], 1] == 0.0
+            np.testing.assert_array_equal(online.stiffness.value[i], stiffness[rows[-1]])
         np.testing.assert_allclose(np.array([e.log_mean[i] for e in live]), offline.log_mean, rtol=0, atol=1e-5)
         np.testing.assert_allclose(np.array([e.wall_side[i] for e in live]), offline.wall_side, rtol=0, atol=1e-5)
 
@@ -405,6 +424,8 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
         "--temporal-relative-motors",
         "--temporal-reference",
         "0.5",
+        "--temporal-stiffness",
+        "2",
         "--temporal-episodes",
         "2",
         "--temporal-epochs",
@@ -432,6 +453,8 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
     estimator = TemporalEstimator.load(out / "temporal" / "estimator.pt")
     assert estimator.settings.relative_motors and len(estimator.relative) == 8
     assert estimator.settings.reference_s == 0.5 and estimator.reference_count == 10  # rows at 20 Hz
+    assert estimator.settings.stiffness_s == 2.0 and estimator.stiffness_span == 40
+    assert estimator.features[-2:] == ("stiffness", "stiffness_excitation")
     recipe = estimator.meta["recipe"]
     assert recipe["approaches"] == 2 and recipe["settings"]["relative_motors"]
     # the feature manoeuvres: under the small plate of assets/scenes/ceiling_feature.yaml, on their own seed

@@ -17,10 +17,13 @@ from ipe_gym.learning.temporal_inputs import (
     DEFAULT_CHANNELS,
     RELATIVE_CHANNELS,
     SIDE_SHIFT_COLUMNS,
+    STIFFNESS_RIDGE,
     WindowedData,
     input_features,
     relative_columns,
     side_shift_columns,
+    stiffness_columns,
+    stiffness_features,
 )
 
 CHANNELS = {"observations": {"channels": list(DEFAULT_CHANNELS)}}
@@ -285,3 +288,53 @@ def test_a_flights_own_trim_hides_a_wall_and_its_start_reveals_it():
     assert np.ptp(list(free.values())) > 0.02  # flights' own trims: spread over 0.02
     assert np.all((shifts > 0.014) & (shifts < 0.021))  # the wall at 3R: 0.017 in each flight
     assert np.ptp(shifts) < 0.005
+
+
+def test_the_stiffness_input_is_the_commands_slope_against_height_less_a_trend():
+    """stiffness_features recovers the slope of a command that follows the height the vertical
+    velocity integrates to, whatever its level and a linear drift (a sagging battery), shrunk only
+    by its ridge; with no vertical motion there is no slope to read, and it reads 0."""
+    length, w = 60, 2 * math.pi * 0.5
+    t = np.arange(length) * DT
+    rng = np.random.default_rng(7)
+    phase = rng.uniform(0, 2 * math.pi, 5)
+    velocity = 0.01 * w * np.cos(w * t[None] + phase[:, None])  # the 1 cm, 0.5 Hz dither
+    height = np.cumsum(velocity, axis=1) * DT
+    slopes = np.array([-0.35, -0.5, -0.17, 0.0, 0.3])  # 1/m
+    command = 0.63 + 0.002 * t[None] + slopes[:, None] * height + rng.normal(0, 1e-5, (5, length))
+    features = stiffness_features(command, velocity, DT)
+    spread = np.sqrt(np.mean((height - height.mean(axis=1, keepdims=True)) ** 2, axis=1))
+    shrink = spread**2 / (spread**2 + STIFFNESS_RIDGE)  # the ridge's, about 2 % for 1 cm
+    np.testing.assert_allclose(features[:, 0], slopes * shrink, atol=2e-3)
+    np.testing.assert_allclose(features[:, 1], spread, rtol=0.1)  # less the trend: near the dither's rms
+    assert features.dtype == np.float32 and 0.006 < features[:, 1].min()
+    still = stiffness_features(np.full((2, length), 0.63), np.zeros((2, length)), DT)
+    np.testing.assert_array_equal(still, 0.0)
+    climb = stiffness_features(0.63 + 0.01 * t[None], np.full((1, length), 0.05), DT)  # steady: all trend
+    np.testing.assert_allclose(climb, 0.0, atol=1e-6)
+
+
+def test_the_stiffness_input_needs_the_motor_and_velocity_channels():
+    channels = columns_of(DEFAULT_CHANNELS)
+    where = stiffness_columns(channels)
+    names = [c for columns in channels.values() for c in columns]
+    assert [names[k] for k in where] == ["motor_1", "motor_2", "motor_3", "motor_4", "vel_up"]
+    assert stiffness_columns(channels, enabled=False) is None
+    with pytest.raises(ValueError, match="heading_velocity"):
+        stiffness_columns({k: v for k, v in channels.items() if k != "heading_velocity"})
+
+
+def test_the_stiffness_input_tells_a_ceiling_and_a_ground_from_free_air(run_example):
+    """The physics the input is for, read as the estimator reads it (the observer's vertical
+    velocity; examples/vertical_stiffness.py --hover): hovering with the 1 cm dither, the command
+    falls with height more steeply 3 R below a ceiling than in free air (about -0.50 against
+    -0.37 1/m), and less steeply 3 R above a ground (about -0.18)."""
+    hover_slopes = run_example("vertical_stiffness.py")["hover_slopes"]
+    for seed in (3, 4):
+        free, ceiling, ground = (
+            float(np.median(hover_slopes(env_id, surface, 3.0, 0.01, 0.0, seed)))
+            for env_id, surface in (("IPECeiling-v0", None), ("IPECeiling-v0", "ceiling"), ("IPEGround-v0", "ground"))
+        )
+        assert -0.42 < free < -0.28
+        assert ceiling < free - 0.07
+        assert ground > free + 0.07

@@ -1,7 +1,10 @@
 """How well the dither's vertical stiffness tells a ground, a ceiling and free air apart, in one
-estimator window: the table of docs/temporal/report.md, "What the procedural collisions hit".
+estimator window: the tables of docs/temporal/report.md, "What the procedural collisions hit" and
+"The vertical stiffness as an input".
 
     python examples/vertical_stiffness.py runs/models40
+    python examples/vertical_stiffness.py --hover
+    python examples/vertical_stiffness.py --task procedural --episodes 40
 
 Near a ground the rotors' thrust grows as the vehicle descends, and near a ceiling as it climbs,
 so the mean motor command falls with height less steeply near a ground than in free air, and more
@@ -12,6 +15,14 @@ mean command against the height the flight stack's estimated vertical velocity i
 a linear trend in time. Then it prints the slopes' quartiles per surface and distance, and how
 well one window's slope separates two classes: the probability that a window of the first class
 has the smaller slope (the area under the ROC curve; 0.5 is chance, 1 perfect).
+
+``--hover`` flies instead position hovers of 12 s (8 seeds each) 2, 3 and 4 R below IPECeiling-v0's
+plate, above IPEGround-v0's floor and in free air, still or cruising at 0.10 m/s, with the dither at
+1 and 2 cm, and reads the slope as the temporal estimator's stiffness input does
+(:func:`ipe_gym.learning.temporal_inputs.stiffness_features`, the observer's vertical velocity).
+``--task`` reads it along a benchmark task's episodes (seeds 1000 and up) flown by ``pf-oracle``
+with ``pf-temporal``'s dither, and compares the windows that end under a ceiling with those far from
+every surface; "all under" counts only windows under the ceiling from their first row to their last.
 """
 
 from __future__ import annotations
@@ -56,12 +67,159 @@ def separation(lower: np.ndarray, higher: np.ndarray) -> float:
     return float(mannwhitneyu(higher, lower).statistic / (len(lower) * len(higher)))
 
 
+def input_slopes(command: list[float], velocity: list[float], dt: float) -> np.ndarray:
+    """The stiffness input's slope (1/m) of every 3 s window of one flight."""
+    from ipe_gym.learning.temporal_inputs import stiffness_features
+
+    rows = round(WINDOW_S / dt)
+    windows = np.lib.stride_tricks.sliding_window_view
+    command_w, velocity_w = (np.ascontiguousarray(windows(np.asarray(v), rows)) for v in (command, velocity))
+    return stiffness_features(command_w, velocity_w, dt)[:, 0]
+
+
+def hover_slopes(
+    env_id: str, surface: str | None, ratio: float, amplitude: float, cruise: float, seed: int
+) -> np.ndarray:
+    """Window slopes of a 12 s position hover (after its first second) at ``ratio`` R from
+    ``surface`` (None: 0.75 m up, free air), the dither of ``amplitude`` m at 0.5 Hz on top, and
+    back and forth along x within 0.2 m at ``cruise`` m/s."""
+    import gymnasium as gym
+
+    from ipe_gym.data.trajectories import Surface
+    from ipe_gym.learning.temporal_inputs import DEFAULT_CHANNELS
+
+    env = gym.make(env_id, action_mode="position", config={"observations": {"channels": list(DEFAULT_CHANNELS)}})
+    sim = env.unwrapped.simulator
+    if surface is None:
+        home = np.array([0.0, 0.0, 0.75])
+    else:
+        face = Surface.from_config(env.unwrapped.config, surface, sim.rotor_radius, sim.scene.layout.rotor_positions)
+        home = face.position(ratio)
+    dt = sim.control_dt
+    obs, _ = env.reset(seed=seed, options={"position": tuple(home)})
+    command, velocity = [], []
+    for k in range(1, int(12.0 / dt) + 1):
+        command.append(float(np.mean(obs["motor"])))
+        velocity.append(float(obs["heading_velocity"][2]))
+        t = k * dt
+        sweep = 0.2 * (2 / np.pi) * np.arcsin(np.sin(2 * np.pi * t * cruise / 0.8)) if cruise else 0.0
+        target = home + [sweep, 0.0, amplitude * np.sin(np.pi * t)]
+        obs, *_ = env.step(target.astype(np.float32))
+    env.close()
+    skip = round(1.0 / dt)
+    return input_slopes(command[skip:], velocity[skip:], dt)
+
+
+def _pooled(env_id: str, surface: str | None, ratio: float, motion: tuple[float, float], seeds: range) -> np.ndarray:
+    """hover_slopes over ``seeds``, pooled; ``motion`` is (dither amplitude, cruise speed)."""
+    return np.concatenate([hover_slopes(env_id, surface, ratio, *motion, seed) for seed in seeds])
+
+
+def hover_table() -> None:
+    seeds = range(100, 108)
+    print(
+        "| motion | dither | free air, median (1/m) | ceiling 2 / 3 / 4 R, median (1/m) | "
+        "ceiling below free air, ROC area | ground 2 / 3 / 4 R, median (1/m) | "
+        "ground above free air, ROC area |"
+    )
+    print("| --- | --- | ---: | --- | --- | --- | --- |")
+    for cruise in (0.0, 0.10):
+        for amplitude in (0.01, 0.02):
+            motion_of = (amplitude, cruise)
+            free = _pooled("IPECeiling-v0", None, 0.0, motion_of, seeds)
+            ceiling = [_pooled("IPECeiling-v0", "ceiling", r, motion_of, seeds) for r in (2.0, 3.0, 4.0)]
+            ground = [_pooled("IPEGround-v0", "ground", r, motion_of, seeds) for r in (2.0, 3.0, 4.0)]
+            motion = "hover" if not cruise else f"cruise {cruise:.2f} m/s"
+            print(
+                f"| {motion} | {100 * amplitude:.0f} cm | {np.median(free):+.3f} | "
+                + " / ".join(f"{np.median(c):+.3f}" for c in ceiling)
+                + " | "
+                + " / ".join(f"{separation(c, free):.2f}" for c in ceiling)
+                + " | "
+                + " / ".join(f"{np.median(g):+.3f}" for g in ground)
+                + " | "
+                + " / ".join(f"{separation(free, g):.2f}" for g in ground)
+                + " |",
+                flush=True,
+            )
+
+
+def along_episodes(task: str, episodes: int) -> None:
+    """The slopes of the windows of ``task``'s pf-oracle episodes (with pf-temporal's dither): under a
+    ceiling (the other surfaces beyond FREE_R) against far from every surface."""
+    import gymnasium as gym
+
+    from ipe_gym.avoidance.episodes import task_config, task_env_info
+    from ipe_gym.avoidance.field_policies import TemporalPolicy
+    from ipe_gym.avoidance.policies import make_policy
+    from ipe_gym.envs import TASK_IDS
+    from ipe_gym.learning.temporal_inputs import DEFAULT_CHANNELS
+    from ipe_gym.physics.surfaces import SURFACES
+
+    env_info = task_env_info(task)
+    pilot = make_policy("pf-oracle", task, env_info)
+    dither = TemporalPolicy.Config()
+    w, dt = 2 * np.pi * dither.dither_hz, 1.0 / env_info["control_hz"]
+    channels = list(dict.fromkeys([*task_config(task)["observations"]["channels"], *DEFAULT_CHANNELS]))
+    env = gym.make(TASK_IDS[task], oracle=True, config={"observations": {"channels": channels}})
+    radius, rows = env.unwrapped.rotor_radius, round(WINDOW_S / dt)
+    slopes, ends, highest = [], [], []
+    for k in range(episodes):
+        obs, info = env.reset(seed=1000 + k)
+        pilot.reset(obs, info)
+        command, velocity, distance = [], [], []
+        done, step = False, 0
+        while not done:
+            command.append(float(np.mean(obs["motor"])))
+            velocity.append(float(obs["heading_velocity"][2]))
+            distance.append([info[f"d_{s}"] / radius for s in SURFACES])
+            action = pilot.act(obs)
+            action[2] += dither.dither * w * np.cos(w * step * dt) / env_info["max_speed"]
+            obs, _, terminated, truncated, info = env.step(np.clip(action, -1.0, 1.0).astype(np.float32))
+            done, step = terminated or truncated, step + 1
+        if len(command) >= rows:
+            d = np.array(distance)
+            slopes.append(input_slopes(command, velocity, dt))
+            ends.append(d[rows - 1 :])
+            highest.append(np.lib.stride_tricks.sliding_window_view(d[:, 1], rows).max(axis=1))
+    env.close()
+    slope, end, high = np.concatenate(slopes), np.concatenate(ends), np.concatenate(highest)
+    ground, ceiling, wall = end.T
+    free = (ground > FREE_R) & (ceiling > FREE_R) & (wall > FREE_R)
+    print(f"{task}, {episodes} pf-oracle episodes: {free.sum()} free-air windows, median {np.median(slope[free]):+.3f}")
+    print(
+        "| window's end | windows | slope, median (1/m) | below free air | all under: windows | all under: ROC area |"
+    )
+    print("| --- | ---: | ---: | ---: | ---: | ---: |")
+    for low, high_r in ((2.0, 3.0), (3.0, 4.0), (4.0, 6.0)):
+        under = (ceiling >= low) & (ceiling < high_r) & (ground > FREE_R) & (wall > FREE_R)
+        whole = under & (high < high_r)
+        if under.sum() < 5:
+            continue
+        area = f"{separation(slope[whole], slope[free]):.2f}" if whole.sum() >= 5 else "-"
+        print(
+            f"| ceiling {low:g}-{high_r:g} R | {under.sum()} | {np.median(slope[under]):+.3f} | "
+            f"{separation(slope[under], slope[free]):.2f} | {whole.sum()} | {area} |"
+        )
+
+
 def main() -> None:
     from ipe_gym.data.collection import read_dataset
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("models", help="an 'ipe-gym models' folder with a temporal estimator's flights")
+    parser.add_argument("models", nargs="?", help="an 'ipe-gym models' folder with a temporal estimator's flights")
+    parser.add_argument("--hover", action="store_true", help="instead: dithered hovers near each surface")
+    parser.add_argument("--task", help="instead: along this benchmark task's pf-oracle episodes")
+    parser.add_argument("--episodes", type=int, default=40, help="episodes of --task (seeds 1000 and up)")
     args = parser.parse_args()
+    if args.hover:
+        hover_table()
+        return
+    if args.task:
+        along_episodes(args.task, args.episodes)
+        return
+    if args.models is None:
+        parser.error("give a models folder, --hover or --task")
     folder = Path(args.models) / "temporal" / "data"
     slopes, near = {}, {}
     for surface in ("ground", "ceiling"):

@@ -307,6 +307,8 @@ def models_command(args: argparse.Namespace) -> int:
             temporal_members=args.temporal_members,
             temporal_relative_motors=args.temporal_relative_motors,
             temporal_reference_s=args.temporal_reference,
+            temporal_stiffness_s=args.temporal_stiffness,
+            temporal_seed=args.temporal_seed,
         )
     for obstacle, run in runs.items():
         print(f"{obstacle}: {run}")

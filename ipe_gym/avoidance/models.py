@@ -311,6 +311,8 @@ def train_estimators(
     temporal_members: int = 4,
     temporal_relative_motors: bool = False,
     temporal_reference_s: float = 1.0,
+    temporal_stiffness_s: float = 0.0,
+    temporal_seed: int | None = None,
     seed: int = 0,
     workers: int | None = None,
     progress: bool = True,
@@ -319,7 +321,8 @@ def train_estimators(
     """What ``ipe-gym models`` trains: the DNN runs (:func:`train_models`, ``dnn`` its other
     arguments), then the temporal estimator's folder, or None. The temporal estimator learns every
     surface at once and is tested beside every surface's DNN, so with fewer ``obstacles`` it is
-    skipped, with a printed note."""
+    skipped, with a printed note. ``temporal_seed`` seeds the estimator's training alone (default:
+    ``seed``, which also draws every flight), so that it can be trained again on the same flights."""
     from ipe_gym.learning.temporal import TemporalSettings
 
     obstacles = list(obstacles)
@@ -334,7 +337,8 @@ def train_estimators(
         members=temporal_members,
         relative_motors=temporal_relative_motors,
         reference_s=temporal_reference_s,
-        seed=seed,
+        stiffness_s=temporal_stiffness_s,
+        seed=seed if temporal_seed is None else temporal_seed,
     )
     folder = train_temporal_model(
         out,

@@ -189,6 +189,22 @@ def _add_models(sub: argparse._SubParsersAction) -> None:
         "alone, as estimators trained before this option; docs/temporal/report.md, 'An averaged reference')",
     )
     mod.add_argument(
+        "--temporal-stiffness",
+        type=non_negative,
+        default=0.0,
+        help="seconds of each row's past over which the temporal estimator also reads the vertical "
+        "stiffness, the slope of the mean command against height (0, the default: not read; "
+        "docs/temporal/report.md, 'The vertical stiffness as an input')",
+    )
+    mod.add_argument(
+        "--temporal-seed",
+        type=int,
+        default=None,
+        help="seed of the temporal estimator's initial weights, batches and validation trials only "
+        "(default: --seed); the same flights, so that estimators trained again on them can be compared "
+        "(docs/temporal/report.md, 'Training seeds')",
+    )
+    mod.add_argument(
         "--temporal-episodes", type=whole(2), default=120, help="pf-oracle episodes on the procedural train split"
     )
     mod.add_argument("--temporal-epochs", type=COUNT, default=16, help="training epochs of the temporal estimator")

@@ -60,11 +60,13 @@ from ipe_gym.learning.temporal_estimate import TemporalEstimate as TemporalEstim
 from ipe_gym.learning.temporal_estimate import mix_members
 from ipe_gym.learning.temporal_inputs import (
     SIDE_SHIFT_COLUMNS,
+    STIFFNESS_COLUMNS,
     WindowedData,
     input_features,
     reference_rows,
     relative_columns,
     side_shift_columns,
+    stiffness_columns,
 )
 
 DILATIONS = (1, 2, 4)
@@ -99,11 +101,21 @@ class TemporalSettings(ComponentConfig):
     # flight, a fifth to a third of a wall's change at 3-4 R. 0: the first row alone (checkpoints
     # from before this setting)
     reference_s: float = Field(1.0, ge=0)
+    # s: also input the vertical stiffness over the last stiffness_s seconds, the slope of the mean
+    # command against the estimated height and the height's spread (temporal_inputs.stiffness_features):
+    # the cue that tells a ceiling from free air and from a ground, which a network reads badly from
+    # the raw signals. 0: off (checkpoints from before this setting)
+    stiffness_s: float = Field(0.0, ge=0)
     seed: int = 0
 
 
 def window_length(settings: TemporalSettings, control_hz: float) -> int:
     return max(DILATIONS[-1] * (settings.kernel - 1) + 1, int(round(settings.window_s * control_hz)))
+
+
+def stiffness_span(settings: TemporalSettings, control_hz: float) -> int:
+    """Rows each stiffness input is fitted over (at least 3: an intercept, a trend and a slope)."""
+    return max(3, int(round(settings.stiffness_s * control_hz)))
 
 
 class TemporalNet(nn.Module):
@@ -168,6 +180,8 @@ class TemporalEstimator:
         self.shift = side_shift_columns(self.channels, settings.side_shift)
         self.relative = relative_columns(self.channels, settings.relative_motors)
         self.reference_count = reference_rows(settings.reference_s, control_hz)  # rows each reference averages
+        self.stiffness = stiffness_columns(self.channels, settings.stiffness_s > 0)
+        self.stiffness_span = stiffness_span(settings, control_hz)
         # (3,) s per surface (fit_lag); None: not fitted (a checkpoint from before the lag fit)
         self.lag = None if lag is None else np.asarray(lag, dtype=float)
 
@@ -179,8 +193,19 @@ class TemporalEstimator:
     @property
     def features(self) -> tuple[str, ...]:
         """Every input of the network in order, the :attr:`columns` (those at ``relative`` less the
-        flight's reference) and then the side shift's two (:func:`ipe_gym.learning.temporal_inputs.input_features`)."""
-        return self.columns + (SIDE_SHIFT_COLUMNS if self.shift is not None else ())
+        flight's reference), then the side shift's two and the stiffness's two
+        (:func:`ipe_gym.learning.temporal_inputs.input_features`)."""
+        return (
+            self.columns
+            + (SIDE_SHIFT_COLUMNS if self.shift is not None else ())
+            + (STIFFNESS_COLUMNS if self.stiffness is not None else ())
+        )
+
+    def stiffness_windows(self, data: WindowedData, rows: np.ndarray) -> np.ndarray | None:
+        """The stiffness inputs of the windows ending at ``rows`` of recorded flights (None: not read)."""
+        if self.stiffness is None:
+            return None
+        return data.stiffness_windows(rows, self.window, self.stiffness, self.stiffness_span, 1.0 / self.control_hz)
 
     # ---------------------------------------------------------------- inference
     def predict_rows(self, data: WindowedData, rows: np.ndarray, batch: int = 4096) -> TemporalEstimate:
@@ -191,18 +216,26 @@ class TemporalEstimator:
         for start in range(0, len(rows), batch):
             chunk = rows[start : start + batch]
             reference = data.reference_windows(chunk, self.window, self.reference_count) if needs_reference else None
-            parts.append(self._member_outputs(data.windows(chunk, self.window), reference, batch))
+            stiffness = self.stiffness_windows(data, chunk)
+            parts.append(self._member_outputs(data.windows(chunk, self.window), reference, batch, stiffness))
         return self.mixture(*(np.concatenate([p[k] for p in parts], axis=1) for k in range(3)))
 
-    def predict(self, windows: np.ndarray, reference: np.ndarray | None = None, batch: int = 4096) -> TemporalEstimate:
+    def predict(
+        self,
+        windows: np.ndarray,
+        reference: np.ndarray | None = None,
+        batch: int = 4096,
+        stiffness: np.ndarray | None = None,
+    ) -> TemporalEstimate:
         """windows (N, W, C) of raw channel values (oldest first), and with a side shift or relative
         motors the reference of every window column (N, W, C): the mean of its flight's first
-        ``reference_count`` rows up to that column -> :class:`~ipe_gym.learning.temporal_estimate.TemporalEstimate`.
-        :meth:`predict_rows` builds both from recorded flights."""
-        return self.mixture(*self._member_outputs(windows, reference, batch))
+        ``reference_count`` rows up to that column; with ``stiffness_s`` the stiffness inputs of every
+        window column (N, W, 2) -> :class:`~ipe_gym.learning.temporal_estimate.TemporalEstimate`.
+        :meth:`predict_rows` builds them all from recorded flights."""
+        return self.mixture(*self._member_outputs(windows, reference, batch, stiffness))
 
     def _member_outputs(
-        self, windows: np.ndarray, reference: np.ndarray | None, batch: int
+        self, windows: np.ndarray, reference: np.ndarray | None, batch: int, stiffness: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Every member's mu, log sigma (M, N, 3) and side (M, N, 2) for the windows (see :meth:`predict`)."""
         windows = np.asarray(windows, np.float32)
@@ -215,7 +248,14 @@ class TemporalEstimator:
                 raise ValueError(
                     f"reference must hold one row per window column, {windows.shape}, got {reference.shape}"
                 )
-        windows = input_features(windows, reference, self.shift, self.relative)
+        if (stiffness is None) != (self.stiffness is None) or (
+            stiffness is not None and np.shape(stiffness) != (len(windows), self.window, len(STIFFNESS_COLUMNS))
+        ):
+            raise ValueError(
+                f"this temporal estimator reads {'a' if self.stiffness is not None else 'no'} stiffness input: "
+                f"give stiffness (N, {self.window}, 2) only then (predict_rows builds it from recorded flights)"
+            )
+        windows = input_features(windows, reference, self.shift, self.relative, stiffness)
         parts = []
         with torch.no_grad():
             for start in range(0, len(windows), batch):
@@ -266,7 +306,7 @@ class TemporalEstimator:
                 raise ValueError("not a temporal estimator checkpoint")
             # checkpoints from before the side shift, the relative motors or the averaged reference
             # have no such settings, and were trained without them
-            older = {"side_shift": False, "relative_motors": False, "reference_s": 0.0}
+            older = {"side_shift": False, "relative_motors": False, "reference_s": 0.0, "stiffness_s": 0.0}
             settings = validate_config(TemporalSettings, {**older, **saved["settings"]}, "settings")
             channels = {k: tuple(v) for k, v in saved["channels"].items()}
             net = TemporalNet(len(saved["input_mean"]), settings)
@@ -346,9 +386,13 @@ def train_temporal(
     shift = side_shift_columns(channels, settings.side_shift)
     relative = relative_columns(channels, settings.relative_motors)
     count = reference_rows(settings.reference_s, control_hz)
+    stiff = stiffness_columns(channels, settings.stiffness_s > 0)
+    span = stiffness_span(settings, control_hz)
 
     def inputs(rows: np.ndarray, length: int) -> np.ndarray:
-        return input_features(data.windows(rows, length), data.reference_windows(rows, length, count), shift, relative)
+        stiffness = None if stiff is None else data.stiffness_windows(rows, length, stiff, span, 1.0 / control_hz)
+        windows, reference = data.windows(rows, length), data.reference_windows(rows, length, count)
+        return input_features(windows, reference, shift, relative, stiffness)
 
     features = inputs(fit_rows, 1)[:, 0]
     mean, std = features.mean(axis=0), features.std(axis=0)

@@ -32,6 +32,12 @@ DEFAULT_CHANNELS = (
 )
 # the side shift's two inputs: each opposite side pair's difference less its value at the reset
 SIDE_SHIFT_COLUMNS = ("shift_first_pair", "shift_second_pair")
+# the vertical stiffness's two inputs (TemporalSettings.stiffness_s): the slope of the mean command
+# against height over the last seconds (1/m), and how much height there was to fit it on (m)
+STIFFNESS_COLUMNS = ("stiffness", "stiffness_excitation")
+# m^2 per row: the slope's ridge, (1 mm)^2. A hover with no vertical motion has no slope to fit, and
+# reads 0 rather than noise over nothing; the 1 cm dither's own 5e-5 m^2 is shrunk by 2 %
+STIFFNESS_RIDGE = 1e-6
 
 
 def side_shift_columns(channels: Mapping[str, Sequence[str]], enabled: bool = True) -> tuple[int, ...] | None:
@@ -60,6 +66,73 @@ def relative_columns(channels: Mapping[str, Sequence[str]], enabled: bool = True
         return ()
     names = [c for columns in channels.values() for c in columns]
     return tuple(names.index(c) for channel in RELATIVE_CHANNELS for c in channels.get(channel, ()))
+
+
+def stiffness_columns(channels: Mapping[str, Sequence[str]], enabled: bool = True) -> tuple[int, ...] | None:
+    """Where the four ``motor`` columns and the estimated vertical velocity (``heading_velocity``'s
+    third column) sit among the channels' columns (None: no stiffness input)."""
+    if not enabled:
+        return None
+    if len(channels.get("motor", ())) != 4 or len(channels.get("heading_velocity", ())) != 3:
+        raise ValueError(
+            "the temporal estimator's stiffness input needs the motor channel (four commands) and "
+            "heading_velocity (the observer's velocity); add them to the channels or train with stiffness_s=0"
+        )
+    names = [c for columns in channels.values() for c in columns]
+    return (*(names.index(c) for c in channels["motor"]), names.index(channels["heading_velocity"][2]))
+
+
+def stiffness_features(command: np.ndarray, vertical_velocity: np.ndarray, dt: float) -> np.ndarray:
+    """(N, 2) float32 from N stretches of L rows (N, L), oldest first: the slope of ``command``
+    against the height ``vertical_velocity`` (m/s) integrates to, fitted with an intercept and a
+    linear trend in time (1/m; ridge STIFFNESS_RIDGE), and the rms of that detrended height (m).
+
+    Why. Near a ground the rotors' thrust grows as the vehicle descends and near a ceiling as it
+    climbs, so as the vehicle moves up and down the mean command falls with height less steeply
+    than in free air near a ground, and more steeply below a ceiling. The level alone cannot say
+    which (both lower the command, by about the spread between flights), and a network reads a
+    slope, a ratio of products of its inputs, badly. Hovering with the 1 cm, 0.5 Hz dither on the
+    physical preset a 3 s window's slope reads about -0.35 1/m in free air and -0.45 to -0.53 1/m
+    at 2-4 R below a ceiling, and separates the two in over 90 % of window pairs
+    (docs/temporal/report.md, "The vertical stiffness as an input"). The same arithmetic runs on
+    recorded flights and in the loop (:class:`RunningStiffness`), per row, in float64."""
+    command = np.asarray(command, np.float64)
+    length = command.shape[1]
+    time = np.arange(length) * dt
+    time -= time.mean()
+    height = np.cumsum(np.asarray(vertical_velocity, np.float64), axis=1) * dt
+    height -= height.mean(axis=1, keepdims=True)
+    height -= ((height * time).sum(axis=1) / (time * time).sum())[:, None] * time
+    spread = (height * height).sum(axis=1)
+    slope = ((command - command.mean(axis=1, keepdims=True)) * height).sum(axis=1) / (spread + length * STIFFNESS_RIDGE)
+    return np.stack([slope, np.sqrt(spread / length)], axis=1).astype(np.float32)
+
+
+def mean_command(rows: np.ndarray, columns: tuple[int, ...]) -> np.ndarray:
+    """The mean of the four motor commands at ``columns[:4]`` of raw rows (..., C), in float64."""
+    a, b, c, d = (rows[..., k].astype(np.float64) for k in columns[:4])
+    return (a + b + c + d) / 4.0
+
+
+class RunningStiffness:
+    """Each vehicle's stiffness input in the loop: the last ``length`` rows of its mean command and
+    vertical velocity, a fresh vehicle's first row repeated before it (as the offline windows repeat
+    a trial's first row), and ``value``, :func:`stiffness_features` on them (n, 2), the current one."""
+
+    def __init__(self, n: int, columns: tuple[int, ...], length: int, dt: float):
+        self.columns, self.dt = columns, dt
+        self.command = np.zeros((n, length))
+        self.velocity = np.zeros((n, length))
+        self.value = np.zeros((n, 2), np.float32)
+
+    def update(self, row: np.ndarray, fresh: np.ndarray) -> np.ndarray:
+        """Take each vehicle's newest raw row (n, C); ``fresh`` (n,) marks those reset since their last row."""
+        command, velocity = mean_command(row, self.columns), row[:, self.columns[4]].astype(np.float64)
+        self.command[:, :-1], self.velocity[:, :-1] = self.command[:, 1:], self.velocity[:, 1:]
+        self.command[:, -1], self.velocity[:, -1] = command, velocity
+        self.command[fresh], self.velocity[fresh] = command[fresh, None], velocity[fresh, None]
+        self.value = stiffness_features(self.command, self.velocity, self.dt)
+        return self.value
 
 
 def reference_rows(seconds: float, control_hz: float) -> int:
@@ -95,10 +168,12 @@ def input_features(
     reference: np.ndarray | None,
     shift: tuple[int, ...] | None,
     relative: tuple[int, ...] = (),
+    stiffness: np.ndarray | None = None,
 ) -> np.ndarray:
     """The network's inputs: the windows (N, W, C), the ``relative`` columns less the reference,
-    then, with a side shift, two more columns. ``reference`` is one row per window (N, C) or one per
-    window column (N, W, C), as :meth:`WindowedData.reference_windows` gives it.
+    then, with a side shift, two more columns, then the ``stiffness`` inputs of every window column
+    (N, W, 2; :func:`stiffness_features`) when given. ``reference`` is one row per window (N, C) or
+    one per window column (N, W, C), as :meth:`WindowedData.reference_windows` gives it.
 
     Relative motor commands: each flight's hover command is set by its payload, battery and motors,
     0.021 apart (std over the recipe's flights, physical preset), about half the ground's change at
@@ -115,6 +190,10 @@ def input_features(
     also carry the wake's noise: hovering, the first row is off the flight's free-air mean by a
     median 0.0035, a bias for the whole flight when the start is one row; the mean of the first
     second's rows is off by 0.0011 (docs/temporal/report.md, "An averaged reference")."""
+    if stiffness is not None:
+        return np.concatenate(
+            [input_features(windows, reference, shift, relative), stiffness.astype(windows.dtype)], axis=2
+        )
     if shift is None and not relative:
         return windows
     if reference is None:
@@ -152,6 +231,7 @@ class WindowedData:
     wall_side: np.ndarray
     source: np.ndarray  # (rows,) index of the dataset each row came from
     _reference_cache: dict[int, np.ndarray] = field(default_factory=dict, init=False, repr=False, compare=False)
+    _stiffness_cache: dict[tuple, np.ndarray] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def window_index(self, rows: np.ndarray, length: int) -> np.ndarray:
         """(len(rows), length): the row each window column holds (its trial's first before its start)."""
@@ -184,6 +264,30 @@ class WindowedData:
     def reference_windows(self, rows: np.ndarray, length: int, count: int) -> np.ndarray:
         """(len(rows), length, C): the reference of each window column's row (:meth:`reference_table`)."""
         return self.reference_table(count)[self.window_index(rows, length)]
+
+    def stiffness_table(self, columns: tuple[int, ...], length: int, dt: float) -> np.ndarray:
+        """(rows, 2) float32, read-only: each row's stiffness inputs (:func:`stiffness_features`) over
+        its last ``length`` rows, its trial's first row repeated before the start (causal, as
+        :class:`RunningStiffness` computes them in the loop). Cached per (columns, length, dt)."""
+        key = ("stiffness", columns, length, dt)
+        if key not in self._stiffness_cache:
+            table = np.empty((len(self.inputs), 2), np.float32)
+            for start in np.unique(self.first):
+                end = int(np.searchsorted(self.first, start, side="right"))
+                trial = self.inputs[start:end]
+                padded = np.concatenate([np.repeat(trial[:1], length - 1, axis=0), trial])
+                command = np.lib.stride_tricks.sliding_window_view(mean_command(padded, columns), length)
+                velocity = np.lib.stride_tricks.sliding_window_view(padded[:, columns[4]], length)
+                table[start:end] = stiffness_features(np.ascontiguousarray(command), np.ascontiguousarray(velocity), dt)
+            table.setflags(write=False)
+            self._stiffness_cache[key] = table
+        return self._stiffness_cache[key]
+
+    def stiffness_windows(
+        self, rows: np.ndarray, length: int, columns: tuple[int, ...], span: int, dt: float
+    ) -> np.ndarray:
+        """(len(rows), length, 2): the stiffness inputs of each window column's row over ``span`` rows."""
+        return self.stiffness_table(columns, span, dt)[self.window_index(rows, length)]
 
 
 def windowed_data(datasets: Sequence[Any], channels: Mapping[str, Sequence[str]]) -> WindowedData:

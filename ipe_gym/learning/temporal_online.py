@@ -27,7 +27,7 @@ from torch import nn
 from ipe_gym.kernels import kernel
 from ipe_gym.learning.temporal import TemporalEstimator, TemporalNet
 from ipe_gym.learning.temporal_estimate import TemporalEstimate
-from ipe_gym.learning.temporal_inputs import RunningReference, input_features
+from ipe_gym.learning.temporal_inputs import RunningReference, RunningStiffness, input_features
 
 
 def per_member(conv: nn.Conv1d, members: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -240,6 +240,11 @@ class OnlineTemporal:
         self.keys = tuple(estimator.channels)
         self.width = len(estimator.columns)
         self.reference = RunningReference(n, self.width, estimator.reference_count)
+        self.stiffness = (
+            None
+            if estimator.stiffness is None
+            else RunningStiffness(n, estimator.stiffness, estimator.stiffness_span, 1.0 / estimator.control_hz)
+        )
         self.fresh = np.ones(n, bool)
         net, m = estimator.net, estimator.net.members
         body = list(net.body)
@@ -305,7 +310,9 @@ class OnlineTemporal:
         fresh = self.fresh.copy()
         e = self.estimator
         reference = self.reference.update(row, fresh)
-        x = (input_features(row[:, None, :], reference, e.shift, e.relative)[:, 0] - e.input_mean) / e.input_std
+        stiffness = None if self.stiffness is None else self.stiffness.update(row, fresh)[:, None, :]
+        features = input_features(row[:, None, :], reference, e.shift, e.relative, stiffness)[:, 0]
+        x = (features - e.input_mean) / e.input_std
         p = self.newest[0] = (self.newest[0] + 1) % self.inputs.shape[2]
         self.inputs[:, :, p] = x
         self.inputs[fresh] = self.inputs[fresh][:, :, p : p + 1]
