@@ -164,6 +164,7 @@ def test_an_unknown_env_is_named(tmp_path, capsys, cli_error):
         (["models", "--out", "m", "--temporal-approaches", "1"], "--temporal-approaches: must be 0 or >= 2"),
         (["models", "--out", "m", "--temporal-features", "1"], "--temporal-features: must be 0 or >= 2"),
         (["models", "--out", "m", "--temporal-stiffness", "-1"], "--temporal-stiffness: must be"),
+        (["models", "--out", "m", "--temporal-seed", "-1"], "--temporal-seed: must be >= 0"),
     ],
 )
 def test_bad_arguments_are_one_line(tmp_path, capsys, monkeypatch, argv, says, cli_error):

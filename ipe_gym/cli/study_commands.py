@@ -7,7 +7,16 @@ from __future__ import annotations
 import argparse
 
 from ipe_gym import commands
-from ipe_gym.cli.arguments import COUNT, backend_options, non_negative, positive, seed_workers, whole, zero_or_whole
+from ipe_gym.cli.arguments import (
+    COUNT,
+    SEED,
+    backend_options,
+    non_negative,
+    positive,
+    seed_workers,
+    whole,
+    zero_or_whole,
+)
 from ipe_gym.physics.surfaces import SURFACES
 from ipe_gym.video import VIDEO_FORMATS
 
@@ -198,11 +207,11 @@ def _add_models(sub: argparse._SubParsersAction) -> None:
     )
     mod.add_argument(
         "--temporal-seed",
-        type=int,
+        type=SEED,
         default=None,
         help="seed of the temporal estimator's initial weights, batches and validation trials only "
         "(default: --seed); the same flights, so that estimators trained again on them can be compared "
-        "(docs/temporal/report.md, 'Training seeds')",
+        "(docs/temporal/report.md, 'The vertical stiffness as an input')",
     )
     mod.add_argument(
         "--temporal-episodes", type=whole(2), default=120, help="pf-oracle episodes on the procedural train split"

@@ -92,10 +92,11 @@ def stiffness_features(command: np.ndarray, vertical_velocity: np.ndarray, dt: f
     than in free air near a ground, and more steeply below a ceiling. The level alone cannot say
     which (both lower the command, by about the spread between flights), and a network reads a
     slope, a ratio of products of its inputs, badly. Hovering with the 1 cm, 0.5 Hz dither on the
-    physical preset a 3 s window's slope reads about -0.35 1/m in free air and -0.45 to -0.53 1/m
-    at 2-4 R below a ceiling, and separates the two in over 90 % of window pairs
-    (docs/temporal/report.md, "The vertical stiffness as an input"). The same arithmetic runs on
-    recorded flights and in the loop (:class:`RunningStiffness`), per row, in float64."""
+    physical preset a 3 s window's slope reads about -0.37 1/m in free air, -0.47 to -0.54 1/m at
+    2-4 R below a ceiling and about -0.19 1/m above a ground, and separates a ceiling from free air
+    in 87-97 % of window pairs (docs/temporal/report.md, "The vertical stiffness as an input").
+    The same arithmetic runs on recorded flights and in the loop (:class:`RunningStiffness`), per
+    row, in float64."""
     command = np.asarray(command, np.float64)
     length = command.shape[1]
     time = np.arange(length) * dt
@@ -269,7 +270,7 @@ class WindowedData:
         """(rows, 2) float32, read-only: each row's stiffness inputs (:func:`stiffness_features`) over
         its last ``length`` rows, its trial's first row repeated before the start (causal, as
         :class:`RunningStiffness` computes them in the loop). Cached per (columns, length, dt)."""
-        key = ("stiffness", columns, length, dt)
+        key = (columns, length, dt)
         if key not in self._stiffness_cache:
             table = np.empty((len(self.inputs), 2), np.float32)
             for start in np.unique(self.first):
