@@ -25,7 +25,7 @@ from ipe_gym.learning.temporal import (
 )
 from ipe_gym.learning.temporal_calibration import coverage, fit_temperature
 from ipe_gym.learning.temporal_evaluation import CLASSES, confusion, nearest_class
-from ipe_gym.learning.temporal_inputs import DEFAULT_CHANNELS, SIDE_SHIFT_COLUMNS, windowed_data
+from ipe_gym.learning.temporal_inputs import DEFAULT_CHANNELS, SIDE_SHIFT_COLUMNS, STIFFNESS_COLUMNS, windowed_data
 from ipe_gym.learning.temporal_online import OnlineTemporal
 
 CHANNELS = {"observations": {"channels": list(DEFAULT_CHANNELS)}}
@@ -247,9 +247,7 @@ def test_online_equals_offline_across_a_vector_env(tiny_estimator, wall_data, va
             progress=False,
         )
         assert len(estimator.relative) == (8 if variant == "relative_motors" else 0)
-        assert estimator.features[-2:] == (
-            ("stiffness", "stiffness_excitation") if variant == "stiffness" else SIDE_SHIFT_COLUMNS
-        )
+        assert estimator.features[-2:] == (STIFFNESS_COLUMNS if variant == "stiffness" else SIDE_SHIFT_COLUMNS)
     vec = gym.make_vec(
         "IPEWall-v0", num_envs=3, vectorization_mode="vector_entry_point", config=CHANNELS, max_episode_steps=None
     )
@@ -454,7 +452,7 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
     assert estimator.settings.relative_motors and len(estimator.relative) == 8
     assert estimator.settings.reference_s == 0.5 and estimator.reference_count == 10  # rows at 20 Hz
     assert estimator.settings.stiffness_s == 2.0 and estimator.stiffness_span == 40
-    assert estimator.features[-2:] == ("stiffness", "stiffness_excitation")
+    assert estimator.features[-2:] == STIFFNESS_COLUMNS
     recipe = estimator.meta["recipe"]
     assert recipe["approaches"] == 2 and recipe["settings"]["relative_motors"]
     # the feature manoeuvres: under the small plate of assets/scenes/ceiling_feature.yaml, on their own seed

@@ -234,6 +234,12 @@ class WindowedData:
     _reference_cache: dict[int, np.ndarray] = field(default_factory=dict, init=False, repr=False, compare=False)
     _stiffness_cache: dict[tuple, np.ndarray] = field(default_factory=dict, init=False, repr=False, compare=False)
 
+    def trials(self) -> list[tuple[int, int]]:
+        """(start, end) of every trial's rows, start..end-1. A trial's rows are contiguous, so
+        ``first`` does not decrease (as :func:`windowed_data` builds it)."""
+        starts = np.unique(self.first)
+        return [(int(start), int(np.searchsorted(self.first, start, side="right"))) for start in starts]
+
     def window_index(self, rows: np.ndarray, length: int) -> np.ndarray:
         """(len(rows), length): the row each window column holds (its trial's first before its start)."""
         back = np.arange(-length + 1, 1)
@@ -247,13 +253,12 @@ class WindowedData:
     def reference_table(self, count: int) -> np.ndarray:
         """(rows, C) float32, read-only: each row's reference, the mean of its trial's first ``count``
         rows, or of its rows so far when it is earlier (causal, as :class:`OnlineTemporal
-        <ipe_gym.learning.temporal_online.OnlineTemporal>` sums them, in float64). A trial's rows are
-        contiguous, so ``first`` does not decrease (as :func:`windowed_data` builds it). Cached per count."""
+        <ipe_gym.learning.temporal_online.OnlineTemporal>` sums them, in float64; :meth:`trials`).
+        Cached per count."""
         if count not in self._reference_cache:
             table = self.inputs[self.first].copy()
             if count > 1:
-                for start in np.unique(self.first):
-                    end = int(np.searchsorted(self.first, start, side="right"))  # the trial: rows start..end-1
+                for start, end in self.trials():
                     head = self.inputs[start : min(start + count, end)].astype(np.float64)
                     running = np.cumsum(head, axis=0) / np.arange(1, len(head) + 1)[:, None]
                     table[start : start + len(head)] = running
@@ -273,8 +278,7 @@ class WindowedData:
         key = (columns, length, dt)
         if key not in self._stiffness_cache:
             table = np.empty((len(self.inputs), 2), np.float32)
-            for start in np.unique(self.first):
-                end = int(np.searchsorted(self.first, start, side="right"))
+            for start, end in self.trials():
                 trial = self.inputs[start:end]
                 padded = np.concatenate([np.repeat(trial[:1], length - 1, axis=0), trial])
                 command = np.lib.stride_tricks.sliding_window_view(mean_command(padded, columns), length)
