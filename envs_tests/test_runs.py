@@ -21,8 +21,10 @@ from ipe_gym.runs import OutputBusy, lock_path, output_lock, setting_differences
 
 pytestmark = pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
 
-# one hover trial of 300 s takes ~2.5 s on one core; 3 trials on 2 workers make jobs [0, 1] and [2],
-# so trial 2 is written while trials 0 and 1 are still in flight
+# one hover trial of 300 s takes ~2.5 s on one core; 3 trials on 2 workers make jobs [0, 1] and [2].
+# Either job may end first (on a loaded machine [0, 1] sometimes does), so the signal tests wait for
+# the first job's trials and then check that those, and only those, were kept
+JOBS = (["trial_00002.parquet"], ["trial_00000.parquet", "trial_00001.parquet"])
 COLLECT = [
     "collect",
     "--trajectory",
@@ -146,6 +148,11 @@ def _signal_while_flying(process, ready, signum, timeout=60):
     return code, time.monotonic() - sent, workers, output
 
 
+def _kept(parts):
+    """The trial files a collection has written so far (its temporary files start with a dot)."""
+    return sorted(p.name for p in parts.glob("trial_*"))
+
+
 def _assert_no_survivor(workers):
     assert workers, "the run started no worker process"
     end = time.monotonic() + 5
@@ -164,19 +171,20 @@ def _assert_no_survivor(workers):
 def test_a_signalled_collection_ends_its_workers_and_resumes(tmp_path, signum, code):
     parts = tmp_path / "h.parquet.parts"
     run = _spawn(COLLECT, tmp_path)
-    rc, seconds, workers, stderr = _signal_while_flying(run, lambda: (parts / "trial_00002.parquet").exists(), signum)
+    rc, seconds, workers, stderr = _signal_while_flying(run, lambda: _kept(parts) in JOBS, signum)
     _assert_no_survivor(workers)
     assert rc in code, stderr
     assert "Traceback" not in stderr and "run the same command again to resume" in stderr
     assert seconds < 5
-    assert sorted(p.name for p in parts.glob("trial_*")) == ["trial_00002.parquet"]
+    kept = _kept(parts)
+    assert kept in JOBS, kept  # one job's trials, whole: the other job was in flight and is not written
     assert not (tmp_path / "h.parquet").exists() and not lock_path(tmp_path / "h.parquet").exists()
     if signum != signal.SIGTERM:
         return  # one resume check is enough
     code, err = _spawn(COLLECT, tmp_path).finish(120)
     assert code == 0, err
-    # the progress bar starts at the finished trial: trial 2 is not flown again
-    assert re.search(r"\b1/3 \[00:00<\?", err), err
+    # the progress bar starts at the kept trials: they are not flown again
+    assert re.search(rf"\b{len(kept)}/3 \[00:00<\?", err), err
     data = read_dataset(tmp_path / "h.parquet")
     assert sorted(set(data.columns["trial"].tolist())) == [0, 1, 2] and not parts.exists()
 
