@@ -49,7 +49,7 @@ import ipe_gym  # noqa: F401
 from ipe_gym.avoidance.policies import TEMPORAL_ESTIMATOR
 from ipe_gym.envs.channels import columns_of
 from ipe_gym.learning.temporal import TemporalEstimator, TemporalNet, TemporalSettings
-from ipe_gym.learning.temporal_inputs import DEFAULT_CHANNELS, SIDE_SHIFT_COLUMNS, RunningReference
+from ipe_gym.learning.temporal_inputs import DEFAULT_CHANNELS, SIDE_SHIFT_COLUMNS, RunningReference, RunningStiffness
 from ipe_gym.learning.temporal_online import OnlineTemporal
 
 RATE_PATTERN = (True, False, True, True, False, True, False, True)  # 12.5 Hz of 20 Hz: 5 of 8 steps
@@ -57,26 +57,36 @@ RATE_PATTERN = (True, False, True, True, False, True, False, True)  # 12.5 Hz of
 
 class WholeWindows:
     """The online estimator before streaming: a window of raw rows per vehicle, and the whole
-    network on it at each estimate (the offline computation itself)."""
+    network on it at each estimate (the offline computation itself). An estimator with the stiffness
+    input also keeps each vehicle's window of it, computed per row as the streaming form does."""
 
     def __init__(self, estimator: TemporalEstimator, n: int):
         self.estimator, self.keys = estimator, tuple(estimator.channels)
         shape = (n, estimator.window, len(estimator.columns))
         self.buffer, self.references = np.zeros(shape, np.float32), np.zeros(shape, np.float32)
         self.reference = RunningReference(n, shape[2], estimator.reference_count)
+        self.stiffness = None
+        if estimator.stiffness is not None:
+            span, dt = estimator.stiffness_span, 1.0 / estimator.control_hz
+            self.stiffness = RunningStiffness(n, estimator.stiffness, span, dt)
+            self.stiffness_windows = np.zeros((n, estimator.window, 2), np.float32)
         self.fresh = np.ones(n, bool)
 
     def push(self, observation) -> None:
         row = np.concatenate([np.asarray(observation[key], np.float32) for key in self.keys], axis=1)
         reference = self.reference.update(row, self.fresh)
-        for buffer, value in ((self.buffer, row), (self.references, reference)):
+        buffers = [(self.buffer, row), (self.references, reference)]
+        if self.stiffness is not None:
+            buffers.append((self.stiffness_windows, self.stiffness.update(row, self.fresh)))
+        for buffer, value in buffers:
             buffer[:, :-1] = buffer[:, 1:]
             buffer[:, -1] = value
             buffer[self.fresh] = value[self.fresh, None, :]  # the reset: the first row fills the window
         self.fresh[:] = False
 
     def estimate(self):
-        return self.estimator.predict(self.buffer, self.references)
+        stiffness = None if self.stiffness is None else self.stiffness_windows
+        return self.estimator.predict(self.buffer, self.references, stiffness=stiffness)
 
 
 def untrained_estimator() -> TemporalEstimator:

@@ -388,6 +388,17 @@ def test_pf_temporal_caps_its_own_attraction_and_no_other_policy(tiny_estimator)
         make_policy("pf-temporal", "wall", info, models=models, config={"policies": {"pf-temporal": {"max_speed": 0}}})
 
 
+def test_a_dither_beyond_the_velocity_cap_is_refused_before_any_flight(tmp_path):
+    """0.02 m at 0.5 Hz is 0.063 m/s on top of the manoeuvres' 0.2, over the env's 0.25 m/s cap: the
+    Python API refuses it before the DNNs' flights, not after them."""
+    from ipe_gym.avoidance.models import train_estimators
+
+    for bad in (0.02, -0.001, float("nan"), True):
+        with pytest.raises(ValueError, match="dither must be a number of metres in \\[0, 0.015\\]"):
+            train_estimators(tmp_path / "m", temporal_dither=bad, progress=False)
+    assert not (tmp_path / "m").exists()
+
+
 def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, capsys, monkeypatch):
     """`ipe-gym models` at a tiny size: the DNN runs, then the temporal estimator, evaluated on the
     DNNs' own test trials; the report's accuracy is the estimator's on those rows."""
@@ -424,6 +435,8 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
         "0.5",
         "--temporal-stiffness",
         "2",
+        "--temporal-dither",
+        "0.005",
         "--temporal-episodes",
         "2",
         "--temporal-epochs",
@@ -465,6 +478,28 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
         approaches = read_dataset(out / "temporal" / "data" / f"{surface}_approaches.parquet")
         assert approaches.metadata["trajectory"] == "approach" and len(np.unique(approaches.columns["trial"])) == 2
         assert str((out / "temporal" / "data" / f"{surface}_approaches.parquet").resolve()) in recipe["datasets"]
+    # --temporal-dither: every temporal flight flies it, the recipe records it, pf-temporal asks for it
+    assert recipe["dither"] == 0.005
+    for name in ("ground", "ceiling_approaches", "ceiling_feature"):
+        assert (
+            read_dataset(out / "temporal" / "data" / f"{name}.parquet").metadata["trajectory_params"]["dither"] == 0.005
+        )
+    assert read_dataset(out / "temporal" / "data" / "procedural.parquet").metadata["dither"] == 0.005
+    from ipe_gym.avoidance.episodes import task_env_info
+    from ipe_gym.avoidance.policies import make_policy
+
+    info = task_env_info("wall")
+    asked = make_policy("pf-temporal", "wall", info, models=out)
+    still = make_policy("pf-temporal", "wall", info, models=out, config={"policies": {"pf-temporal": {"dither": 0.0}}})
+    assert asked.dither == 0.005 and still.dither == 0.0
+    env = gym.make("IPEWallAvoid-v0", config={"observations": {"channels": list(asked.sensing_channels)}})
+    obs, reset_info = env.reset(seed=0)
+    for policy in (asked, still):
+        policy.reset(obs, reset_info)
+    w = 2 * np.pi * asked.settings.dither_hz  # the first step's vertical dither speed, m/s
+    vertical = (asked.act(obs)[2] - still.act(obs)[2]) * info["max_speed"]
+    env.close()
+    assert vertical == pytest.approx(0.005 * w, rel=1e-5)
     assert estimator.lag.shape == (3,) and ((estimator.lag >= 0) & (estimator.lag <= 2.0)).all()
     assert list(report["lag_fitted_s"].values()) == estimator.lag.tolist()
     # a checkpoint from before the lag fit gets it on a resumed run, from the same validation trials

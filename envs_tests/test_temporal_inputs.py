@@ -213,6 +213,29 @@ def test_collect_with_a_pilot_refuses_the_trajectory_options(cli_error, tmp_path
     assert "--yaws do not apply with --pilot" in message
 
 
+def test_collect_with_a_pilot_flies_the_dither_it_is_given(cli_error, tmp_path):
+    """``collect --pilot ... --dither M``: the same episode with M = 0.015 and with none differs by
+    the dither's vertical speed, 2 pi 0.5 Hz M sin(...), whose rms is 0.033 m/s; a trajectory
+    collection takes its dither in --params and refuses the option."""
+    from ipe_gym.cli import main
+
+    velocity = {}
+    for dither in ("0.015", "0"):
+        out = tmp_path / f"d{dither}.parquet"
+        command = ["collect", "--env", "IPEProcedural-v0", "--pilot", "pf-oracle", "--trials", "1", "--seed", "3"]
+        assert main([*command, "--dither", dither, "--channels", ",".join(DEFAULT_CHANNELS), "--out", str(out)]) == 0
+        data = read_dataset(out)
+        assert data.metadata["dither"] == float(dither)
+        velocity[dither] = data.columns["vel_up"][:200]  # the first 10 s, before the paths part
+    difference = velocity["0.015"] - velocity["0"]
+    rms = float(np.sqrt(np.mean(difference**2)))
+    # the dither's 0.033 m/s, through the flight stack's response, plus the paths' own small
+    # difference (measured: 0.037)
+    assert 0.025 < rms < 0.045, rms
+    message = cli_error(["collect", "--dither", "0.01", "--out", str(tmp_path / "x.parquet")])
+    assert "--dither applies with --pilot" in message
+
+
 def _side_difference(seed, distance, steps=50):
     """Mean pair_14 - pair_23 over the last 40 steps of a hover ``distance`` (m) from the wall of
     IPEWall-v0 (the physical preset), the wall facing the 14 side."""

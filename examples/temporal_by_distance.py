@@ -47,7 +47,7 @@ def along_episodes(estimator: TemporalEstimator, task: str, episodes: int, pilot
     import gymnasium as gym
 
     from ipe_gym.avoidance.episodes import task_config, task_env_info
-    from ipe_gym.avoidance.field_policies import TemporalPolicy
+    from ipe_gym.avoidance.field_policies import TemporalPolicy, trained_dither
     from ipe_gym.avoidance.policies import make_policy
     from ipe_gym.avoidance.potential_field import load_avoidance_config
     from ipe_gym.avoidance.sources import TemporalSource
@@ -76,7 +76,7 @@ def along_episodes(estimator: TemporalEstimator, task: str, episodes: int, pilot
                 read.append(source.last.distance[0])
                 nothing.append(source.last.p_none[0] > 0.5)
             action = pilot.act(obs)
-            action[2] += dither.dither * w * np.cos(w * step * dt) / info_of_task["max_speed"]
+            action[2] += trained_dither(estimator) * w * np.cos(w * step * dt) / info_of_task["max_speed"]
             obs, _, terminated, truncated, info = env.step(np.clip(action, -1.0, 1.0).astype(np.float32))
             done, step = terminated or truncated, step + 1
     env.close()

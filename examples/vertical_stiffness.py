@@ -18,11 +18,12 @@ has the smaller slope (the area under the ROC curve; 0.5 is chance, 1 perfect).
 
 ``--hover`` flies instead position hovers of 12 s (8 seeds each) 2, 3 and 4 R below IPECeiling-v0's
 plate, above IPEGround-v0's floor and in free air, still or cruising at 0.10 m/s, with the dither at
-1 and 2 cm, and reads the slope as the temporal estimator's stiffness input does
+1, 1.5 and 2 cm, and reads the slope as the temporal estimator's stiffness input does
 (:func:`ipe_gym.learning.temporal_inputs.stiffness_features`, the observer's vertical velocity).
 ``--task`` reads it along a benchmark task's episodes (seeds 1000 and up) flown by ``pf-oracle``
-with ``pf-temporal``'s dither, and compares the windows that end under a ceiling with those far from
-every surface; "all under" counts only windows under the ceiling from their first row to their last.
+with a dither of ``--dither`` m (default 1 cm, as the report measured it), and compares the windows
+that end under a ceiling with those far from every surface; "all under" counts only windows under
+the ceiling from their first row to their last.
 """
 
 from __future__ import annotations
@@ -124,14 +125,14 @@ def hover_table() -> None:
     )
     print("| --- | --- | ---: | --- | --- | --- | --- |")
     for cruise in (0.0, 0.10):
-        for amplitude in (0.01, 0.02):
+        for amplitude in (0.01, 0.015, 0.02):
             motion_of = (amplitude, cruise)
             free = _pooled("IPECeiling-v0", None, 0.0, motion_of, seeds)
             ceiling = [_pooled("IPECeiling-v0", "ceiling", r, motion_of, seeds) for r in (2.0, 3.0, 4.0)]
             ground = [_pooled("IPEGround-v0", "ground", r, motion_of, seeds) for r in (2.0, 3.0, 4.0)]
             motion = "hover" if not cruise else f"cruise {cruise:.2f} m/s"
             print(
-                f"| {motion} | {100 * amplitude:.0f} cm | {np.median(free):+.3f} | "
+                f"| {motion} | {100 * amplitude:g} cm | {np.median(free):+.3f} | "
                 + " / ".join(f"{np.median(c):+.3f}" for c in ceiling)
                 + " | "
                 + " / ".join(f"{separation(c, free):.2f}" for c in ceiling)
@@ -144,8 +145,8 @@ def hover_table() -> None:
             )
 
 
-def along_episodes(task: str, episodes: int) -> None:
-    """The slopes of the windows of ``task``'s pf-oracle episodes (with pf-temporal's dither): under a
+def along_episodes(task: str, episodes: int, amplitude: float = 0.01) -> None:
+    """The slopes of the windows of ``task``'s pf-oracle episodes (with a dither of ``amplitude`` m): under a
     ceiling (the other surfaces beyond FREE_R) against far from every surface."""
     import gymnasium as gym
 
@@ -174,7 +175,7 @@ def along_episodes(task: str, episodes: int) -> None:
             velocity.append(float(obs["heading_velocity"][2]))
             distance.append([info[f"d_{s}"] / radius for s in SURFACES])
             action = pilot.act(obs)
-            action[2] += dither.dither * w * np.cos(w * step * dt) / env_info["max_speed"]
+            action[2] += amplitude * w * np.cos(w * step * dt) / env_info["max_speed"]
             obs, _, terminated, truncated, info = env.step(np.clip(action, -1.0, 1.0).astype(np.float32))
             done, step = terminated or truncated, step + 1
         if len(command) >= rows:
@@ -211,12 +212,13 @@ def main() -> None:
     parser.add_argument("--hover", action="store_true", help="instead: dithered hovers near each surface")
     parser.add_argument("--task", help="instead: along this benchmark task's pf-oracle episodes")
     parser.add_argument("--episodes", type=int, default=40, help="episodes of --task (seeds 1000 and up)")
+    parser.add_argument("--dither", type=float, default=0.01, help="m, the dither of --task's episodes")
     args = parser.parse_args()
     if args.hover:
         hover_table()
         return
     if args.task:
-        along_episodes(args.task, args.episodes)
+        along_episodes(args.task, args.episodes, args.dither)
         return
     if args.models is None:
         parser.error("give a models folder, --hover or --task")

@@ -82,6 +82,7 @@ def collect_command(args: argparse.Namespace) -> int:
             channels=channels,
             overwrite=args.overwrite,
             models=args.models or None,
+            **({} if args.dither is None else {"dither": args.dither}),
             trajectory_options={
                 "--trajectory": args.trajectory != "sinusoid",
                 "--params": bool(args.params),
@@ -92,6 +93,10 @@ def collect_command(args: argparse.Namespace) -> int:
             },
         )
     else:
+        if args.dither is not None:
+            raise ValueError(
+                "--dither applies with --pilot; a trajectory takes its dither in --params, e.g. '{\"dither\": 0.015}'"
+            )
         try:
             params = json.loads(args.params) if args.params else {}
         except ValueError as exc:
@@ -308,6 +313,7 @@ def models_command(args: argparse.Namespace) -> int:
             temporal_relative_motors=args.temporal_relative_motors,
             temporal_reference_s=args.temporal_reference,
             temporal_stiffness_s=args.temporal_stiffness,
+            temporal_dither=args.temporal_dither,
             temporal_seed=args.temporal_seed,
         )
     for obstacle, run in runs.items():

@@ -13,6 +13,7 @@ import numpy as np
 
 from ipe_gym.avoidance.policies import (
     TEMPORAL_ESTIMATOR,
+    UNRECORDED_DITHER,
     DistanceSource,
     Policy,
     PolicySetup,
@@ -28,6 +29,7 @@ from ipe_gym.components import ComponentConfig, NonNegative, Positive, register
 
 if TYPE_CHECKING:  # for annotations only: this loads PyTorch
     from ipe_gym.avoidance.sources import TemporalSource
+    from ipe_gym.learning.temporal import TemporalEstimator
 
 
 class FieldPolicy(Policy):
@@ -131,6 +133,13 @@ class PowerPolicy(FieldPolicy):
         return cls(setup.field(obstacles=fitted), source, setup.max_speed)
 
 
+def trained_dither(estimator: TemporalEstimator) -> float:
+    """The dither amplitude (m) of a temporal estimator's training flights, which pf-temporal asks for
+    unless its ``dither`` is set: the slope of the command under that motion is how it learnt to tell
+    a ground from a ceiling. A recipe without one flew UNRECORDED_DITHER."""
+    return float(estimator.meta.get("recipe", {}).get("dither", UNRECORDED_DITHER))
+
+
 class TemporalPolicy(FieldPolicy):
     """The field on the temporal estimator; ``pf-temporal`` on the bound, ``pf-temporal-mean`` on the mean."""
 
@@ -144,7 +153,8 @@ class TemporalPolicy(FieldPolicy):
         # k = 0.5 / 1 / 2 / 3 gave 51 / 60 / 75 / 47 % success (3: phantom walls, time-outs); with
         # it, k = 1.5 / 2 / 2.5 gave 72 / 75 / 74 % (docs/temporal/report.md)
         k: NonNegative = 2.0
-        dither: NonNegative = 0.01  # m, vertical dither amplitude (the dataset's flights use the same)
+        # m, vertical dither amplitude; null: the estimator's training flights' (trained_dither)
+        dither: NonNegative | None = None
         dither_hz: Positive = 0.5  # Hz
         # s a sensed surface is kept, moved with the estimated velocity (ipe_gym.avoidance.memory); 0: off.
         # 1, 5 and 10 s flew the wall task alike at 0.15 m/s (30, 28 and 28 % success, docs/temporal/report.md)
@@ -167,9 +177,11 @@ class TemporalPolicy(FieldPolicy):
         max_speed: float,
         settings: TemporalPolicy.Config,
         control_hz: float,
+        dither: float = UNRECORDED_DITHER,
     ):
         super().__init__(field, source, max_speed)
         self.settings, self.dt = settings, 1.0 / control_hz
+        self.dither = dither  # m, settings.dither resolved (build)
         self.sensing_channels = tuple(source.online.keys)
         self.step = 0
 
@@ -194,7 +206,9 @@ class TemporalPolicy(FieldPolicy):
             memory=settings.memory,
             compensate_lag=settings.compensate_lag,
         )
-        return cls(setup.field(max_speed=settings.max_speed), source, setup.max_speed, settings, setup.control_hz)
+        dither = trained_dither(estimator) if settings.dither is None else settings.dither
+        field = setup.field(max_speed=settings.max_speed)
+        return cls(field, source, setup.max_speed, settings, setup.control_hz, dither)
 
     def reset(self, observation: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> None:
         super().reset(observation, info)
@@ -203,7 +217,7 @@ class TemporalPolicy(FieldPolicy):
     def act(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
         action = super().act(observation)
         w = 2 * np.pi * self.settings.dither_hz
-        action[2] += self.settings.dither * w * np.cos(w * self.step * self.dt) / self.max_speed
+        action[2] += self.dither * w * np.cos(w * self.step * self.dt) / self.max_speed
         self.step += 1
         return np.clip(action, -1.0, 1.0).astype(np.float32)
 

@@ -12,7 +12,7 @@ the flight stack's channels, so both estimators are tested on the same test tria
 ``ipe-gym collect`` run (the commands are in the README):
 
 1. per surface, ``trajectory=manoeuvre`` flights (``TEMPORAL_TRIALS`` short trials, random
-   waypoints from near the surface to 12 R at up to 0.2 m/s, pauses, the 1 cm, 0.5 Hz dither) at
+   waypoints from near the surface to 12 R at up to 0.2 m/s, pauses, the dither) at
    the yaws of ``YAWS``: many short trials, because with few long ones the network learns each
    trial's battery and motor spread instead of the surface;
 2. only with ``approaches`` > 0 (``--temporal-approaches``; off by default, as measured in
@@ -24,6 +24,11 @@ the flight stack's channels, so both estimators are tested on the same test tria
 4. only with ``features`` > 0 (``--temporal-features``), ``trajectory=manoeuvre`` flights under a
    small ceiling feature (``TEMPORAL_FEATURE``), whose edges the rotors pass;
 5. the training trials of the DNNs' sinusoid flights (their test trials stay held out).
+
+Flights 1-4 carry a vertical dither of ``dither`` m at 0.5 Hz (``--temporal-dither``, default
+``TEMPORAL_DITHER``, 1.5 cm; 1 cm before it, which a recipe leaves out), and ``pf-temporal`` asks
+for the same dither (:func:`ipe_gym.avoidance.field_policies.trained_dither`). By default the
+estimator also reads the vertical stiffness over ``TEMPORAL_STIFFNESS_S`` (``--temporal-stiffness``).
 
 Every dataset is split by trial with the sweep's rule (70 % train, ``seed``); the estimator trains
 on the training trials and is evaluated (:mod:`ipe_gym.learning.temporal_evaluation`) on the test
@@ -38,6 +43,7 @@ from pathlib import Path
 from typing import Any
 
 from ipe_gym.atomic import write_bytes
+from ipe_gym.avoidance.policies import MAX_TEMPORAL_DITHER, TEMPORAL_DITHER, TEMPORAL_STIFFNESS_S, UNRECORDED_DITHER
 from ipe_gym.data.baseline_flights import make_baseline
 from ipe_gym.data.collection import collect
 from ipe_gym.learning.ensemble import TrainSettings
@@ -83,6 +89,15 @@ TEMPORAL_TRIALS, TEMPORAL_DURATION = 400, 15.0
 GUIDED_EPISODES = 120
 # the paper's best accuracy on its physical robot (Table III), %
 PAPER_BEST = {"ground": 93.35, "ceiling": 89.22, "wall": 90.67}
+
+
+def check_dither(dither: float) -> None:
+    """The temporal flights' dither amplitude, m: a number in [0, MAX_TEMPORAL_DITHER]."""
+    if isinstance(dither, bool) or not isinstance(dither, (int, float)) or not 0 <= dither <= MAX_TEMPORAL_DITHER:
+        raise ValueError(
+            f"the temporal flights' dither must be a number of metres in [0, {MAX_TEMPORAL_DITHER}] (at 0.5 Hz its "
+            f"speed adds to the manoeuvres' 0.2 m/s under the velocity cap of 0.25 m/s), got {dither!r}"
+        )
 
 
 def train_models(
@@ -147,6 +162,7 @@ def train_temporal_model(
     approaches: int = APPROACH_TRIALS,
     guided_episodes: int = GUIDED_EPISODES,
     features: int = FEATURE_TRIALS,
+    dither: float = TEMPORAL_DITHER,
     seed: int = 0,
     settings: TemporalSettings | None = None,
     workers: int | None = None,
@@ -185,6 +201,7 @@ def train_temporal_model(
                 f"the temporal estimator's {name} must be a whole number >= 2 (every dataset is "
                 f"split by trial), got {count!r}"
             )
+    check_dither(dither)
     settings = settings or TemporalSettings(seed=seed)
     out = Path(out)
     folder = out / TEMPORAL_ESTIMATOR.parent
@@ -214,6 +231,8 @@ def train_temporal_model(
     kinds = [("manoeuvre", "", trials, duration, {k: v[1] for k, v in TEMPORAL_FLIGHTS.items()}, "manoeuvres")]
     if approaches:
         kinds.append(("approach", "_approaches", approaches, APPROACH_DURATION, TEMPORAL_APPROACHES, "approaches"))
+    # recorded unless it is what recipes without it flew, so that their folders still resume
+    dithered = {"dither": float(dither)} if dither != UNRECORDED_DITHER else {}
     for trajectory, suffix, count, seconds, parameters, label in kinds:
         for surface, params in parameters.items():
             env_id = TEMPORAL_FLIGHTS[surface][0]
@@ -225,7 +244,7 @@ def train_temporal_model(
                 count,
                 seconds,
                 seed=seed,
-                trajectory_params=params,
+                trajectory_params={**params, **dithered},
             )
     guided = folder / "data" / "procedural.parquet"
     collect_guided(
@@ -236,13 +255,14 @@ def train_temporal_model(
         split="train",
         channels=DEFAULT_CHANNELS,
         progress=progress,
+        dither=float(dither),
     )
     paths.append(guided)
     names.append("pf-oracle on the procedural train split")
     if features:
         env_id, scene, params = TEMPORAL_FEATURE
         label = "ceiling feature manoeuvres"
-        options = {"seed": seed + FEATURE_SEED, "trajectory_params": params, "scene": scene}
+        options = {"seed": seed + FEATURE_SEED, "trajectory_params": {**params, **dithered}, "scene": scene}
         fly(env_id, "ceiling_feature", label, "manoeuvre", features, duration, **options)
     surface_sets = {}
     for surface, run in runs.items():
@@ -268,6 +288,7 @@ def train_temporal_model(
         "guided_episodes": guided_episodes,
         **({"approaches": approaches} if approaches else {}),  # a recipe from before them has none
         **({"features": features} if features else {}),
+        **dithered,
     }
     recipe = json.loads(json.dumps(recipe))
     checkpoint = out / TEMPORAL_ESTIMATOR
@@ -311,7 +332,8 @@ def train_estimators(
     temporal_members: int = 4,
     temporal_relative_motors: bool = False,
     temporal_reference_s: float = 1.0,
-    temporal_stiffness_s: float = 0.0,
+    temporal_stiffness_s: float = TEMPORAL_STIFFNESS_S,
+    temporal_dither: float = TEMPORAL_DITHER,
     temporal_seed: int | None = None,
     seed: int = 0,
     workers: int | None = None,
@@ -325,6 +347,7 @@ def train_estimators(
     ``seed``, which also draws every flight), so that it can be trained again on the same flights."""
     from ipe_gym.learning.temporal import TemporalSettings
 
+    check_dither(temporal_dither)  # before the DNNs' minutes, not after
     obstacles = list(obstacles)
     if temporal and sorted(obstacles) != sorted(SURFACES):
         print(f"the temporal estimator is trained only with all of --obstacles {','.join(SURFACES)}: skipped")
@@ -348,6 +371,7 @@ def train_estimators(
         approaches=temporal_approaches,
         guided_episodes=temporal_episodes,
         features=temporal_features,
+        dither=temporal_dither,
         seed=seed,
         settings=settings,
         workers=workers,

@@ -70,6 +70,17 @@ def __getattr__(name: str) -> Any:
 
 
 TEMPORAL_ESTIMATOR = Path("temporal") / "estimator.pt"  # the temporal estimator, under a models folder
+# m, the 0.5 Hz vertical dither of the temporal estimator's training flights (the motion whose command
+# slope tells a ground from a ceiling); pf-temporal asks for the one its estimator's recipe records.
+# At most 0.015: its peak speed, 2 pi 0.5 Hz A, and the manoeuvres' 0.2 m/s must fit under the
+# velocity cap of 0.25 m/s (assets/vehicles/base.yaml, max_speed). The default is that largest one
+# (docs/temporal/report.md, "A larger dither and the stiffness"); recipes from before the option
+# record none and flew UNRECORDED_DITHER, which a recipe therefore leaves out
+TEMPORAL_DITHER, MAX_TEMPORAL_DITHER, UNRECORDED_DITHER = 0.015, 0.015, 0.01
+# s, the default TemporalSettings.stiffness_s of `ipe-gym models` (the setting's own default, 0, is
+# what checkpoints from before it load with): with the 1.5 cm dither, over three training seeds, it
+# gained the course and the maze 9 points each (docs/temporal/report.md, "A larger dither and the stiffness")
+TEMPORAL_STIFFNESS_S = 3.0
 
 
 def find_run(path: str | Path) -> Path:

@@ -62,6 +62,18 @@ def non_negative(text: str) -> float:
     return _finite_number(text, at_least_zero=True)
 
 
+def at_most(maximum: float) -> Callable[[str], float]:
+    """An argparse type: a finite number in [0, maximum]."""
+
+    def parse(text: str) -> float:
+        value = _finite_number(text, at_least_zero=True)
+        if value > maximum:
+            raise argparse.ArgumentTypeError(f"must be at most {maximum}, got {text}")
+        return value
+
+    return parse
+
+
 COUNT, WORKERS, SEED = whole(1), whole(1), whole(0)
 
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 
 from ipe_gym import commands
-from ipe_gym.cli.arguments import COUNT, SEED, backend_options, positive, seed_workers
+from ipe_gym.cli.arguments import COUNT, SEED, backend_options, non_negative, positive, seed_workers
 from ipe_gym.physics.surfaces import SURFACES
 
 
@@ -97,6 +97,13 @@ def _add_collect(sub: argparse._SubParsersAction) -> None:
         "(default: none, fly --trajectory)",
     )
     col.add_argument("--split", default="train", help="with --pilot on IPEProcedural-v0: the layouts' split")
+    col.add_argument(
+        "--dither",
+        type=non_negative,
+        default=None,
+        help="with --pilot: m, the vertical dither added to the pilot's flight at 0.5 Hz (default: 0.01; "
+        "a trajectory takes its own in --params)",
+    )
     col.add_argument(
         "--models",
         default="",

@@ -7,9 +7,11 @@ from __future__ import annotations
 import argparse
 
 from ipe_gym import commands
+from ipe_gym.avoidance.policies import MAX_TEMPORAL_DITHER, TEMPORAL_DITHER, TEMPORAL_STIFFNESS_S
 from ipe_gym.cli.arguments import (
     COUNT,
     SEED,
+    at_most,
     backend_options,
     non_negative,
     positive,
@@ -200,10 +202,19 @@ def _add_models(sub: argparse._SubParsersAction) -> None:
     mod.add_argument(
         "--temporal-stiffness",
         type=non_negative,
-        default=0.0,
+        default=TEMPORAL_STIFFNESS_S,
         help="seconds of each row's past over which the temporal estimator also reads the vertical "
-        "stiffness, the slope of the mean command against height (0, the default: not read; "
-        "docs/temporal/report.md, 'The vertical stiffness as an input')",
+        f"stiffness, the slope of the mean command against height (default: {TEMPORAL_STIFFNESS_S:g}; 0: not "
+        "read, the previous default; docs/temporal/report.md, 'A larger dither and the stiffness')",
+    )
+    mod.add_argument(
+        "--temporal-dither",
+        type=at_most(MAX_TEMPORAL_DITHER),
+        default=TEMPORAL_DITHER,
+        help=f"m, the 0.5 Hz vertical dither of every temporal flight (default: {TEMPORAL_DITHER:g}; the previous "
+        f"default: 0.01), at most {MAX_TEMPORAL_DITHER:g}, as its speed shares the velocity cap with the "
+        "manoeuvres'; pf-temporal then asks for the same dither (docs/temporal/report.md, 'A larger "
+        "dither and the stiffness')",
     )
     mod.add_argument(
         "--temporal-seed",
