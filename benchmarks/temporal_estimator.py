@@ -46,10 +46,16 @@ import torch
 from revisions import module_at
 
 import ipe_gym  # noqa: F401
-from ipe_gym.avoidance.policies import TEMPORAL_ESTIMATOR
+from ipe_gym.avoidance.policies import TEMPORAL_ESTIMATOR, TEMPORAL_STIFFNESS_S
 from ipe_gym.envs.channels import columns_of
 from ipe_gym.learning.temporal import TemporalEstimator, TemporalNet, TemporalSettings
-from ipe_gym.learning.temporal_inputs import DEFAULT_CHANNELS, SIDE_SHIFT_COLUMNS, RunningReference, RunningStiffness
+from ipe_gym.learning.temporal_inputs import (
+    DEFAULT_CHANNELS,
+    SIDE_SHIFT_COLUMNS,
+    STIFFNESS_COLUMNS,
+    RunningReference,
+    RunningStiffness,
+)
 from ipe_gym.learning.temporal_online import OnlineTemporal
 
 RATE_PATTERN = (True, False, True, True, False, True, False, True)  # 12.5 Hz of 20 Hz: 5 of 8 steps
@@ -90,12 +96,17 @@ class WholeWindows:
 
 
 def untrained_estimator() -> TemporalEstimator:
-    """An estimator of the default settings and channels with its initial weights, standardised to
-    unit scale: the same shapes, so the same arithmetic, as a trained one."""
+    """An estimator of the settings and channels ``ipe-gym models`` trains by default (the stiffness
+    input included) with its initial weights, standardised to unit scale: the same shapes, so the
+    same arithmetic, as a trained one."""
     torch.manual_seed(0)
-    settings = TemporalSettings()
+    settings = TemporalSettings(stiffness_s=TEMPORAL_STIFFNESS_S)
     channels = columns_of(DEFAULT_CHANNELS)
-    features = sum(len(v) for v in channels.values()) + (len(SIDE_SHIFT_COLUMNS) if settings.side_shift else 0)
+    features = (
+        sum(len(v) for v in channels.values())
+        + (len(SIDE_SHIFT_COLUMNS) if settings.side_shift else 0)
+        + len(STIFFNESS_COLUMNS)
+    )
     net = TemporalNet(features, settings)
     return TemporalEstimator(net, settings, channels, np.zeros(features), np.ones(features), 0.5, 20.0)
 

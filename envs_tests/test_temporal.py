@@ -346,6 +346,7 @@ def test_pf_temporal_flies_with_the_channels_it_needs(tiny_estimator, tmp_path):
     lagged.lag = np.array([0.25, 0.15, 0.7])
     lagged.save(tmp_path / "models" / "temporal" / "estimator.pt")
     plain = make_policy("pf-temporal", "wall", task_env_info("wall"), models=tmp_path / "models")
+    assert plain.dither == 0.01  # its recipe records no dither: it flew the 1 cm of before the option
     assert plain.source.memory.hold == 1.0 and set(plain.source.memory.lag_steps.values()) == {0}  # default off
     memory = make_policy(
         "pf-temporal",
@@ -388,6 +389,23 @@ def test_pf_temporal_caps_its_own_attraction_and_no_other_policy(tiny_estimator)
         make_policy("pf-temporal", "wall", info, models=models, config={"policies": {"pf-temporal": {"max_speed": 0}}})
 
 
+def test_models_trains_the_adopted_recipe_by_default():
+    """`ipe-gym models` and train_estimators default to the 1.5 cm dither and the 3 s stiffness
+    (docs/temporal/report.md, "A larger dither and the stiffness"); TemporalSettings keeps 0, what
+    checkpoints from before the setting load with."""
+    import inspect
+
+    from ipe_gym.avoidance.models import train_estimators, train_temporal_model
+    from ipe_gym.cli import build_parser
+
+    args = build_parser().parse_args(["models", "--out", "m"])
+    assert (args.temporal_dither, args.temporal_stiffness) == (0.015, 3.0)
+    defaults = inspect.signature(train_estimators).parameters
+    assert (defaults["temporal_dither"].default, defaults["temporal_stiffness_s"].default) == (0.015, 3.0)
+    assert inspect.signature(train_temporal_model).parameters["dither"].default == 0.015
+    assert TemporalSettings().stiffness_s == 0.0
+
+
 def test_a_dither_beyond_the_velocity_cap_is_refused_before_any_flight(tmp_path):
     """0.02 m at 0.5 Hz is 0.063 m/s on top of the manoeuvres' 0.2, over the env's 0.25 m/s cap: the
     Python API refuses it before the DNNs' flights, not after them."""
@@ -399,7 +417,7 @@ def test_a_dither_beyond_the_velocity_cap_is_refused_before_any_flight(tmp_path)
     assert not (tmp_path / "m").exists()
 
 
-def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, capsys, monkeypatch):
+def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, capsys, monkeypatch, cli_error):
     """`ipe-gym models` at a tiny size: the DNN runs, then the temporal estimator, evaluated on the
     DNNs' own test trials; the report's accuracy is the estimator's on those rows."""
     from ipe_gym.cli import main
@@ -558,3 +576,7 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
         matrix = np.array(report[key], dtype=float)
         filled = np.array(report["class_counts"]) > 0
         np.testing.assert_allclose(matrix[filled].sum(axis=1), 1.0, atol=1e-3)
+    # the folder's flights dithered by 5 mm: another dither names the option that resumes it
+    other = [*command[: command.index("--temporal-dither")], *command[command.index("--temporal-dither") + 2 :]]
+    message = cli_error(other)  # the default dither, 0.015
+    assert "holds temporal flights with a 0.005 m dither, not 0.015: resume it with --temporal-dither 0.005" in message

@@ -214,6 +214,8 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=40, help="episodes of --task (seeds 1000 and up)")
     parser.add_argument("--dither", type=float, default=0.01, help="m, the dither of --task's episodes")
     args = parser.parse_args()
+    if not (np.isfinite(args.dither) and args.dither >= 0):
+        parser.error(f"--dither must be a finite number of metres >= 0, got {args.dither}")
     if args.hover:
         hover_table()
         return

@@ -91,6 +91,23 @@ GUIDED_EPISODES = 120
 PAPER_BEST = {"ground": 93.35, "ceiling": 89.22, "wall": 90.67}
 
 
+def _flown_dither(dataset: Path) -> float | None:
+    """The dither (m) of a manoeuvre collection already written or begun at ``dataset``; None if none is."""
+    from ipe_gym.data.collection import read_dataset
+
+    parts = dataset.with_name(dataset.name + ".parts") / "manifest.json"
+    if dataset.is_file():
+        params = read_dataset(dataset).metadata.get("trajectory_params", {})
+    elif parts.is_file():
+        try:
+            params = json.loads(parts.read_text())["spec"]["trajectory_params"]
+        except (ValueError, KeyError, TypeError):
+            return None  # a damaged manifest: collect names it
+    else:
+        return None
+    return float(params.get("dither", UNRECORDED_DITHER))  # the manoeuvre's own default, 1 cm
+
+
 def check_dither(dither: float) -> None:
     """The temporal flights' dither amplitude, m: a number in [0, MAX_TEMPORAL_DITHER]."""
     if isinstance(dither, bool) or not isinstance(dither, (int, float)) or not 0 <= dither <= MAX_TEMPORAL_DITHER:
@@ -202,7 +219,7 @@ def train_temporal_model(
                 f"split by trial), got {count!r}"
             )
     check_dither(dither)
-    settings = settings or TemporalSettings(seed=seed)
+    settings = settings or TemporalSettings(seed=seed, stiffness_s=TEMPORAL_STIFFNESS_S)  # the recipe's default
     out = Path(out)
     folder = out / TEMPORAL_ESTIMATOR.parent
     (folder / "data").mkdir(parents=True, exist_ok=True)
@@ -233,6 +250,14 @@ def train_temporal_model(
         kinds.append(("approach", "_approaches", approaches, APPROACH_DURATION, TEMPORAL_APPROACHES, "approaches"))
     # recorded unless it is what recipes without it flew, so that their folders still resume
     dithered = {"dither": float(dither)} if dither != UNRECORDED_DITHER else {}
+    flown = _flown_dither(folder / "data" / "ground.parquet")
+    if flown is not None and flown != dither:
+        raise ValueError(
+            f"{folder} holds temporal flights with a {flown:g} m dither, not {dither:g}: resume it with "
+            f"--temporal-dither {flown:g}"
+            + (" --temporal-stiffness 0 (the recipe before the 1.5 cm default)" if flown == UNRECORDED_DITHER else "")
+            + ", or use another --out"
+        )
     for trajectory, suffix, count, seconds, parameters, label in kinds:
         for surface, params in parameters.items():
             env_id = TEMPORAL_FLIGHTS[surface][0]
@@ -298,7 +323,8 @@ def train_temporal_model(
         # the settings as loaded: a checkpoint from before a setting has its old default filled in
         stored = {**estimator.meta.get("recipe", {}), "settings": estimator.settings.model_dump()}
         if json.loads(json.dumps(stored)) != recipe:
-            estimator = None  # another recipe: train again
+            print(f"{checkpoint} was trained on another recipe: training it again")
+            estimator = None
     if estimator is None:
         estimator = train_temporal(
             data, np.flatnonzero(~test), channels, d_cap, hz, settings, progress=progress, meta={"recipe": recipe}

@@ -11,7 +11,7 @@ d/R, the rotor-to-surface distance over the rotor radius, as in the paper:
   ``speed``.
 - ``manoeuvre``: the temporal estimator's flights: random waypoints at distances in [near, far]
   with lateral offsets up to ``lateral`` m, each flown at a speed drawn up to ``speed`` (m/s; the
-  goal tasks fly up to 0.25, and the dither's own 0.03 must fit under the env's cap), a pause of up
+  goal tasks fly up to 0.25, and the dither's own 0.03-0.047 at 1-1.5 cm must fit under the env's cap), a pause of up
   to ``pause`` s at each, and a vertical dither of
   ``dither`` m at ``dither_hz`` on top (the motion that tells a ground from a ceiling). The flight
   starts at ``start`` (d/R; default a random distance in [near, far]): the temporal estimator's

@@ -104,9 +104,9 @@ class TemporalSettings(ComponentConfig):
     # s: also input the vertical stiffness over the last stiffness_s seconds, the slope of the mean
     # command against the estimated height and the height's spread (temporal_inputs.stiffness_features):
     # the cue that tells a ceiling from free air and from a ground, which a network reads badly from
-    # the raw signals. 0: off, the default (docs/temporal/report.md, "The vertical stiffness as an
-    # input": it finds more ceiling rows, but the closed loop loses the course), and checkpoints
-    # from before this setting
+    # the raw signals. 0: off, what checkpoints from before this setting load with; `ipe-gym models`
+    # trains with 3 s (avoidance.policies.TEMPORAL_STIFFNESS_S: with its 1.5 cm dither it gains the
+    # course and the maze; docs/temporal/report.md, "A larger dither and the stiffness")
     stiffness_s: float = Field(0.0, ge=0)
     seed: int = 0
 
