@@ -49,13 +49,7 @@ import ipe_gym  # noqa: F401
 from ipe_gym.avoidance.policies import TEMPORAL_ESTIMATOR, TEMPORAL_STIFFNESS_S
 from ipe_gym.envs.channels import columns_of
 from ipe_gym.learning.temporal import TemporalEstimator, TemporalNet, TemporalSettings
-from ipe_gym.learning.temporal_inputs import (
-    DEFAULT_CHANNELS,
-    SIDE_SHIFT_COLUMNS,
-    STIFFNESS_COLUMNS,
-    RunningReference,
-    RunningStiffness,
-)
+from ipe_gym.learning.temporal_inputs import DEFAULT_CHANNELS, SIDE_SHIFT_COLUMNS, STIFFNESS_COLUMNS, RunningReference
 from ipe_gym.learning.temporal_online import OnlineTemporal
 
 RATE_PATTERN = (True, False, True, True, False, True, False, True)  # 12.5 Hz of 20 Hz: 5 of 8 steps
@@ -71,11 +65,8 @@ class WholeWindows:
         shape = (n, estimator.window, len(estimator.columns))
         self.buffer, self.references = np.zeros(shape, np.float32), np.zeros(shape, np.float32)
         self.reference = RunningReference(n, shape[2], estimator.reference_count)
-        self.stiffness = None
-        if estimator.stiffness is not None:
-            span, dt = estimator.stiffness_span, 1.0 / estimator.control_hz
-            self.stiffness = RunningStiffness(n, estimator.stiffness, span, dt)
-            self.stiffness_windows = np.zeros((n, estimator.window, 2), np.float32)
+        self.stiffness = estimator.running_stiffness(n)
+        self.stiffness_windows = np.zeros((n, estimator.window, len(STIFFNESS_COLUMNS)), np.float32)
         self.fresh = np.ones(n, bool)
 
     def push(self, observation) -> None:

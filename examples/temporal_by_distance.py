@@ -57,8 +57,9 @@ def along_episodes(estimator: TemporalEstimator, task: str, episodes: int, pilot
     pilot = make_policy(pilot_name, task, info_of_task)
     rate_hz = float(load_avoidance_config()["estimate_rate_hz"])
     source = TemporalSource(estimator, rate_hz=rate_hz, control_hz=info_of_task["control_hz"], memory=0.0)
-    dither = TemporalPolicy.Config()  # pf-temporal's: the estimator tells ground from ceiling by it
-    w, dt = 2 * np.pi * dither.dither_hz, 1.0 / info_of_task["control_hz"]
+    # pf-temporal's dither: the estimator tells a ground from a ceiling by it
+    dither, w = trained_dither(estimator), 2 * np.pi * TemporalPolicy.Config().dither_hz
+    dt = 1.0 / info_of_task["control_hz"]
     channels = list(task_config(task)["observations"]["channels"])
     channels += [c for c in source.online.keys if c not in channels]
     env = gym.make(TASK_IDS[task], oracle=True, config={"observations": {"channels": channels}})
@@ -76,7 +77,7 @@ def along_episodes(estimator: TemporalEstimator, task: str, episodes: int, pilot
                 read.append(source.last.distance[0])
                 nothing.append(source.last.p_none[0] > 0.5)
             action = pilot.act(obs)
-            action[2] += trained_dither(estimator) * w * np.cos(w * step * dt) / info_of_task["max_speed"]
+            action[2] += dither * w * np.cos(w * step * dt) / info_of_task["max_speed"]
             obs, _, terminated, truncated, info = env.step(np.clip(action, -1.0, 1.0).astype(np.float32))
             done, step = terminated or truncated, step + 1
     env.close()

@@ -159,8 +159,7 @@ def along_episodes(task: str, episodes: int, amplitude: float = 0.01) -> None:
 
     env_info = task_env_info(task)
     pilot = make_policy("pf-oracle", task, env_info)
-    dither = TemporalPolicy.Config()
-    w, dt = 2 * np.pi * dither.dither_hz, 1.0 / env_info["control_hz"]
+    w, dt = 2 * np.pi * TemporalPolicy.Config().dither_hz, 1.0 / env_info["control_hz"]
     channels = list(dict.fromkeys([*task_config(task)["observations"]["channels"], *DEFAULT_CHANNELS]))
     env = gym.make(TASK_IDS[task], oracle=True, config={"observations": {"channels": channels}})
     radius, rows = env.unwrapped.rotor_radius, round(WINDOW_S / dt)

@@ -45,7 +45,7 @@ from typing import Any
 from ipe_gym.atomic import write_bytes
 from ipe_gym.avoidance.policies import MAX_TEMPORAL_DITHER, TEMPORAL_DITHER, TEMPORAL_STIFFNESS_S, UNRECORDED_DITHER
 from ipe_gym.data.baseline_flights import make_baseline
-from ipe_gym.data.collection import collect
+from ipe_gym.data.collection import collect, read_dataset
 from ipe_gym.learning.ensemble import TrainSettings
 from ipe_gym.learning.sweep import train_sweep
 from ipe_gym.learning.temporal import TemporalSettings
@@ -92,19 +92,11 @@ PAPER_BEST = {"ground": 93.35, "ceiling": 89.22, "wall": 90.67}
 
 
 def _flown_dither(dataset: Path) -> float | None:
-    """The dither (m) of a manoeuvre collection already written or begun at ``dataset``; None if none is."""
-    from ipe_gym.data.collection import read_dataset
-
-    parts = dataset.with_name(dataset.name + ".parts") / "manifest.json"
-    if dataset.is_file():
-        params = read_dataset(dataset).metadata.get("trajectory_params", {})
-    elif parts.is_file():
-        try:
-            params = json.loads(parts.read_text())["spec"]["trajectory_params"]
-        except (ValueError, KeyError, TypeError):
-            return None  # a damaged manifest: collect names it
-    else:
+    """The dither (m) of the finished manoeuvre dataset at ``dataset``; None if there is none (a
+    half-flown one that differs is refused by collect itself, naming the difference)."""
+    if not dataset.is_file():
         return None
+    params = read_dataset(dataset).metadata.get("trajectory_params", {})
     return float(params.get("dither", UNRECORDED_DITHER))  # the manoeuvre's own default, 1 cm
 
 
@@ -195,7 +187,6 @@ def train_temporal_model(
 
     from ipe_gym.avoidance.flights import collect_guided
     from ipe_gym.avoidance.policies import TEMPORAL_ESTIMATOR, best_configuration
-    from ipe_gym.data.collection import read_dataset
     from ipe_gym.envs.channels import columns_of
     from ipe_gym.learning.split import split_by_trial
     from ipe_gym.learning.sweep import run_scale

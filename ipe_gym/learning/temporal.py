@@ -61,6 +61,7 @@ from ipe_gym.learning.temporal_estimate import mix_members
 from ipe_gym.learning.temporal_inputs import (
     SIDE_SHIFT_COLUMNS,
     STIFFNESS_COLUMNS,
+    RunningStiffness,
     WindowedData,
     input_features,
     reference_rows,
@@ -202,6 +203,12 @@ class TemporalEstimator:
             + (SIDE_SHIFT_COLUMNS if self.shift is not None else ())
             + (STIFFNESS_COLUMNS if self.stiffness is not None else ())
         )
+
+    def running_stiffness(self, n: int) -> RunningStiffness | None:
+        """The loop's form of the stiffness input for n vehicles (None: not read)."""
+        if self.stiffness is None:
+            return None
+        return RunningStiffness(n, self.stiffness, self.stiffness_span, 1.0 / self.control_hz)
 
     def stiffness_windows(self, data: WindowedData, rows: np.ndarray) -> np.ndarray | None:
         """The stiffness inputs of the windows ending at ``rows`` of recorded flights (None: not read)."""

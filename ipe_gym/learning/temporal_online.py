@@ -27,7 +27,7 @@ from torch import nn
 from ipe_gym.kernels import kernel
 from ipe_gym.learning.temporal import TemporalEstimator, TemporalNet
 from ipe_gym.learning.temporal_estimate import TemporalEstimate
-from ipe_gym.learning.temporal_inputs import RunningReference, RunningStiffness, input_features
+from ipe_gym.learning.temporal_inputs import RunningReference, input_features
 
 
 def per_member(conv: nn.Conv1d, members: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -240,11 +240,7 @@ class OnlineTemporal:
         self.keys = tuple(estimator.channels)
         self.width = len(estimator.columns)
         self.reference = RunningReference(n, self.width, estimator.reference_count)
-        self.stiffness = (
-            None
-            if estimator.stiffness is None
-            else RunningStiffness(n, estimator.stiffness, estimator.stiffness_span, 1.0 / estimator.control_hz)
-        )
+        self.stiffness = estimator.running_stiffness(n)
         self.fresh = np.ones(n, bool)
         net, m = estimator.net, estimator.net.members
         body = list(net.body)
