@@ -364,6 +364,33 @@ def test_pf_temporal_flies_with_the_channels_it_needs(tiny_estimator, tmp_path):
         )
 
 
+def test_a_pilot_that_dithers_on_its_own_gets_no_second_dither(tiny_estimator, tmp_path):
+    """``collect --pilot pf-temporal``: the policy flies its estimator's dither (here 1 cm, recorded as
+    ``pilot_dither``) and collect adds none. Without the wander the vertical action sent is the
+    field's plus the policy's own dither, 2 pi 0.5 Hz 0.01 m cos(pi t) in units of the 0.25 m/s
+    cap, in phase with the episode's start; collect's own dither would add one at a random phase.
+    A nonzero --dither is refused."""
+    from ipe_gym.avoidance.episodes import task_env_info
+    from ipe_gym.avoidance.flights import collect_guided
+
+    _, path = tiny_estimator
+    models, out = path.parent.parent, tmp_path / "guided.parquet"
+    collect_guided("IPEWallAvoid-v0", out, pilot="pf-temporal", episodes=1, models=models, wander=0.0, progress=False)
+    data = read_dataset(out)
+    assert data.metadata["dither"] == 0.0 and data.metadata["pilot_dither"] == 0.01
+    assert "setpoint_error" in data.metadata["channels"] and "sp_err_up" in data.columns  # what the pilot reads
+    sent = data.columns["action_3"][1:]  # the reset row has no action
+    rows = 40 * (len(sent) // 40)  # whole 2 s periods at 20 Hz (the tiny estimator's field meets the
+    assert rows >= 40  # wall within seconds)
+    t, up = np.arange(rows) / 20.0, sent[:rows] - sent[:rows].mean()
+    dither = 2 * np.pi * 0.5 * 0.01 / task_env_info("wall")["max_speed"]
+    in_phase, quadrature = 2 * np.mean(up * np.cos(np.pi * t)), 2 * np.mean(up * np.sin(np.pi * t))
+    assert in_phase == pytest.approx(dither, rel=0.1) and abs(quadrature) < 0.1 * dither
+    with pytest.raises(ValueError, match="flies its own 0.01 m dither, and --dither 0.015 would add a second"):
+        collect_guided("IPEWallAvoid-v0", tmp_path / "x.parquet", pilot="pf-temporal", models=models, dither=0.015)
+    assert not (tmp_path / "x.parquet").exists()
+
+
 def test_pf_temporal_caps_its_own_attraction_and_no_other_policy(tiny_estimator):
     """``policies.pf-temporal.max_speed`` (0.10 m/s unless set; null: ``attraction.max_speed``)
     caps that policy's approach; the other field policies keep ``attraction.max_speed``, and a cap

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -102,6 +103,15 @@ def task_config(task: str, layouts: LayoutChoice | None = None) -> dict[str, Any
     )
 
 
+def observed_channels(
+    task: str, sensing_channels: Sequence[str], layouts: LayoutChoice | None = None, chosen: Sequence[str] = ()
+) -> list[str]:
+    """The channels an env of ``task`` observes for a policy that reads ``sensing_channels``: ``chosen``
+    (default: the task config's), then those the policy reads beyond them."""
+    observed = list(chosen) or list(task_config(task, layouts)["observations"]["channels"])
+    return observed + [name for name in sensing_channels if name not in observed]
+
+
 def path_change(path: np.ndarray, rerun: np.ndarray) -> float:
     """Mean distance (m) from each point of ``path`` (k, 3) to the nearest point of ``rerun`` (j, 3)."""
     from scipy.spatial import cKDTree
@@ -154,9 +164,7 @@ def run_episode(
         policy = make_policy(policy_spec, task, task_env_info(task), models=models, agents=agents, config=config)
         kwargs: dict[str, Any] = {"oracle": policy.needs_oracle}
         if policy.sensing_channels:  # what the policy reads beyond the task's channels
-            chosen = list(task_config(task, layouts)["observations"]["channels"])
-            chosen += [name for name in policy.sensing_channels if name not in chosen]
-            kwargs["config"] = {"observations": {"channels": chosen}}
+            kwargs["config"] = {"observations": {"channels": observed_channels(task, policy.sensing_channels, layouts)}}
         if layouts is not None:
             kwargs.update(layout_split=layouts.split, difficulty=layouts.difficulty)
         if render:

@@ -8,7 +8,9 @@ split, so no test layout is seen). Its field keeps the vehicle at a few rotor ra
 surfaces, the range an estimator must get right. On top of its action the pilot adds:
 
 - a vertical dither of ``dither`` m at ``dither_hz`` (the motion that tells a ground from a
-  ceiling, as in the estimator's other flights);
+  ceiling, as in the estimator's other flights), unless the pilot dithers on its own
+  (``Policy.dither``, e.g. ``pf-temporal`` at its estimator's trained dither): two dithers at one
+  frequency and random phases would add to anything from their difference to their sum;
 - a wander: an Ornstein-Uhlenbeck velocity of ``wander`` m/s standard deviation and 2 s
   correlation time, drawn from the episode's seed, so flights do not all follow the field's path.
 
@@ -31,7 +33,7 @@ import pyarrow as pa
 from tqdm import tqdm
 
 import ipe_gym
-from ipe_gym.avoidance.episodes import LayoutChoice, task_config, task_env_info
+from ipe_gym.avoidance.episodes import LayoutChoice, observed_channels, task_env_info
 from ipe_gym.avoidance.policies import make_policy
 from ipe_gym.data.collection import METADATA_KEY, FlightRecorder, finished_collection, write_table
 from ipe_gym.envs import LAYOUT_TASKS, TASK_IDS
@@ -39,6 +41,7 @@ from ipe_gym.envs.base import ipe_env
 from ipe_gym.runs import output_lock
 
 WANDER_TIME = 2.0  # s, correlation time of the wander
+PILOT_DITHER = 0.01  # m, the dither added to a pilot that flies none of its own
 
 
 def task_of_env(env_id: str) -> str:
@@ -58,7 +61,7 @@ def collect_guided(
     split: str = "train",
     difficulty: int | None = None,
     channels: Sequence[str] | None = None,
-    dither: float = 0.01,
+    dither: float | None = None,
     dither_hz: float = 0.5,
     wander: float = 0.05,
     models: str | Path | None = None,
@@ -74,6 +77,9 @@ def collect_guided(
     ``trajectory_options``: ``ipe-gym collect``'s options of a trajectory collection (``--trajectory``,
     ``--yaws``, ...), each with whether it was given with ``--pilot``; a given one is refused with a
     ValueError before anything flies, as the pilot flies the goal task's episodes.
+    ``dither``: m, added to the pilot's actions; None: :data:`PILOT_DITHER`, or none to a pilot that
+    dithers on its own, to which a nonzero one is refused. The dataset records both (``dither`` and,
+    when the pilot dithers, ``pilot_dither``).
     """
     ignored = [flag for flag, given in (trajectory_options or {}).items() if given]
     if ignored:
@@ -82,11 +88,20 @@ def collect_guided(
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a whole number >= 1, got {episodes!r}")
     for name, value in (("dither", dither), ("dither_hz", dither_hz), ("wander", wander)):
-        if not (math.isfinite(value) and value >= 0):
+        if value is not None and not (math.isfinite(value) and value >= 0):
             raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    info_env = task_env_info(task)
+    policy = make_policy(pilot, task, info_env, models=models, agents=agents)
+    if policy.dither > 0 and dither:
+        raise ValueError(
+            f"the pilot {pilot} flies its own {policy.dither:g} m dither, and --dither {dither:g} would add a "
+            "second at the same frequency: leave --dither out"
+        )
+    if dither is None:
+        dither = 0.0 if policy.dither > 0 else PILOT_DITHER
     layouts = LayoutChoice(split, difficulty) if task in LAYOUT_TASKS else None
-    env_config = task_config(task, layouts)
-    chosen = list(channels) if channels else list(env_config["observations"]["channels"])
+    # the env observes, and the dataset records, what the pilot reads too, as the benchmark's env does
+    chosen = observed_channels(task, policy.sensing_channels, layouts, channels or ())
     out = Path(out)
     spec = {
         "env_id": env_id,
@@ -100,13 +115,13 @@ def collect_guided(
         "wander": wander,
         "models": None if models is None else str(models),
         "package_version": ipe_gym.__version__,
+        # only when set, so that a collection from before the key compares equal
+        **({"pilot_dither": float(policy.dither)} if policy.dither > 0 else {}),
     }
     spec = json.loads(json.dumps(spec))
     with output_lock(out):
         if out.exists() and finished_collection(out, spec, overwrite):
             return out
-        info_env = task_env_info(task)
-        policy = make_policy(pilot, task, info_env, models=models, agents=agents)
         kwargs: dict[str, Any] = {"oracle": policy.needs_oracle, "config": {"observations": {"channels": chosen}}}
         if layouts is not None:
             kwargs.update(layout_split=split, difficulty=difficulty)

@@ -203,7 +203,8 @@ class Policy(Component):
     - ``summary``: one line for the help text.
 
     An instance's ``sensing_channels`` (default none) are the sensing channels it reads beyond
-    the env config's, which the benchmark adds to the env it flies.
+    the env config's, which the benchmark adds to the env it flies. Its ``dither`` (m, default 0)
+    is the vertical dither it flies on its own, so that ``ipe-gym collect --pilot`` adds none on top.
 
     ``build(setup)`` makes an instance ready to fly ``setup.task``. An instance has ``label`` (its
     name in tables and files; the registry name unless set), ``reset(observation, info)`` at each
@@ -217,6 +218,7 @@ class Policy(Component):
     needs_agents: ClassVar[bool] = False
     argument: ClassVar[str | None] = None
     sensing_channels: tuple[str, ...] = ()
+    dither: float = 0.0  # m, the 0.5 Hz vertical dither the policy's own actions carry
 
     @classmethod
     def build(cls, setup: PolicySetup) -> Policy:

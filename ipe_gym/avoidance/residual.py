@@ -120,11 +120,9 @@ class ResidualBase:
 
     def env_config(self) -> dict[str, Any]:
         """The env config override that observes the task's channels and those the base reads."""
-        from ipe_gym.avoidance.episodes import task_config
+        from ipe_gym.avoidance.episodes import observed_channels
 
-        chosen = list(task_config(self.task)["observations"]["channels"])
-        chosen += [name for name in self.sensing_channels if name not in chosen]
-        return {"observations": {"channels": chosen}}
+        return {"observations": {"channels": observed_channels(self.task, self.sensing_channels)}}
 
     def reset(self, index: int, observation: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> None:
         self.policies[index].reset(observation, info)

@@ -101,7 +101,8 @@ def _add_collect(sub: argparse._SubParsersAction) -> None:
         "--dither",
         type=non_negative,
         default=None,
-        help="with --pilot: m, the vertical dither added to the pilot's flight at 0.5 Hz (default: 0.01; "
+        help="with --pilot: m, the vertical dither added to the pilot's flight at 0.5 Hz (default: 0.01, or "
+        "none to a pilot that flies its own, as pf-temporal does; "
         "a trajectory takes its own in --params)",
     )
     col.add_argument(
