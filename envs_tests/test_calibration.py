@@ -102,3 +102,20 @@ def test_noisy_calibration_keeps_the_magnitudes_under_the_physical_preset():
     assert noisy == pytest.approx(noiseless, abs=0.3)
     with pytest.raises(ValueError, match="seeds must be"):
         calibrate("ground", [1.2], seeds=-1)
+
+
+def test_the_readme_table_is_what_calibrate_prints():
+    """The README's noiseless cf134 table (``ipe-gym calibrate``, its defaults) row by row, to the
+    two decimals it prints: a change to the physics that moves it must move the README too."""
+    from pathlib import Path
+
+    from ipe_gym.calibration import DEFAULT_RATIOS
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text().splitlines()
+    labels = {"ground": "| ground: mean command change", "ceiling": "| ceiling: mean command change"}
+    labels["wall"] = "| wall: front-minus-back pair difference"
+    for surface, label in labels.items():
+        (line,) = [line for line in readme if line.startswith(label)]
+        printed = [float(cell.strip().rstrip("%")) for cell in line.strip("|").split("|")[1:]]
+        measured = [round(row.change_percent, 2) for row in calibrate(surface, DEFAULT_RATIOS)]
+        assert printed == measured, surface

@@ -99,3 +99,25 @@ def test_benchmark_help_keeps_the_policy_listing_and_names_the_video_format(caps
     joined = " ".join(out.split())
     assert "episode.mp4 when imageio-ffmpeg is installed" in joined and "else episode.gif" in joined
     assert "(default: no video)" in joined
+
+
+def test_every_example_script_answers_help_and_writes_nothing(tmp_path):
+    """``python examples/X.py --help`` prints a usage and exits 0 without running the example (once
+    several ran and wrote outputs, one a file named '--help.png'). Run in a scratch folder, all at
+    once: the folder stays empty. A plugin file (extend_policy.py) is not a script and is skipped."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    scripts = sorted((Path(__file__).resolve().parents[1] / "examples").glob("*.py"))
+    scripts = [script for script in scripts if script.name != "extend_policy.py"]
+    runs = {
+        script.name: subprocess.Popen(
+            [sys.executable, str(script), "--help"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+        )
+        for script in scripts
+    }
+    for name, run in runs.items():
+        out, err = run.communicate(timeout=300)
+        assert run.returncode == 0 and out.decode().startswith("usage:"), (name, err.decode()[-500:])
+    assert len(runs) >= 17 and not any(tmp_path.iterdir())

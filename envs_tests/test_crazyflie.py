@@ -290,7 +290,7 @@ def test_a_baseline_fits_on_an_imported_obstacle_free_flight(flights, tmp_path, 
     message = cli_error(["baseline", "--data", str(real), "--out", str(tmp_path / "near.json")])
     assert "of the ceiling" in message and str(real) in message  # the ceiling flights are no baseline
     flying = ["baseline", "--data", str(free), "--trials", "3", "--out", str(tmp_path / "x.json")]
-    assert "--trials" in cli_error(flying)
+    assert "--trials does not apply with --data" in cli_error(flying)
     assert not (tmp_path / "near.json").exists() and not (tmp_path / "x.json").exists()
     assert (
         main(

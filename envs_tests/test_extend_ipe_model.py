@@ -35,3 +35,20 @@ def test_batch_call_and_bad_parameters_name_the_key(example):
 def test_wall_models_cannot_be_selected_for_the_ground(example):
     with pytest.raises(ValueError, match=r"proximity\.ground\.model.*linear_ground"):
         gym.make("IPEGround-v0", config={"proximity": {"ground": {"model": "exponential_wall"}}})
+
+
+def test_the_script_runs_after_its_file_was_imported_as_a_module(example):
+    """The fixture ran the example under its module name. Its kernel is not cached (a cache entry
+    records that name, and numba's load imports it again, which registered the model twice: 'already
+    registered'), so the same file runs as a script in a new process."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from ipe_gym.kernels import cached, source_hash
+
+    assert not cached(example["LinearGround"].kernel) and cached(source_hash)
+    script = Path(__file__).resolve().parents[1] / "examples" / "extend_ipe_model.py"
+    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert "simulated" in run.stdout and len(run.stdout.splitlines()) == 4

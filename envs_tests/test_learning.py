@@ -106,6 +106,20 @@ def test_an_ensemble_member_trains_like_the_same_network_alone(engine, hidden):
     assert np.all(accuracy(y, ensemble.predict(X), 0.5) > accuracy(y, before.predict(X), 0.5))
 
 
+@pytest.mark.parametrize("engine", ENGINES)
+def test_fewer_rows_than_one_batch_train_as_one_short_batch(engine):
+    """13 rows in batches of 32 (a tiny `ipe-gym train` or `models` run): each epoch is one short
+    batch, trained as the same network alone would be (the fused engine pads it to a whole batch
+    and must not read the padding)."""
+    settings = dataclasses.replace(SETTINGS, engine=engine)
+    X, y = _data(n=13)
+    ensemble = train_ensemble(X, y, [21, 22], settings, progress=False)
+    weights, biases = _train_alone(X, y, 22, settings)
+    for k in range(len(weights)):
+        torch.testing.assert_close(ensemble.weights[k][1].detach(), weights[k], rtol=1e-4, atol=1e-5)
+        torch.testing.assert_close(ensemble.biases[k][1, 0].detach(), biases[k], rtol=1e-4, atol=1e-5)
+
+
 def test_the_fused_kernel_keeps_the_configured_fraction_and_refuses_mismatched_arrays():
     threshold, keep = keep_threshold(0.1)
     masks = np.stack([fused.keep_masks(fused.member_key(seed), 1, 64, 72, threshold + 128) for seed in range(50)])

@@ -210,7 +210,12 @@ def test_collect_with_a_pilot_refuses_the_trajectory_options(cli_error, tmp_path
             str(tmp_path / "x.parquet"),
         ]
     )
-    assert "--yaws do not apply with --pilot" in message
+    assert "--yaws does not apply with --pilot" in message
+    # each episode runs to the task's time limit, one after another: a length or workers would be ignored
+    command = ["collect", "--env", "IPEProcedural-v0", "--pilot", "pf-oracle", "--out", str(tmp_path / "x.parquet")]
+    message = cli_error([*command, "--duration", "2", "--workers", "1"])
+    assert "--duration, --workers do not apply with --pilot" in message
+    assert not (tmp_path / "x.parquet").exists()
 
 
 def test_collect_with_a_pilot_flies_the_dither_it_is_given(cli_error, tmp_path):

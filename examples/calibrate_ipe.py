@@ -5,8 +5,12 @@ ceiling, a 7 % change of the near-minus-far pair difference beside a wall, under
     python examples/calibrate_ipe.py            # same as: ipe-gym calibrate
 """
 
+import argparse
+
 from ipe_gym.calibration import DEFAULT_RATIOS, SURFACES, calibrate, format_table
 
-for surface in SURFACES:
-    print(format_table(calibrate(surface, DEFAULT_RATIOS)))
-    print()
+if __name__ == "__main__":
+    argparse.ArgumentParser(description=__doc__.split("\n\n")[0]).parse_args()  # --help; no stray arguments
+    for surface in SURFACES:
+        print(format_table(calibrate(surface, DEFAULT_RATIOS)))
+        print()

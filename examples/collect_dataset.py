@@ -8,6 +8,7 @@ inputs of I1..I6 (and of the simulation study's averaged inputs) with the true d
 trial of every sample, ready for a 70/30 split by trial.
 """
 
+import argparse
 from pathlib import Path
 
 import numpy as np
@@ -49,4 +50,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":  # collection runs worker processes
+    argparse.ArgumentParser(description=__doc__.split("\n\n")[0]).parse_args()  # --help; no stray arguments
     main()

@@ -13,6 +13,8 @@ small in-proximity signal of its own.
 
 from __future__ import annotations
 
+import argparse
+
 import gymnasium as gym
 import numpy as np
 
@@ -91,6 +93,7 @@ def hover_voltages(heights=(0.06, 0.5), steps: int = 40) -> dict[float, tuple[np
 
 
 if __name__ == "__main__":
+    argparse.ArgumentParser(description=__doc__.split("\n\n")[0]).parse_args()  # --help; no stray arguments
     for z, (voltage, charge) in hover_voltages().items():
         print(
             f"hover at z = {z:.2f} m: {voltage[1]:.4f} V after one step, {voltage[-1]:.4f} V and "

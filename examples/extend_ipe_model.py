@@ -13,6 +13,8 @@ next to the formula's value.
 
 from __future__ import annotations
 
+import argparse
+
 import gymnasium as gym
 import numpy as np
 
@@ -59,6 +61,7 @@ def hover_ratios(heights_over_r=(1.5, 3.0, 6.0), steps: int = 10) -> list[tuple[
 
 
 if __name__ == "__main__":
+    argparse.ArgumentParser(description=__doc__.split("\n\n")[0]).parse_args()  # --help; no stray arguments
     print(f"{'d/R':>6} {'simulated':>10} {'formula':>8}")
     for x, simulated, formula in hover_ratios():
         print(f"{x:6.2f} {simulated:10.4f} {formula:8.4f}")

@@ -12,7 +12,7 @@ drawing code.
 
 from __future__ import annotations
 
-import sys
+import argparse
 from pathlib import Path
 
 import gymnasium as gym
@@ -111,7 +111,12 @@ def draw(path: str | Path) -> Path:
 
 
 if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "out", nargs="?", default="extend_obstacle.png", help="the drawing to write (default: %(default)s)"
+    )
+    args = parser.parse_args()
     print(f"{'x (m)':>7} {'d_wall (m)':>10}")
     for x, d_wall in approach():
         print(f"{x:7.3f} {d_wall:10.4f}")
-    print(f"drawn to {draw(sys.argv[1] if len(sys.argv) > 1 else 'extend_obstacle.png')}")
+    print(f"drawn to {draw(args.out)}")

@@ -8,6 +8,8 @@ motor observation and the motors action mode all have six entries.
 
 from __future__ import annotations
 
+import argparse
+
 import gymnasium as gym
 import numpy as np
 
@@ -96,6 +98,7 @@ def fly(env_id: str = "IPEGround-v0", steps: int = 40) -> tuple[gym.Env, list[di
 
 
 if __name__ == "__main__":
+    argparse.ArgumentParser(description=__doc__.split("\n\n")[0]).parse_args()  # --help; no stray arguments
     env, infos = fly()
     print(f"rotors: {env.unwrapped.simulator.n_rotors}, motor observation {env.observation_space['motor'].shape}")
     drift = np.linalg.norm(infos[-1]["position"] - infos[0]["position"])

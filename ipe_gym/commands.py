@@ -90,6 +90,11 @@ def collect_command(args: argparse.Namespace) -> int:
                 "--scene": bool(args.scene),
                 "--surface": bool(args.surface),
                 "--config": bool(args.config),
+                # the goal task's episodes are flown one after another, each to the env's time limit
+                "--duration": args.duration != 300.0,
+                "--workers": args.workers is not None,
+                "--backend": getattr(args, "backend", "local") != "local",
+                "--address": getattr(args, "address", None) is not None,
             },
         )
     else:

@@ -221,3 +221,12 @@ def choice(value: Any, key: str, options: Mapping[str, Any] | list[str]) -> str:
     if value not in options:
         raise ValueError(f"config key '{key}' must be one of {', '.join(sorted(options))}, got {value!r}")
     return value
+
+
+def refuse_given(options: Mapping[str, bool] | None, mode: str, reason: str) -> None:
+    """ValueError naming every option of ``options`` (flag -> whether it was given) that was given,
+    none of which applies in ``mode`` (e.g. ``"--pilot"``), for ``reason``."""
+    given = [flag for flag, was_given in (options or {}).items() if was_given]
+    if given:
+        verb = "does" if len(given) == 1 else "do"
+        raise ValueError(f"{', '.join(given)} {verb} not apply with {mode}: {reason}")

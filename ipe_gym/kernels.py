@@ -9,7 +9,8 @@ module of the package that compiles code, and of the versions of Python, numba, 
 Any change to any of them selects a new, empty folder, so nothing compiled from other sources is
 ever loaded. Components' kernels (IPE models, nuisance effects, a user's too) are compiled as C
 functions from the file that defines them and reached by address, never compiled into a caller;
-they call nothing compiled elsewhere, so numba's own check of their file keeps them fresh.
+they call nothing compiled elsewhere, so numba's own check of their file keeps them fresh. A
+user's kernel is not cached at all (:func:`cached`): it compiles in each process.
 
 The folder is ``$NUMBA_CACHE_DIR/ipe-gym-<hash>`` when ``NUMBA_CACHE_DIR`` is set, else
 ``$XDG_CACHE_HOME/ipe-gym/numba/<hash>`` (``~/.cache`` when ``XDG_CACHE_HOME`` is unset). Folders
@@ -80,23 +81,33 @@ def _caching_into_our_directory() -> Iterator[None]:
         settings.CACHE_DIR = previous
 
 
+def cached(fn: Callable) -> bool:
+    """Whether ``fn``'s compiled form is cached: only the package's own. A cache entry records the
+    module name its function was compiled under, and loading it imports that module again: a user's
+    script, once run as a module (by runpy, a test, a spawned worker), would run again as that module
+    when next run as a script, registering its components twice, or fail to load where the name is
+    not importable. A user's kernel is small and compiles in each process instead."""
+    return (getattr(fn, "__module__", None) or "").split(".")[0] == __name__.split(".")[0]
+
+
 def kernel(function: Callable | None = None, **options: Any):
-    """``numba.njit(cache=True, **options)`` with the cache of this module; use as ``@kernel`` or
-    ``@kernel(inline="always")``."""
+    """``numba.njit(cache=True, **options)`` with the cache of this module (a user's function: not
+    cached, :func:`cached`); use as ``@kernel`` or ``@kernel(inline="always")``."""
 
     def decorate(fn: Callable):
         with _caching_into_our_directory():
-            return numba.njit(cache=True, **options)(fn)
+            return numba.njit(cache=cached(fn), **options)(fn)
 
     return decorate(function) if function is not None else decorate
 
 
 def callback(signature: Any) -> Callable:
-    """``numba.cfunc(signature, cache=True)`` with the cache of this module."""
+    """``numba.cfunc(signature, cache=True)`` with the cache of this module (a user's function: not
+    cached, :func:`cached`)."""
 
     def decorate(fn: Callable):
         with _caching_into_our_directory():
-            return numba.cfunc(signature, cache=True)(fn)
+            return numba.cfunc(signature, cache=cached(fn))(fn)
 
     return decorate
 

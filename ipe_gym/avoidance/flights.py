@@ -35,6 +35,7 @@ from tqdm import tqdm
 import ipe_gym
 from ipe_gym.avoidance.episodes import LayoutChoice, observed_channels, task_env_info
 from ipe_gym.avoidance.policies import make_policy
+from ipe_gym.config import refuse_given
 from ipe_gym.data.collection import METADATA_KEY, FlightRecorder, finished_collection, write_table
 from ipe_gym.envs import LAYOUT_TASKS, TASK_IDS
 from ipe_gym.envs.base import ipe_env
@@ -81,9 +82,7 @@ def collect_guided(
     dithers on its own, to which a nonzero one is refused. The dataset records both (``dither`` and,
     when the pilot dithers, ``pilot_dither``).
     """
-    ignored = [flag for flag, given in (trajectory_options or {}).items() if given]
-    if ignored:
-        raise ValueError(f"{', '.join(ignored)} do not apply with --pilot: the pilot flies the goal task's episodes")
+    refuse_given(trajectory_options, "--pilot", "the pilot flies the goal task's episodes")
     task = task_of_env(env_id)
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a whole number >= 1, got {episodes!r}")

@@ -284,9 +284,13 @@ def make_policy(
     if has_argument and not argument:
         raise ValueError(f"policy {name!r}: put the {cls.argument} after '=', got {spec!r}")
     if cls.needs_models and models is None:
-        raise ValueError(f"policy {name!r} needs trained estimators: pass models=DIR (one run per obstacle)")
+        raise ValueError(
+            f"policy {name!r} needs trained estimators: pass --models DIR (models= from Python; one run per obstacle)"
+        )
     if cls.needs_agents and agents is None and not argument:
-        raise ValueError(f"policy {name!r} needs a trained agent: pass agents=DIR or {name}={cls.argument}")
+        raise ValueError(
+            f"policy {name!r} needs a trained agent: pass --agents DIR (agents= from Python) or {name}={cls.argument}"
+        )
     setup = PolicySetup(
         task,
         env_info,

@@ -82,7 +82,12 @@ def _add_collect(sub: argparse._SubParsersAction) -> None:
         help="scene name or YAML replacing the env's, e.g. ceiling_multi (default: the env's scene)",
     )
     col.add_argument("--trials", type=COUNT, default=20, help="flights (with --pilot: episodes)")
-    col.add_argument("--duration", type=positive, default=300.0, help="seconds per trial")
+    col.add_argument(
+        "--duration",
+        type=positive,
+        default=300.0,
+        help="seconds per trial (default: 300; with --pilot each episode runs to its task's time limit)",
+    )
     seed_workers(col, "seed from which every trial's seed is drawn")
     col.add_argument("--config", default="", help="YAML file of config overrides (default: none)")
     col.add_argument(

@@ -237,7 +237,9 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
     """``ipe-gym reproduce``."""
     rep = sub.add_parser("reproduce", help="reproduce a study of the paper in simulation, with a report")
     rep.add_argument("study", choices=["sim-study", *SURFACES], help="the study: sim-study, ground, ceiling or wall")
-    rep.add_argument("--quick", action="store_true", help="a small size that runs in minutes (= --size quick)")
+    rep.add_argument(
+        "--quick", action="store_true", help="a small size that runs in seconds to a minute (= --size quick)"
+    )
     rep.add_argument(
         "--size",
         choices=["quick", "medium", "full"],

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ipe_gym.config import refuse_given
 from ipe_gym.features.baseline import GaussianBaseline, fit_baseline
 from ipe_gym.features.channels import ALL_CHANNELS
 from ipe_gym.features.filters import zero_phase_lowpass
@@ -119,12 +120,7 @@ def baseline_of_dataset(
     from ipe_gym.physics.surfaces import SURFACES
     from ipe_gym.runs import file_sha256
 
-    flying = [flag for flag, given in (flying_options or {}).items() if given]
-    if flying:
-        raise ValueError(
-            f"{', '.join(flying)} do not apply with --data: the baseline is fitted on the dataset's "
-            "flights, nothing flies"
-        )
+    refuse_given(flying_options, "--data", "the baseline is fitted on the dataset's flights, nothing flies")
     data = read_dataset(path)
     missing = [
         *sorted({"trial", *ALL_CHANNELS, *(f"d_{s}" for s in SURFACES)} - set(data.columns)),
