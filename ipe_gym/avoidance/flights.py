@@ -78,7 +78,7 @@ def collect_guided(
     ``trajectory_options``: ``ipe-gym collect``'s options of a trajectory collection (``--trajectory``,
     ``--yaws``, ...), each with whether it was given with ``--pilot``; a given one is refused with a
     ValueError before anything flies, as the pilot flies the goal task's episodes.
-    ``dither``: m, added to the pilot's actions; None: :data:`PILOT_DITHER`, or none to a pilot that
+    ``dither``: m, added to the pilot's actions; None: ``PILOT_DITHER`` (0.01), or none to a pilot that
     dithers on its own, to which a nonzero one is refused. The dataset records both (``dither`` and,
     when the pilot dithers, ``pilot_dither``).
     """
