@@ -431,6 +431,23 @@ def test_models_trains_the_adopted_recipe_by_default():
     assert (defaults["temporal_dither"].default, defaults["temporal_stiffness_s"].default) == (0.015, 3.0)
     assert inspect.signature(train_temporal_model).parameters["dither"].default == 0.015
     assert TemporalSettings().stiffness_s == 0.0
+    assert not args.temporal_validation_by_dataset and not TemporalSettings().validation_by_dataset
+
+
+def test_validation_trials_are_drawn_per_dataset_when_asked():
+    """``validation_by_dataset``: a fifth of each dataset's trials (20 of 100, 1 of 7), where the draw
+    from all 107 at once (the default, as before) may take most of the small one's."""
+    from ipe_gym.learning.temporal import _validation_trials
+
+    group = np.repeat(np.arange(107), 5)
+    source, rows = (group >= 100).astype(int), np.arange(len(group))
+    fit, val = _validation_trials(group, rows, 0.2, np.random.default_rng(1), source)
+    held = np.unique(group[val])
+    assert np.sum(held < 100) == 20 and np.sum(held >= 100) == 1
+    assert np.intersect1d(fit, val).size == 0 and len(fit) + len(val) == len(rows)
+    _, val = _validation_trials(group, rows, 0.2, np.random.default_rng(1))
+    expected = np.random.default_rng(1).permutation(np.arange(107))[:21]  # the draw before the option
+    np.testing.assert_array_equal(np.unique(group[val]), np.sort(expected))
 
 
 def test_a_dither_beyond_the_velocity_cap_is_refused_before_any_flight(tmp_path):

@@ -316,6 +316,7 @@ def models_command(args: argparse.Namespace) -> int:
             temporal_epochs=args.temporal_epochs,
             temporal_members=args.temporal_members,
             temporal_relative_motors=args.temporal_relative_motors,
+            temporal_validation_by_dataset=args.temporal_validation_by_dataset,
             temporal_reference_s=args.temporal_reference,
             temporal_stiffness_s=args.temporal_stiffness,
             temporal_dither=args.temporal_dither,

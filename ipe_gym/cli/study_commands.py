@@ -193,6 +193,13 @@ def _add_models(sub: argparse._SubParsersAction) -> None:
         "reference (default: raw)",
     )
     mod.add_argument(
+        "--temporal-validation-by-dataset",
+        action=argparse.BooleanOptionalAction,
+        default=False,
+        help="hold each dataset's share of trials out for the temperature fit, not a share of all "
+        "trials at once (default: all at once; docs/temporal/report.md, 'Twelve members')",
+    )
+    mod.add_argument(
         "--temporal-reference",
         type=non_negative,
         default=1.0,

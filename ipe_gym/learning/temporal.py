@@ -87,27 +87,24 @@ class TemporalSettings(ComponentConfig):
     stride: int = Field(3, ge=1)  # training windows end at every stride-th row (neighbours are near copies)
     interval: float = Field(0.9, gt=0, lt=1)  # central interval the temperature is fitted to
     validation_fraction: float = Field(0.2, gt=0, lt=1)  # of the training trials, for the temperature
+    # from each dataset's trials (off: from all at once, as before): seed 1's draw took 4 of the
+    # ground sinusoid's 7 (docs/temporal/report.md, "Twelve members")
+    validation_by_dataset: bool = False
     # also input each opposite side pair's difference less its value at the flight's start (the
     # reference, reference_s below): the per-flight trim of mismatched motors and an offset payload
     # is as large as a wall's signal at 2 R, and this removes it (temporal_inputs.input_features)
     side_shift: bool = True
-    # read motor and motor_pairs less their values at the flight's start (the reference), as the
-    # side shift reads the side-pair differences: the raw level is each flight's payload and battery.
-    # Off by default: eq. (11) rose on the wall and the ceiling but the closed loop fell
-    # (docs/temporal/report.md, "The steady approach")
+    # read motor and motor_pairs less the reference too (the raw level is each flight's payload and
+    # battery). Off: eq. (11) rose but the closed loop fell (docs/temporal/report.md, "The steady approach")
     relative_motors: bool = False
-    # s: the reference the side shift (and relative motors) subtract is the mean of each flight's
-    # rows over its first reference_s seconds (earlier rows: the mean so far). One row carries the
-    # wake's noise (hovering, a median 0.0035 off the free-air mean) as a bias for the whole
-    # flight, a fifth to a third of a wall's change at 3-4 R. 0: the first row alone (checkpoints
-    # from before this setting)
+    # s: the reference is the mean of each flight's first reference_s seconds (earlier rows: so far);
+    # one row's wake noise would bias a whole flight by a fifth of a wall's change at 3-4 R. 0: the
+    # first row alone (checkpoints from before this setting)
     reference_s: float = Field(1.0, ge=0)
-    # s: also input the vertical stiffness over the last stiffness_s seconds, the slope of the mean
-    # command against the estimated height and the height's spread (temporal_inputs.stiffness_features):
-    # the cue that tells a ceiling from free air and from a ground, which a network reads badly from
-    # the raw signals. 0: off, what checkpoints from before this setting load with; `ipe-gym models`
-    # trains with 3 s (avoidance.policies.TEMPORAL_STIFFNESS_S: with its 1.5 cm dither it gains the
-    # course and the maze; docs/temporal/report.md, "A larger dither and the stiffness")
+    # s: also input the vertical stiffness over the last stiffness_s seconds (the slope of the mean
+    # command against height, temporal_inputs.stiffness_features), the cue that tells a ceiling from
+    # free air and a ground. 0: off, as checkpoints before it load; `ipe-gym models` trains with 3 s
+    # (avoidance.policies.TEMPORAL_STIFFNESS_S; docs/temporal/report.md, "A larger dither ...")
     stiffness_s: float = Field(0.0, ge=0)
     seed: int = 0
 
@@ -358,21 +355,27 @@ def _loss(
 
 
 def _validation_trials(
-    group: np.ndarray, train_rows: np.ndarray, fraction: float, rng: np.random.Generator
+    group: np.ndarray,
+    train_rows: np.ndarray,
+    fraction: float,
+    rng: np.random.Generator,
+    source: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(fit_rows, val_rows): ``fraction`` of the trials of ``train_rows`` held out, drawn from ``rng``."""
-    trials = np.unique(group[train_rows])
-    n_val = max(1, int(round(fraction * len(trials)))) if len(trials) > 1 else 0
-    held = rng.permutation(trials)[:n_val]
-    inside = np.isin(group[train_rows], held)
+    """(fit_rows, val_rows): ``fraction`` of the trials of ``train_rows`` held out, drawn from ``rng``;
+    with ``source`` (each row's dataset), ``fraction`` of each dataset's trials, one after another."""
+    strata = [train_rows] if source is None else [train_rows[source[train_rows] == k] for k in np.unique(source)]
+    held = [np.empty(0, group.dtype)]
+    for trials in (np.unique(group[rows]) for rows in strata):
+        held.append(rng.permutation(trials)[: max(1, int(round(fraction * len(trials)))) if len(trials) > 1 else 0])
+    inside = np.isin(group[train_rows], np.concatenate(held))
     return train_rows[~inside], train_rows[inside]
 
 
 def validation_rows(data: WindowedData, train_rows: np.ndarray, settings: TemporalSettings) -> np.ndarray:
     """The rows :func:`train_temporal` held out of ``train_rows`` with ``settings`` (its first draw)."""
-    return _validation_trials(
-        data.group, train_rows, settings.validation_fraction, np.random.default_rng(settings.seed)
-    )[1]
+    source = data.source if settings.validation_by_dataset else None
+    rng = np.random.default_rng(settings.seed)
+    return _validation_trials(data.group, train_rows, settings.validation_fraction, rng, source)[1]
 
 
 def train_temporal(
@@ -390,7 +393,8 @@ def train_temporal(
     settings = settings or TemporalSettings()
     torch.manual_seed(settings.seed)
     rng = np.random.default_rng(settings.seed)
-    fit_rows, val_rows = _validation_trials(data.group, train_rows, settings.validation_fraction, rng)
+    source = data.source if settings.validation_by_dataset else None
+    fit_rows, val_rows = _validation_trials(data.group, train_rows, settings.validation_fraction, rng, source)
     length = window_length(settings, control_hz)
     shift = side_shift_columns(channels, settings.side_shift)
     relative = relative_columns(channels, settings.relative_motors)
