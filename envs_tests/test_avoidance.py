@@ -125,11 +125,11 @@ def test_benchmark_takes_avoidance_overrides_and_names_a_bad_key(tmp_path):
 def test_unknown_policy_and_missing_models_are_clear_errors(tmp_path):
     with pytest.raises(ValueError, match="unknown policy 'pf-magic'"):
         make_policy("pf-magic", "course", ENV_INFO)
-    with pytest.raises(ValueError, match="models=DIR"):
+    with pytest.raises(ValueError, match=r"pass --models DIR \(models= from Python"):
         make_policy("pf-dnn", "course", ENV_INFO)
     with pytest.raises(FileNotFoundError, match="ground"):
         make_policy("pf-dnn", "ground", ENV_INFO, models=tmp_path)
-    with pytest.raises(ValueError, match="agents=DIR"):
+    with pytest.raises(ValueError, match=r"pass --agents DIR \(agents= from Python\)"):
         make_policy("ppo", "ground", ENV_INFO)
     with pytest.raises(FileNotFoundError, match="no trained agent"):
         make_policy("ppo", "ground", ENV_INFO, agents=tmp_path)
