@@ -312,9 +312,8 @@ def _train_fused(
     steps = 0
     for _ in epochs:
         order = torch.randperm(n, generator=shuffle).numpy()  # the torch engine's batches, in its order
-        rows = np.resize(
-            order, n_batches * size
-        )  # the last batch padded, cyclically (n may be under half a batch); unused
+        # the last batch padded, cyclically (n may be under half a batch); the padding is unused
+        rows = np.resize(order, n_batches * size)
         fused.train_epoch(
             np.ascontiguousarray(Xs[rows].reshape(n_batches, size, -1).transpose(0, 2, 1)),
             ys[rows].reshape(n_batches, size),
