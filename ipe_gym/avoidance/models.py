@@ -190,7 +190,7 @@ def train_temporal_model(
     from ipe_gym.envs.channels import columns_of
     from ipe_gym.learning.split import split_by_trial
     from ipe_gym.learning.sweep import run_scale
-    from ipe_gym.learning.temporal import TemporalEstimator, TemporalSettings, train_temporal, validation_rows
+    from ipe_gym.learning.temporal import TemporalEstimator, TemporalSettings, train_temporal, validation_split
     from ipe_gym.learning.temporal_calibration import fit_lag
     from ipe_gym.learning.temporal_evaluation import DNNRun, evaluate_temporal, report_markdown
     from ipe_gym.learning.temporal_inputs import windowed_data
@@ -322,7 +322,7 @@ def train_temporal_model(
         )
         estimator.save(checkpoint)
     elif estimator.lag is None:  # trained before the lag fit: fit it on the same validation trials
-        val_rows = validation_rows(data, np.flatnonzero(~test), estimator.settings)
+        _, val_rows = validation_split(data, np.flatnonzero(~test), estimator.settings)
         estimate = estimator.predict_rows(data, val_rows)
         estimator.lag = fit_lag(estimate, data.distance[val_rows], data.group[val_rows], hz, val_rows)
         estimator.save(checkpoint)

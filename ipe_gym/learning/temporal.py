@@ -361,8 +361,7 @@ def _validation_trials(
     rng: np.random.Generator,
     source: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(fit_rows, val_rows): ``fraction`` of the trials of ``train_rows`` held out, drawn from ``rng``;
-    with ``source`` (each row's dataset), ``fraction`` of each dataset's trials, one after another."""
+    """(fit_rows, val_rows): ``fraction`` of the trials of ``train_rows`` (with ``source``, of each dataset's)."""
     strata = [train_rows] if source is None else [train_rows[source[train_rows] == k] for k in np.unique(source)]
     held = [np.empty(0, group.dtype)]
     for trials in (np.unique(group[rows]) for rows in strata):
@@ -371,11 +370,13 @@ def _validation_trials(
     return train_rows[~inside], train_rows[inside]
 
 
-def validation_rows(data: WindowedData, train_rows: np.ndarray, settings: TemporalSettings) -> np.ndarray:
-    """The rows :func:`train_temporal` held out of ``train_rows`` with ``settings`` (its first draw)."""
+def validation_split(
+    data: WindowedData, train_rows: np.ndarray, settings: TemporalSettings, rng: np.random.Generator | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(fit_rows, val_rows) of :func:`train_temporal`, drawn from ``rng`` (default: its first, from the seed)."""
     source = data.source if settings.validation_by_dataset else None
-    rng = np.random.default_rng(settings.seed)
-    return _validation_trials(data.group, train_rows, settings.validation_fraction, rng, source)[1]
+    rng = np.random.default_rng(settings.seed) if rng is None else rng
+    return _validation_trials(data.group, train_rows, settings.validation_fraction, rng, source)
 
 
 def train_temporal(
@@ -393,8 +394,7 @@ def train_temporal(
     settings = settings or TemporalSettings()
     torch.manual_seed(settings.seed)
     rng = np.random.default_rng(settings.seed)
-    source = data.source if settings.validation_by_dataset else None
-    fit_rows, val_rows = _validation_trials(data.group, train_rows, settings.validation_fraction, rng, source)
+    fit_rows, val_rows = validation_split(data, train_rows, settings, rng)
     length = window_length(settings, control_hz)
     shift = side_shift_columns(channels, settings.side_shift)
     relative = relative_columns(channels, settings.relative_motors)
