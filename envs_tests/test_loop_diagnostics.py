@@ -39,6 +39,36 @@ def test_a_collision_is_put_in_the_first_class_that_fits(run_example):
     assert kind == "sensed, too late"
 
 
+def test_the_obstacle_hit_is_named_by_the_contact_not_by_the_nearest_distance(run_example):
+    """A vehicle that flies into the side edge of the course's ceiling feature, at the plate's own
+    height, is under no surface, so no distance ray sees the plate; the nearest of the three true
+    distances (the rule before) named the ground there. The contact, and after it the nearest geom,
+    name the feature."""
+    import gymnasium as gym
+    import mujoco
+
+    import ipe_gym  # noqa: F401 (registers the envs)
+
+    obstacle_hit = run_example("collisions_in_loop.py")["obstacle_hit"]
+    env = gym.make("IPECourse-v0", oracle=True)
+    env.reset(seed=0)
+    base = env.unwrapped
+    model, data = base.simulator.model, base.simulator.datas[0]
+    plate = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "obstacle3_ceiling_feature")
+    centre, half = data.geom_xpos[plate].copy(), model.geom_size[plate].copy()
+    position = np.array([centre[0] - half[0] - 0.3, centre[1], centre[2]])  # level with the plate, 0.3 m short
+    while data.ncon == 0:  # slide in 1 mm at a time until the rotors touch the edge
+        position[0] += 0.001
+        data.qpos[:3] = position
+        mujoco.mj_forward(model, data)
+        assert position[0] < centre[0], "the vehicle passed the plate without touching it"
+    assert obstacle_hit(base) == "ceiling_feature"
+    data.qpos[0] -= 0.004  # off the edge again: no contact left, the nearest geom names it
+    mujoco.mj_forward(model, data)
+    assert data.ncon == 0 and obstacle_hit(base) == "ceiling_feature"
+    env.close()
+
+
 def test_the_seed_option_takes_a_range_or_a_list(run_example):
     seed_range = run_example("collisions_in_loop.py")["seed_range"]
     assert seed_range("3-6") == [3, 4, 5, 6]
@@ -129,3 +159,16 @@ def test_outcomes_by_obstacle_redraws_each_flown_layout_and_counts_per_primary_o
     (old / "episodes.csv").write_text("task,policy,episode,seed,success\nprocedural,pf-a,0,1000,True\n")
     with pytest.raises(SystemExit, match="no column layout"):
         script["read_runs"]([old])
+
+
+def test_the_oracle_passes_under_the_course_feature(run_example):
+    """The report's crossing table: pf-oracle meets the feature's edge below the plate (a positive
+    height under its lower face) and reaches the goal, holding beyond the ground's 5 R push range
+    over the platform."""
+    fly = run_example("course_feature_height.py")["fly"]
+    run = fly(None, "pf-oracle", [0, 1], None)
+    assert run["end"].tolist() == ["success", "success"]
+    assert np.all((run["height"] > 0.03) & (run["height"] < 0.10))  # m under the plate's lower face
+    radius = float(run["radius"])
+    assert 5.0 < np.median(run["true"]) / radius < 7.0
+    assert np.all(np.isnan(run["median"]))  # no estimator behind the oracle

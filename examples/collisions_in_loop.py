@@ -5,10 +5,14 @@ docs/temporal/report.md, "What the procedural collisions hit".
     python examples/collisions_in_loop.py runs/models40 --task procedural --split test --seeds 1000-1099
 
 Each seed is one episode flown by ``pf-temporal`` with its default settings (``--config``: the
-benchmark's overrides). For each episode that ends in a collision it finds the surface hit (the
-nearest one at the end, from the true distances) and looks at the steps before the hit while that
-surface was within ``NEAR_R`` rotor radii ("under it", for a ceiling). It then puts the collision
-in the first class that fits:
+benchmark's overrides). For each episode that ends in a collision it finds the obstacle hit: the
+one MuJoCo's contacts after the last step name or, when the vehicle has already come off it, the
+scene geom nearest to the vehicle (``mj_geomDistance``). Its type's surface (a ramp's and a block's
+is the ground, a ceiling feature's the ceiling) is the surface hit. Before, the surface hit was
+the nearest of the three true distances at the end; that misnames a hit on an obstacle's side
+edge, which no distance ray sees (all three at the cap read "ground"). It then looks at the steps
+before the hit while that surface was within ``NEAR_R`` rotor radii ("under it", for a ceiling),
+and puts the collision in the first class that fits:
 
 - **entered and hit**: under it for less than ``REACTION_S`` s, shorter than the estimator's
   refresh and lag, so no estimate could have come in time;
@@ -19,8 +23,9 @@ in the first class that fits:
   push range (eq. (15)'s r + s);
 - **sensed, too late**: the rest (sensed and pushed away, but not enough).
 
-It prints one row per class: the episodes, the vertical speed at the hit and, on the steps
-counted, the median of the true and the given distance to the surface that was hit. On a
+It prints the obstacle types hit, then one row per class: the episodes, the vertical speed at the
+hit and, on the steps counted, the median of the true and the given distance to the surface that
+was hit (at a side edge, under which the vehicle never was, the last step's: the cap). On a
 procedural task it also prints the outcomes per primary obstacle (the layout's motif: the obstacle
 the straight line runs into).
 """
@@ -28,6 +33,7 @@ the straight line runs into).
 from __future__ import annotations
 
 import argparse
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -40,10 +46,11 @@ CLASSES = ("entered and hit", "pushed into it", "not sensed", "sensed, too late"
 
 @dataclass(frozen=True)
 class Collision:
-    """One collision: the surface hit, its class, the vertical speed at the hit (m/s) and, on the
-    steps counted, the median true and given distance to that surface (rotor radii)."""
+    """One collision: the obstacle type and surface hit, its class, the vertical speed at the hit
+    (m/s) and, on the steps counted, the median true and given distance to that surface (rotor radii)."""
 
     seed: int
+    obstacle: str
     surface: str
     kind: str
     vertical_speed: float
@@ -80,6 +87,37 @@ def classify(
     return CLASSES[3], counted
 
 
+def obstacle_hit(env) -> str | None:
+    """The type of the scene obstacle that vehicle 0 of the unwrapped ``env`` touches, else of the
+    one nearest to it (None: no obstacle geom in the scene)."""
+    import mujoco
+
+    from ipe_gym.obstacles.base import parse_obstacles
+
+    sim = env.simulator
+    model, data = sim.model, sim.datas[0]
+    mine = model.body_rootid[model.geom_bodyid] == model.body_rootid[sim.body_id]
+    types = [cls.name for cls, _ in parse_obstacles(env.config["scene"]["obstacles"])]
+
+    def kind(geom: int) -> str | None:  # geoms are named obstacle<i>_<type>... (ipe_gym.scene.build_scene)
+        match = re.match(r"obstacle(\d+)_", mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, geom) or "")
+        return types[int(match.group(1))] if match else None
+
+    for contact in data.contact[: data.ncon]:
+        for geom in (contact.geom1, contact.geom2):
+            if not mine[geom] and kind(geom) is not None:
+                return kind(geom)
+    best, nearest = np.inf, None
+    for scene_geom in np.flatnonzero(~mine):
+        if kind(scene_geom) is None:
+            continue
+        for own in np.flatnonzero(mine):
+            gap = mujoco.mj_geomDistance(model, data, int(own), int(scene_geom), 0.5, None)
+            if gap < best:
+                best, nearest = gap, kind(scene_geom)
+    return nearest
+
+
 def fly(
     models: str, task: str, seeds: Sequence[int], split: str, config: str | None
 ) -> tuple[list[Collision], list[tuple[str, str]]]:
@@ -90,6 +128,7 @@ def fly(
     from ipe_gym.avoidance.episodes import task_config, task_env_info
     from ipe_gym.avoidance.policies import make_policy
     from ipe_gym.avoidance.potential_field import AWAY_FROM, load_avoidance_config
+    from ipe_gym.components import REGISTRY
     from ipe_gym.envs import LAYOUT_TASKS, TASK_IDS
     from ipe_gym.physics.surfaces import SURFACES
 
@@ -126,7 +165,10 @@ def fly(
         outcomes.append((motif, "success" if info.get("is_success") else ("collision" if ended else "time-out")))
         if not ended or info.get("is_success"):
             continue
-        k = int(np.argmin([info[f"d_{s}"] for s in SURFACES]))  # the surface hit: the nearest at the end
+        hit = obstacle_hit(env.unwrapped)
+        surface = None if hit is None else REGISTRY.get("obstacle", hit, "obstacle").surface
+        # else the nearest of the true distances at the end, the only guess without a typed obstacle
+        k = SURFACES.index(surface) if surface else int(np.argmin([info[f"d_{s}"] for s in SURFACES]))
         true, given, push, wall_away = (np.array(column) for column in zip(*steps, strict=True))
         away = wall_away if SURFACES[k] == "wall" else np.tile(AWAY_FROM[SURFACES[k]], (len(true), 1))
         kind, counted = classify(k, true, given, push, away, reach, dt, NEAR_R)
@@ -134,6 +176,7 @@ def fly(
         collisions.append(
             Collision(
                 seed,
+                hit or "unknown",
                 SURFACES[k],
                 kind,
                 float(observation["velocity"][2]),
@@ -172,6 +215,8 @@ def main() -> None:
     print(f"{args.task}{split}, seeds {args.seeds}: {len(collisions)} collisions in {len(outcomes)} episodes")
     hit = {s: sum(c.surface == s for c in collisions) for s in ("ground", "ceiling", "wall")}
     print("surface hit: " + ", ".join(f"{s} {n}" for s, n in hit.items()))
+    kinds = sorted({c.obstacle for c in collisions})
+    print("obstacle hit: " + ", ".join(f"{o} {sum(c.obstacle == o for c in collisions)}" for o in kinds))
     print()
     print(
         "| class | collisions | ground / ceiling / wall | vertical speed at the hit (m/s, median) "
