@@ -27,7 +27,7 @@ It prints the obstacle types hit, then one row per class: the episodes, the vert
 hit and, on the steps counted, the median of the true and the given distance to the surface that
 was hit (at a side edge, under which the vehicle never was, the last step's: the cap). On a
 procedural task it also prints the outcomes per primary obstacle (the layout's motif: the obstacle
-the straight line runs into).
+the straight line runs into). Last come each class's seeds, each with the obstacle it hit.
 """
 
 from __future__ import annotations
@@ -245,8 +245,10 @@ def main() -> None:
         )
     print()
     print(
-        "seeds: "
-        + "; ".join(f"{kind}: {', '.join(str(c.seed) for c in collisions if c.kind == kind)}" for kind in CLASSES)
+        "seeds (obstacle hit): "
+        + "; ".join(
+            f"{kind}: {', '.join(f'{c.seed} ({c.obstacle})' for c in collisions if c.kind == kind)}" for kind in CLASSES
+        )
     )
 
 
