@@ -244,3 +244,24 @@ def test_online_estimator_matches_the_offline_features(dataset, tmp_path):
     assert all(spread >= 0 for _, spread in online)
     with pytest.raises(ValueError, match="not the wall"):
         DistanceEstimator({"wall": out / "I5@6.pt"}, baseline=baseline)
+
+
+def test_a_baseline_mistake_fails_before_the_run_folder_is_written(dataset, tmp_path):
+    """A baseline of another vehicle is refused before anything is written, so the corrected run
+    trains in the same folder (before, the failed run's settings stayed and refused it)."""
+    from ipe_gym.features.baseline import GaussianBaseline
+
+    data, baseline_path, _ = dataset
+    good = GaussianBaseline.load(baseline_path)
+    other = GaussianBaseline("another_vehicle", good.channels, good.mean, good.std)
+    wrong = other.save(tmp_path / "other.json")
+    out = tmp_path / "run"
+    with pytest.raises(ValueError, match=r"configuration 'I4': this baseline was fitted on vehicle 'another_vehicle'"):
+        train_sweep(data, ["I1", "I4"], out, networks=2, baseline=wrong, settings=SETTINGS, progress=False)
+    assert not out.exists()
+    partial = GaussianBaseline(good.vehicle, good.channels[:3], good.mean[:3], good.std[:3])  # lacks a channel I4 reads
+    with pytest.raises(ValueError, match=r"configuration 'I4': the baseline has no channel"):
+        train_sweep(data, ["I4"], out, networks=2, baseline=partial.save(tmp_path / "p.json"), progress=False)
+    assert not out.exists()
+    train_sweep(data, ["I4"], out, networks=2, baseline=baseline_path, settings=SETTINGS, progress=False)
+    assert (out / "I4.npz").is_file()

@@ -105,6 +105,25 @@ def term_baseline(term: Term, baseline: GaussianBaseline | None, vehicle: str | 
     return baseline.select(term.channels, vehicle)
 
 
+def check_configuration(
+    config: InputConfiguration,
+    registry: Mapping[str, Any],
+    obstacle: str,
+    baseline: GaussianBaseline | None,
+    vehicle: str | None,
+) -> None:
+    """Parse every term of ``config`` and select each information or entropy term's baseline: the
+    ValueErrors :func:`load_inputs` would raise part-way through a training, raised before it."""
+
+    def visit(term: Term) -> None:
+        term_baseline(term, baseline, vehicle)
+        if term.inner is not None:
+            visit(term.inner)
+
+    for text in config.terms:
+        visit(parse_term(text, registry, obstacle))
+
+
 def _evaluate(
     term: Term, trial: Mapping[str, np.ndarray], baseline: GaussianBaseline | None, window: int, vehicle: str | None
 ) -> tuple[np.ndarray, list[str]]:

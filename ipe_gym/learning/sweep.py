@@ -35,7 +35,8 @@ from tqdm.auto import tqdm
 from ipe_gym.atomic import write_bytes
 from ipe_gym.backends import current_backend, default_workers, resolved, run_units, shared
 from ipe_gym.data.collection import Dataset, read_dataset
-from ipe_gym.data.inputs import configuration, load_inputs, load_registry
+from ipe_gym.data.inputs import check_configuration, configuration, load_inputs, load_registry
+from ipe_gym.features.baseline import GaussianBaseline
 from ipe_gym.features.channels import CHANNELS
 from ipe_gym.learning.accuracy import AccuracyScale, accuracy, accuracy_scale, constant_predictor, mean_absolute_error
 from ipe_gym.learning.ensemble import TrainSettings, train_ensemble
@@ -105,6 +106,20 @@ def train_sweep(
     if obstacle is None:
         raise ValueError("say which obstacle's distance to estimate (obstacle=ground, ceiling or wall)")
     check_dataset(data, data_path, obstacle)
+    # a term or baseline mistake fails here, before the run folder is written: a run that failed
+    # part-way would keep its settings, and refuse the corrected run in the same folder
+    loaded = GaussianBaseline.load(baseline) if baseline else None
+    for name in configurations:
+        try:
+            check_configuration(
+                configuration(parse_configuration(name, window)[0], registry),
+                registry,
+                obstacle,
+                loaded,
+                data.metadata.get("vehicle"),
+            )
+        except ValueError as error:
+            raise ValueError(f"configuration {name!r}: {error}") from None
     data_hash = file_sha256(data_path)
     train, _ = split_by_trial(data.columns["trial"], 0.7, seed)
     scale = accuracy_scale(data.metadata, obstacle, data.columns[f"d_{obstacle}"][train])
