@@ -7,6 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from rest_pose import REST_POSITION_ATOL
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 from ipe_gym import ENV_IDS
@@ -78,7 +79,9 @@ def test_pickle_round_trip_reproduces_the_rollout():
 def test_reset_options_and_their_errors():
     env = gym.make("IPECeiling-v0")
     _, info = env.reset(seed=0, options={"position": (0.3, -0.2, 1.1)})
-    np.testing.assert_allclose(info["position"], [0.3, -0.2, 1.1])
+    # the vehicle rests where its position estimate reads the request, the truth a little off it
+    np.testing.assert_allclose(env.unwrapped.simulator.observer.position[0], [0.3, -0.2, 1.1], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(info["position"], [0.3, -0.2, 1.1], rtol=0, atol=REST_POSITION_ATOL)
     np.testing.assert_allclose(info["velocity"], 0.0)
     with pytest.raises(ValueError, match="unknown reset option 'pose'"):
         env.reset(options={"pose": (0, 0, 1)})

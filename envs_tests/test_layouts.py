@@ -8,6 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 from matplotlib.path import Path as PolygonPath
+from rest_pose import REST_POSITION_ATOL
 
 import ipe_gym  # noqa: F401
 from ipe_gym.config import build_config
@@ -116,7 +117,8 @@ def test_a_layout_can_be_flown_again_by_id_and_without_its_obstacles():
     assert layout.split == "train"
     _, again = env.reset(seed=99, options={"layout": layout.layout_id})
     assert _same(layout, env.unwrapped.layout)
-    np.testing.assert_allclose(again["position"], info["position"])
+    # the same start; the true positions differ by the two seeds' rest offsets
+    np.testing.assert_allclose(again["position"], info["position"], rtol=0, atol=2 * REST_POSITION_ATOL)
     _, free = env.reset(seed=3, options={"without_obstacles": True})
     assert _same(layout, env.unwrapped.layout)  # the same layout's start and goal...
     np.testing.assert_array_equal(free["goal"], info["goal"])

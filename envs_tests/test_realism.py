@@ -452,6 +452,74 @@ def test_reset_trims_mismatched_motors_a_payload_and_the_wall_exactly(env_id, st
 
 
 @pytest.mark.parametrize(
+    "env_id,start",
+    [("IPEGround-v0", (0.0, 0.0, 0.1)), ("IPEWall-v0", (0.4, 0.0, 1.0)), ("IPECeiling-v0", (0.0, 0.0, 1.35))],
+)
+def test_reset_trims_the_imu_biases_exactly(env_id, start):
+    """With the IMU's per-episode biases as well (the steady effects of the test above), a reset is an
+    equilibrium too: the attitude filter knows the gyro's bias, the rate loops, which read the raw
+    gyro, rest on an attitude setpoint bias / kp ahead of the attitude, and the vehicle rests where
+    its position estimate reads the setpoint. Before they were trimmed, the same hover moved up to
+    about 2 mm in its first 2 s."""
+    config = {
+        "wake": {"enabled": False},
+        "nuisance": {"air": {"enabled": False}, "imu_vibration": {"enabled": False}, "battery": {"enabled": False}},
+        "sensors": {
+            "imu": {"gyro_noise": 0.0, "acc_noise": 0.0},
+            "mocap": {"position_noise": 0.0, "attitude_noise": 0.0},
+        },
+    }
+    for seed in (14, 20):
+        env = gym.make(env_id, action_mode="position", config=config)
+        sim = env.unwrapped.simulator
+        env.reset(seed=seed, options={"position": start})
+        bias = sim.state.gyro_bias[0].copy()
+        assert np.abs(bias).min() > 1e-4 and np.abs(sim.state.acc_bias[0]).min() > 1e-4  # rad/s, m/s^2
+        np.testing.assert_allclose(sim.ekf.bias[0], bias)
+        np.testing.assert_allclose(sim.observer.position[0], start)
+        kp = sim.attitude_ctrl.gains[0]
+        assert sim.true_state(0)["attitude"][2] == pytest.approx(-bias[2] / kp[2], abs=1e-9)  # rad
+        rest = sim.true_state(0)["position"].copy()
+        moves = []
+        for _ in range(40):
+            env.step(np.array(start, dtype=np.float32))
+            moves.append(sim.true_state(0)["position"] - rest)
+        env.close()
+        assert np.abs(moves).max() < 1e-6  # m
+        assert 1e-6 < np.abs(rest - start).max() < 1e-3  # m: the estimate's steady error, not the setpoint
+
+
+def test_reset_trims_against_the_steady_part_not_the_wakes_or_a_gusts_draw():
+    """The wake's fluctuation decorrelates within 50 ms and a gust within 0.5 s, so the trim holds them
+    at their mean: two seeds that differ only in those draws start with the same thrusts and
+    integrators (a trim against the draw preloaded a random error of about 1 % of the thrust, a 4-5 mm
+    rms vertical transient over the first second)."""
+    config = {
+        "nuisance": {
+            "battery": {"enabled": False},
+            "motor_variation": {"enabled": False},
+            "payload": {"enabled": False},
+            "imu_vibration": {"enabled": False},
+            "air": {"draft_std": 0.0, "draft_vertical_std": 0.0},
+        },
+        "sensors": {"imu": {"gyro_bias": 0.0, "acc_bias": 0.0}},
+    }
+    starts = []
+    for seed in (1, 2):
+        env = gym.make("IPECeiling-v0", action_mode="position", config=config)
+        sim = env.unwrapped.simulator
+        env.reset(seed=seed, options={"position": (0.0, 0.0, 1.35)})
+        starts.append(
+            (sim.state.nuisance_state[0].copy(), sim.state.fraction[0].copy(), sim.position_ctrl.integral[0].copy())
+        )
+        starts[-1] += (sim.attitude_ctrl.integral[0].copy(),)
+        env.close()
+    assert np.abs(starts[0][0] - starts[1][0]).max() > 0.1  # the draws differ
+    for first, second in zip(starts[0][1:], starts[1][1:]):
+        np.testing.assert_allclose(first, second, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize(
     "env_id,surface,near,axis,sign",
     [
         ("IPEGround-v0", "ground", (0.0, 0.0, 0.12), 2, -1.0),
@@ -461,9 +529,10 @@ def test_reset_trims_mismatched_motors_a_payload_and_the_wall_exactly(env_id, st
 )
 def test_thirty_second_hover_at_three_radii(env_id, surface, near, axis, sign):
     """Every effect on (the default preset): a 30 s position hold 3 R from the surface, no NaN. The
-    issue asks for 2 cm; over seeds 11-50 the median excursion is 1.4-1.5 cm and 6 of the 120 holds
-    pass 2 cm (the largest 2.1, 2.1 and 2.7 cm on ground, ceiling and wall), from the calibrated wake's
-    wander: the median is held to 2 cm, every seed to 3 cm."""
+    issue asks for 2 cm; over seeds 11-50 the median excursion is 1.3-1.5 cm and 4 of the 120 holds
+    pass 2 cm (2.01 and 2.10 cm on the ground, 2.07 and 2.53 cm at the wall; before the reset trimmed
+    the IMU's biases and held the wake's draw at its mean, 6, up to 2.72 cm), from the calibrated
+    wake's wander: the median is held to 2 cm, every seed to 3 cm."""
     excursions = []
     for seed in (11, 12, 13):
         env = gym.make(env_id, action_mode="position")

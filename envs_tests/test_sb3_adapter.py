@@ -8,6 +8,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
+from rest_pose import REST_POSITION_ATOL  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor  # noqa: E402
 
@@ -107,13 +108,13 @@ def test_reset_options_apply_per_vehicle_and_once():
     start = [-1.0, 0.3, 0.3]
     venv.set_options([{"position": start}, {}])
     obs = venv.reset()
-    np.testing.assert_allclose(venv.reset_infos[0]["position"], start, atol=1e-9)
+    np.testing.assert_allclose(venv.reset_infos[0]["position"], start, rtol=0, atol=REST_POSITION_ATOL)
     assert np.linalg.norm(venv.reset_infos[1]["position"] - np.array(start)) > 0.1
     # a dict gives every vehicle the same options
     venv.set_options({"position": start})
     venv.reset()
     for i in range(2):
-        np.testing.assert_allclose(venv.reset_infos[i]["position"], start, atol=1e-9)
+        np.testing.assert_allclose(venv.reset_infos[i]["position"], start, rtol=0, atol=REST_POSITION_ATOL)
     venv.reset()  # options, like seeds, are used once
     assert np.linalg.norm(venv.reset_infos[0]["position"] - np.array(start)) > 0.1
     assert obs.shape == (2, venv.observation_space.shape[0])

@@ -185,7 +185,7 @@ def test_trim_acceleration_is_the_position_loop_solved_backwards():
         roll, pitch = tilt_against(np.array(force), mass, yaw)
         gains = {"rate_hz": 20, "kp": [10.0, 10.0, 20.0], "kd": [5.0, 5.0, 7.0], "ki": [5.0, 5.0, 15.0]}
         ctrl = PositionController({**gains, "integral_limit": 3.0, "max_tilt": 0.35}, mass, 4 * 0.85, 1)
-        ctrl.reset(0, trim_acceleration(total, mass, roll, pitch, yaw))
+        ctrl.reset(0, trim_acceleration(total, mass, np.array([roll, pitch, yaw]), np.array([roll, pitch, yaw])))
         attitude_sp, thrust_sp = np.zeros((1, 3)), np.zeros(1)
         here, still = np.zeros((1, 3)), np.zeros((1, 3))
         ctrl(here, still, here, still, np.array([[roll, pitch, yaw]]), np.array([yaw]), attitude_sp, thrust_sp)

@@ -3,6 +3,7 @@
 import gymnasium as gym
 import numpy as np
 import pytest
+from rest_pose import REST_POSITION_ATOL
 
 from ipe_gym.envs import LAYOUT_TASKS, TASK_IDS
 from ipe_gym.envs.goal_task import REWARD_TERMS, GoalTask, GoalTaskSpec
@@ -121,11 +122,11 @@ def test_reset_randomization_is_seeded_and_within_its_bounds(task):
     np.testing.assert_array_equal(a[0], b[0])
     np.testing.assert_array_equal(a[1], b[1])
     assert not np.allclose(a[0], c[0]) and not np.allclose(a[1], c[1])
-    assert np.all(np.abs(a[0] - start) <= jitter + 1e-9)
+    assert np.all(np.abs(a[0] - start) <= jitter + REST_POSITION_ATOL)
     assert np.all(np.abs(a[1]) <= sim.scene.obstacle_jitter + 1e-12)
     # a fixed position in the reset options switches the start jitter off
     _, info = env.reset(seed=11, options={"position": tuple(start)})
-    np.testing.assert_allclose(info["position"], start, atol=1e-12)
+    np.testing.assert_allclose(info["position"], start, rtol=0, atol=REST_POSITION_ATOL)
 
 
 def test_moved_obstacle_moves_what_the_rays_see():

@@ -11,6 +11,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from rest_pose import REST_YAW_ATOL
 
 import ipe_gym  # noqa: F401
 from ipe_gym.data.collection import FlightRecorder, collect, read_dataset
@@ -56,7 +57,7 @@ def test_collect_records_the_flight_channels_yaws_and_wall_labels(wall_data):
     for names in columns_of(DEFAULT_CHANNELS).values():
         assert all(name in columns for name in names)
     first = columns["step"] == 0
-    np.testing.assert_allclose(columns["yaw"][first], np.radians([0.0, 90.0, 0.0, 90.0]), atol=1e-3)
+    np.testing.assert_allclose(columns["yaw"][first], np.radians([0.0, 90.0, 0.0, 90.0]), rtol=0, atol=REST_YAW_ATOL)
     assert wall_data.metadata["yaws"] == [0.0, 90.0]
     direction = np.stack([columns[f"wall_dir_{a}"] for a in "xyz"], axis=1)
     near = columns["d_wall"] < wall_data.metadata["d_max"] - 1e-6
@@ -280,7 +281,8 @@ def test_online_equals_offline_across_a_vector_env(tiny_estimator, wall_data, va
         np.testing.assert_array_equal(online.reference.value[i], table[rows[-1]])
         if variant == "stiffness":  # over the last 10 rows, so the first row reads only itself repeated
             stiffness = data.stiffness_table(estimator.stiffness, estimator.stiffness_span, 0.05)
-            assert stiffness[rows[-1], 1] > 0 and stiffness[rows[0], 1] == 0.0
+            # a constant velocity integrates to a line, which the fit's trend removes up to rounding
+            assert stiffness[rows[-1], 1] > 0 and stiffness[rows[0], 1] < 1e-12
             np.testing.assert_array_equal(online.stiffness.value[i], stiffness[rows[-1]])
         np.testing.assert_allclose(np.array([e.log_mean[i] for e in live]), offline.log_mean, rtol=0, atol=1e-5)
         np.testing.assert_allclose(np.array([e.wall_side[i] for e in live]), offline.wall_side, rtol=0, atol=1e-5)

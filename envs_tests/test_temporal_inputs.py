@@ -291,18 +291,20 @@ def _free_air_pair_differences(seed, steps=100):
     return np.array(values)
 
 
-def test_the_first_seconds_mean_is_a_truer_free_air_reference_than_the_first_row():
-    """Why the reference averages: hovering in free air, the first row's pair differences are off
-    the flight's later mean by the wake's noise, a bias the whole flight would carry; the mean of
-    the first second (TemporalSettings.reference_s, 20 rows) is off by much less."""
+def test_the_reset_leaves_the_first_row_as_good_a_free_air_reference_as_the_first_seconds_mean():
+    """Hovering in free air, how far the first row's pair differences and the mean of the first
+    second (TemporalSettings.reference_s, 20 rows) are off the flight's later mean. The averaged
+    reference was adopted when the reset trimmed the rotors against the wake's draw, so the first
+    row carried it (a median 0.0035, half a wall's change at 3-4 R, against 0.0011 for the mean).
+    The trim now holds the wake at its mean: the first row is no outlier."""
     one, averaged = [], []
     for seed in range(40, 48):
         d = _free_air_pair_differences(seed)
         later = d[20:].mean(axis=0)
         one.append(np.linalg.norm(later - d[0]))
         averaged.append(np.linalg.norm(later - d[:20].mean(axis=0)))
-    assert np.median(one) > 0.003  # about half a wall's signal at 3-4 R
-    assert np.median(averaged) < 0.5 * np.median(one)
+    assert np.median(one) < 0.002  # 0.0008 (0.0035 before the trim held the wake at its mean)
+    assert np.median(one) < 1.25 * np.median(averaged)  # 0.0008 against 0.0011
 
 
 def test_a_flights_own_trim_hides_a_wall_and_its_start_reveals_it():

@@ -3,6 +3,7 @@
 import gymnasium as gym
 import numpy as np
 import pytest
+from rest_pose import REST_POSITION_ATOL
 
 from ipe_gym.envs import OBSERVATION_KEYS
 
@@ -71,7 +72,7 @@ def test_truncation_partial_reset_and_spaces():
     assert not truncated.any() and np.all(info["time"] == 0.0)
     vec.step(np.zeros((3, 3), np.float32))
     _, info = vec.reset(options={"reset_mask": np.array([True, False, False]), "position": (0.1, 0.2, 1.0)})
-    np.testing.assert_allclose(info["position"][0], [0.1, 0.2, 1.0])
+    np.testing.assert_allclose(info["position"][0], [0.1, 0.2, 1.0], rtol=0, atol=REST_POSITION_ATOL)
     assert info["time"][0] == 0.0 and info["time"][1] > 0.0
     assert vec.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
 

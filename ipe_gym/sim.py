@@ -259,9 +259,12 @@ class FlightSimulator:
         obstacle_yaws: np.ndarray | None = None,
     ) -> None:
         """Put vehicle i at rest, hovering at ``position`` (m) with ``yaw`` (rad) and leaning into any
-        steady sideways push (:func:`ipe_gym.sim_trim.trim_at_rest`); ``obstacle_offsets``
-        (n_mocap, 3) m move and ``obstacle_yaws`` (n_mocap,) rad turn (about the world z axis) the
-        scene's movable obstacles for this vehicle (default: neither)."""
+        steady sideways push (:func:`ipe_gym.sim_trim.trim_at_rest`). With the IMU's biases it rests
+        where its position estimate reads ``position`` (up to about 0.1 mm from it) and a few mrad
+        short of ``yaw``, where the yaw loop's error balances the gyro's bias; the setpoints are
+        ``position`` and ``yaw``. ``obstacle_offsets`` (n_mocap, 3) m move and ``obstacle_yaws``
+        (n_mocap,) rad turn (about the world z axis) the scene's movable obstacles for this vehicle
+        (default: neither)."""
         model, d, s = self.model, self.datas[i], self.state
         mujoco.mj_resetData(model, d)
         place_obstacles(d, obstacle_offsets, obstacle_yaws)
@@ -275,19 +278,16 @@ class FlightSimulator:
         starts = self.params.nuisance_state_start
         for e, effect in enumerate(self.nuisances):  # in order: each may draw from rng
             effect.reset(s.nuisance_state[i, starts[e] : starts[e + 1]], rng)
-        roll, pitch, total = trim_at_rest(self, i, effects, yaw)
+        attitude, s.attitude_sp[i] = trim_at_rest(self, i, effects, yaw)
         quat = d.qpos[3:7].copy()
-        self.ekf.reset(i, quat)
-        self.observer.reset(i, position)
         self.position_sp[i], self.velocity_sp[i], self.yaw_sp[i] = position, 0.0, yaw
-        s.attitude_sp[i], s.thrust_sp[i] = (roll, pitch, yaw), total
-        s.estimated_euler[i] = s.measured_euler[i] = (roll, pitch, yaw)
+        s.estimated_euler[i] = s.measured_euler[i] = attitude
         s.nuisance_outputs[i] = self.io.neutral_outputs()
         s.gyro[i] = s.gyro_bias[i]
         s.gyro_sum[i] = 0.0
         s.acc[i] = d.xmat[self.body_id].reshape(3, 3).T @ np.array([0.0, 0.0, GRAVITY]) + s.acc_bias[i]
         s.collided[i] = d.ncon > 0
-        s.pending_pose[i, :, :3] = position  # measurements in flight now describe the reset pose
+        s.pending_pose[i, :, :3] = d.qpos[:3]  # measurements in flight now describe the reset pose
         s.pending_pose[i, :, 3:] = quat
         self._mark(i, d)
         read_vehicles(self._addresses, self.model.nq, self.arena, self.readout)

@@ -34,6 +34,14 @@ beside, capped at ``d_max``), ``position``, ``velocity`` (m, m/s, world), ``atti
 yaw, rad), ``collision`` (any vehicle-scene contact during the step), ``thrust_ratio`` (N,) the IPE
 factor applied to each rotor, ``time`` (s).
 
+Reset options: ``position`` (3,) m and ``yaw`` rad, the hover setpoint to start at (default: the
+scene's ``start``, with its jitter, or a procedural layout's start); ``layout``, the id of a
+procedural layout to fly again; ``without_obstacles`` (bool), every movable obstacle parked. The
+vehicle starts at rest, trimmed: with the IMU's per-episode biases it rests where its position
+estimate reads ``position``, so the true position is off by the estimate's steady error (about 0.03
+mm per standard deviation of the accelerometer's bias on cf134), and it rests a few mrad short of
+``yaw`` (:mod:`ipe_gym.sim_trim`).
+
 Reward is 0 in the sensing envs. In a task it is the sum of the task's terms, each also in info as
 ``reward_<term>``, with ``is_success``, ``goal_index``, ``goal`` and ``goal_distance``; reaching
 the last goal terminates the episode.

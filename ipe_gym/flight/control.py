@@ -105,14 +105,16 @@ def tilt_against(force: np.ndarray, mass: float, yaw: float) -> tuple[float, flo
     return float(np.arctan2(-left, np.hypot(forward, lift))), pitch
 
 
-def trim_acceleration(total: float, mass: float, roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """The position loop's integral (world frame, m/s^2) at which, at rest on its setpoint, it asks for
-    ``total`` (N, commanded) at this roll and pitch: :func:`position_control`
-    solved backwards."""
-    lift = total * np.cos(roll) * np.cos(pitch) / mass
-    forward = lift * np.tan(pitch)
-    left = -np.tan(roll) * np.hypot(forward, lift)
-    c, s = np.cos(yaw), np.sin(yaw)
+def trim_acceleration(total: float, mass: float, attitude: np.ndarray, setpoint: np.ndarray) -> np.ndarray:
+    """The acceleration (world frame, m/s^2) that the position loop must command for it to ask for
+    ``total`` (N) and the attitude ``setpoint`` (roll, pitch, yaw; rad) while its estimate of the
+    attitude is ``attitude`` (rad): :func:`position_control` solved backwards. At rest on its
+    setpoint with exact estimates, it is the loop's integral. The two attitudes differ when the
+    gyro has a bias (:func:`ipe_gym.sim_trim.trim_at_rest`)."""
+    lift = total * np.cos(attitude[0]) * np.cos(attitude[1]) / mass
+    forward = lift * np.tan(setpoint[1])
+    left = -np.tan(setpoint[0]) * np.hypot(forward, lift)
+    c, s = np.cos(attitude[2]), np.sin(attitude[2])
     return np.array([c * forward - s * left, s * forward + c * left, lift - GRAVITY])
 
 

@@ -160,9 +160,11 @@ class AttitudeEKF:
         self.bias = np.zeros((n, 3))
         self.cov = np.tile(np.diag(self.initial_var), (n, 1, 1))
 
-    def reset(self, index: int, quat: np.ndarray) -> None:
+    def reset(self, index: int, quat: np.ndarray, bias: np.ndarray | None = None) -> None:
+        """Start env ``index`` at ``quat`` with the gyro ``bias`` (rad/s; default none) and the initial
+        covariance."""
         self.quat[index] = quat
-        self.bias[index] = 0.0
+        self.bias[index] = 0.0 if bias is None else bias
         self.cov[index] = np.diag(self.initial_var)
 
 
@@ -175,9 +177,23 @@ class TranslationObserver:
         bandwidth = c.translation_bandwidth
         self.position_gain = min(1.0, 2.0 * bandwidth * mocap_period)
         self.velocity_gain = bandwidth**2 * mocap_period  # 1/s
+        self.mocap_period = mocap_period
         self.position = np.zeros((n, 3))
         self.velocity = np.zeros((n, 3))
 
-    def reset(self, index: int, position: np.ndarray) -> None:
+    def reset(self, index: int, position: np.ndarray, velocity: np.ndarray | None = None) -> None:
+        """Start env ``index`` at the estimated ``position`` (m) and ``velocity`` (m/s; default 0)."""
         self.position[index] = position
-        self.velocity[index] = 0.0
+        self.velocity[index] = 0.0 if velocity is None else velocity
+
+    def steady_error(self, acceleration_bias: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The position and velocity errors (m, m/s) that a constant accelerometer bias (world frame,
+        m/s^2) leaves in the estimates of a vehicle at rest: the fixed point of one filter step, a
+        prediction and then an update. That is the step the kernels take when every filter step finds
+        a new mocap sample (a mocap rate at least the filter's, as on the shipped vehicles); with a
+        slower mocap it is an approximation."""
+        dt, kp, kv = self.dt, self.position_gain, self.velocity_gain
+        drift = np.asarray(acceleration_bias, dtype=float) * dt  # m/s of velocity error per step
+        predicted = drift / kv  # position error after the prediction, which the update's kv cancels
+        velocity_error = (kp * predicted - 0.5 * drift * dt) / dt
+        return (1.0 - kp) * predicted, velocity_error

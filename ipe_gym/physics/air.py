@@ -66,6 +66,9 @@ class Air(Nuisance[AirConfig]):
     def reset(self, state: np.ndarray, rng: np.random.Generator) -> None:
         state[:] = rng.standard_normal(6)
 
+    def hold_steady(self, state: np.ndarray) -> None:
+        state[3:] = 0.0  # a gust (gust_time, 0.5 s) is gone before the loop settles; a draft (10 s) stays
+
     @staticmethod
     def kernel(
         rotors: int,

@@ -215,6 +215,12 @@ class Nuisance(Component, Generic[NuisanceConfigT]):
         """Vehicle state at a reset (a view of ``state_size()`` values); draw from ``rng`` only."""
         state[:] = 0.0
 
+    def hold_steady(self, state: np.ndarray) -> None:
+        """Set, in a copy of one vehicle's state, what fluctuates faster than the position loop settles
+        (about 1.5 s) to its mean: a reset trims against the rest (:mod:`ipe_gym.sim_trim`). A trim
+        against a draw that is gone within a second would preload the integrators with an error they
+        then take seconds to unwind. Default: the whole state is steady (a payload, a motor)."""
+
 
 def section_of(config: Mapping[str, Any], path: tuple[str, ...]) -> Any:
     node: Any = config

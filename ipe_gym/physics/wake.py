@@ -91,6 +91,9 @@ class Wake(Nuisance[WakeConfig]):
             first, fresh = state[0::2].copy(), state[1::2].copy()
             state[1::2] = first / (1.0 + a) + fresh * a / (1.0 + a)
 
+    def hold_steady(self, state: np.ndarray) -> None:
+        state[:] = 0.0  # the mean: it decorrelates within correlation_time (0.05 s near no surface)
+
     @staticmethod
     def kernel(
         rotors: int,
