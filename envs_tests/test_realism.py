@@ -519,39 +519,28 @@ def test_reset_trims_against_the_steady_part_not_the_wakes_or_a_gusts_draw():
         np.testing.assert_allclose(first, second, rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize(
-    "env_id,surface,near,axis,sign",
-    [
-        ("IPEGround-v0", "ground", (0.0, 0.0, 0.12), 2, -1.0),
-        ("IPECeiling-v0", "ceiling", (0.0, 0.0, 1.35), 2, 1.0),
-        ("IPEWall-v0", "wall", (0.35, 0.0, 1.0), 0, 1.0),
-    ],
-)
-def test_thirty_second_hover_at_three_radii(env_id, surface, near, axis, sign):
-    """Every effect on (the default preset): a 30 s position hold 3 R from the surface, no NaN. The
-    issue asks for 2 cm; over seeds 11-50 the median excursion is 1.3-1.5 cm and 4 of the 120 holds
-    pass 2 cm (2.01 and 2.10 cm on the ground, 2.07 and 2.53 cm at the wall; before the reset trimmed
-    the IMU's biases and held the wake's draw at its mean, 6, up to 2.72 cm), from the calibrated
-    wake's wander: the median is held to 2 cm, every seed to 3 cm."""
-    excursions = []
-    for seed in (11, 12, 13):
-        env = gym.make(env_id, action_mode="position")
-        sim = env.unwrapped.simulator
-        column = ("ground", "ceiling", "wall").index(surface)
-        env.reset(seed=seed, options={"position": near})
-        target = np.array(near)
-        target[axis] += sign * (sim.effects.distance[0, column] - 3 * sim.rotor_radius)
-        env.reset(seed=seed, options={"position": tuple(target)})
-        assert sim.effects.distance[0, column] == pytest.approx(3 * sim.rotor_radius, abs=1e-3)
-        positions = []
-        for _ in range(600):
-            obs, *_ = env.step(target.astype(np.float32))
-            positions.append(sim.true_state(0)["position"])
-            assert all(np.isfinite(v).all() for v in obs.values())
-        env.close()
-        excursions.append(np.max(np.linalg.norm(np.array(positions) - target, axis=1)))
+@pytest.mark.parametrize("surface", ["ground", "ceiling", "wall"])
+def test_thirty_second_hover_at_three_radii(surface, run_example):
+    """Every effect on (the default preset): a 30 s position hold 3 R from the surface, no NaN
+    (``examples/hover_excursions.py``, which raises on a non-finite observation). The issue asks for
+    2 cm; over seeds 11-50 the median excursion is 1.3-1.5 cm and 4 of the 120 holds pass 2 cm (2.01
+    and 2.10 cm on the ground, 2.07 and 2.53 cm at the wall; before the reset trimmed the IMU's biases
+    and held the wake's draw at its mean, 6, up to 2.72 cm), from the wake's wander on the ground and
+    the room's draft at the wall: the median is held to 2 cm, every seed to 3 cm."""
+    excursion = run_example("hover_excursions.py")["excursion"]
+    excursions = [excursion(surface, seed)[0] for seed in (11, 12, 13)]
     assert np.median(excursions) < 0.02
     assert max(excursions) < 0.03
+
+
+def test_a_reset_at_yaw_pi_observes_inside_the_observation_space():
+    """The vehicle rests bias / kp short of the requested yaw; at +-pi that rest yaw is wrapped, as the
+    attitude channel's bounds are (seeds 0, 3 and 4 rested past pi before it was)."""
+    env = gym.make("IPEGroundAvoid-v0")
+    for seed in (0, 3, 4):
+        obs, _ = env.reset(seed=seed, options={"yaw": np.pi})
+        assert env.observation_space.contains(obs)
+    env.close()
 
 
 # ------------------------------------------------------------------ calibration

@@ -295,7 +295,7 @@ def test_the_reset_leaves_the_first_row_as_good_a_free_air_reference_as_the_firs
     """Hovering in free air, how far the first row's pair differences and the mean of the first
     second (TemporalSettings.reference_s, 20 rows) are off the flight's later mean. The averaged
     reference was adopted when the reset trimmed the rotors against the wake's draw, so the first
-    row carried it (a median 0.0035, half a wall's change at 3-4 R, against 0.0011 for the mean).
+    row carried it (a median 0.0035, a third of a wall's change at 4 R, against 0.0011 for the mean).
     The trim now holds the wake at its mean: the first row is no outlier."""
     one, averaged = [], []
     for seed in range(40, 48):

@@ -2,6 +2,7 @@
 the numbers of docs/reproduction/physical/report.md, "What still holds".
 
     python examples/hover_excursions.py --seeds 11-50
+    python examples/hover_excursions.py --surfaces wall --config no_wake.yaml  # one effect off
 
 For each surface and seed the vehicle is reset where the surface is 3 rotor radii away, holds that
 point for 30 s in position mode, and its largest distance from it (true position) is the seed's
@@ -29,21 +30,30 @@ COLUMNS = ("ground", "ceiling", "wall")  # the effects' distance columns
 EARLY = 3.0  # s: the first tenth of a 30 s hold
 
 
-def excursion(surface: str, seed: int, seconds: float = 30.0) -> tuple[float, float]:
+def excursion(surface: str, seed: int, seconds: float = 30.0, config: str | None = None) -> tuple[float, float]:
     """The largest distance (m) from the hold point, 3 R from ``surface``, over ``seconds``, and the
-    time (s) at which it was reached."""
+    time (s) at which it was reached; ``config`` is a YAML file of config overrides. A hold that
+    ends early (a collision, or out of the arena) has an infinite excursion at the time it ended; a
+    non-finite observation raises FloatingPointError."""
     env_id, near, axis, sign = HOLDS[surface]
-    env = gym.make(env_id, action_mode="position")
+    env = gym.make(env_id, action_mode="position", config=config)
     sim = env.unwrapped.simulator
     env.reset(seed=seed, options={"position": near})
     target = np.array(near)
     target[axis] += sign * (sim.effects.distance[0, COLUMNS.index(surface)] - 3 * sim.rotor_radius)
     env.reset(seed=seed, options={"position": tuple(target)})
+    if abs(sim.effects.distance[0, COLUMNS.index(surface)] - 3 * sim.rotor_radius) > 1e-3:
+        raise RuntimeError(f"seed {seed}: the hold point is not 3 R from the {surface}")
     steps = round(seconds / env.unwrapped.dt)
     distances = np.empty(steps)
     for step in range(steps):
-        env.step(target.astype(np.float32))
-        distances[step] = np.linalg.norm(sim.true_state(0)["position"] - target)
+        obs, _, terminated, _, _ = env.step(target.astype(np.float32))
+        if not all(np.isfinite(value).all() for value in obs.values()):
+            raise FloatingPointError(f"seed {seed}: a non-finite observation at step {step} by the {surface}")
+        distances[step] = np.inf if terminated else np.linalg.norm(sim.true_state(0)["position"] - target)
+        if terminated:
+            distances = distances[: step + 1]
+            break
     env.close()
     worst = int(np.argmax(distances))
     return float(distances[worst]), (worst + 1) * env.unwrapped.dt
@@ -64,20 +74,38 @@ def seed_range(text: str) -> list[int]:
     return seeds
 
 
+def positive(text: str) -> float:
+    """A bound in metres, more than zero."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a distance in m above 0, got {text!r}")
+    return value
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=seed_range, default="11-50", help="seeds, '11-50' or '11,12' (default: 11-50)")
-    parser.add_argument("--bound", type=float, default=0.02, help="excursion bound, m (default: 0.02)")
+    parser.add_argument("--bound", type=positive, default=0.02, help="excursion bound, m (default: 0.02)")
     parser.add_argument("--surfaces", default="ground,ceiling,wall", help="default: ground,ceiling,wall")
+    parser.add_argument(
+        "--config", default="", help="YAML file of config overrides, e.g. an effect switched off (default: none)"
+    )
     args = parser.parse_args()
     seeds = args.seeds
-    surfaces = args.surfaces.split(",")
+    surfaces = [name.strip() for name in args.surfaces.split(",")]
     for surface in surfaces:
         if surface not in HOLDS:
             parser.error(f"unknown surface {surface!r}: choose from {', '.join(HOLDS)}")
+    try:  # a missing file or an unknown key: say so before flying
+        gym.make(HOLDS[surfaces[0]][0], config=args.config or None).close()
+    except (OSError, ValueError) as error:
+        parser.error(str(error))
     total_past = early = 0
     for surface in surfaces:
-        holds = np.array([excursion(surface, seed) for seed in seeds])
+        holds = np.array([excursion(surface, seed, config=args.config or None) for seed in seeds])
         values = holds[:, 0]
         early += int(np.sum(holds[:, 1] <= EARLY))
         past = [(seed, value) for seed, value in zip(seeds, values, strict=True) if value > args.bound]
@@ -85,7 +113,8 @@ def main() -> None:
         listed = ", ".join(f"{seed} ({100 * value:.2f} cm)" for seed, value in past) or "none"
         print(
             f"{surface:8s} median {100 * np.median(values):.2f} cm, largest {100 * values.max():.2f} cm; "
-            f"past {100 * args.bound:g} cm: {listed}"
+            f"past {100 * args.bound:g} cm: {listed}",
+            flush=True,
         )
     count = len(seeds) * len(surfaces)
     print(f"{total_past} of {count} holds past {100 * args.bound:g} cm")

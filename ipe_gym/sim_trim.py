@@ -17,9 +17,11 @@ for a while. The attitude filter knows the gyro's bias, but the rate loops read 
 they rest only where the attitude loop asks for the bias as a rate: the attitude setpoint leads the
 attitude by bias / kp (a few mrad; in yaw the vehicle rests that much short of the requested yaw).
 The accelerometer's bias leaves the translation observer a steady position and velocity error
-(:meth:`ipe_gym.flight.estimator.TranslationObserver.steady_error`) that the position loop's
-integral already answers. Before these were trimmed, a reset started a transient of about 2 mm rms
-from the biases and 4-5 mm rms (vertical) from the wake's draw, over its first 1-2 s.
+(:meth:`ipe_gym.flight.estimator.TranslationObserver.steady_error`): the vehicle rests where the
+position estimate reads the setpoint, and the position loop's integral is the trimmed acceleration
+plus kd times the velocity error, which the loop's damping term takes off again. Before these were
+trimmed, a reset started a transient of about 2 mm rms from the biases and 4-5 mm rms (vertical)
+from the wake's draw, over its first 1-2 s.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ipe_gym.flight.control import GRAVITY, tilt_against, trim_acceleration
-from ipe_gym.flight.rotations import quat_from_euler, quat_rotate
+from ipe_gym.flight.rotations import quat_from_euler, quat_rotate, wrap_angle
 from ipe_gym.physics.effects import RotorEffects
 from ipe_gym.physics.nuisance import fill_inputs, run_nuisances
 
@@ -46,8 +48,9 @@ def trim_at_rest(sim: FlightSimulator, i: int, effects: RotorEffects, yaw: float
     integrators and both estimators. Returns the attitude and the attitude setpoint (roll, pitch,
     yaw; rad); the total commanded thrust is ``sim.state.thrust_sp[i]``."""
     d, s = sim.datas[i], sim.state
-    lead = s.gyro_bias[i] / sim.attitude_ctrl.gains[0]  # rad: bias / kp of the attitude loop
-    rest_yaw = yaw - lead[2]
+    kp = sim.attitude_ctrl.gains[0]
+    lead = np.divide(s.gyro_bias[i], kp, out=np.zeros(3), where=kp > 0)  # rad: bias / kp of the attitude loop
+    rest_yaw = float(wrap_angle(np.array(yaw - lead[2])))  # in [-pi, pi), as the attitude channels are
     roll = pitch = 0.0
     setpoint_position = d.qpos[:3].copy()
     if np.any(s.gyro_bias[i]) or np.any(s.acc_bias[i]):  # the rest pose moves: sense it there

@@ -132,8 +132,9 @@ class PositionController:
         self.acceleration = np.zeros((n, 3))
 
     def reset(self, index: int, trim_acceleration: np.ndarray | None = None) -> None:
-        """Zero the integrators of env ``index``, or preload them with ``trim_acceleration`` (m/s^2);
-        at rest on the setpoint the command is the integral term alone."""
+        """Zero the integrators of env ``index``, or preload them with ``trim_acceleration`` (m/s^2):
+        at rest on the setpoint, with a velocity estimate of zero, the command is the integral term
+        alone (a reset with a biased velocity estimate adds kd times its error; :mod:`ipe_gym.sim_trim`)."""
         self.integral[index] = (
             0.0 if trim_acceleration is None else _clip(trim_acceleration, -self.integral_limit, self.integral_limit)
         )

@@ -177,7 +177,6 @@ class TranslationObserver:
         bandwidth = c.translation_bandwidth
         self.position_gain = min(1.0, 2.0 * bandwidth * mocap_period)
         self.velocity_gain = bandwidth**2 * mocap_period  # 1/s
-        self.mocap_period = mocap_period
         self.position = np.zeros((n, 3))
         self.velocity = np.zeros((n, 3))
 

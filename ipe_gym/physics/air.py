@@ -67,7 +67,9 @@ class Air(Nuisance[AirConfig]):
         state[:] = rng.standard_normal(6)
 
     def hold_steady(self, state: np.ndarray) -> None:
-        state[3:] = 0.0  # a gust (gust_time, 0.5 s) is gone before the loop settles; a draft (10 s) stays
+        # a gust (gust_time, 0.5 s by default) is gone before the loop settles; a draft (draft_time,
+        # 10 s) is part of the room the vehicle has been hovering in, so it stays trimmed
+        state[3:] = 0.0
 
     @staticmethod
     def kernel(

@@ -26,7 +26,9 @@ simulator's loop calls through its address::
   of a substep are what the IMU reads at its next sample.
 
 The simulator runs the active effects in registration order (the wake first), and at each reset
-calls :meth:`Nuisance.reset` with the vehicle's state slice and the env's generator. An effect is
+calls :meth:`Nuisance.reset` with the vehicle's state slice and the env's generator. The reset's
+trim then runs the kernels on a copy of the state in which :meth:`Nuisance.hold_steady` has set what
+fluctuates to its mean, so a vehicle starts balanced against the effect's steady part. An effect is
 active when its config says ``enabled: true`` (a user's effect is off until enabled). ``noise_scale``
 scales every effect's randomness: each effect applies it in :meth:`Nuisance.params` and
 :meth:`Nuisance.reset` (its spreads and intensities times ``noise_scale``).

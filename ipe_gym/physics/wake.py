@@ -92,7 +92,9 @@ class Wake(Nuisance[WakeConfig]):
             state[1::2] = first / (1.0 + a) + fresh * a / (1.0 + a)
 
     def hold_steady(self, state: np.ndarray) -> None:
-        state[:] = 0.0  # the mean: it decorrelates within correlation_time (0.05 s near no surface)
+        # the mean, whatever correlation_time is set to: at the default 0.05 s the draw is gone
+        # long before the position loop settles, and a slower wake is still a fluctuation
+        state[:] = 0.0
 
     @staticmethod
     def kernel(
