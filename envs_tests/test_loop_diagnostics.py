@@ -69,8 +69,9 @@ def test_the_obstacle_hit_is_named_by_the_contact_not_by_the_nearest_distance(ru
     env.close()
 
 
-def test_the_seed_option_takes_a_range_or_a_list(run_example):
-    seed_range = run_example("collisions_in_loop.py")["seed_range"]
+def test_the_seed_option_takes_a_range_or_a_list():
+    from ipe_gym.cli.arguments import seed_list as seed_range  # the examples' --seeds
+
     assert seed_range("3-6") == [3, 4, 5, 6]
     assert seed_range("1000,1002") == [1000, 1002]
     with pytest.raises(ValueError):

@@ -39,6 +39,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ipe_gym.cli.arguments import seed_list
+
 NEAR_R = 4.0  # rotor radii: the steps before the hit counted as near the surface hit
 REACTION_S = 0.25  # s: about two refreshes of the 12.5 Hz estimate
 CLASSES = ("entered and hit", "pushed into it", "not sensed", "sensed, too late")
@@ -188,14 +190,6 @@ def fly(
     return collisions, outcomes
 
 
-def seed_range(text: str) -> list[int]:
-    """``"0-99"`` or ``"3,5,8"`` as a list of seeds."""
-    if "-" in text and "," not in text:
-        low, high = (int(part) for part in text.split("-"))
-        return list(range(low, high + 1))
-    return [int(part) for part in text.split(",")]
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("models", help="an 'ipe-gym models' folder with a temporal estimator")
@@ -205,7 +199,7 @@ def main() -> None:
     parser.add_argument("--config", default=None, help="avoidance config overrides (YAML), as ipe-gym benchmark's")
     args = parser.parse_args()
     try:
-        seeds = seed_range(args.seeds)
+        seeds = seed_list(args.seeds)
     except ValueError:
         parser.error(f"--seeds must be a range a-b or comma-separated integers, got {args.seeds!r}")
     collisions, outcomes = fly(args.models, args.task, seeds, args.split, args.config)

@@ -20,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 
 import ipe_gym  # noqa: F401  (registers the env ids)
+from ipe_gym.cli.arguments import positive, seed_list
 
 HOLDS = {  # surface: env id, a start near it, the axis and sign that lead away from it
     "ground": ("IPEGround-v0", (0.0, 0.0, 0.12), 2, -1.0),
@@ -59,35 +60,9 @@ def excursion(surface: str, seed: int, seconds: float = 30.0, config: str | None
     return float(distances[worst]), (worst + 1) * env.unwrapped.dt
 
 
-def seed_range(text: str) -> list[int]:
-    """'11-50' or '11,12,13' as a list of seeds."""
-    try:
-        if "-" in text:
-            first, last = (int(part) for part in text.split("-"))
-            seeds = list(range(first, last + 1))
-        else:
-            seeds = [int(part) for part in text.split(",")]
-    except ValueError:
-        seeds = []
-    if not seeds or min(seeds) < 0:
-        raise argparse.ArgumentTypeError(f"expected seeds as '11-50' or '11,12,13', got {text!r}")
-    return seeds
-
-
-def positive(text: str) -> float:
-    """A bound in metres, more than zero."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"expected a distance in m above 0, got {text!r}")
-    return value
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=seed_range, default="11-50", help="seeds, '11-50' or '11,12' (default: 11-50)")
+    parser.add_argument("--seeds", type=seed_list, default="11-50", help="seeds, '11-50' or '11,12' (default: 11-50)")
     parser.add_argument("--bound", type=positive, default=0.02, help="excursion bound, m (default: 0.02)")
     parser.add_argument("--surfaces", default="ground,ceiling,wall", help="default: ground,ceiling,wall")
     parser.add_argument(

@@ -260,11 +260,11 @@ class FlightSimulator:
     ) -> None:
         """Put vehicle i at rest, hovering at ``position`` (m) with ``yaw`` (rad) and leaning into any
         steady sideways push (:func:`ipe_gym.sim_trim.trim_at_rest`). With the IMU's biases it rests
-        where its position estimate reads ``position`` (up to about 0.1 mm from it) and a few mrad
-        short of ``yaw``, where the yaw loop's error balances the gyro's bias; the setpoints are
-        ``position`` and ``yaw``. ``obstacle_offsets`` (n_mocap, 3) m move and ``obstacle_yaws``
-        (n_mocap,) rad turn (about the world z axis) the scene's movable obstacles for this vehicle
-        (default: neither)."""
+        where its position estimate reads ``position`` (about 0.03 mm per standard deviation of the
+        accelerometer's bias from it) and a few mrad short of ``yaw``, where the yaw loop's error
+        balances the gyro's bias; the setpoints are ``position`` and ``yaw``. ``obstacle_offsets``
+        (n_mocap, 3) m move and ``obstacle_yaws`` (n_mocap,) rad turn (about the world z axis) the
+        scene's movable obstacles for this vehicle (default: neither)."""
         model, d, s = self.model, self.datas[i], self.state
         mujoco.mj_resetData(model, d)
         place_obstacles(d, obstacle_offsets, obstacle_yaws)

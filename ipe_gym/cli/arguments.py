@@ -57,6 +57,22 @@ def positive(text: str) -> float:
     return _finite_number(text, at_least_zero=False)
 
 
+def seed_list(text: str) -> list[int]:
+    """An argparse type: seeds as a range ``"a-b"`` (both ends included) or comma-separated
+    (``"3,5,8"``), whole numbers >= 0; ValueError otherwise."""
+    try:
+        if "-" in text and "," not in text:
+            low, high = (int(part) for part in text.split("-"))
+            seeds = list(range(low, high + 1))
+        else:
+            seeds = [int(part) for part in text.split(",")]
+    except ValueError:
+        seeds = []
+    if not seeds or min(seeds) < 0:
+        raise ValueError(f"seeds must be a range a-b or comma-separated whole numbers >= 0, got {text!r}")
+    return seeds
+
+
 def non_negative(text: str) -> float:
     """An argparse type: a finite number >= 0."""
     return _finite_number(text, at_least_zero=True)
