@@ -21,6 +21,11 @@ The ratios the targets judge (one env against bare MuJoCo, physical against idea
 of 50 steps, and prints the median over the rounds of each round's ratio. This shared machine's
 speed drifts by up to 2x for seconds at a time, so ratios of configurations measured one after the
 other in separate processes (the "vs bare" column of the other rows) can be off by tens of percent.
+Bare MuJoCo runs as the bindings set it up, with their profiling timer (``mjcb_time``) reading the
+clock around every stage; ipe-gym switches it off while it steps (``ipe_gym.mujoco_native``). The
+paired run also prints the env against bare MuJoCo with the timer off ("bare untimed", the
+like-for-like ratio), and the env's own ``mj_step`` calls alone (the flight stack's compiled phases
+inside them, no Python around them) against bare: the most that cutting the Python side could give.
 
 ``--against REV`` measures the same configurations of the package as it was at git revision REV
 (extracted with ``git archive`` into a temporary folder, run by the same interpreter), interleaved
@@ -48,9 +53,16 @@ import tempfile
 import time
 from pathlib import Path
 
-# one env: at least 100x real time and 0.5 of bare MuJoCo (issue #11); 32 envs: 0.5 per vehicle-step;
-# the physical preset (every nuisance effect on, the cf134 default) within 15 % of ideal (issue #13)
-TARGETS = {"single_rtf": 100.0, "single_vs_bare": 0.5, "vector32_vs_bare": 0.5, "physical_vs_ideal": 0.85}
+# one env: at least 100x real time and 0.5 of bare MuJoCo (issue #11), 0.8 (issue #16); 32 envs: 0.5
+# per vehicle-step; the physical preset (every nuisance effect on, the cf134 default) within 15 % of
+# ideal (issue #13)
+TARGETS = {
+    "single_rtf": 100.0,
+    "single_vs_bare": 0.5,
+    "single_vs_bare_fast": 0.8,
+    "vector32_vs_bare": 0.5,
+    "physical_vs_ideal": 0.85,
+}
 PAIRED_BLOCK = 50  # env steps per block of the paired measurement (2.5 s simulated, about 30 ms)
 
 
@@ -92,7 +104,7 @@ def _measure(kind: str, env_id: str, n: int, steps: int, repeats: int) -> dict:
             rates.append(steps * sim.control_dt / (time.process_time() - start))
     elif kind == "paired":
         # one env, the same env on the ideal preset and bare MuJoCo (as in "bare") stepped in turn, in
-        # blocks of PAIRED_BLOCK steps, in one process: each round's three times see the same state of
+        # blocks of PAIRED_BLOCK steps, in one process: each round's times see the same state of
         # this shared machine, whose speed was seen to halve for seconds at a time, so the drift that
         # separate processes measure at different moments cancels in the median of the rounds' ratios
         physical = gym.make(env_id, max_episode_steps=None)
@@ -104,7 +116,22 @@ def _measure(kind: str, env_id: str, n: int, steps: int, repeats: int) -> dict:
         data.ctrl[:] = sim.hover_thrust / sim.curve.max_thrust
         data.act[:] = data.ctrl
         action = np.zeros(physical.action_space.shape, np.float32)
-        times: dict[str, list[float]] = {"single": [], "single-ideal": [], "bare": []}
+        timer = _timer_slot()  # MuJoCo's profiling timer (mjcb_time), which the bindings install
+        default_timer = timer.value if timer is not None else None
+        # the time inside the simulator's mj_step calls (the flight stack's compiled phases
+        # included, no Python around them): what one env would cost with no Python at all
+        stepping = [0.0]
+        timed_inside = hasattr(sim, "_step_vehicles")  # revisions before the native step lack it
+        if timed_inside:
+            step_vehicles = sim._step_vehicles
+
+            def timed_step_vehicles() -> None:
+                start = time.perf_counter()
+                step_vehicles()
+                stepping[0] += time.perf_counter() - start
+
+            sim._step_vehicles = timed_step_vehicles
+        times: dict[str, list[float]] = {k: [] for k in ("single", "single-ideal", "bare", "bare-untimed", "inner")}
         per_episode = max(1, steps // PAIRED_BLOCK)  # reset as often as the "single" runs do
         for r in range(max(1, steps * repeats // PAIRED_BLOCK)):
             if r % per_episode == 0:
@@ -113,19 +140,40 @@ def _measure(kind: str, env_id: str, n: int, steps: int, repeats: int) -> dict:
                 physical.step(action)  # compile (or load the cache) before timing
                 ideal.step(action)
             for label, env in (("single", physical), ("single-ideal", ideal)):
-                start = time.process_time()
+                stepping[0] = 0.0
+                wall, start = time.perf_counter(), time.process_time()
                 for _ in range(PAIRED_BLOCK):
                     env.step(action)
                 times[label].append(time.process_time() - start)
-            start = time.process_time()
-            for _ in range(PAIRED_BLOCK):
-                mujoco.mj_step(model, data, nstep=sim.substeps)
-            times["bare"].append(time.process_time() - start)
-        rounds = list(zip(times["single"], times["single-ideal"], times["bare"], strict=True))
+                if label == "single":  # the block's CPU time, scaled by the share spent in mj_step
+                    times["inner"].append(times[label][-1] * stepping[0] / (time.perf_counter() - wall))
+            for label, pointer in (("bare", default_timer), ("bare-untimed", None)):
+                if timer is not None:
+                    timer.value = pointer
+                start = time.process_time()
+                for _ in range(PAIRED_BLOCK):
+                    mujoco.mj_step(model, data, nstep=sim.substeps)
+                times[label].append(time.process_time() - start)
+            if timer is not None:
+                timer.value = default_timer
+        rounds = list(
+            zip(
+                times["single"],
+                times["single-ideal"],
+                times["bare"],
+                times["bare-untimed"],
+                times["inner"],
+                strict=True,
+            )
+        )
         return {
-            "single_vs_bare": statistics.median(b / p for p, _, b in rounds),
-            "ideal_vs_bare": statistics.median(b / i for _, i, b in rounds),
-            "physical_vs_ideal": statistics.median(i / p for p, i, _ in rounds),
+            "single_vs_bare": statistics.median(b / p for p, _, b, _, _ in rounds),
+            "ideal_vs_bare": statistics.median(b / i for _, i, b, _, _ in rounds),
+            "physical_vs_ideal": statistics.median(i / p for p, i, _, _, _ in rounds),
+            "single_vs_untimed_bare": statistics.median(u / p for p, _, _, u, _ in rounds)
+            if timer is not None
+            else float("nan"),
+            "mj_step_vs_bare": statistics.median(b / m for _, _, b, _, m in rounds) if timed_inside else float("nan"),
             "rounds": len(rounds),
         }
     elif kind == "bare-flight":
@@ -170,6 +218,21 @@ def _measure(kind: str, env_id: str, n: int, steps: int, repeats: int) -> dict:
             rates.append(steps * dt / (time.process_time() - start))  # per env
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return {"rate": statistics.median(rates), "rates": rates, "peak_mb": peak_mb}
+
+
+def _timer_slot():
+    """MuJoCo's global ``mjcb_time`` pointer (ctypes), or None where it cannot be reached."""
+    import ctypes
+    import glob
+
+    import mujoco
+
+    for path in sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*"))):
+        try:
+            return ctypes.c_void_p.in_dll(ctypes.CDLL(path), "mjcb_time")
+        except (OSError, ValueError):
+            continue
+    return None
 
 
 def _run_child(kind: str, env_id: str, n: int, steps: int, repeats: int, package: str | None = None) -> dict:
@@ -244,6 +307,8 @@ def _report(steps: int, repeats: int, sizes: list[int], old: str | None, revisio
         single["vs_bare"] = paired["single_vs_bare"]
         for label, key in (
             ("one env / bare, paired", "single_vs_bare"),
+            ("one env / bare untimed", "single_vs_untimed_bare"),
+            ("its mj_step / bare", "mj_step_vs_bare"),
             ("ideal / bare, paired", "ideal_vs_bare"),
             ("physical / ideal, paired", "physical_vs_ideal"),
         ):
@@ -264,6 +329,12 @@ def _report(steps: int, repeats: int, sizes: list[int], old: str | None, revisio
         if single["vs_bare"] < TARGETS["single_vs_bare"]:
             failures.append(
                 f"{env_id}: one env at {single['vs_bare']:.2f} of bare MuJoCo, paired, < {TARGETS['single_vs_bare']} (issue 11)"
+            )
+        if single["vs_bare"] < TARGETS["single_vs_bare_fast"]:
+            failures.append(
+                f"{env_id}: one env at {single['vs_bare']:.2f} of bare MuJoCo, paired, "
+                f"< {TARGETS['single_vs_bare_fast']} (issue 16; its mj_step calls alone, with no Python "
+                f"around them, are at {paired['mj_step_vs_bare']:.2f})"
             )
         for n in sizes:
             # keep the simulated time per configuration similar: fewer steps for more envs

@@ -144,3 +144,66 @@ def test_stepping_a_vehicles_data_outside_a_control_step_leaves_the_flight_stack
     gc.collect()
     assert data.userdata[0] == 0.0  # unmarked once its simulator is gone: the callback ignores it
     mujoco.mj_step(model, data, 2)
+
+
+def test_mujoco_profiling_timer_is_off_during_a_step_and_put_back_after():
+    """The env's data record no stage times (the timer was off; MuJoCo still counts the stages), a
+    user's timer is the one in place after the step, and other data keep timing with it; the
+    rollout is the same either way."""
+    env = gym.make("IPECeiling-v0")
+    env.reset(seed=3)
+    data = env.unwrapped.simulator.datas[0]
+    step_time = data.timer[mujoco.mjtTimer.mjTIMER_STEP].duration
+    other = mujoco.MjModel.from_xml_string(
+        "<mujoco><worldbody><body><freejoint/><geom size='.1'/></body></worldbody></mujoco>"
+    )
+    other_data = mujoco.MjData(other)
+    ticks = []
+
+    def user_timer():
+        ticks.append(1)
+        return float(len(ticks))
+
+    mujoco.set_mjcb_time(user_timer)
+    try:
+        for _ in range(3):
+            observation = env.step(np.zeros(3, np.float32))[0]
+        assert ticks == []  # MuJoCo never read the clock inside the env's step
+        assert data.timer[mujoco.mjtTimer.mjTIMER_STEP].duration == step_time
+        assert mujoco.get_mjcb_time() is user_timer
+        mujoco.mj_step(other, other_data)
+        assert ticks and other_data.timer[mujoco.mjtTimer.mjTIMER_STEP].duration > 0
+    finally:
+        mujoco.set_mjcb_time(None)
+    timed = _python(
+        "import numpy as np, gymnasium as gym, mujoco, ipe_gym\n"
+        "env = gym.make('IPECeiling-v0'); env.reset(seed=3)\n"
+        "timer = env.unwrapped.simulator.datas[0].timer[mujoco.mjtTimer.mjTIMER_STEP]\n"
+        "before = timer.duration\n"
+        "for _ in range(3): obs = env.step(np.zeros(3, np.float32))[0]\n"
+        "print(timer.duration > before)\n"
+        "print(obs['motor'].tobytes().hex())",
+        None,
+        IPE_GYM_MUJOCO_TIMERS="1",
+    )
+    assert timed.returncode == 0, timed.stderr
+    timed_steps, motor = timed.stdout.split()
+    assert timed_steps == "True"  # kept on when asked
+    assert motor == observation["motor"].tobytes().hex()  # timing changes no number
+
+
+def test_nested_profiling_timer_pauses_restore_what_the_first_found():
+    from ipe_gym.mujoco_native import ProfilingTimerPause
+
+    pause = ProfilingTimerPause()
+    slot = pause.slot()
+    assert slot is not None
+    before = slot.value
+    assert before is not None  # the bindings' default timer, installed with the first MjData
+    pause.pause()
+    pause.pause()
+    assert slot.value is None
+    pause.resume()
+    assert slot.value is None  # the outer pause still holds
+    pause.resume()
+    assert slot.value == before

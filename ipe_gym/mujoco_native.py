@@ -18,6 +18,14 @@ numba links its own runtime), so the compiled callback can be cached on disk lik
 ``native_step_available()`` is False when MuJoCo's library or that symbol cannot be found, or
 when ``IPE_GYM_NATIVE=0``; the simulator then runs the same kernels from a Python loop around
 ``mj_step1``/``mj_step2``, with identical numbers.
+
+MuJoCo's Python bindings install a profiling timer as ``mjcb_time`` when the first ``MjData`` is
+made; MuJoCo then reads the clock at the start and end of every stage of every substep, for
+``mjData.timer``. That was 20-30 us of a 25-substep control step (5-10 % of the env's step).
+``profiling_timer`` (a :class:`ProfilingTimerPause`) sets that process-wide pointer to NULL while
+the simulator steps (the C API's documented way to disable a callback) and puts back whatever it
+found afterwards, so other code's timers are untouched; ``IPE_GYM_MUJOCO_TIMERS=1`` keeps them on,
+for profiling MuJoCo's stages inside ipe-gym.
 """
 
 from __future__ import annotations
@@ -41,6 +49,7 @@ from numba.core import cgutils
 from ipe_gym.kernels import intrinsic, kernel
 
 NATIVE_ENV_VAR = "IPE_GYM_NATIVE"  # "0" forces the Python loop (tests compare the two)
+TIMERS_ENV_VAR = "IPE_GYM_MUJOCO_TIMERS"  # "1" keeps MuJoCo's profiling timer on while ipe-gym steps
 USERDATA_MARKER = 7.0216e11  # userdata[0] of data stepped by an ipe-gym simulator (any unlikely float)
 USERDATA_SIZE = 3  # marker, context address, vehicle index
 _USERDATA_SPEC = int(mujoco.mjtState.mjSTATE_USERDATA)
@@ -188,3 +197,58 @@ def control_callback_installed(callback) -> Iterator[None]:
             if _callback_users == 0 and _displaced is not None:
                 mujoco.set_mjcb_control(_displaced)
                 _displaced = None
+
+
+def keep_mujoco_timers() -> bool:
+    """Whether ``IPE_GYM_MUJOCO_TIMERS=1`` asks simulators made from now on to leave MuJoCo's
+    profiling timer on (``mjData.timer`` then fills, at about 20 us per control step)."""
+    return os.environ.get(TIMERS_ENV_VAR, "0") == "1"
+
+
+class ProfilingTimerPause:
+    """MuJoCo's profiling timer (the global ``mjcb_time``) off between :meth:`pause` and
+    :meth:`resume`; nested and concurrent pauses (``mj_step`` releases the GIL) restore the pointer
+    the first one found when the last one ends. A no-op when the pointer cannot be reached or with
+    ``IPE_GYM_NATIVE=0`` (nothing native is touched then); a simulator made with
+    ``IPE_GYM_MUJOCO_TIMERS=1`` does not call it (:func:`keep_mujoco_timers`)."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._users = 0
+        self._saved: int | None = None
+        self._slot: ctypes.c_void_p | None = None
+        self._looked_up = False
+
+    def slot(self) -> ctypes.c_void_p | None:
+        """The ``mjcb_time`` pointer in MuJoCo's library, or None (see the class docstring)."""
+        if not self._looked_up:
+            self._looked_up = True
+            lib = None if native_disabled() else _library()
+            try:
+                self._slot = None if lib is None else ctypes.c_void_p.in_dll(lib, "mjcb_time")
+            except ValueError:  # a library without the symbol
+                self._slot = None
+        return self._slot
+
+    def pause(self) -> None:
+        slot = self._slot if self._looked_up else self.slot()
+        if slot is None:
+            return
+        with self._lock:
+            if self._users == 0:
+                self._saved = slot.value
+                slot.value = None
+            self._users += 1
+
+    def resume(self) -> None:
+        slot = self._slot
+        if slot is None:
+            return
+        with self._lock:
+            self._users -= 1
+            if self._users == 0:
+                slot.value = self._saved
+                self._saved = None
+
+
+profiling_timer = ProfilingTimerPause()  # the simulator's steps pause it (see the module docstring)

@@ -43,7 +43,14 @@ from ipe_gym.flight.control import GRAVITY, AttitudeRateController, Mixer, Posit
 from ipe_gym.flight.estimator import AttitudeEKF, TranslationObserver
 from ipe_gym.flight.rotations import qeuler, quat_from_euler
 from ipe_gym.flight.sensors import make_imu_noise, make_mocap
-from ipe_gym.mujoco_native import USERDATA_MARKER, USERDATA_SIZE, control_callback_installed, native_step_available
+from ipe_gym.mujoco_native import (
+    USERDATA_MARKER,
+    USERDATA_SIZE,
+    control_callback_installed,
+    keep_mujoco_timers,
+    native_step_available,
+    profiling_timer,
+)
 from ipe_gym.physics.effects import ProximityEffects, RotorEffects
 from ipe_gym.physics.motors import make_thrust_curve, motor_config
 from ipe_gym.physics.nuisance import NuisanceIO, VehicleContext, make_nuisances
@@ -184,6 +191,7 @@ class FlightSimulator:
         # live views of each vehicle's bad-acceleration warning count (MuJoCo resets such a vehicle)
         self._bad_qacc = [d.warning[_BAD_QACC] for d in self.datas]
         self.native = native_step_available()
+        self._timer_pause = None if keep_mujoco_timers() else profiling_timer
         if self.native:
             from ipe_gym.sim_callback import control_callback  # compiled once per machine, then cached
 
@@ -347,10 +355,17 @@ class FlightSimulator:
             s.command[:] = np.clip(motor_command, 0.0, 1.0)
             s.fraction[:] = self.curve.thrust_fraction(s.command)
         s.collided[:] = 0
-        if self.native:
-            self._native_control_step()
-        else:
-            self._python_control_step()
+        timer = self._timer_pause  # MuJoCo's stage timers cost 5-10 % of the step (ipe_gym.mujoco_native)
+        if timer is not None:
+            timer.pause()
+        try:
+            if self.native:
+                self._native_control_step()
+            else:
+                self._python_control_step()
+        finally:
+            if timer is not None:
+                timer.resume()
         self._check_finite()
 
     def _native_control_step(self) -> None:
