@@ -69,13 +69,20 @@ def test_the_obstacle_hit_is_named_by_the_contact_not_by_the_nearest_distance(ru
     env.close()
 
 
-def test_the_seed_option_takes_a_range_or_a_list():
+def test_the_seed_option_takes_a_range_or_a_list(capsys):
+    import argparse
+
     from ipe_gym.cli.arguments import seed_list as seed_range  # the examples' --seeds
 
     assert seed_range("3-6") == [3, 4, 5, 6]
     assert seed_range("1000,1002") == [1000, 1002]
     with pytest.raises(ValueError):
         seed_range("a-b")
+    parser = argparse.ArgumentParser(prog="example")
+    parser.add_argument("--seeds", type=seed_range)
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--seeds", "3-a"])
+    assert "argument --seeds: seeds must be a range a-b or comma-separated" in capsys.readouterr().err
 
 
 def test_the_window_slope_recovers_a_known_stiffness_under_a_trend(run_example):

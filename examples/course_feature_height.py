@@ -22,6 +22,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ipe_gym.cli.arguments import seed_list
+
 AHEAD = 0.05  # m before the feature's near edge: the rotors reach the edge about a rotor arm later
 
 
@@ -101,20 +103,17 @@ def fly(models: str, policy_name: str, seeds: Sequence[int], config: str | None)
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("models", help="an 'ipe-gym models' folder with a temporal estimator")
-    parser.add_argument("--seeds", default="0-39", help="a range 'a-b' of course seeds (default: 0-39, tuning seeds)")
+    parser.add_argument(
+        "--seeds", type=seed_list, default="0-39", help="course seeds, '0-39' or '3,5,8' (default: 0-39, tuning seeds)"
+    )
     parser.add_argument(
         "--policies", default="pf-oracle,pf-temporal", help="comma-separated (default: pf-oracle,pf-temporal)"
     )
     parser.add_argument("--config", default=None, help="avoidance config overrides (YAML), as ipe-gym benchmark's")
     args = parser.parse_args()
-    try:
-        low, high = (int(part) for part in args.seeds.split("-"))
-    except ValueError:
-        parser.error(f"--seeds must be a range a-b, got {args.seeds!r}")
-    seeds = range(low, high + 1)
-    print(
-        f"course, seeds {args.seeds}: height {AHEAD * 1000:.0f} mm before the feature's edge, below its lower face (mm)"
-    )
+    seeds = args.seeds
+    listed = f"{seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else ",".join(map(str, seeds))
+    print(f"course, seeds {listed}: height {AHEAD * 1000:.0f} mm before the feature's edge, below its lower face (mm)")
     print()
     print("| policy | median [quartiles] | successes | the others | success | reaches the edge |")
     print("| --- | --- | ---: | ---: | ---: | ---: |")

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ipe_gym.cli.arguments import seed_list
 from ipe_gym.learning.temporal_evaluation import side_turn_deg
 
 NEAR_R = 6.0  # rotor radii: the steps counted are those with a wall this near
@@ -111,13 +112,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("models", help="an 'ipe-gym models' folder with a temporal estimator")
     parser.add_argument("--task", default="wall", help="a benchmark task with walls (default: wall)")
-    parser.add_argument("--seeds", default="1000", help="comma-separated episode seeds (default: 1000)")
+    parser.add_argument(
+        "--seeds", type=seed_list, default="1000", help="episode seeds, '1000-1009' or '1002,1005' (default: 1000)"
+    )
     parser.add_argument("--config", default=None, help="avoidance config overrides (YAML), as ipe-gym benchmark's")
     args = parser.parse_args()
-    try:
-        seeds = [int(s) for s in args.seeds.split(",")]
-    except ValueError:
-        parser.error(f"--seeds must be comma-separated integers, got {args.seeds!r}")
+    seeds = args.seeds
     print(
         f"| {args.task} seed | outcome | steps within {NEAR_R:g} R | side error, median | turned toward the goal "
         "| moved | attraction | push |"

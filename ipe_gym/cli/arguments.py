@@ -57,9 +57,14 @@ def positive(text: str) -> float:
     return _finite_number(text, at_least_zero=False)
 
 
+class SeedListError(argparse.ArgumentTypeError, ValueError):
+    """A bad seed list: argparse prints its message as the option's error, and callers that parse
+    the text themselves catch it as a ValueError."""
+
+
 def seed_list(text: str) -> list[int]:
     """An argparse type: seeds as a range ``"a-b"`` (both ends included) or comma-separated
-    (``"3,5,8"``), whole numbers >= 0; ValueError otherwise."""
+    (``"3,5,8"``), whole numbers >= 0; :class:`SeedListError` (a ValueError) otherwise."""
     try:
         if "-" in text and "," not in text:
             low, high = (int(part) for part in text.split("-"))
@@ -69,7 +74,7 @@ def seed_list(text: str) -> list[int]:
     except ValueError:
         seeds = []
     if not seeds or min(seeds) < 0:
-        raise ValueError(f"seeds must be a range a-b or comma-separated whole numbers >= 0, got {text!r}")
+        raise SeedListError(f"seeds must be a range a-b or comma-separated whole numbers >= 0, got {text!r}")
     return seeds
 
 
