@@ -207,3 +207,9 @@ def test_nested_profiling_timer_pauses_restore_what_the_first_found():
     assert slot.value is None  # the outer pause still holds
     pause.resume()
     assert slot.value == before
+    pause.resume()  # one resume too many changes nothing
+    assert slot.value == before
+    pause.pause()
+    assert slot.value is None
+    pause.resume()
+    assert slot.value == before

@@ -210,7 +210,8 @@ class ProfilingTimerPause:
     :meth:`resume`; nested and concurrent pauses (``mj_step`` releases the GIL) restore the pointer
     the first one found when the last one ends. A no-op when the pointer cannot be reached or with
     ``IPE_GYM_NATIVE=0`` (nothing native is touched then); a simulator made with
-    ``IPE_GYM_MUJOCO_TIMERS=1`` does not call it (:func:`keep_mujoco_timers`)."""
+    ``IPE_GYM_MUJOCO_TIMERS=1`` does not call it (:func:`keep_mujoco_timers`). A timer that another
+    thread installs during a pause is replaced by the saved one when the pause ends."""
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
@@ -221,13 +222,14 @@ class ProfilingTimerPause:
 
     def slot(self) -> ctypes.c_void_p | None:
         """The ``mjcb_time`` pointer in MuJoCo's library, or None (see the class docstring)."""
-        if not self._looked_up:
-            self._looked_up = True
-            lib = None if native_disabled() else _library()
-            try:
-                self._slot = None if lib is None else ctypes.c_void_p.in_dll(lib, "mjcb_time")
-            except ValueError:  # a library without the symbol
-                self._slot = None
+        with self._lock:
+            if not self._looked_up:  # found before it is marked found: a pause never sees a half lookup
+                lib = None if native_disabled() else _library()
+                try:
+                    self._slot = None if lib is None else ctypes.c_void_p.in_dll(lib, "mjcb_time")
+                except ValueError:  # a library without the symbol
+                    self._slot = None
+                self._looked_up = True
         return self._slot
 
     def pause(self) -> None:
@@ -245,6 +247,8 @@ class ProfilingTimerPause:
         if slot is None:
             return
         with self._lock:
+            if self._users == 0:  # not paused (a resume without its pause)
+                return
             self._users -= 1
             if self._users == 0:
                 slot.value = self._saved

@@ -192,6 +192,8 @@ class FlightSimulator:
         self._bad_qacc = [d.warning[_BAD_QACC] for d in self.datas]
         self.native = native_step_available()
         self._timer_pause = None if keep_mujoco_timers() else profiling_timer
+        if self._timer_pause is not None:
+            self._timer_pause.slot()  # look MuJoCo's pointer up now, not inside the first step
         if self.native:
             from ipe_gym.sim_callback import control_callback  # compiled once per machine, then cached
 
