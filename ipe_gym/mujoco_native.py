@@ -201,7 +201,7 @@ def control_callback_installed(callback) -> Iterator[None]:
 
 def keep_mujoco_timers() -> bool:
     """Whether ``IPE_GYM_MUJOCO_TIMERS=1`` asks simulators made from now on to leave MuJoCo's
-    profiling timer on (``mjData.timer`` then fills, at about 20 us per control step)."""
+    profiling timer on (``mjData.timer`` then fills, at 20-30 us per control step)."""
     return os.environ.get(TIMERS_ENV_VAR, "0") == "1"
 
 
