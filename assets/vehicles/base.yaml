@@ -135,7 +135,11 @@ control:
     rate_hz: 20
     # The in-ceiling effect pulls the vehicle up with a gradient of up to ~8 1/s^2 (d/R = 1.2) and
     # the in-wall force pulls it sideways; both loops must overpower them (the rotor tip is only
-    # 7.6 mm from a wall at d_w/R = 1.2).
+    # 7.6 mm from a wall at d_w/R = 1.2). Source of the horizontal gains: the Crazyflie 2 firmware's
+    # PID position controller (platform_defaults_cf2.h), position kp 2 1/s into a velocity loop of
+    # 25 deg of tilt per m/s, i.e. 4.3 m/s^2 per m/s: kp 8.6 1/s^2 and kd 4.3 1/s as an acceleration
+    # law. Ours are about 16 % stiffer, with a larger integral (the firmware's velocity ki of 1 deg
+    # per m is 0.34 1/s^3 here) that trims each episode's drafts and payload offset in a few seconds.
     kp: [10.0, 10.0, 20.0]  # 1/s^2
     kd: [5.0, 5.0, 7.0]     # 1/s
     ki: [5.0, 5.0, 15.0]    # 1/s^3: z rejects IPE thrust changes within ~1.5 s
