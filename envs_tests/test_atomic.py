@@ -22,3 +22,16 @@ def test_a_failed_write_leaves_neither_file_nor_temporary(tmp_path):
             tmp.write_bytes(b"half")
             raise RuntimeError("interrupted")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_long_run_checks_its_output_first_and_the_error_names_it(tmp_path):
+    from ipe_gym.atomic import check_writable
+
+    check_writable(tmp_path / "new" / "baseline.json")  # its folder is made, nothing is left in it
+    assert (tmp_path / "new").is_dir() and not any((tmp_path / "new").iterdir())
+    with pytest.raises(OSError) as error:
+        check_writable("/proc/baseline.json")  # a folder no file can be made in
+    assert error.value.filename == "/proc/baseline.json"
+    with pytest.raises(OSError) as error:
+        write_bytes("/proc/baseline.json", b"{}")
+    assert error.value.filename == "/proc/baseline.json"  # not the hidden temporary file beside it

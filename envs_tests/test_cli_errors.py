@@ -224,3 +224,124 @@ def test_a_corrupt_file_of_a_models_folder_is_named(tmp_path, models, capsys, po
         ]
     )
     assert str(copy / "ground" / "run" / damaged) in message
+
+
+# ---- mistakes found by trying them one by one (each used to end in a traceback, a silent wrong
+# answer or a file left behind) ------------------------------------------------------------------
+
+
+def test_an_output_folder_that_is_a_file_is_named(tmp_path, cli_error):
+    taken = tmp_path / "taken.txt"
+    taken.write_text("mine")
+    message = cli_error(
+        ["benchmark", "--task", "ceiling", "--policies", "none", "--episodes", "1", "--out", str(taken)]
+    )
+    assert f"{taken} is a file; a folder is expected there" in message
+    assert taken.read_text() == "mine"
+
+
+def test_an_unwritable_output_names_the_output_not_its_lock(tmp_path, cli_error):
+    argv = ["collect", "--env", "IPECeiling-v0", "--trials", "1", "--duration", "1", "--workers", "1"]
+    message = cli_error([*argv, "--out", "/proc/ipe-gym-test.parquet"])
+    assert "/proc/ipe-gym-test.parquet" in message and ".lock" not in message
+
+
+def test_baseline_checks_the_env_the_filter_and_the_output_before_flying(tmp_path, cli_error, monkeypatch):
+    import ipe_gym.data.collection as collection
+
+    def no_flight(*args, **kwargs):
+        raise AssertionError("flew before the check")
+
+    monkeypatch.setattr(collection, "collect", no_flight)
+    argv = ["baseline", "--trials", "1", "--duration", "1", "--workers", "1"]
+    assert "unknown env id 'Nope-v0'" in cli_error([*argv, "--env", "Nope-v0", "--out", str(tmp_path / "b.json")])
+    assert "Nyquist" in cli_error([*argv, "--lowpass", "1000", "--out", str(tmp_path / "b.json")])
+    assert "/proc/b.json" in cli_error([*argv, "--out", "/proc/b.json"])
+
+
+@pytest.mark.parametrize(
+    "content, says",
+    [("[1, 2]", "is not an ipe-gym baseline file"), ('{"format": "ipe-gym baseline 1"}', "damaged"), ("x", "not JSON")],
+)
+def test_a_baseline_file_that_is_not_one_is_named(tmp_path, trained, content, says, cli_error):
+    data, _ = trained
+    baseline = tmp_path / "b.json"
+    baseline.write_text(content)
+    message = cli_error(
+        ["train", "--data", str(data), *TRAIN, "--baseline", str(baseline), "--out", str(tmp_path / "r")]
+    )
+    assert str(baseline) in message and says in message
+
+
+@pytest.mark.parametrize(
+    "extra, says",
+    [
+        (["--config", "NEG"], "nuisance.air.gust_std"),
+        (["--channels", "nope"], "observations.channels[0]"),
+        (["--surface", "nope"], "surface must be one of"),
+        (["--params", '{"near": 0}'], "near must be > 0 (d/R)"),
+        (["--split", "test"], "--split applies with --pilot"),
+    ],
+)
+def test_collect_refuses_a_bad_setting_before_writing_anything(tmp_path, extra, says, cli_error):
+    negative = tmp_path / "neg.yaml"
+    negative.write_text("nuisance:\n  air: {gust_std: -1}\n")
+    extra = [str(negative) if value == "NEG" else value for value in extra]
+    out = tmp_path / "data" / "c.parquet"
+    argv = ["collect", "--env", "IPECeiling-v0", "--trials", "1", "--duration", "1", "--workers", "1"]
+    message = cli_error([*argv, *extra, "--out", str(out)])
+    assert says in message
+    assert not out.parent.exists() or not any(out.parent.iterdir())  # no parts folder, no manifest
+
+
+def test_models_asks_for_two_trials_before_flying(tmp_path, cli_error):
+    message = cli_error(
+        ["models", "--obstacles", "ceiling", "--no-temporal", "--trials", "1", "--out", str(tmp_path / "m")]
+    )
+    assert "--trials" in message and "must be >= 2" in message
+    assert not (tmp_path / "m").exists()
+
+
+def test_reproduce_refuses_quick_with_another_size(tmp_path, cli_error):
+    message = cli_error(["reproduce", "ceiling", "--quick", "--size", "full", "--out", str(tmp_path / "r")])
+    assert "contradict" in message
+    assert not (tmp_path / "r").exists()
+
+
+def test_benchmark_refuses_an_empty_task_or_policy_list(tmp_path, cli_error):
+    assert "--task names no task" in cli_error(["benchmark", "--task", "", "--out", str(tmp_path / "b")])
+    assert "--policies names no policy" in cli_error(["benchmark", "--policies", ",", "--out", str(tmp_path / "b")])
+
+
+def test_evaluate_writes_no_figure_when_a_run_file_is_missing(trained, tmp_path, cli_error):
+    _, run = trained
+    copy = tmp_path / "run"
+    shutil.copytree(run, copy)
+    for figure in copy.glob("*.png"):
+        figure.unlink()
+    (copy / "I1.npz").unlink()
+    message = cli_error(["evaluate", str(copy)])
+    assert "I1.npz is missing" in message
+    assert not list(copy.glob("*.png"))
+
+
+def test_plot_writes_the_file_it_names(trained, tmp_path, capsys, cli_error):
+    data, _ = trained
+    assert main(["plot", "dataset", str(data), "--out", str(tmp_path / "figure")]) == 0
+    assert (tmp_path / "figure.png").is_file()
+    assert f"wrote {tmp_path / 'figure.png'}" in capsys.readouterr().out
+    assert "is a folder" in cli_error(["plot", "dataset", str(data), "--out", str(tmp_path)])
+
+
+def test_render_checks_its_file_name_before_rendering(tmp_path, cli_error):
+    assert "is a folder" in cli_error(["render", "--env", "IPECeiling-v0", "--out", str(tmp_path)])
+    assert "image file name" in cli_error(["render", "--env", "IPECeiling-v0", "--out", str(tmp_path / "frame")])
+
+
+def test_a_folder_given_for_a_file_is_called_a_folder(tmp_path, cli_error):
+    message = cli_error(["train", "--data", str(tmp_path), *TRAIN, "--out", str(tmp_path / "run")])
+    assert "is a folder" in message
+    message = cli_error(
+        ["collect", "--env", "IPECeiling-v0", "--config", str(tmp_path), "--out", str(tmp_path / "c.parquet")]
+    )
+    assert "is a folder" in message

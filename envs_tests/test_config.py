@@ -47,6 +47,10 @@ def test_yaml_file_override_and_missing_file(tmp_path):
     assert build_config("ground", path)["noise_scale"] == 0.5
     with pytest.raises(FileNotFoundError, match="does_not_exist.yaml"):
         build_config("ground", tmp_path / "does_not_exist.yaml")
+    with pytest.raises(IsADirectoryError, match="is a folder"):
+        build_config("ground", tmp_path)
+    with pytest.raises(TypeError, match="config must be a mapping, a path to a YAML file or None, got list"):
+        build_config("ground", [1, 2])
 
 
 def test_vehicle_swap_brings_that_vehicles_defaults():

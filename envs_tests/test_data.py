@@ -202,3 +202,23 @@ def test_generalization_routes_label_every_zone_without_collision(env_id, scene,
 def test_plot_dataset(ceiling_data, tmp_path):
     out = plot_dataset(ceiling_data[0], tmp_path / "fig.png")
     assert out.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    "name, params, says",
+    [
+        ("sinusoid", {"near": -1.0}, r"near must be > 0 \(d/R\)"),
+        ("sinusoid", {"near": 7.0}, "near must be below far"),
+        ("hover", {"ratios": (1.2, 0.0)}, r"ratios must be > 0 \(d/R\)"),
+        ("waypoints", {"speed": 0.0}, r"speed must be > 0 \(m/s\)"),
+        ("manoeuvre", {"dither_hz": 0.0}, r"dither_hz must be > 0 \(Hz\)"),
+        ("free", {"radius": float("inf")}, "radius must be finite"),
+    ],
+)
+def test_trajectory_parameters_are_checked_where_every_trajectory_shares_them(name, params, says):
+    from ipe_gym.data.trajectories import TRAJECTORIES, make_trajectory
+
+    for each in TRAJECTORIES:  # every trajectory's defaults pass
+        make_trajectory(each)
+    with pytest.raises(ValueError, match=says):
+        make_trajectory(name, **params)

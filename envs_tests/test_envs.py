@@ -89,6 +89,10 @@ def test_reset_options_and_their_errors():
         env.reset(options={"position": (0.0, 0.0, 9.0)})
     with pytest.raises(ValueError, match="3 finite numbers"):
         env.reset(options={"position": (0.0, np.nan, 1.0)})
+    with pytest.raises(ValueError, match="3 finite numbers"):
+        env.reset(options={"position": ("a", 0.0, 1.0)})
+    with pytest.raises(ValueError, match="reset option 'yaw' must be a number"):
+        env.reset(options={"yaw": "abc"})
 
 
 def test_bad_actions_and_kwargs_are_clear_errors():
@@ -98,6 +102,10 @@ def test_bad_actions_and_kwargs_are_clear_errors():
         env.step(np.array([np.nan, 0, 0], np.float32))
     with pytest.raises(ValueError, match="shape"):
         env.step(np.zeros(4, np.float32))
+    with pytest.raises(ValueError, match=r"action must be \(3,\) numbers, got 'abc'"):
+        env.step("abc")
+    with pytest.raises(ValueError, match="render_mode must be one of human, rgb_array, depth_array"):
+        gym.make("IPECeiling-v0", render_mode="nope")
     with pytest.raises(ValueError, match="action_mode"):
         gym.make("IPECeiling-v0", action_mode="thoughts")
     with pytest.raises(ValueError, match=r"'env\.max_sped'"):

@@ -149,7 +149,7 @@ def test_manoeuvre_stays_in_its_range_and_speed():
     far, _ = make_trajectory("manoeuvre", near=2.0, far=6.0, start=12.0)(surface, np.random.default_rng(0), 2000, 0.05)
     assert far[0, 2] == pytest.approx(12.0 * radius, abs=0.0101)  # within the dither
     assert far[:, 2].min() >= 2.0 * radius - 0.0101 and far[-1000:, 2].max() <= 6.0 * radius + 0.0101
-    with pytest.raises(ValueError, match="start must be a distance"):
+    with pytest.raises(ValueError, match=r"start must be > 0 \(d/R\)"):
         make_trajectory("manoeuvre", start=0.0)
 
 

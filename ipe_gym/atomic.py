@@ -10,12 +10,20 @@ from collections.abc import Iterator
 from pathlib import Path
 
 
+def naming(exc: OSError, path: str | Path) -> OSError:
+    """``exc`` again, naming ``path`` (the file the user gave) instead of a hidden file beside it."""
+    return type(exc)(exc.errno, exc.strerror, str(path))
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
     """Yield a temporary path to write; on success it replaces ``path``, on failure it is removed."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:  # name the target, not the temporary file beside it
+        raise naming(exc, path) from None
     os.close(fd)
     try:
         yield Path(tmp)
@@ -27,6 +35,18 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+def check_writable(path: str | Path) -> None:
+    """Make ``path``'s folder if missing and check that a file can be created in it, before a long
+    run that would write ``path`` only at its end; the OS's error names ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        with tempfile.TemporaryFile(dir=path.parent):
+            pass
+    except OSError as exc:
+        raise naming(exc, path) from None
 
 
 def write_bytes(path: str | Path, data: bytes) -> None:

@@ -78,7 +78,7 @@ def collect_command(args: argparse.Namespace) -> int:
             pilot=args.pilot,
             episodes=args.trials,
             seed=args.seed,
-            split=args.split,
+            split=args.split or "train",
             channels=channels,
             overwrite=args.overwrite,
             models=args.models or None,
@@ -102,6 +102,8 @@ def collect_command(args: argparse.Namespace) -> int:
             raise ValueError(
                 "--dither applies with --pilot; a trajectory takes its dither in --params, e.g. '{\"dither\": 0.015}'"
             )
+        if args.split is not None:
+            raise ValueError("--split applies with --pilot (a goal task's layouts); a trajectory flies no layouts")
         try:
             params = json.loads(args.params) if args.params else {}
         except ValueError as exc:
@@ -266,12 +268,16 @@ def benchmark_command(args: argparse.Namespace) -> int:
     from ipe_gym.envs import LAYOUT_TASKS, TASK_IDS
 
     tasks = list(TASK_IDS) if args.task == "all" else names(args.task)
+    if not tasks:
+        raise ValueError(f"--task names no task; give one of {', '.join(TASK_IDS)}, a comma list, or all")
     if (args.split is not None or args.difficulty is not None) and not any(task in LAYOUT_TASKS for task in tasks):
         raise ValueError(
             f"--split and --difficulty apply to the procedural tasks ({', '.join(LAYOUT_TASKS)}), none of which "
             f"is among --task {args.task}"
         )
     policies = names(args.policies)
+    if not policies:
+        raise ValueError("--policies names no policy; give a comma list, e.g. none,pf-oracle")
     with warnings.catch_warnings():
         # a policy's warning (an agent flown on another task, pf-power without a wall model) as one line
         warnings.showwarning = lambda message, *_, **__: print(f"ipe-gym: warning: {message}", file=sys.stderr)

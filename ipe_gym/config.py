@@ -33,6 +33,8 @@ def _scene_label(scene: ConfigSource) -> str:
 def load_yaml(path: str | Path) -> dict[str, Any]:
     """Read a YAML mapping with ``yaml.safe_load``; clear errors for a missing file or a non-mapping."""
     path = Path(path).expanduser()
+    if path.is_dir():
+        raise IsADirectoryError(f"config file {path} is a folder; give a YAML file")
     if not path.is_file():
         raise FileNotFoundError(f"config file {path} does not exist")
     with path.open("r", encoding="utf-8") as stream:
@@ -53,6 +55,8 @@ def as_mapping(source: ConfigSource) -> dict[str, Any]:
         return {}
     if isinstance(source, Mapping):
         return copy.deepcopy(dict(source))
+    if not isinstance(source, (str, Path)):
+        raise TypeError(f"config must be a mapping, a path to a YAML file or None, got {type(source).__name__}")
     return load_yaml(source)
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 from tqdm import tqdm
 
@@ -113,13 +114,26 @@ def plot_flight(flight: SinusoidFlight, path: Path) -> None:
 
 
 def render_frame(env_id: str, path: Path, camera: str = "overview", width: int = 640, height: int = 480) -> None:
-    """Write one ``rgb_array`` frame of ``env_id`` after reset to a PNG."""
+    """Write one ``rgb_array`` frame of ``env_id`` after reset to an image file (PNG, JPEG, ... by its
+    suffix); the path and the frame's size are checked before anything is written."""
     from PIL import Image
 
+    Image.init()
+    if path.is_dir():
+        raise IsADirectoryError(f"{path} is a folder; give the image file to write, e.g. {path / 'frame.png'}")
+    if path.suffix.lower() not in Image.registered_extensions():
+        raise ValueError(f"{path}: give an image file name ending in .png, .jpg or another image suffix")
     env = gym.make(env_id, render_mode="rgb_array", camera_name=camera, width=width, height=height)
-    env.reset(seed=0)
-    Image.fromarray(np.asarray(env.render())).save(path)
-    env.close()
+    try:
+        env.reset(seed=0)
+        try:
+            frame = np.asarray(env.render())
+        except mujoco.FatalError as exc:  # e.g. a frame larger than the GL driver's offscreen buffer
+            raise ValueError(f"MuJoCo cannot render a {width} x {height} frame ({exc}); try a smaller size") from None
+    finally:
+        env.close()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(frame).save(path)
 
 
 @dataclass(frozen=True)

@@ -144,6 +144,8 @@ def reproduce(
     :data:`SIZES` (default: ``quick`` if ``quick`` else ``full``)."""
     if study_name not in STUDIES:
         raise ValueError(f"unknown study {study_name!r}; known: {', '.join(STUDIES)}")
+    if quick and size not in (None, "quick"):
+        raise ValueError(f"quick and size={size!r} contradict each other: give one of them")
     size_name = size or ("quick" if quick else "full")
     if size_name not in SIZES:
         raise ValueError(f"unknown size {size_name!r}; known: {', '.join(SIZES)}")

@@ -28,6 +28,8 @@ from pathlib import Path
 from types import FrameType
 from typing import IO, Any
 
+from ipe_gym.atomic import naming
+
 PARENT_POLL_SECONDS = 0.5
 
 
@@ -84,6 +86,15 @@ def _holder(path: Path) -> str:
         return "another process"
 
 
+def _open_lock(path: Path, output: str | Path) -> IO[Any]:
+    """The lock file, opened; an OS error names the output, not its hidden lock file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        return open(path, "a+")
+    except OSError as exc:
+        raise naming(exc, output) from None
+
+
 @contextlib.contextmanager
 def output_lock(output: str | Path) -> Iterator[Path]:
     """Hold ``output``'s lock for the block, or raise :class:`OutputBusy` naming the holder.
@@ -96,9 +107,8 @@ def output_lock(output: str | Path) -> Iterator[Path]:
         else:
             held_here = False
     if not held_here:
-        path.parent.mkdir(parents=True, exist_ok=True)
         while True:
-            stream = open(path, "a+")
+            stream = _open_lock(path, output)
             if not _try_lock(stream):
                 stream.close()
                 raise OutputBusy(

@@ -278,8 +278,10 @@ class AgentPolicy:
         folder = path if path.is_dir() else path.parent
         meta_path = folder / "agent.json"
         if not meta_path.is_file():
+            given = path if path.is_dir() else f"{path} (a file, in {folder.resolve()})"
             raise FileNotFoundError(
-                f"{folder} holds no trained agent (agent.json and agent.pt): train one with examples/train_ppo.py"
+                f"{given} holds no trained agent (agent.json and agent.pt): pass the folder a training run "
+                "wrote, or train one with examples/train_ppo.py"
             )
         try:
             self.meta = json.loads(meta_path.read_text())

@@ -62,6 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
 USER_ERRORS = (
     ValueError,
     FileNotFoundError,
+    FileExistsError,
     NotADirectoryError,
     IsADirectoryError,
     PermissionError,
@@ -70,13 +71,22 @@ USER_ERRORS = (
 )
 
 
+def user_error_message(exc: BaseException) -> str:
+    """The one line a user mistake prints: the path first where the OS named one."""
+    if isinstance(exc, OSError) and exc.filename and exc.strerror:
+        if isinstance(exc, FileExistsError):  # only a folder to be made meets an existing path
+            return f"{exc.filename} is a file; a folder is expected there"
+        return f"{exc.filename}: {exc.strerror}"
+    return str(exc)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     with contextlib.ExitStack() as stack:
         try:
             stack.enter_context(plugins(plugin_paths(argv)))
         except USER_ERRORS as exc:
-            print(f"ipe-gym: error: {exc}", file=sys.stderr)
+            print(f"ipe-gym: error: {user_error_message(exc)}", file=sys.stderr)
             return 2
         return _run(build_parser().parse_args(argv))
 
@@ -96,7 +106,7 @@ def _run(args: argparse.Namespace) -> int:
             print(message, file=sys.stderr)
             return code
         except USER_ERRORS as exc:
-            print(f"ipe-gym: error: {exc}", file=sys.stderr)
+            print(f"ipe-gym: error: {user_error_message(exc)}", file=sys.stderr)
             return 2
 
 

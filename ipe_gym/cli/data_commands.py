@@ -101,7 +101,9 @@ def _add_collect(sub: argparse._SubParsersAction) -> None:
         help="fly a goal-task env's episodes with this policy (e.g. pf-oracle) instead of a trajectory "
         "(default: none, fly --trajectory)",
     )
-    col.add_argument("--split", default="train", help="with --pilot on IPEProcedural-v0: the layouts' split")
+    col.add_argument(
+        "--split", default=None, help="with --pilot on IPEProcedural-v0: the layouts' split (default: train)"
+    )
     col.add_argument(
         "--dither",
         type=non_negative,

@@ -157,7 +157,9 @@ def _add_models(sub: argparse._SubParsersAction) -> None:
     mod.add_argument(
         "--obstacles", default=",".join(SURFACES), help="surfaces to train estimators for, comma-separated"
     )
-    mod.add_argument("--trials", type=COUNT, default=20, help="training flights per surface")
+    mod.add_argument(
+        "--trials", type=whole(2), default=20, help="training flights per surface (at least 2: the split is by trial)"
+    )
     mod.add_argument("--duration", type=positive, default=300.0, help="seconds per training flight")
     mod.add_argument("--networks", type=COUNT, default=200, help="DNNs (ensemble members) per surface")
     mod.add_argument("--epochs", type=COUNT, default=30, help="training epochs per DNN")
@@ -269,7 +271,9 @@ def _add_calibrate_realism(sub: argparse._SubParsersAction) -> None:
     crl.add_argument(
         "--parameter", default=None, help="dotted config key (default: wake.<obstacle>.gain; noise_scale for sim-study)"
     )
-    crl.add_argument("--trials", type=COUNT, default=20, help="flights per candidate value")
+    crl.add_argument(
+        "--trials", type=whole(2), default=20, help="flights per candidate value (at least 2: the split is by trial)"
+    )
     crl.add_argument("--duration", type=positive, default=300.0, help="seconds per flight")
     crl.add_argument("--networks", type=COUNT, default=50, help="I1 networks trained per candidate value")
     crl.add_argument("--epochs", type=COUNT, default=30, help="training epochs per network")

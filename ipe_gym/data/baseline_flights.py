@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ipe_gym.atomic import check_writable
 from ipe_gym.config import refuse_given
 from ipe_gym.features.baseline import GaussianBaseline, fit_baseline
 from ipe_gym.features.channels import ALL_CHANNELS
@@ -27,17 +28,28 @@ if TYPE_CHECKING:
     from ipe_gym.data.collection import Dataset
 
 
-def obstacle_free_config(env_id: str, config: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """``config`` with the env's scene reduced to its floor and the start raised out of reach of it."""
+def obstacle_free_config(
+    env_id: str, config: Mapping[str, Any] | None = None, lowpass_hz: float | None = None
+) -> dict[str, Any]:
+    """``config`` with the env's scene reduced to its floor and the start raised out of reach of it.
+    ValueError for an env id that is not ipe-gym's, or a ``lowpass_hz`` the env's control rate
+    cannot carry (checked here, before anything flies)."""
     import gymnasium as gym
 
-    import ipe_gym  # noqa: F401
+    import ipe_gym
     from ipe_gym.envs.base import ipe_env
 
+    if env_id not in ipe_gym.ENV_IDS:
+        raise ValueError(f"unknown env id {env_id!r}; known: {', '.join(ipe_gym.ENV_IDS)}")
     env = ipe_env(gym.make(env_id, config=config))
     arena_top = float(env.config["scene"]["arena"]["high"][2])
     height = min(30.0 * env.rotor_radius, arena_top - 0.3)
+    nyquist = 0.5 / env.dt
     env.close()
+    if lowpass_hz and not 0 < lowpass_hz < nyquist:
+        raise ValueError(
+            f"lowpass must be in (0, {nyquist:g}) Hz, the Nyquist rate of {env_id}'s control steps, got {lowpass_hz}"
+        )
     overrides = dict(config or {})
     scene = dict(overrides.get("scene") or {})
     scene["obstacles"] = [{"type": "ground", "height": 0.0}]
@@ -60,7 +72,8 @@ def make_baseline(
     """Fly obstacle-free trials of ``env_id``'s vehicle, fit N(mu, sigma) to every channel, save."""
     from ipe_gym.data.collection import collect, read_dataset
 
-    free = obstacle_free_config(env_id, config)
+    free = obstacle_free_config(env_id, config, lowpass_hz)
+    check_writable(out)  # before the flights, not after them
     with tempfile.TemporaryDirectory() as tmp:
         path = collect(
             env_id,

@@ -292,27 +292,32 @@ def collect(
     if yaws:  # stored only when given, so the datasets of earlier versions still match their collection
         spec["yaws"] = yaws
     spec = json.loads(json.dumps(spec, default=str))  # as stored, so a comparison compares like with like
-    from ipe_gym.data.trajectories import far_ratio, make_trajectory
+    from ipe_gym.data.trajectories import Surface, far_ratio, make_trajectory
 
     make_trajectory(trajectory, **spec["trajectory_params"])  # fail early on a bad name or parameter
+    # the env and the surface, made here before any file is written: a bad config value, channel or
+    # surface fails now, not in the workers after the parts folder exists
+    env = ipe_env(gym.make(env_id, scene=scene, config=config))
+    try:
+        sim = env.simulator
+        Surface.from_config(env.config, surface, sim.rotor_radius, sim.scene.layout.rotor_positions)
+        scales = {"rotor_radius": env.rotor_radius, "d_max": env.d_max, "control_frequency": env.control_frequency}
+    finally:
+        env.close()
     with output_lock(out):
         if out.exists() and finished_collection(out, spec, overwrite):
             return out  # this very collection is done: nothing to fly
         _fly_pending(out, spec, config, workers, overwrite, progress)
-        env = ipe_env(gym.make(env_id, scene=scene, config=config))
         parts = _parts_folder(out)
         seeds = trial_seeds(seed, trials)
         metadata = {
             **spec,
             "trial_seeds": seeds,
             "vehicle": full_config["vehicle"],
-            "rotor_radius": env.rotor_radius,
-            "d_max": env.d_max,
-            "control_frequency": env.control_frequency,
+            **scales,
             # resolved now: a later change of a trajectory's defaults must not move the scale
             "trajectory_far_ratio": far_ratio(trajectory, spec["trajectory_params"]),
         }
-        env.close()
         table = pa.concat_tables([pq.read_table(_part_path(parts, t)) for t in range(trials)])
         table = table.replace_schema_metadata({METADATA_KEY: json.dumps(metadata, default=str).encode()})
         write_table(table, out)
@@ -410,6 +415,8 @@ def _fly_pending(
 def read_dataset(path: str | Path) -> Dataset:
     """Columns (as NumPy arrays) and metadata of a dataset written by :func:`collect`."""
     path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"dataset {path} is a folder; give the Parquet file 'ipe-gym collect' wrote")
     if not path.is_file():
         raise FileNotFoundError(f"dataset {path} does not exist")
     try:

@@ -282,8 +282,12 @@ def _description(metadata: Mapping[str, Any], episodes: int) -> str:
 
 def check_new_dataset(dataset_id: str, root: str | Path | None = None, overwrite: bool = False) -> Path:
     """The folder the Minari dataset ``dataset_id`` takes under ``root`` (see :func:`minari_root`);
-    a ValueError for a bad id, or for one that exists unless ``overwrite``."""
-    target = minari_root(root) / check_dataset_id(dataset_id)
+    a ValueError for a bad id, or for one that exists unless ``overwrite``; NotADirectoryError for a
+    root that is a file."""
+    base = minari_root(root)
+    if base.exists() and not base.is_dir():  # found before anything flies, not at the export
+        raise NotADirectoryError(f"the Minari root {base} is a file; give a folder")
+    target = base / check_dataset_id(dataset_id)
     if target.exists() and not overwrite:
         raise ValueError(
             f"the Minari dataset {dataset_id} exists ({target}); pass --overwrite to replace it, or "

@@ -17,12 +17,18 @@ if TYPE_CHECKING:
 def plot_dataset(path: str | Path, out: str | Path, bins: int = 20) -> Path:
     """For each surface the dataset's flights approach, the mean motor command (ground, ceiling)
     or the front-minus-back pair difference in % of the mean (wall) against d/R: bin means with a
-    band of one standard deviation, over the raw samples."""
+    band of one standard deviation, over the raw samples. ``out`` without a suffix gets ``.png``
+    (the path returned is the file written)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    out = Path(out)
+    if out.is_dir():
+        raise IsADirectoryError(f"{out} is a folder; give the image file to write, e.g. {out / 'dataset.png'}")
+    if not out.suffix:
+        out = out.with_suffix(".png")
     data = read_dataset(path)
     c, radius, d_max = data.columns, float(data.metadata["rotor_radius"]), float(data.metadata["d_max"])
     mean_u = np.mean([c[f"motor_{k}"] for k in range(1, 5)], axis=0)
@@ -54,7 +60,6 @@ def plot_dataset(path: str | Path, out: str | Path, bins: int = 20) -> Path:
         origin = data.metadata.get("env_id") or data.metadata.get("source")  # an imported real flight has no env
         ax.set_title(f"in-{surface} effect ({origin}, {len(np.unique(c['trial']))} trials)")
         ax.legend(loc="best", fontsize=8)
-    out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=120)
     plt.close(fig)

@@ -162,9 +162,6 @@ def manoeuvre(
     dither_hz: float = 0.5,
     start: float | None = None,
 ) -> Trajectory:
-    if start is not None and not start > 0:
-        raise ValueError(f"the manoeuvre's start must be a distance d/R > 0, got {start!r}")
-
     @_unlabelled
     def path(surface: Surface, rng: np.random.Generator, steps: int, dt: float) -> np.ndarray:
         offsets = [a for a in range(3) if a != surface.axis]
@@ -298,19 +295,21 @@ TRAJECTORIES: dict[str, Callable[..., Trajectory]] = {
 }
 
 
-def make_trajectory(name: str, **params: Any) -> Trajectory:
-    if name not in TRAJECTORIES:
-        raise ValueError(f"unknown trajectory {name!r}; known: {', '.join(TRAJECTORIES)}")
-    try:
-        return TRAJECTORIES[name](**params)
-    except TypeError as exc:
-        raise ValueError(f"bad parameters for trajectory {name!r}: {exc}") from exc
+# the parameters the trajectories share that must be > 0, and their units
+_POSITIVE = {
+    "near": "d/R",
+    "far": "d/R",
+    "ratios": "d/R",
+    "start": "d/R",
+    "speed": "m/s",
+    "period": "s",
+    "dither_hz": "Hz",
+}
 
 
-def far_ratio(name: str, params: Mapping[str, Any]) -> float | None:
-    """The far end (d/R) of a trajectory's distances to its surface, its defaults filled in for the
-    parameters not given: ``far`` of sinusoid and waypoints, the largest of hover's ``ratios``;
-    None for free and route, which set no distance range."""
+def _arguments(name: str, params: Mapping[str, Any]) -> dict[str, Any]:
+    """Trajectory ``name``'s parameters, its defaults filled in for those not given; ValueError for
+    an unknown name or parameter."""
     if name not in TRAJECTORIES:
         raise ValueError(f"unknown trajectory {name!r}; known: {', '.join(TRAJECTORIES)}")
     try:
@@ -318,8 +317,37 @@ def far_ratio(name: str, params: Mapping[str, Any]) -> float | None:
     except TypeError as exc:
         raise ValueError(f"bad parameters for trajectory {name!r}: {exc}") from exc
     bound.apply_defaults()
-    if "far" in bound.arguments:
-        return float(bound.arguments["far"])
-    if "ratios" in bound.arguments:
-        return float(max(bound.arguments["ratios"]))
+    return dict(bound.arguments)
+
+
+def _check_ranges(name: str, arguments: Mapping[str, Any]) -> None:
+    """The ranges the trajectories' parameters share: numbers finite, the distances, speeds, periods
+    and frequencies of :data:`_POSITIVE` > 0, near below far (a trajectory checks its own others)."""
+    for key, value in arguments.items():
+        values = value if isinstance(value, (list, tuple)) else [value]
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+            continue
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError(f"trajectory {name!r}: {key} must be finite, got {value!r}")
+        if key in _POSITIVE and not all(v > 0 for v in values):
+            raise ValueError(f"trajectory {name!r}: {key} must be > 0 ({_POSITIVE[key]}), got {value!r}")
+    near, far = arguments.get("near"), arguments.get("far")
+    if isinstance(near, (int, float)) and isinstance(far, (int, float)) and not near < far:
+        raise ValueError(f"trajectory {name!r}: near must be below far, got {near} and {far}")
+
+
+def make_trajectory(name: str, **params: Any) -> Trajectory:
+    _check_ranges(name, _arguments(name, params))
+    return TRAJECTORIES[name](**params)
+
+
+def far_ratio(name: str, params: Mapping[str, Any]) -> float | None:
+    """The far end (d/R) of a trajectory's distances to its surface, its defaults filled in for the
+    parameters not given: ``far`` of sinusoid and waypoints, the largest of hover's ``ratios``;
+    None for free and route, which set no distance range."""
+    arguments = _arguments(name, params)
+    if "far" in arguments:
+        return float(arguments["far"])
+    if "ratios" in arguments:
+        return float(max(arguments["ratios"]))
     return None

@@ -141,6 +141,10 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         difficulty: int | None = None,
     ):
         scene = self.default_scene if scene is None else scene
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {', '.join(self.metadata['render_modes'])} or None, got {render_mode!r}"
+            )
         if render_mode == "human":
             check_display()
         utils.EzPickle.__init__(
@@ -285,7 +289,10 @@ class IPEEnv(MujocoEnv, utils.EzPickle):
         return self._info()
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:  # type: ignore[override]
-        action = np.asarray(action, dtype=np.float64)
+        try:
+            action = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be {self.action_space.shape} numbers, got {action!r}") from None
         if action.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
         values = action.tolist()  # a few numbers: checked in Python faster than by a NumPy reduction

@@ -229,8 +229,14 @@ def start_pose(
     for key in start:
         if key not in _START_KEYS:
             raise ValueError(f"unknown config key 'scene.start.{key}' (known: {', '.join(_START_KEYS)})")
-    position = np.asarray(options.get("position", start["position"]), dtype=float)
-    yaw = float(options.get("yaw", start.get("yaw", 0.0)))
+    try:
+        position = np.asarray(options.get("position", start["position"]), dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"reset option 'position' must be 3 finite numbers, got {options.get('position')!r}") from None
+    try:
+        yaw = float(options.get("yaw", start.get("yaw", 0.0)))
+    except (TypeError, ValueError):
+        raise ValueError(f"reset option 'yaw' must be a number (rad), got {options.get('yaw')!r}") from None
     if position.shape != (3,) or not np.all(np.isfinite(position)):
         raise ValueError(f"reset option 'position' must be 3 finite numbers, got {position.tolist()}")
     if np.any(position < arena_low) or np.any(position > arena_high):

@@ -133,7 +133,10 @@ class IPEVectorEnv(VectorEnv):
         rngs = [rng for rng in self._rngs if rng is not None]
         if len(rngs) != self.num_envs:
             raise RuntimeError("call reset() before step()")
-        actions = np.asarray(actions, dtype=np.float64)
+        try:
+            actions = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"actions must be {self.action_space.shape} numbers, got {actions!r}") from None
         if actions.shape != self.action_space.shape:
             raise ValueError(f"actions must have shape {self.action_space.shape}, got {actions.shape}")
         if not np.isfinite(actions).all():

@@ -68,16 +68,22 @@ class GaussianBaseline:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"baseline file {path} does not exist (make one with 'ipe-gym baseline')")
-        payload = json.loads(path.read_text())
-        if payload.get("format") != "ipe-gym baseline 1":
+        try:
+            payload = json.loads(path.read_text())
+        except (ValueError, UnicodeDecodeError) as exc:  # a dataset or a text file given by mistake
+            raise ValueError(f"{path} is not an ipe-gym baseline file (not JSON: {exc})") from None
+        if not isinstance(payload, dict) or payload.get("format") != "ipe-gym baseline 1":
             raise ValueError(f"{path} is not an ipe-gym baseline file")
-        return cls(
-            payload["vehicle"],
-            tuple(payload["channels"]),
-            np.array(payload["mean"]),
-            np.array(payload["std"]),
-            payload.get("provenance", {}),
-        )
+        try:
+            return cls(
+                str(payload["vehicle"]),
+                tuple(payload["channels"]),
+                np.array(payload["mean"], dtype=float),
+                np.array(payload["std"], dtype=float),
+                dict(payload.get("provenance", {})),
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"{path} is a damaged ipe-gym baseline file ({type(exc).__name__}: {exc})") from None
 
 
 def fit_baseline(

@@ -147,6 +147,9 @@ def evaluate_run(
                 + "".join(f"{'-':>{width}}" if i == j else f"{matrix[i, j]:>{width}.2f}" for j in range(len(compared)))
             )
 
+    best = max(names, key=lambda n: summary[n]["median"])
+    saved = load_npz(run / f"{best}.npz")  # read before any figure is written: a missing file writes none
+    power_trace = load_npz(run / "power_model.npz") if (run / "power_model.npz").exists() else None
     fig, ax = plt.subplots(figsize=(1.6 * len(names) + 2, 4), constrained_layout=True)
     ax.boxplot([100 * scores[n] for n in names], tick_labels=names)
     if power.get("fitted"):
@@ -177,9 +180,6 @@ def evaluate_run(
         fig.savefig(run / "windows.png", dpi=120)
         plt.close(fig)
 
-    best = max(names, key=lambda n: summary[n]["median"])
-    saved = load_npz(run / f"{best}.npz")
-    power_trace = load_npz(run / "power_model.npz") if (run / "power_model.npz").exists() else None
     from ipe_gym.data.plots import traces_figure  # here: ipe_gym.data pulls in the simulator
 
     settings = read_json(run / "run.json", "run settings") if (run / "run.json").exists() else {}

@@ -407,6 +407,8 @@ def read_constant(run: str | Path) -> dict[str, float] | None:
 def load_npz(path: str | Path) -> dict[str, np.ndarray]:
     """The arrays of a run's ``.npz``; :class:`~ipe_gym.runs.CorruptFile` naming it if it is truncated or damaged."""
     path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} is missing; run 'ipe-gym train' into that folder again to compute it")
     try:
         with np.load(path, allow_pickle=False) as saved:
             return {key: saved[key] for key in saved.files}
