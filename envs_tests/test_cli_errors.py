@@ -236,14 +236,16 @@ def test_an_output_folder_that_is_a_file_is_named(tmp_path, cli_error):
     message = cli_error(
         ["benchmark", "--task", "ceiling", "--policies", "none", "--episodes", "1", "--out", str(taken)]
     )
-    assert f"{taken} is a file; a folder is expected there" in message
+    assert f"{taken} exists and is not a folder" in message
     assert taken.read_text() == "mine"
 
 
-def test_an_unwritable_output_names_the_output_not_its_lock(tmp_path, cli_error):
+def test_an_unwritable_output_is_named_before_its_lock(tmp_path, cli_error):
     argv = ["collect", "--env", "IPECeiling-v0", "--trials", "1", "--duration", "1", "--workers", "1"]
     message = cli_error([*argv, "--out", "/proc/ipe-gym-test.parquet"])
-    assert "/proc/ipe-gym-test.parquet" in message and ".lock" not in message
+    assert message.startswith("ipe-gym: error: /proc/ipe-gym-test.parquet: ")
+    assert "(its lock file /proc/.ipe-gym-test.parquet.lock)" in message
+    assert "is a folder" in cli_error([*argv, "--out", str(tmp_path)])  # refused before it flies
 
 
 def test_baseline_checks_the_env_the_filter_and_the_output_before_flying(tmp_path, cli_error, monkeypatch):
@@ -257,6 +259,7 @@ def test_baseline_checks_the_env_the_filter_and_the_output_before_flying(tmp_pat
     assert "unknown env id 'Nope-v0'" in cli_error([*argv, "--env", "Nope-v0", "--out", str(tmp_path / "b.json")])
     assert "Nyquist" in cli_error([*argv, "--lowpass", "1000", "--out", str(tmp_path / "b.json")])
     assert "/proc/b.json" in cli_error([*argv, "--out", "/proc/b.json"])
+    assert f"{tmp_path}: a folder is there" in cli_error([*argv, "--out", str(tmp_path)])
 
 
 @pytest.mark.parametrize(
@@ -336,6 +339,7 @@ def test_plot_writes_the_file_it_names(trained, tmp_path, capsys, cli_error):
 def test_render_checks_its_file_name_before_rendering(tmp_path, cli_error):
     assert "is a folder" in cli_error(["render", "--env", "IPECeiling-v0", "--out", str(tmp_path)])
     assert "image file name" in cli_error(["render", "--env", "IPECeiling-v0", "--out", str(tmp_path / "frame")])
+    assert "Pillow writes" in cli_error(["render", "--env", "IPECeiling-v0", "--out", str(tmp_path / "frame.psd")])
 
 
 def test_a_folder_given_for_a_file_is_called_a_folder(tmp_path, cli_error):

@@ -208,7 +208,7 @@ def test_plot_dataset(ceiling_data, tmp_path):
     "name, params, says",
     [
         ("sinusoid", {"near": -1.0}, r"near must be > 0 \(d/R\)"),
-        ("sinusoid", {"near": 7.0}, "near must be below far"),
+        ("sinusoid", {"near": 7.0}, "near must not exceed far"),
         ("hover", {"ratios": (1.2, 0.0)}, r"ratios must be > 0 \(d/R\)"),
         ("waypoints", {"speed": 0.0}, r"speed must be > 0 \(m/s\)"),
         ("manoeuvre", {"dither_hz": 0.0}, r"dither_hz must be > 0 \(Hz\)"),
@@ -220,5 +220,8 @@ def test_trajectory_parameters_are_checked_where_every_trajectory_shares_them(na
 
     for each in TRAJECTORIES:  # every trajectory's defaults pass
         make_trajectory(each)
+    make_trajectory("sinusoid", near=3.0, far=3.0)  # a constant distance is a flight too
     with pytest.raises(ValueError, match=says):
         make_trajectory(name, **params)
+    with pytest.raises(ValueError, match="bad parameters for trajectory 'approach'"):
+        make_trajectory("approach", near=2.0)  # a number where a pair is expected

@@ -216,6 +216,19 @@ def test_collect_with_a_pilot_refuses_the_trajectory_options(cli_error, tmp_path
     message = cli_error([*command, "--duration", "2", "--workers", "1"])
     assert "--duration, --workers do not apply with --pilot" in message
     assert not (tmp_path / "x.parquet").exists()
+    # a fixed task has no layouts to split: --split is refused there, not ignored
+    fixed = [
+        "collect",
+        "--env",
+        "IPEWallAvoid-v0",
+        "--pilot",
+        "pf-oracle",
+        "--split",
+        "test",
+        "--out",
+        str(tmp_path / "x.parquet"),
+    ]
+    assert "the wall task has none" in cli_error(fixed)
 
 
 def test_collect_with_a_pilot_flies_the_dither_it_is_given(cli_error, tmp_path):

@@ -4,6 +4,7 @@ an interrupted write never leaves a partial file under the target's name."""
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import tempfile
 from collections.abc import Iterator
@@ -11,14 +12,21 @@ from pathlib import Path
 
 
 def naming(exc: OSError, path: str | Path) -> OSError:
-    """``exc`` again, naming ``path`` (the file the user gave) instead of a hidden file beside it."""
-    return type(exc)(exc.errno, exc.strerror, str(path))
+    """``exc`` itself, naming ``path`` (the file the user gave) instead of a hidden file beside it."""
+    exc.filename = str(path)
+    return exc
+
+
+def _refuse_folder(path: Path) -> None:
+    if path.is_dir():
+        raise IsADirectoryError(errno.EISDIR, "a folder is there, where a file is to be written", str(path))
 
 
 @contextlib.contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
     """Yield a temporary path to write; on success it replaces ``path``, on failure it is removed."""
     path = Path(path)
+    _refuse_folder(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -41,6 +49,7 @@ def check_writable(path: str | Path) -> None:
     """Make ``path``'s folder if missing and check that a file can be created in it, before a long
     run that would write ``path`` only at its end; the OS's error names ``path``."""
     path = Path(path)
+    _refuse_folder(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
         with tempfile.TemporaryFile(dir=path.parent):

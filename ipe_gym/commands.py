@@ -78,7 +78,7 @@ def collect_command(args: argparse.Namespace) -> int:
             pilot=args.pilot,
             episodes=args.trials,
             seed=args.seed,
-            split=args.split or "train",
+            split=args.split,
             channels=channels,
             overwrite=args.overwrite,
             models=args.models or None,

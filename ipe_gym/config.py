@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -55,7 +56,7 @@ def as_mapping(source: ConfigSource) -> dict[str, Any]:
         return {}
     if isinstance(source, Mapping):
         return copy.deepcopy(dict(source))
-    if not isinstance(source, (str, Path)):
+    if not isinstance(source, (str, os.PathLike)):
         raise TypeError(f"config must be a mapping, a path to a YAML file or None, got {type(source).__name__}")
     return load_yaml(source)
 

@@ -121,8 +121,8 @@ def render_frame(env_id: str, path: Path, camera: str = "overview", width: int =
     Image.init()
     if path.is_dir():
         raise IsADirectoryError(f"{path} is a folder; give the image file to write, e.g. {path / 'frame.png'}")
-    if path.suffix.lower() not in Image.registered_extensions():
-        raise ValueError(f"{path}: give an image file name ending in .png, .jpg or another image suffix")
+    if Image.registered_extensions().get(path.suffix.lower()) not in Image.SAVE:
+        raise ValueError(f"{path}: give an image file name ending in .png, .jpg or another suffix Pillow writes")
     env = gym.make(env_id, render_mode="rgb_array", camera_name=camera, width=width, height=height)
     try:
         env.reset(seed=0)

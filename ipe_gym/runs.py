@@ -87,11 +87,12 @@ def _holder(path: Path) -> str:
 
 
 def _open_lock(path: Path, output: str | Path) -> IO[Any]:
-    """The lock file, opened; an OS error names the output, not its hidden lock file."""
+    """The lock file, opened; an OS error names the output first, then its hidden lock file."""
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
         return open(path, "a+")
     except OSError as exc:
+        exc.strerror = f"{exc.strerror} (its lock file {path})"
         raise naming(exc, output) from None
 
 

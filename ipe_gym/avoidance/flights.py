@@ -59,7 +59,7 @@ def collect_guided(
     pilot: str = "pf-oracle",
     episodes: int = 20,
     seed: int = 0,
-    split: str = "train",
+    split: str | None = None,
     difficulty: int | None = None,
     channels: Sequence[str] | None = None,
     dither: float | None = None,
@@ -73,8 +73,8 @@ def collect_guided(
 ) -> Path:
     """Fly ``episodes`` episodes of ``pilot`` (a policy spec) on the goal task of ``env_id`` and write them to ``out``.
 
-    ``channels``: the sensing channels recorded (default: the env config's). ``split`` and
-    ``difficulty`` choose a procedural task's layouts (ignored by a fixed task's).
+    ``channels``: the sensing channels recorded (default: the env config's). ``split`` (default:
+    train) and ``difficulty`` choose a procedural task's layouts; a fixed task refuses them.
     ``trajectory_options``: ``ipe-gym collect``'s options of a trajectory collection (``--trajectory``,
     ``--yaws``, ...), each with whether it was given with ``--pilot``; a given one is refused with a
     ValueError before anything flies, as the pilot flies the goal task's episodes.
@@ -84,6 +84,11 @@ def collect_guided(
     """
     refuse_given(trajectory_options, "--pilot", "the pilot flies the goal task's episodes")
     task = task_of_env(env_id)
+    if task not in LAYOUT_TASKS and (split is not None or difficulty is not None):
+        raise ValueError(
+            f"split and difficulty choose the layouts of {', '.join(LAYOUT_TASKS)}; the {task} task has none"
+        )
+    split = split or "train"
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a whole number >= 1, got {episodes!r}")
     for name, value in (("dither", dither), ("dither_hz", dither_hz), ("wander", wander)):

@@ -20,6 +20,7 @@ if "DISPLAY" not in os.environ:
 
 import argparse
 import contextlib
+import errno
 import importlib.metadata
 import sys
 
@@ -74,8 +75,8 @@ USER_ERRORS = (
 def user_error_message(exc: BaseException) -> str:
     """The one line a user mistake prints: the path first where the OS named one."""
     if isinstance(exc, OSError) and exc.filename and exc.strerror:
-        if isinstance(exc, FileExistsError):  # only a folder to be made meets an existing path
-            return f"{exc.filename} is a file; a folder is expected there"
+        if isinstance(exc, FileExistsError) and exc.strerror == os.strerror(errno.EEXIST):
+            return f"{exc.filename} exists and is not a folder, where a folder is to be made"
         return f"{exc.filename}: {exc.strerror}"
     return str(exc)
 

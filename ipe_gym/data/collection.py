@@ -274,6 +274,8 @@ def collect(
         raise ValueError(f"{env_id} has several surfaces: say which one the trajectory follows (surface=...)")
     workers = workers or default_workers()
     out = Path(out)
+    if out.is_dir():
+        raise IsADirectoryError(f"{out} is a folder; give the Parquet file to write (e.g. {out / 'data.parquet'})")
     if Path(str(scene)).suffix in (".yaml", ".yml") and Path(str(scene)).is_file():
         scene = str(Path(scene).resolve())  # one scene file, however its path is spelled
     full_config = build_config(scene, config)

@@ -322,7 +322,7 @@ def _arguments(name: str, params: Mapping[str, Any]) -> dict[str, Any]:
 
 def _check_ranges(name: str, arguments: Mapping[str, Any]) -> None:
     """The ranges the trajectories' parameters share: numbers finite, the distances, speeds, periods
-    and frequencies of :data:`_POSITIVE` > 0, near below far (a trajectory checks its own others)."""
+    and frequencies of :data:`_POSITIVE` > 0, near at most far (a trajectory checks its own others)."""
     for key, value in arguments.items():
         values = value if isinstance(value, (list, tuple)) else [value]
         if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
@@ -332,13 +332,16 @@ def _check_ranges(name: str, arguments: Mapping[str, Any]) -> None:
         if key in _POSITIVE and not all(v > 0 for v in values):
             raise ValueError(f"trajectory {name!r}: {key} must be > 0 ({_POSITIVE[key]}), got {value!r}")
     near, far = arguments.get("near"), arguments.get("far")
-    if isinstance(near, (int, float)) and isinstance(far, (int, float)) and not near < far:
-        raise ValueError(f"trajectory {name!r}: near must be below far, got {near} and {far}")
+    if isinstance(near, (int, float)) and isinstance(far, (int, float)) and near > far:
+        raise ValueError(f"trajectory {name!r}: near must not exceed far, got {near} and {far}")
 
 
 def make_trajectory(name: str, **params: Any) -> Trajectory:
     _check_ranges(name, _arguments(name, params))
-    return TRAJECTORIES[name](**params)
+    try:
+        return TRAJECTORIES[name](**params)
+    except TypeError as exc:  # a parameter of the wrong kind, e.g. a number where a pair is expected
+        raise ValueError(f"bad parameters for trajectory {name!r}: {exc}") from exc
 
 
 def far_ratio(name: str, params: Mapping[str, Any]) -> float | None:
