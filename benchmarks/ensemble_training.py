@@ -35,6 +35,7 @@ import numpy as np
 import torch
 from revisions import module_at
 
+from ipe_gym.cli.arguments import COUNT
 from ipe_gym.learning import TrainSettings, fused, train_ensemble
 
 
@@ -122,9 +123,9 @@ def training_flop(n_inputs: int, hidden: tuple[int, ...], samples: int, networks
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--networks", type=int, default=200)
-    parser.add_argument("--samples", type=int, default=10_000)
-    parser.add_argument("--epochs", type=int, default=1)
+    parser.add_argument("--networks", type=COUNT, default=200)
+    parser.add_argument("--samples", type=COUNT, default=10_000)
+    parser.add_argument("--epochs", type=COUNT, default=1)
     parser.add_argument(
         "--reproduce",
         choices=["quick", "full", "none"],
@@ -170,4 +171,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    # imported here: a child process of --against imports this file beside an older ipe_gym
+    from ipe_gym.cli import run_script
+
+    run_script(main)

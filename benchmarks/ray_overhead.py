@@ -61,8 +61,10 @@ WORKLOADS = {"collect 20 trials x 30 s": _collect, "reproduce ground --quick": _
 
 
 def main() -> None:
+    from ipe_gym.cli.arguments import COUNT
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=1, help="runs per backend and workload (default: 1)")
+    parser.add_argument("--repeats", type=COUNT, default=1, help="runs per backend and workload (default: 1)")
     args = parser.parse_args()
     import ray
 
@@ -100,4 +102,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from ipe_gym.cli import run_script
+
+    run_script(main)

@@ -254,11 +254,12 @@ def _run_child(kind: str, env_id: str, n: int, steps: int, repeats: int, package
 def _extract_revision(revision: str, folder: Path) -> str:
     """The package at git revision ``revision``, laid out as in the wheel (assets inside ipe_gym)."""
     root = Path(__file__).resolve().parents[1]
-    archive = subprocess.run(
-        ["git", "-C", str(root), "archive", "--format=tar", revision, "ipe_gym", "assets"],
-        capture_output=True,
-        check=True,
-    ).stdout
+    result = subprocess.run(
+        ["git", "-C", str(root), "archive", "--format=tar", revision, "ipe_gym", "assets"], capture_output=True
+    )
+    if result.returncode != 0:
+        raise ValueError(f"--against {revision}: git archive failed ({result.stderr.decode().strip()})")
+    archive = result.stdout
     with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
         tar.extractall(folder, filter="data")
     (folder / "assets").rename(folder / "ipe_gym" / "assets")
@@ -272,7 +273,12 @@ def main() -> int:
     parser.add_argument("--sizes", default="1,8,32,128", help="vector env sizes (default: 1,8,32,128)")
     args = parser.parse_args()
     steps, repeats = (200, 3) if args.quick else (1000, 5)
-    sizes = [int(n) for n in args.sizes.split(",")]
+    try:
+        sizes = [int(n) for n in args.sizes.split(",")]
+    except ValueError:
+        raise ValueError(f"--sizes must be a comma list of whole numbers, got {args.sizes!r}") from None
+    if not sizes or min(sizes) < 1:
+        raise ValueError(f"--sizes must be vector env sizes >= 1, got {args.sizes!r}")
     with tempfile.TemporaryDirectory() as scratch:
         old = _extract_revision(args.against, Path(scratch)) if args.against else None
         return _report(steps, repeats, sizes, old, args.against)
@@ -350,4 +356,7 @@ def _report(steps: int, repeats: int, sizes: list[int], old: str | None, revisio
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # imported here: a child process of --against imports this file beside an older ipe_gym
+    from ipe_gym.cli import run_script
+
+    run_script(main)

@@ -98,4 +98,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from ipe_gym.cli import run_script
+
+    run_script(main)

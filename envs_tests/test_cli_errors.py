@@ -349,3 +349,28 @@ def test_a_folder_given_for_a_file_is_called_a_folder(tmp_path, cli_error):
         ["collect", "--env", "IPECeiling-v0", "--config", str(tmp_path), "--out", str(tmp_path / "c.parquet")]
     )
     assert "is a folder" in message
+
+
+def test_an_example_or_benchmark_reports_a_user_mistake_as_one_line(capsys, monkeypatch):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from ipe_gym.cli import run_script
+
+    def mistaken() -> None:
+        raise FileNotFoundError("models folder nowhere holds no temporal estimator")
+
+    monkeypatch.setattr(sys, "argv", ["wall_side_in_loop.py"])
+    with pytest.raises(SystemExit) as ended:
+        run_script(mistaken)
+    assert ended.value.code == 2
+    assert capsys.readouterr().err == "wall_side_in_loop.py: error: models folder nowhere holds no temporal estimator\n"
+    # the same through a real script: an unknown task, found by the library, not by argparse
+    root = Path(__file__).resolve().parents[1]
+    script = root / "examples" / "collisions_in_loop.py"
+    run = subprocess.run(
+        [sys.executable, str(script), str(root / "docs"), "--task", "nosuch"], capture_output=True, text=True
+    )
+    assert run.returncode == 2 and "Traceback" not in run.stderr
+    assert run.stderr.startswith("collisions_in_loop.py: error: unknown task 'nosuch'")

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ipe_gym.cli import run_script
 from ipe_gym.cli.arguments import seed_list
 
 NEAR_R = 4.0  # rotor radii: the steps before the hit counted as near the surface hit
@@ -247,4 +248,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -22,6 +22,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ipe_gym.cli import run_script
 from ipe_gym.cli.arguments import seed_list
 
 AHEAD = 0.05  # m before the feature's near edge: the rotors reach the edge about a rotor arm later
@@ -140,4 +141,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 
 import ipe_gym  # noqa: F401  (registers the env ids)
+from ipe_gym.cli import run_script
 from ipe_gym.components import Positive, Vec2, register
 from ipe_gym.obstacles import ACRYLIC, MovableConfig, Obstacle
 
@@ -110,13 +111,20 @@ def draw(path: str | Path) -> Path:
     return path
 
 
-if __name__ == "__main__":
+def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "out", nargs="?", default="extend_obstacle.png", help="the drawing to write (default: %(default)s)"
     )
     args = parser.parse_args()
+    out = Path(args.out)
+    if out.is_dir() or out.suffix.lower() not in (".png", ".pdf", ".svg", ".jpg"):
+        raise ValueError(f"{out}: give an image file ending in .png, .pdf, .svg or .jpg")
     print(f"{'x (m)':>7} {'d_wall (m)':>10}")
     for x, d_wall in approach():
         print(f"{x:7.3f} {d_wall:10.4f}")
-    print(f"drawn to {draw(args.out)}")
+    print(f"drawn to {draw(out)}")
+
+
+if __name__ == "__main__":
+    run_script(main)

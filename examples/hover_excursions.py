@@ -20,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 
 import ipe_gym  # noqa: F401  (registers the env ids)
+from ipe_gym.cli import run_script
 from ipe_gym.cli.arguments import positive, seed_list
 
 HOLDS = {  # surface: env id, a start near it, the axis and sign that lead away from it
@@ -97,4 +98,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

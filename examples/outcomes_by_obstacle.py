@@ -23,6 +23,8 @@ import json
 from collections import defaultdict
 from pathlib import Path
 
+from ipe_gym.cli import run_script
+
 
 def read_runs(folders: list[Path]) -> tuple[dict, dict[str, dict[int, bool]]]:
     """The layouts' choice shared by the folders, and per policy {seed: success}."""
@@ -109,4 +111,4 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ipe_gym.asset_files import asset_root
+from ipe_gym.cli import run_script
 from ipe_gym.config import load_yaml
 from ipe_gym.learning.evaluation import TAU
 
@@ -123,9 +124,16 @@ def tables(runs: Path, calibration: Path | None) -> list[str]:
     return out
 
 
-if __name__ == "__main__":
+def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=Path, required=True)
-    parser.add_argument("--calibration", type=Path, default=None)
+    parser.add_argument("--runs", type=Path, required=True, help="a folder of 'ipe-gym reproduce' runs")
+    parser.add_argument("--calibration", type=Path, default=None, help="an 'ipe-gym calibrate-realism' folder")
     args = parser.parse_args()
+    for folder in (args.runs, args.calibration):
+        if folder is not None and not folder.is_dir():
+            raise FileNotFoundError(f"{folder} is not a folder")
     print("\n".join(tables(args.runs, args.calibration)))
+
+
+if __name__ == "__main__":
+    run_script(main)

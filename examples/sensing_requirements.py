@@ -28,13 +28,15 @@ import gymnasium as gym
 import numpy as np
 
 from ipe_gym.avoidance.episodes import run_episode
-from ipe_gym.avoidance.memory import SurfaceMemory
 from ipe_gym.avoidance.field_policies import FieldPolicy
+from ipe_gym.avoidance.memory import SurfaceMemory
 from ipe_gym.avoidance.policies import PolicySetup
 from ipe_gym.avoidance.potential_field import Distances
 from ipe_gym.avoidance.report import wilson
 from ipe_gym.avoidance.sources import OracleSource, RefreshSchedule
 from ipe_gym.backends import run_units
+from ipe_gym.cli import run_script
+from ipe_gym.cli.arguments import COUNT, SEED, WORKERS
 from ipe_gym.components import ComponentConfig, NonNegative, Positive, register
 from ipe_gym.envs import TASK_IDS
 
@@ -114,13 +116,13 @@ def _episode(job: tuple) -> tuple[bool, bool]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", choices=sorted(TASK_IDS), default="wall")
-    parser.add_argument("--episodes", type=int, default=30)
-    parser.add_argument("--seed", type=int, default=1000, help="first seed (held-out seeds start at 1000)")
+    parser.add_argument("--episodes", type=COUNT, default=30)
+    parser.add_argument("--seed", type=SEED, default=1000, help="first seed (held-out seeds start at 1000)")
     parser.add_argument("--ranges", default="3,4,5,13", help="sensing ranges in rotor radii")
     parser.add_argument("--delays", default="0,0.5,1", help="delays in s")
     parser.add_argument("--memories", default="0", help="memory holds in s (0: no memory); one table each")
     parser.add_argument("--compensate", action="store_true", help="the memory knows the delay (lag = delay)")
-    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--workers", type=WORKERS, default=2)
     args = parser.parse_args()
     ranges, delays, memories = (
         [float(v) for v in text.split(",")] for text in (args.ranges, args.delays, args.memories)
@@ -172,4 +174,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ipe_gym.cli.arguments import COUNT, SEED, positive, whole
 from ipe_gym.data.baseline_flights import make_baseline
 from ipe_gym.data.collection import collect
 from ipe_gym.learning.ensemble import TrainSettings
@@ -24,11 +25,11 @@ from ipe_gym.learning.sweep import read_errors, read_scores, train_sweep
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--out", default="runs/separation")
-parser.add_argument("--trials", type=int, default=10)
-parser.add_argument("--duration", type=float, default=120.0)
-parser.add_argument("--networks", type=int, default=32)
-parser.add_argument("--epochs", type=int, default=15)
-parser.add_argument("--seed", type=int, default=0)
+parser.add_argument("--trials", type=whole(2), default=10)
+parser.add_argument("--duration", type=positive, default=120.0)
+parser.add_argument("--networks", type=COUNT, default=32)
+parser.add_argument("--epochs", type=COUNT, default=15)
+parser.add_argument("--seed", type=SEED, default=0)
 args = parser.parse_args()
 out = Path(args.out)
 configs = ["I1", "I4", "I5"]

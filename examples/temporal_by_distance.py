@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ipe_gym.cli import run_script
+from ipe_gym.cli.arguments import COUNT
 from ipe_gym.data.collection import read_dataset
 from ipe_gym.learning.split import split_by_trial
 from ipe_gym.learning.temporal import TemporalEstimator
@@ -91,7 +93,7 @@ def main() -> None:
     parser.add_argument("models", type=Path, help="an 'ipe-gym models' output folder")
     parser.add_argument("--task", help="instead of the test trials: a benchmark task's episodes")
     parser.add_argument("--pilot", default="pf-oracle", choices=("pf-oracle", "none"), help="who flies --task")
-    parser.add_argument("--episodes", type=int, default=8, help="episodes of --task (seeds 1000 and up)")
+    parser.add_argument("--episodes", type=COUNT, default=8, help="episodes of --task (seeds 1000 and up)")
     args = parser.parse_args()
     estimator = TemporalEstimator.load(args.models / "temporal" / "estimator.pt")
     print("| flights | " + " | ".join(f"{a:g}-{b:g} R" for a, b in BINS) + " |")
@@ -112,4 +114,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

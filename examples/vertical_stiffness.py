@@ -33,6 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ipe_gym.cli import run_script
+from ipe_gym.cli.arguments import COUNT
+
 WINDOW_S = 3.0  # s, the temporal estimator's window
 STEP_S = 0.5  # s between the windows' starts
 FREE_R = 8.0  # rotor radii: beyond this from both vertical surfaces a window counts as free air
@@ -210,7 +213,7 @@ def main() -> None:
     parser.add_argument("models", nargs="?", help="an 'ipe-gym models' folder with a temporal estimator's flights")
     parser.add_argument("--hover", action="store_true", help="instead: dithered hovers near each surface")
     parser.add_argument("--task", help="instead: along this benchmark task's pf-oracle episodes")
-    parser.add_argument("--episodes", type=int, default=40, help="episodes of --task (seeds 1000 and up)")
+    parser.add_argument("--episodes", type=COUNT, default=40, help="episodes of --task (seeds 1000 and up)")
     parser.add_argument("--dither", type=float, default=0.01, help="m, the dither of --task's episodes")
     args = parser.parse_args()
     if not (np.isfinite(args.dither) and args.dither >= 0):
@@ -264,4 +267,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

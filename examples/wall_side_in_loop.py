@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ipe_gym.cli import run_script
 from ipe_gym.cli.arguments import seed_list
 from ipe_gym.learning.temporal_evaluation import side_turn_deg
 
@@ -111,7 +112,9 @@ def fly(models: str, task: str, seed: int, config: str | None = None) -> tuple[s
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("models", help="an 'ipe-gym models' folder with a temporal estimator")
-    parser.add_argument("--task", default="wall", help="a benchmark task with walls (default: wall)")
+    parser.add_argument(
+        "--task", default="wall", choices=("wall", "course", "maze", "procedural"), help="a benchmark task with walls"
+    )
     parser.add_argument(
         "--seeds", type=seed_list, default="1000", help="episode seeds, '1000-1009' or '1002,1005' (default: 1000)"
     )
@@ -133,4 +136,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

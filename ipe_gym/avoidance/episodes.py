@@ -93,6 +93,8 @@ def layout_choice(task: str, split: str | None = None, difficulty: int | None = 
 
 def task_config(task: str, layouts: LayoutChoice | None = None) -> dict[str, Any]:
     """The full configuration of a task's env (vehicle and scene YAML; a procedural task's layouts)."""
+    if task not in TASK_IDS:
+        raise ValueError(f"unknown task {task!r}; known: {', '.join(TASK_IDS)}")
     if task in LAYOUT_TASKS and layouts is None:
         layouts = LayoutChoice()
     return build_env_config(

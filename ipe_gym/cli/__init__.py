@@ -23,6 +23,9 @@ import contextlib
 import errno
 import importlib.metadata
 import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import NoReturn
 
 from ipe_gym.cli.arguments import Parser
 from ipe_gym.cli.data_commands import add_data_commands
@@ -30,7 +33,7 @@ from ipe_gym.cli.study_commands import add_study_commands
 from ipe_gym.plugins import plugin_paths, plugins
 from ipe_gym.runs import CorruptFile, OutputBusy, Terminated, interruption_message, termination_as_exception
 
-__all__ = ["USER_ERRORS", "build_parser", "main", "version_line"]
+__all__ = ["USER_ERRORS", "build_parser", "main", "run_script", "version_line"]
 
 
 def version_line() -> str:
@@ -90,6 +93,17 @@ def main(argv: list[str] | None = None) -> int:
             print(f"ipe-gym: error: {user_error_message(exc)}", file=sys.stderr)
             return 2
         return _run(build_parser().parse_args(argv))
+
+
+def run_script(main: Callable[[], int | None]) -> NoReturn:
+    """Run an example's or a benchmark's ``main`` as ``ipe-gym`` runs a command: a user mistake
+    (``USER_ERRORS``) is one ``<script>: error:`` line and exit code 2, not a traceback."""
+    try:
+        code = main()
+    except USER_ERRORS as exc:
+        print(f"{Path(sys.argv[0]).name}: error: {user_error_message(exc)}", file=sys.stderr)
+        sys.exit(2)
+    sys.exit(code or 0)
 
 
 def _run(args: argparse.Namespace) -> int:
