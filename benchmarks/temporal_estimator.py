@@ -196,7 +196,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    # imported here: a child process of --against imports this file beside an older ipe_gym
     from ipe_gym.cli import run_script
 
     run_script(main)
