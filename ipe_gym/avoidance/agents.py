@@ -27,6 +27,7 @@ from gymnasium import spaces
 from ipe_gym.atomic import write_bytes
 from ipe_gym.avoidance.encoding import SAVED_WITHOUT_HOVER, ObservationEncoder
 from ipe_gym.avoidance.residual import FEATURES, ResidualBase
+from ipe_gym.envs import task_of_env
 
 if TYPE_CHECKING:  # annotations only: stable-baselines3 is optional
     from stable_baselines3.common.base_class import BaseAlgorithm
@@ -228,13 +229,6 @@ def save_safe_agent(
         "observation_space": _box_description(model.observation_space),
         "action_space": _box_description(model.action_space),
     }
-
-
-def task_of_env(env_id: str) -> str | None:
-    """The avoidance task whose env ``env_id`` is, None for a sensing env."""
-    from ipe_gym.envs import TASK_IDS
-
-    return next((task for task, task_env in TASK_IDS.items() if task_env == env_id), None)
 
 
 def _load_weights(path: Path) -> dict[str, Any]:

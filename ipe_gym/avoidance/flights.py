@@ -37,7 +37,7 @@ from ipe_gym.avoidance.episodes import LayoutChoice, observed_channels, task_env
 from ipe_gym.avoidance.policies import make_policy
 from ipe_gym.config import refuse_given
 from ipe_gym.data.collection import METADATA_KEY, FlightRecorder, finished_collection, write_table
-from ipe_gym.envs import LAYOUT_TASKS, TASK_IDS
+from ipe_gym.envs import LAYOUT_TASKS, TASK_IDS, task_of_env
 from ipe_gym.envs.base import ipe_env
 from ipe_gym.runs import output_lock
 
@@ -45,12 +45,14 @@ WANDER_TIME = 2.0  # s, correlation time of the wander
 PILOT_DITHER = 0.01  # m, the dither added to a pilot that flies none of its own
 
 
-def task_of_env(env_id: str) -> str:
+def goal_task(env_id: str) -> str:
     """The benchmark task whose env is ``env_id``; a ValueError names the goal-task envs otherwise."""
-    for task, task_env in TASK_IDS.items():
-        if task_env == env_id:
-            return task
-    raise ValueError(f"a pilot flies a goal task: --env must be one of {', '.join(TASK_IDS.values())}, got {env_id!r}")
+    task = task_of_env(env_id)
+    if task is None:
+        raise ValueError(
+            f"a pilot flies a goal task: --env must be one of {', '.join(TASK_IDS.values())}, got {env_id!r}"
+        )
+    return task
 
 
 def collect_guided(
@@ -83,7 +85,7 @@ def collect_guided(
     when the pilot dithers, ``pilot_dither``).
     """
     refuse_given(trajectory_options, "--pilot", "the pilot flies the goal task's episodes")
-    task = task_of_env(env_id)
+    task = goal_task(env_id)
     if task not in LAYOUT_TASKS and (split is not None or difficulty is not None):
         raise ValueError(
             f"split and difficulty choose the layouts of {', '.join(LAYOUT_TASKS)}; the {task} task has none"

@@ -20,17 +20,11 @@ from typing import Any
 import numpy as np
 
 from ipe_gym.atomic import write_bytes
-from ipe_gym.avoidance.agents import (
-    ALGORITHMS,
-    activation_class,
-    describe_policy,
-    require_sb3,
-    save_safe_agent,
-    task_of_env,
-)
+from ipe_gym.avoidance.agents import ALGORITHMS, activation_class, describe_policy, require_sb3, save_safe_agent
 from ipe_gym.avoidance.encoding import ObservationEncoder
 from ipe_gym.avoidance.residual import ResidualBase
 from ipe_gym.avoidance.sb3_env import make_sb3_vec_env
+from ipe_gym.envs import task_of_env
 
 
 def train_agent(

@@ -15,9 +15,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ipe_gym.avoidance.agents import require_sb3, task_of_env
+from ipe_gym.avoidance.agents import require_sb3
 from ipe_gym.avoidance.encoding import CLIP, ObservationEncoder
 from ipe_gym.avoidance.residual import FEATURES, ResidualBase, vehicle_observation
+from ipe_gym.envs import task_of_env
 from ipe_gym.envs.vector import IPEVectorEnv
 
 if TYPE_CHECKING:

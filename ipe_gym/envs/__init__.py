@@ -39,6 +39,11 @@ TASK_IDS = {
 LAYOUT_TASKS = ("procedural",)
 
 
+def task_of_env(env_id: str) -> str | None:
+    """The benchmark task whose env is ``env_id``; None for a sensing env (no goal task)."""
+    return next((task for task, task_env in TASK_IDS.items() if task_env == env_id), None)
+
+
 def register_envs() -> None:
     """Register every id with Gymnasium (idempotent); each has a native vector entry point."""
     import gymnasium as gym
@@ -73,4 +78,5 @@ __all__ = [
     "LAYOUT_TASKS",
     "TASK_IDS",
     "register_envs",
+    "task_of_env",
 ]
