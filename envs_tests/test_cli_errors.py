@@ -366,6 +366,14 @@ def test_an_example_or_benchmark_reports_a_user_mistake_as_one_line(capsys, monk
         run_script(mistaken)
     assert ended.value.code == 2
     assert capsys.readouterr().err == "wall_side_in_loop.py: error: models folder nowhere holds no temporal estimator\n"
+
+    def interrupted() -> None:
+        raise KeyboardInterrupt
+
+    with pytest.raises(SystemExit) as ended:
+        run_script(interrupted)
+    assert ended.value.code == 130
+    assert capsys.readouterr().err == "wall_side_in_loop.py: interrupted by SIGINT\n"
     # the same through a real script: an unknown task, found by the library, not by argparse
     root = Path(__file__).resolve().parents[1]
     script = root / "examples" / "collisions_in_loop.py"

@@ -97,12 +97,18 @@ def main(argv: list[str] | None = None) -> int:
 
 def run_script(main: Callable[[], int | None]) -> NoReturn:
     """Run an example's or a benchmark's ``main`` as ``ipe-gym`` runs a command: a user mistake
-    (``USER_ERRORS``) is one ``<script>: error:`` line and exit code 2, not a traceback."""
-    try:
-        code = main()
-    except USER_ERRORS as exc:
-        print(f"{Path(sys.argv[0]).name}: error: {user_error_message(exc)}", file=sys.stderr)
-        sys.exit(2)
+    (``USER_ERRORS``) is one ``<script>: error:`` line and exit code 2, and Ctrl-C or a termination
+    signal one line and its conventional code, not a traceback."""
+    with termination_as_exception():
+        try:
+            code = main()
+        except (KeyboardInterrupt, Terminated) as exc:
+            code = interruption_message(exc)[0]  # its text promises a resume that a script may not offer
+            signal_name = "SIGTERM" if isinstance(exc, Terminated) else "SIGINT"
+            print(f"{Path(sys.argv[0]).name}: interrupted by {signal_name}", file=sys.stderr)
+        except USER_ERRORS as exc:
+            print(f"{Path(sys.argv[0]).name}: error: {user_error_message(exc)}", file=sys.stderr)
+            code = 2
     sys.exit(code or 0)
 
 
