@@ -167,6 +167,17 @@ def test_outcomes_by_obstacle_redraws_each_flown_layout_and_counts_per_primary_o
     (old / "episodes.csv").write_text("task,policy,episode,seed,success\nprocedural,pf-a,0,1000,True\n")
     with pytest.raises(SystemExit, match="no column layout"):
         script["read_runs"]([old])
+    # damaged files are named, not a traceback: a summary that is not JSON or not a mapping, a seed
+    # that is not a number, a run with no episodes
+    for text, says in (("{", "is not the JSON"), ("[1]", "is not a benchmark summary")):
+        (old / "summary.json").write_text(text)
+        with pytest.raises(SystemExit, match=says):
+            script["read_runs"]([old])
+    bad = write_run(tmp_path / "f", "test", [("pf-a", "x", True, ids[1000])])
+    with pytest.raises(SystemExit, match="line 2: seed and layout must be whole numbers"):
+        script["read_runs"]([bad])
+    with pytest.raises(SystemExit, match="no episodes"):
+        script["read_runs"]([write_run(tmp_path / "g", "test", [])])
 
 
 def test_the_oracle_passes_under_the_course_feature(run_example):

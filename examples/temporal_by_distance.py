@@ -96,6 +96,14 @@ def main() -> None:
     parser.add_argument("--episodes", type=COUNT, default=8, help="episodes of --task (seeds 1000 and up)")
     args = parser.parse_args()
     estimator = TemporalEstimator.load(args.models / "temporal" / "estimator.pt")
+    if not args.task:  # every dataset is there before the table starts
+        for _, pattern in FLIGHTS:
+            for surface in SURFACES:
+                if not (args.models / pattern.format(surface=surface)).is_file():
+                    raise FileNotFoundError(
+                        f"{args.models / pattern.format(surface=surface)} is missing: the folder holds an "
+                        "estimator without the flights 'ipe-gym models' trained it on"
+                    )
     print("| flights | " + " | ".join(f"{a:g}-{b:g} R" for a, b in BINS) + " |")
     print("| --- |" + " --- |" * len(BINS))
     if args.task:

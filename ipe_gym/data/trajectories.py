@@ -194,7 +194,8 @@ def approach(
 ) -> Trajectory:
     if not (0 < near[0] <= near[1] < far and 0 < speed[0] <= speed[1] and 0 < angle[0] <= angle[1] <= 90):
         raise ValueError(
-            f"the approach needs 0 < near <= far, 0 < speed and 0 < angle <= 90 degrees, got {near}, {speed}, {angle}"
+            "the approach needs 0 < near[0] <= near[1] < far, 0 < speed[0] <= speed[1] and 0 < angle[0] <= "
+            f"angle[1] <= 90 degrees, got near {near}, far {far}, speed {speed}, angle {angle}"
         )
     if not (hold >= 0 and slide >= 0 and lateral > 0):
         raise ValueError(f"the approach needs hold >= 0, slide >= 0 and lateral > 0, got {hold}, {slide}, {lateral}")
