@@ -243,9 +243,15 @@ def test_an_output_folder_that_is_a_file_is_named(tmp_path, cli_error):
 def test_an_unwritable_output_is_named_before_its_lock(tmp_path, cli_error):
     argv = ["collect", "--env", "IPECeiling-v0", "--trials", "1", "--duration", "1", "--workers", "1"]
     message = cli_error([*argv, "--out", "/proc/ipe-gym-test.parquet"])
-    assert message.startswith("ipe-gym: error: /proc/ipe-gym-test.parquet: ")
-    assert "(its lock file /proc/.ipe-gym-test.parquet.lock)" in message
-    assert "is a folder" in cli_error([*argv, "--out", str(tmp_path)])  # refused before it flies
+    assert message.startswith("ipe-gym: error: /proc/ipe-gym-test.parquet: ")  # checked before the lock
+    # a command whose first write is its output's lock names the output, then the lock
+    models = ["models", "--obstacles", "ceiling", "--no-temporal", "--trials", "2", "--duration", "1"]
+    message = cli_error([*models, "--workers", "1", "--out", "/proc/ipe-gym-test"])
+    assert message.startswith("ipe-gym: error: /proc/ipe-gym-test: ")
+    assert "(its lock file /proc/.ipe-gym-test.lock)" in message
+    assert "a folder is there, where a file is to be written" in cli_error(
+        [*argv, "--out", str(tmp_path)]
+    )  # refused before it flies
 
 
 def test_baseline_checks_the_env_the_filter_and_the_output_before_flying(tmp_path, cli_error, monkeypatch):
@@ -333,11 +339,15 @@ def test_plot_writes_the_file_it_names(trained, tmp_path, capsys, cli_error):
     assert main(["plot", "dataset", str(data), "--out", str(tmp_path / "figure")]) == 0
     assert (tmp_path / "figure.png").is_file()
     assert f"wrote {tmp_path / 'figure.png'}" in capsys.readouterr().out
-    assert "is a folder" in cli_error(["plot", "dataset", str(data), "--out", str(tmp_path)])
+    assert "a folder is there, where a file is to be written" in cli_error(
+        ["plot", "dataset", str(data), "--out", str(tmp_path)]
+    )
 
 
 def test_render_checks_its_file_name_before_rendering(tmp_path, cli_error):
-    assert "is a folder" in cli_error(["render", "--env", "IPECeiling-v0", "--out", str(tmp_path)])
+    assert "a folder is there, where a file is to be written" in cli_error(
+        ["render", "--env", "IPECeiling-v0", "--out", str(tmp_path)]
+    )
     assert "image file name" in cli_error(["render", "--env", "IPECeiling-v0", "--out", str(tmp_path / "frame")])
     assert "Pillow writes" in cli_error(["render", "--env", "IPECeiling-v0", "--out", str(tmp_path / "frame.psd")])
 

@@ -17,8 +17,9 @@ def naming(exc: OSError, path: str | Path) -> OSError:
     return exc
 
 
-def _refuse_folder(path: Path) -> None:
-    if path.is_dir():
+def refuse_folder(path: str | Path) -> None:
+    """IsADirectoryError naming ``path`` if a folder is where a file is to be written."""
+    if Path(path).is_dir():
         raise IsADirectoryError(errno.EISDIR, "a folder is there, where a file is to be written", str(path))
 
 
@@ -26,7 +27,7 @@ def _refuse_folder(path: Path) -> None:
 def atomic_path(path: str | Path) -> Iterator[Path]:
     """Yield a temporary path to write; on success it replaces ``path``, on failure it is removed."""
     path = Path(path)
-    _refuse_folder(path)
+    refuse_folder(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -49,7 +50,7 @@ def check_writable(path: str | Path) -> None:
     """Make ``path``'s folder if missing and check that a file can be created in it, before a long
     run that would write ``path`` only at its end; the OS's error names ``path``."""
     path = Path(path)
-    _refuse_folder(path)
+    refuse_folder(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
         with tempfile.TemporaryFile(dir=path.parent):

@@ -23,6 +23,7 @@ import numpy as np
 from tqdm import tqdm
 
 import ipe_gym  # noqa: F401  (registers the env ids)
+from ipe_gym.atomic import refuse_folder
 from ipe_gym.envs.base import ipe_env
 
 if TYPE_CHECKING:
@@ -119,8 +120,7 @@ def render_frame(env_id: str, path: Path, camera: str = "overview", width: int =
     from PIL import Image
 
     Image.init()
-    if path.is_dir():
-        raise IsADirectoryError(f"{path} is a folder; give the image file to write, e.g. {path / 'frame.png'}")
+    refuse_folder(path)
     if Image.registered_extensions().get(path.suffix.lower()) not in Image.SAVE:
         raise ValueError(f"{path}: give an image file name ending in .png, .jpg or another suffix Pillow writes")
     env = gym.make(env_id, render_mode="rgb_array", camera_name=camera, width=width, height=height)

@@ -22,18 +22,16 @@ from ipe_gym.atomic import check_writable
 from ipe_gym.config import refuse_given
 from ipe_gym.features.baseline import GaussianBaseline, fit_baseline
 from ipe_gym.features.channels import ALL_CHANNELS
-from ipe_gym.features.filters import zero_phase_lowpass
+from ipe_gym.features.filters import check_cutoff, zero_phase_lowpass
 
 if TYPE_CHECKING:
     from ipe_gym.data.collection import Dataset
 
 
-def obstacle_free_config(
-    env_id: str, config: Mapping[str, Any] | None = None, lowpass_hz: float | None = None
-) -> dict[str, Any]:
-    """``config`` with the env's scene reduced to its floor and the start raised out of reach of it.
-    ValueError for an env id that is not ipe-gym's, or a ``lowpass_hz`` the env's control rate
-    cannot carry (checked here, before anything flies)."""
+def obstacle_free_config(env_id: str, config: Mapping[str, Any] | None = None) -> tuple[dict[str, Any], float]:
+    """``config`` with the env's scene reduced to its floor and the start raised out of reach of
+    it, and the env's control rate (Hz, its samples' rate); ValueError for an env id that is not
+    ipe-gym's (found here, before anything flies)."""
     import gymnasium as gym
 
     import ipe_gym
@@ -44,18 +42,14 @@ def obstacle_free_config(
     env = ipe_env(gym.make(env_id, config=config))
     arena_top = float(env.config["scene"]["arena"]["high"][2])
     height = min(30.0 * env.rotor_radius, arena_top - 0.3)
-    nyquist = 0.5 / env.dt
+    control_hz = env.control_frequency
     env.close()
-    if lowpass_hz and not 0 < lowpass_hz < nyquist:
-        raise ValueError(
-            f"lowpass must be in (0, {nyquist:g}) Hz, the Nyquist rate of {env_id}'s control steps, got {lowpass_hz}"
-        )
     overrides = dict(config or {})
     scene = dict(overrides.get("scene") or {})
     scene["obstacles"] = [{"type": "ground", "height": 0.0}]
     scene["start"] = {"position": [0.0, 0.0, height], "yaw": 0.0}
     overrides["scene"] = scene
-    return overrides
+    return overrides, control_hz
 
 
 def make_baseline(
@@ -72,8 +66,10 @@ def make_baseline(
     """Fly obstacle-free trials of ``env_id``'s vehicle, fit N(mu, sigma) to every channel, save."""
     from ipe_gym.data.collection import collect, read_dataset
 
-    free = obstacle_free_config(env_id, config, lowpass_hz)
-    check_writable(out)  # before the flights, not after them
+    free, control_hz = obstacle_free_config(env_id, config)
+    if lowpass_hz:  # checked before the flights, as the output is, not after them
+        check_cutoff(lowpass_hz, control_hz)
+    check_writable(out)
     with tempfile.TemporaryDirectory() as tmp:
         path = collect(
             env_id,

@@ -45,7 +45,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
-from ipe_gym.atomic import atomic_path, write_bytes
+from ipe_gym.atomic import atomic_path, check_writable, write_bytes
 from ipe_gym.backends import default_workers, run_units
 from ipe_gym.physics.surfaces import SURFACES
 from ipe_gym.runs import CorruptFile, describe_differences, output_lock, read_json
@@ -274,8 +274,7 @@ def collect(
         raise ValueError(f"{env_id} has several surfaces: say which one the trajectory follows (surface=...)")
     workers = workers or default_workers()
     out = Path(out)
-    if out.is_dir():
-        raise IsADirectoryError(f"{out} is a folder; give the Parquet file to write (e.g. {out / 'data.parquet'})")
+    check_writable(out)  # a folder or an unwritable place is named now, not after the flights
     if Path(str(scene)).suffix in (".yaml", ".yml") and Path(str(scene)).is_file():
         scene = str(Path(scene).resolve())  # one scene file, however its path is spelled
     full_config = build_config(scene, config)

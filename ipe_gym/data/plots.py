@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ipe_gym.atomic import refuse_folder
 from ipe_gym.data.collection import read_dataset
 from ipe_gym.physics.surfaces import SURFACES
 
@@ -25,8 +26,7 @@ def plot_dataset(path: str | Path, out: str | Path, bins: int = 20) -> Path:
     import matplotlib.pyplot as plt
 
     out = Path(out)
-    if out.is_dir():
-        raise IsADirectoryError(f"{out} is a folder; give the image file to write, e.g. {out / 'dataset.png'}")
+    refuse_folder(out)
     if not out.suffix:
         out = out.with_suffix(".png")
     data = read_dataset(path)

@@ -19,12 +19,17 @@ import numpy as np
 from scipy import signal
 
 
+def check_cutoff(cutoff_hz: float, sample_hz: float) -> None:
+    """ValueError unless a low-pass cutoff lies in (0, the Nyquist rate of ``sample_hz``)."""
+    if not 0 < cutoff_hz < sample_hz / 2:
+        raise ValueError(f"cutoff must be in (0, {sample_hz / 2:g}) Hz (the Nyquist rate), got {cutoff_hz}")
+
+
 def zero_phase_lowpass(
     values: np.ndarray, cutoff_hz: float = 2.0, sample_hz: float = 20.0, order: int = 2
 ) -> np.ndarray:
     """Zero-phase Butterworth low-pass of ``values`` along axis 0 (time)."""
-    if not 0 < cutoff_hz < sample_hz / 2:
-        raise ValueError(f"cutoff must be in (0, {sample_hz / 2}) Hz (the Nyquist rate), got {cutoff_hz}")
+    check_cutoff(cutoff_hz, sample_hz)
     values = np.asarray(values, dtype=float)
     b, a = signal.butter(order, cutoff_hz, fs=sample_hz)
     pad = 3 * max(len(a), len(b))
