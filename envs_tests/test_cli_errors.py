@@ -2,6 +2,7 @@
 
 import shutil
 
+import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
@@ -392,3 +393,24 @@ def test_an_example_or_benchmark_reports_a_user_mistake_as_one_line(capsys, monk
     )
     assert run.returncode == 2 and "Traceback" not in run.stderr
     assert run.stderr.startswith("collisions_in_loop.py: error: unknown task 'nosuch'")
+
+
+def test_separation_study_refuses_a_baseline_of_another_seed_before_flying(tmp_path):
+    """The study reuses what it finds in --out. A baseline of another --seed was reused before
+    (and a dataset of another --trials, now left to collect, which refuses it)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from ipe_gym.features.baseline import GaussianBaseline
+
+    stale = tmp_path / "study" / "default" / "baseline.json"
+    stale.parent.mkdir(parents=True)
+    GaussianBaseline("cf134", ("alpha",), np.array([0.6]), np.array([0.01]), {"seed": 5}).save(stale)
+    script = Path(__file__).resolve().parents[1] / "examples" / "separation_study.py"
+    run = subprocess.run(
+        [sys.executable, str(script), "--out", str(tmp_path / "study"), "--seed", "0"], capture_output=True, text=True
+    )
+    assert run.returncode == 2 and "Traceback" not in run.stderr
+    assert f"{stale} was flown with --seed 5, not 0" in run.stderr
+    assert sorted(p.name for p in stale.parent.iterdir()) == ["baseline.json"]  # nothing flown

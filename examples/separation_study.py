@@ -16,24 +16,18 @@ from pathlib import Path
 
 import numpy as np
 
+from ipe_gym.atomic import write_bytes
+from ipe_gym.cli import run_script
 from ipe_gym.cli.arguments import COUNT, SEED, positive, whole
 from ipe_gym.data.baseline_flights import make_baseline
 from ipe_gym.data.collection import collect
+from ipe_gym.features.baseline import GaussianBaseline
 from ipe_gym.learning.ensemble import TrainSettings
 from ipe_gym.learning.evaluation import evaluate_run
 from ipe_gym.learning.sweep import read_errors, read_scores, train_sweep
 
-parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-parser.add_argument("--out", default="runs/separation")
-parser.add_argument("--trials", type=whole(2), default=10)
-parser.add_argument("--duration", type=positive, default=120.0)
-parser.add_argument("--networks", type=COUNT, default=32)
-parser.add_argument("--epochs", type=COUNT, default=15)
-parser.add_argument("--seed", type=SEED, default=0)
-args = parser.parse_args()
-out = Path(args.out)
-configs = ["I1", "I4", "I5"]
-params = {"near": 1.3, "far": 8.0, "period": 60.0}
+CONFIGS = ["I1", "I4", "I5"]
+PARAMS = {"near": 1.3, "far": 8.0, "period": 60.0}
 # name -> (config overrides of the flights, pre-filter cutoff)
 # (the study was measured on the ideal preset: the wake alone, at its intensity or four times it)
 IDEAL = {"realism": "ideal"}
@@ -41,22 +35,38 @@ NOISY = {
     "realism": "ideal",
     "wake": {"base_intensity": 0.04, **{s: {"gain": 0.6} for s in ("ground", "ceiling", "wall")}},
 }
-settings = {
+SETTINGS = {
     "default (2 Hz pre-filter)": (IDEAL, 2.0),
     "no pre-filter": (IDEAL, None),
     "wake noise x4, 2 Hz pre-filter": (NOISY, 2.0),
     "wake noise x4, no pre-filter": (NOISY, None),
 }
-rows = {}
-for k, (name, (config, lowpass)) in enumerate(settings.items()):
-    noisy = "noise" in name
-    folder = out / ("noisy" if noisy else "default")
-    folder.mkdir(parents=True, exist_ok=True)
-    baseline = folder / "baseline.json"
-    if not baseline.exists():
-        make_baseline("IPEGround-v0", baseline, trials=2, duration=30.0, seed=args.seed, config=config)
-    data = folder / "data.parquet"
-    if not data.exists():
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="runs/separation")
+    parser.add_argument("--trials", type=whole(2), default=10)
+    parser.add_argument("--duration", type=positive, default=120.0)
+    parser.add_argument("--networks", type=COUNT, default=32)
+    parser.add_argument("--epochs", type=COUNT, default=15)
+    parser.add_argument("--seed", type=SEED, default=0)
+    args = parser.parse_args()
+    out = Path(args.out)
+    rows = {}
+    for name, (config, lowpass) in SETTINGS.items():
+        noisy = "noise" in name
+        folder = out / ("noisy" if noisy else "default")
+        folder.mkdir(parents=True, exist_ok=True)
+        baseline = folder / "baseline.json"
+        if not baseline.exists():
+            make_baseline("IPEGround-v0", baseline, trials=2, duration=30.0, seed=args.seed, config=config)
+        elif (flown := GaussianBaseline.load(baseline).provenance.get("seed")) != args.seed:
+            # it would be reused silently (a new run folder takes any baseline): name it before any flight
+            raise ValueError(f"{baseline} was flown with --seed {flown}, not {args.seed}: use another --out")
+        data = folder / "data.parquet"
+        # collect keeps a dataset of these settings and refuses one of others (another --trials or
+        # --duration), which a check for the file alone would have reused
         collect(
             "IPEGround-v0",
             data,
@@ -65,36 +75,40 @@ for k, (name, (config, lowpass)) in enumerate(settings.items()):
             duration=args.duration,
             seed=args.seed,
             config=config,
-            trajectory_params=params,
+            trajectory_params=PARAMS,
         )
-    run = train_sweep(
-        data,
-        configs,
-        folder / f"run_lowpass_{lowpass}",
-        networks=args.networks,
-        baseline=baseline,
-        lowpass_hz=lowpass,
-        seed=args.seed,
-        settings=TrainSettings(epochs=args.epochs),
-    )
-    report = evaluate_run(run, num_bootstrap=500, seed=args.seed)
-    scores, errors = read_scores(run), read_errors(run)
-    rows[name] = {c: (100 * float(np.median(scores[c])), 1000 * float(np.median(errors[c]))) for c in configs}
-    rows[name]["aso"] = report["aso"]
+        run = train_sweep(
+            data,
+            CONFIGS,
+            folder / f"run_lowpass_{lowpass}",
+            networks=args.networks,
+            baseline=baseline,
+            lowpass_hz=lowpass,
+            seed=args.seed,
+            settings=TrainSettings(epochs=args.epochs),
+        )
+        report = evaluate_run(run, num_bootstrap=500, seed=args.seed)
+        scores, errors = read_scores(run), read_errors(run)
+        rows[name] = {c: (100 * float(np.median(scores[c])), 1000 * float(np.median(errors[c]))) for c in CONFIGS}
+        rows[name]["aso"] = report["aso"]
 
-lines = [
-    "| setting | "
-    + " | ".join(f"{c}: median % (MAE mm)" for c in configs)
-    + " | eps_min I5 vs I1 | eps_min I4 vs I1 |",
-    "|" + " --- |" * (len(configs) + 3),
-]
-for name, row in rows.items():
-    aso = row["aso"]
-    lines.append(
-        f"| {name} | "
-        + " | ".join(f"{row[c][0]:.2f} ({row[c][1]:.1f})" for c in configs)
-        + f" | {aso[2][0]:.2f} | {aso[1][0]:.2f} |"
-    )
-table = "\n".join(lines)
-(out / "separation.md").write_text(table + "\n")
-print(table)
+    lines = [
+        "| setting | "
+        + " | ".join(f"{c}: median % (MAE mm)" for c in CONFIGS)
+        + " | eps_min I5 vs I1 | eps_min I4 vs I1 |",
+        "|" + " --- |" * (len(CONFIGS) + 3),
+    ]
+    for name, row in rows.items():
+        aso = row["aso"]
+        lines.append(
+            f"| {name} | "
+            + " | ".join(f"{row[c][0]:.2f} ({row[c][1]:.1f})" for c in CONFIGS)
+            + f" | {aso[2][0]:.2f} | {aso[1][0]:.2f} |"
+        )
+    table = "\n".join(lines)
+    write_bytes(out / "separation.md", (table + "\n").encode())
+    print(table)
+
+
+if __name__ == "__main__":
+    run_script(main)
