@@ -168,6 +168,7 @@ def test_an_unknown_env_is_named(tmp_path, capsys, cli_error):
         (["models", "--out", "m", "--temporal-seed", "-1"], "--temporal-seed: must be >= 0"),
         (["models", "--out", "m", "--temporal-dither", "0.02"], "--temporal-dither: must be at most 0.015"),
         (["models", "--out", "m", "--temporal-dither", "-0.01"], "--temporal-dither: must be a finite number >= 0"),
+        (["models", "--out", "m", "--temporal-dithered-sinusoids", "--temporal-dither", "0"], "need a dither > 0"),
     ],
 )
 def test_bad_arguments_are_one_line(tmp_path, capsys, monkeypatch, argv, says, cli_error):

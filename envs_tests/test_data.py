@@ -213,6 +213,10 @@ def test_plot_dataset(ceiling_data, tmp_path):
         ("waypoints", {"speed": 0.0}, r"speed must be > 0 \(m/s\)"),
         ("manoeuvre", {"dither_hz": 0.0}, r"dither_hz must be > 0 \(Hz\)"),
         ("free", {"radius": float("inf")}, "radius must be finite"),
+        ("sinusoid", {"dither": "0.01"}, r"dither must be a number \(m\), got '0.01'"),
+        ("sinusoid", {"dither": True}, r"dither must be a number \(m\), got True"),
+        ("manoeuvre", {"dither": -0.01}, r"dither must be >= 0 \(m\)"),
+        ("waypoints", {"speed": "fast"}, r"speed must be a number \(m/s\)"),
     ],
 )
 def test_trajectory_parameters_are_checked_where_every_trajectory_shares_them(name, params, says):
@@ -225,3 +229,24 @@ def test_trajectory_parameters_are_checked_where_every_trajectory_shares_them(na
         make_trajectory(name, **params)
     with pytest.raises(ValueError, match="bad parameters for trajectory 'approach'"):
         make_trajectory("approach", near=2.0)  # a number where a pair is expected
+
+
+def test_a_sinusoid_flies_a_vertical_dither_only_when_given_one():
+    """The paper's sinusoid has none (and draws nothing from the trial's generator, so its flights
+    are as before); with ``dither`` the setpoints gain a vertical sine of that amplitude and rate,
+    on the wall's sinusoid (along x) as on the ground's (along z)."""
+    from ipe_gym.data.trajectories import Surface, make_trajectory
+
+    dt, steps = 0.05, 400  # 20 s: ten dither periods at 0.5 Hz
+    for axis in (2, 0):
+        surface = Surface("ground" if axis == 2 else "wall", axis, 0.0, 1.0, 0.0, 0.038, np.array([0.0, 0.0, 0.5]))
+        rng = np.random.default_rng(3)
+        plain, _ = make_trajectory("sinusoid")(surface, rng, steps, dt)
+        assert rng.random() == np.random.default_rng(3).random()  # no draw without a dither
+        dithered, _ = make_trajectory("sinusoid", dither=0.01)(surface, np.random.default_rng(3), steps, dt)
+        extra = dithered - plain
+        np.testing.assert_allclose(extra[:, :2], 0.0, atol=1e-15)
+        # 40 samples a period: the sampled peak is within 1 - cos(pi / 40) of the amplitude
+        assert 0.01 * (1 - 3.1e-3) <= np.max(np.abs(extra[:, 2])) <= 0.01
+        spectrum = np.abs(np.fft.rfft(extra[:-1, 2]))
+        assert np.fft.rfftfreq(steps, dt)[np.argmax(spectrum)] == pytest.approx(0.5)

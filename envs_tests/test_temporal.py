@@ -585,6 +585,40 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
         entry["temporal"], accuracy(data.columns["d_ground"][rows], estimate.distance[:, 0], entry["d_max"]), rtol=1e-9
     )
     assert sum(report["class_counts"]) == report["test_rows"]
+    # the DNNs' test trials flown again with the dither: same trial seeds, the estimator's and the
+    # DNN's members scored on their held-out rows
+    flown = read_dataset(out / "temporal" / "data" / "ground_sinusoid_dithered.parquet")
+    assert flown.metadata["trial_seeds"] == data.metadata["trial_seeds"]
+    params, plain = flown.metadata["trajectory_params"], data.metadata["trajectory_params"]
+    inset = 0.005 / data.metadata["rotor_radius"]  # the ends move in by the dither: the same setpoint range
+    assert (params["dither"], params["dither_hz"], params["period"]) == (0.005, 0.5, plain["period"])
+    assert params["near"] == pytest.approx(plain["near"] + inset) and params["far"] == pytest.approx(
+        plain["far"] - inset
+    )
+    # as flown: the height gains a 0.5 Hz sine of 5-9 mm (fitted beside a slow quadratic drift; the
+    # vertical position loop, kp 20 and kd 7, answers a 5 mm setpoint sine at 0.5 Hz with about 6 mm)
+    t = np.arange(20, 120) / 20.0
+    w = 2 * np.pi * 0.5
+    basis = np.stack([np.sin(w * t), np.cos(w * t), np.ones_like(t), t, t**2], axis=1)
+    fit = np.linalg.lstsq(basis, flown.columns["z"][20:120] - data.columns["z"][20:120], rcond=None)[0]
+    assert 0.0035 < np.hypot(fit[0], fit[1]) < 0.009
+    flown_rows = np.flatnonzero(split_by_trial(flown.columns["trial"], 0.7, 0)[1])
+    dithered = report["dithered"]
+    assert dithered["dither_m"] == 0.005 and dithered["test_rows"] == 3 * len(flown_rows)
+    entry = dithered["accuracy"]["ground"]
+    estimate = estimator.predict_rows(windowed_data([flown], estimator.channels), flown_rows)
+    np.testing.assert_allclose(
+        entry["temporal"], accuracy(flown.columns["d_ground"][flown_rows], estimate.distance[:, 0], entry["d_max"])
+    )
+    from ipe_gym.avoidance.policies import best_configuration
+    from ipe_gym.learning.temporal_evaluation import DNNRun
+
+    run = DNNRun("ground", out / "ground" / "run", best_configuration(out / "ground" / "run"), entry["d_max"])
+    members = run.member_predictions(flown)[:, flown_rows]
+    scores = accuracy(flown.columns["d_ground"][flown_rows], members, entry["d_max"])
+    assert entry["dnn_members"] == 2 and entry["dnn_median"] == pytest.approx(float(np.median(scores)))
+    assert entry["dnn_median"] != report["accuracy"]["ground"]["dnn_median"]  # scored on these rows, not the run's
+    assert "with the dither that `pf-temporal` asks for (0.5 cm" in (out / "temporal" / "report.md").read_text()
     assert "wall sinusoid (the DNN's)" in report["wall_side"]  # the wall's flights are within 5 R
     # the report's by-distance table from the same run: a row per surface and kind of flight
     import subprocess
@@ -626,3 +660,13 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
     other = [*command[: command.index("--temporal-dither")], *command[command.index("--temporal-dither") + 2 :]]
     message = cli_error(other)  # the default dither, 0.015
     assert "holds temporal flights with a 0.005 m dither, not 0.015: resume it with --temporal-dither 0.005" in message
+    # --temporal-dithered-sinusoids: the same flights, and the dithered sinusoids' training trials train it too
+    assert main([*command, "--temporal-dithered-sinusoids"]) == 0
+    assert "trained on another recipe: training it again" in capsys.readouterr().out
+    recipe = TemporalEstimator.load(out / "temporal" / "estimator.pt").meta["recipe"]
+    assert recipe["dithered_sinusoids"] is True
+    dithered_paths = [
+        str((out / "temporal" / "data" / f"{s}_sinusoid_dithered.parquet").resolve())
+        for s in ("ground", "ceiling", "wall")
+    ]
+    assert recipe["datasets"][-3:] == dithered_paths

@@ -326,6 +326,7 @@ def models_command(args: argparse.Namespace) -> int:
             temporal_reference_s=args.temporal_reference,
             temporal_stiffness_s=args.temporal_stiffness,
             temporal_dither=args.temporal_dither,
+            temporal_dithered_sinusoids=args.temporal_dithered_sinusoids,
             temporal_seed=args.temporal_seed,
         )
     for obstacle, run in runs.items():

@@ -9,7 +9,8 @@ reads: ``<out>/<obstacle>/{baseline.json, data.parquet, run/}``. The sinusoid fl
 the flight stack's channels, so both estimators are tested on the same test trials.
 
 ``train_temporal_model(out, ...)`` then writes ``<out>/temporal/``. Its recipe, each step an
-``ipe-gym collect`` run (the commands are in the README):
+``ipe-gym collect`` run (the commands are in the README; the constants named here are set in
+:mod:`ipe_gym.avoidance.temporal_recipe`):
 
 1. per surface, ``trajectory=manoeuvre`` flights (``TEMPORAL_TRIALS`` short trials, random
    waypoints from near the surface to 12 R at up to 0.2 m/s, pauses, the dither) at
@@ -23,7 +24,12 @@ the flight stack's channels, so both estimators are tested on the same test tria
    (:mod:`ipe_gym.avoidance.flights`): ramp to platform, plates over ramps, wall corners;
 4. only with ``features`` > 0 (``--temporal-features``), ``trajectory=manoeuvre`` flights under a
    small ceiling feature (``TEMPORAL_FEATURE``), whose edges the rotors pass;
-5. the training trials of the DNNs' sinusoid flights (their test trials stay held out).
+5. the training trials of the DNNs' sinusoid flights (their test trials stay held out);
+6. with a dither, those sinusoids flown again with it (the same trial seeds, so the same vehicles;
+   :func:`ipe_gym.avoidance.temporal_recipe.fly_dithered_sinusoid`): the flight ``pf-temporal``
+   flies, so their test trials are a second accuracy table, with the DNNs scored on them too.
+   Only with ``dithered_sinusoids`` (``--temporal-dithered-sinusoids``) do their training trials
+   train the estimator.
 
 Flights 1-4 carry a vertical dither of ``dither`` m at 0.5 Hz (``--temporal-dither``, default
 ``TEMPORAL_DITHER``, 1.5 cm; 1 cm before it, which a recipe leaves out), and ``pf-temporal`` asks
@@ -43,7 +49,26 @@ from pathlib import Path
 from typing import Any
 
 from ipe_gym.atomic import write_bytes
-from ipe_gym.avoidance.policies import MAX_TEMPORAL_DITHER, TEMPORAL_DITHER, TEMPORAL_STIFFNESS_S, UNRECORDED_DITHER
+from ipe_gym.avoidance.policies import TEMPORAL_DITHER, TEMPORAL_STIFFNESS_S, UNRECORDED_DITHER
+from ipe_gym.avoidance.temporal_recipe import (
+    APPROACH_DURATION,
+    APPROACH_TRIALS,
+    FEATURE_SEED,
+    FEATURE_TRIALS,
+    GUIDED_EPISODES,
+    TEMPORAL_APPROACHES,
+    TEMPORAL_CONFIG,
+    TEMPORAL_DURATION,
+    TEMPORAL_FEATURE,
+    TEMPORAL_FLIGHTS,
+    TEMPORAL_TRIALS,
+    YAWS,
+    check_dither,
+    check_dithered_sinusoids,
+    flown_dither,
+    fly_dithered_sinusoid,
+    held_out_rows,
+)
 from ipe_gym.data.baseline_flights import make_baseline
 from ipe_gym.data.collection import collect, read_dataset
 from ipe_gym.learning.ensemble import TrainSettings
@@ -60,53 +85,8 @@ TRAINING = {
 }
 
 
-TEMPORAL_CONFIG = {"observations": {"channels": list(DEFAULT_CHANNELS)}}
-# per surface: env id and manoeuvre parameters (d/R); the wall flights come no nearer than 2R, as
-# the paper's. Each flight starts at 12R: its first second is the side shift's free-air reference, as
-# an avoidance task's start is clear of its obstacles.
-TEMPORAL_FLIGHTS = {
-    "ground": ("IPEGround-v0", {"near": 1.3, "far": 12.0, "start": 12.0}),
-    "ceiling": ("IPECeiling-v0", {"near": 1.3, "far": 12.0, "start": 12.0}),
-    "wall": ("IPEWall-v0", {"near": 2.0, "far": 12.0, "start": 12.0}),
-}
-YAWS = (0.0, 30.0, 60.0, 90.0, 135.0, 180.0, 225.0, 300.0)  # degrees: every side of the body meets the wall
-# per surface: the steady oblique approaches at the tasks' speeds (trajectory=approach), from 12 R in
-# to the near distance and out again; a manoeuvre's waypoints seldom fly steadily near a surface
-TEMPORAL_APPROACHES = {
-    "ground": {"near": [1.5, 3.0], "far": 12.0},
-    "ceiling": {"near": [1.5, 3.0], "far": 12.0},
-    "wall": {"near": [2.0, 3.0], "far": 12.0},
-}
-# off by default: measured, they did not help in closed loop (docs/temporal/report.md, "The steady approach")
-APPROACH_TRIALS, APPROACH_DURATION = 0, 20.0
-# the feature manoeuvres: the ceiling manoeuvres' flights under a 0.3 m plate (assets/scenes/
-# ceiling_feature.yaml) and within 0.15 m of its centre, so the rotors pass its edges; the procedural
-# layouts' failures are under such plates (docs/temporal/report.md, "What the procedural collisions hit")
-TEMPORAL_FEATURE = ("IPECeiling-v0", "ceiling_feature", {"near": 1.3, "far": 12.0, "start": 12.0, "lateral": 0.15})
-FEATURE_TRIALS = 0
-FEATURE_SEED = 7  # added to the recipe's seed: with the same seed they would retrace the ceiling manoeuvres' waypoints
-TEMPORAL_TRIALS, TEMPORAL_DURATION = 400, 15.0
-GUIDED_EPISODES = 120
 # the paper's best accuracy on its physical robot (Table III), %
 PAPER_BEST = {"ground": 93.35, "ceiling": 89.22, "wall": 90.67}
-
-
-def _flown_dither(dataset: Path) -> float | None:
-    """The dither (m) of the finished manoeuvre dataset at ``dataset``; None if there is none (a
-    half-flown one that differs is refused by collect itself, naming the difference)."""
-    if not dataset.is_file():
-        return None
-    params = read_dataset(dataset).metadata.get("trajectory_params", {})
-    return float(params.get("dither", UNRECORDED_DITHER))  # the manoeuvre's own default, 1 cm
-
-
-def check_dither(dither: float) -> None:
-    """The temporal flights' dither amplitude, m: a number in [0, MAX_TEMPORAL_DITHER]."""
-    if isinstance(dither, bool) or not isinstance(dither, (int, float)) or not 0 <= dither <= MAX_TEMPORAL_DITHER:
-        raise ValueError(
-            f"the temporal flights' dither must be a number of metres in [0, {MAX_TEMPORAL_DITHER}] (at 0.5 Hz its "
-            f"speed adds to the manoeuvres' 0.2 m/s under the velocity cap of 0.25 m/s), got {dither!r}"
-        )
 
 
 def train_models(
@@ -172,6 +152,7 @@ def train_temporal_model(
     guided_episodes: int = GUIDED_EPISODES,
     features: int = FEATURE_TRIALS,
     dither: float = TEMPORAL_DITHER,
+    dithered_sinusoids: bool = False,
     seed: int = 0,
     settings: TemporalSettings | None = None,
     workers: int | None = None,
@@ -188,11 +169,16 @@ def train_temporal_model(
     from ipe_gym.avoidance.flights import collect_guided
     from ipe_gym.avoidance.policies import TEMPORAL_ESTIMATOR, best_configuration
     from ipe_gym.envs.channels import columns_of
-    from ipe_gym.learning.split import split_by_trial
     from ipe_gym.learning.sweep import run_scale
     from ipe_gym.learning.temporal import TemporalEstimator, TemporalSettings, train_temporal, validation_split
     from ipe_gym.learning.temporal_calibration import fit_lag
-    from ipe_gym.learning.temporal_evaluation import DNNRun, evaluate_temporal, report_markdown
+    from ipe_gym.learning.temporal_evaluation import (
+        DNNRun,
+        evaluate_flights,
+        evaluate_temporal,
+        report_markdown,
+        training_distances,
+    )
     from ipe_gym.learning.temporal_inputs import windowed_data
 
     counts = (
@@ -210,6 +196,7 @@ def train_temporal_model(
                 f"split by trial), got {count!r}"
             )
     check_dither(dither)
+    check_dithered_sinusoids(dithered_sinusoids, dither)
     settings = settings or TemporalSettings(seed=seed, stiffness_s=TEMPORAL_STIFFNESS_S)  # the recipe's default
     out = Path(out)
     folder = out / TEMPORAL_ESTIMATOR.parent
@@ -241,7 +228,7 @@ def train_temporal_model(
         kinds.append(("approach", "_approaches", approaches, APPROACH_DURATION, TEMPORAL_APPROACHES, "approaches"))
     # recorded unless it is what recipes without it flew, so that their folders still resume
     dithered = {"dither": float(dither)} if dither != UNRECORDED_DITHER else {}
-    flown = _flown_dither(folder / "data" / "ground.parquet")
+    flown = flown_dither(folder / "data" / "ground.parquet")
     if flown is not None and flown != dither:
         raise ValueError(
             f"{folder} holds temporal flights with a {flown:g} m dither, not {dither:g}: resume it with "
@@ -285,14 +272,21 @@ def train_temporal_model(
         surface_sets[surface] = len(paths)
         paths.append(Path(run).parent / "data.parquet")
         names.append(f"{surface} sinusoid (the DNN's)")
+    # the DNNs' sinusoids again, flown as pf-temporal flies, with the dither it asks for: test
+    # flights, and with dithered_sinusoids training flights too (their test trials held out)
     datasets = [read_dataset(p) for p in paths]
+    dithered_flights = []
+    for surface, k in surface_sets.items() if dither else ():
+        sinusoid = datasets[k].metadata
+        flight = fly_dithered_sinusoid(folder, surface, sinusoid, dither, workers=workers, progress=progress)
+        dithered_flights.append(read_dataset(flight))
+        if dithered_sinusoids:
+            paths.append(flight)
+            names.append(f"{surface} sinusoid, dithered")
+            datasets.append(dithered_flights[-1])
     channels = columns_of(DEFAULT_CHANNELS)
     data = windowed_data(datasets, channels)
-    test = np.zeros(len(data.group), bool)
-    for k in range(len(datasets)):
-        mine = np.flatnonzero(data.source == k)
-        _, held = split_by_trial(datasets[k].columns["trial"], 0.7, seed)  # the sweep's split of the DNN data
-        test[mine[held]] = True
+    test = held_out_rows(data, datasets, seed)
     d_cap = float(datasets[0].metadata["d_max"])
     hz = float(datasets[0].metadata["control_frequency"])
     recipe = {
@@ -304,6 +298,7 @@ def train_temporal_model(
         "guided_episodes": guided_episodes,
         **({"approaches": approaches} if approaches else {}),  # a recipe from before them has none
         **({"features": features} if features else {}),
+        **({"dithered_sinusoids": True} if dithered_sinusoids else {}),
         **dithered,
     }
     recipe = json.loads(json.dumps(recipe))
@@ -331,6 +326,22 @@ def train_temporal_model(
         for surface, run in runs.items()
     }
     report = evaluate_temporal(estimator, data, test, datasets, names, surface_sets, dnn, seed=seed)
+    if dithered_flights:
+        dithered_data = windowed_data(dithered_flights, channels)
+        report["dithered"] = {
+            "dither_m": float(dither),
+            **evaluate_flights(
+                estimator,
+                dithered_data,
+                held_out_rows(dithered_data, dithered_flights, seed),
+                dithered_flights,
+                {surface: k for k, surface in enumerate(surface_sets)},
+                training_distances(data, test, surface_sets),
+                dnn,
+                report["near_m"],
+                seed,
+            ),
+        }
     write_bytes(folder / "report.json", json.dumps(report, indent=1).encode())
     write_bytes(folder / "report.md", (report_markdown(report, PAPER_BEST) + "\n").encode())
     return folder
@@ -352,6 +363,7 @@ def train_estimators(
     temporal_reference_s: float = 1.0,
     temporal_stiffness_s: float = TEMPORAL_STIFFNESS_S,
     temporal_dither: float = TEMPORAL_DITHER,
+    temporal_dithered_sinusoids: bool = False,
     temporal_seed: int | None = None,
     seed: int = 0,
     workers: int | None = None,
@@ -366,6 +378,7 @@ def train_estimators(
     from ipe_gym.learning.temporal import TemporalSettings
 
     check_dither(temporal_dither)  # before the DNNs' minutes, not after
+    check_dithered_sinusoids(temporal_dithered_sinusoids, temporal_dither)
     obstacles = list(obstacles)
     if temporal and sorted(obstacles) != sorted(SURFACES):
         print(f"the temporal estimator is trained only with all of --obstacles {','.join(SURFACES)}: skipped")
@@ -391,6 +404,7 @@ def train_estimators(
         guided_episodes=temporal_episodes,
         features=temporal_features,
         dither=temporal_dither,
+        dithered_sinusoids=temporal_dithered_sinusoids,
         seed=seed,
         settings=settings,
         workers=workers,

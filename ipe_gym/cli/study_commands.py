@@ -226,6 +226,13 @@ def _add_models(sub: argparse._SubParsersAction) -> None:
         "dither and the stiffness')",
     )
     mod.add_argument(
+        "--temporal-dithered-sinusoids",
+        action=argparse.BooleanOptionalAction,
+        default=False,
+        help="train the temporal estimator on the training trials of the DNNs' sinusoids flown again with "
+        "--temporal-dither too (default: they are only its test flights, beside the undithered ones)",
+    )
+    mod.add_argument(
         "--temporal-seed",
         type=SEED,
         default=None,

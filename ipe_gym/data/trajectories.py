@@ -5,7 +5,8 @@ mass setpoints (steps + 1, 3) in metres; the flight starts at the first. Distanc
 d/R, the rotor-to-surface distance over the rotor radius, as in the paper:
 
 - ``sinusoid``: toward and away from the surface between ``near`` and ``far`` (the paper's training
-  flights; the simulation study flies d_c/R in [1.2, 6.3] over 5 minutes).
+  flights; the simulation study flies d_c/R in [1.2, 6.3] over 5 minutes), with no dither unless
+  ``dither`` (m, at ``dither_hz``) is given: the temporal estimator's test flights fly one.
 - ``hover``: hold each distance of ``ratios`` for ``dwell`` seconds, moving between them slowly.
 - ``waypoints``: random distances in [near, far] with small random lateral offsets, flown at
   ``speed``.
@@ -105,12 +106,24 @@ def _unlabelled(path: Callable[[Surface, np.random.Generator, int, float], np.nd
     return labelled
 
 
-def sinusoid(near: float = 1.3, far: float = 6.3, period: float = 60.0) -> Trajectory:
+def _dithered(flown: np.ndarray, rng: np.random.Generator, dt: float, dither: float, dither_hz: float) -> np.ndarray:
+    """``flown`` (steps + 1, 3) with a vertical dither of ``dither`` m at ``dither_hz`` added in place;
+    its phase differs per trial (one draw of ``rng``), so no window sees it at one phase only."""
+    t = np.arange(len(flown)) * dt + rng.uniform(0.0, 1.0 / dither_hz)
+    flown[:, 2] += dither * np.sin(2 * np.pi * dither_hz * t)
+    return flown
+
+
+def sinusoid(
+    near: float = 1.3, far: float = 6.3, period: float = 60.0, dither: float = 0.0, dither_hz: float = 0.5
+) -> Trajectory:
     @_unlabelled
     def path(surface: Surface, rng: np.random.Generator, steps: int, dt: float) -> np.ndarray:
         t = np.arange(steps + 1) * dt
         mid, amp = (near + far) / 2, (far - near) / 2
-        return surface.position(mid + amp * np.sin(2 * np.pi * t / period))
+        flown = surface.position(mid + amp * np.sin(2 * np.pi * t / period))
+        # the paper's flights have none; a dither is the vertical motion the temporal estimator asks for
+        return _dithered(flown, rng, dt, dither, dither_hz) if dither else flown
 
     return path
 
@@ -172,11 +185,7 @@ def manoeuvre(
             target[offsets] += rng.uniform(-lateral, lateral, 2)
             _move(points, target, rng.uniform(0.2, 1.0) * speed, dt)
             points.extend([target] * int(round(rng.uniform(0.0, pause) / dt)))
-        flown = np.array(points[: steps + 1])
-        # the dither's phase differs per trial, so no window sees it at one phase only
-        t = np.arange(len(flown)) * dt + rng.uniform(0.0, 1.0 / dither_hz)
-        flown[:, 2] += dither * np.sin(2 * np.pi * dither_hz * t)
-        return flown
+        return _dithered(np.array(points[: steps + 1]), rng, dt, dither, dither_hz)
 
     return path
 
@@ -233,10 +242,7 @@ def approach(
                 _move(points, along, leg_speed, dt)
             points.extend([points[-1]] * int(round(rng.uniform(0.0, hold) / dt)))
             inward = not inward
-        flown = np.array(points[: steps + 1])
-        t = np.arange(len(flown)) * dt + rng.uniform(0.0, 1.0 / dither_hz)
-        flown[:, 2] += dither * np.sin(2 * np.pi * dither_hz * t)
-        return flown
+        return _dithered(np.array(points[: steps + 1]), rng, dt, dither, dither_hz)
 
     return path
 
@@ -306,9 +312,11 @@ _POSITIVE = {
     "period": "s",
     "dither_hz": "Hz",
 }
+# ... and that must be >= 0
+_NON_NEGATIVE = {"dither": "m"}
 
 
-def _arguments(name: str, params: Mapping[str, Any]) -> dict[str, Any]:
+def trajectory_arguments(name: str, params: Mapping[str, Any]) -> dict[str, Any]:
     """Trajectory ``name``'s parameters, its defaults filled in for those not given; ValueError for
     an unknown name or parameter."""
     if name not in TRAJECTORIES:
@@ -323,22 +331,28 @@ def _arguments(name: str, params: Mapping[str, Any]) -> dict[str, Any]:
 
 def _check_ranges(name: str, arguments: Mapping[str, Any]) -> None:
     """The ranges the trajectories' parameters share: numbers finite, the distances, speeds, periods
-    and frequencies of :data:`_POSITIVE` > 0, near at most far (a trajectory checks its own others)."""
+    and frequencies of :data:`_POSITIVE` > 0 and the dither of :data:`_NON_NEGATIVE` >= 0, each of them a
+    number, near at most far (a trajectory checks its own others)."""
     for key, value in arguments.items():
         values = value if isinstance(value, (list, tuple)) else [value]
+        unit = _POSITIVE.get(key) or _NON_NEGATIVE.get(key)
         if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+            if unit is not None and value is not None:  # None: a default such as the manoeuvre's start
+                raise ValueError(f"trajectory {name!r}: {key} must be a number ({unit}), got {value!r}")
             continue
         if not all(math.isfinite(v) for v in values):
             raise ValueError(f"trajectory {name!r}: {key} must be finite, got {value!r}")
         if key in _POSITIVE and not all(v > 0 for v in values):
-            raise ValueError(f"trajectory {name!r}: {key} must be > 0 ({_POSITIVE[key]}), got {value!r}")
+            raise ValueError(f"trajectory {name!r}: {key} must be > 0 ({unit}), got {value!r}")
+        if key in _NON_NEGATIVE and not all(v >= 0 for v in values):
+            raise ValueError(f"trajectory {name!r}: {key} must be >= 0 ({unit}), got {value!r}")
     near, far = arguments.get("near"), arguments.get("far")
     if isinstance(near, (int, float)) and isinstance(far, (int, float)) and near > far:
         raise ValueError(f"trajectory {name!r}: near must not exceed far, got {near} and {far}")
 
 
 def make_trajectory(name: str, **params: Any) -> Trajectory:
-    _check_ranges(name, _arguments(name, params))
+    _check_ranges(name, trajectory_arguments(name, params))
     try:
         return TRAJECTORIES[name](**params)
     except TypeError as exc:  # a parameter of the wrong kind, e.g. a number where a pair is expected
@@ -349,7 +363,7 @@ def far_ratio(name: str, params: Mapping[str, Any]) -> float | None:
     """The far end (d/R) of a trajectory's distances to its surface, its defaults filled in for the
     parameters not given: ``far`` of sinusoid and waypoints, the largest of hover's ``ratios``;
     None for free and route, which set no distance range."""
-    arguments = _arguments(name, params)
+    arguments = trajectory_arguments(name, params)
     if "far" in arguments:
         return float(arguments["far"])
     if "ratios" in arguments:

@@ -12,6 +12,9 @@
 - **Wall side**: the angle between the estimated and the true wall side, per dataset, on the test
   rows with a wall within ``near`` m (the field pushes along this side, so an error of a few tens of
   degrees turns part of the push against the goal).
+- **Other test flights** (:func:`evaluate_flights`): accuracy, coverage and confusion on flights
+  that are not the DNN runs' own (the same trials flown with ``pf-temporal``'s dither), the DNNs'
+  members scored on the same rows instead of read from their runs.
 """
 
 from __future__ import annotations
@@ -100,6 +103,10 @@ class DNNRun:
 
     def predict(self, dataset: Any) -> np.ndarray:
         """(N,) m, the members' median on every row of ``dataset`` (rows in trial order)."""
+        return np.median(self.member_predictions(dataset), axis=0)
+
+    def member_predictions(self, dataset: Any) -> np.ndarray:
+        """(members, N) m, every member's estimate on every row of ``dataset`` (rows in trial order)."""
         from ipe_gym.data.inputs import load_inputs
         from ipe_gym.learning.ensemble import Ensemble
         from ipe_gym.learning.sweep import parse_configuration, read_settings
@@ -113,7 +120,61 @@ class DNNRun:
             dataset, base, self.surface, baseline=baseline, window=window, lowpass_hz=settings.get("lowpass_hz")
         )
         ensemble, _ = Ensemble.load(self.run / f"{self.configuration}.pt")
-        return np.median(ensemble.predict(arrays.X), axis=0)
+        return np.asarray(ensemble.predict(arrays.X))
+
+
+def training_distances(data: WindowedData, test: np.ndarray, surface_sets: Mapping[str, int]) -> dict[str, np.ndarray]:
+    """Per surface, its distances (m) on the training rows (not ``test``) of its dataset in ``data``:
+    what the constant predictor's median is taken over."""
+    return {s: data.distance[(data.source == k) & ~test, SURFACES.index(s)] for s, k in surface_sets.items()}
+
+
+def accuracy_table(
+    estimator: TemporalEstimator,
+    estimate: Any,
+    truth: np.ndarray,
+    source: np.ndarray,
+    surface_sets: Mapping[str, int],
+    train_distances: Mapping[str, np.ndarray],
+    dnn: Mapping[str, DNNRun] | None = None,
+    dnn_scores: Mapping[str, np.ndarray] | None = None,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Eq. (11) per surface on the test rows of its dataset (``surface_sets``: surface -> index in
+    ``source``), with the constant predictor (the median of ``train_distances``, m), and beside
+    the DNN's members: their scores on these rows if ``dnn_scores`` has the surface, else the
+    run's own test scores (the same rows when the dataset is the run's). ``estimate`` and ``truth``
+    (rows, 3) are the estimator's and the true distances on the test rows, ``source`` their datasets."""
+    table: dict[str, Any] = {}
+    for surface, k in surface_sets.items():
+        s = SURFACES.index(surface)
+        mine = source == k
+        d_true = truth[mine, s]
+        run = (dnn or {}).get(surface)
+        d_max = run.d_max if run is not None else float(d_true.max())
+        member_points = np.minimum(estimator.d_cap * np.exp(estimate.members[:, mine, s]), estimator.d_cap)
+        members = accuracy(d_true, member_points, d_max)
+        entry = {
+            "d_max": d_max,
+            "rows": int(mine.sum()),
+            "temporal": float(accuracy(d_true, estimate.distance[mine, s], d_max)),
+            "temporal_members": members.round(5).tolist(),
+            "constant": constant_predictor(train_distances[surface], d_true, d_max)["accuracy"],
+        }
+        if run is not None:
+            given = (dnn_scores or {}).get(surface)
+            scores = run.scores() if given is None else np.asarray(given, dtype=float)
+            entry.update(
+                {
+                    "dnn_configuration": run.configuration,
+                    "dnn_median": float(np.median(scores)),
+                    "dnn_members": int(len(scores)),
+                    "aso_temporal_over_dnn": aso(members, scores, seed=seed),
+                    "aso_dnn_over_temporal": aso(scores, members, seed=seed),
+                }
+            )
+        table[surface] = entry
+    return table
 
 
 def evaluate_temporal(
@@ -153,48 +214,14 @@ def evaluate_temporal(
             zip(SURFACES, fit_lag(estimate, truth, data.group[rows], estimator.control_hz, rows).tolist(), strict=True)
         ),
     }
-    accuracy_table: dict[str, Any] = {}
-    for surface, k in surface_sets.items():
-        s = SURFACES.index(surface)
-        mine = data.source[rows] == k
-        d_true = truth[mine, s]
-        run = (dnn or {}).get(surface)
-        d_max = run.d_max if run is not None else float(d_true.max())
-        member_points = np.minimum(estimator.d_cap * np.exp(estimate.members[:, mine, s]), estimator.d_cap)
-        members = accuracy(d_true, member_points, d_max)
-        entry = {
-            "d_max": d_max,
-            "rows": int(mine.sum()),
-            "temporal": float(accuracy(d_true, estimate.distance[mine, s], d_max)),
-            "temporal_members": members.round(5).tolist(),
-        }
-        train_rows = (data.source == k) & ~test
-        entry["constant"] = constant_predictor(data.distance[train_rows, s], d_true, d_max)["accuracy"]
-        if run is not None:
-            scores = run.scores()
-            entry.update(
-                {
-                    "dnn_configuration": run.configuration,
-                    "dnn_median": float(np.median(scores)),
-                    "dnn_members": int(len(scores)),
-                    "aso_temporal_over_dnn": aso(members, scores, seed=seed),
-                    "aso_dnn_over_temporal": aso(scores, members, seed=seed),
-                }
-            )
-        accuracy_table[surface] = entry
-    report["accuracy"] = accuracy_table
+    train_distances = training_distances(data, test, surface_sets)
+    report["accuracy"] = accuracy_table(
+        estimator, estimate, truth, data.source[rows], surface_sets, train_distances, dnn, seed=seed
+    )
     true_class = nearest_class(truth, near)
     report["confusion_temporal"] = confusion(true_class, nearest_class(estimate.distance, near)).round(4).tolist()
     if dnn and all(surface in dnn for surface in SURFACES):
-        predictions = np.zeros_like(truth)
-        for k, dataset in enumerate(datasets):
-            mine = data.source[rows] == k
-            if not mine.any():
-                continue
-            first = int(np.flatnonzero(data.source == k)[0])
-            local = rows[mine] - first  # row index inside dataset k (its rows are stacked in order)
-            for s, surface in enumerate(SURFACES):
-                predictions[mine, s] = dnn[surface].predict(dataset)[local]
+        predictions = dnn_medians(dnn, datasets, data, rows)
         report["confusion_dnn"] = confusion(true_class, nearest_class(predictions, near)).round(4).tolist()
     report["class_counts"] = np.bincount(true_class, minlength=len(CLASSES)).tolist()
     report["wall_side"] = wall_side_table(
@@ -203,20 +230,116 @@ def evaluate_temporal(
     return report
 
 
-def report_markdown(report: Mapping[str, Any], paper: Mapping[str, float]) -> str:
-    """The report's tables in Markdown; ``paper`` holds the paper's best physical accuracy per surface (%)."""
+def _local_rows(data: WindowedData, rows: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Which of ``rows`` (indices into ``data``) are dataset k's (a mask over ``rows``), and their
+    row indices inside dataset k (its rows are stacked in order)."""
+    mine = data.source[rows] == k
+    if not mine.any():
+        return mine, np.zeros(0, dtype=int)
+    return mine, rows[mine] - int(np.flatnonzero(data.source == k)[0])
+
+
+def dnn_medians(
+    dnn: Mapping[str, DNNRun],
+    datasets: Sequence[Any],
+    data: WindowedData,
+    rows: np.ndarray,
+    known: Mapping[tuple[str, int], np.ndarray] | None = None,
+) -> np.ndarray:
+    """(len(rows), 3) m: each surface's DNN (members' median) on ``rows`` of the stacked ``datasets``;
+    ``known`` holds medians already computed, by (surface, dataset index), on every row of that dataset."""
+    predictions = np.zeros((len(rows), len(SURFACES)))
+    for k, dataset in enumerate(datasets):
+        mine, local = _local_rows(data, rows, k)
+        if mine.any():
+            for s, surface in enumerate(SURFACES):
+                given = (known or {}).get((surface, k))
+                predictions[mine, s] = (dnn[surface].predict(dataset) if given is None else given)[local]
+    return predictions
+
+
+def evaluate_flights(
+    estimator: TemporalEstimator,
+    data: WindowedData,
+    test: np.ndarray,
+    datasets: Sequence[Any],
+    surface_sets: Mapping[str, int],
+    train_distances: Mapping[str, np.ndarray],
+    dnn: Mapping[str, DNNRun],
+    near: float,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Accuracy (with the DNN's members scored on the same rows), coverage and surface confusion on
+    other test flights than the DNN runs' own: one dataset per surface (``surface_sets``), e.g. the
+    runs' test trials flown again with the dither that ``pf-temporal`` asks for. ``test`` marks
+    their test rows in ``data``, the stack of ``datasets``; ``train_distances`` (m) give the
+    constant predictor, as in :func:`evaluate_temporal`."""
+    rows = np.flatnonzero(test)
+    estimate = estimator.predict_rows(data, rows)
+    truth = data.distance[rows]
+    scores, medians = {}, {}
+    for surface, k in surface_sets.items():
+        mine, local = _local_rows(data, rows, k)
+        members = dnn[surface].member_predictions(datasets[k])
+        medians[surface, k] = np.median(members, axis=0)  # for the confusion: each ensemble runs once
+        scores[surface] = accuracy(truth[mine, SURFACES.index(surface)], members[:, local], dnn[surface].d_max)
+    true_class = nearest_class(truth, near)
+    part = {
+        "test_rows": int(len(rows)),
+        "coverage": dict(zip(SURFACES, coverage(estimate, truth).round(4).tolist(), strict=True)),
+        "accuracy": accuracy_table(
+            estimator, estimate, truth, data.source[rows], surface_sets, train_distances, dnn, scores, seed
+        ),
+        "confusion_temporal": confusion(true_class, nearest_class(estimate.distance, near)).round(4).tolist(),
+        "class_counts": np.bincount(true_class, minlength=len(CLASSES)).tolist(),
+    }
+    if all(surface in dnn for surface in SURFACES):  # the DNNs' nearest surface needs all three
+        predictions = dnn_medians(dnn, datasets, data, rows, medians)
+        part["confusion_dnn"] = confusion(true_class, nearest_class(predictions, near)).round(4).tolist()
+    return part
+
+
+def _accuracy_lines(part: Mapping[str, Any], paper: Mapping[str, float]) -> list[str]:
     lines = [
         "| surface | paper, best physical (%) | temporal (%) | DNN median (%) | constant (%) | "
         "ASO eps_min temporal over DNN | 90 % interval coverage (%) |",
         "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
-    for surface, entry in report["accuracy"].items():
+    for surface, entry in part["accuracy"].items():
         dnn = entry.get("dnn_median")
         lines.append(
             f"| {surface} | {paper.get(surface, float('nan')):.2f} | {100 * entry['temporal']:.2f} | "
             f"{'-' if dnn is None else f'{100 * dnn:.2f}'} | {100 * entry['constant']:.2f} | "
-            f"{entry.get('aso_temporal_over_dnn', float('nan')):.3f} | {100 * report['coverage'][surface]:.1f} |"
+            f"{entry.get('aso_temporal_over_dnn', float('nan')):.3f} | {100 * part['coverage'][surface]:.1f} |"
         )
+    return lines
+
+
+def _confusion_lines(part: Mapping[str, Any], near_m: float) -> list[str]:
+    lines = [
+        f"Surface confusion on {part['test_rows']} test rows (row: true nearest surface within "
+        f"{near_m * 1000:.0f} mm, column: estimated; rows sum to 1):",
+        "",
+    ]
+    for key, title in (("confusion_temporal", "temporal estimator"), ("confusion_dnn", "paper's per-sample DNNs")):
+        if key not in part:
+            continue
+        lines += [
+            f"**{title}**",
+            "",
+            "| true \\ estimated | " + " | ".join(CLASSES) + " | rows |",
+            "| --- |" + " ---: |" * (len(CLASSES) + 1),
+        ]
+        for c, row in enumerate(part[key]):
+            cells = " | ".join("-" if v != v else f"{v:.2f}" for v in row)
+            lines.append(f"| {CLASSES[c]} | {cells} | {part['class_counts'][c]} |")
+        lines.append("")
+    return lines
+
+
+def report_markdown(report: Mapping[str, Any], paper: Mapping[str, float]) -> str:
+    """The report's tables in Markdown; ``paper`` holds the paper's best physical accuracy per surface (%)."""
+    lines = _accuracy_lines(report, paper)
     if "lag_test_s" in report:  # reports from before the lag fit have none
         fitted = report.get("lag_fitted_s") or {}
         cells = ", ".join(
@@ -228,25 +351,7 @@ def report_markdown(report: Mapping[str, Any], paper: Mapping[str, float]) -> st
             f"Lag, the delay of the true distance the median matches best: fitted on the validation "
             f"trials {cells}; on these test trials {tested}.",
         ]
-    lines += [
-        "",
-        f"Surface confusion on {report['test_rows']} test rows (row: true nearest surface within "
-        f"{report['near_m'] * 1000:.0f} mm, column: estimated; rows sum to 1):",
-        "",
-    ]
-    for key, title in (("confusion_temporal", "temporal estimator"), ("confusion_dnn", "paper's per-sample DNNs")):
-        if key not in report:
-            continue
-        lines += [
-            f"**{title}**",
-            "",
-            "| true \\ estimated | " + " | ".join(CLASSES) + " | rows |",
-            "| --- |" + " ---: |" * (len(CLASSES) + 1),
-        ]
-        for c, row in enumerate(report[key]):
-            cells = " | ".join("-" if v != v else f"{v:.2f}" for v in row)
-            lines.append(f"| {CLASSES[c]} | {cells} | {report['class_counts'][c]} |")
-        lines.append("")
+    lines += ["", *_confusion_lines(report, report["near_m"])]
     if report.get("wall_side"):  # reports from before it have none
         lines += [
             f"Wall side: the angle between the estimated and the true side, on the test rows with a wall "
@@ -258,4 +363,14 @@ def report_markdown(report: Mapping[str, Any], paper: Mapping[str, float]) -> st
         for name, entry in report["wall_side"].items():
             lines.append(f"| {name} | {entry['rows']} | {entry['median_deg']:.1f} | {entry['p90_deg']:.1f} |")
         lines.append("")
+    flown = report.get("dithered")
+    if flown:  # reports from before it, and recipes without a dither, have none
+        lines += [
+            f"The same test trials flown with the dither that `pf-temporal` asks for ({100 * flown['dither_m']:g} cm "
+            "at 0.5 Hz; the same trial seeds, so the same vehicles; the DNNs' members scored on these rows):",
+            "",
+            *_accuracy_lines(flown, paper),
+            "",
+            *_confusion_lines(flown, report["near_m"]),
+        ]
     return "\n".join(lines)
