@@ -67,7 +67,6 @@ from ipe_gym.avoidance.temporal_recipe import (
     check_dithered_sinusoids,
     flown_dither,
     fly_dithered_sinusoid,
-    held_out_rows,
 )
 from ipe_gym.data.baseline_flights import make_baseline
 from ipe_gym.data.collection import collect, read_dataset
@@ -179,7 +178,7 @@ def train_temporal_model(
         report_markdown,
         training_distances,
     )
-    from ipe_gym.learning.temporal_inputs import windowed_data
+    from ipe_gym.learning.temporal_inputs import held_out_rows, windowed_data
 
     counts = (
         ("trials", trials),
@@ -272,9 +271,9 @@ def train_temporal_model(
         surface_sets[surface] = len(paths)
         paths.append(Path(run).parent / "data.parquet")
         names.append(f"{surface} sinusoid (the DNN's)")
+    datasets = [read_dataset(p) for p in paths]
     # the DNNs' sinusoids again, flown as pf-temporal flies, with the dither it asks for: test
     # flights, and with dithered_sinusoids training flights too (their test trials held out)
-    datasets = [read_dataset(p) for p in paths]
     dithered_flights = []
     for surface, k in surface_sets.items() if dither else ():
         sinusoid = datasets[k].metadata
@@ -286,7 +285,7 @@ def train_temporal_model(
             datasets.append(dithered_flights[-1])
     channels = columns_of(DEFAULT_CHANNELS)
     data = windowed_data(datasets, channels)
-    test = held_out_rows(data, datasets, seed)
+    test = held_out_rows(data, seed)
     d_cap = float(datasets[0].metadata["d_max"])
     hz = float(datasets[0].metadata["control_frequency"])
     recipe = {
@@ -333,7 +332,7 @@ def train_temporal_model(
             **evaluate_flights(
                 estimator,
                 dithered_data,
-                held_out_rows(dithered_data, dithered_flights, seed),
+                held_out_rows(dithered_data, seed),
                 dithered_flights,
                 {surface: k for k, surface in enumerate(surface_sets)},
                 training_distances(data, test, surface_sets),

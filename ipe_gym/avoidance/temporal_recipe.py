@@ -5,7 +5,7 @@ option, training flights)."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -68,21 +68,17 @@ def fly_dithered_sinusoid(
     params = trajectory_arguments("sinusoid", sinusoid["trajectory_params"])
     inset = min(float(dither) / float(sinusoid["rotor_radius"]), (params["far"] - params["near"]) / 2)
     params.update(near=params["near"] + inset, far=params["far"] - inset, dither=float(dither))
-    flight: dict[str, Any] = {"trajectory": "sinusoid", "trajectory_params": params}
-    flight.update(trials=int(sinusoid["trials"]), duration=float(sinusoid["duration"]), seed=int(sinusoid["seed"]))
-    return collect(sinusoid["env_id"], path, config=TEMPORAL_CONFIG, **flight, **options)
-
-
-def held_out_rows(data: Any, datasets: Sequence[Any], seed: int) -> Any:
-    """(rows,) bool over the stacked ``data``: each dataset's test trials, by the sweep's split of the DNN data."""
-    import numpy as np
-
-    from ipe_gym.learning.split import split_by_trial
-
-    test = np.zeros(len(data.group), bool)
-    for k, dataset in enumerate(datasets):
-        test[np.flatnonzero(data.source == k)[split_by_trial(dataset.columns["trial"], 0.7, seed)[1]]] = True
-    return test
+    return collect(
+        sinusoid["env_id"],
+        path,
+        trajectory="sinusoid",
+        trajectory_params=params,
+        trials=int(sinusoid["trials"]),
+        duration=float(sinusoid["duration"]),
+        seed=int(sinusoid["seed"]),
+        config=TEMPORAL_CONFIG,
+        **options,
+    )
 
 
 def check_dither(dither: float) -> None:

@@ -327,3 +327,16 @@ def windowed_data(datasets: Sequence[Any], channels: Mapping[str, Sequence[str]]
         np.concatenate(side),
         np.concatenate(source),
     )
+
+
+def held_out_rows(data: WindowedData, seed: int) -> np.ndarray:
+    """(rows,) bool: each stacked dataset's test trials, by the sweep's split of the DNN data
+    (:func:`ipe_gym.learning.split.split_by_trial` with its default 70 % and ``seed``), so a DNN
+    run's test trials are the estimator's too."""
+    from ipe_gym.learning.split import split_by_trial
+
+    test = np.zeros(len(data.group), bool)
+    for k in np.unique(data.source):
+        mine = data.source == k
+        test[mine] = split_by_trial(data.group[mine], seed=seed)[1]  # groups: the trial ids, offset per dataset
+    return test
