@@ -120,11 +120,15 @@ def _alive(pid):
         return True
 
 
+class EndedFirst(AssertionError):
+    """The watched command finished before the state a test waits for."""
+
+
 def _wait_for(condition, timeout, what, process=None):
     end = time.monotonic() + timeout
     while not condition():
         if process is not None and process.poll() is not None:
-            raise AssertionError(f"the command ended (rc {process.returncode}) before {what}: {process.output()}")
+            raise EndedFirst(f"the command ended (rc {process.returncode}) before {what}: {process.output()}")
         if time.monotonic() > end:
             raise AssertionError(f"timed out waiting for {what}")
         time.sleep(0.02)
@@ -169,23 +173,35 @@ def _assert_no_survivor(workers):
     "signum, code", [(signal.SIGTERM, (143,)), (signal.SIGINT, (130,)), ((signal.SIGINT, signal.SIGTERM), (130, 143))]
 )
 def test_a_signalled_collection_ends_its_workers_and_resumes(tmp_path, signum, code):
-    parts = tmp_path / "h.parquet.parts"
-    run = _spawn(COLLECT, tmp_path)
-    rc, seconds, workers, stderr = _signal_while_flying(run, lambda: _kept(parts) in JOBS, signum)
+    # the two jobs take about as long: when both finish between two polls there is no moment with
+    # one job kept to signal in, and the collection is flown again in a fresh folder (CI met this once)
+    for attempt in range(3):
+        folder = tmp_path / f"attempt{attempt}"
+        folder.mkdir()
+        parts = folder / "h.parquet.parts"
+        try:
+            rc, seconds, workers, stderr = _signal_while_flying(
+                _spawn(COLLECT, folder), lambda: _kept(parts) in JOBS, signum
+            )
+            break
+        except EndedFirst:
+            continue
+    else:
+        raise AssertionError("in three collections both jobs finished before one could be signalled")
     _assert_no_survivor(workers)
     assert rc in code, stderr
     assert "Traceback" not in stderr and "run the same command again to resume" in stderr
     assert seconds < 5
     kept = _kept(parts)
     assert kept in JOBS, kept  # one job's trials, whole: the other job was in flight and is not written
-    assert not (tmp_path / "h.parquet").exists() and not lock_path(tmp_path / "h.parquet").exists()
+    assert not (folder / "h.parquet").exists() and not lock_path(folder / "h.parquet").exists()
     if signum != signal.SIGTERM:
         return  # one resume check is enough
-    code, err = _spawn(COLLECT, tmp_path).finish(120)
+    code, err = _spawn(COLLECT, folder).finish(120)
     assert code == 0, err
     # the progress bar starts at the kept trials: they are not flown again
     assert re.search(rf"\b{len(kept)}/3 \[00:00<\?", err), err
-    data = read_dataset(tmp_path / "h.parquet")
+    data = read_dataset(folder / "h.parquet")
     assert sorted(set(data.columns["trial"].tolist())) == [0, 1, 2] and not parts.exists()
 
 
