@@ -2,7 +2,6 @@
 
 import shutil
 
-import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
@@ -270,6 +269,61 @@ def test_baseline_checks_the_env_the_filter_and_the_output_before_flying(tmp_pat
     assert f"{tmp_path}: a folder is there" in cli_error([*argv, "--out", str(tmp_path)])
 
 
+def test_a_baseline_of_the_same_flights_is_kept_and_one_of_others_refused(tmp_path, cli_error, capsys, monkeypatch):
+    """Like a dataset: the same flights again keep the file without a flight, other flights are
+    refused unless --overwrite, and the refusal names what differs."""
+    import ipe_gym.data.collection as collection
+    from ipe_gym.cli import main
+    from ipe_gym.features.baseline import GaussianBaseline
+
+    out = tmp_path / "b.json"
+    argv = [
+        "baseline",
+        "--env",
+        "IPEGround-v0",
+        "--trials",
+        "2",
+        "--duration",
+        "1",
+        "--workers",
+        "1",
+        "--out",
+        str(out),
+    ]
+    assert main(argv) == 0
+    assert capsys.readouterr().out.startswith(f"wrote {out}")
+    first = out.read_bytes()
+    flown = collection.collect
+    monkeypatch.setattr(collection, "collect", lambda *a, **k: pytest.fail("flew a baseline it had"))
+    assert main(argv) == 0
+    assert capsys.readouterr().out.startswith(f"kept {out}") and out.read_bytes() == first
+    message = cli_error([*argv, "--seed", "3"])
+    assert f"{out} holds a baseline fitted on other flights (seed: 0 -> 3;" in message
+    assert message.endswith("use another --out, or pass --overwrite to replace it")
+    assert out.read_bytes() == first
+    assert "lowpass_hz: null -> 2.0" in cli_error([*argv, "--lowpass", "2"])
+    monkeypatch.setattr(collection, "collect", flown)
+    assert main([*argv, "--seed", "3", "--overwrite"]) == 0
+    assert GaussianBaseline.load(out).provenance["seed"] == 3
+    out.write_text("[1, 2]")
+    assert "is not an ipe-gym baseline" in cli_error(argv)
+
+
+def test_reproduce_at_another_size_in_the_same_folder_is_refused_before_it_writes(tmp_path, cli_error):
+    """The quick reproduction's files stay its own: the medium size's baseline flights differ, and
+    its refusal comes before any file is written (the baseline was flown again over the quick one's
+    before), without an --overwrite the command does not have."""
+    from ipe_gym.cli import main
+
+    out = tmp_path / "r"
+    assert main(["reproduce", "ground", "--quick", "--out", str(out), "--workers", "1"]) == 0
+    files = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    message = cli_error(["reproduce", "ground", "--size", "medium", "--out", str(out), "--workers", "1"])
+    assert "holds a baseline fitted on other flights (duration: 10.0 -> 60.0;" in message
+    assert "--overwrite" not in message
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == files
+
+
 @pytest.mark.parametrize(
     "content, says",
     [("[1, 2]", "is not an ipe-gym baseline file"), ('{"format": "ipe-gym baseline 1"}', "damaged"), ("x", "not JSON")],
@@ -311,6 +365,21 @@ def test_models_asks_for_two_trials_before_flying(tmp_path, cli_error):
     )
     assert "--trials" in message and "must be >= 2" in message
     assert not (tmp_path / "m").exists()
+
+
+def test_models_refuses_the_dnns_flights_of_another_trials_in_the_same_folder(tmp_path, cli_error):
+    """A --trials change reused the DNNs' dataset of the earlier run before, silently."""
+    from ipe_gym.cli import main
+
+    out = tmp_path / "m"
+    argv = ["models", "--obstacles", "ceiling", "--no-temporal", "--duration", "2", "--networks", "1"]
+    argv += ["--epochs", "1", "--workers", "1", "--out", str(out)]
+    assert main([*argv, "--trials", "2"]) == 0
+    files = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    message = cli_error([*argv, "--trials", "3"])
+    assert f"{out / 'ceiling' / 'data.parquet'} holds a finished dataset of a different collection" in message
+    assert "trials: 2 -> 3" in message and "--overwrite" not in message
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == files
 
 
 def test_reproduce_refuses_quick_with_another_size(tmp_path, cli_error):
@@ -397,21 +466,23 @@ def test_an_example_or_benchmark_reports_a_user_mistake_as_one_line(capsys, monk
 
 
 def test_separation_study_refuses_a_baseline_of_another_seed_before_flying(tmp_path):
-    """The study reuses what it finds in --out. A baseline of another --seed was reused before
-    (and a dataset of another --trials, now left to collect, which refuses it)."""
+    """The study reuses what it flew before in --out. A baseline of another --seed was reused
+    before (and a dataset of another --trials); make_baseline and collect now refuse both."""
     import subprocess
     import sys
     from pathlib import Path
 
-    from ipe_gym.features.baseline import GaussianBaseline
+    from ipe_gym.data.baseline_flights import make_baseline
 
     stale = tmp_path / "study" / "default" / "baseline.json"
     stale.parent.mkdir(parents=True)
-    GaussianBaseline("cf134", ("alpha",), np.array([0.6]), np.array([0.01]), {"seed": 5}).save(stale)
+    # the script's own baseline flights, at another seed
+    make_baseline("IPEGround-v0", stale, 2, 30.0, seed=5, workers=1, config={"realism": "ideal"}, progress=False)
     script = Path(__file__).resolve().parents[1] / "examples" / "separation_study.py"
     run = subprocess.run(
         [sys.executable, str(script), "--out", str(tmp_path / "study"), "--seed", "0"], capture_output=True, text=True
     )
     assert run.returncode == 2 and "Traceback" not in run.stderr
-    assert f"{stale} was flown with --seed 5, not 0" in run.stderr
+    assert f"{stale} holds a baseline fitted on other flights (seed: 5 -> 0; trial_seeds:" in run.stderr
+    assert run.stderr.rstrip().endswith("use another --out")  # the script has no --overwrite to offer
     assert sorted(p.name for p in stale.parent.iterdir()) == ["baseline.json"]  # nothing flown

@@ -21,7 +21,6 @@ from ipe_gym.cli import run_script
 from ipe_gym.cli.arguments import COUNT, SEED, positive, whole
 from ipe_gym.data.baseline_flights import make_baseline
 from ipe_gym.data.collection import collect
-from ipe_gym.features.baseline import GaussianBaseline
 from ipe_gym.learning.ensemble import TrainSettings
 from ipe_gym.learning.evaluation import evaluate_run
 from ipe_gym.learning.sweep import read_errors, read_scores, train_sweep
@@ -58,15 +57,11 @@ def main() -> None:
         noisy = "noise" in name
         folder = out / ("noisy" if noisy else "default")
         folder.mkdir(parents=True, exist_ok=True)
+        # both keep what a run of these settings flew before and refuse flights of other settings
+        # (another --seed, --trials or --duration), which a check for the file alone would have reused
         baseline = folder / "baseline.json"
-        if not baseline.exists():
-            make_baseline("IPEGround-v0", baseline, trials=2, duration=30.0, seed=args.seed, config=config)
-        elif (flown := GaussianBaseline.load(baseline).provenance.get("seed")) != args.seed:
-            # it would be reused silently (a new run folder takes any baseline): name it before any flight
-            raise ValueError(f"{baseline} was flown with --seed {flown}, not {args.seed}: use another --out")
+        make_baseline("IPEGround-v0", baseline, trials=2, duration=30.0, seed=args.seed, config=config)
         data = folder / "data.parquet"
-        # collect keeps a dataset of these settings and refuses one of others (another --trials or
-        # --duration), which a check for the file alone would have reused
         collect(
             "IPEGround-v0",
             data,

@@ -184,6 +184,7 @@ def import_crazyflie_command(args: argparse.Namespace) -> int:
 def baseline_command(args: argparse.Namespace) -> int:
     from ipe_gym.data.baseline_flights import baseline_of_dataset, make_baseline
 
+    kept = Path(args.out).exists() and not args.overwrite  # then it is kept as it is, or refused
     if args.data:  # fit on a dataset's flights (e.g. imported real ones) instead of flying
         baseline = baseline_of_dataset(
             args.data,
@@ -198,6 +199,7 @@ def baseline_command(args: argparse.Namespace) -> int:
                 "--backend": getattr(args, "backend", "local") != "local",
                 "--address": getattr(args, "address", None) is not None,
             },
+            overwrite=args.overwrite,
         )
     else:
         baseline = make_baseline(
@@ -208,10 +210,11 @@ def baseline_command(args: argparse.Namespace) -> int:
             seed=args.seed,
             workers=args.workers,
             lowpass_hz=args.lowpass,
+            overwrite=args.overwrite,
         )
     print(
-        f"wrote {args.out}: {len(baseline.channels)} channels of {baseline.vehicle}, "
-        f"{baseline.provenance['samples']} samples"
+        f"{'kept' if kept else 'wrote'} {args.out}: {len(baseline.channels)} channels of {baseline.vehicle}, "
+        f"{baseline.provenance['samples']} samples" + (" (fitted on these flights before)" if kept else "")
     )
     return 0
 

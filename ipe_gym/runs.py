@@ -45,6 +45,12 @@ class CorruptFile(ValueError):
     """A file the run wrote before cannot be read back; the message names it."""
 
 
+class OtherSettings(ValueError):
+    """An output path holds a finished result of other settings (or a file that is not one). The
+    message names what differs and ends with the way out every caller has, another ``--out``; the
+    ``ipe-gym`` command adds its ``--overwrite`` where the command has that option."""
+
+
 EXIT_INTERRUPTED, EXIT_TERMINATED = 128 + signal.SIGINT, 128 + signal.SIGTERM  # 130, 143
 
 

@@ -110,25 +110,24 @@ def train_models(
         config = (configurations or {}).get(obstacle, best)
         folder = out / obstacle
         folder.mkdir(parents=True, exist_ok=True)
+        # both keep what this run flew before and refuse flights of other settings (another --trials)
         baseline = folder / "baseline.json"
-        if not baseline.exists():
-            make_baseline(
-                env_id, baseline, trials=2, duration=min(duration, 30.0), seed=seed, workers=workers, progress=progress
-            )
+        make_baseline(
+            env_id, baseline, trials=2, duration=min(duration, 30.0), seed=seed, workers=workers, progress=progress
+        )
         data = folder / "data.parquet"
-        if not data.exists():
-            collect(
-                env_id,
-                data,
-                trajectory="sinusoid",
-                trials=trials,
-                duration=duration,
-                seed=seed,
-                workers=workers,
-                trajectory_params=params,
-                progress=progress,
-                config=TEMPORAL_CONFIG,
-            )
+        collect(
+            env_id,
+            data,
+            trajectory="sinusoid",
+            trials=trials,
+            duration=duration,
+            seed=seed,
+            workers=workers,
+            trajectory_params=params,
+            progress=progress,
+            config=TEMPORAL_CONFIG,
+        )
         runs[obstacle] = train_sweep(
             data,
             [config],

@@ -31,7 +31,14 @@ from ipe_gym.cli.arguments import Parser
 from ipe_gym.cli.data_commands import add_data_commands
 from ipe_gym.cli.study_commands import add_study_commands
 from ipe_gym.plugins import plugin_paths, plugins
-from ipe_gym.runs import CorruptFile, OutputBusy, Terminated, interruption_message, termination_as_exception
+from ipe_gym.runs import (
+    CorruptFile,
+    OtherSettings,
+    OutputBusy,
+    Terminated,
+    interruption_message,
+    termination_as_exception,
+)
 
 __all__ = ["USER_ERRORS", "build_parser", "main", "run_script", "version_line"]
 
@@ -127,7 +134,10 @@ def _run(args: argparse.Namespace) -> int:
             print(message, file=sys.stderr)
             return code
         except USER_ERRORS as exc:
-            print(f"ipe-gym: error: {user_error_message(exc)}", file=sys.stderr)
+            message = user_error_message(exc)
+            if isinstance(exc, OtherSettings) and hasattr(args, "overwrite"):
+                message += ", or pass --overwrite to replace it"  # only a command that has the option
+            print(f"ipe-gym: error: {message}", file=sys.stderr)
             return 2
 
 

@@ -179,6 +179,12 @@ def _add_baseline(sub: argparse._SubParsersAction) -> None:
         help="fit on this dataset's obstacle-free flights instead of flying --env's, e.g. a real flight "
         "from 'ipe-gym import crazyflie' (default: none, fly)",
     )
+    base.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an existing --out fitted on other flights (default: refuse it, and keep one fitted "
+        "on the same flights)",
+    )
     backend_options(base)
     base.set_defaults(func=commands.baseline_command)
 

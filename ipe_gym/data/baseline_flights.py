@@ -62,14 +62,34 @@ def make_baseline(
     config: Mapping[str, Any] | None = None,
     lowpass_hz: float | None = None,
     progress: bool = True,
+    overwrite: bool = False,
 ) -> GaussianBaseline:
-    """Fly obstacle-free trials of ``env_id``'s vehicle, fit N(mu, sigma) to every channel, save."""
-    from ipe_gym.data.collection import collect, read_dataset
+    """Fly obstacle-free trials of ``env_id``'s vehicle, fit N(mu, sigma) to every channel, save.
+
+    An ``out`` fitted from the same flights (env, config, trials, duration, seed, cutoff, package
+    version) is kept and returned without a flight; one of other flights is refused
+    (:class:`ipe_gym.runs.OtherSettings`, naming what differs) unless ``overwrite``."""
+    from ipe_gym.data.collection import collect, collection_spec, read_dataset, trial_seeds
 
     free, control_hz = obstacle_free_config(env_id, config)
     if lowpass_hz:  # checked before the flights, as the output is, not after them
         check_cutoff(lowpass_hz, control_hz)
     check_writable(out)
+    spec = collection_spec(env_id, "free", trials, duration, seed, free, surface="ground")
+    provenance = {
+        "env_id": env_id,
+        "trajectory": "free",
+        "trials": trials,
+        "duration": duration,
+        "seed": seed,
+        "trial_seeds": [list(pair) for pair in trial_seeds(seed, trials)],
+        "lowpass_hz": lowpass_hz,
+        "package_version": spec["package_version"],
+        "config_sha256": _config_sha256(spec["config"]),
+    }
+    kept = _kept(Path(out), provenance, overwrite)
+    if kept is not None:
+        return kept
     with tempfile.TemporaryDirectory() as tmp:
         path = collect(
             env_id,
@@ -84,20 +104,34 @@ def make_baseline(
             progress=progress,
         )
         data = read_dataset(path)
-    provenance = {
-        "env_id": env_id,
-        "trajectory": "free",
-        "trials": trials,
-        "duration": duration,
-        "seed": seed,
-        "trial_seeds": data.metadata["trial_seeds"],
-        "lowpass_hz": lowpass_hz,
-        "package_version": data.metadata["package_version"],
-        "config_sha256": hashlib.sha256(json.dumps(data.metadata["config"], sort_keys=True).encode()).hexdigest(),
-    }
     baseline = fit_baseline(_channel_samples(data, lowpass_hz), ALL_CHANNELS, data.metadata["vehicle"], provenance)
     baseline.save(out)
     return baseline
+
+
+def _config_sha256(config: Any) -> str:
+    """The fingerprint of a flown config that a baseline's provenance keeps."""
+    return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()
+
+
+def _kept(out: Path, provenance: Mapping[str, Any], overwrite: bool) -> GaussianBaseline | None:
+    """The baseline at ``out`` if it was fitted with ``provenance``; None if there is none there (or
+    ``overwrite``); :class:`ipe_gym.runs.OtherSettings` naming what differs otherwise."""
+    from ipe_gym.runs import OtherSettings, describe_differences
+
+    if overwrite or not out.exists():
+        return None
+    try:
+        stored = GaussianBaseline.load(out)
+    except (ValueError, OSError) as exc:
+        raise OtherSettings(f"{out} exists and is not an ipe-gym baseline ({exc}); use another --out") from None
+    mine = json.loads(json.dumps(provenance))  # as stored, so a comparison compares like with like
+    theirs = {key: stored.provenance.get(key, "(not set)") for key in mine}
+    if theirs == mine:
+        return stored
+    raise OtherSettings(
+        f"{out} holds a baseline fitted on other flights ({describe_differences(theirs, mine)}); use another --out"
+    )
 
 
 def _channel_samples(data: Dataset, lowpass_hz: float | None) -> np.ndarray:
@@ -117,6 +151,7 @@ def baseline_of_dataset(
     out: str | Path,
     lowpass_hz: float | None = None,
     flying_options: Mapping[str, bool] | None = None,
+    overwrite: bool = False,
 ) -> GaussianBaseline:
     """Fit the baseline on the flights of a dataset (``ipe-gym baseline --data``), e.g. real flights
     imported with ``ipe-gym import crazyflie``, and save it.
@@ -124,7 +159,8 @@ def baseline_of_dataset(
     The flights must be obstacle-free: every row's distances at the ray cap ``d_max``, where no
     surface is in range; ValueError naming the nearest surface otherwise. ``flying_options``: the
     command's options of flying (``--trials``, ``--seed``, ...), each with whether it was given; a
-    given one is refused with a ValueError before anything is read, as nothing flies."""
+    given one is refused with a ValueError before anything is read, as nothing flies. An ``out``
+    fitted on the same file (its hash) and cutoff is kept; another is refused unless ``overwrite``."""
     from ipe_gym.data.collection import read_dataset
     from ipe_gym.physics.surfaces import SURFACES
     from ipe_gym.runs import file_sha256
@@ -158,8 +194,12 @@ def baseline_of_dataset(
         "trials": int(len(np.unique(data.columns["trial"]))),
         "lowpass_hz": lowpass_hz,
         "package_version": data.metadata.get("package_version"),
-        "config_sha256": hashlib.sha256(json.dumps(data.metadata.get("config"), sort_keys=True).encode()).hexdigest(),
+        "config_sha256": _config_sha256(data.metadata.get("config")),
     }
+    identity = {key: value for key, value in provenance.items() if key != "data"}  # the hash says what it is
+    kept = _kept(Path(out), identity, overwrite)
+    if kept is not None:
+        return kept
     baseline = fit_baseline(_channel_samples(data, lowpass_hz), ALL_CHANNELS, data.metadata["vehicle"], provenance)
     baseline.save(out)
     return baseline

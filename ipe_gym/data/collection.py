@@ -48,7 +48,7 @@ from tqdm import tqdm
 from ipe_gym.atomic import atomic_path, check_writable, write_bytes
 from ipe_gym.backends import default_workers, run_units
 from ipe_gym.physics.surfaces import SURFACES
-from ipe_gym.runs import CorruptFile, describe_differences, output_lock, read_json
+from ipe_gym.runs import CorruptFile, OtherSettings, describe_differences, output_lock, read_json
 
 METADATA_KEY = b"ipe_gym"
 # the surface a scene's distances refer to: each surface's own scene, and the simulation study's ceiling
@@ -225,6 +225,56 @@ def _fingerprint(job_spec: Mapping[str, Any]) -> str:
     return hashlib.sha256(json.dumps(job_spec, sort_keys=True, default=str).encode()).hexdigest()
 
 
+def collection_spec(
+    env_id: str,
+    trajectory: str = "sinusoid",
+    trials: int = 20,
+    duration: float = 300.0,
+    seed: int = 0,
+    config: Mapping[str, Any] | None = None,
+    trajectory_params: Mapping[str, Any] | None = None,
+    surface: str | None = None,
+    scene: str | None = None,
+    yaws: Sequence[float] | None = None,
+) -> dict[str, Any]:
+    """What :func:`collect` stores of a collection and compares on a resume, as stored (after a
+    JSON round trip): the arguments checked, the scene and surface resolved, the full config."""
+    import ipe_gym
+    from ipe_gym.config import build_config
+
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+        raise ValueError(f"trials must be a whole number >= 1, got {trials!r}")
+    if not duration > 0:
+        raise ValueError(f"duration must be > 0 s, got {duration!r}")
+    yaws = [float(y) for y in (yaws or ())]
+    if not all(math.isfinite(y) for y in yaws):
+        raise ValueError(f"yaws must be finite angles in degrees, got {yaws}")
+    if env_id not in ipe_gym.ENV_IDS:
+        raise ValueError(f"unknown env id {env_id!r}; known: {', '.join(ipe_gym.ENV_IDS)}")
+    # the env says which surface it is about, whatever scene it flies
+    surface = surface or SURFACE_OF_SCENE.get(ipe_gym.ENV_IDS[env_id][1])
+    scene = scene or ipe_gym.ENV_IDS[env_id][1]
+    if surface is None:
+        raise ValueError(f"{env_id} has several surfaces: say which one the trajectory follows (surface=...)")
+    if Path(str(scene)).suffix in (".yaml", ".yml") and Path(str(scene)).is_file():
+        scene = str(Path(scene).resolve())  # one scene file, however its path is spelled
+    spec = {
+        "env_id": env_id,
+        "scene": str(scene),
+        "config": build_config(scene, config),
+        "trajectory": trajectory,
+        "trajectory_params": dict(trajectory_params or {}),
+        "surface": surface,
+        "duration": float(duration),
+        "seed": int(seed),
+        "trials": trials,
+        "package_version": ipe_gym.__version__,
+    }
+    if yaws:  # stored only when given, so the datasets of earlier versions still match their collection
+        spec["yaws"] = yaws
+    return json.loads(json.dumps(spec, default=str))
+
+
 def collect(
     env_id: str,
     out: str | Path,
@@ -254,45 +304,13 @@ def collect(
     """
     import gymnasium as gym
 
-    import ipe_gym
-    from ipe_gym.config import build_config
     from ipe_gym.envs.base import ipe_env
 
-    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
-        raise ValueError(f"trials must be a whole number >= 1, got {trials!r}")
-    if not duration > 0:
-        raise ValueError(f"duration must be > 0 s, got {duration!r}")
-    yaws = [float(y) for y in (yaws or ())]
-    if not all(math.isfinite(y) for y in yaws):
-        raise ValueError(f"yaws must be finite angles in degrees, got {yaws}")
-    if env_id not in ipe_gym.ENV_IDS:
-        raise ValueError(f"unknown env id {env_id!r}; known: {', '.join(ipe_gym.ENV_IDS)}")
-    # the env says which surface it is about, whatever scene it flies
-    surface = surface or SURFACE_OF_SCENE.get(ipe_gym.ENV_IDS[env_id][1])
-    scene = scene or ipe_gym.ENV_IDS[env_id][1]
-    if surface is None:
-        raise ValueError(f"{env_id} has several surfaces: say which one the trajectory follows (surface=...)")
+    spec = collection_spec(env_id, trajectory, trials, duration, seed, config, trajectory_params, surface, scene, yaws)
+    scene, surface = spec["scene"], spec["surface"]
     workers = workers or default_workers()
     out = Path(out)
     check_writable(out)  # a folder or an unwritable place is named now, not after the flights
-    if Path(str(scene)).suffix in (".yaml", ".yml") and Path(str(scene)).is_file():
-        scene = str(Path(scene).resolve())  # one scene file, however its path is spelled
-    full_config = build_config(scene, config)
-    spec = {
-        "env_id": env_id,
-        "scene": str(scene),
-        "config": full_config,
-        "trajectory": trajectory,
-        "trajectory_params": dict(trajectory_params or {}),
-        "surface": surface,
-        "duration": float(duration),
-        "seed": int(seed),
-        "trials": trials,
-        "package_version": ipe_gym.__version__,
-    }
-    if yaws:  # stored only when given, so the datasets of earlier versions still match their collection
-        spec["yaws"] = yaws
-    spec = json.loads(json.dumps(spec, default=str))  # as stored, so a comparison compares like with like
     from ipe_gym.data.trajectories import Surface, far_ratio, make_trajectory
 
     make_trajectory(trajectory, **spec["trajectory_params"])  # fail early on a bad name or parameter
@@ -314,7 +332,7 @@ def collect(
         metadata = {
             **spec,
             "trial_seeds": seeds,
-            "vehicle": full_config["vehicle"],
+            "vehicle": spec["config"]["vehicle"],
             **scales,
             # resolved now: a later change of a trajectory's defaults must not move the scale
             "trajectory_far_ratio": far_ratio(trajectory, spec["trajectory_params"]),
@@ -341,17 +359,15 @@ def finished_collection(out: Path, spec: Mapping[str, Any], overwrite: bool) -> 
     except (ValueError, OSError, pa.ArrowException) as exc:
         if overwrite:
             return False
-        raise ValueError(
-            f"{out} exists and is not an ipe-gym dataset ({exc}); pass --overwrite to replace it"
-        ) from None
+        raise OtherSettings(f"{out} exists and is not an ipe-gym dataset ({exc}); use another --out") from None
     stored = {key: stored.get(key, "(not set)") for key in spec}
     if stored == dict(spec):
         return True
     if overwrite:
         return False
-    raise ValueError(
+    raise OtherSettings(
         f"{out} holds a finished dataset of a different collection ({describe_differences(stored, spec)}); "
-        "pass --overwrite to replace it, or use another --out"
+        "use another --out"
     )
 
 
@@ -372,9 +388,9 @@ def _fly_pending(
         if stored.get("fingerprint") != fingerprint:
             if not overwrite:
                 theirs = stored.get("spec") or {}
-                raise ValueError(
+                raise OtherSettings(
                     f"{parts} holds trials of a different collection ({describe_differences(theirs, spec)}); "
-                    "delete it, repeat that collection's arguments, or pass --overwrite"
+                    "delete it, repeat that collection's arguments, or use another --out"
                 )
             shutil.rmtree(parts)
     if not parts.exists():
