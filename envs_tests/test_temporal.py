@@ -537,11 +537,11 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
     assert recipe["features"] == 2 and len(np.unique(features.columns["trial"])) == 2
     assert features.metadata["trajectory"] == "manoeuvre" and features.metadata["seed"] == 7
     assert [o["type"] for o in features.metadata["config"]["scene"]["obstacles"]] == ["ground", "ceiling_feature"]
-    assert str((out / "temporal" / "data" / "ceiling_feature.parquet").resolve()) in recipe["datasets"]
+    assert "temporal/data/ceiling_feature.parquet" in recipe["datasets"]
     for surface in ("ground", "ceiling", "wall"):  # the approach flights, one dataset per surface
         approaches = read_dataset(out / "temporal" / "data" / f"{surface}_approaches.parquet")
         assert approaches.metadata["trajectory"] == "approach" and len(np.unique(approaches.columns["trial"])) == 2
-        assert str((out / "temporal" / "data" / f"{surface}_approaches.parquet").resolve()) in recipe["datasets"]
+        assert f"temporal/data/{surface}_approaches.parquet" in recipe["datasets"]
     # --temporal-dither: every temporal flight flies it, the recipe records it, pf-temporal asks for it
     assert recipe["dither"] == 0.005
     for name in ("ground", "ceiling_approaches", "ceiling_feature"):
@@ -610,6 +610,13 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
     np.testing.assert_allclose(
         entry["temporal"], accuracy(flown.columns["d_ground"][flown_rows], estimate.distance[:, 0], entry["d_max"])
     )
+    # the coverage beside it is on the same rows: the ground's interval against the true ground distance
+    d = np.minimum(flown.columns["d_ground"][flown_rows], estimator.d_cap)
+    at_cap = d >= estimator.d_cap - 1e-6
+    covered = np.where(
+        at_cap, estimate.upper[:, 0] >= estimator.d_cap, (estimate.lower[:, 0] <= d) & (d <= estimate.upper[:, 0])
+    )
+    assert entry["coverage"] == pytest.approx(covered.mean()) and entry["coverage"] != dithered["coverage"]["ground"]
     from ipe_gym.avoidance.policies import best_configuration
     from ipe_gym.learning.temporal_evaluation import DNNRun
 
@@ -665,8 +672,15 @@ def test_models_trains_both_estimators_and_reports_them_side_by_side(tmp_path, c
     assert "trained on another recipe: training it again" in capsys.readouterr().out
     recipe = TemporalEstimator.load(out / "temporal" / "estimator.pt").meta["recipe"]
     assert recipe["dithered_sinusoids"] is True
-    dithered_paths = [
-        str((out / "temporal" / "data" / f"{s}_sinusoid_dithered.parquet").resolve())
-        for s in ("ground", "ceiling", "wall")
-    ]
-    assert recipe["datasets"][-3:] == dithered_paths
+    dithered_paths = [f"temporal/data/{s}_sinusoid_dithered.parquet" for s in ("ground", "ceiling", "wall")]
+    assert recipe["datasets"][-3:] == dithered_paths  # relative to the models folder
+    # the folder moved elsewhere is the same run: it resumes without training again (the recipe
+    # named its datasets by absolute path before, and a moved folder trained its estimator again)
+    import shutil
+
+    trained = (out / "temporal" / "estimator.pt").read_bytes()
+    moved = shutil.move(out, tmp_path / "moved")
+    place = command.index("--out") + 1
+    assert main([*command[:place], str(moved), *command[place + 1 :], "--temporal-dithered-sinusoids"]) == 0
+    assert "another recipe" not in capsys.readouterr().out
+    assert (Path(moved) / "temporal" / "estimator.pt").read_bytes() == trained

@@ -65,6 +65,7 @@ from ipe_gym.avoidance.temporal_recipe import (
     YAWS,
     check_dither,
     check_dithered_sinusoids,
+    dataset_names,
     flown_dither,
     fly_dithered_sinusoid,
 )
@@ -289,7 +290,7 @@ def train_temporal_model(
     hz = float(datasets[0].metadata["control_frequency"])
     recipe = {
         "settings": settings.model_dump(),
-        "datasets": [str(p.resolve()) for p in paths],
+        "datasets": dataset_names(paths, out),
         "seed": seed,
         "trials": trials,
         "duration": duration,
@@ -306,6 +307,8 @@ def train_temporal_model(
         estimator = TemporalEstimator.load(checkpoint)
         # the settings as loaded: a checkpoint from before a setting has its old default filled in
         stored = {**estimator.meta.get("recipe", {}), "settings": estimator.settings.model_dump()}
+        if "datasets" in stored:  # where the folder was when it trained does not matter
+            stored["datasets"] = dataset_names(stored["datasets"])
         if json.loads(json.dumps(stored)) != recipe:
             print(f"{checkpoint} was trained on another recipe: training it again")
             estimator = None

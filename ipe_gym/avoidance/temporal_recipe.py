@@ -5,7 +5,8 @@ option, training flights)."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import os
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -97,3 +98,16 @@ def check_dithered_sinusoids(dithered_sinusoids: bool, dither: float) -> None:
             "the dithered sinusoids (--temporal-dithered-sinusoids, dithered_sinusoids=) need a dither > 0 "
             "(--temporal-dither, dither=)"
         )
+
+
+def dataset_names(paths: Sequence[str | Path], root: str | Path | None = None) -> list[str]:
+    """The recipe's datasets as paths relative to the models folder ``root``, so that the folder
+    moved or copied elsewhere holds the same recipe (a dataset's content is ``collect``'s to keep).
+    Without ``root``, a stored recipe's: relative ones as they are; absolute ones (stored before
+    this) relative to their common folder, which was that recipe's models folder."""
+    names = [str(p) for p in paths]
+    if root is None:
+        if not any(os.path.isabs(name) for name in names):
+            return names
+        root = os.path.commonpath(names)
+    return [os.path.relpath(os.path.abspath(name), os.path.abspath(root)) for name in names]

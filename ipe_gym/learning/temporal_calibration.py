@@ -20,13 +20,14 @@ if TYPE_CHECKING:
 CENSOR_TOLERANCE = 1e-6  # m: a distance this close to the cap is the cap
 
 
-def coverage(estimate: TemporalEstimate, distance: np.ndarray) -> np.ndarray:
+def coverage(estimate: TemporalEstimate, distance: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
     """(3,) fraction of samples whose true distance (N, 3) m the interval covers; a censored one
-    (at the cap) is covered when the interval reaches the cap."""
+    (at the cap) is covered when the interval reaches the cap. ``rows`` (N,) bool: those samples only."""
     cap = estimate.d_cap
     censored = distance >= cap - CENSOR_TOLERANCE
     inside = (distance >= estimate.lower) & (distance <= estimate.upper)
-    return np.where(censored, estimate.upper >= cap, inside).mean(axis=0)
+    covered = np.where(censored, estimate.upper >= cap, inside)
+    return (covered if rows is None else covered[rows]).mean(axis=0)
 
 
 def fit_temperature(estimate: TemporalEstimate, distance: np.ndarray, level: float) -> np.ndarray:

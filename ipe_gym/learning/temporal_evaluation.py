@@ -5,7 +5,8 @@
   predictor and the DNN's members on the same rows; the ensemble's point estimate is the median.
 - **ASO**: eps_min of "the temporal estimator's members dominate the DNN's members", per surface.
   The members are the ensemble's own (a handful), the DNN's are its run's (its ``networks``).
-- **Coverage** of the calibrated 90 % interval on every test row, per surface.
+- **Coverage** of the calibrated 90 % interval, per surface: on the rows its accuracy is scored on
+  (beside it in the table), and on every test row.
 - **Surface confusion**: true nearest surface (within ``near`` m; else "none") against the
   estimated nearest, for the temporal estimator and for the three per-surface DNNs side by side,
   as row-normalised matrices over the test rows of every dataset.
@@ -160,6 +161,7 @@ def accuracy_table(
             "temporal": float(accuracy(d_true, estimate.distance[mine, s], d_max)),
             "temporal_members": members.round(5).tolist(),
             "constant": constant_predictor(train_distances[surface], d_true, d_max)["accuracy"],
+            "coverage": float(coverage(estimate, truth, mine)[s]),  # on the rows the accuracy is scored on
         }
         if run is not None:
             given = (dnn_scores or {}).get(surface)
@@ -302,17 +304,23 @@ def evaluate_flights(
 def _accuracy_lines(part: Mapping[str, Any], paper: Mapping[str, float]) -> list[str]:
     lines = [
         "| surface | paper, best physical (%) | temporal (%) | DNN median (%) | constant (%) | "
-        "ASO eps_min temporal over DNN | 90 % interval coverage (%) |",
+        "ASO eps_min temporal over DNN | 90 % interval coverage, these rows (%) |",
         "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for surface, entry in part["accuracy"].items():
-        dnn = entry.get("dnn_median")
+        dnn, covered = entry.get("dnn_median"), entry.get("coverage")  # reports from before it have none
         lines.append(
             f"| {surface} | {paper.get(surface, float('nan')):.2f} | {100 * entry['temporal']:.2f} | "
             f"{'-' if dnn is None else f'{100 * dnn:.2f}'} | {100 * entry['constant']:.2f} | "
-            f"{entry.get('aso_temporal_over_dnn', float('nan')):.3f} | {100 * part['coverage'][surface]:.1f} |"
+            f"{entry.get('aso_temporal_over_dnn', float('nan')):.3f} | "
+            f"{'-' if covered is None else f'{100 * covered:.1f}'} |"
         )
-    return lines
+    every = ", ".join(f"{surface} {100 * value:.1f} %" for surface, value in part["coverage"].items())
+    return [
+        *lines,
+        "",
+        f"90 % interval coverage on all {part['test_rows']} test rows of this table's flights: {every}.",
+    ]
 
 
 def _confusion_lines(part: Mapping[str, Any], near_m: float) -> list[str]:
