@@ -21,6 +21,8 @@ from ipe_gym.avoidance.benchmark import benchmark, task_env_info  # noqa: E402
 from ipe_gym.avoidance.policies import make_policy  # noqa: E402
 from ipe_gym.avoidance.rl import train_agent  # noqa: E402
 from ipe_gym.cli import main  # noqa: E402
+from ipe_gym.features.baseline import GaussianBaseline  # noqa: E402
+from ipe_gym.features.channels import CHANNELS  # noqa: E402
 
 TINY_PPO = {"n_steps": 128, "batch_size": 64, "n_epochs": 2}
 
@@ -175,6 +177,20 @@ def test_benchmark_flies_a_saved_agent_without_a_warning_on_its_own_task(ppo_age
         summary = benchmark("ground", [f"ppo={ppo_agent}"], 1, tmp_path, workers=1, progress=False)
     assert summary["ppo:ppo_ground"]["episodes"] == 1
     assert (tmp_path / "ground" / "episodes.csv").read_text().count("ppo:ppo_ground") == 1
+
+
+def test_collect_flies_an_agent_pilot_from_its_agents_folder(ppo_agent, tmp_path, capsys):
+    """The error for a missing agent advises --agents, which collect did not have."""
+    from ipe_gym.cli import main
+    from ipe_gym.data.collection import read_dataset
+
+    argv = ["collect", "--env", "IPEGroundAvoid-v0", "--trials", "1", "--pilot", "ppo"]
+    assert main([*argv, "--out", str(tmp_path / "a.parquet")]) == 2
+    assert "pass --agents DIR" in capsys.readouterr().err
+    assert main([*argv, "--agents", str(ppo_agent.parent), "--out", str(tmp_path / "a.parquet")]) == 0
+    data = read_dataset(tmp_path / "a.parquet")
+    assert data.metadata["pilot"] == "ppo" and data.metadata["agents"] == str(ppo_agent.parent)
+    assert len(data) > 1
 
 
 def test_crafted_agent_zip_is_never_unpickled(ppo_agent, tmp_path):
@@ -367,12 +383,27 @@ def test_training_script_mistakes_are_one_error_line(tmp_path, capsys):
         (["--gamma", "0"], "--gamma must lie in (0, 1], got 0.0"),
         (["--gamma", "1.01"], "--gamma must lie in (0, 1], got 1.01"),
         (["--gamma", "nan"], "--gamma must lie in (0, 1], got nan"),
+        (["--residual-scale", "0.3"], "--residual-scale scales a residual agent's action: pass --residual too"),
+        (["--information", "OTHER"], "this baseline was fitted on vehicle 'quad1250', not 'cf134'"),
     ):
+        other = tmp_path / "quad1250.json"  # the motor commands' baseline of another vehicle
+        GaussianBaseline("quad1250", tuple(CHANNELS["motor"]), np.full(4, 0.6), np.full(4, 0.01)).save(other)
+        argv = [str(other) if value == "OTHER" else value for value in argv]
         with pytest.raises(SystemExit) as exit_info:
             train_main("ppo", argv + ["--out", str(tmp_path / "agent")])
         err = capsys.readouterr().err
-        assert exit_info.value.code == 2 and err.startswith("ipe-gym: error: ") and message in err
+        assert exit_info.value.code == 2 and err.startswith("train_ppo.py: error: ") and message in err
     assert not (tmp_path / "agent").exists()
+    # a file where the folder goes, and a folder that holds a trained agent: one line, nothing replaced
+    taken = tmp_path / "taken"
+    taken.write_text("mine")
+    for out, message in ((taken, f"{taken}: File exists"), (tmp_path, f"{tmp_path} holds a trained agent")):
+        (tmp_path / "agent.json").write_text("{}")
+        with pytest.raises(SystemExit) as exit_info:
+            train_main("ppo", ["--timesteps", "64", "--out", str(out)])
+        err = capsys.readouterr().err
+        assert exit_info.value.code == 2 and err.startswith(f"train_ppo.py: error: {message}")
+    assert taken.read_text() == "mine" and (tmp_path / "agent.json").read_text() == "{}"
 
 
 def test_the_training_script_passes_its_discount_to_ppo_and_records_it(tmp_path, monkeypatch):

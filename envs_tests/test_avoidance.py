@@ -1,6 +1,7 @@
 """The potential field, its distance sources, the policies and the benchmark."""
 
 import csv
+import json
 import math
 
 import gymnasium as gym
@@ -212,6 +213,29 @@ def test_benchmark_table_files_and_reproducibility(tmp_path, tiny_models):
     assert [int(r["seed"]) for r in rows if r["policy"] == "none"] == [3, 4]
     assert {(r["layout"], r["split"]) for r in rows} == {("-1", "")}  # a fixed scene has no layout
     assert not list(folder.glob("*.tmp*"))
+
+
+def test_a_finished_benchmark_of_other_settings_is_refused_before_it_flies(tmp_path, cli_error):
+    """Its files were replaced by any run into the same --out; the same command again still runs."""
+    from ipe_gym.cli import main
+
+    argv = ["benchmark", "--task", "ground", "--policies", "none", "--episodes", "1", "--workers", "1"]
+    argv += ["--out", str(tmp_path)]
+    assert main(argv) == 0
+    folder = tmp_path / "ground"
+    files = {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
+    assert json.loads(files["run.json"])["episodes"] == 1
+    for change, says in (
+        (["--episodes", "2"], "episodes: 1 -> 2"),
+        (["--seed", "5"], "seed: 0 -> 5"),
+        (["--policies", "pf-oracle"], "policies:"),
+    ):
+        message = cli_error([*argv, *change])
+        assert f"{folder} holds a finished benchmark of other settings ({says}" in message
+        assert message.endswith("use another --out")
+    assert {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()} == files
+    assert main(argv) == 0  # the same settings: flown again, the same files
+    assert {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()} == files
 
 
 def test_procedural_episodes_name_their_split_and_layout(tmp_path):

@@ -31,6 +31,15 @@ def trained(tmp_path_factory):
     return data, folder / "run"
 
 
+def test_training_on_a_surface_the_flights_never_reach_is_refused(tmp_path, trained, cli_error):
+    """A ceiling dataset's ground distance is the ray cap on every row: eq. (11) scored 100 % there."""
+    data, _ = trained
+    message = cli_error(["train", "--data", str(data), *TRAIN, "--obstacle", "ground", "--out", str(tmp_path / "r")])
+    assert f"dataset {data} never comes within the ray cap d_max = 0.5 m of the ground" in message
+    assert "(its flights follow the ceiling: --obstacle ceiling?)" in message
+    assert not (tmp_path / "r").exists()
+
+
 def test_a_dataset_missing_a_column_is_refused_before_training(tmp_path, trained, capsys, cli_error):
     data, _ = trained
     table = pq.read_table(data)
@@ -158,6 +167,7 @@ def test_an_unknown_env_is_named(tmp_path, capsys, cli_error):
         (["collect", "--duration", "-1", "--out", "x.parquet"], "--duration: must be a finite number > 0"),
         (["collect", "--params", "{near: 1}", "--out", "x.parquet"], "--params must be JSON"),
         (["benchmark", "--episodes", "0"], "--episodes: must be >= 1"),
+        (["demo", "--duration", "2", "--out", "d"], "the ceiling flight (--duration) needs 15 s to reach both ends"),
         (["benchmark", "--workers", "0"], "--workers: must be >= 1"),
         (["calibrate", "--ratios", "1.2,two"], "--ratios must be a comma list"),
         (["models", "--out", "m", "--networks", "0"], "--networks: must be >= 1"),
@@ -346,6 +356,7 @@ def test_a_baseline_file_that_is_not_one_is_named(tmp_path, trained, content, sa
         (["--surface", "nope"], "surface must be one of"),
         (["--params", '{"near": 0}'], "near must be > 0 (d/R)"),
         (["--split", "test"], "--split applies with --pilot"),
+        (["--duration", "0.01"], "duration must be at least one control step (0.05 s), got 0.01"),  # 0 rows a trial
     ],
 )
 def test_collect_refuses_a_bad_setting_before_writing_anything(tmp_path, extra, says, cli_error):
@@ -413,6 +424,17 @@ def test_plot_writes_the_file_it_names(trained, tmp_path, capsys, cli_error):
     assert "a folder is there, where a file is to be written" in cli_error(
         ["plot", "dataset", str(data), "--out", str(tmp_path)]
     )
+    # a dataset recorded without the motors (--channels acc) was a KeyError traceback
+    table = pq.read_table(data)
+    acc_only = tmp_path / "acc.parquet"
+    pq.write_table(table.drop_columns([n for n in table.column_names if n.startswith("motor_")]), acc_only)
+    message = cli_error(["plot", "dataset", str(acc_only), "--out", str(tmp_path / "a.png")])
+    assert f"{acc_only} has no motor command columns (motor_1, ...)" in message
+    far = tmp_path / "far.parquet"  # a dataset that never comes near a surface names its nearest distance
+    pq.write_table(table.slice(0, 5), far)
+    assert "fewer than 10 samples within d_max = 0.5 m of any surface" in cli_error(
+        ["plot", "dataset", str(far), "--out", str(tmp_path / "f.png")]
+    )
 
 
 def test_render_checks_its_file_name_before_rendering(tmp_path, cli_error):
@@ -421,6 +443,13 @@ def test_render_checks_its_file_name_before_rendering(tmp_path, cli_error):
     )
     assert "image file name" in cli_error(["render", "--env", "IPECeiling-v0", "--out", str(tmp_path / "frame")])
     assert "Pillow writes" in cli_error(["render", "--env", "IPECeiling-v0", "--out", str(tmp_path / "frame.psd")])
+    # the error for an unknown camera offers the free camera: the command can choose it
+    assert "(or None for the free camera" in cli_error(["render", "--camera", "nope", "--out", str(tmp_path / "f.png")])
+    for free in ("free", "None"):
+        assert (
+            main(["render", "--camera", free, "--width", "32", "--height", "24", "--out", str(tmp_path / "f.png")]) == 0
+        )
+        assert (tmp_path / "f.png").stat().st_size > 0
 
 
 def test_a_folder_given_for_a_file_is_called_a_folder(tmp_path, cli_error):

@@ -51,6 +51,10 @@ def test_yaml_file_override_and_missing_file(tmp_path):
         build_config("ground", tmp_path)
     with pytest.raises(TypeError, match="config must be a mapping, a path to a YAML file or None, got list"):
         build_config("ground", [1, 2])
+    binary = tmp_path / "data.parquet"  # a binary file given for a config: named, not a codec's message alone
+    binary.write_bytes(b"PAR1\xa4\xff\x00")
+    with pytest.raises(ValueError, match=f"{binary} is not a YAML file \\(not UTF-8 text\\)"):
+        build_config("ground", binary)
 
 
 def test_vehicle_swap_brings_that_vehicles_defaults():

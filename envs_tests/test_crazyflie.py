@@ -501,6 +501,11 @@ def test_bad_import_arguments(tmp_path, one_flight, cli_error):
     out.write_bytes(b"mine")
     assert "--overwrite" in cli_error([*base, "--out", str(out)])
     assert out.read_bytes() == b"mine"
+    # a folder is named as one (--overwrite was advised, which then refused the folder)
+    assert "a folder is there, where a file is to be written" in cli_error([*base, "--out", str(tmp_path)])
+    # a surface the scene lacks: every row's distance to it would be the ray cap
+    assert "the scene has no wall obstacle" in cli_error([*base, "--surface", "wall", "--out", str(tmp_path / "w.pq")])
+    assert not (tmp_path / "w.pq").exists()
     stopped = dict(variables, **{n: np.zeros(len(time)) for n in MOTOR_VARIABLES})
     log = write_csv(tmp_path / "ground.csv", stopped, time)
     assert "no flight" in cli_error(

@@ -2,6 +2,7 @@
 (examples/extend_policy.py), is flown by ``ipe-gym benchmark`` beside the built-ins."""
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -79,6 +80,13 @@ def test_a_policy_config_is_validated_by_its_class(registry_as_found):
             make_policy("brake", "ground", task_env_info("ground"), config={"policies": {"brake": {"speed": -1.0}}})
     with pytest.raises(ValueError, match="unknown config key 'policies.brake'"):  # not registered without the plugin
         make_policy("none", "ground", task_env_info("ground"), config={"policies": {"brake": {}}})
+    # a policy without settings refuses a key too (they were ignored), whichever policy is built
+    for built in ("pf-oracle", "none"):
+        with pytest.raises(
+            ValueError, match=r"'policies.pf-oracle.max_speed' \('policies.pf-oracle' takes no settings"
+        ):
+            make_policy(built, "ground", task_env_info("ground"), config={"policies": {"pf-oracle": {"max_speed": 1}}})
+    make_policy("none", "ground", task_env_info("ground"), config={"policies": {"pf-oracle": {}}})  # empty is fine
 
 
 def test_the_help_and_the_unknown_policy_error_list_the_registry(capsys, registry_as_found, cli_error):
@@ -119,6 +127,10 @@ def test_plugin_mistakes_are_one_line_errors(tmp_path, capsys, registry_as_found
     )
     message = cli_error(["--plugin", str(EXAMPLE), "--plugin", str(clash), "benchmark"])
     assert f"plugin {clash} failed: ValueError: a policy named 'none' is already registered" in message
+    # the same file named twice, however spelled, runs once (its second run clashed with its first)
+    with pytest.raises(SystemExit) as exit_:
+        main(["--plugin", str(EXAMPLE), "--plugin", os.path.relpath(EXAMPLE), "benchmark", "--help"])
+    assert exit_.value.code == 0 and "brake" in capsys.readouterr().out
 
 
 def test_the_built_ins_register_in_their_order_and_their_old_import_path_works():

@@ -221,7 +221,7 @@ def test_training_a_residual_without_the_bases_models_is_one_error_line(tmp_path
     with pytest.raises(SystemExit) as exit_info:
         train_main("ppo", ["--task", "ground", "--residual", "pf-temporal", "--out", str(tmp_path / "agent")])
     err = capsys.readouterr().err
-    assert exit_info.value.code == 2 and err.startswith("ipe-gym: error: ") and "needs trained estimators" in err
+    assert exit_info.value.code == 2 and err.startswith("train_ppo.py: error: ") and "needs trained estimators" in err
     with pytest.raises(SystemExit) as exit_info:
         train_main("ppo", ["--task", "ground", "--models", str(tmp_path), "--out", str(tmp_path / "agent")])
     err = capsys.readouterr().err

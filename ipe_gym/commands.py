@@ -42,7 +42,8 @@ def render_command(args: argparse.Namespace) -> int:
 
     known_env(args.env, ipe_gym.ENV_IDS)
 
-    render_frame(args.env, Path(args.out), camera=args.camera, width=args.width, height=args.height)
+    camera = None if args.camera in ("free", "None") else args.camera  # the env's name for the free camera: None
+    render_frame(args.env, Path(args.out), camera=camera, width=args.width, height=args.height)
     print(f"wrote {args.out}")
     return 0
 
@@ -82,6 +83,7 @@ def collect_command(args: argparse.Namespace) -> int:
             channels=channels,
             overwrite=args.overwrite,
             models=args.models or None,
+            agents=args.agents or None,
             **({} if args.dither is None else {"dither": args.dither}),
             trajectory_options={
                 "--trajectory": args.trajectory != "sinusoid",
@@ -104,6 +106,10 @@ def collect_command(args: argparse.Namespace) -> int:
             )
         if args.split is not None:
             raise ValueError("--split applies with --pilot (a goal task's layouts); a trajectory flies no layouts")
+        if args.models or args.agents:
+            raise ValueError(
+                "--models and --agents apply with --pilot (what its policy loads); a trajectory loads none"
+            )
         try:
             params = json.loads(args.params) if args.params else {}
         except ValueError as exc:

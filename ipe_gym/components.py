@@ -72,8 +72,9 @@ def validate_config(model: type[ConfigT], data: Any, key: str) -> ConfigT:
         first = exc.errors()[0]
         dotted = _dotted(key, tuple(first["loc"]))
         if first["type"] == "extra_forbidden":
-            known = ", ".join(sorted(model.model_fields)) or "none"
-            raise ValueError(f"unknown config key '{dotted}' (known keys here: {known})") from None
+            known = ", ".join(sorted(model.model_fields))
+            where = f"known keys here: {known}" if known else f"'{key}' takes no settings"
+            raise ValueError(f"unknown config key '{dotted}' ({where})") from None
         if first["type"] == "missing" and first["loc"] and isinstance(first["loc"][-1], int):
             raise ValueError(f"config key '{_dotted(key, tuple(first['loc'][:-1]))}' has too few items") from None
         if first["type"] == "missing":

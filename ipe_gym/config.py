@@ -43,6 +43,8 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
             data = yaml.safe_load(stream)
         except yaml.YAMLError as exc:
             raise ValueError(f"{path} is not valid YAML: {exc}") from exc
+        except UnicodeDecodeError:  # e.g. a dataset given for a config
+            raise ValueError(f"{path} is not a YAML file (not UTF-8 text)") from None
     if data is None:
         return {}
     if not isinstance(data, dict):

@@ -44,6 +44,10 @@ def fly_ceiling_sinusoid(
     """Flight whose rotor-to-ceiling distance setpoint follows a sinusoid between ``near_ratio``
     and ``far_ratio`` rotor radii, as in the paper's training flights. Velocity mode, so the
     setpoint's velocity is fed forward; the ceiling's pull still makes the vehicle overshoot a little."""
+    if duration < 0.75 * period:  # from mid-range, the near end comes at a quarter period, the far one at 3/4
+        raise ValueError(
+            f"the ceiling flight (--duration) needs {0.75 * period:g} s to reach both ends, got {duration:g}"
+        )
     env = gym.make("IPECeiling-v0", action_mode="velocity", max_episode_steps=None)
     base = ipe_env(env)
     sim = base.simulator
@@ -114,9 +118,10 @@ def plot_flight(flight: SinusoidFlight, path: Path) -> None:
     plt.close(fig)
 
 
-def render_frame(env_id: str, path: Path, camera: str = "overview", width: int = 640, height: int = 480) -> None:
+def render_frame(env_id: str, path: Path, camera: str | None = "overview", width: int = 640, height: int = 480) -> None:
     """Write one ``rgb_array`` frame of ``env_id`` after reset to an image file (PNG, JPEG, ... by its
-    suffix); the path and the frame's size are checked before anything is written."""
+    suffix), seen by the scene's ``camera`` (None: the free camera that follows the vehicle); the
+    path and the frame's size are checked before anything is written."""
     from PIL import Image
 
     Image.init()

@@ -47,8 +47,12 @@ def plugins(paths: Sequence[str]) -> Iterator[None]:
     from ipe_gym.components import KINDS, REGISTRY
 
     before = {kind: dict(REGISTRY.items(kind)) for kind in KINDS}
+    # one file named twice (however spelled) runs once: a second run would register its names again
+    unique: dict[Path, str] = {}
+    for path in paths:
+        unique.setdefault(Path(path).resolve(), path)
     try:
-        for path in paths:
+        for path in unique.values():
             if not Path(path).is_file():
                 raise ValueError(f"plugin {path} does not exist")
             try:

@@ -26,7 +26,8 @@ Files in ``<out>/<task>/``: ``episodes.csv`` (one row per episode; a procedural 
 ``summary.md``, ``summary.json``, ``trajectories.png`` (top and side views like Fig. 8: each
 policy's first episodes with obstacles and their reruns without, every obstacle in its pose; a
 procedural task draws episode 0 and its layout) and, asked for, ``episode.mp4`` or ``episode.gif``
-(an ``rgb_array`` video of one episode: MP4 when imageio-ffmpeg is installed, :mod:`ipe_gym.video`).
+(an ``rgb_array`` video of one episode: MP4 when imageio-ffmpeg is installed, :mod:`ipe_gym.video`),
+and last ``run.json``, the settings they are of: a finished folder of other settings is refused.
 Every file is written atomically.
 
 This module spreads the episodes over workers and keeps finished ones across an interruption;
@@ -76,7 +77,7 @@ from ipe_gym.avoidance.report import (  # noqa: F401  (wilson, draw_obstacles, .
 from ipe_gym.backends import default_workers, run_units
 from ipe_gym.config import ConfigSource
 from ipe_gym.envs import TASK_IDS
-from ipe_gym.runs import file_sha256, output_lock, read_json
+from ipe_gym.runs import OtherSettings, describe_differences, file_sha256, output_lock, read_json
 from ipe_gym.video import resolve_video_format, write_video
 
 _WORKER_CACHE: dict = {}
@@ -144,6 +145,8 @@ def benchmark(
     with output_lock(folder):
         env_config = task_config(task, layouts)
         identity = _identity(task, seed, flown, models, agents, config, layouts, env_config)
+        finished = {**identity, "policies": policies, "episodes": episodes}
+        _check_finished(folder, finished)
         results = _run_jobs(folder, jobs, identity, workers, progress)
         for job, result in zip(jobs, results, strict=True):
             result.policy = names[job[1]]
@@ -170,6 +173,7 @@ def benchmark(
                 task, policies[0], seed, 0, models, agents, render=True, config=config, layouts=layouts
             )
             write_video(folder / f"episode.{video_format}", frames, fps=10)  # twice real time
+        write_bytes(folder / RUN_FILE, json.dumps(finished, indent=1).encode())  # what the files above are of
         shutil.rmtree(_parts_folder(folder), ignore_errors=True)  # the files above now hold every episode
     print(format_table(task, summaries, layouts, realism))
     return summaries
@@ -180,6 +184,28 @@ def benchmark(
 
 def _parts_folder(folder: Path) -> Path:
     return folder / "episodes.parts"
+
+
+RUN_FILE = "run.json"  # a finished benchmark's settings, beside its files
+
+
+def _check_finished(folder: Path, finished: dict[str, Any]) -> None:
+    """Refuse a task folder whose files are a finished benchmark of other settings (another
+    --episodes, --seed, policy, models folder, ...), before an episode flies: flying again would
+    replace them. A folder finished before the settings were recorded has no run.json and is
+    replaced as before."""
+    path = folder / RUN_FILE
+    if not path.is_file():
+        return
+    stored = read_json(path, "benchmark settings")
+    mine = json.loads(json.dumps(finished, default=str))
+    if not isinstance(stored, dict):
+        raise OtherSettings(f"{path} is not a benchmark's settings; use another --out")
+    if {key: stored.get(key, "(not set)") for key in mine} != mine:
+        raise OtherSettings(
+            f"{folder} holds a finished benchmark of other settings ({describe_differences(stored, mine)}); "
+            "use another --out"
+        )
 
 
 def _folder_sha256(path: str | Path | None) -> str | None:

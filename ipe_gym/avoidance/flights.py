@@ -120,6 +120,7 @@ def collect_guided(
         "dither_hz": dither_hz,
         "wander": wander,
         "models": None if models is None else str(models),
+        **({"agents": str(agents)} if agents is not None else {}),  # only when set, as below
         "package_version": ipe_gym.__version__,
         # only when set, so that a collection from before the key compares equal
         **({"pilot_dither": float(policy.dither)} if policy.dither > 0 else {}),

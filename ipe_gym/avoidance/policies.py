@@ -299,7 +299,10 @@ def make_policy(
         argument,
         config,
     )
-    unknown = sorted(set(setup.avoidance_config()["policies"]) - set(policy_names()))
+    sections = setup.avoidance_config()["policies"]
+    unknown = sorted(set(sections) - set(policy_names()))
     if unknown:
         raise ValueError(f"unknown config key 'policies.{unknown[0]}' (known keys here: {', '.join(policy_names())})")
+    for section in sections:  # every section, a policy's without settings too: a key there is a mistake
+        setup.settings(REGISTRY.get("policy", section))
     return cls.build(setup)

@@ -19,11 +19,13 @@ from typing import Any
 
 import numpy as np
 
+import ipe_gym
 from ipe_gym.atomic import write_bytes
 from ipe_gym.avoidance.agents import ALGORITHMS, activation_class, describe_policy, require_sb3, save_safe_agent
 from ipe_gym.avoidance.encoding import ObservationEncoder
 from ipe_gym.avoidance.residual import ResidualBase
 from ipe_gym.avoidance.sb3_env import make_sb3_vec_env
+from ipe_gym.config import build_config
 from ipe_gym.envs import task_of_env
 
 
@@ -81,6 +83,8 @@ def train_agent(
             ) from None
 
     out = Path(out)
+    if (out / "agent.json").is_file():  # a trained agent, which training again would replace
+        raise FileExistsError(f"{out} holds a trained agent: use another --out")
     base = None
     if residual is None and models is not None:
         raise ValueError("models is the residual base's models folder: pass residual= too, or no models")
@@ -94,6 +98,8 @@ def train_agent(
         models = None if models is None else Path(models).resolve()
         base = ResidualBase(residual, task, models, scale=residual_scale, n=num_envs, max_speed=residual_max_speed)
     encoder = ObservationEncoder(oracle=oracle, baseline=information_baseline)
+    if encoder.baseline is not None:  # another vehicle's baseline would give its commands' information
+        encoder.baseline.select(encoder.baseline.channels, vehicle=build_config(ipe_gym.ENV_IDS[env_id][1])["vehicle"])
     params = {"seed": seed, "device": "cpu", "verbose": 0, **(hyperparameters or {})}
     if tensorboard is not None:
         params["tensorboard_log"] = str(tensorboard)
@@ -254,7 +260,8 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
     from ipe_gym.layout_config import SPLITS
 
     timesteps, envs = BUDGETS[algorithm]
-    parser = argparse.ArgumentParser(description=f"Train a {algorithm.upper()} agent on an avoidance task.")
+    prog = f"train_{algorithm}.py"  # the example script's name, as its error lines say
+    parser = argparse.ArgumentParser(prog=prog, description=f"Train a {algorithm.upper()} agent on an avoidance task.")
     parser.add_argument("--task", default="ground", choices=sorted(TASK_IDS), help="avoidance task (default: ground)")
     parser.add_argument(
         "--timesteps", type=int, default=timesteps, help=f"environment steps to train for (default: {timesteps})"
@@ -323,13 +330,15 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
         if not net or min(net) < 1:
             raise ValueError
     except ValueError:
-        parser.exit(2, f"ipe-gym: error: --net must be a comma list of positive widths, got {args.net!r}\n")
+        parser.exit(2, f"{prog}: error: --net must be a comma list of positive widths, got {args.net!r}\n")
     if args.gamma is not None and not 0.0 < args.gamma <= 1.0:
-        parser.exit(2, f"ipe-gym: error: --gamma must lie in (0, 1], got {args.gamma!r}\n")
+        parser.exit(2, f"{prog}: error: --gamma must lie in (0, 1], got {args.gamma!r}\n")
     if args.models is not None and args.residual is None:
-        parser.exit(2, "ipe-gym: error: --models is the --residual policy's models folder: pass --residual too\n")
+        parser.exit(2, f"{prog}: error: --models is the --residual policy's models folder: pass --residual too\n")
+    if args.residual_scale != 0.5 and args.residual is None:
+        parser.exit(2, f"{prog}: error: --residual-scale scales a residual agent's action: pass --residual too\n")
     if args.residual_max_speed is not None and args.residual is None:
-        parser.exit(2, "ipe-gym: error: --residual-max-speed caps a residual agent: pass --residual too\n")
+        parser.exit(2, f"{prog}: error: --residual-max-speed caps a residual agent: pass --residual too\n")
     env_kwargs = {}
     if args.task in LAYOUT_TASKS:
         env_kwargs = {
@@ -338,7 +347,7 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
         }
     elif args.split is not None or args.difficulty is not None:
         parser.exit(
-            2, f"ipe-gym: error: --split and --difficulty apply to the procedural tasks ({', '.join(LAYOUT_TASKS)})\n"
+            2, f"{prog}: error: --split and --difficulty apply to the procedural tasks ({', '.join(LAYOUT_TASKS)})\n"
         )
     try:
         path = train_agent(
@@ -362,8 +371,10 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
             residual_scale=args.residual_scale,
             residual_max_speed=args.residual_max_speed,
         )
-    except (ValueError, FileNotFoundError) as exc:  # a user's mistake: one line, like the ipe-gym command
-        parser.exit(2, f"ipe-gym: error: {exc}\n")
+    except (ValueError, OSError) as exc:  # a user's mistake (a path too): one line, like the ipe-gym command
+        named = isinstance(exc, OSError) and exc.filename and exc.strerror
+        line = f"{exc.filename}: {exc.strerror}" if isinstance(exc, OSError) and named else str(exc)
+        parser.exit(2, f"{prog}: error: {line}\n")
     print(f"wrote {path}, agent.pt, agent.json and the learning curve beside it")
     if args.tensorboard:
         print(f"TensorBoard log under {args.tensorboard} (tensorboard --logdir {args.tensorboard})")

@@ -57,7 +57,12 @@ def _add_render(sub: argparse._SubParsersAction) -> None:
     ren = sub.add_parser("render", help="render one frame of an env to PNG")
     ren.add_argument("--env", default="IPECourse-v0", help="env id")
     ren.add_argument("--out", default="outputs/frame.png", help="PNG path")
-    ren.add_argument("--camera", default="overview", help="a named camera of the scene: overview or chase")
+    ren.add_argument(
+        "--camera",
+        default="overview",
+        help="a named camera of the scene (overview, chase), or free (also None): the free camera that follows "
+        "the vehicle (default: overview)",
+    )
     ren.add_argument("--width", type=COUNT, default=800, help="image width in pixels")
     ren.add_argument("--height", type=COUNT, default=600, help="image height in pixels")
     ren.set_defaults(func=commands.render_command)
@@ -116,6 +121,12 @@ def _add_collect(sub: argparse._SubParsersAction) -> None:
         "--models",
         default="",
         help="with --pilot: the models folder a pf-dnn or pf-temporal pilot needs (default: none)",
+    )
+    col.add_argument(
+        "--agents",
+        default="",
+        help="with --pilot: the agents folder a ppo or sac pilot needs, <agents>/<algo>_<task>/ (default: none; "
+        "or --pilot ppo=PATH)",
     )
     col.add_argument(
         "--yaws",

@@ -7,12 +7,10 @@ so the file does not depend on the worker count. Every finished trial is written
 to ``<out>.parts/``, and a resumed run never recomputes it. The final file is assembled in trial order
 and renamed into place, so an interrupted run never leaves a partial ``<out>``.
 
-What an interruption loses: the trials in flight. The vehicles of one vector env fly in lockstep
-and finish at the same step, so a worker's job of up to ``MAX_VEHICLES_PER_ENV`` trials finishes, and
-is written, at once; a kill loses at most ``workers * MAX_VEHICLES_PER_ENV`` trials (fewer when
-there are fewer trials per worker). One trial per env would lose at most ``workers``, but flies a
-trial about 1.7x slower (measured on IPECeiling-v0: 0.14 s per 20 s trial alone, 0.074 s in a vector
-env of 8): a trial is cheap, the batch is the speed.
+What an interruption loses: the trials in flight. A vector env's vehicles fly in lockstep, so a
+worker's job of up to ``MAX_VEHICLES_PER_ENV`` trials is written at once, and a kill loses at most
+``workers * MAX_VEHICLES_PER_ENV`` trials. One trial per env would lose at most ``workers``, but flies
+a trial about 1.7x slower (IPECeiling-v0: 0.14 s per 20 s trial alone, 0.074 s in a vector env of 8).
 
 Columns, one row per control step (20 Hz): ``trial``, ``step``, ``time`` (s); one column per
 element of each sensing channel the env observes (by default the paper's signals,
@@ -304,23 +302,23 @@ def collect(
     """
     import gymnasium as gym
 
+    from ipe_gym.data.trajectories import Surface, far_ratio, make_trajectory
     from ipe_gym.envs.base import ipe_env
 
     spec = collection_spec(env_id, trajectory, trials, duration, seed, config, trajectory_params, surface, scene, yaws)
-    scene, surface = spec["scene"], spec["surface"]
-    workers = workers or default_workers()
-    out = Path(out)
+    scene, surface, workers, out = spec["scene"], spec["surface"], workers or default_workers(), Path(out)
     check_writable(out)  # a folder or an unwritable place is named now, not after the flights
-    from ipe_gym.data.trajectories import Surface, far_ratio, make_trajectory
-
     make_trajectory(trajectory, **spec["trajectory_params"])  # fail early on a bad name or parameter
-    # the env and the surface, made here before any file is written: a bad config value, channel or
-    # surface fails now, not in the workers after the parts folder exists
+    # the env and the surface before any file is written: a bad config, channel or surface fails now
     env = ipe_env(gym.make(env_id, scene=scene, config=config))
     try:
         sim = env.simulator
         Surface.from_config(env.config, surface, sim.rotor_radius, sim.scene.layout.rotor_positions)
         scales = {"rotor_radius": env.rotor_radius, "d_max": env.d_max, "control_frequency": env.control_frequency}
+        if round(duration * env.control_frequency) < 1:  # a trial of no step: nothing to record
+            raise ValueError(
+                f"duration must be at least one control step ({1 / env.control_frequency:g} s), got {duration!r}"
+            )
     finally:
         env.close()
     with output_lock(out):
@@ -348,7 +346,7 @@ def _parts_folder(out: Path) -> Path:
     return out.with_name(out.name + ".parts")
 
 
-def _part_path(parts: Path, trial: int) -> Path:
+def _part_path(parts: Path, trial: int) -> Path:  # one finished trial, in ``<out>.parts/``
     return parts / f"trial_{trial:05d}.parquet"
 
 

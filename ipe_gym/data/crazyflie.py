@@ -335,6 +335,7 @@ def import_crazyflie(
     (:func:`parse_renames` reads it from ``--rename``).
     ``pose_offset``: body-frame vector (m) from the motion-capture pivot to the body origin.
     An existing ``out`` is refused unless ``overwrite``; the file is written atomically."""
+    from ipe_gym.atomic import check_writable
     from ipe_gym.data.collection import write_table
     from ipe_gym.envs.base import IPEEnv
     from ipe_gym.runs import output_lock
@@ -354,6 +355,7 @@ def import_crazyflie(
     out = Path(out)
     if Path(str(scene)).suffix in (".yaml", ".yml") and Path(str(scene)).is_file():
         scene = str(Path(scene).resolve())  # one scene file, however its path is spelled
+    check_writable(out)  # a folder or an unwritable place, named before --overwrite is advised
     with output_lock(out):
         if out.exists() and not overwrite:
             raise ValueError(f"{out} exists; pass --overwrite to replace it, or use another --out")
@@ -400,6 +402,10 @@ def _import(
             f"(the importer fills {', '.join(IMPORTED_CHANNELS)})"
         )
     surface = surface or default_surface(env.config, scene)
+    from ipe_gym.data.trajectories import Surface
+
+    sim = env.simulator  # the scene must hold the surface, or every row's distance to it is the cap
+    Surface.from_config(env.config, surface, sim.rotor_radius, sim.scene.layout.rotor_positions)
     rate = float(rate_hz or env.control_frequency)
     decoded = [read_log(path, allow_truncated) for path in logs]  # every log is checked before any is labelled
     named = []

@@ -31,17 +31,26 @@ def plot_dataset(path: str | Path, out: str | Path, bins: int = 20) -> Path:
         out = out.with_suffix(".png")
     data = read_dataset(path)
     c, radius, d_max = data.columns, float(data.metadata["rotor_radius"]), float(data.metadata["d_max"])
-    mean_u = np.mean([c[f"motor_{k}"] for k in range(1, 5)], axis=0)
+    motors = [name for name in c if name.startswith("motor_") and name[6:].isdigit()]
+    if not motors:  # recorded with --channels that leave the motors out
+        raise ValueError(f"{path} has no motor command columns (motor_1, ...): collect it with the motor channel")
+    mean_u = np.mean([c[name] for name in motors], axis=0)
     panels = []
     for surface in SURFACES:
         d = c[f"d_{surface}"]
         near = d < 0.999 * d_max
         if near.sum() < 10:
             continue
+        if surface == "wall" and not {"pair_14", "pair_23"} <= set(c):
+            raise ValueError(f"{path} has no pair_14 and pair_23 columns for the wall: collect it with motor_pairs")
         y = 100 * (c["pair_14"] - c["pair_23"]) / mean_u if surface == "wall" else mean_u
         panels.append((surface, d[near] / radius, y[near]))
     if not panels:
-        raise ValueError(f"{path}: no flight comes within d_max = {d_max} m of any surface")
+        nearest = min(float(c[f"d_{surface}"].min()) for surface in SURFACES)
+        raise ValueError(
+            f"{path}: fewer than 10 samples within d_max = {d_max} m of any surface (its nearest is {nearest:.3f} m "
+            f"in {len(data)} samples)"
+        )
     fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4), constrained_layout=True, squeeze=False)
     for ax, (surface, x, y) in zip(axes[0], panels, strict=True):
         edges = np.linspace(x.min(), x.max(), bins + 1)

@@ -180,6 +180,14 @@ def check_dataset(data: Dataset, path: Path, obstacle: str) -> None:
         raise ValueError(f"dataset {path} is empty")
     if len(np.unique(data.columns["trial"])) < 2:
         raise ValueError(f"dataset {path} holds one trial: the train/test split by trial needs at least 2")
+    cap = float(data.metadata["d_max"])
+    if np.all(data.columns[f"d_{obstacle}"] >= cap - 1e-9):  # nothing to learn, and eq. (11) would read 100 %
+        flown = data.metadata.get("surface")
+        raise ValueError(
+            f"dataset {path} never comes within the ray cap d_max = {cap:g} m of the {obstacle}: every "
+            f"d_{obstacle} is the cap"
+            + (f" (its flights follow the {flown}: --obstacle {flown}?)" if flown and flown != obstacle else "")
+        )
 
 
 def _train(
