@@ -397,7 +397,10 @@ def test_training_script_mistakes_are_one_error_line(tmp_path, capsys):
     # a file where the folder goes, and a folder that holds a trained agent: one line, nothing replaced
     taken = tmp_path / "taken"
     taken.write_text("mine")
-    for out, message in ((taken, f"{taken}: File exists"), (tmp_path, f"{tmp_path} holds a trained agent")):
+    for out, message in (
+        (taken, f"{taken} exists and is not a folder"),
+        (tmp_path, f"{tmp_path} holds a trained agent"),
+    ):
         (tmp_path / "agent.json").write_text("{}")
         with pytest.raises(SystemExit) as exit_info:
             train_main("ppo", ["--timesteps", "64", "--out", str(out)])

@@ -130,6 +130,9 @@ def test_unknown_policy_and_missing_models_are_clear_errors(tmp_path):
         make_policy("pf-dnn", "course", ENV_INFO)
     with pytest.raises(FileNotFoundError, match="ground"):
         make_policy("pf-dnn", "ground", ENV_INFO, models=tmp_path)
+    (tmp_path / "data.parquet").write_bytes(b"PAR1")  # a file given for the folder is called one
+    with pytest.raises(NotADirectoryError, match="data.parquet is a file: give the folder 'ipe-gym models --out'"):
+        make_policy("pf-dnn", "ground", ENV_INFO, models=tmp_path / "data.parquet")
     with pytest.raises(ValueError, match=r"pass --agents DIR \(agents= from Python\)"):
         make_policy("ppo", "ground", ENV_INFO)
     with pytest.raises(FileNotFoundError, match="no trained agent"):
@@ -232,10 +235,17 @@ def test_a_finished_benchmark_of_other_settings_is_refused_before_it_flies(tmp_p
     ):
         message = cli_error([*argv, *change])
         assert f"{folder} holds a finished benchmark of other settings ({says}" in message
-        assert message.endswith("use another --out")
+        assert message.endswith("use another --out, or pass --overwrite to replace it")
     assert {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()} == files
     assert main(argv) == 0  # the same settings: flown again, the same files
     assert {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()} == files
+    # several tasks: every folder is checked before any flies (ceiling would have flown first)
+    message = cli_error([*argv[:2], "ceiling,ground", *argv[3:], "--seed", "5"])
+    assert "ground holds a finished benchmark of other settings (seed: 0 -> 5" in message
+    assert not (tmp_path / "ceiling").exists()
+    # --overwrite replaces it
+    assert main([*argv, "--seed", "5", "--overwrite"]) == 0
+    assert json.loads((folder / "run.json").read_text())["seed"] == 5
 
 
 def test_procedural_episodes_name_their_split_and_layout(tmp_path):

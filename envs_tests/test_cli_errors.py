@@ -31,6 +31,21 @@ def trained(tmp_path_factory):
     return data, folder / "run"
 
 
+def test_evaluate_names_a_file_given_for_the_run_and_prints_nothing_before_a_missing_trace(
+    tmp_path, trained, capsys, cli_error
+):
+    data, run = trained
+    assert f"{data} is a file, not a run folder" in cli_error(["evaluate", str(data)])
+    copy = tmp_path / "run"
+    shutil.copytree(run, copy)
+    for trace in copy.glob("I*.npz"):
+        trace.unlink()
+    capsys.readouterr()
+    assert main(["evaluate", str(copy)]) == 2
+    printed = capsys.readouterr()
+    assert printed.out == "" and ".npz" in printed.err  # the table came before the error
+
+
 def test_training_on_a_surface_the_flights_never_reach_is_refused(tmp_path, trained, cli_error):
     """A ceiling dataset's ground distance is the ray cap on every row: eq. (11) scored 100 % there."""
     data, _ = trained
@@ -170,6 +185,9 @@ def test_an_unknown_env_is_named(tmp_path, capsys, cli_error):
         (["demo", "--duration", "2", "--out", "d"], "the ceiling flight (--duration) needs 15 s to reach both ends"),
         (["benchmark", "--workers", "0"], "--workers: must be >= 1"),
         (["calibrate", "--ratios", "1.2,two"], "--ratios must be a comma list"),
+        (["calibrate", "--ratios", "1.2,1.20"], "--ratios gives a value twice"),  # a doubled row
+        (["benchmark", "--task", "ground,ground"], "--task names ground twice"),  # flown twice
+        (["train", "--data", "d.parquet", "--configs", "I1,I4,I1", "--out", "r"], "--configs names I1 twice"),
         (["models", "--out", "m", "--networks", "0"], "--networks: must be >= 1"),
         (["models", "--out", "m", "--temporal-approaches", "1"], "--temporal-approaches: must be 0 or >= 2"),
         (["models", "--out", "m", "--temporal-features", "1"], "--temporal-features: must be 0 or >= 2"),
@@ -515,3 +533,23 @@ def test_separation_study_refuses_a_baseline_of_another_seed_before_flying(tmp_p
     assert f"{stale} holds a baseline fitted on other flights (seed: 5 -> 0; trial_seeds:" in run.stderr
     assert run.stderr.rstrip().endswith("use another --out")  # the script has no --overwrite to offer
     assert sorted(p.name for p in stale.parent.iterdir()) == ["baseline.json"]  # nothing flown
+
+
+def test_a_checkpoint_holding_more_than_tensors_is_one_line_without_torchs_advice(tmp_path):
+    """torch's message offers to load such a file with weights_only=False, i.e. to run its code; the
+    temporal estimator's loader let it through as a traceback."""
+    import fractions
+
+    import torch
+
+    from ipe_gym.learning.ensemble import Ensemble
+    from ipe_gym.learning.temporal import TemporalEstimator
+
+    foreign = tmp_path / "estimator.pt"
+    torch.save({"format": fractions.Fraction(1, 2)}, foreign)
+    for load in (Ensemble.load, TemporalEstimator.load):
+        with pytest.raises(ValueError) as raised:
+            load(foreign)
+        message = str(raised.value)
+        assert str(foreign) in message and "does not read as tensors and plain values" in message
+        assert "\n" not in message and "weights_only" not in message

@@ -154,30 +154,34 @@ def test_outcomes_by_obstacle_redraws_each_flown_layout_and_counts_per_primary_o
     assert rows[2].endswith("| 2 / 4 |") and rows[3].endswith("| 1 / 1 |")
 
     # a seed that no longer gives the layout id flown (the env's seeding changed) is an error, not a wrong table
-    with pytest.raises(SystemExit, match="not the one flown"):
+    with pytest.raises(ValueError, match="not the one flown"):
         script["primary_obstacles"]("procedural", "test", None, {1000: ids[1001]})
     # so are a seed flown twice by one policy, folders of different splits and a folder that is not a run
-    with pytest.raises(SystemExit, match="flew seed 1000 in two folders"):
+    with pytest.raises(ValueError, match="flew seed 1000 in two folders"):
         script["read_runs"]([first, write_run(tmp_path / "c", "test", [("pf-a", 1000, True, ids[1000])])])
-    with pytest.raises(SystemExit, match="differ from the first folder"):
+    with pytest.raises(ValueError, match="differ from the first folder"):
         script["read_runs"]([first, write_run(tmp_path / "d", "train", [("pf-a", 5, True, 1)])])
-    with pytest.raises(SystemExit, match="no summary.json"):
+    with pytest.raises(ValueError, match="no summary.json"):
         script["read_runs"]([tmp_path])
     old = write_run(tmp_path / "e", "test", [("pf-a", 1000, True, ids[1000])])
     (old / "episodes.csv").write_text("task,policy,episode,seed,success\nprocedural,pf-a,0,1000,True\n")
-    with pytest.raises(SystemExit, match="no column layout"):
+    with pytest.raises(ValueError, match="no column layout"):
         script["read_runs"]([old])
     # damaged files are named, not a traceback: a summary that is not JSON or not a mapping, a seed
     # that is not a number, a run with no episodes
     for text, says in (("{", "is not the JSON"), ("[1]", "is not a benchmark summary")):
         (old / "summary.json").write_text(text)
-        with pytest.raises(SystemExit, match=says):
+        with pytest.raises(ValueError, match=says):
             script["read_runs"]([old])
     bad = write_run(tmp_path / "f", "test", [("pf-a", "x", True, ids[1000])])
-    with pytest.raises(SystemExit, match="line 2: seed and layout must be whole numbers"):
+    with pytest.raises(ValueError, match="line 2: seed and layout must be whole numbers"):
         script["read_runs"]([bad])
-    with pytest.raises(SystemExit, match="no episodes"):
+    with pytest.raises(ValueError, match="no episodes"):
         script["read_runs"]([write_run(tmp_path / "g", "test", [])])
+    fixed = write_run(tmp_path / "h", "test", [("pf-a", 1000, True, -1)])  # a fixed task's summary: no layouts
+    (fixed / "summary.json").write_text('{"task": "ground", "layouts": null}')
+    with pytest.raises(ValueError, match="task 'ground' has a fixed layout, not procedural ones"):
+        script["read_runs"]([fixed])
 
 
 def test_the_oracle_passes_under_the_course_feature(run_example):

@@ -426,9 +426,11 @@ def test_collect_refuses_to_replace_another_finished_dataset(tmp_path, capsys, m
     ]
     assert main(args) == 0
     stamp = (tmp_path / "d.parquet").stat().st_mtime_ns
-    # the same collection, its path spelled another way: kept as it is
+    # the same collection, its path spelled another way: kept as it is, and said so
+    capsys.readouterr()
     assert main([*args[:-1], str(tmp_path / "d.parquet")]) == 0
     assert (tmp_path / "d.parquet").stat().st_mtime_ns == stamp
+    assert capsys.readouterr().out.strip().endswith(f"kept {tmp_path / 'd.parquet'}")
     capsys.readouterr()
     other = [a if a != "2" else "3" for a in args]
     assert main(other) == 2

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import copy
 import json
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -434,6 +435,18 @@ def test_models_trains_the_adopted_recipe_by_default():
     assert inspect.signature(train_temporal_model).parameters["dither"].default == 0.015
     assert TemporalSettings().stiffness_s == 0.0
     assert not args.temporal_validation_by_dataset and not TemporalSettings().validation_by_dataset
+
+
+def test_a_recipe_names_its_datasets_relative_to_the_models_folder_and_reads_old_absolute_ones():
+    """A recipe stored with absolute paths (before) is read relative to its own folder, so a folder
+    trained elsewhere compares equal to the same recipe here."""
+    from ipe_gym.avoidance.temporal_recipe import dataset_names
+
+    here = [Path("/data/runs/m2/temporal/data/ground.parquet"), Path("/data/runs/m2/ceiling/data.parquet")]
+    assert dataset_names(here, "/data/runs/m2") == ["temporal/data/ground.parquet", "ceiling/data.parquet"]
+    stored = ["/elsewhere/models49/temporal/data/ground.parquet", "/elsewhere/models49/ceiling/data.parquet"]
+    assert dataset_names(stored) == dataset_names(here, "/data/runs/m2")
+    assert dataset_names(["temporal/data/ground.parquet"]) == ["temporal/data/ground.parquet"]  # stored relative
 
 
 def test_validation_trials_are_drawn_per_dataset_when_asked():

@@ -112,13 +112,19 @@ def main() -> None:
     )
     parser.add_argument("--config", default=None, help="avoidance config overrides (YAML), as ipe-gym benchmark's")
     args = parser.parse_args()
+    from ipe_gym.avoidance.episodes import task_env_info
+    from ipe_gym.avoidance.policies import make_policy
+
+    policies = [name.strip() for name in args.policies.split(",")]
+    for name in policies:  # a policy that cannot be built (a blank name, no estimator) fails before the table
+        make_policy(name, "course", task_env_info("course"), models=args.models, config=args.config)
     seeds = args.seeds
     listed = f"{seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else ",".join(map(str, seeds))
     print(f"course, seeds {listed}: height {AHEAD * 1000:.0f} mm before the feature's edge, below its lower face (mm)")
     print()
     print("| policy | median [quartiles] | successes | the others | success | reaches the edge |")
     print("| --- | --- | ---: | ---: | ---: | ---: |")
-    flown = {name: fly(args.models, name, seeds, args.config) for name in args.policies.split(",")}
+    flown = {name: fly(args.models, name, seeds, args.config) for name in policies}
     for name, run in flown.items():
         h, won = run["height"], run["end"] == "success"
         print(

@@ -35,40 +35,40 @@ def read_runs(folders: list[Path]) -> tuple[dict, dict[str, dict[int, bool]]]:
         summary_path, episodes_path = folder / "summary.json", folder / "episodes.csv"
         for path in (summary_path, episodes_path):
             if not path.is_file():
-                raise SystemExit(f"{folder}: no {path.name}; give the task folder a benchmark wrote (<out>/procedural)")
+                raise ValueError(f"{folder}: no {path.name}; give the task folder a benchmark wrote (<out>/procedural)")
         try:
             summary = json.loads(summary_path.read_text())
         except (ValueError, UnicodeDecodeError) as exc:
-            raise SystemExit(
+            raise ValueError(
                 f"{summary_path} is not the JSON a benchmark writes ({exc}); rerun the benchmark"
             ) from None
-        if not isinstance(summary, dict) or not isinstance(summary.get("layouts", {}), dict):
-            raise SystemExit(f"{summary_path} is not a benchmark summary; rerun the benchmark")
+        if not isinstance(summary, dict) or not isinstance(summary.get("layouts") or {}, dict):
+            raise ValueError(f"{summary_path} is not a benchmark summary; rerun the benchmark")
         if not summary.get("layouts"):
-            raise SystemExit(f"{folder}: task {summary.get('task')!r} has a fixed layout, not procedural ones")
+            raise ValueError(f"{folder}: task {summary.get('task')!r} has a fixed layout, not procedural ones")
         these = {"task": summary.get("task"), **summary["layouts"]}
         if set(these) != {"task", "split", "difficulty"}:
-            raise SystemExit(f"{summary_path}: its layouts lack a task, split or difficulty; rerun the benchmark")
+            raise ValueError(f"{summary_path}: its layouts lack a task, split or difficulty; rerun the benchmark")
         if choice is not None and these != choice:
-            raise SystemExit(f"{folder}: layouts {these} differ from the first folder's {choice}")
+            raise ValueError(f"{folder}: layouts {these} differ from the first folder's {choice}")
         choice = these
         with episodes_path.open(newline="") as handle:
             reader = csv.DictReader(handle)
             missing = {"policy", "seed", "success", "layout"} - set(reader.fieldnames or ())
             if missing:
-                raise SystemExit(f"{episodes_path}: no column {', '.join(sorted(missing))}; rerun the benchmark")
+                raise ValueError(f"{episodes_path}: no column {', '.join(sorted(missing))}; rerun the benchmark")
             for line, row in enumerate(reader, start=2):
                 try:
                     seed, policy, layout = int(row["seed"]), row["policy"], int(row["layout"])
                 except (TypeError, ValueError):
-                    raise SystemExit(f"{episodes_path}, line {line}: seed and layout must be whole numbers") from None
+                    raise ValueError(f"{episodes_path}, line {line}: seed and layout must be whole numbers") from None
                 if seed in outcomes[policy]:
-                    raise SystemExit(f"{folder}: policy {policy!r} flew seed {seed} in two folders")
+                    raise ValueError(f"{folder}: policy {policy!r} flew seed {seed} in two folders")
                 outcomes[policy][seed] = row["success"] == "True"
                 layout_ids[seed] = layout
     assert choice is not None
     if not layout_ids:
-        raise SystemExit(f"{', '.join(map(str, folders))}: no episodes in episodes.csv; rerun the benchmark")
+        raise ValueError(f"{', '.join(map(str, folders))}: no episodes in episodes.csv; rerun the benchmark")
     return {**choice, "layout_ids": layout_ids}, dict(outcomes)
 
 
@@ -86,7 +86,7 @@ def primary_obstacles(task: str, split: str, difficulty: int | None, layout_ids:
             env.reset(seed=seed)
             layout = env.unwrapped.layout
             if int(layout.layout_id) != flown:
-                raise SystemExit(
+                raise ValueError(
                     f"seed {seed}: the layout drawn again ({layout.layout_id}) is not the one flown ({flown}); "
                     "was the benchmark run with another version of ipe-gym?"
                 )

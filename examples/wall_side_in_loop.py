@@ -120,6 +120,11 @@ def main() -> None:
     )
     parser.add_argument("--config", default=None, help="avoidance config overrides (YAML), as ipe-gym benchmark's")
     args = parser.parse_args()
+    from ipe_gym.avoidance.episodes import task_env_info
+    from ipe_gym.avoidance.policies import make_policy
+
+    # no estimator in the folder (or a bad config) fails before the table's header
+    make_policy("pf-temporal", args.task, task_env_info(args.task), models=args.models, config=args.config)
     seeds = args.seeds
     print(
         f"| {args.task} seed | outcome | steps within {NEAR_R:g} R | side error, median | turned toward the goal "

@@ -28,7 +28,7 @@ def demo_command(args: argparse.Namespace) -> int:
 def calibrate_command(args: argparse.Namespace) -> int:
     from ipe_gym.calibration import DEFAULT_RATIOS, calibrate, format_table
 
-    ratios = numbers(args.ratios, float, "--ratios") if args.ratios else DEFAULT_RATIOS
+    ratios = numbers(args.ratios, float, "--ratios", distinct=True) if args.ratios else DEFAULT_RATIOS
     config = {"vehicle": args.vehicle} if args.vehicle else None
     for surface in SURFACES if args.surface == "all" else [args.surface]:
         print(format_table(calibrate(surface, ratios, config=config, seeds=args.seeds, average=args.average)))
@@ -69,6 +69,8 @@ def collect_command(args: argparse.Namespace) -> int:
     out_path = args.out or (minari and str(minari.parquet))
     if not out_path:
         raise ValueError("--out is required (the Parquet dataset to write), unless --format minari")
+    # a finished dataset there is kept as it is (or refused, if of other settings)
+    done = "kept" if Path(out_path).is_file() and not args.overwrite else "wrote"
     if args.pilot:
         from ipe_gym.avoidance.flights import collect_guided
 
@@ -138,11 +140,11 @@ def collect_command(args: argparse.Namespace) -> int:
             yaws=numbers(args.yaws, float, "--yaws") if args.yaws else None,
         )
     if minari is None:
-        print(f"wrote {out}")
+        print(f"{done} {out}")
         return 0
     folder = export_collection(minari, out, overwrite=args.overwrite)
     if not minari.staged:
-        print(f"wrote {out}")
+        print(f"{done} {out}")
     print(f"wrote Minari dataset {minari.dataset_id}: {folder}")
     return 0
 
@@ -241,10 +243,10 @@ def train_command(args: argparse.Namespace) -> int:
     if args.engine not in ENGINES:
         raise ValueError(f"--engine must be one of {', '.join(ENGINES)}, got {args.engine!r}")
 
-    windows = numbers(args.windows, int, "--windows") if args.windows else []
+    windows = numbers(args.windows, int, "--windows", distinct=True) if args.windows else []
     if any(w < 1 for w in windows):
         raise ValueError(f"--windows must be whole numbers >= 1, got {args.windows!r}")
-    configs = expand_windows(names(args.configs), windows)
+    configs = expand_windows(names(args.configs, "--configs"), windows)
     settings = TrainSettings(epochs=args.epochs, batch_size=args.batch_size, engine=args.engine)
     out = train_sweep(
         args.data,
@@ -276,7 +278,7 @@ def benchmark_command(args: argparse.Namespace) -> int:
     from ipe_gym.avoidance.benchmark import benchmark
     from ipe_gym.envs import LAYOUT_TASKS, TASK_IDS
 
-    tasks = list(TASK_IDS) if args.task == "all" else names(args.task)
+    tasks = list(TASK_IDS) if args.task == "all" else names(args.task, "--task")
     if not tasks:
         raise ValueError(f"--task names no task; give one of {', '.join(TASK_IDS)}, a comma list, or all")
     if (args.split is not None or args.difficulty is not None) and not any(task in LAYOUT_TASKS for task in tasks):
@@ -284,13 +286,14 @@ def benchmark_command(args: argparse.Namespace) -> int:
             f"--split and --difficulty apply to the procedural tasks ({', '.join(LAYOUT_TASKS)}), none of which "
             f"is among --task {args.task}"
         )
-    policies = names(args.policies)
+    policies = names(args.policies, "--policies")
     if not policies:
         raise ValueError("--policies names no policy; give a comma list, e.g. none,pf-oracle")
     with warnings.catch_warnings():
         # a policy's warning (an agent flown on another task, pf-power without a wall model) as one line
         warnings.showwarning = lambda message, *_, **__: print(f"ipe-gym: warning: {message}", file=sys.stderr)
-        for task in tasks:
+
+        def run(task: str, check_only: bool = False) -> None:
             benchmark(
                 task,
                 policies,
@@ -302,8 +305,15 @@ def benchmark_command(args: argparse.Namespace) -> int:
                 agents=args.agents or None,
                 video=args.video,
                 config=args.config or None,
+                overwrite=args.overwrite,
+                check_only=check_only,
                 **({"split": args.split, "difficulty": args.difficulty} if task in LAYOUT_TASKS else {}),
             )
+
+        for task in tasks:  # every task's folder first: a refusal comes before any task flies
+            run(task, check_only=True)
+        for task in tasks:
+            run(task)
             print(f"wrote {Path(args.out) / task}")
     return 0
 
@@ -363,7 +373,7 @@ def calibrate_realism_command(args: argparse.Namespace) -> int:
     size = CalibrationSize(trials=args.trials, duration=args.duration, networks=args.networks, epochs=args.epochs)
     result = calibrate(
         args.study,
-        numbers(args.values, float, "--values"),
+        numbers(args.values, float, "--values", distinct=True),
         Path(args.out) / args.study,
         parameter=args.parameter,
         size=size,
@@ -374,13 +384,22 @@ def calibrate_realism_command(args: argparse.Namespace) -> int:
     return 0
 
 
-def names(text: str) -> list[str]:
-    """A comma-separated option as its names, blanks dropped: "I1, I4," -> ["I1", "I4"]."""
-    return [name.strip() for name in text.split(",") if name.strip()]
+def names(text: str, option: str = "") -> list[str]:
+    """A comma-separated option as its names, blanks dropped: "I1, I4," -> ["I1", "I4"]; with its
+    ``option`` name, a name given twice is refused (it would be trained or flown twice)."""
+    listed = [name.strip() for name in text.split(",") if name.strip()]
+    twice = sorted({name for name in listed if listed.count(name) > 1})
+    if option and twice:
+        raise ValueError(f"{option} names {', '.join(twice)} twice, got {text!r}")
+    return listed
 
 
-def numbers(text: str, kind: type, option: str) -> list:
+def numbers(text: str, kind: type, option: str, distinct: bool = False) -> list:
+    """A comma list of ``kind`` numbers; ``distinct``: a value given twice is refused (a doubled row)."""
     try:
-        return [kind(v) for v in text.split(",")]
+        values = [kind(v) for v in text.split(",")]
     except ValueError:
         raise ValueError(f"{option} must be a comma list of {kind.__name__} numbers, got {text!r}") from None
+    if distinct and len(set(values)) < len(values):
+        raise ValueError(f"{option} gives a value twice, got {text!r}")
+    return values

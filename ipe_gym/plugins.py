@@ -14,6 +14,8 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import NoReturn
 
+from ipe_gym.runs import first_line
+
 
 class _NoPlugins(Exception):
     pass
@@ -58,8 +60,7 @@ def plugins(paths: Sequence[str]) -> Iterator[None]:
             try:
                 runpy.run_path(str(path))
             except Exception as exc:  # noqa: BLE001  (whatever the user's file raises: one line, no traceback)
-                lines = str(exc).strip().splitlines()
-                detail = f": {lines[0]}" if lines else ""
+                detail = f": {first_line(exc)}" if str(exc).strip() else ""
                 raise ValueError(f"plugin {path} failed: {type(exc).__name__}{detail}") from None
         yield
     finally:

@@ -15,10 +15,12 @@ from __future__ import annotations
 import concurrent.futures
 import contextlib
 import ctypes
+import errno
 import hashlib
 import json
 import multiprocessing
 import os
+import pickle
 import signal
 import sys
 import threading
@@ -49,6 +51,25 @@ class OtherSettings(ValueError):
     """An output path holds a finished result of other settings (or a file that is not one). The
     message names what differs and ends with the way out every caller has, another ``--out``; the
     ``ipe-gym`` command adds its ``--overwrite`` where the command has that option."""
+
+
+def first_line(exc: BaseException) -> str:
+    """The first line of a library's error message (torch's and numpy's go on with advice that is
+    not ours to give, e.g. to load a file unsafely), or the error's type if it has no message. A
+    pickle that ``torch.load(weights_only=True)`` refused is named for what it holds."""
+    if isinstance(exc, pickle.UnpicklingError):  # torch's first line offers to load it unsafely
+        return "it does not read as tensors and plain values: damaged, or holding objects whose loading runs code"
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def user_error_message(exc: BaseException) -> str:
+    """The one line a user mistake prints: the path first where the OS named one."""
+    if isinstance(exc, OSError) and exc.filename and exc.strerror:
+        if isinstance(exc, FileExistsError) and exc.strerror == os.strerror(errno.EEXIST):
+            return f"{exc.filename} exists and is not a folder, where a folder is to be made"
+        return f"{exc.filename}: {exc.strerror}"
+    return str(exc)
 
 
 EXIT_INTERRUPTED, EXIT_TERMINATED = 128 + signal.SIGINT, 128 + signal.SIGTERM  # 130, 143

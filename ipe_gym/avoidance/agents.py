@@ -28,6 +28,7 @@ from ipe_gym.atomic import write_bytes
 from ipe_gym.avoidance.encoding import SAVED_WITHOUT_HOVER, ObservationEncoder
 from ipe_gym.avoidance.residual import FEATURES, ResidualBase
 from ipe_gym.envs import task_of_env
+from ipe_gym.runs import first_line
 
 if TYPE_CHECKING:  # annotations only: stable-baselines3 is optional
     from stable_baselines3.common.base_class import BaseAlgorithm
@@ -239,9 +240,8 @@ def _load_weights(path: Path) -> dict[str, Any]:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as exc:
         # weights_only refuses every global outside torch's tensor types, i.e. any code the pickle would call
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ValueError(
-            f"{path} holds more than plain weights (loading it would run code), refused: {first}"
+            f"{path} holds more than plain weights (loading it would run code), refused: {first_line(exc)}"
         ) from None
     except Exception as exc:  # noqa: BLE001  (a truncated or foreign file: torch raises RuntimeError, EOFError, zip errors, ...)
         raise ValueError(f"{path} is not a readable weights file ({type(exc).__name__}: {exc})") from None
@@ -338,7 +338,7 @@ class AgentPolicy:
             self.policy.load_state_dict(state, strict=True)
         except RuntimeError as exc:
             raise ValueError(
-                f"{folder / weights} does not fit the policy {meta_path.name} describes: {str(exc).splitlines()[0]}"
+                f"{folder / weights} does not fit the policy {meta_path.name} describes: {first_line(exc)}"
             ) from None
         self.policy.set_training_mode(False)
         self.needs_oracle = self.encoder.oracle or (self.residual is not None and self.residual.needs_oracle)

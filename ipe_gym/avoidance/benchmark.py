@@ -113,12 +113,16 @@ def benchmark(
     progress: bool = True,
     split: str | None = None,
     difficulty: int | None = None,
+    overwrite: bool = False,
+    check_only: bool = False,
 ) -> dict[str, dict[str, Any]]:
     """Run every policy for ``episodes`` episodes on ``task``; write the files of the module docstring.
-    ``config`` (mapping or YAML path) overrides ``assets/avoidance.yaml`` (r_o, s_o, beta_o, ...);
+    ``config`` (mapping or YAML path) overrides ``assets/avoidance.yaml`` (``repulsion.<surface>.r``, ...);
     ``split`` and ``difficulty`` choose a procedural task's layouts (default the test split at the
     scene's difficulty; an error for a fixed task). ``video`` True writes ``episode.mp4`` when
-    imageio-ffmpeg is installed, else ``episode.gif``; ``"mp4"`` or ``"gif"`` asks for one."""
+    imageio-ffmpeg is installed, else ``episode.gif``; ``"mp4"`` or ``"gif"`` asks for one. A task
+    folder that holds a finished benchmark of other settings is refused unless ``overwrite``;
+    ``check_only`` returns ({}) after that check, before anything flies."""
     if task not in TASK_IDS:
         raise ValueError(f"unknown task {task!r}; known: {', '.join(TASK_IDS)}")
     if episodes < 1:
@@ -146,7 +150,10 @@ def benchmark(
         env_config = task_config(task, layouts)
         identity = _identity(task, seed, flown, models, agents, config, layouts, env_config)
         finished = {**identity, "policies": policies, "episodes": episodes}
-        _check_finished(folder, finished)
+        if not overwrite:
+            _check_finished(folder, finished)
+        if check_only:
+            return {}
         results = _run_jobs(folder, jobs, identity, workers, progress)
         for job, result in zip(jobs, results, strict=True):
             result.policy = names[job[1]]
@@ -201,22 +208,30 @@ def _check_finished(folder: Path, finished: dict[str, Any]) -> None:
     mine = json.loads(json.dumps(finished, default=str))
     if not isinstance(stored, dict):
         raise OtherSettings(f"{path} is not a benchmark's settings; use another --out")
-    if {key: stored.get(key, "(not set)") for key in mine} != mine:
+    theirs = {key: stored.get(key, "(not set)") for key in mine}
+    if theirs != mine:
         raise OtherSettings(
-            f"{folder} holds a finished benchmark of other settings ({describe_differences(stored, mine)}); "
+            f"{folder} holds a finished benchmark of other settings ({describe_differences(theirs, mine)}); "
             "use another --out"
         )
 
 
+# what the policies load from a models or agents folder: networks, estimators, their settings and
+# baselines; not the datasets, reports and figures that training and evaluating write beside them
+LOADED_SUFFIXES = (".pt", ".json", ".npz")
+REPORT_FILES = ("report.json",)
+
+
 def _folder_sha256(path: str | Path | None) -> str | None:
-    """One hash of every file under a models or agents folder (or of one file): what the policies load."""
+    """One hash of the files under a models or agents folder that the policies load (or of one file)."""
     if path is None:
         return None
     path = Path(path)
     if path.is_file():
         return file_sha256(path)
     digest = hashlib.sha256()
-    for file in sorted(p for p in path.rglob("*") if p.is_file() and not p.name.startswith(".")):
+    loaded = (p for p in path.rglob("*") if p.suffix in LOADED_SUFFIXES and p.name not in REPORT_FILES)
+    for file in sorted(p for p in loaded if p.is_file() and not p.name.startswith(".")):
         digest.update(f"{file.relative_to(path)}\0{file_sha256(file)}\n".encode())
     return digest.hexdigest()
 

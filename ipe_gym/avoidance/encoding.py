@@ -72,8 +72,13 @@ class ObservationEncoder:
     def bind(self, env: gym.Env | gym.vector.VectorEnv) -> ObservationEncoder:
         """Take the hover command from ``env``'s vehicle, unless it is set already; returns self.
 
-        A set one is kept: an agent is fed the encoding it was trained on, whatever it flies."""
+        A set one is kept: an agent is fed the encoding it was trained on, whatever it flies. Binding
+        a new encoder (training) to another vehicle than its baseline's is a ValueError: the
+        information of one vehicle's commands under another's baseline means nothing."""
         if self.hover is None:
+            if self.baseline is not None:
+                inner: Any = env.unwrapped  # an IPEEnv or IPEVectorEnv: each has its config
+                self.baseline.select(self.baseline.channels, vehicle=inner.config["vehicle"])
             self.hover = hover_command(env)
         return self
 

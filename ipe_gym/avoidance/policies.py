@@ -95,6 +95,8 @@ def find_run(path: str | Path) -> Path:
 def model_runs(models: str | Path, obstacles: tuple[str, ...]) -> dict[str, Path]:
     """obstacle -> training run under the models folder; FileNotFoundError names what is missing."""
     models = Path(models)
+    if models.is_file():
+        raise NotADirectoryError(f"models folder {models} is a file: give the folder 'ipe-gym models --out' wrote")
     if not models.is_dir():
         raise FileNotFoundError(f"models folder {models} does not exist")
     return {obstacle: find_run(models / obstacle) for obstacle in obstacles}

@@ -19,14 +19,13 @@ from typing import Any
 
 import numpy as np
 
-import ipe_gym
 from ipe_gym.atomic import write_bytes
 from ipe_gym.avoidance.agents import ALGORITHMS, activation_class, describe_policy, require_sb3, save_safe_agent
 from ipe_gym.avoidance.encoding import ObservationEncoder
 from ipe_gym.avoidance.residual import ResidualBase
 from ipe_gym.avoidance.sb3_env import make_sb3_vec_env
-from ipe_gym.config import build_config
 from ipe_gym.envs import task_of_env
+from ipe_gym.runs import user_error_message
 
 
 def train_agent(
@@ -98,8 +97,6 @@ def train_agent(
         models = None if models is None else Path(models).resolve()
         base = ResidualBase(residual, task, models, scale=residual_scale, n=num_envs, max_speed=residual_max_speed)
     encoder = ObservationEncoder(oracle=oracle, baseline=information_baseline)
-    if encoder.baseline is not None:  # another vehicle's baseline would give its commands' information
-        encoder.baseline.select(encoder.baseline.channels, vehicle=build_config(ipe_gym.ENV_IDS[env_id][1])["vehicle"])
     params = {"seed": seed, "device": "cpu", "verbose": 0, **(hyperparameters or {})}
     if tensorboard is not None:
         params["tensorboard_log"] = str(tensorboard)
@@ -303,7 +300,7 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
     parser.add_argument(
         "--residual-scale",
         type=float,
-        default=0.5,
+        default=None,
         help="share of the agent's action added to the base's, in normalised action units (default 0.5)",
     )
     parser.add_argument(
@@ -335,7 +332,7 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
         parser.exit(2, f"{prog}: error: --gamma must lie in (0, 1], got {args.gamma!r}\n")
     if args.models is not None and args.residual is None:
         parser.exit(2, f"{prog}: error: --models is the --residual policy's models folder: pass --residual too\n")
-    if args.residual_scale != 0.5 and args.residual is None:
+    if args.residual_scale is not None and args.residual is None:
         parser.exit(2, f"{prog}: error: --residual-scale scales a residual agent's action: pass --residual too\n")
     if args.residual_max_speed is not None and args.residual is None:
         parser.exit(2, f"{prog}: error: --residual-max-speed caps a residual agent: pass --residual too\n")
@@ -368,13 +365,11 @@ def main(algorithm: str, argv: Sequence[str] | None = None) -> Path:
             tensorboard=args.tensorboard,
             residual=args.residual,
             models=args.models,
-            residual_scale=args.residual_scale,
+            residual_scale=0.5 if args.residual_scale is None else args.residual_scale,
             residual_max_speed=args.residual_max_speed,
         )
     except (ValueError, OSError) as exc:  # a user's mistake (a path too): one line, like the ipe-gym command
-        named = isinstance(exc, OSError) and exc.filename and exc.strerror
-        line = f"{exc.filename}: {exc.strerror}" if isinstance(exc, OSError) and named else str(exc)
-        parser.exit(2, f"{prog}: error: {line}\n")
+        parser.exit(2, f"{prog}: error: {user_error_message(exc)}\n")
     print(f"wrote {path}, agent.pt, agent.json and the learning curve beside it")
     if args.tensorboard:
         print(f"TensorBoard log under {args.tensorboard} (tensorboard --logdir {args.tensorboard})")

@@ -20,7 +20,6 @@ if "DISPLAY" not in os.environ:
 
 import argparse
 import contextlib
-import errno
 import importlib.metadata
 import sys
 from collections.abc import Callable
@@ -38,6 +37,7 @@ from ipe_gym.runs import (
     Terminated,
     interruption_message,
     termination_as_exception,
+    user_error_message,
 )
 
 __all__ = ["USER_ERRORS", "build_parser", "main", "run_script", "version_line"]
@@ -80,15 +80,6 @@ USER_ERRORS = (
     OutputBusy,
     CorruptFile,
 )
-
-
-def user_error_message(exc: BaseException) -> str:
-    """The one line a user mistake prints: the path first where the OS named one."""
-    if isinstance(exc, OSError) and exc.filename and exc.strerror:
-        if isinstance(exc, FileExistsError) and exc.strerror == os.strerror(errno.EEXIST):
-            return f"{exc.filename} exists and is not a folder, where a folder is to be made"
-        return f"{exc.filename}: {exc.strerror}"
-    return str(exc)
 
 
 def main(argv: list[str] | None = None) -> int:

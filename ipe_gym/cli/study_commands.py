@@ -141,9 +141,15 @@ def _add_benchmark(sub: argparse._SubParsersAction) -> None:
     bench.add_argument(
         "--config",
         default="",
-        help="YAML overriding assets/avoidance.yaml (r_o, s_o, beta_o, senses, ...; default: none)",
+        help="YAML overriding assets/avoidance.yaml: eq. (15)'s repulsion.<surface>.{r, s, beta} (r_o, s_o, beta_o), "
+        "attraction, senses, policies.<name>, ... (default: none)",
     )
     bench.add_argument("--out", default="outputs/benchmark", help="output folder; each task writes OUT/<task>/")
+    bench.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace a task folder that holds a finished benchmark of other settings (default: refuse it)",
+    )
     backend_options(bench)
     bench.set_defaults(func=commands.benchmark_command)
 

@@ -46,7 +46,7 @@ def plot_dataset(path: str | Path, out: str | Path, bins: int = 20) -> Path:
         y = 100 * (c["pair_14"] - c["pair_23"]) / mean_u if surface == "wall" else mean_u
         panels.append((surface, d[near] / radius, y[near]))
     if not panels:
-        nearest = min(float(c[f"d_{surface}"].min()) for surface in SURFACES)
+        nearest = min((float(c[f"d_{s}"].min()) for s in SURFACES if len(data)), default=float("nan"))
         raise ValueError(
             f"{path}: fewer than 10 samples within d_max = {d_max} m of any surface (its nearest is {nearest:.3f} m "
             f"in {len(data)} samples)"

@@ -32,6 +32,7 @@ import torch
 from tqdm import tqdm
 
 from ipe_gym.atomic import atomic_path
+from ipe_gym.runs import first_line
 
 
 @dataclass(frozen=True)
@@ -217,7 +218,7 @@ class Ensemble:
         # torch reports a truncated zip as RuntimeError, a foreign pickle as UnpicklingError
         except (RuntimeError, EOFError, OSError, KeyError, TypeError, ValueError, pickle.UnpicklingError) as exc:
             raise ValueError(
-                f"checkpoint {path} is corrupt or not an ipe-gym ensemble ({exc}); delete it and train again"
+                f"checkpoint {path} is corrupt or not an ipe-gym ensemble ({first_line(exc)}); delete it, train again"
             ) from None
         return ensemble, saved.get("meta", {})
 

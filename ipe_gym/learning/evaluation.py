@@ -127,6 +127,10 @@ def evaluate_run(
     measured = run_accuracy(run)
     scores, summary, power, constant = measured.scores, measured.summary, measured.power_model, measured.constant
     names = list(scores)
+    best = max(names, key=lambda n: summary[n]["median"])
+    # read before anything is printed or drawn: a missing or damaged file is the only output
+    saved = load_npz(run / f"{best}.npz")
+    power_trace = load_npz(run / "power_model.npz") if (run / "power_model.npz").exists() else None
     print("\n".join(measured.table()))
     matrix = None
     compared = [n for n in (compare or names) if n in scores]
@@ -147,9 +151,6 @@ def evaluate_run(
                 + "".join(f"{'-':>{width}}" if i == j else f"{matrix[i, j]:>{width}.2f}" for j in range(len(compared)))
             )
 
-    best = max(names, key=lambda n: summary[n]["median"])
-    saved = load_npz(run / f"{best}.npz")  # read before any figure is written: a missing file writes none
-    power_trace = load_npz(run / "power_model.npz") if (run / "power_model.npz").exists() else None
     fig, ax = plt.subplots(figsize=(1.6 * len(names) + 2, 4), constrained_layout=True)
     ax.boxplot([100 * scores[n] for n in names], tick_labels=names)
     if power.get("fitted"):

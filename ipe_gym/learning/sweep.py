@@ -43,7 +43,7 @@ from ipe_gym.learning.ensemble import TrainSettings, train_ensemble
 from ipe_gym.learning.power_model import PowerModel
 from ipe_gym.learning.split import split_by_trial
 from ipe_gym.physics.surfaces import SURFACES
-from ipe_gym.runs import CorruptFile, describe_differences, file_sha256, output_lock, read_json
+from ipe_gym.runs import CorruptFile, describe_differences, file_sha256, first_line, output_lock, read_json
 
 
 def parse_configuration(name: str, default_window: int) -> tuple[str, int]:
@@ -329,6 +329,8 @@ def _read_table(run: Path) -> dict[str, dict[str, list[float]]]:
     """config -> {"accuracy": per-network accuracies, "mae_m": per-network MAE (m), empty in a table
     written before the column existed}."""
     table = run / "accuracy.csv"
+    if run.is_file():  # e.g. the dataset given for the run
+        raise NotADirectoryError(f"{run} is a file, not a run folder (one that 'ipe-gym train --out' wrote)")
     if not table.is_file():
         raise FileNotFoundError(f"{table} does not exist: train the run first ('ipe-gym train ... --out {run}')")
     columns: dict[str, dict[str, list[float]]] = {}
@@ -421,7 +423,7 @@ def load_npz(path: str | Path) -> dict[str, np.ndarray]:
         with np.load(path, allow_pickle=False) as saved:
             return {key: saved[key] for key in saved.files}
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise CorruptFile(f"{path} is corrupt ({exc}); delete it to compute it again") from None
+        raise CorruptFile(f"{path} is corrupt ({first_line(exc)}); delete it to compute it again") from None
 
 
 def check_checkpoint(path: str | Path) -> None:

@@ -35,13 +35,13 @@ trials, :func:`ipe_gym.learning.temporal_calibration.fit_lag` finds per surface 
 true distance that the median matches best. The avoidance field's surface memory
 (:mod:`ipe_gym.avoidance.memory`) takes the vehicle's own motion over that delay off each estimate.
 The temperature and the lag are fitted by :mod:`ipe_gym.learning.temporal_calibration`.
-
 Checkpoints are ``torch.save`` of tensors and plain values, loaded with ``weights_only=True``.
 """
 
 from __future__ import annotations
 
 import math
+import pickle
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -69,6 +69,7 @@ from ipe_gym.learning.temporal_inputs import (
     side_shift_columns,
     stiffness_columns,
 )
+from ipe_gym.runs import first_line
 
 DILATIONS = (1, 2, 4)
 
@@ -310,15 +311,14 @@ class TemporalEstimator:
             saved = torch.load(path, weights_only=True)
             if saved.get("format") != "ipe-gym temporal estimator 1":
                 raise ValueError("not a temporal estimator checkpoint")
-            # checkpoints from before the side shift, the relative motors or the averaged reference
-            # have no such settings, and were trained without them
+            # checkpoints from before these settings have none, and were trained without them
             older = {"side_shift": False, "relative_motors": False, "reference_s": 0.0, "stiffness_s": 0.0}
             settings = validate_config(TemporalSettings, {**older, **saved["settings"]}, "settings")
             channels = {k: tuple(v) for k, v in saved["channels"].items()}
             net = TemporalNet(len(saved["input_mean"]), settings)
             net.load_state_dict(saved["state"])
-        except (RuntimeError, KeyError, ValueError, TypeError, AttributeError, EOFError) as exc:
-            raise ValueError(f"{path} is not a readable temporal estimator checkpoint ({exc})") from None
+        except (RuntimeError, KeyError, ValueError, TypeError, AttributeError, EOFError, pickle.UnpicklingError) as exc:
+            raise ValueError(f"{path} is not a readable temporal estimator checkpoint ({first_line(exc)})") from None
         return cls(
             net,
             settings,
