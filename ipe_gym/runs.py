@@ -188,6 +188,14 @@ def setting_differences(stored: Mapping[str, Any], current: Mapping[str, Any], p
     return differences
 
 
+def settings_differ(stored: Mapping[str, Any], mine: Mapping[str, Any]) -> str:
+    """What differs between settings read back (``stored``) and ``mine``, over ``mine``'s keys (one
+    that ``stored`` lacks reads "(not set)"), as :func:`describe_differences` says it; "" if nothing.
+    The one comparison behind every refusal of an output of other settings."""
+    theirs = {key: stored.get(key, "(not set)") for key in mine}
+    return "" if theirs == dict(mine) else describe_differences(theirs, mine)
+
+
 def _short(value: Any, limit: int = 60) -> str:
     text = json.dumps(value, default=str) if not isinstance(value, str) else value
     return text if len(text) <= limit else text[: limit - 3] + "..."

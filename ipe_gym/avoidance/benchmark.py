@@ -77,7 +77,7 @@ from ipe_gym.avoidance.report import (  # noqa: F401  (wilson, draw_obstacles, .
 from ipe_gym.backends import default_workers, run_units
 from ipe_gym.config import ConfigSource
 from ipe_gym.envs import TASK_IDS
-from ipe_gym.runs import OtherSettings, describe_differences, file_sha256, output_lock, read_json
+from ipe_gym.runs import OtherSettings, file_sha256, output_lock, read_json, settings_differ
 from ipe_gym.video import resolve_video_format, write_video
 
 _WORKER_CACHE: dict = {}
@@ -208,12 +208,9 @@ def _check_finished(folder: Path, finished: dict[str, Any]) -> None:
     mine = json.loads(json.dumps(finished, default=str))
     if not isinstance(stored, dict):
         raise OtherSettings(f"{path} is not a benchmark's settings; use another --out")
-    theirs = {key: stored.get(key, "(not set)") for key in mine}
-    if theirs != mine:
-        raise OtherSettings(
-            f"{folder} holds a finished benchmark of other settings ({describe_differences(theirs, mine)}); "
-            "use another --out"
-        )
+    differs = settings_differ(stored, mine)
+    if differs:
+        raise OtherSettings(f"{folder} holds a finished benchmark of other settings ({differs}); use another --out")
 
 
 # what the policies load from a models or agents folder: networks, estimators, their settings and

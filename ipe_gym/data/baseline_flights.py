@@ -117,7 +117,7 @@ def _config_sha256(config: Any) -> str:
 def _kept(out: Path, provenance: Mapping[str, Any], overwrite: bool) -> GaussianBaseline | None:
     """The baseline at ``out`` if it was fitted with ``provenance``; None if there is none there (or
     ``overwrite``); :class:`ipe_gym.runs.OtherSettings` naming what differs otherwise."""
-    from ipe_gym.runs import OtherSettings, describe_differences
+    from ipe_gym.runs import OtherSettings, settings_differ
 
     if overwrite or not out.exists():
         return None
@@ -125,13 +125,10 @@ def _kept(out: Path, provenance: Mapping[str, Any], overwrite: bool) -> Gaussian
         stored = GaussianBaseline.load(out)
     except (ValueError, OSError) as exc:
         raise OtherSettings(f"{out} exists and is not an ipe-gym baseline ({exc}); use another --out") from None
-    mine = json.loads(json.dumps(provenance))  # as stored, so a comparison compares like with like
-    theirs = {key: stored.provenance.get(key, "(not set)") for key in mine}
-    if theirs == mine:
+    differs = settings_differ(stored.provenance, json.loads(json.dumps(provenance)))  # mine as stored
+    if not differs:
         return stored
-    raise OtherSettings(
-        f"{out} holds a baseline fitted on other flights ({describe_differences(theirs, mine)}); use another --out"
-    )
+    raise OtherSettings(f"{out} holds a baseline fitted on other flights ({differs}); use another --out")
 
 
 def _channel_samples(data: Dataset, lowpass_hz: float | None) -> np.ndarray:

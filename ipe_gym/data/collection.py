@@ -46,7 +46,7 @@ from tqdm import tqdm
 from ipe_gym.atomic import atomic_path, check_writable, write_bytes
 from ipe_gym.backends import default_workers, run_units
 from ipe_gym.physics.surfaces import SURFACES
-from ipe_gym.runs import CorruptFile, OtherSettings, describe_differences, output_lock, read_json
+from ipe_gym.runs import CorruptFile, OtherSettings, describe_differences, output_lock, read_json, settings_differ
 
 METADATA_KEY = b"ipe_gym"
 # the surface a scene's distances refer to: each surface's own scene, and the simulation study's ceiling
@@ -358,15 +358,12 @@ def finished_collection(out: Path, spec: Mapping[str, Any], overwrite: bool) -> 
         if overwrite:
             return False
         raise OtherSettings(f"{out} exists and is not an ipe-gym dataset ({exc}); use another --out") from None
-    stored = {key: stored.get(key, "(not set)") for key in spec}
-    if stored == dict(spec):
+    differs = settings_differ(stored, spec)
+    if not differs:
         return True
     if overwrite:
         return False
-    raise OtherSettings(
-        f"{out} holds a finished dataset of a different collection ({describe_differences(stored, spec)}); "
-        "use another --out"
-    )
+    raise OtherSettings(f"{out} holds a finished dataset of a different collection ({differs}); use another --out")
 
 
 def _fly_pending(

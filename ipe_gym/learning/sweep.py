@@ -43,7 +43,7 @@ from ipe_gym.learning.ensemble import TrainSettings, train_ensemble
 from ipe_gym.learning.power_model import PowerModel
 from ipe_gym.learning.split import split_by_trial
 from ipe_gym.physics.surfaces import SURFACES
-from ipe_gym.runs import CorruptFile, describe_differences, file_sha256, first_line, output_lock, read_json
+from ipe_gym.runs import CorruptFile, OtherSettings, file_sha256, first_line, output_lock, read_json, settings_differ
 
 
 def parse_configuration(name: str, default_window: int) -> tuple[str, int]:
@@ -158,13 +158,9 @@ def _check_identity(run_file: Path, run: dict[str, Any]) -> None:
     previous = read_json(run_file, "run settings")
     if not isinstance(previous, dict):
         raise CorruptFile(f"run settings {run_file} are corrupt (not a JSON object); delete it to start that run again")
-    mine = {k: v for k, v in run.items() if k not in PATH_KEYS}
-    theirs = {k: previous.get(k, "(not set)") for k in mine}
-    if theirs != mine:
-        raise ValueError(
-            f"{run_file.parent} holds a run with other settings or data ({describe_differences(theirs, mine)}); "
-            "use another folder"
-        )
+    differs = settings_differ(previous, {k: v for k, v in run.items() if k not in PATH_KEYS})
+    if differs:
+        raise OtherSettings(f"{run_file.parent} holds a run with other settings or data ({differs}); use another --out")
 
 
 def check_dataset(data: Dataset, path: Path, obstacle: str) -> None:
